@@ -1,0 +1,76 @@
+"""Shape and finiteness checks shared by every public entry point."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .exceptions import ConfigurationError
+
+Vector = NDArray[np.float64]
+Matrix = NDArray[np.float64]
+
+
+def as_vector(x: ArrayLike, n: int, name: str = "q", error: type[Exception] = ConfigurationError) -> Vector:
+    """Return ``x`` as a finite float64 vector of length ``n`` or raise ``error``."""
+    try:
+        arr = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise error(f"{name} must be a numeric vector of length {n}, got {x!r}") from exc
+    if arr.ndim == 0 and n == 1:
+        arr = arr.reshape(1)
+    if arr.shape != (n,):
+        raise error(f"{name} must have shape ({n},), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise error(f"{name} contains NaN or inf: {arr}")
+    return arr
+
+
+def as_matrix(a: ArrayLike, n: int, name: str, error: type[Exception] = ConfigurationError) -> Matrix:
+    """Return ``a`` as a finite float64 (n, n) matrix or raise ``error``."""
+    try:
+        arr = np.asarray(a, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise error(f"{name} must be a numeric ({n}, {n}) matrix") from exc
+    if arr.shape != (n, n):
+        raise error(f"{name} must have shape ({n}, {n}), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise error(f"{name} contains NaN or inf")
+    return arr
+
+
+def as_spd_gain(
+    k: ArrayLike, n: int, name: str, error: type[Exception] = ConfigurationError, allow_zero: bool = False
+) -> Matrix:
+    """A gain given as a scalar, a vector of diagonal entries or a symmetric matrix.
+
+    Returns the (n, n) matrix; raises ``error`` unless it is symmetric positive definite
+    (positive semidefinite with ``allow_zero``).
+    """
+    arr = np.asarray(k, dtype=np.float64) if not isinstance(k, np.ndarray) else k.astype(np.float64)
+    if arr.ndim == 0:
+        mat = float(arr) * np.eye(n)
+    elif arr.ndim == 1:
+        mat = np.diag(as_vector(arr, n, name, error))
+    else:
+        mat = as_matrix(arr, n, name, error)
+    if not np.all(np.isfinite(mat)):
+        raise error(f"{name} contains NaN or inf")
+    if not np.allclose(mat, mat.T, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(mat).max())):
+        raise error(f"{name} must be symmetric")
+    eig_min = float(np.linalg.eigvalsh(mat).min())
+    if eig_min < 0.0 or (eig_min == 0.0 and not allow_zero):
+        kind = "positive semidefinite" if allow_zero else "positive definite"
+        raise error(f"{name} must be {kind}; its smallest eigenvalue is {eig_min:.3g}")
+    return 0.5 * (mat + mat.T)
+
+
+def as_positive(x: float, name: str, error: type[Exception] = ConfigurationError) -> float:
+    """A finite, strictly positive scalar."""
+    try:
+        val = float(x)
+    except (TypeError, ValueError) as exc:
+        raise error(f"{name} must be a positive number, got {x!r}") from exc
+    if not np.isfinite(val) or val <= 0.0:
+        raise error(f"{name} must be a finite positive number, got {x!r}")
+    return val

@@ -1,0 +1,115 @@
+"""Momentum-coordinate geometry p = T(q)p0 (section 3.1, Remark 1), computed once per configuration.
+
+One symmetric eigendecomposition M = U diag(λ) Uᵀ gives T = M^{-1/2}, T⁻¹ = M^{1/2} and
+every ∂T⁻¹/∂qᵢ: in the eigenbasis the Lyapunov equation (14),
+∂M/∂qᵢ = X T⁻¹ + T⁻¹ X, is diagonal, X̃_ab = (Uᵀ ∂M/∂qᵢ U)_ab / (√λ_a + √λ_b).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._validation import Matrix, Vector
+from .exceptions import SingularMassMatrixError
+from .models.base import ModelTerms, RobotModel
+
+__all__ = ["MomentumGeometry", "momentum_geometry"]
+
+
+@dataclass(frozen=True)
+class MomentumGeometry:
+    """T, T⁻¹, ∂T⁻¹/∂q and the model terms at one configuration q.
+
+    Attributes:
+        terms: the model terms (M, ∂M/∂q, ∇V, G0, D0) at q.
+        T: M^{-1/2}, symmetric positive definite, shape (n, n) (eq 8).
+        T_inv: M^{1/2}, shape (n, n).
+        dT_inv: shape (n, n, n); ``dT_inv[i]`` = ∂T⁻¹/∂qᵢ, the solution of (14).
+        D: T D0 T, shape (n, n) (eq 12).
+        G: T G0, shape (n, n) (eq 12).
+        eigenvalues: eigenvalues of M(q), ascending, shape (n,).
+    """
+
+    terms: ModelTerms
+    T: Matrix
+    T_inv: Matrix
+    dT_inv: np.ndarray
+    D: Matrix
+    G: Matrix
+    eigenvalues: Vector
+
+    @property
+    def q(self) -> Vector:
+        return self.terms.q
+
+    @property
+    def n(self) -> int:
+        return self.T.shape[0]
+
+    @property
+    def grad_V(self) -> Vector:
+        return self.terms.grad_V
+
+    def G_inv(self) -> Matrix:
+        """G⁻¹ = G0⁻¹ T⁻¹."""
+        return np.linalg.solve(self.terms.G0, self.T_inv)
+
+    def N(self, w: ArrayLike) -> Matrix:
+        """Σᵢ wᵢ ∂T⁻¹/∂qᵢ, symmetric, shape (n, n)."""
+        return np.tensordot(np.asarray(w, dtype=np.float64), self.dT_inv, axes=1)
+
+    def A(self, p: ArrayLike) -> Matrix:
+        """A(q, p) of eq (15): column i is (∂T⁻¹/∂qᵢ) p, shape (n, n)."""
+        return (self.dT_inv @ np.asarray(p, dtype=np.float64)).T
+
+    def S(self, p: ArrayLike) -> Matrix:
+        """S(q, p) = T [Aᵀ - A] T of eq (16), skew-symmetric and linear in p, shape (n, n)."""
+        A = self.A(p)
+        return self.T @ (A.T - A) @ self.T
+
+    def S_bar(self, p: ArrayLike) -> Matrix:
+        """S̄(q, p) of eq (18), defined by S̄(q, a) b = S(q, b) a, shape (n, n).
+
+        Column j is S(q, e_j) p = T [A(e_j)ᵀ - A(e_j)] T p, which with w = T p equals
+        T [A(w)ᵀ - N(w)] e_j, so S̄(q, p) = T [A(T p)ᵀ - N(T p)].
+        """
+        w = self.T @ np.asarray(p, dtype=np.float64)
+        return self.T @ (self.A(w).T - self.N(w))
+
+
+def geometry_from_terms(terms: ModelTerms) -> MomentumGeometry:
+    """:class:`MomentumGeometry` from precomputed model terms (one eigendecomposition)."""
+    lam, U = np.linalg.eigh(terms.M)
+    if not np.all(np.isfinite(lam)) or lam[0] <= 1e-12 * max(1.0, abs(lam[-1])):
+        raise SingularMassMatrixError(
+            f"M(q) is not positive definite at q = {np.round(terms.q, 4).tolist()} "
+            f"(eigenvalues {lam.tolist()}); the mass matrix must satisfy eq (2)"
+        )
+    s = np.sqrt(lam)
+    T = (U / s) @ U.T
+    T_inv = (U * s) @ U.T
+    # (14) in the eigenbasis: Uᵀ ∂M U = X̃ diag(s) + diag(s) X̃
+    dM_eig = U.T @ terms.dM @ U
+    dT_inv = U @ (dM_eig / (s[:, None] + s[None, :])) @ U.T
+    return MomentumGeometry(
+        terms=terms,
+        T=T,
+        T_inv=T_inv,
+        dT_inv=dT_inv,
+        D=T @ terms.D0 @ T,
+        G=T @ terms.G0,
+        eigenvalues=lam,
+    )
+
+
+def momentum_geometry(model: RobotModel, q: ArrayLike) -> MomentumGeometry:
+    """The momentum geometry of ``model`` at configuration ``q`` (shape (n,)).
+
+    Raises:
+        ConfigurationError: ``q`` has the wrong length or non-finite entries.
+        SingularMassMatrixError: M(q) is not positive definite.
+    """
+    return geometry_from_terms(model.terms(q))

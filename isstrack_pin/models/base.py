@@ -1,0 +1,141 @@
+"""The model interface shared by every mechanical system the library accepts (eq 1).
+
+A model describes the fully actuated system
+
+    q̇ = ∇_{p0} H0,   ṗ0 = -∇_q H0 - D0(q) ∇_{p0} H0 + G0(q) u - δ_{p0},
+    H0 = ½ p0ᵀ M(q)⁻¹ p0 + V(q)
+
+in coordinates q ∈ ℝⁿ. Units are SI: rad or m for q, kg·m² / kg for M, J for V, N·m or N
+for torques.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._validation import Matrix, Vector, as_vector
+
+__all__ = ["ModelTerms", "RobotModel"]
+
+
+@dataclass(frozen=True)
+class ModelTerms:
+    """Everything the observer and controller need from the model at one configuration.
+
+    Attributes:
+        q: configuration, shape (n,).
+        M: mass matrix M(q), shape (n, n) (eq 1).
+        dM: mass-matrix derivatives, shape (n, n, n); ``dM[i]`` = ∂M/∂qᵢ.
+        grad_V: potential gradient ∇V(q), shape (n,).
+        G0: input matrix G0(q), shape (n, n).
+        D0: damping matrix D0(q), shape (n, n), symmetric positive semidefinite.
+    """
+
+    q: Vector
+    M: Matrix
+    dM: np.ndarray
+    grad_V: Vector
+    G0: Matrix
+    D0: Matrix
+
+
+class RobotModel(ABC):
+    """A fully actuated mechanical system (1) in coordinates q ∈ ℝⁿ.
+
+    Subclasses implement :meth:`mass_matrix`, :meth:`mass_matrix_derivatives`,
+    :meth:`potential` and :meth:`potential_gradient`; :meth:`terms` and
+    :meth:`forward_dynamics` have generic implementations that subclasses may replace by
+    faster ones.
+    """
+
+    #: Number of degrees of freedom n.
+    nv: int
+    #: One name per coordinate.
+    joint_names: tuple[str, ...]
+
+    # -- configuration handling -------------------------------------------------------
+    def check_configuration(self, q: ArrayLike, name: str = "q") -> Vector:
+        """``q`` as a finite float64 vector of shape (nv,); raises ConfigurationError."""
+        return as_vector(q, self.nv, name)
+
+    @property
+    def position_limits(self) -> tuple[Vector, Vector]:
+        """Lower and upper position limits, shape (n,) each; ±inf where unbounded."""
+        return np.full(self.nv, -np.inf), np.full(self.nv, np.inf)
+
+    def joints_outside_limits(self, q: ArrayLike) -> list[str]:
+        """Names of the joints whose position limits ``q`` violates."""
+        lo, hi = self.position_limits
+        q = np.asarray(q, dtype=np.float64)
+        return [self.joint_names[i] for i in np.flatnonzero((q < lo) | (q > hi))]
+
+    def neutral(self) -> Vector:
+        """A reference configuration (zeros)."""
+        return np.zeros(self.nv)
+
+    # -- the terms of eq (1) ---------------------------------------------------------------
+    @abstractmethod
+    def mass_matrix(self, q: ArrayLike) -> Matrix:
+        """M(q), symmetric positive definite, shape (n, n)."""
+
+    @abstractmethod
+    def mass_matrix_derivatives(self, q: ArrayLike) -> np.ndarray:
+        """∂M/∂qᵢ stacked, shape (n, n, n); ``[i]`` is ∂M/∂qᵢ."""
+
+    @abstractmethod
+    def potential(self, q: ArrayLike) -> float:
+        """Potential energy V(q) in J."""
+
+    @abstractmethod
+    def potential_gradient(self, q: ArrayLike) -> Vector:
+        """∇V(q), shape (n,)."""
+
+    def input_matrix(self, q: ArrayLike) -> Matrix:
+        """G0(q), full rank, shape (n, n). Identity unless the model says otherwise."""
+        return np.eye(self.nv)
+
+    def damping_matrix(self, q: ArrayLike) -> Matrix:
+        """D0(q), symmetric positive semidefinite, shape (n, n). Zero by default."""
+        return np.zeros((self.nv, self.nv))
+
+    def terms(self, q: ArrayLike) -> ModelTerms:
+        """All model terms at ``q`` in one call (subclasses share work between them)."""
+        q = self.check_configuration(q)
+        return ModelTerms(
+            q=q,
+            M=self.mass_matrix(q),
+            dM=self.mass_matrix_derivatives(q),
+            grad_V=self.potential_gradient(q),
+            G0=self.input_matrix(q),
+            D0=self.damping_matrix(q),
+        )
+
+    # -- plant dynamics (used by the simulator, never by the controller) -------------------
+    def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
+        """Joint acceleration q̈ from M q̈ + C(q, v) v + ∇V = tau (no damping, no input map).
+
+        ``tau`` is the total generalised force in the model's coordinates; the simulator
+        adds G0 u, -D0 v and -δ itself. The generic form uses the Christoffel identity
+        C(q, v) v = Ṁ v - ½ [vᵀ ∂M/∂qᵢ v]ᵢ.
+        """
+        t = self.terms(q)
+        v = np.asarray(v, dtype=np.float64)
+        Mdot = np.tensordot(v, t.dM, axes=1)
+        quad = np.einsum("j,ijk,k->i", v, t.dM, v)
+        rhs = np.asarray(tau, dtype=np.float64) - Mdot @ v + 0.5 * quad - t.grad_V
+        return np.linalg.solve(t.M, rhs)
+
+    def coriolis_matrix(self, q: ArrayLike, v: ArrayLike) -> Matrix:
+        """Christoffel-symbol Coriolis matrix C(q, v) with Ṁ = C + Cᵀ, shape (n, n)."""
+        dM = self.mass_matrix_derivatives(q)
+        v = np.asarray(v, dtype=np.float64)
+        # C_ij = ½ Σ_k (∂M_ij/∂q_k + ∂M_ik/∂q_j - ∂M_jk/∂q_i) v_k
+        c = np.einsum("kij,k->ij", dM, v) + np.einsum("jik,k->ij", dM, v) - np.einsum("ijk,k->ij", dM, v)
+        return 0.5 * c
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(nv={self.nv}, joints={list(self.joint_names)})"

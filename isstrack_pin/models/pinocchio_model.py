@@ -1,0 +1,131 @@
+"""A :class:`RobotModel` backed by a Pinocchio model: CRBA, Coriolis matrix, gravity and ABA."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+
+from .._validation import Matrix, Vector
+from .base import ModelTerms, RobotModel
+
+__all__ = ["LoadInfo", "PinocchioModel"]
+
+
+@dataclass(frozen=True)
+class LoadInfo:
+    """How a model was built from its URDF (reported by ``isstrack inspect``).
+
+    Attributes:
+        source: the file path, robot name or ``"<xml string>"``.
+        urdf_path: the URDF file used, if any.
+        locked_joints: joints locked at zero and removed from q.
+        converted_joints: ``continuous`` joints rewritten as unbounded revolute joints.
+        urdf_xml: the (rewritten) URDF text Pinocchio parsed.
+        package_dirs: directories searched for ``package://`` mesh paths.
+    """
+
+    source: str
+    urdf_path: str | None
+    locked_joints: tuple[str, ...] = ()
+    converted_joints: tuple[str, ...] = ()
+    urdf_xml: str = field(default="", repr=False)
+    package_dirs: tuple[str, ...] = ()
+
+
+class PinocchioModel(RobotModel):
+    """A fixed-base robot with n one-DOF joints, its terms computed by Pinocchio.
+
+    M(q) comes from CRBA, ∂M/∂q_k = C(q, e_k) + C(q, e_k)ᵀ from Pinocchio's Coriolis
+    matrix (Ṁ = C + Cᵀ), ∇V from the generalised gravity and the plant's accelerations
+    from ABA. Damping D0 and input matrix G0 are constant matrices.
+
+    Build it with :func:`isstrack_pin.load_robot`.
+    """
+
+    def __init__(self, model: pin.Model, D0: Matrix, G0: Matrix, info: LoadInfo) -> None:
+        self.model = model
+        self.data = model.createData()
+        self.nv = int(model.nv)
+        self.joint_names = tuple(model.names[i] for i in range(1, model.njoints))
+        self.info = info
+        self._D0 = np.array(D0, dtype=np.float64)
+        self._G0 = np.array(G0, dtype=np.float64)
+        self._eye = np.eye(self.nv)
+
+    @property
+    def gravity(self) -> float:
+        """Magnitude of the gravitational acceleration in m/s²."""
+        return float(np.linalg.norm(self.model.gravity.linear))
+
+    @property
+    def position_limits(self) -> tuple[Vector, Vector]:
+        return self.model.lowerPositionLimit.copy(), self.model.upperPositionLimit.copy()
+
+    def mass_matrix(self, q: ArrayLike) -> Matrix:
+        q = self.check_configuration(q)
+        return pin.crba(self.model, self.data, q).copy()
+
+    def mass_matrix_derivatives(self, q: ArrayLike) -> np.ndarray:
+        q = self.check_configuration(q)
+        return self._dM(q)
+
+    def _dM(self, q: Vector) -> np.ndarray:
+        n = self.nv
+        dM = np.empty((n, n, n))
+        for k in range(n):
+            C = pin.computeCoriolisMatrix(self.model, self.data, q, self._eye[k])
+            np.add(C, C.T, out=dM[k])
+        return dM
+
+    def potential(self, q: ArrayLike) -> float:
+        q = self.check_configuration(q)
+        return float(pin.computePotentialEnergy(self.model, self.data, q))
+
+    def potential_gradient(self, q: ArrayLike) -> Vector:
+        q = self.check_configuration(q)
+        return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+
+    def input_matrix(self, q: ArrayLike) -> Matrix:
+        return self._G0.copy()
+
+    def damping_matrix(self, q: ArrayLike) -> Matrix:
+        return self._D0.copy()
+
+    def terms(self, q: ArrayLike) -> ModelTerms:
+        q = self.check_configuration(q)
+        M = pin.crba(self.model, self.data, q).copy()
+        grad_V = pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+        return ModelTerms(q=q, M=M, dM=self._dM(q), grad_V=grad_V, G0=self._G0, D0=self._D0)
+
+    def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
+        """Pinocchio's ABA (it applies gravity and Coriolis forces, not damping)."""
+        return pin.aba(
+            self.model,
+            self.data,
+            np.asarray(q, dtype=np.float64),
+            np.asarray(v, dtype=np.float64),
+            np.asarray(tau, dtype=np.float64),
+        ).copy()
+
+    def coriolis_matrix(self, q: ArrayLike, v: ArrayLike) -> Matrix:
+        q = self.check_configuration(q)
+        return pin.computeCoriolisMatrix(self.model, self.data, q, np.asarray(v, dtype=np.float64)).copy()
+
+    def frame_position(self, q: ArrayLike, frame: str) -> Vector:
+        """World position of a frame, shape (3,), in m."""
+        fid = self.model.getFrameId(frame)
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=np.float64))
+        return self.data.oMf[fid].translation.copy()
+
+    def end_effector_frame(self) -> str:
+        """Name of the last frame of the kinematic chain (the tool, by convention)."""
+        return self.model.frames[len(self.model.frames) - 1].name
+
+    def build_visual_model(self) -> pin.GeometryModel:
+        """The visual geometry (meshes resolved through ``package_dirs``) of the reduced model."""
+        from .loading import build_visual_model
+
+        return build_visual_model(self)

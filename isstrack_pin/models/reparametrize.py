@@ -1,0 +1,100 @@
+"""Linear changes of coordinates r = Pθ of a mechanical system (used for the paper's absolute angles)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._validation import Matrix, Vector, as_matrix
+from ..exceptions import ConfigurationError
+from .base import ModelTerms, RobotModel
+
+__all__ = ["ReparametrizedModel", "reparametrize"]
+
+
+class ReparametrizedModel(RobotModel):
+    """The system ``base`` (coordinates r) written in coordinates θ with r = Pθ.
+
+    M_θ = PᵀM_rP, ∇V_θ = Pᵀ∇V_r, G0_θ = PᵀG0_r, D0_θ = PᵀD0_rP and
+    ∂M_θ/∂θᵢ = Σⱼ Pⱼᵢ Pᵀ(∂M_r/∂rⱼ)P. Forces transform as τ_θ = Pᵀτ_r.
+    """
+
+    def __init__(self, base: RobotModel, P: ArrayLike, joint_names: tuple[str, ...] | None = None):
+        n = base.nv
+        P = as_matrix(P, n, "P", ConfigurationError)
+        if abs(np.linalg.det(P)) < 1e-12 * max(1.0, np.abs(P).max()) ** n:
+            raise ConfigurationError("P must be invertible to define a change of coordinates r = Pθ")
+        self.base = base
+        self.P = P
+        self.P_inv = np.linalg.inv(P)
+        self.nv = n
+        self.joint_names = tuple(joint_names) if joint_names else tuple(f"theta{i + 1}" for i in range(n))
+        if len(self.joint_names) != n:
+            raise ConfigurationError(f"joint_names must have {n} entries")
+
+    def to_base(self, theta: ArrayLike) -> Vector:
+        """r = Pθ: the base model's coordinates of a configuration θ (any leading shape)."""
+        return np.asarray(theta, dtype=np.float64) @ self.P.T
+
+    def from_base(self, r: ArrayLike) -> Vector:
+        """θ = P⁻¹r."""
+        return np.asarray(r, dtype=np.float64) @ self.P_inv.T
+
+    def _r(self, q: ArrayLike) -> Vector:
+        return self.P @ self.check_configuration(q)
+
+    def mass_matrix(self, q: ArrayLike) -> Matrix:
+        return self.P.T @ self.base.mass_matrix(self._r(q)) @ self.P
+
+    def mass_matrix_derivatives(self, q: ArrayLike) -> np.ndarray:
+        return self._transform_dM(self.base.mass_matrix_derivatives(self._r(q)))
+
+    def _transform_dM(self, dM_r: np.ndarray) -> np.ndarray:
+        P = self.P
+        congruent = np.einsum("ai,jab,bk->jik", P, dM_r, P)  # Pᵀ (∂M_r/∂r_j) P
+        return np.einsum("ji,jab->iab", P, congruent)  # chain rule ∂/∂θᵢ = Σ_j P_ji ∂/∂r_j
+
+    def joints_outside_limits(self, q: ArrayLike) -> list[str]:
+        """Limits are the base model's, checked at r = Pθ (they are not a box in θ)."""
+        return self.base.joints_outside_limits(self.to_base(q))
+
+    def potential(self, q: ArrayLike) -> float:
+        return self.base.potential(self._r(q))
+
+    def potential_gradient(self, q: ArrayLike) -> Vector:
+        return self.P.T @ self.base.potential_gradient(self._r(q))
+
+    def input_matrix(self, q: ArrayLike) -> Matrix:
+        return self.P.T @ self.base.input_matrix(self._r(q))
+
+    def damping_matrix(self, q: ArrayLike) -> Matrix:
+        return self.P.T @ self.base.damping_matrix(self._r(q)) @ self.P
+
+    def terms(self, q: ArrayLike) -> ModelTerms:
+        q = self.check_configuration(q)
+        t = self.base.terms(self.P @ q)
+        P = self.P
+        return ModelTerms(
+            q=q,
+            M=P.T @ t.M @ P,
+            dM=self._transform_dM(t.dM),
+            grad_V=P.T @ t.grad_V,
+            G0=P.T @ t.G0,
+            D0=P.T @ t.D0 @ P,
+        )
+
+    def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
+        """θ̈ = P⁻¹ r̈ with r̈ from the base model's forward dynamics at τ_r = P⁻ᵀτ_θ."""
+        r = self._r(q)
+        rdot = self.P @ np.asarray(v, dtype=np.float64)
+        tau_r = self.P_inv.T @ np.asarray(tau, dtype=np.float64)
+        return self.P_inv @ self.base.forward_dynamics(r, rdot, tau_r)
+
+
+def reparametrize(model: RobotModel, P: ArrayLike, joint_names: tuple[str, ...] | None = None) -> ReparametrizedModel:
+    """The same mechanical system in coordinates θ, where ``model``'s coordinates are r = Pθ.
+
+    For the paper's 2-link arm, ``reparametrize(load_robot("two_link_vertical", gravity=9.8),
+    [[1, 0], [-1, 1]])`` equals :class:`PaperArm` (eqs 51–53).
+    """
+    return ReparametrizedModel(model, P, joint_names)
