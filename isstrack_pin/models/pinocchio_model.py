@@ -8,7 +8,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .._validation import Matrix, Vector
+from .._validation import Matrix, Vector, as_vector
+from ..exceptions import ModelError
 from .base import ModelTerms, RobotModel
 
 __all__ = ["LoadInfo", "PinocchioModel"]
@@ -105,19 +106,32 @@ class PinocchioModel(RobotModel):
         return pin.aba(
             self.model,
             self.data,
+            self.check_configuration(q),
+            as_vector(v, self.nv, "v"),
+            as_vector(tau, self.nv, "tau"),
+        ).copy()
+
+    def inverse_dynamics(self, q: ArrayLike, v: ArrayLike, a: ArrayLike) -> Vector:
+        """Pinocchio's RNEA (gravity and Coriolis forces, no damping)."""
+        return pin.rnea(
+            self.model,
+            self.data,
             np.asarray(q, dtype=np.float64),
             np.asarray(v, dtype=np.float64),
-            np.asarray(tau, dtype=np.float64),
+            np.asarray(a, dtype=np.float64),
         ).copy()
 
     def coriolis_matrix(self, q: ArrayLike, v: ArrayLike) -> Matrix:
         q = self.check_configuration(q)
-        return pin.computeCoriolisMatrix(self.model, self.data, q, np.asarray(v, dtype=np.float64)).copy()
+        return pin.computeCoriolisMatrix(self.model, self.data, q, as_vector(v, self.nv, "v")).copy()
 
     def frame_position(self, q: ArrayLike, frame: str) -> Vector:
         """World position of a frame, shape (3,), in m."""
+        if not self.model.existFrame(frame):
+            names = [f.name for f in self.model.frames]
+            raise ModelError(f"no frame named {frame!r}. Frames are: {', '.join(names)}")
         fid = self.model.getFrameId(frame)
-        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=np.float64))
+        pin.framesForwardKinematics(self.model, self.data, self.check_configuration(q))
         return self.data.oMf[fid].translation.copy()
 
     def end_effector_frame(self) -> str:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import Matrix, Vector, as_matrix
+from .._validation import Matrix, Vector, as_matrix, as_vector
 from ..exceptions import ConfigurationError
 from .base import ModelTerms, RobotModel
 
@@ -86,9 +86,14 @@ class ReparametrizedModel(RobotModel):
     def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
         """θ̈ = P⁻¹ r̈ with r̈ from the base model's forward dynamics at τ_r = P⁻ᵀτ_θ."""
         r = self._r(q)
-        rdot = self.P @ np.asarray(v, dtype=np.float64)
-        tau_r = self.P_inv.T @ np.asarray(tau, dtype=np.float64)
+        rdot = self.P @ as_vector(v, self.nv, "v")
+        tau_r = self.P_inv.T @ as_vector(tau, self.nv, "tau")
         return self.P_inv @ self.base.forward_dynamics(r, rdot, tau_r)
+
+    def inverse_dynamics(self, q: ArrayLike, v: ArrayLike, a: ArrayLike) -> Vector:
+        """τ_θ = Pᵀ τ_r(Pθ, Pθ̇, Pθ̈)."""
+        P = self.P
+        return P.T @ self.base.inverse_dynamics(self._r(q), P @ np.asarray(v, float), P @ np.asarray(a, float))
 
 
 def reparametrize(model: RobotModel, P: ArrayLike, joint_names: tuple[str, ...] | None = None) -> ReparametrizedModel:

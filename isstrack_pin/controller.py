@@ -1,0 +1,188 @@
+"""The ISS tracking controller of section 4: feed-forward (29), KPES (32), interconnection (39).
+
+The controller's inputs are the time t and the measured configuration q; its internal state
+is the observer's (x_p, φ). It never receives the plant's velocity or momentum.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._validation import Matrix, Vector, as_positive, as_spd_gain, as_vector
+from .exceptions import ControllerError
+from .geometry import MomentumGeometry, momentum_geometry
+from .interface import PositionFeedbackController
+from .models.base import RobotModel
+from .observer import HybridMomentumObserver
+from .trajectories import Trajectory, as_trajectory
+
+__all__ = ["ControlOutput", "ISSTrackingController", "TrackingGains"]
+
+
+@dataclass(frozen=True)
+class TrackingGains:
+    """Gains of the KPES law (32) and the observer (19): α > 0, K_p, K_d > 0 (n, n), κ > 0."""
+
+    alpha: float
+    K_p: Matrix
+    K_d: Matrix
+    kappa: float
+
+    @classmethod
+    def create(cls, n: int, alpha: float, K_p: ArrayLike, K_d: ArrayLike, kappa: float) -> TrackingGains:
+        """Validate gains given as scalars, diagonals or symmetric positive-definite matrices."""
+        return cls(
+            alpha=as_positive(alpha, "alpha", ControllerError),
+            K_p=as_spd_gain(K_p, n, "K_p", ControllerError),
+            K_d=as_spd_gain(K_d, n, "K_d", ControllerError),
+            kappa=as_positive(kappa, "kappa", ControllerError),
+        )
+
+    def Q(self) -> Matrix:
+        """Q of eq (35), shape (2n, 2n): H̃_e = ½ [q_e; p_e]ᵀ Q [q_e; p_e]."""
+        n = self.K_p.shape[0]
+        a, Kp = self.alpha, self.K_p
+        return np.block([[Kp, a * Kp], [a * Kp, np.eye(n) + a * a * Kp]])
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """Everything the control law computes at one instant (shapes (n,) unless noted)."""
+
+    u: Vector  # applied input, (29) with v from (32)
+    u_o: Vector  # observer input −G⁻¹ỹ_e (39)
+    xp_dot: Vector  # observer flow (20)
+    p_hat: Vector  # momentum estimate (19)
+    p_d: Vector  # target momentum T⁻¹q̇_d (27)
+    q_e: Vector  # q − q_d (25)
+    p_e: Vector  # p̂ − p_d (28)
+    y_e: Vector  # passive output ỹ_e (33)
+    H_e: float  # H̃_e (33)
+    geometry: MomentumGeometry
+
+
+class ISSTrackingController(PositionFeedbackController):
+    """Position-only ISS tracking controller (Proposition 4) for a model and a reference.
+
+    Args:
+        model: the controller's model of the robot (may differ from the simulated plant).
+        trajectory: the reference q_d(t) (a :class:`Trajectory` or a callable of t).
+        alpha: α > 0 of the kinetic-potential energy shaping (32).
+        K_p, K_d: positive-definite gains (scalars, diagonals or matrices).
+        kappa: observer gain κ > 0 (19).
+    """
+
+    def __init__(
+        self,
+        model: RobotModel,
+        trajectory: Trajectory | Any,
+        *,
+        alpha: float = 0.1,
+        K_p: ArrayLike = 6.0,
+        K_d: ArrayLike = 10.0,
+        kappa: float = 1.0,
+    ) -> None:
+        self.model = model
+        self.nv = model.nv
+        self.n_states = model.nv
+        self.trajectory = as_trajectory(trajectory, model.nv)
+        self.gains = TrackingGains.create(model.nv, alpha, K_p, K_d, kappa)
+        self.observer = HybridMomentumObserver(self.gains.kappa)
+        self.phi = 0.0
+        self.x_p = np.zeros(self.nv)
+        self._cache_key: bytes | None = None
+        self._cache_geom: MomentumGeometry | None = None
+
+    # -- geometry, computed once per configuration ---------------------------------------
+    def geometry(self, q: Vector) -> MomentumGeometry:
+        """The momentum geometry at q, reused while q does not change."""
+        key = q.tobytes()
+        if key != self._cache_key:
+            self._cache_geom = momentum_geometry(self.model, q)
+            self._cache_key = key
+        assert self._cache_geom is not None
+        return self._cache_geom
+
+    # -- PositionFeedbackController -------------------------------------------------------
+    def reset(self, t0: float, q0: ArrayLike, *, p_hat0: ArrayLike | None = None, phi0: float | None = None) -> Vector:
+        """Initial observer state from p̂(0) (default 0): φ(0) the smallest multiple of κ in C
+        (or ``phi0``), x_p(0) = p̂(0) − φ(0)q(0)."""
+        q0 = self.model.check_configuration(q0, "q0")
+        p_hat0 = np.zeros(self.nv) if p_hat0 is None else as_vector(p_hat0, self.nv, "p_hat0")
+        if phi0 is None:
+            self.x_p, self.phi = self.observer.initial_state(self.geometry(q0), p_hat0, q0)
+        else:
+            self.phi = float(phi0)
+            if not np.isfinite(self.phi) or self.phi < 0:
+                raise ControllerError(f"phi0 must be finite and non-negative, got {phi0!r}")
+            self.x_p = p_hat0 - self.phi * q0
+        return self.x_p.copy()
+
+    def output(self, t: float, q: Vector, x_p: Vector) -> ControlOutput:
+        """The control law at (t, q) with observer state (x_p, self.phi)."""
+        g = self.geometry(q)
+        gains, phi = self.gains, self.phi
+        a, Kp, Kd = gains.alpha, gains.K_p, gains.K_d
+        qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)
+        T, T_inv, D = g.T, g.T_inv, g.D
+
+        p_hat = x_p + phi * q
+        p_d = T_inv @ qd_dot
+        q_e = q - qd
+        p_e = p_hat - p_d
+        dpd_dq = g.A(qd_dot)  # ∂p_d/∂q = A(q, q̇_d) (27), (15)
+        S_hat = g.S(p_hat)
+        SD = S_hat - D
+
+        z = Kp @ (q_e + a * p_e)  # ∇_{q_e} V_d (36)
+        v = a * (SD - Kd) @ z - T @ z - Kd @ p_e  # KPES (32)
+        # G(u + u_o): the bracket of the feed-forward law (29)
+        force = -SD @ p_d + T @ g.grad_V + dpd_dq @ (T @ p_hat) + T_inv @ qd_ddot + v
+        grad_p = p_e + a * z  # ∇_{p_e} H̃_e
+        y_e = -T @ (z + phi * grad_p - dpd_dq.T @ grad_p)  # (33)
+        G_inv = g.G_inv()
+        u_o = -G_inv @ y_e  # (39)
+        u = G_inv @ force - u_o  # (29)
+        xp_dot = self.observer.derivative(g, p_hat, phi, force)
+        H_e = 0.5 * float(p_e @ p_e) + 0.5 * float((q_e + a * p_e) @ Kp @ (q_e + a * p_e))
+        return ControlOutput(u, u_o, xp_dot, p_hat, p_d, q_e, p_e, y_e, H_e, g)
+
+    def evaluate(self, t: float, q: Vector, x_c: Vector) -> tuple[Vector, Vector]:
+        out = self.output(t, q, x_c)
+        return out.u, out.xp_dot
+
+    def flow_margin(self, t: float, q: Vector, x_c: Vector) -> float:
+        g = self.geometry(q)
+        return self.observer.flow_margin(g, x_c + self.phi * q, self.phi)
+
+    def jump(self, t: float, q: Vector, x_c: Vector) -> Vector:
+        """Jump (19) until the state is strictly inside C again (p̂ is unchanged)."""
+        g = self.geometry(q)
+        k = max(1, self.observer.jumps_to_flow_set(g, x_c + self.phi * q, self.phi))
+        self.phi += k * self.gains.kappa
+        return x_c - k * self.gains.kappa * q
+
+    def jump_count(self, t: float, q: Vector, x_c: Vector) -> int:
+        """How many single jumps :meth:`jump` would apply now."""
+        g = self.geometry(q)
+        return max(1, self.observer.jumps_to_flow_set(g, x_c + self.phi * q, self.phi))
+
+    @property
+    def is_hybrid(self) -> bool:
+        return True
+
+    def discrete_state(self) -> dict[str, Any]:
+        return {"phi": self.phi}
+
+    def set_discrete_state(self, state: dict[str, Any]) -> None:
+        self.phi = float(state["phi"])
+
+    # -- analysis helpers (storage functions need the true momentum, so they live outside) -
+    def velocity_estimate(self, q: Vector, x_p: Vector) -> Vector:
+        """q̇̂ = T(q)p̂ (the observer used as a velocity estimator)."""
+        g = self.geometry(q)
+        return self.observer.velocity_estimate(g, x_p + self.phi * q)
