@@ -21,6 +21,7 @@ __all__ = [
     "dissipation_rate",
     "dissipation_rate_along",
     "iss_bound",
+    "iss_bound_along",
     "nominal_input",
 ]
 
@@ -96,3 +97,17 @@ def nominal_input(model: RobotModel, trajectory: Trajectory, t: ArrayLike) -> np
         tau = model.inverse_dynamics(qd, qd_dot, qd_ddot) + model.damping_matrix(qd) @ qd_dot
         rows.append(np.linalg.solve(model.input_matrix(qd), tau))
     return np.array(rows)
+
+
+def iss_bound_along(result, model: RobotModel, gains: TrackingGains, gamma: float, stride: int = 5) -> tuple[Vector, float, float]:
+    """The bound (42) for a simulated run: (bound at result.t, worst rate, m̲).
+
+    The worst dissipation rate (34) and m̲ are taken over every ``stride``-th sample of
+    the run's configurations.
+    """
+    qs = result.q[::stride]
+    rates = dissipation_rate_along(model, qs, gains)
+    m_min = min(float(np.linalg.eigvalsh(model.mass_matrix(q))[0]) for q in qs)
+    rate = float(rates.min())
+    bound = iss_bound(result.t - result.t[0], float(result.W[0]), gains.kappa, rate, m_min, gamma)
+    return bound, rate, m_min

@@ -208,7 +208,7 @@ def simulate(
 def _progress(total: float):
     from tqdm import tqdm
 
-    return tqdm(total=total, unit="s", unit_scale=False, bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]")
+    return tqdm(total=total, unit="s", delay=1.0, bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]")
 
 
 def _record(controller, plant, seg_t, seg_y, seg_state, jump_times, n, meas) -> SimulationResult:

@@ -74,8 +74,10 @@ class RobotModel(ABC):
         return [self.joint_names[i] for i in np.flatnonzero((q < lo) | (q > hi))]
 
     def neutral(self) -> Vector:
-        """A reference configuration (zeros)."""
-        return np.zeros(self.nv)
+        """A reference configuration: the middle of finite joint limits, zero elsewhere."""
+        lo, hi = self.position_limits
+        finite = np.isfinite(lo) & np.isfinite(hi)
+        return np.where(finite, 0.5 * (np.where(finite, lo, 0.0) + np.where(finite, hi, 0.0)), 0.0)
 
     # -- the terms of eq (1) ---------------------------------------------------------------
     @abstractmethod

@@ -1,0 +1,344 @@
+"""Figures of a closed-loop run, of the tuning map (Figure 1) and of a κ study (Figures 5, 6).
+
+matplotlib is an optional dependency (``pip install isstrack_pin[plot]``); it is imported
+only when a function here is called. If ``matplotlib.pyplot`` has not been imported yet, the
+non-interactive ``Agg`` backend is selected, so nothing here ever needs a display; a backend
+the caller chose before (e.g. a notebook's inline backend) is left alone. Nothing calls
+``plt.show()``: keep the returned figure, or write it with :func:`save_figure`.
+
+Units assume revolute joints: q in rad, u in N·m, storage functions in J, and the
+transformed momentum p = T(q)p₀ (eq 10) in √J, since its kinetic energy is ½‖p‖².
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .exceptions import ConfigurationError, IsstrackError
+from .result import SimulationResult
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+__all__ = ["plot_dissipation_map", "plot_kappa_study", "plot_tracking", "save_figure"]
+
+_RATE_LABEL = r"$\lambda_{\min}(QR_{cl}Q)\,/\,\lambda_{\max}(Q)$"
+
+
+def _pyplot() -> Any:
+    """Import ``matplotlib.pyplot`` (on Agg unless pyplot is already loaded) or explain how."""
+    try:
+        import matplotlib
+    except ImportError as exc:
+        raise IsstrackError(
+            "plotting needs matplotlib, which is not installed: install isstrack_pin[plot] "
+            "(pip install 'isstrack_pin[plot]')"
+        ) from exc
+    if "matplotlib.pyplot" not in sys.modules:
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _joint_names(result: SimulationResult) -> tuple[str, ...]:
+    names = tuple(result.joint_names)
+    return names if len(names) == result.n else tuple(f"joint {i + 1}" for i in range(result.n))
+
+
+def _check_result(result: SimulationResult) -> None:
+    """Raise :class:`ConfigurationError` unless every sample array matches ``t``."""
+    if not isinstance(result, SimulationResult):
+        raise ConfigurationError(f"expected a SimulationResult, got {type(result).__name__}")
+    t = np.asarray(result.t)
+    if t.ndim != 1 or t.size == 0:
+        raise ConfigurationError(f"result.t must be a non-empty 1-D array, got shape {t.shape}")
+    n = np.shape(result.q)[1] if np.ndim(result.q) == 2 else -1
+    for name in ("q", "q_d", "p", "p_hat", "u", "u_d"):
+        if np.shape(getattr(result, name)) != (t.size, n):
+            raise ConfigurationError(f"result.{name} must have shape ({t.size}, n)")
+    for name in ("phi", "H_o", "H_e", "W"):
+        if np.shape(getattr(result, name)) != t.shape:
+            raise ConfigurationError(f"result.{name} must have shape ({t.size},)")
+
+
+def _iss_bound(result: SimulationResult) -> np.ndarray | None:
+    """``result.meta["iss_bound"]`` (the right side of eq 42 over t) if present."""
+    bound = result.meta.get("iss_bound")
+    if bound is None:
+        return None
+    arr = np.asarray(bound, dtype=float)
+    if arr.shape != np.shape(result.t):
+        raise ConfigurationError(
+            f'meta["iss_bound"] must have the shape of t {np.shape(result.t)}, got {arr.shape}'
+        )
+    return arr
+
+
+def plot_tracking(result: SimulationResult) -> Figure:
+    """A seven-panel summary of one run.
+
+    Panels: q and q_d per joint (solid/dashed, one colour per joint, keyed by a single
+    figure legend that holds for every per-joint panel); ‖q_e‖ (eq 25, log);
+    the momentum estimation error p̃ = p̂ − p (eq 21) per component; the storage functions
+    W = H_o + H̃_e (eqs 21, 33, 40, log; plus ``meta["iss_bound"]``, eq 42, dashed when
+    given); u per joint; u − u_d with u_d the nominal input (eq 57); and the observer gain
+    φ (eq 19) as a step plot with its jump instants marked. The title is
+    ``result.meta.get("title")``.
+    """
+    plt = _pyplot()
+    _check_result(result)
+    names = _joint_names(result)
+    n, t = result.n, result.t
+    colours = [f"C{i % 10}" for i in range(n)]
+    fig = plt.figure(figsize=(12, 11), layout="constrained")
+    grid = fig.add_gridspec(4, 2, height_ratios=[1, 1, 1, 0.7])
+    ax_q = fig.add_subplot(grid[0, 0])
+    axes = {
+        "q": ax_q,
+        "qe": fig.add_subplot(grid[0, 1], sharex=ax_q),
+        "p": fig.add_subplot(grid[1, 0], sharex=ax_q),
+        "W": fig.add_subplot(grid[1, 1], sharex=ax_q),
+        "u": fig.add_subplot(grid[2, 0], sharex=ax_q),
+        "du": fig.add_subplot(grid[2, 1], sharex=ax_q),
+        "phi": fig.add_subplot(grid[3, :], sharex=ax_q),
+    }
+
+    ax = axes["q"]
+    for i, name in enumerate(names):
+        ax.plot(t, result.q[:, i], color=colours[i], label=name)
+        ax.plot(t, result.q_d[:, i], color=colours[i], ls="--", label=f"{name} (q_d)")
+    from matplotlib.lines import Line2D
+
+    # One figure legend for the joint colours (shared by every per-joint panel) and styles.
+    style = [
+        Line2D([], [], color="k", label="q"),
+        Line2D([], [], color="k", ls="--", label="$q_d$"),
+    ]
+    handles = [*ax.get_lines()[::2], *style]
+    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 6))
+    ax.set(ylabel="q, $q_d$ [rad]", title="Configuration and reference")
+
+    ax = axes["qe"]
+    ax.plot(t, result.qe_norm, color="k", label=r"$\|q_e\|$")
+    ax.set_yscale("log")
+    ax.set(ylabel=r"$\|q - q_d\|$ [rad]", title="Tracking error (25)")
+    ax.legend(fontsize="small")
+
+    ax = axes["p"]
+    p_tilde = result.p_tilde
+    for i, name in enumerate(names):
+        ax.plot(t, p_tilde[:, i], color=colours[i], label=name)
+    ax.set(ylabel=r"$\hat p - p$ [$\sqrt{\mathrm{J}}$]", title="Momentum estimation error (21)")
+
+    ax = axes["W"]
+    ax.plot(t, result.W, color="k", lw=2, label="$W$")
+    ax.plot(t, result.H_o, color="C0", label="$H_o$")
+    ax.plot(t, result.H_e, color="C3", label=r"$\tilde H_e$")
+    bound = _iss_bound(result)
+    if bound is not None:
+        ax.plot(t, bound, color="k", ls="--", label="ISS bound (42)")
+    ax.set_yscale("log")
+    ax.set(ylabel="storage [J]", title="Storage functions (21), (33), (40)")
+    ax.legend(fontsize="small")
+
+    ax = axes["u"]
+    for i, name in enumerate(names):
+        ax.plot(t, result.u[:, i], color=colours[i], label=name)
+    ax.set(ylabel="u [N·m]", title="Applied input")
+
+    ax = axes["du"]
+    du = result.u - result.u_d
+    for i, name in enumerate(names):
+        ax.plot(t, du[:, i], color=colours[i], label=name)
+    ax.set(ylabel="$u - u_d$ [N·m]", title="Deviation from the nominal input (57)")
+
+    ax = axes["phi"]
+    ax.step(t, result.phi, where="post", color="k", label=r"$\phi$")
+    jumps = np.asarray(result.jump_times, dtype=float)
+    # φ just after each jump: the last sample at or before the jump instant.
+    idx = np.clip(np.searchsorted(t, jumps, side="right") - 1, 0, t.size - 1)
+    ax.plot(jumps, np.asarray(result.phi)[idx], "v", color="C3", label=f"jumps ({jumps.size})")
+    for tj in jumps:
+        ax.axvline(tj, color="C3", lw=0.5, alpha=0.4)
+    ax.set(xlabel="t [s]", ylabel=r"$\phi$", title="Observer gain (19)")
+    ax.legend(fontsize="small", loc="lower right")
+
+    for key in ("q", "qe", "p", "W", "u", "du"):
+        axes[key].tick_params(labelbottom=False)
+    for a in axes.values():
+        a.grid(True, which="major", alpha=0.3)
+    fig.suptitle(result.meta.get("title") or "Position-only ISS tracking")
+    return fig
+
+
+def _grid(x: ArrayLike, name: str) -> np.ndarray:
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim != 1 or arr.size < 2 or not np.all(np.isfinite(arr)):
+        raise ConfigurationError(f"{name} must be a finite 1-D grid of at least 2 points")
+    if not (np.all(np.diff(arr) > 0) or np.all(np.diff(arr) < 0)):
+        raise ConfigurationError(f"{name} must be strictly monotonic")
+    return arr
+
+
+def plot_dissipation_map(
+    alpha: ArrayLike,
+    K_p: ArrayLike,
+    rate: ArrayLike,
+    *,
+    K_d: float | None = None,
+    marker: Sequence[float] | None = None,
+    levels: int = 20,
+) -> Figure:
+    """Figure 1: filled contours of the dissipation rate over (α, K_p).
+
+    ``rate[i, j]`` is the rate at ``(alpha[j], K_p[i])``, so ``rate`` has shape
+    ``(len(K_p), len(alpha))`` (the ``meshgrid(alpha, K_p)`` convention), e.g.
+    λ_min(QR_clQ)/λ_max(Q) of eqs 34–35 or twice it as in φ (eq 43); non-finite entries
+    are left blank. The ``levels`` filled levels run from the rate's minimum to its
+    maximum. ``K_d`` only goes into the title. ``marker`` is ``(α, K_p)`` or
+    ``(α, K_p, value)``: the point is marked and annotated with ``value``, by default
+    the rate interpolated bilinearly from the grid (the point must lie on it).
+    """
+    plt = _pyplot()
+    a = _grid(alpha, "alpha")
+    k = _grid(K_p, "K_p")
+    z = np.asarray(rate, dtype=float)
+    if z.shape != (k.size, a.size):
+        raise ConfigurationError(
+            f"rate must have shape (len(K_p), len(alpha)) = {(k.size, a.size)}, got {z.shape}"
+        )
+    finite = np.isfinite(z)
+    if not finite.any():
+        raise ConfigurationError("rate has no finite entry")
+    if int(levels) < 2:
+        raise ConfigurationError(f"levels must be at least 2, got {levels}")
+    lo, hi = float(z[finite].min()), float(z[finite].max())
+    if hi <= lo:
+        pad = max(abs(lo), 1.0) * 1e-6
+        lo, hi = lo - pad, hi + pad
+    fig, ax = plt.subplots(figsize=(7, 5.5), layout="constrained")
+    zm = np.ma.masked_invalid(z)
+    filled = ax.contourf(a, k, zm, levels=np.linspace(lo, hi, int(levels)), cmap="viridis")
+    ax.contour(filled, colors="k", linewidths=0.4, alpha=0.5)
+    from matplotlib.ticker import MaxNLocator
+
+    fig.colorbar(filled, ax=ax, ticks=MaxNLocator(8), label=f"dissipation rate {_RATE_LABEL} [1/s]")
+    ax.set(xlabel=r"$\alpha$", ylabel=r"$K_p$")
+    title = "Minimum dissipation rate of the tracking error dynamics (34)"
+    ax.set_title(title + (f", $K_d$ = {K_d:g}" if K_d is not None else ""), fontsize="medium")
+
+    if marker is not None:
+        if len(marker) not in (2, 3):
+            raise ConfigurationError("marker must be (alpha, K_p) or (alpha, K_p, value)")
+        ma, mk = float(marker[0]), float(marker[1])
+        if len(marker) == 3:
+            value = float(marker[2])
+        else:
+            from scipy.interpolate import RegularGridInterpolator
+
+            try:
+                interp = RegularGridInterpolator((k, a), z)
+                value = float(interp([[mk, ma]])[0])
+            except ValueError as exc:
+                raise ConfigurationError(f"marker {(ma, mk)} lies outside the grid") from exc
+        ax.plot([ma], [mk], "o", color="w", mec="k", ms=8, label="marker")
+        ax.annotate(
+            f"{value:.4g}\n(α = {ma:g}, $K_p$ = {mk:g})",
+            xy=(ma, mk),
+            xytext=(12, 12),
+            textcoords="offset points",
+            color="k",
+            bbox={"boxstyle": "round", "fc": "w", "alpha": 0.85},
+            arrowprops={"arrowstyle": "->", "color": "k"},
+        )
+    return fig
+
+
+def plot_kappa_study(
+    results: Mapping[float, SimulationResult], *, title: str | None = None
+) -> Figure:
+    """Figures 5 and 6: the same scenario for several observer gains κ (eq 19).
+
+    Left column: q_j per κ against q_d,j (dashed black, from the smallest κ) for each joint
+    j, then the momentum estimation error p̃_j = p̂_j − p_j (eq 21) per κ for each joint.
+    Right column, full height: W(t) (eq 40) per κ on a log scale, labelled ``κ = …``, and
+    the ISS bound (eq 42) dashed in the same colour for results whose
+    ``meta["iss_bound"]`` holds it as an array over t. Results are drawn in increasing κ.
+    """
+    plt = _pyplot()
+    if not results:
+        raise ConfigurationError("plot_kappa_study needs at least one result")
+    items = sorted(((float(kappa), res) for kappa, res in results.items()), key=lambda kv: kv[0])
+    for _, res in items:
+        _check_result(res)
+    first = items[0][1]
+    n = first.n
+    if any(res.n != n for _, res in items):
+        raise ConfigurationError("all results of a κ study must have the same number of joints")
+    names = _joint_names(first)
+
+    fig = plt.figure(figsize=(12, max(6.0, 1.6 * 2 * n + 1.0)), layout="constrained")
+    grid = fig.add_gridspec(2 * n, 2, width_ratios=[1.2, 1])
+    ax_w = fig.add_subplot(grid[:, 1])
+    left: list[Axes] = []
+    for row in range(2 * n):
+        left.append(fig.add_subplot(grid[row, 0], sharex=left[0] if left else None))
+    ax_w.sharex(left[0])
+
+    for j, name in enumerate(names):
+        ax = left[j]
+        ax.plot(first.t, first.q_d[:, j], color="k", ls="--", label="$q_d$")
+        for c, (kappa, res) in enumerate(items):
+            ax.plot(res.t, res.q[:, j], color=f"C{c % 10}", label=f"κ = {kappa:g}")
+        ax.set_ylabel(f"q [rad]\n{name}")
+        ax = left[n + j]
+        for c, (kappa, res) in enumerate(items):
+            ax.plot(res.t, res.p_tilde[:, j], color=f"C{c % 10}", label=f"κ = {kappa:g}")
+        ax.set_ylabel(f"$\\hat p - p$ [$\\sqrt{{\\mathrm{{J}}}}$]\n{name}")
+    left[0].set_title("Tracking: q per κ against $q_d$")
+    left[n].set_title("Momentum estimation error (21)")
+    for ax in left:
+        ax.grid(True, alpha=0.3)
+    left[0].legend(fontsize="small", ncol=min(4, len(items) + 1))
+    for ax in left[:-1]:
+        ax.tick_params(labelbottom=False)
+    left[-1].set_xlabel("t [s]")
+
+    for c, (kappa, res) in enumerate(items):
+        ax_w.plot(res.t, res.W, color=f"C{c % 10}", label=f"κ = {kappa:g}")
+        bound = _iss_bound(res)
+        if bound is not None:
+            ax_w.plot(res.t, bound, color=f"C{c % 10}", ls="--", label=f"ISS bound κ = {kappa:g}")
+    ax_w.set_yscale("log")
+    ax_w.set(xlabel="t [s]", ylabel="W [J]", title="Lyapunov / ISS storage function W (40)")
+    ax_w.grid(True, which="both", alpha=0.3)
+    ax_w.legend(fontsize="small")
+    kappas = ", ".join(f"{kappa:g}" for kappa, _ in items)
+    fig.suptitle(title if title is not None else f"Observer gain study, κ ∈ {{{kappas}}}")
+    return fig
+
+
+def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = 120) -> Path:
+    """Write ``fig`` to ``path`` (format from the suffix, e.g. ``.png``, ``.pdf``) and close it.
+
+    The figure is closed even if writing fails; an unwritable path raises
+    :class:`IsstrackError`. Returns the path written.
+    """
+    plt = _pyplot()
+    out = Path(path)
+    try:
+        fig.savefig(out, dpi=dpi)
+    except OSError as exc:
+        raise IsstrackError(f"cannot write figure to {out}: {exc}") from exc
+    finally:
+        plt.close(fig)
+    return out
