@@ -58,6 +58,7 @@ class ControlOutput:
     xp_dot: Vector  # observer flow (20)
     p_hat: Vector  # momentum estimate (19)
     p_d: Vector  # target momentum T⁻¹q̇_d (27)
+    q_d: Vector  # reference q_d(t) (7)
     q_e: Vector  # q − q_d (25)
     p_e: Vector  # p̂ − p_d (28)
     y_e: Vector  # passive output ỹ_e (33)
@@ -149,7 +150,7 @@ class ISSTrackingController(PositionFeedbackController):
         u = G_inv @ force - u_o  # (29)
         xp_dot = self.observer.derivative(g, p_hat, phi, force)
         H_e = 0.5 * float(p_e @ p_e) + 0.5 * float((q_e + a * p_e) @ Kp @ (q_e + a * p_e))
-        return ControlOutput(u, u_o, xp_dot, p_hat, p_d, q_e, p_e, y_e, H_e, g)
+        return ControlOutput(u, u_o, xp_dot, p_hat, p_d, qd, q_e, p_e, y_e, H_e, g)
 
     def evaluate(self, t: float, q: Vector, x_c: Vector) -> tuple[Vector, Vector]:
         out = self.output(t, q, x_c)
@@ -174,6 +175,10 @@ class ISSTrackingController(PositionFeedbackController):
     @property
     def is_hybrid(self) -> bool:
         return True
+
+    def diagnostics(self, t: float, q: Vector, x_c: Vector) -> dict[str, Any]:
+        out = self.output(t, q, x_c)
+        return {"u": out.u, "p_hat": out.p_hat, "u_o": out.u_o, "H_e": out.H_e, "q_d": out.q_d}
 
     def discrete_state(self) -> dict[str, Any]:
         return {"phi": self.phi}

@@ -47,6 +47,11 @@ class PositionFeedbackController(ABC):
         """Whether :meth:`flow_margin` can become negative (the simulator then tracks events)."""
         return False
 
+    def diagnostics(self, t: float, q: Vector, x_c: Vector) -> dict[str, Any]:
+        """Internal signals for logging: any of ``p_hat`` (momentum estimate), ``u_o``,
+        ``H_e`` (tracking storage) and ``q_d``. Empty by default."""
+        return {}
+
     def discrete_state(self) -> dict[str, Any]:
         """The discrete part of the state (for logging), e.g. ``{"phi": φ}``."""
         return {}

@@ -23,7 +23,6 @@ from scipy.interpolate import CubicSpline
 
 from ._validation import Vector, as_positive, as_vector
 from .analysis import nominal_input
-from .controller import ISSTrackingController
 from .exceptions import ConfigurationError, SimulationError, TooManyJumpsError
 from .geometry import momentum_geometry
 from .interface import PositionFeedbackController
@@ -212,41 +211,34 @@ def _progress(total: float):
 
 
 def _record(controller, plant, seg_t, seg_y, seg_state, jump_times, n, meas) -> SimulationResult:
-    """Evaluate the controller and the storage functions at every output sample."""
+    """Evaluate the controller's outputs and the storage functions at every output sample."""
     saved = controller.discrete_state()
-    rows: dict[str, list] = {k: [] for k in ("t", "q", "qdot", "p", "p_hat", "phi", "u", "u_o", "q_d", "H_o", "H_e")}
     cmodel = getattr(controller, "model", plant)
+    traj = getattr(controller, "trajectory", None)
+    nan_vec = np.full(n, np.nan)
+    rows: dict[str, list] = {k: [] for k in ("t", "q", "qdot", "p", "p_hat", "phi", "u", "u_o", "q_d", "H_e")}
     for ts, ys, state in zip(seg_t, seg_y, seg_state, strict=True):
         controller.set_discrete_state(state)
         for t, y in zip(ts, ys, strict=True):
             q, v, x_c = y[:n], y[n : 2 * n], y[2 * n :]
             q_m = q + meas(t)
-            g = momentum_geometry(cmodel, q)
-            p = g.T_inv @ v  # p = T(q)p0 = T⁻¹(q)q̇ in the controller model's coordinates (10)
+            diag = controller.diagnostics(t, q_m, x_c)
+            u = diag["u"] if "u" in diag else controller.evaluate(t, q_m, x_c)[0]
             rows["t"].append(t)
             rows["q"].append(q)
             rows["qdot"].append(v)
-            rows["p"].append(p)
-            if isinstance(controller, ISSTrackingController):
-                out = controller.output(t, q_m, x_c)
-                rows["p_hat"].append(out.p_hat)
-                rows["u"].append(out.u)
-                rows["u_o"].append(out.u_o)
-                rows["H_e"].append(out.H_e)
-                rows["H_o"].append(0.5 * float((out.p_hat - p) @ (out.p_hat - p)))
-                rows["phi"].append(controller.phi)
-            else:
-                u, _ = controller.evaluate(t, q_m, x_c)
-                rows["u"].append(u)
-                rows["u_o"].append(np.zeros(n))
-                rows["p_hat"].append(np.full(n, np.nan))
-                rows["H_e"].append(np.nan)
-                rows["H_o"].append(np.nan)
-                rows["phi"].append(np.nan)
-            rows["q_d"].append(controller.trajectory.evaluate(t)[0] if hasattr(controller, "trajectory") else np.full(n, np.nan))
+            # p = T(q)p0 = T⁻¹(q)q̇ (10), in the controller model's coordinates
+            rows["p"].append(momentum_geometry(cmodel, q).T_inv @ v)
+            rows["u"].append(u)
+            rows["p_hat"].append(diag.get("p_hat", nan_vec))
+            rows["u_o"].append(diag.get("u_o", np.zeros(n)))
+            rows["H_e"].append(diag.get("H_e", np.nan))
+            rows["q_d"].append(diag.get("q_d", traj.evaluate(t)[0] if traj is not None else nan_vec))
+            rows["phi"].append(state.get("phi", np.nan))
     controller.set_discrete_state(saved)
     arr = {k: np.array(v, dtype=np.float64) for k, v in rows.items()}
-    traj = getattr(controller, "trajectory", None)
+    p_tilde = arr["p_hat"] - arr["p"]
+    H_o = 0.5 * np.einsum("ij,ij->i", p_tilde, p_tilde)  # (21)
     u_d = nominal_input(cmodel, traj, arr["t"]) if traj is not None else np.full_like(arr["q"], np.nan)
     return SimulationResult(
         t=arr["t"],
@@ -256,9 +248,9 @@ def _record(controller, plant, seg_t, seg_y, seg_state, jump_times, n, meas) -> 
         p_hat=arr["p_hat"],
         phi=arr["phi"],
         u=arr["u"],
-        H_o=arr["H_o"],
+        H_o=H_o,
         H_e=arr["H_e"],
-        W=arr["H_o"] + arr["H_e"],
+        W=H_o + arr["H_e"],  # (40)
         qdot=arr["qdot"],
         u_o=arr["u_o"],
         u_d=u_d,
