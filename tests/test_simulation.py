@@ -161,7 +161,10 @@ def test_measurement_noise_reaches_the_controller_only():
     for t, q in zip(res.t, res.q, strict=True):
         np.testing.assert_allclose(seen[t] - q, noise(t), atol=1e-15)
     assert 1e-4 < np.abs(np.array([noise(t) for t in res.t])).max() < 6e-3
-    assert res.qe_norm[-1] < 0.05
+    clean, _ = paper_run("paper_arm", 5.0)
+    i = int(np.flatnonzero(clean.t == 2.0)[0])
+    assert abs(res.qe_norm[-1] - clean.qe_norm[i]) < 1e-2  # mm-level noise, mrad-level effect
+    assert abs(res.qe_norm[-1] - clean.qe_norm[i]) > 0
 
 
 def test_csv_round_trip(tmp_path):
