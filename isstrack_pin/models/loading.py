@@ -30,7 +30,9 @@ _SUPPORTED = {"revolute", "continuous", "prismatic", "fixed"}
 
 def _resolve(source: str | os.PathLike) -> tuple[str, str | None, list[str], str]:
     """(xml text, file path or None, package dirs, robot name or '')."""
-    if isinstance(source, os.PathLike) or (isinstance(source, str) and "<robot" not in source):
+    if isinstance(source, os.PathLike) or (
+        isinstance(source, str) and "<robot" not in source and not source.lstrip().startswith("<")
+    ):
         text = os.fspath(source)
         path = Path(text).expanduser()
         looks_like_path = path.suffix.lower() in {".urdf", ".xml"} or os.sep in text or path.exists()

@@ -1,0 +1,60 @@
+"""Shared fixtures: a session-wide cache of loaded robots and seeded random configurations."""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+
+from isstrack_pin import PAPER_P, PaperArm, RobotModel, load_robot, reparametrize
+
+PAPER_G = 9.8  # m/s², Table 2
+
+_ROBOTS: dict[str, RobotModel] = {}
+
+
+def cached_model(name: str) -> RobotModel:
+    """A model loaded once per session. ``"paper_arm"`` is :class:`PaperArm`, ``"urdf_arm"``
+    the packaged 2-link URDF in the paper's absolute angles (gravity 9.8); anything else is
+    ``load_robot(name)`` with its defaults. Tests must not mutate the returned models."""
+    if name not in _ROBOTS:
+        if name == "paper_arm":
+            _ROBOTS[name] = PaperArm()
+        elif name == "urdf_arm":
+            _ROBOTS[name] = reparametrize(load_robot("two_link_vertical", gravity=PAPER_G), PAPER_P)
+        else:
+            _ROBOTS[name] = load_robot(name)
+    return _ROBOTS[name]
+
+
+@pytest.fixture(scope="session")
+def get_model() -> Callable[[str], RobotModel]:
+    """``get_model(name)`` returns a cached model (see :func:`cached_model`)."""
+    return cached_model
+
+
+def rng_for(name: str, salt: int = 0) -> np.random.Generator:
+    """A generator seeded deterministically from a name (independent of test order)."""
+    return np.random.default_rng([20240611, zlib.crc32(name.encode()), salt])
+
+
+def random_configurations(model: RobotModel, rng: np.random.Generator, k: int = 3) -> list:
+    """``k`` configurations drawn inside the model's position limits where those are a
+    usable interval, and in [-π, π] for unbounded (or degenerate) joints."""
+    lo, hi = model.position_limits
+    usable = np.isfinite(lo) & np.isfinite(hi) & (hi - lo > 0.1)
+    lo = np.where(usable, lo, -np.pi)
+    hi = np.where(usable, hi, np.pi)
+    return [rng.uniform(lo, hi) for _ in range(k)]
+
+
+@pytest.fixture(scope="session")
+def sample_q() -> Callable[..., list]:
+    """``sample_q(model, name, k=3, salt=0)``: seeded random configurations of ``model``."""
+
+    def sample(model: RobotModel, name: str, k: int = 3, salt: int = 0) -> list:
+        return random_configurations(model, rng_for(name, salt), k)
+
+    return sample
