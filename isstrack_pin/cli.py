@@ -201,6 +201,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         robot=model.info.source,
         robot_source=args.robot,
         locked_joints=list(model.info.locked_joints),
+        gravity=model.gravity,
         gains={"alpha": args.alpha, "K_p": args.kp, "K_d": args.kd, "kappa": args.kappa},
         disturbance=_vector(args.disturbance, n, "disturbance").tolist(),
     )
@@ -269,8 +270,8 @@ def cmd_inspect(args: argparse.Namespace) -> int:
             {
                 "name": name,
                 "type": pm.joints[jid].shortname().replace("JointModel", ""),
-                "lower": float(lo[i]),
-                "upper": float(hi[i]),
+                "lower": float(lo[i]) if np.isfinite(lo[i]) else None,  # None: unbounded (strict JSON)
+                "upper": float(hi[i]) if np.isfinite(hi[i]) else None,
                 "damping": float(model.damping_matrix(np.zeros(model.nv))[i, i]),
                 "child_mass": float(pm.inertias[jid].mass),
             }
@@ -292,7 +293,9 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     print(f"  locked: {', '.join(info['locked_joints']) or 'none'}; continuous → revolute: {', '.join(info['continuous_joints_converted']) or 'none'}")
     print(f"  {'joint':28s} {'type':10s} {'lower':>9s} {'upper':>9s} {'damping':>8s} {'mass':>8s}")
     for j in joints:
-        print(f"  {j['name']:28s} {j['type']:10s} {j['lower']:9.3f} {j['upper']:9.3f} {j['damping']:8.3g} {j['child_mass']:8.3f}")
+        lower = "-inf" if j["lower"] is None else f"{j['lower']:.3f}"
+        upper = "inf" if j["upper"] is None else f"{j['upper']:.3f}"
+        print(f"  {j['name']:28s} {j['type']:10s} {lower:>9s} {upper:>9s} {j['damping']:8.3g} {j['child_mass']:8.3f}")
     e = info["mass_matrix_eigenvalues"]
     print(f"  M(q) eigenvalues over {e['samples']} random q: m̲ ≈ {e['min']:.4g}, m̄ ≈ {e['max']:.4g} (eq 2)")
     return 0

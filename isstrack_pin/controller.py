@@ -148,7 +148,7 @@ class ISSTrackingController(PositionFeedbackController):
         G_inv = g.G_inv()
         u_o = -G_inv @ y_e  # (39)
         u = G_inv @ force - u_o  # (29)
-        xp_dot = self.observer.derivative(g, p_hat, phi, force)
+        xp_dot = self.observer.derivative(g, p_hat, phi, force, S_hat)
         H_e = 0.5 * float(p_e @ p_e) + 0.5 * float((q_e + a * p_e) @ Kp @ (q_e + a * p_e))
         return ControlOutput(u, u_o, xp_dot, p_hat, p_d, qd, q_e, p_e, y_e, H_e, g)
 

@@ -54,16 +54,18 @@ class MomentumGeometry:
         return self.terms.grad_V
 
     def G_inv(self) -> Matrix:
-        """G⁻¹ = G0⁻¹ T⁻¹."""
-        return np.linalg.solve(self.terms.G0, self.T_inv)
+        """G⁻¹ = G0⁻¹ T⁻¹, shape (n, n)."""
+        return self.terms.G0_inv @ self.T_inv
 
     def N(self, w: ArrayLike) -> Matrix:
         """Σᵢ wᵢ ∂T⁻¹/∂qᵢ, symmetric, shape (n, n)."""
-        return np.tensordot(np.asarray(w, dtype=np.float64), self.dT_inv, axes=1)
+        n = self.T.shape[0]
+        return (np.asarray(w, dtype=np.float64) @ self.dT_inv.reshape(n, n * n)).reshape(n, n)
 
     def A(self, p: ArrayLike) -> Matrix:
         """A(q, p) of eq (15): column i is (∂T⁻¹/∂qᵢ) p, shape (n, n)."""
-        return (self.dT_inv @ np.asarray(p, dtype=np.float64)).T
+        n = self.T.shape[0]
+        return (self.dT_inv.reshape(n * n, n) @ np.asarray(p, dtype=np.float64)).reshape(n, n).T
 
     def S(self, p: ArrayLike) -> Matrix:
         """S(q, p) = T [Aᵀ - A] T of eq (16), skew-symmetric and linear in p, shape (n, n)."""

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import Vector, as_positive
+from ._validation import Matrix, Vector, as_positive
 from .exceptions import ControllerError
 from .geometry import MomentumGeometry
 
@@ -41,13 +41,16 @@ class HybridMomentumObserver:
         damping = phi * geom.T - 0.5 * (Sb + Sb.T)
         return float(np.linalg.eigvalsh(damping)[0]) - self.kappa
 
-    def derivative(self, geom: MomentumGeometry, p_hat: Vector, phi: float, force: Vector) -> Vector:
+    def derivative(
+        self, geom: MomentumGeometry, p_hat: Vector, phi: float, force: Vector, S_hat: Matrix | None = None
+    ) -> Vector:
         """ẋ_p = [S(q, p̂) − D − φT] p̂ − T∇V + G(u + u_o) of eq (20).
 
-        ``force`` is G(q)(u + u_o), shape (n,), passed in so a controller that already has
-        it does not compute it twice.
+        ``force`` is G(q)(u + u_o), shape (n,); ``S_hat`` is S(q, p̂) if the caller already
+        has it (both are passed in so that nothing is computed twice).
         """
-        return (geom.S(p_hat) - geom.D - phi * geom.T) @ p_hat - geom.T @ geom.grad_V + force
+        S_hat = geom.S(p_hat) if S_hat is None else S_hat
+        return (S_hat - geom.D - phi * geom.T) @ p_hat - geom.T @ geom.grad_V + force
 
     def jump(self, x_p: Vector, phi: float, q: Vector) -> tuple[Vector, float]:
         """One jump (19): (x_p − κq, φ + κ)."""

@@ -14,7 +14,7 @@ from ._validation import as_vector
 from .analysis import dissipation_map, dissipation_rate, iss_bound_along
 from .controller import ISSTrackingController, TrackingGains
 from .exceptions import ConfigurationError
-from .models import PAPER_P, PaperArm, RobotModel, load_robot, reparametrize
+from .models import PAPER_P, PaperArm, PinocchioModel, ReparametrizedModel, RobotModel, load_robot, reparametrize
 from .result import SimulationResult
 from .simulation import simulate
 from .trajectories import PaperTrajectory
@@ -90,7 +90,7 @@ def run_paper(
     title = f"2-link arm, κ = {kappa:g}, δ = {delta.tolist()}"
     result.meta.update(
         title=title,
-        robot="two_link_vertical (absolute angles)" if model == "urdf" else str(model),
+        robot=_describe(robot),
         gains={"alpha": ctrl.gains.alpha, "K_p": g["K_p"], "K_d": g["K_d"], "kappa": ctrl.gains.kappa},
         disturbance=delta.tolist(),
         worst_dissipation_rate=rate,
@@ -98,6 +98,16 @@ def run_paper(
         iss_bound=bound,
     )
     return result
+
+
+def _describe(model: RobotModel) -> str:
+    if isinstance(model, ReparametrizedModel) and isinstance(model.base, PinocchioModel):
+        return f"{model.base.info.source} in absolute link angles (r = Pθ)"
+    if isinstance(model, PinocchioModel):
+        return model.info.source
+    if isinstance(model, PaperArm):
+        return "PaperArm (closed form, eqs 51-53)"
+    return repr(model)
 
 
 def figure1_data(n_alpha: int = 60, n_kp: int = 60) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -134,7 +144,25 @@ def summarize(result: SimulationResult) -> dict[str, Any]:
         "wall_time_s": meta.get("wall_time"),
         "rtol": meta.get("rtol"),
         "t_span": meta.get("t_span"),
+        # what `isstrack view` needs to rebuild the model
+        "robot_source": meta.get("robot_source"),
+        "locked_joints": meta.get("locked_joints"),
+        "gravity": meta.get("gravity"),
+        "reparametrize": meta.get("reparametrize"),
     }
+
+
+def _json_safe(obj: Any) -> Any:
+    """Strict JSON: non-finite floats become null, numpy scalars and arrays plain Python."""
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple, np.ndarray)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
 
 
 def write_outputs(result: SimulationResult, out_dir: str | os.PathLike) -> dict[str, Path]:
@@ -143,5 +171,5 @@ def write_outputs(result: SimulationResult, out_dir: str | os.PathLike) -> dict[
     out.mkdir(parents=True, exist_ok=True)
     csv_path = result.to_csv(out / "trajectory.csv")
     json_path = out / "summary.json"
-    json_path.write_text(json.dumps(summarize(result), indent=2) + "\n")
+    json_path.write_text(json.dumps(_json_safe(summarize(result)), indent=2, allow_nan=False) + "\n")
     return {"csv": csv_path, "summary": json_path}

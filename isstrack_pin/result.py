@@ -86,13 +86,14 @@ class SimulationResult:
         cols += [("H_o", self.H_o), ("H_e", self.H_e), ("W", self.W), ("qe_norm", self.qe_norm)]
         for attr in ("qdot", "u_o", "u_d"):
             vec(attr)
-        jump_rows = np.isin(self.t, self.jump_times).astype(float)
-        cols.append(("jump", jump_rows))
+        # number of observer jumps at each sample's instant (k > 1 when several happen at once)
+        jumps = np.array([np.count_nonzero(self.jump_times == t) for t in self.t], dtype=float)
+        cols.append(("jump", jumps))
         return cols
 
     def to_csv(self, path: str | os.PathLike) -> Path:
         """Write the samples as CSV (columns t, q_i, qd_i, p_i, p_hat_i, phi, u_i, H_o, H_e, W,
-        qe_norm, then qdot_i, u_o_i, u_d_i and a 0/1 ``jump`` flag)."""
+        qe_norm, then qdot_i, u_o_i, u_d_i and ``jump``, the number of jumps at that instant)."""
         path = Path(path)
         cols = self._columns()
         data = np.column_stack([c for _, c in cols])
@@ -122,7 +123,7 @@ class SimulationResult:
                 return body[:, [index[f"{_CSV_PREFIX[attr]}_{i + 1}"] for i in range(n)]]
 
             t = body[:, index["t"]]
-            jump = body[:, index["jump"]] > 0.5
+            counts = np.rint(body[:, index["jump"]]).astype(int)
             return cls(
                 t=t,
                 **{attr: vec(attr) for attr in _VECTORS},
@@ -130,7 +131,7 @@ class SimulationResult:
                 H_o=body[:, index["H_o"]],
                 H_e=body[:, index["H_e"]],
                 W=body[:, index["W"]],
-                jump_times=t[jump],
+                jump_times=np.repeat(t, np.maximum(counts, 0)),
                 meta=dict(meta or {}),
             )
         except KeyError as exc:

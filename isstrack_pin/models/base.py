@@ -33,6 +33,7 @@ class ModelTerms:
         grad_V: potential gradient ∇V(q), shape (n,).
         G0: input matrix G0(q), shape (n, n).
         D0: damping matrix D0(q), shape (n, n), symmetric positive semidefinite.
+        G0_inv: G0(q)⁻¹, shape (n, n) (computed from G0 when not given).
     """
 
     q: Vector
@@ -41,6 +42,11 @@ class ModelTerms:
     grad_V: Vector
     G0: Matrix
     D0: Matrix
+    G0_inv: Matrix | None = None
+
+    def __post_init__(self) -> None:
+        if self.G0_inv is None:
+            object.__setattr__(self, "G0_inv", np.linalg.inv(self.G0))
 
 
 class RobotModel(ABC):

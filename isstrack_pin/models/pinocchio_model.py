@@ -54,6 +54,10 @@ class PinocchioModel(RobotModel):
         self.info = info
         self._D0 = np.array(D0, dtype=np.float64)
         self._G0 = np.array(G0, dtype=np.float64)
+        self._G0_inv = np.linalg.inv(self._G0)
+        self._G0.flags.writeable = False
+        self._G0_inv.flags.writeable = False
+        self._D0.flags.writeable = False
         self._eye = np.eye(self.nv)
 
     @property
@@ -99,7 +103,7 @@ class PinocchioModel(RobotModel):
         q = self.check_configuration(q)
         M = pin.crba(self.model, self.data, q).copy()
         grad_V = pin.computeGeneralizedGravity(self.model, self.data, q).copy()
-        return ModelTerms(q=q, M=M, dM=self._dM(q), grad_V=grad_V, G0=self._G0, D0=self._D0)
+        return ModelTerms(q=q, M=M, dM=self._dM(q), grad_V=grad_V, G0=self._G0, D0=self._D0, G0_inv=self._G0_inv)
 
     def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
         """Pinocchio's ABA (it applies gravity and Coriolis forces, not damping)."""

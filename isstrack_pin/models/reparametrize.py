@@ -81,6 +81,7 @@ class ReparametrizedModel(RobotModel):
             grad_V=P.T @ t.grad_V,
             G0=P.T @ t.G0,
             D0=P.T @ t.D0 @ P,
+            G0_inv=t.G0_inv @ self.P_inv.T,
         )
 
     def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
