@@ -64,7 +64,9 @@ def main() -> None:
         "pinocchio calls (crba + gravity + n coriolis)": median_us(pinocchio_only, args.repeat),
         "model terms (RobotModel.terms)": median_us(lambda: robot.terms(q), args.repeat),
         "terms + momentum geometry": median_us(lambda: momentum_geometry(robot, q), args.repeat),
-        "full step (geometry, flow check, control law, observer)": median_us(full_step, args.repeat),
+        "full step (geometry, flow check, control law, observer)": median_us(
+            full_step, args.repeat
+        ),
     }
     base = rows["pinocchio calls (crba + gravity + n coriolis)"]
     print(f"{args.robot}: n = {n}, median over {args.repeat} calls")

@@ -58,4 +58,5 @@ __all__ = [
     "known_robots",
     "load_robot",
     "momentum_geometry",
+    "reparametrize",
 ]

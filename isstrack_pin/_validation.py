@@ -11,7 +11,9 @@ Vector = NDArray[np.float64]
 Matrix = NDArray[np.float64]
 
 
-def as_vector(x: ArrayLike, n: int, name: str = "q", error: type[Exception] = ConfigurationError) -> Vector:
+def as_vector(
+    x: ArrayLike, n: int, name: str = "q", error: type[Exception] = ConfigurationError
+) -> Vector:
     """Return ``x`` as a finite float64 vector of length ``n`` or raise ``error``."""
     try:
         arr = np.asarray(x, dtype=np.float64)
@@ -26,7 +28,9 @@ def as_vector(x: ArrayLike, n: int, name: str = "q", error: type[Exception] = Co
     return arr
 
 
-def as_matrix(a: ArrayLike, n: int, name: str, error: type[Exception] = ConfigurationError) -> Matrix:
+def as_matrix(
+    a: ArrayLike, n: int, name: str, error: type[Exception] = ConfigurationError
+) -> Matrix:
     """Return ``a`` as a finite float64 (n, n) matrix or raise ``error``."""
     try:
         arr = np.asarray(a, dtype=np.float64)
@@ -40,7 +44,11 @@ def as_matrix(a: ArrayLike, n: int, name: str, error: type[Exception] = Configur
 
 
 def as_spd_gain(
-    k: ArrayLike, n: int, name: str, error: type[Exception] = ConfigurationError, allow_zero: bool = False
+    k: ArrayLike,
+    n: int,
+    name: str,
+    error: type[Exception] = ConfigurationError,
+    allow_zero: bool = False,
 ) -> Matrix:
     """A gain given as a scalar, a vector of diagonal entries or a symmetric matrix.
 

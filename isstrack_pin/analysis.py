@@ -45,7 +45,9 @@ def dissipation_rate(T: ArrayLike, D: ArrayLike | None, gains: TrackingGains) ->
     return 2.0 * lam_min / lam_max
 
 
-def dissipation_rate_along(model: RobotModel, qs: ArrayLike, gains: TrackingGains, include_D: bool = True) -> Vector:
+def dissipation_rate_along(
+    model: RobotModel, qs: ArrayLike, gains: TrackingGains, include_D: bool = True
+) -> Vector:
     """The rate (34) at each configuration of ``qs`` (shape (N, n)), shape (N,)."""
     rates = []
     for q in np.atleast_2d(qs):
@@ -54,7 +56,9 @@ def dissipation_rate_along(model: RobotModel, qs: ArrayLike, gains: TrackingGain
     return np.array(rates)
 
 
-def dissipation_map(alphas: ArrayLike, K_ps: ArrayLike, K_d: float = 10.0, T: float = 1.0, D: float | None = None) -> Matrix:
+def dissipation_map(
+    alphas: ArrayLike, K_ps: ArrayLike, K_d: float = 10.0, T: float = 1.0, D: float | None = None
+) -> Matrix:
     """The scalar (n = 1) rate of Figure 1 on a grid: shape (len(K_ps), len(alphas)).
 
     ``D=None`` drops the damping term (R_cl = diag(αT, K_d)), as the paper's printed value
@@ -73,7 +77,9 @@ def decay_rate(kappa: float, rate: float) -> float:
     return min(float(kappa), float(rate))
 
 
-def iss_bound(t: ArrayLike, W0: float, kappa: float, rate: float, m_min: float, gamma: float) -> Vector:
+def iss_bound(
+    t: ArrayLike, W0: float, kappa: float, rate: float, m_min: float, gamma: float
+) -> Vector:
     """The ISS bound (42): W(t) ≤ W(0)e^{−φt} + γ²/(2 m̲ κ φ), shape like ``t``.
 
     Args:
@@ -99,7 +105,9 @@ def nominal_input(model: RobotModel, trajectory: Trajectory, t: ArrayLike) -> np
     return np.array(rows)
 
 
-def iss_bound_along(result, model: RobotModel, gains: TrackingGains, gamma: float, stride: int = 5) -> tuple[Vector, float, float]:
+def iss_bound_along(
+    result, model: RobotModel, gains: TrackingGains, gamma: float, stride: int = 5
+) -> tuple[Vector, float, float]:
     """The bound (42) for a simulated run: (bound at result.t, worst rate, m̲).
 
     The worst dissipation rate (34) and m̲ are taken over every ``stride``-th sample of

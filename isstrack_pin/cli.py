@@ -14,7 +14,6 @@ import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -22,7 +21,9 @@ from .exceptions import IsstrackError
 
 __all__ = ["main"]
 
-_COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]] = {}
+_COMMANDS: dict[
+    str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]
+] = {}
 
 
 class CLIError(IsstrackError):
@@ -63,7 +64,9 @@ def positive(text: str) -> float:
 
 def add_gains(p: argparse.ArgumentParser, kappa: float = 1.0) -> None:
     g = p.add_argument_group("controller gains (eqs 19, 32; all must be positive)")
-    g.add_argument("--kappa", type=positive, default=kappa, help="observer gain κ (default %(default)s)")
+    g.add_argument(
+        "--kappa", type=positive, default=kappa, help="observer gain κ (default %(default)s)"
+    )
     g.add_argument("--alpha", type=positive, default=0.1, help="KPES gain α (default %(default)s)")
     g.add_argument("--kp", type=positive, default=6.0, help="K_p = kp·I (default %(default)s)")
     g.add_argument("--kd", type=positive, default=10.0, help="K_d = kd·I (default %(default)s)")
@@ -71,19 +74,48 @@ def add_gains(p: argparse.ArgumentParser, kappa: float = 1.0) -> None:
 
 def add_solver(p: argparse.ArgumentParser, t_end: float) -> None:
     g = p.add_argument_group("simulation")
-    g.add_argument("--t-end", type=positive, default=t_end, help="final time in s (default %(default)s)")
-    g.add_argument("--rtol", type=positive, default=1e-6, help="solver relative tolerance (default %(default)s)")
-    g.add_argument("--atol", type=positive, default=1e-9, help="solver absolute tolerance (default %(default)s)")
-    g.add_argument("--sample-rate", type=positive, default=100.0, help="output samples per second (default %(default)s)")
-    g.add_argument("--disturbance", type=floats, default=None, help="constant δ_{p0} entering eq (1) as −δ: d1,d2,... or one value for all joints")
+    g.add_argument(
+        "--t-end", type=positive, default=t_end, help="final time in s (default %(default)s)"
+    )
+    g.add_argument(
+        "--rtol",
+        type=positive,
+        default=1e-6,
+        help="solver relative tolerance (default %(default)s)",
+    )
+    g.add_argument(
+        "--atol",
+        type=positive,
+        default=1e-9,
+        help="solver absolute tolerance (default %(default)s)",
+    )
+    g.add_argument(
+        "--sample-rate",
+        type=positive,
+        default=100.0,
+        help="output samples per second (default %(default)s)",
+    )
+    g.add_argument(
+        "--disturbance",
+        type=floats,
+        default=None,
+        help="constant δ_{p0} entering eq (1) as −δ: d1,d2,... or one value for all joints",
+    )
 
 
 def add_outputs(p: argparse.ArgumentParser, default_out: str) -> None:
     g = p.add_argument_group("outputs")
-    g.add_argument("--out", type=Path, default=Path(default_out), help="output folder (default %(default)s)")
+    g.add_argument(
+        "--out", type=Path, default=Path(default_out), help="output folder (default %(default)s)"
+    )
     g.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     g.add_argument("--no-html", action="store_true", help="skip the meshcat HTML animation")
-    g.add_argument("--fps", type=positive, default=30.0, help="animation frames per second (default %(default)s)")
+    g.add_argument(
+        "--fps",
+        type=positive,
+        default=30.0,
+        help="animation frames per second (default %(default)s)",
+    )
     g.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no messages")
 
 
@@ -123,40 +155,102 @@ def _write_all(args: argparse.Namespace, result, model, stem_title: str) -> dict
 def _setup_paper(p: argparse.ArgumentParser) -> None:
     add_gains(p)
     add_solver(p, t_end=20.0)
-    p.add_argument("--model", choices=("urdf", "closed_form"), default="urdf", help="URDF arm through Pinocchio, or the closed form (51)-(53)")
+    p.add_argument(
+        "--model",
+        choices=("urdf", "closed_form"),
+        default="urdf",
+        help="URDF arm through Pinocchio, or the closed form (51)-(53)",
+    )
     add_outputs(p, "isstrack-paper")
 
 
-@command("paper", "the paper's section-5 scenario on the 2-link arm (CSV, JSON, PNG, HTML)", _setup_paper)
+@command(
+    "paper", "the paper's section-5 scenario on the 2-link arm (CSV, JSON, PNG, HTML)", _setup_paper
+)
 def cmd_paper(args: argparse.Namespace) -> int:
     from .paper import paper_model, run_paper
 
     model = paper_model(args.model)
     delta = _vector(args.disturbance, 2, "disturbance")
-    _say(args, f"simulating the 2-link arm: κ = {args.kappa:g}, δ = {delta.tolist()}, t ∈ [0, {args.t_end:g}] s")
+    _say(
+        args,
+        f"simulating the 2-link arm: κ = {args.kappa:g}, δ = {delta.tolist()}, t ∈ [0, {args.t_end:g}] s",
+    )
     gains = {"alpha": args.alpha, "K_p": args.kp, "K_d": args.kd}
-    result = run_paper(args.kappa, delta, t_end=args.t_end, model=model, gains=gains, rtol=args.rtol, atol=args.atol, sample_rate=args.sample_rate, progress=not args.quiet)
-    result.meta.update(robot_source="two_link_vertical", reparametrize=[list(r) for r in ((1.0, 0.0), (-1.0, 1.0))], gravity=9.8)
+    result = run_paper(
+        args.kappa,
+        delta,
+        t_end=args.t_end,
+        model=model,
+        gains=gains,
+        rtol=args.rtol,
+        atol=args.atol,
+        sample_rate=args.sample_rate,
+        progress=not args.quiet,
+    )
+    result.meta.update(
+        robot_source="two_link_vertical",
+        reparametrize=[list(r) for r in ((1.0, 0.0), (-1.0, 1.0))],
+        gravity=9.8,
+    )
     _write_all(args, result, model, "paper")
-    _say(args, f"final ‖q_e‖ = {result.qe_norm[-1]:.3g} rad, W: {result.W[0]:.4g} → {result.W[-1]:.3g}, {result.n_jumps} jumps")
+    _say(
+        args,
+        f"final ‖q_e‖ = {result.qe_norm[-1]:.3g} rad, W: {result.W[0]:.4g} → {result.W[-1]:.3g}, {result.n_jumps} jumps",
+    )
     return 0
 
 
 # -- run ---------------------------------------------------------------------------------
 def _setup_run(p: argparse.ArgumentParser) -> None:
     p.add_argument("robot", help="example-robot-data name (panda, ur5, ...) or a URDF file path")
-    p.add_argument("--locked-joint", action="append", default=None, metavar="NAME", help="lock a joint at zero (repeatable); default: the gripper of known robots")
+    p.add_argument(
+        "--locked-joint",
+        action="append",
+        default=None,
+        metavar="NAME",
+        help="lock a joint at zero (repeatable); default: the gripper of known robots",
+    )
     p.add_argument("--gravity", type=float, default=None, help="gravity in m/s² (default 9.81)")
     t = p.add_argument_group("reference trajectory")
-    t.add_argument("--trajectory", choices=("sine", "quintic", "hold"), default="sine", help="sine: per-joint sinusoids; quintic: rest-to-rest move; hold: constant (default %(default)s)")
-    t.add_argument("--center", type=floats, default=None, help="centre / start configuration (default: middle of the joint limits)")
-    t.add_argument("--amplitude", type=float, default=0.3, help="sine amplitude in rad (default %(default)s)")
-    t.add_argument("--frequency", type=positive, default=0.25, help="sine frequency in Hz (default %(default)s)")
-    t.add_argument("--goal-offset", type=float, default=0.5, help="quintic: goal = centre + offset in rad (default %(default)s)")
-    t.add_argument("--q0-offset", type=float, default=0.1, help="initial q = q_d(0) + offset (off the trajectory; default %(default)s rad)")
+    t.add_argument(
+        "--trajectory",
+        choices=("sine", "quintic", "hold"),
+        default="sine",
+        help="sine: per-joint sinusoids; quintic: rest-to-rest move; hold: constant (default %(default)s)",
+    )
+    t.add_argument(
+        "--center",
+        type=floats,
+        default=None,
+        help="centre / start configuration (default: middle of the joint limits)",
+    )
+    t.add_argument(
+        "--amplitude", type=float, default=0.3, help="sine amplitude in rad (default %(default)s)"
+    )
+    t.add_argument(
+        "--frequency",
+        type=positive,
+        default=0.25,
+        help="sine frequency in Hz (default %(default)s)",
+    )
+    t.add_argument(
+        "--goal-offset",
+        type=float,
+        default=0.5,
+        help="quintic: goal = centre + offset in rad (default %(default)s)",
+    )
+    t.add_argument(
+        "--q0-offset",
+        type=float,
+        default=0.1,
+        help="initial q = q_d(0) + offset (off the trajectory; default %(default)s rad)",
+    )
     add_gains(p, kappa=5.0)
     add_solver(p, t_end=10.0)
-    p.add_argument("--noise", type=float, default=0.0, help="measurement-noise std on q in rad (default 0)")
+    p.add_argument(
+        "--noise", type=float, default=0.0, help="measurement-noise std on q in rad (default 0)"
+    )
     p.add_argument("--noise-seed", type=int, default=0, help="noise seed (default %(default)s)")
     add_outputs(p, "isstrack-run")
 
@@ -172,7 +266,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     n = model.nv
     center = model.neutral() if args.center is None else _vector(args.center, n, "center")
     if args.trajectory == "sine":
-        traj = SinusoidTrajectory(center, amplitude=args.amplitude, frequency=args.frequency, phase=np.linspace(0, np.pi, n))
+        traj = SinusoidTrajectory(
+            center,
+            amplitude=args.amplitude,
+            frequency=args.frequency,
+            phase=np.linspace(0, np.pi, n),
+        )
     elif args.trajectory == "quintic":
         traj = QuinticTrajectory(center, center + args.goal_offset, 0.0, max(args.t_end / 2, 0.5))
     else:
@@ -180,10 +279,19 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.noise < 0 or not np.isfinite(args.noise):
         raise CLIError("--noise must be a non-negative number")
     check_joint_limits(traj, model, 0.0, args.t_end)
-    ctrl = ISSTrackingController(model, traj, alpha=args.alpha, K_p=args.kp, K_d=args.kd, kappa=args.kappa)
-    noise = MeasurementNoise(args.noise, n, (0.0, args.t_end), seed=args.noise_seed) if args.noise > 0 else None
+    ctrl = ISSTrackingController(
+        model, traj, alpha=args.alpha, K_p=args.kp, K_d=args.kd, kappa=args.kappa
+    )
+    noise = (
+        MeasurementNoise(args.noise, n, (0.0, args.t_end), seed=args.noise_seed)
+        if args.noise > 0
+        else None
+    )
     q0 = traj.evaluate(0.0)[0] + args.q0_offset
-    _say(args, f"simulating {model.info.source} ({n} DOF): {args.trajectory} reference, κ = {args.kappa:g}, t ∈ [0, {args.t_end:g}] s")
+    _say(
+        args,
+        f"simulating {model.info.source} ({n} DOF): {args.trajectory} reference, κ = {args.kappa:g}, t ∈ [0, {args.t_end:g}] s",
+    )
     result = simulate(
         ctrl,
         q0=q0,
@@ -206,16 +314,36 @@ def cmd_run(args: argparse.Namespace) -> int:
         disturbance=_vector(args.disturbance, n, "disturbance").tolist(),
     )
     _write_all(args, result, model, "run")
-    _say(args, f"final ‖q_e‖ = {result.qe_norm[-1]:.3g} rad, W: {result.W[0]:.4g} → {result.W[-1]:.3g}, {result.n_jumps} jumps")
+    _say(
+        args,
+        f"final ‖q_e‖ = {result.qe_norm[-1]:.3g} rad, W: {result.W[0]:.4g} → {result.W[-1]:.3g}, {result.n_jumps} jumps",
+    )
     return 0
 
 
 # -- figure ------------------------------------------------------------------------------
 def _setup_figure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("number", type=int, choices=(1, 5, 6), help="1: dissipation-rate map; 5: κ study, δ = 0; 6: κ study, δ = [1, 1]")
-    p.add_argument("--kappas", type=floats, default=[1.0, 5.0, 10.0], help="κ values for figures 5 and 6 (default 1,5,10)")
-    p.add_argument("--t-end", type=positive, default=20.0, help="final time in s (default %(default)s)")
-    p.add_argument("--out", type=Path, default=Path("isstrack-figures"), help="output folder (default %(default)s)")
+    p.add_argument(
+        "number",
+        type=int,
+        choices=(1, 5, 6),
+        help="1: dissipation-rate map; 5: κ study, δ = 0; 6: κ study, δ = [1, 1]",
+    )
+    p.add_argument(
+        "--kappas",
+        type=floats,
+        default=[1.0, 5.0, 10.0],
+        help="κ values for figures 5 and 6 (default 1,5,10)",
+    )
+    p.add_argument(
+        "--t-end", type=positive, default=20.0, help="final time in s (default %(default)s)"
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("isstrack-figures"),
+        help="output folder (default %(default)s)",
+    )
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no messages")
 
 
@@ -227,7 +355,13 @@ def cmd_figure(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     if args.number == 1:
         alphas, kps, rate = figure1_data()
-        fig = plot_dissipation_map(alphas, kps, rate, K_d=FIGURE1_POINT["K_d"], marker=(FIGURE1_POINT["alpha"], FIGURE1_POINT["K_p"]))
+        fig = plot_dissipation_map(
+            alphas,
+            kps,
+            rate,
+            K_d=FIGURE1_POINT["K_d"],
+            marker=(FIGURE1_POINT["alpha"], FIGURE1_POINT["K_p"]),
+        )
         path = save_figure(fig, args.out / "figure1.png")
         _say(args, f"rate at α = 0.1, K_p = 6, K_d = 10: {figure1_rate():.4f}")
     else:
@@ -237,7 +371,9 @@ def cmd_figure(args: argparse.Namespace) -> int:
             _say(args, f"κ = {k:g} ...")
             results[k] = run_paper(k, delta, t_end=args.t_end, progress=not args.quiet)
         title = "Figure 5: no disturbance" if args.number == 5 else "Figure 6: δ = [1, 1]"
-        path = save_figure(plot_kappa_study(results, title=title), args.out / f"figure{args.number}.png")
+        path = save_figure(
+            plot_kappa_study(results, title=title), args.out / f"figure{args.number}.png"
+        )
     _say(args, f"  figure   {path}")
     return 0
 
@@ -245,13 +381,30 @@ def cmd_figure(args: argparse.Namespace) -> int:
 # -- inspect -----------------------------------------------------------------------------
 def _setup_inspect(p: argparse.ArgumentParser) -> None:
     p.add_argument("robot", help="example-robot-data name or URDF file path")
-    p.add_argument("--locked-joint", action="append", default=None, metavar="NAME", help="lock a joint at zero (repeatable)")
-    p.add_argument("--samples", type=int, default=200, help="random configurations for the mass-matrix bounds (default %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the configuration sample (default %(default)s)")
+    p.add_argument(
+        "--locked-joint",
+        action="append",
+        default=None,
+        metavar="NAME",
+        help="lock a joint at zero (repeatable)",
+    )
+    p.add_argument(
+        "--samples",
+        type=int,
+        default=200,
+        help="random configurations for the mass-matrix bounds (default %(default)s)",
+    )
+    p.add_argument(
+        "--seed", type=int, default=0, help="seed of the configuration sample (default %(default)s)"
+    )
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
 
 
-@command("inspect", "DOF, joints, masses, damping, conversions and mass-matrix bounds of a robot", _setup_inspect)
+@command(
+    "inspect",
+    "DOF, joints, masses, damping, conversions and mass-matrix bounds of a robot",
+    _setup_inspect,
+)
 def cmd_inspect(args: argparse.Namespace) -> int:
     from .models import load_robot
 
@@ -262,7 +415,12 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     lo, hi = model.position_limits
     rng = np.random.default_rng(args.seed)
     lo_s, hi_s = np.where(np.isfinite(lo), lo, -np.pi), np.where(np.isfinite(hi), hi, np.pi)
-    eig = np.array([np.linalg.eigvalsh(model.mass_matrix(rng.uniform(lo_s, hi_s)))[[0, -1]] for _ in range(args.samples)])
+    eig = np.array(
+        [
+            np.linalg.eigvalsh(model.mass_matrix(rng.uniform(lo_s, hi_s)))[[0, -1]]
+            for _ in range(args.samples)
+        ]
+    )
     joints = []
     for i, name in enumerate(model.joint_names):
         jid = pm.getJointId(name)
@@ -270,7 +428,9 @@ def cmd_inspect(args: argparse.Namespace) -> int:
             {
                 "name": name,
                 "type": pm.joints[jid].shortname().replace("JointModel", ""),
-                "lower": float(lo[i]) if np.isfinite(lo[i]) else None,  # None: unbounded (strict JSON)
+                "lower": float(lo[i])
+                if np.isfinite(lo[i])
+                else None,  # None: unbounded (strict JSON)
                 "upper": float(hi[i]) if np.isfinite(hi[i]) else None,
                 "damping": float(model.damping_matrix(np.zeros(model.nv))[i, i]),
                 "child_mass": float(pm.inertias[jid].mass),
@@ -284,28 +444,52 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         "gravity": model.gravity,
         "locked_joints": list(model.info.locked_joints),
         "continuous_joints_converted": list(model.info.converted_joints),
-        "mass_matrix_eigenvalues": {"samples": args.samples, "min": float(eig[:, 0].min()), "max": float(eig[:, 1].max())},
+        "mass_matrix_eigenvalues": {
+            "samples": args.samples,
+            "min": float(eig[:, 0].min()),
+            "max": float(eig[:, 1].max()),
+        },
     }
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
-    print(f"{info['source']}\n  {model.nv} DOF, total mass {info['total_mass']:.3f} kg, gravity {model.gravity:g} m/s²")
-    print(f"  locked: {', '.join(info['locked_joints']) or 'none'}; continuous → revolute: {', '.join(info['continuous_joints_converted']) or 'none'}")
+    print(
+        f"{info['source']}\n  {model.nv} DOF, total mass {info['total_mass']:.3f} kg, gravity {model.gravity:g} m/s²"
+    )
+    print(
+        f"  locked: {', '.join(info['locked_joints']) or 'none'}; continuous → revolute: {', '.join(info['continuous_joints_converted']) or 'none'}"
+    )
     print(f"  {'joint':28s} {'type':10s} {'lower':>9s} {'upper':>9s} {'damping':>8s} {'mass':>8s}")
     for j in joints:
         lower = "-inf" if j["lower"] is None else f"{j['lower']:.3f}"
         upper = "inf" if j["upper"] is None else f"{j['upper']:.3f}"
-        print(f"  {j['name']:28s} {j['type']:10s} {lower:>9s} {upper:>9s} {j['damping']:8.3g} {j['child_mass']:8.3f}")
+        print(
+            f"  {j['name']:28s} {j['type']:10s} {lower:>9s} {upper:>9s} {j['damping']:8.3g} {j['child_mass']:8.3f}"
+        )
     e = info["mass_matrix_eigenvalues"]
-    print(f"  M(q) eigenvalues over {e['samples']} random q: m̲ ≈ {e['min']:.4g}, m̄ ≈ {e['max']:.4g} (eq 2)")
+    print(
+        f"  M(q) eigenvalues over {e['samples']} random q: m̲ ≈ {e['min']:.4g}, m̄ ≈ {e['max']:.4g} (eq 2)"
+    )
     return 0
 
 
 # -- view --------------------------------------------------------------------------------
 def _setup_view(p: argparse.ArgumentParser) -> None:
-    p.add_argument("folder", type=Path, help="a folder written by `isstrack paper` or `isstrack run`")
-    p.add_argument("--seconds", type=float, default=None, help="keep the server for this long, then exit (default: until Ctrl-C)")
-    p.add_argument("--fps", type=positive, default=30.0, help="animation frames per second (default %(default)s)")
+    p.add_argument(
+        "folder", type=Path, help="a folder written by `isstrack paper` or `isstrack run`"
+    )
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=None,
+        help="keep the server for this long, then exit (default: until Ctrl-C)",
+    )
+    p.add_argument(
+        "--fps",
+        type=positive,
+        default=30.0,
+        help="animation frames per second (default %(default)s)",
+    )
 
 
 @command("view", "replay a saved result live in the browser (meshcat on 127.0.0.1)", _setup_view)
@@ -316,7 +500,9 @@ def cmd_view(args: argparse.Namespace) -> int:
 
     summary_path, csv_path = args.folder / "summary.json", args.folder / "trajectory.csv"
     if not summary_path.is_file() or not csv_path.is_file():
-        raise CLIError(f"{args.folder} has no summary.json and trajectory.csv; run `isstrack paper` or `isstrack run` first")
+        raise CLIError(
+            f"{args.folder} has no summary.json and trajectory.csv; run `isstrack paper` or `isstrack run` first"
+        )
     try:
         summary = json.loads(summary_path.read_text())
     except json.JSONDecodeError as exc:
@@ -324,7 +510,9 @@ def cmd_view(args: argparse.Namespace) -> int:
     source = summary.get("robot_source")
     if not source:
         raise CLIError(f"{summary_path} does not name its robot (robot_source)")
-    model = load_robot(source, locked_joints=summary.get("locked_joints"), gravity=summary.get("gravity"))
+    model = load_robot(
+        source, locked_joints=summary.get("locked_joints"), gravity=summary.get("gravity")
+    )
     if summary.get("reparametrize"):
         model = reparametrize(model, summary["reparametrize"])
     result = SimulationResult.from_csv(csv_path, meta=summary)
@@ -342,7 +530,9 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 # -- entry point -------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="isstrack", description="Position-only ISS trajectory tracking for URDF robots.")
+    parser = argparse.ArgumentParser(
+        prog="isstrack", description="Position-only ISS trajectory tracking for URDF robots."
+    )
     from . import __version__
 
     parser.add_argument("--version", action="version", version=f"isstrack {__version__}")

@@ -33,7 +33,9 @@ class TrackingGains:
     kappa: float
 
     @classmethod
-    def create(cls, n: int, alpha: float, K_p: ArrayLike, K_d: ArrayLike, kappa: float) -> TrackingGains:
+    def create(
+        cls, n: int, alpha: float, K_p: ArrayLike, K_d: ArrayLike, kappa: float
+    ) -> TrackingGains:
         """Validate gains given as scalars, diagonals or symmetric positive-definite matrices."""
         return cls(
             alpha=as_positive(alpha, "alpha", ControllerError),
@@ -109,7 +111,14 @@ class ISSTrackingController(PositionFeedbackController):
         return self._cache_geom
 
     # -- PositionFeedbackController -------------------------------------------------------
-    def reset(self, t0: float, q0: ArrayLike, *, p_hat0: ArrayLike | None = None, phi0: float | None = None) -> Vector:
+    def reset(
+        self,
+        t0: float,
+        q0: ArrayLike,
+        *,
+        p_hat0: ArrayLike | None = None,
+        phi0: float | None = None,
+    ) -> Vector:
         """Initial observer state from p̂(0) (default 0): φ(0) the smallest multiple of κ in C
         (or ``phi0``), x_p(0) = p̂(0) − φ(0)q(0)."""
         q0 = self.model.check_configuration(q0, "q0")

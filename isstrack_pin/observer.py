@@ -42,7 +42,12 @@ class HybridMomentumObserver:
         return float(np.linalg.eigvalsh(damping)[0]) - self.kappa
 
     def derivative(
-        self, geom: MomentumGeometry, p_hat: Vector, phi: float, force: Vector, S_hat: Matrix | None = None
+        self,
+        geom: MomentumGeometry,
+        p_hat: Vector,
+        phi: float,
+        force: Vector,
+        S_hat: Matrix | None = None,
     ) -> Vector:
         """ẋ_p = [S(q, p̂) − D − φT] p̂ − T∇V + G(u + u_o) of eq (20).
 
@@ -56,7 +61,9 @@ class HybridMomentumObserver:
         """One jump (19): (x_p − κq, φ + κ)."""
         return x_p - self.kappa * q, phi + self.kappa
 
-    def jumps_to_flow_set(self, geom: MomentumGeometry, p_hat: Vector, phi: float, strict: bool = True) -> int:
+    def jumps_to_flow_set(
+        self, geom: MomentumGeometry, p_hat: Vector, phi: float, strict: bool = True
+    ) -> int:
         """How many jumps bring φ into the flow set for this (q, p̂).
 
         With ``strict``, the margin must end strictly positive (so that the state starts
@@ -65,7 +72,9 @@ class HybridMomentumObserver:
         Sb = geom.S_bar(p_hat)
         sym = 0.5 * (Sb + Sb.T)
         for k in range(_MAX_JUMPS_AT_ONCE):
-            margin = float(np.linalg.eigvalsh((phi + k * self.kappa) * geom.T - sym)[0]) - self.kappa
+            margin = (
+                float(np.linalg.eigvalsh((phi + k * self.kappa) * geom.T - sym)[0]) - self.kappa
+            )
             if margin > 0.0 or (not strict and margin >= 0.0):
                 return k
         raise ControllerError(
@@ -73,7 +82,9 @@ class HybridMomentumObserver:
             "p̂ is unreasonably large; check the initial estimate and units"
         )
 
-    def initial_state(self, geom: MomentumGeometry, p_hat0: ArrayLike, q0: Vector) -> tuple[Vector, float]:
+    def initial_state(
+        self, geom: MomentumGeometry, p_hat0: ArrayLike, q0: Vector
+    ) -> tuple[Vector, float]:
         """(x_p(0), φ(0)) for an initial estimate p̂(0).
 
         φ(0) is the smallest multiple of κ (from 0) that puts the state strictly inside C

@@ -14,7 +14,15 @@ from ._validation import as_vector
 from .analysis import dissipation_map, dissipation_rate, iss_bound_along
 from .controller import ISSTrackingController, TrackingGains
 from .exceptions import ConfigurationError
-from .models import PAPER_P, PaperArm, PinocchioModel, ReparametrizedModel, RobotModel, load_robot, reparametrize
+from .models import (
+    PAPER_P,
+    PaperArm,
+    PinocchioModel,
+    ReparametrizedModel,
+    RobotModel,
+    load_robot,
+    reparametrize,
+)
 from .result import SimulationResult
 from .simulation import simulate
 from .trajectories import PaperTrajectory
@@ -91,7 +99,12 @@ def run_paper(
     result.meta.update(
         title=title,
         robot=_describe(robot),
-        gains={"alpha": ctrl.gains.alpha, "K_p": g["K_p"], "K_d": g["K_d"], "kappa": ctrl.gains.kappa},
+        gains={
+            "alpha": ctrl.gains.alpha,
+            "K_p": g["K_p"],
+            "K_d": g["K_d"],
+            "kappa": ctrl.gains.kappa,
+        },
         disturbance=delta.tolist(),
         worst_dissipation_rate=rate,
         m_min=m_min,
@@ -119,7 +132,9 @@ def figure1_data(n_alpha: int = 60, n_kp: int = 60) -> tuple[np.ndarray, np.ndar
 
 def figure1_rate() -> float:
     """The printed value 0.7294 (section 5.2)."""
-    gains = TrackingGains.create(1, FIGURE1_POINT["alpha"], FIGURE1_POINT["K_p"], FIGURE1_POINT["K_d"], 1.0)
+    gains = TrackingGains.create(
+        1, FIGURE1_POINT["alpha"], FIGURE1_POINT["K_p"], FIGURE1_POINT["K_d"], 1.0
+    )
     return dissipation_rate([[1.0]], None, gains)
 
 
@@ -171,5 +186,7 @@ def write_outputs(result: SimulationResult, out_dir: str | os.PathLike) -> dict[
     out.mkdir(parents=True, exist_ok=True)
     csv_path = result.to_csv(out / "trajectory.csv")
     json_path = out / "summary.json"
-    json_path.write_text(json.dumps(_json_safe(summarize(result)), indent=2, allow_nan=False) + "\n")
+    json_path.write_text(
+        json.dumps(_json_safe(summarize(result)), indent=2, allow_nan=False) + "\n"
+    )
     return {"csv": csv_path, "summary": json_path}

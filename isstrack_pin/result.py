@@ -15,7 +15,16 @@ from .exceptions import IsstrackError
 __all__ = ["SimulationResult"]
 
 _VECTORS = ("q", "q_d", "p", "p_hat", "u", "qdot", "u_o", "u_d")
-_CSV_PREFIX = {"q": "q", "q_d": "qd", "p": "p", "p_hat": "p_hat", "u": "u", "qdot": "qdot", "u_o": "u_o", "u_d": "u_d"}
+_CSV_PREFIX = {
+    "q": "q",
+    "q_d": "qd",
+    "p": "p",
+    "p_hat": "p_hat",
+    "u": "u",
+    "qdot": "qdot",
+    "u_o": "u_o",
+    "u_d": "u_d",
+}
 
 
 @dataclass
@@ -69,7 +78,7 @@ class SimulationResult:
 
     @property
     def n_jumps(self) -> int:
-        return int(len(self.jump_times))
+        return len(self.jump_times)
 
     def _columns(self) -> list[tuple[str, np.ndarray]]:
         n = self.n
@@ -104,7 +113,9 @@ class SimulationResult:
         return path
 
     @classmethod
-    def from_csv(cls, path: str | os.PathLike, meta: dict[str, Any] | None = None) -> SimulationResult:
+    def from_csv(
+        cls, path: str | os.PathLike, meta: dict[str, Any] | None = None
+    ) -> SimulationResult:
         """Read a file written by :meth:`to_csv`."""
         path = Path(path)
         try:
@@ -135,4 +146,6 @@ class SimulationResult:
                 meta=dict(meta or {}),
             )
         except KeyError as exc:
-            raise IsstrackError(f"{path} is not a result written by isstrack (missing column {exc})") from exc
+            raise IsstrackError(
+                f"{path} is not a result written by isstrack (missing column {exc})"
+            ) from exc

@@ -134,7 +134,11 @@ def simulate(
         raise ConfigurationError("max_jumps must be non-negative")
     delta = _signal(disturbance, n, "disturbance")
     meas = _signal(noise, n, "noise")
-    grid = np.linspace(t0, t1, max(2, int(round((t1 - t0) * sample_rate)) + 1)) if t_eval is None else np.sort(np.asarray(t_eval, float))
+    grid = (
+        np.linspace(t0, t1, max(2, int(round((t1 - t0) * sample_rate)) + 1))
+        if t_eval is None
+        else np.sort(np.asarray(t_eval, float))
+    )
 
     v0 = np.linalg.solve(plant.mass_matrix(q0), p0)
     x0 = controller.reset(t0, q0 + meas(t0), **(controller_init or {}))
@@ -161,9 +165,21 @@ def simulate(
     t_now, wall = t0, time.perf_counter()
     while True:
         sel = grid[(grid >= t_now) & (grid <= t1)]
-        sol = solve_ivp(rhs, (t_now, t1), y, method=method, t_eval=sel, events=events, rtol=rtol, atol=atol, max_step=max_step)
+        sol = solve_ivp(
+            rhs,
+            (t_now, t1),
+            y,
+            method=method,
+            t_eval=sel,
+            events=events,
+            rtol=rtol,
+            atol=atol,
+            max_step=max_step,
+        )
         if sol.status == -1:
-            raise SimulationError(f"the solver failed at t = {sol.t[-1] if sol.t.size else t_now:.6g} s: {sol.message}")
+            raise SimulationError(
+                f"the solver failed at t = {sol.t[-1] if sol.t.size else t_now:.6g} s: {sol.message}"
+            )
         state = controller.discrete_state()
         ts, ys = sol.t, sol.y.T
         jumped = sol.status == 1 and sol.t_events[0].size > 0
@@ -182,7 +198,11 @@ def simulate(
         if not jumped:
             break
         q_meas = y_jump[:n] + meas(t_jump)
-        k = controller.jump_count(t_jump, q_meas, y_jump[2 * n :]) if hasattr(controller, "jump_count") else 1
+        k = (
+            controller.jump_count(t_jump, q_meas, y_jump[2 * n :])
+            if hasattr(controller, "jump_count")
+            else 1
+        )
         if len(jump_times) + k > max_jumps:
             raise TooManyJumpsError(
                 f"more than max_jumps = {max_jumps} observer jumps by t = {t_jump:.6g} s; raise max_jumps "
@@ -207,7 +227,12 @@ def simulate(
 def _progress(total: float):
     from tqdm import tqdm
 
-    return tqdm(total=total, unit="s", delay=1.0, bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]")
+    return tqdm(
+        total=total,
+        unit="s",
+        delay=1.0,
+        bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]",
+    )
 
 
 def _record(controller, plant, seg_t, seg_y, seg_state, jump_times, n, meas) -> SimulationResult:
@@ -216,7 +241,9 @@ def _record(controller, plant, seg_t, seg_y, seg_state, jump_times, n, meas) -> 
     cmodel = getattr(controller, "model", plant)
     traj = getattr(controller, "trajectory", None)
     nan_vec = np.full(n, np.nan)
-    rows: dict[str, list] = {k: [] for k in ("t", "q", "qdot", "p", "p_hat", "phi", "u", "u_o", "q_d", "H_e")}
+    rows: dict[str, list] = {
+        k: [] for k in ("t", "q", "qdot", "p", "p_hat", "phi", "u", "u_o", "q_d", "H_e")
+    }
     for ts, ys, state in zip(seg_t, seg_y, seg_state, strict=True):
         controller.set_discrete_state(state)
         for t, y in zip(ts, ys, strict=True):
@@ -233,13 +260,19 @@ def _record(controller, plant, seg_t, seg_y, seg_state, jump_times, n, meas) -> 
             rows["p_hat"].append(diag.get("p_hat", nan_vec))
             rows["u_o"].append(diag.get("u_o", np.zeros(n)))
             rows["H_e"].append(diag.get("H_e", np.nan))
-            rows["q_d"].append(diag.get("q_d", traj.evaluate(t)[0] if traj is not None else nan_vec))
+            rows["q_d"].append(
+                diag.get("q_d", traj.evaluate(t)[0] if traj is not None else nan_vec)
+            )
             rows["phi"].append(state.get("phi", np.nan))
     controller.set_discrete_state(saved)
     arr = {k: np.array(v, dtype=np.float64) for k, v in rows.items()}
     p_tilde = arr["p_hat"] - arr["p"]
     H_o = 0.5 * np.einsum("ij,ij->i", p_tilde, p_tilde)  # (21)
-    u_d = nominal_input(cmodel, traj, arr["t"]) if traj is not None else np.full_like(arr["q"], np.nan)
+    u_d = (
+        nominal_input(cmodel, traj, arr["t"])
+        if traj is not None
+        else np.full_like(arr["q"], np.nan)
+    )
     return SimulationResult(
         t=arr["t"],
         q=arr["q"],

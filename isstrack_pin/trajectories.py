@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import make_interp_spline
 
 from ._validation import Vector, as_positive, as_vector
 from .exceptions import TrajectoryError, TrajectoryLimitWarning
@@ -70,12 +70,22 @@ class SinusoidTrajectory(Trajectory):
         phase: rad, scalar or shape (n,).
     """
 
-    def __init__(self, offset: ArrayLike, amplitude: ArrayLike = 0.2, frequency: ArrayLike = 0.2, phase: ArrayLike = 0.0):
+    def __init__(
+        self,
+        offset: ArrayLike,
+        amplitude: ArrayLike = 0.2,
+        frequency: ArrayLike = 0.2,
+        phase: ArrayLike = 0.0,
+    ):
         offset = np.atleast_1d(np.asarray(offset, dtype=np.float64))
         self.n = offset.shape[0]
         self.offset = as_vector(offset, self.n, "offset", TrajectoryError)
-        self.amplitude = as_vector(np.broadcast_to(amplitude, (self.n,)), self.n, "amplitude", TrajectoryError)
-        freq = as_vector(np.broadcast_to(frequency, (self.n,)), self.n, "frequency", TrajectoryError)
+        self.amplitude = as_vector(
+            np.broadcast_to(amplitude, (self.n,)), self.n, "amplitude", TrajectoryError
+        )
+        freq = as_vector(
+            np.broadcast_to(frequency, (self.n,)), self.n, "frequency", TrajectoryError
+        )
         self.omega = 2 * np.pi * freq
         self.phase = as_vector(np.broadcast_to(phase, (self.n,)), self.n, "phase", TrajectoryError)
 
@@ -112,7 +122,10 @@ class QuinticTrajectory(Trajectory):
 
 
 class SplineTrajectory(Trajectory):
-    """A C² cubic spline (scipy ``CubicSpline``) through waypoints, at rest at both ends.
+    """A quintic interpolating spline (scipy ``make_interp_spline``) through waypoints.
+
+    Velocity and acceleration are zero at the first and last waypoint, and the spline holds
+    its end points outside them, so q_d is C² on the whole real line (eq 7).
 
     Args:
         times: strictly increasing times in s, shape (m,), m ≥ 2.
@@ -125,14 +138,20 @@ class SplineTrajectory(Trajectory):
         if times.ndim != 1 or times.size < 2:
             raise TrajectoryError("times must be a 1-D array with at least two entries")
         if waypoints.ndim != 2 or waypoints.shape[0] != times.size:
-            raise TrajectoryError(f"waypoints must have shape ({times.size}, n), got {waypoints.shape}")
+            raise TrajectoryError(
+                f"waypoints must have shape ({times.size}, n), got {waypoints.shape}"
+            )
         if not (np.all(np.isfinite(times)) and np.all(np.isfinite(waypoints))):
             raise TrajectoryError("times and waypoints must be finite")
         if np.any(np.diff(times) <= 0):
             raise TrajectoryError("times must be strictly increasing")
         self.n = waypoints.shape[1]
         self.t0, self.t1 = float(times[0]), float(times[-1])
-        self._spline = CubicSpline(times, waypoints, axis=0, bc_type="clamped")
+        if times.size < 3:  # a quintic with four end conditions needs ≥ 2 knots + interior room
+            times = np.array([times[0], 0.5 * (times[0] + times[1]), times[1]])
+            waypoints = np.array([waypoints[0], 0.5 * (waypoints[0] + waypoints[1]), waypoints[1]])
+        rest = [(1, np.zeros(self.n)), (2, np.zeros(self.n))]
+        self._spline = make_interp_spline(times, waypoints, k=5, axis=0, bc_type=(rest, rest))
         self._d1 = self._spline.derivative(1)
         self._d2 = self._spline.derivative(2)
 
@@ -164,7 +183,10 @@ class CallableTrajectory(Trajectory):
     def evaluate(self, t: float) -> TrajectorySample:
         out = self.func(t)
         if isinstance(out, tuple) and len(out) == 3:
-            return tuple(as_vector(o, self.n, name, TrajectoryError) for o, name in zip(out, ("q_d", "qd_dot", "qd_ddot"), strict=True))  # type: ignore[return-value]
+            return tuple(
+                as_vector(o, self.n, name, TrajectoryError)
+                for o, name in zip(out, ("q_d", "qd_dot", "qd_ddot"), strict=True)
+            )  # type: ignore[return-value]
         q = self._q(t)
         qp, qm = self._q(t + self.h), self._q(t - self.h)
         return q, (qp - qm) / (2 * self.h), (qp - 2 * q + qm) / self.h**2
@@ -175,7 +197,9 @@ def as_trajectory(obj: Trajectory | Callable[[float], object], n: int) -> Trajec
     traj = obj if isinstance(obj, Trajectory) else None
     if traj is None:
         if not callable(obj):
-            raise TrajectoryError(f"a trajectory must be a Trajectory or a callable of t, got {type(obj).__name__}")
+            raise TrajectoryError(
+                f"a trajectory must be a Trajectory or a callable of t, got {type(obj).__name__}"
+            )
         traj = CallableTrajectory(obj, n)
     if traj.n != n:
         raise TrajectoryError(f"the trajectory has dimension {traj.n} but the robot has {n} joints")
@@ -185,7 +209,9 @@ def as_trajectory(obj: Trajectory | Callable[[float], object], n: int) -> Trajec
     return traj
 
 
-def check_joint_limits(traj: Trajectory, model: RobotModel, t0: float, t1: float, samples: int = 500) -> list[tuple[str, float]]:
+def check_joint_limits(
+    traj: Trajectory, model: RobotModel, t0: float, t1: float, samples: int = 500
+) -> list[tuple[str, float]]:
     """Warn (:class:`TrajectoryLimitWarning`) where q_d leaves the model's joint limits.
 
     Returns the (joint name, first time) pairs found on ``samples`` uniform times in [t0, t1].

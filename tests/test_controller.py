@@ -10,13 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import cached_model, rng_for
 
 from isstrack_pin import ControllerError
 from isstrack_pin.analysis import dissipation_rate
 from isstrack_pin.controller import ISSTrackingController, TrackingGains
 from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
-
-from conftest import cached_model, rng_for
 
 
 def _true_pdot(model, q, qdot, tau):
@@ -49,7 +48,9 @@ def _derivatives(model, ctrl, t, q, qdot, x_p):
     R = np.block([[gains.alpha * g.T, np.zeros((n, n))], [np.zeros((n, n)), g.D + gains.K_d]])
     He_dot_formula = -xi @ Q @ R @ Q @ xi + out.y_e @ p_tilde  # (38) with the sign of (30)/(33)
     Sb = g.S_bar(out.p_hat)
-    Ho_dot_formula = p_tilde @ (g.S(p) + Sb - g.D - ctrl.phi * g.T) @ p_tilde + p_tilde @ g.G @ out.u_o  # (21)
+    Ho_dot_formula = (
+        p_tilde @ (g.S(p) + Sb - g.D - ctrl.phi * g.T) @ p_tilde + p_tilde @ g.G @ out.u_o
+    )  # (21)
     return He_dot, He_dot_formula, Ho_dot, Ho_dot_formula, out, p_tilde
 
 
@@ -62,7 +63,14 @@ def test_storage_derivatives_match_closed_forms(name):
     traj = PaperTrajectory() if n == 2 else SinusoidTrajectory(center, 0.3, 0.3)
     for _ in range(3):
         K_p = np.diag(rng.uniform(1, 8, n))
-        ctrl = ISSTrackingController(model, traj, alpha=rng.uniform(0.05, 0.5), K_p=K_p, K_d=rng.uniform(1, 10), kappa=rng.uniform(0.5, 5))
+        ctrl = ISSTrackingController(
+            model,
+            traj,
+            alpha=rng.uniform(0.05, 0.5),
+            K_p=K_p,
+            K_d=rng.uniform(1, 10),
+            kappa=rng.uniform(0.5, 5),
+        )
         t = rng.uniform(0, 5)
         q = center + rng.uniform(-0.4, 0.4, n)
         qdot = rng.uniform(-1, 1, n)
@@ -73,7 +81,9 @@ def test_storage_derivatives_match_closed_forms(name):
         assert He_dot == pytest.approx(He_f, abs=1e-8 * scale)
         assert Ho_dot == pytest.approx(Ho_f, abs=1e-8 * scale)
         # interconnection (39) cancels the cross terms: Ẇ ≤ −2κH_o − rate·H̃_e (41), δ = 0
-        assert out.y_e @ p_tilde == pytest.approx(-(p_tilde @ out.geometry.G @ out.u_o), abs=1e-9 * scale)
+        assert out.y_e @ p_tilde == pytest.approx(
+            -(p_tilde @ out.geometry.G @ out.u_o), abs=1e-9 * scale
+        )
         rate = dissipation_rate(out.geometry.T, out.geometry.D, ctrl.gains)
         H_o = 0.5 * p_tilde @ p_tilde
         assert ctrl.flow_margin(t, q, x_p) > 0

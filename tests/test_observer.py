@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import cached_model
 
 from isstrack_pin import ControllerError, momentum_geometry
 from isstrack_pin.interface import PositionFeedbackController
 from isstrack_pin.observer import HybridMomentumObserver
 from isstrack_pin.simulation import simulate
-
-from conftest import cached_model
 
 
 class ObserverPD(PositionFeedbackController):
@@ -29,12 +28,16 @@ class ObserverPD(PositionFeedbackController):
 
     def reset(self, t0, q0, p_hat0=None):
         g = momentum_geometry(self.model, q0)
-        x_p, self.phi = self.observer.initial_state(g, np.zeros(self.nv) if p_hat0 is None else p_hat0, q0)
+        x_p, self.phi = self.observer.initial_state(
+            g, np.zeros(self.nv) if p_hat0 is None else p_hat0, q0
+        )
         return x_p
 
     def _u(self, g, q, p_hat):
         qdot_hat = self.observer.velocity_estimate(g, p_hat)
-        return np.linalg.solve(g.terms.G0, g.grad_V - self.kp * (q - self.q_ref) - self.kd * qdot_hat)
+        return np.linalg.solve(
+            g.terms.G0, g.grad_V - self.kp * (q - self.q_ref) - self.kd * qdot_hat
+        )
 
     def evaluate(self, t, q, x_c):
         self.seen.append((t, q.copy()))
@@ -86,7 +89,9 @@ def test_observer_estimates_momentum_from_positions_only(name, kappa):
         assert q.shape == (n,)
     # velocity estimate T p̂ equals the true velocity at the end
     g = momentum_geometry(model, res.q[-1])
-    np.testing.assert_allclose(g.T @ res.p_hat[-1], res.qdot[-1], atol=1e-2 * np.abs(res.qdot[0]).max() + 1e-6)
+    np.testing.assert_allclose(
+        g.T @ res.p_hat[-1], res.qdot[-1], atol=1e-2 * np.abs(res.qdot[0]).max() + 1e-6
+    )
 
 
 def test_flow_margin_and_jump_map():
@@ -104,7 +109,10 @@ def test_flow_margin_and_jump_map():
     assert phi_new == 5.0
     np.testing.assert_allclose(obs.estimate(x_new, phi_new, q), p_hat, atol=1e-15)
     # margin grows by at least κ λ_min(T) per jump
-    assert obs.flow_margin(g, p_hat, phi_new) - obs.flow_margin(g, p_hat, 3.0) >= 2.0 * np.linalg.eigvalsh(g.T).min() - 1e-12  # Weyl
+    assert (
+        obs.flow_margin(g, p_hat, phi_new) - obs.flow_margin(g, p_hat, 3.0)
+        >= 2.0 * np.linalg.eigvalsh(g.T).min() - 1e-12
+    )  # Weyl
 
 
 def test_initial_state_smallest_multiple():

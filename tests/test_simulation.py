@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import cached_model
 
 from isstrack_pin import ConfigurationError, TooManyJumpsError
 from isstrack_pin.analysis import dissipation_rate_along, iss_bound_along
@@ -11,8 +12,6 @@ from isstrack_pin.controller import ISSTrackingController
 from isstrack_pin.models import PaperArm
 from isstrack_pin.simulation import MeasurementNoise, simulate
 from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
-
-from conftest import cached_model
 
 Q0, P0 = [0.0, 0.0], [-1.0, 2.0]
 GAINS = {"alpha": 0.1, "K_p": 6.0, "K_d": 10.0}
@@ -22,8 +21,15 @@ _RUNS: dict = {}
 def paper_run(model_name: str, kappa: float, delta=(0.0, 0.0), rtol=1e-6, atol=1e-9, t_end=20.0):
     key = (model_name, kappa, tuple(delta), rtol, atol, t_end)
     if key not in _RUNS:
-        ctrl = ISSTrackingController(cached_model(model_name), PaperTrajectory(), kappa=kappa, **GAINS)
-        _RUNS[key] = (simulate(ctrl, q0=Q0, p0=P0, t_span=(0.0, t_end), disturbance=delta, rtol=rtol, atol=atol), ctrl)
+        ctrl = ISSTrackingController(
+            cached_model(model_name), PaperTrajectory(), kappa=kappa, **GAINS
+        )
+        _RUNS[key] = (
+            simulate(
+                ctrl, q0=Q0, p0=P0, t_span=(0.0, t_end), disturbance=delta, rtol=rtol, atol=atol
+            ),
+            ctrl,
+        )
     return _RUNS[key]
 
 
@@ -73,7 +79,9 @@ def test_figure6_steady_W_ordered_by_kappa_and_under_iss_bound():
     finals = {}
     for kappa in (1.0, 5.0, 10.0):
         res, ctrl = paper_run("urdf_arm", kappa, delta=(1.0, 1.0))
-        bound, rate, m_min = iss_bound_along(res, cached_model("urdf_arm"), ctrl.gains, gamma=np.sqrt(2.0))
+        bound, rate, m_min = iss_bound_along(
+            res, cached_model("urdf_arm"), ctrl.gains, gamma=np.sqrt(2.0)
+        )
         assert rate > 0 and m_min > 0
         assert np.all(res.W <= bound)
         finals[kappa] = res.W[res.t >= 15.0].mean()
@@ -98,7 +106,9 @@ def test_disturbance_sign_follows_eq1():
             return np.zeros_like(u), xdot
 
     ctrl = Zero(model, lambda t: np.zeros(2), kappa=1.0)
-    res = simulate(ctrl, q0=[0.0, 0.0], p0=[0.0, 0.0], t_span=(0.0, 0.05), disturbance=[1.0, 0.0], rtol=1e-10)
+    res = simulate(
+        ctrl, q0=[0.0, 0.0], p0=[0.0, 0.0], t_span=(0.0, 0.05), disturbance=[1.0, 0.0], rtol=1e-10
+    )
     p0_end = model.mass_matrix(res.q[-1]) @ res.qdot[-1]
     # ṗ0 = ½q̇ᵀ(∂M/∂q)q̇ − δ; the quadratic term is O(|q̇|²) ~ 1e-4 here
     assert p0_end[0] == pytest.approx(-0.05, rel=1e-3)
@@ -127,7 +137,14 @@ def test_panda_constant_disturbance_bounded_and_shrinks_with_kappa(panda_case):
     steady = {}
     for kappa in (2.0, 10.0):
         ctrl = ISSTrackingController(model, traj, kappa=kappa, **GAINS)
-        res = simulate(ctrl, q0=q_ref, p0=np.zeros(7), t_span=(0.0, 6.0), disturbance=np.full(7, 0.5), sample_rate=20)
+        res = simulate(
+            ctrl,
+            q0=q_ref,
+            p0=np.zeros(7),
+            t_span=(0.0, 6.0),
+            disturbance=np.full(7, 0.5),
+            sample_rate=20,
+        )
         assert np.all(np.isfinite(res.W))
         steady[kappa] = res.qe_norm[res.t >= 4.0].max()
         assert steady[kappa] < 1.0

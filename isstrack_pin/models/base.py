@@ -141,17 +141,22 @@ class RobotModel(ABC):
     def inverse_dynamics(self, q: ArrayLike, v: ArrayLike, a: ArrayLike) -> Vector:
         """M(q) a + C(q, v) v + ∇V(q): the force producing acceleration ``a`` (no damping)."""
         t = self.terms(q)
-        v = np.asarray(v, dtype=np.float64)
+        v = as_vector(v, self.nv, "v")
+        a = as_vector(a, self.nv, "a")
         Mdot = np.tensordot(v, t.dM, axes=1)
         quad = np.einsum("j,ijk,k->i", v, t.dM, v)
-        return t.M @ np.asarray(a, dtype=np.float64) + Mdot @ v - 0.5 * quad + t.grad_V
+        return t.M @ a + Mdot @ v - 0.5 * quad + t.grad_V
 
     def coriolis_matrix(self, q: ArrayLike, v: ArrayLike) -> Matrix:
         """Christoffel-symbol Coriolis matrix C(q, v) with Ṁ = C + Cᵀ, shape (n, n)."""
         dM = self.mass_matrix_derivatives(q)
         v = as_vector(v, self.nv, "v")
         # C_ij = ½ Σ_k (∂M_ij/∂q_k + ∂M_ik/∂q_j - ∂M_jk/∂q_i) v_k
-        c = np.einsum("kij,k->ij", dM, v) + np.einsum("jik,k->ij", dM, v) - np.einsum("ijk,k->ij", dM, v)
+        c = (
+            np.einsum("kij,k->ij", dM, v)
+            + np.einsum("jik,k->ij", dM, v)
+            - np.einsum("ijk,k->ij", dM, v)
+        )
         return 0.5 * c
 
     def __repr__(self) -> str:

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import io
 import os
-from xml.etree import ElementTree
 from pathlib import Path
+from xml.etree import ElementTree
 
 import numpy as np
 import pinocchio as pin
@@ -18,13 +18,21 @@ import yourdfpy
 from numpy.typing import ArrayLike
 
 from .._validation import as_matrix, as_spd_gain
-from ..exceptions import ConfigurationError, ModelError, SingularMassMatrixError, UnsupportedJointError, URDFError
+from ..exceptions import (
+    ConfigurationError,
+    ModelError,
+    SingularMassMatrixError,
+    UnsupportedJointError,
+    URDFError,
+)
 from .pinocchio_model import LoadInfo, PinocchioModel
 from .robots import DEFAULT_LOCKED_JOINTS, robot_urdf_path
 
 __all__ = ["build_visual_model", "load_robot"]
 
-_CONTINUOUS_LIMIT = 1.0e4  # placeholder |limit| written for converted joints; reset to ±inf in Pinocchio
+_CONTINUOUS_LIMIT = (
+    1.0e4  # placeholder |limit| written for converted joints; reset to ±inf in Pinocchio
+)
 _SUPPORTED = {"revolute", "continuous", "prismatic", "fixed"}
 
 
@@ -35,10 +43,14 @@ def _resolve(source: str | os.PathLike) -> tuple[str, str | None, list[str], str
     ):
         text = os.fspath(source)
         path = Path(text).expanduser()
-        looks_like_path = path.suffix.lower() in {".urdf", ".xml"} or os.sep in text or path.exists()
+        looks_like_path = (
+            path.suffix.lower() in {".urdf", ".xml"} or os.sep in text or path.exists()
+        )
         if looks_like_path:
             if not path.is_file():
-                raise URDFError(f"URDF file not found: {path}. Check the path, or pass a robot name.")
+                raise URDFError(
+                    f"URDF file not found: {path}. Check the path, or pass a robot name."
+                )
             try:
                 xml = path.read_text(encoding="utf-8")
             except (OSError, UnicodeDecodeError) as exc:
@@ -48,7 +60,9 @@ def _resolve(source: str | os.PathLike) -> tuple[str, str | None, list[str], str
         return urdf_path.read_text(encoding="utf-8"), str(urdf_path), package_dirs, text
     if isinstance(source, str):
         return source, None, [], ""
-    raise URDFError(f"source must be a URDF path, URDF XML string or robot name, got {type(source).__name__}")
+    raise URDFError(
+        f"source must be a URDF path, URDF XML string or robot name, got {type(source).__name__}"
+    )
 
 
 def _rewrite(xml: str, origin: str) -> tuple[str, tuple[str, ...]]:
@@ -56,9 +70,13 @@ def _rewrite(xml: str, origin: str) -> tuple[str, tuple[str, ...]]:
     try:  # yourdfpy silently recovers from broken XML: check well-formedness strictly first
         root = ElementTree.fromstring(xml)
     except ElementTree.ParseError as exc:
-        raise URDFError(f"malformed URDF ({origin}): {exc}. Fix the XML (an editor or `check_urdf` helps).") from exc
+        raise URDFError(
+            f"malformed URDF ({origin}): {exc}. Fix the XML (an editor or `check_urdf` helps)."
+        ) from exc
     if root.tag != "robot":
-        raise URDFError(f"not a URDF ({origin}): the root element is <{root.tag}>, expected <robot>")
+        raise URDFError(
+            f"not a URDF ({origin}): the root element is <{root.tag}>, expected <robot>"
+        )
     try:
         robot = yourdfpy.URDF.load(
             io.BytesIO(xml.encode("utf-8")),
@@ -119,7 +137,9 @@ def _lock_ids(model: pin.Model, locked: tuple[str, ...]) -> list[int]:
     for name in locked:
         if not model.existJointName(name):
             names = [model.names[i] for i in range(1, model.njoints)]
-            raise ModelError(f"cannot lock joint {name!r}: no such joint. Joints are: {', '.join(names)}")
+            raise ModelError(
+                f"cannot lock joint {name!r}: no such joint. Joints are: {', '.join(names)}"
+            )
         ids.append(model.getJointId(name))
     return ids
 
@@ -175,14 +195,18 @@ def load_robot(
         locked = DEFAULT_LOCKED_JOINTS.get(name, ())
     else:
         if isinstance(locked_joints, str):
-            raise ConfigurationError("locked_joints must be a sequence of joint names, not a string")
+            raise ConfigurationError(
+                "locked_joints must be a sequence of joint names, not a string"
+            )
         locked = tuple(locked_joints)
     ids = _lock_ids(full, locked)
     model = pin.buildReducedModel(full, ids, pin.neutral(full)) if ids else full
     if model.nv == 0:
         raise ModelError(f"the robot ({origin}) has no movable joint left")
     if model.nq != model.nv:
-        raise UnsupportedJointError(f"the robot ({origin}) has joints with nq != nv; only 1-DOF joints are supported")
+        raise UnsupportedJointError(
+            f"the robot ({origin}) has joints with nq != nv; only 1-DOF joints are supported"
+        )
     for jname in converted:
         if model.existJointName(jname):
             idx = model.joints[model.getJointId(jname)].idx_q
@@ -203,7 +227,9 @@ def load_robot(
     else:
         G0 = as_matrix(input_matrix, n, "input_matrix")
         if np.linalg.matrix_rank(G0) < n:
-            raise ConfigurationError("input_matrix G0 must be invertible (the system is fully actuated)")
+            raise ConfigurationError(
+                "input_matrix G0 must be invertible (the system is fully actuated)"
+            )
     info = LoadInfo(
         source=origin,
         urdf_path=path,
@@ -222,7 +248,9 @@ def build_visual_model(robot: PinocchioModel) -> pin.GeometryModel:
     info = robot.info
     full = pin.buildModelFromXML(info.urdf_xml)
     try:
-        geom = pin.buildGeomFromUrdfString(full, info.urdf_xml, pin.GeometryType.VISUAL, package_dirs=list(info.package_dirs))
+        geom = pin.buildGeomFromUrdfString(
+            full, info.urdf_xml, pin.GeometryType.VISUAL, package_dirs=list(info.package_dirs)
+        )
     except (RuntimeError, ValueError) as exc:
         raise URDFError(f"cannot load the visual meshes of {info.source}: {exc}") from exc
     ids = [full.getJointId(j) for j in info.locked_joints]

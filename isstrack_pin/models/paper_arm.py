@@ -41,7 +41,13 @@ class PaperArm(RobotModel):
             if not np.isfinite(val) or val < 0:
                 raise ConfigurationError(f"{name} must be finite and non-negative, got {val!r}")
         self.m1, self.m2, self.l1, self.l2 = float(m1), float(m2), float(l1), float(l2)
-        self.J1, self.J2, self.d1, self.d2, self.g = float(J1), float(J2), float(d1), float(d2), float(g)
+        self.J1, self.J2, self.d1, self.d2, self.g = (
+            float(J1),
+            float(J2),
+            float(d1),
+            float(d2),
+            float(g),
+        )
         self.nv = 2
         self.joint_names = ("theta1", "theta2")
         self._c = 0.5 * self.l1 * self.l2 * self.m2

@@ -103,7 +103,9 @@ class PinocchioModel(RobotModel):
         q = self.check_configuration(q)
         M = pin.crba(self.model, self.data, q).copy()
         grad_V = pin.computeGeneralizedGravity(self.model, self.data, q).copy()
-        return ModelTerms(q=q, M=M, dM=self._dM(q), grad_V=grad_V, G0=self._G0, D0=self._D0, G0_inv=self._G0_inv)
+        return ModelTerms(
+            q=q, M=M, dM=self._dM(q), grad_V=grad_V, G0=self._G0, D0=self._D0, G0_inv=self._G0_inv
+        )
 
     def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
         """Pinocchio's ABA (it applies gravity and Coriolis forces, not damping)."""
@@ -120,14 +122,16 @@ class PinocchioModel(RobotModel):
         return pin.rnea(
             self.model,
             self.data,
-            np.asarray(q, dtype=np.float64),
-            np.asarray(v, dtype=np.float64),
-            np.asarray(a, dtype=np.float64),
+            self.check_configuration(q),
+            as_vector(v, self.nv, "v"),
+            as_vector(a, self.nv, "a"),
         ).copy()
 
     def coriolis_matrix(self, q: ArrayLike, v: ArrayLike) -> Matrix:
         q = self.check_configuration(q)
-        return pin.computeCoriolisMatrix(self.model, self.data, q, as_vector(v, self.nv, "v")).copy()
+        return pin.computeCoriolisMatrix(
+            self.model, self.data, q, as_vector(v, self.nv, "v")
+        ).copy()
 
     def frame_position(self, q: ArrayLike, frame: str) -> Vector:
         """World position of a frame, shape (3,), in m."""

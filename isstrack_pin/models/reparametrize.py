@@ -23,12 +23,16 @@ class ReparametrizedModel(RobotModel):
         n = base.nv
         P = as_matrix(P, n, "P", ConfigurationError)
         if abs(np.linalg.det(P)) < 1e-12 * max(1.0, np.abs(P).max()) ** n:
-            raise ConfigurationError("P must be invertible to define a change of coordinates r = Pθ")
+            raise ConfigurationError(
+                "P must be invertible to define a change of coordinates r = Pθ"
+            )
         self.base = base
         self.P = P
         self.P_inv = np.linalg.inv(P)
         self.nv = n
-        self.joint_names = tuple(joint_names) if joint_names else tuple(f"theta{i + 1}" for i in range(n))
+        self.joint_names = (
+            tuple(joint_names) if joint_names else tuple(f"theta{i + 1}" for i in range(n))
+        )
         if len(self.joint_names) != n:
             raise ConfigurationError(f"joint_names must have {n} entries")
 
@@ -94,10 +98,14 @@ class ReparametrizedModel(RobotModel):
     def inverse_dynamics(self, q: ArrayLike, v: ArrayLike, a: ArrayLike) -> Vector:
         """τ_θ = Pᵀ τ_r(Pθ, Pθ̇, Pθ̈)."""
         P = self.P
-        return P.T @ self.base.inverse_dynamics(self._r(q), P @ np.asarray(v, float), P @ np.asarray(a, float))
+        v = as_vector(v, self.nv, "v")
+        a = as_vector(a, self.nv, "a")
+        return P.T @ self.base.inverse_dynamics(self._r(q), P @ v, P @ a)
 
 
-def reparametrize(model: RobotModel, P: ArrayLike, joint_names: tuple[str, ...] | None = None) -> ReparametrizedModel:
+def reparametrize(
+    model: RobotModel, P: ArrayLike, joint_names: tuple[str, ...] | None = None
+) -> ReparametrizedModel:
     """The same mechanical system in coordinates θ, where ``model``'s coordinates are r = Pθ.
 
     For the paper's 2-link arm, ``reparametrize(load_robot("two_link_vertical", gravity=9.8),

@@ -7,7 +7,13 @@ from pathlib import Path
 
 from ..exceptions import RobotNotFoundError
 
-__all__ = ["DEFAULT_LOCKED_JOINTS", "PACKAGED_ROBOTS", "known_robots", "packaged_urdf_dir", "robot_urdf_path"]
+__all__ = [
+    "DEFAULT_LOCKED_JOINTS",
+    "PACKAGED_ROBOTS",
+    "known_robots",
+    "packaged_urdf_dir",
+    "robot_urdf_path",
+]
 
 #: URDFs shipped with the library (``urdf/`` in the source tree).
 PACKAGED_ROBOTS: dict[str, str] = {"two_link_vertical": "two_link_vertical.urdf"}
@@ -23,7 +29,17 @@ DEFAULT_LOCKED_JOINTS: dict[str, tuple[str, ...]] = {
 }
 
 #: example-robot-data robots checked by the test suite (fixed-base arms).
-TESTED_ROBOTS = ("ur5", "ur10", "panda", "xarm7", "z1", "talos_arm", "kinova", "double_pendulum", "so100")
+TESTED_ROBOTS = (
+    "ur5",
+    "ur10",
+    "panda",
+    "xarm7",
+    "z1",
+    "talos_arm",
+    "kinova",
+    "double_pendulum",
+    "so100",
+)
 
 
 def packaged_urdf_dir() -> Path:
@@ -73,13 +89,17 @@ def robot_urdf_path(name: str) -> tuple[Path, list[str]]:
         )
     loader = loaders[name]
     if not getattr(loader, "urdf_filename", ""):
-        raise RobotNotFoundError(f"example-robot-data describes {name!r} only as SDF; pass a URDF file instead")
+        raise RobotNotFoundError(
+            f"example-robot-data describes {name!r} only as SDF; pass a URDF file instead"
+        )
     from example_robot_data.robots_loader import getModelPath
 
     rel = Path(loader.path) / loader.urdf_subpath / loader.urdf_filename
     try:
         model_path = Path(getModelPath(str(rel)))
     except OSError as exc:  # the data files are missing
-        raise RobotNotFoundError(f"the URDF of {name!r} is not installed (example-robot-data): {exc}") from exc
+        raise RobotNotFoundError(
+            f"the URDF of {name!r} is not installed (example-robot-data): {exc}"
+        ) from exc
     # meshes are referenced as package://<name>_description/...: their parent is the package dir
     return model_path / rel, [str(model_path), str((model_path / "../..").resolve())]

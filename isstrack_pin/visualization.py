@@ -1,0 +1,548 @@
+"""3-D replay of tracking runs in meshcat: the robot, a translucent ghost at q_d(t), both
+end-effector paths and markers at the observer's jump instants.
+
+* :func:`export_html` writes one self-contained HTML file (no server, no network needed to view).
+* :class:`LiveViewer` serves the scene on 127.0.0.1, replays results and streams poses.
+* :class:`TrackingScene` and :func:`animation` are the building blocks of both.
+
+meshcat 0.3.2 runs its scene server in a subprocess (even ``static_html()`` needs one);
+:func:`local_meshcat` starts it bound to 127.0.0.1 and always terminates it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import subprocess
+import sys
+import warnings
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+with warnings.catch_warnings():  # meshcat 0.3.2 imports the deprecated zmq.eventloop.ioloop
+    warnings.simplefilter("ignore", DeprecationWarning)
+    import meshcat
+    import meshcat.animation
+    import meshcat.geometry as mg
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+from pinocchio.visualize import MeshcatVisualizer
+
+from .exceptions import ConfigurationError, IsstrackError, ModelError
+from .models import PaperArm, PinocchioModel, ReparametrizedModel, RobotModel
+from .result import SimulationResult
+
+__all__ = [
+    "LiveViewer",
+    "TrackingScene",
+    "animation",
+    "export_html",
+    "frame_times",
+    "local_meshcat",
+    "robot_model_of",
+]
+
+#: Run by ``python -c``: meshcat's server with its HTTP port bound to 127.0.0.1 (0.3.2 binds
+#: HTTP to every interface and has no option for it; its ZMQ socket already uses 127.0.0.1).
+_SERVER_CODE = """
+import tornado.web
+from meshcat.servers import zmqserver
+_listen = tornado.web.Application.listen
+def _listen_local(self, port, address=None, **kwargs):
+    return _listen(self, port, address="127.0.0.1", **kwargs)
+tornado.web.Application.listen = _listen_local
+zmqserver.main()
+"""
+
+#: Appended to exported HTML: the ghost's meshes are clones of the robot's sharing their
+#: geometry buffers (so the file carries each mesh once), with a translucent material.
+_SHARE_GHOST_JS = """<script>
+(function () {
+  var pairs = %(pairs)s, THREE = MeshCat.THREE, tries = 0;
+  function object(path) { return viewer.scene_tree.find(path.concat(["<object>"])).object; }
+  function share() {
+    if (!pairs.every(function (p) { return object(p[0]).isMesh; }) && ++tries < 400) {
+      setTimeout(share, 25);
+      return;
+    }
+    var material = new THREE.MeshPhongMaterial(
+      {color: %(color)d, transparent: true, opacity: %(opacity)f, depthWrite: false});
+    pairs.forEach(function (p) {
+      var source = object(p[0]);
+      if (!source.isMesh) return;
+      var mesh = new THREE.Mesh(source.geometry, material);
+      mesh.matrix.copy(source.matrix);
+      mesh.matrix.decompose(mesh.position, mesh.quaternion, mesh.scale);
+      viewer.scene_tree.find(p[1].concat(["<object>"])).set_object(mesh);
+    });
+    viewer.set_dirty();
+  }
+  share();
+})();
+</script>
+"""
+
+_ROBOT_PATH_COLOR = 0xD62728
+_REFERENCE_COLOR = (0.17, 0.63, 0.17)
+_JUMP_COLOR = 0x9467BD
+
+
+def robot_model_of(model: RobotModel) -> tuple[PinocchioModel, Callable[[np.ndarray], np.ndarray]]:
+    """The Pinocchio robot behind ``model`` and the map from ``model``'s coordinates to its joints.
+
+    A :class:`ReparametrizedModel` (e.g. the paper's absolute angles θ) is unwrapped, ``to_joint``
+    being its ``to_base`` (composed for nested ones); a :class:`PinocchioModel` maps identically.
+    ``to_joint`` accepts (n,) or (N, n) arrays.
+
+    Raises:
+        ModelError: ``model`` has no URDF geometry (e.g. :class:`PaperArm`).
+    """
+    maps: list[Callable[[np.ndarray], np.ndarray]] = []
+    while isinstance(model, ReparametrizedModel):
+        maps.append(model.to_base)
+        model = model.base
+    if isinstance(model, PaperArm):
+        raise ModelError(
+            "PaperArm is a closed-form model without geometry to display: visualize the same arm "
+            "as reparametrize(load_robot('two_link_vertical', gravity=9.8), PAPER_P) instead"
+        )
+    if not isinstance(model, PinocchioModel):
+        raise ModelError(
+            f"cannot display a {type(model).__name__}: only URDF robots (load_robot) and their "
+            "reparametrizations have geometry"
+        )
+
+    def to_joint(q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=np.float64)
+        for f in maps:
+            q = f(q)
+        return q
+
+    return model, to_joint
+
+
+def _times(result: SimulationResult) -> np.ndarray:
+    t = np.asarray(result.t, dtype=np.float64)
+    if t.ndim != 1 or t.size == 0 or not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
+        raise ConfigurationError("result.t must be a non-empty, finite, non-decreasing 1-D array")
+    return t
+
+
+def frame_times(result: SimulationResult, fps: float = 30.0) -> np.ndarray:
+    """The display instants t0, t0 + 1/fps, ... ≤ t_end of ``result`` (at least one)."""
+    if not (np.isfinite(fps) and fps > 0):
+        raise ConfigurationError(f"fps must be a positive number, got {fps!r}")
+    t = _times(result)
+    count = int(np.floor((t[-1] - t[0]) * fps + 1e-9)) + 1
+    return t[0] + np.arange(count, dtype=np.float64) / fps
+
+
+def _resample(result: SimulationResult, attr: str, times: np.ndarray, n: int) -> np.ndarray:
+    x = np.asarray(getattr(result, attr), dtype=np.float64)
+    if x.shape != (len(result.t), n) or not np.all(np.isfinite(x)):
+        raise ConfigurationError(f"result.{attr} must be a finite ({len(result.t)}, {n}) array")
+    return np.column_stack([np.interp(times, result.t, x[:, j]) for j in range(n)])
+
+
+def _translation(p: ArrayLike) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, 3] = np.asarray(p, dtype=np.float64)
+    return T
+
+
+@contextlib.contextmanager
+def local_meshcat() -> Iterator[meshcat.Visualizer]:
+    """A ``meshcat.Visualizer`` on a new server bound to 127.0.0.1, terminated on exit."""
+    proc = subprocess.Popen(
+        [sys.executable, "-u", "-c", _SERVER_CODE],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    vis = None
+    try:
+        urls: dict[str, str] = {}
+        while len(urls) < 2:
+            line = proc.stdout.readline().decode("utf-8").strip() if proc.stdout else ""
+            if not line and proc.poll() is not None:
+                raise IsstrackError(
+                    f"the meshcat server exited at start-up (code {proc.returncode})"
+                )
+            key, _, value = line.partition("=")
+            if key in ("zmq_url", "web_url"):
+                urls[key] = value
+        with contextlib.redirect_stdout(None):  # meshcat prints its URL; callers decide
+            vis = meshcat.Visualizer(zmq_url=urls["zmq_url"])
+        vis.window.web_url = urls["web_url"]
+        vis.window.server_proc = proc
+        yield vis
+    finally:
+        if vis is not None:
+            vis.window.zmq_socket.close(linger=0)
+        proc.terminate()
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        if proc.stdout:
+            proc.stdout.close()
+
+
+class _GhostVisualizer(MeshcatVisualizer):
+    """Loads meshes as plain triangles so that the colour/opacity override applies (Pinocchio
+    sends Collada files as-is, with their own materials)."""
+
+    def loadMeshFromFile(self, geometry_object: pin.GeometryObject) -> Any:
+        from pinocchio.visualize.meshcat_visualizer import loadMesh
+
+        try:
+            tri = loadMesh(geometry_object.geometry)  # BVH vertices already carry meshScale
+        except Exception:  # no coal mesh: fall back to the file (its own colours)
+            return super().loadMeshFromFile(geometry_object)
+        if not isinstance(tri, mg.TriangularMeshGeometry):
+            return None
+        scale = np.asarray(geometry_object.meshScale, dtype=np.float32)
+        return mg.TriangularMeshGeometry(tri.vertices / scale, tri.faces)
+
+
+class TrackingScene:
+    """The robot, its reference ghost, end-effector paths and jump markers on a meshcat viewer.
+
+    Args:
+        vis: the viewer; everything goes under ``vis[root]``.
+        model: a URDF robot or a reparametrization of one (configurations are in its coordinates).
+        frame: end-effector frame (default ``end_effector_frame()`` of the URDF robot).
+        ghost_color, ghost_opacity: RGB (0–1) and opacity of the reference ghost.
+        share_ghost_geometry: do not send the ghost's meshes; :meth:`share_ghost_script` then gives
+            the script that clones the robot's in the browser (used by :func:`export_html`).
+    """
+
+    def __init__(
+        self,
+        vis: meshcat.Visualizer,
+        model: RobotModel,
+        *,
+        frame: str | None = None,
+        ghost_color: tuple[float, float, float] = _REFERENCE_COLOR,
+        ghost_opacity: float = 0.35,
+        share_ghost_geometry: bool = False,
+        root: str = "isstrack",
+    ) -> None:
+        self.robot, self.to_joint = robot_model_of(model)
+        self.model = model
+        self.vis = vis
+        self.root = root
+        self.frame = frame or self.robot.end_effector_frame()
+        if not self.robot.model.existFrame(self.frame):
+            raise ModelError(f"no frame {self.frame!r} in {self.robot.info.source}")
+        self.ghost_color = tuple(float(c) for c in ghost_color)
+        self.ghost_opacity = float(ghost_opacity)
+        self.geometry = self.robot.build_visual_model()
+        self._gdata = self.geometry.createData()
+        self._data = self.robot.model.createData()
+        self._moving = [g.parentJoint != 0 for g in self.geometry.geometryObjects]
+        self._scale = [np.diag([*g.meshScale, 1.0]) for g in self.geometry.geometryObjects]
+        self._trail: list[tuple[float, np.ndarray]] = []
+        self._trail_ref: list[tuple[float, np.ndarray]] = []
+        self._jumps: list[np.ndarray] = []
+        with warnings.catch_warnings(), contextlib.redirect_stdout(None):
+            warnings.simplefilter("ignore")  # Pinocchio warns about meshcat lacking get_image
+            viz = MeshcatVisualizer(self.robot.model, None, self.geometry)
+            viz.initViewer(viewer=vis[root])
+            viz.loadViewerModel(rootNodeName="robot")
+            if not share_ghost_geometry:
+                ghost = _GhostVisualizer(self.robot.model, None, self.geometry)
+                ghost.initViewer(viewer=vis[root])
+                ghost.loadViewerModel(
+                    rootNodeName="ghost", visual_color=[*self.ghost_color, self.ghost_opacity]
+                )
+        q0 = np.zeros(self.robot.nv)
+        self.display(q0, q0, joint=True)
+        self.set_camera(self._joint_points([q0, *self._random_configurations(12)]))
+        vis["/Background"].set_property("top_color", [0.97, 0.97, 0.98])
+        vis["/Background"].set_property("bottom_color", [0.75, 0.78, 0.82])
+
+    def node(self, which: str, index: int) -> str:
+        """Viewer path of geometry ``index`` of ``which`` ("robot" or "ghost")."""
+        return f"{self.root}/{which}/visuals/{self.geometry.geometryObjects[index].name}"
+
+    def _poses(self, q_joint: np.ndarray) -> list[np.ndarray]:
+        """Unscaled world poses (4×4) of the visual geometries at joint angles ``q_joint``."""
+        pin.forwardKinematics(self.robot.model, self._data, q_joint)
+        pin.updateGeometryPlacements(self.robot.model, self._data, self.geometry, self._gdata)
+        return [np.array(M.homogeneous, dtype=np.float64) for M in self._gdata.oMg]
+
+    def _ee(self, q_joint: np.ndarray) -> np.ndarray:
+        return self.robot.frame_position(q_joint, self.frame)
+
+    def _random_configurations(self, count: int) -> list[np.ndarray]:
+        """Joint configurations drawn within the limits (±π where unbounded), seeded."""
+        lo, hi = self.robot.position_limits
+        lo, hi = np.maximum(lo, -np.pi), np.minimum(hi, np.pi)
+        rng = np.random.default_rng(0)
+        return [rng.uniform(lo, hi) for _ in range(count)]
+
+    def _joint_points(self, qs: list[np.ndarray]) -> np.ndarray:
+        pts = []
+        for q in qs:
+            pin.forwardKinematics(self.robot.model, self._data, q)
+            pts += [M.translation.copy() for M in self._data.oMi] + [self._ee(q)]
+        return np.array(pts)
+
+    def display(self, q: ArrayLike, q_d: ArrayLike | None = None, *, joint: bool = False) -> None:
+        """Place the robot at ``q``, the ghost at ``q_d`` (model coordinates unless ``joint``)."""
+        for which, x in (("robot", q), ("ghost", q_d)):
+            if x is None:
+                continue
+            x = np.asarray(x, dtype=np.float64) if joint else self.to_joint(x)
+            for i, T in enumerate(self._poses(x)):
+                self.vis[self.node(which, i)].set_transform(T @ self._scale[i])
+
+    def set_paths(self, ee: np.ndarray, ee_ref: np.ndarray) -> None:
+        """Draw the end-effector path ``ee`` and the reference path ``ee_ref`` ((N, 3) arrays)."""
+        for name, pts, color in (
+            ("path", ee, _ROBOT_PATH_COLOR),
+            ("reference_path", ee_ref, self._ghost_hex),
+        ):
+            pts = np.asarray(pts, dtype=np.float32).reshape(-1, 3)
+            if len(pts) < 2:
+                self.vis[f"{self.root}/{name}"].delete()
+                continue
+            line = mg.Line(
+                mg.PointsGeometry(pts.T.copy()), mg.LineBasicMaterial(color=color, linewidth=2)
+            )
+            self.vis[f"{self.root}/{name}"].set_object(line)
+
+    def set_jump_markers(self, points: np.ndarray, radius: float | None = None) -> None:
+        """Small spheres at ``points`` ((K, 3)), replacing any earlier markers."""
+        self.vis[f"{self.root}/jumps"].delete()
+        radius = radius or max(0.008, 0.015 * self._radius)
+        for k, p in enumerate(np.asarray(points, dtype=np.float64).reshape(-1, 3)):
+            node = self.vis[f"{self.root}/jumps/{k}"]
+            node.set_object(mg.Sphere(radius), mg.MeshLambertMaterial(color=_JUMP_COLOR))
+            node.set_transform(_translation(p))
+
+    @property
+    def _ghost_hex(self) -> int:
+        r, g, b = (round(255 * min(max(c, 0.0), 1.0)) for c in self.ghost_color)
+        return (r << 16) | (g << 8) | b
+
+    def set_camera(self, points: np.ndarray) -> None:
+        """Frame ``points`` ((K, 3) world positions): the scene is shifted so their centre is at the
+        origin (meshcat's orbit controls always look at the origin), the camera set back to fit."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        center = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+        self._radius = max(0.25, float(np.linalg.norm(pts - center, axis=1).max()))
+        _, s, vt = np.linalg.svd(pts - pts.mean(axis=0), full_matrices=False)
+        if len(s) == 3 and s[2] < 0.05 * s[0]:  # planar motion: look along the plane's normal
+            normal = vt[2] if vt[2] @ np.array([0.2, -1.0, 0.1]) >= 0 else -vt[2]
+            view = normal + np.array([0.0, 0.0, 0.25])
+        else:
+            view = np.array([1.0, -0.9, 0.6])
+        offset = view / np.linalg.norm(view) * 1.15 * self._radius / np.sin(np.radians(37.5))
+        for node in (self.root, "/Grid", "/Axes"):
+            self.vis[node].set_transform(_translation(-center))
+        self.vis["/Cameras/default"].set_transform(np.eye(4))
+        # the camera's parent is rotated: world (x, y, z) is (x, -z, y) in its frame
+        position = [float(offset[0]), float(offset[2]), float(-offset[1])]
+        self.vis["/Cameras/default/rotated/<object>"].set_property("position", position)
+
+    def show_result(self, result: SimulationResult, max_path_points: int = 2000) -> None:
+        """Paths, jump markers, camera and the first pose of ``result`` (no animation)."""
+        n = self.robot.nv
+        t = _times(result)
+        times = np.linspace(t[0], t[-1], max(2, min(len(t), max_path_points)))
+        q = self.to_joint(_resample(result, "q", times, n))
+        q_d = self.to_joint(_resample(result, "q_d", times, n))
+        ee, ee_ref = np.array([self._ee(x) for x in q]), np.array([self._ee(x) for x in q_d])
+        sample = np.linspace(0, len(times) - 1, min(len(times), 25)).astype(int)
+        self.set_camera(np.vstack([ee, ee_ref, self._joint_points([q[i] for i in sample])]))
+        self.set_paths(ee, ee_ref)
+        jumps = np.asarray(result.jump_times, dtype=np.float64).reshape(-1)
+        if jumps.size:
+            self.set_jump_markers(
+                np.array([self._ee(x) for x in self.to_joint(_resample(result, "q", jumps, n))])
+            )
+        self.display(q[0], q_d[0], joint=True)
+
+    def update(
+        self, t: float, q: ArrayLike, q_d: ArrayLike | None = None, *, jump: bool = False
+    ) -> None:
+        """Stream one pose: robot at ``q``, ghost at ``q_d``; extends the paths (last 2000 points)
+        and adds a jump marker if ``jump``."""
+        if self._trail and t < self._trail[-1][0]:  # a new run: start new paths and markers
+            self._trail, self._trail_ref, self._jumps = [], [], []
+            self.vis[f"{self.root}/jumps"].delete()
+        qj = self.to_joint(q)
+        qdj = None if q_d is None else self.to_joint(q_d)
+        self.display(qj, qdj, joint=True)
+        self._trail = [*self._trail[-1999:], (t, self._ee(qj))]
+        if qdj is not None:
+            self._trail_ref = [*self._trail_ref[-1999:], (t, self._ee(qdj))]
+        if jump:
+            self._jumps.append(self._ee(qj))
+            self.set_jump_markers(np.array(self._jumps))
+        self.set_paths(
+            np.array([p for _, p in self._trail]), np.array([p for _, p in self._trail_ref])
+        )
+
+    def share_ghost_script(self) -> str:
+        """HTML ``<script>`` creating the ghost's meshes in the browser from the robot's."""
+        pairs = [
+            [f"meshcat/{self.node(w, i)}".split("/") for w in ("robot", "ghost")]
+            for i in range(self.geometry.ngeoms)
+        ]
+        args = {"pairs": json.dumps(pairs), "color": self._ghost_hex, "opacity": self.ghost_opacity}
+        return _SHARE_GHOST_JS % args
+
+
+def animation(
+    scene: TrackingScene,
+    result: SimulationResult,
+    fps: float = 30.0,
+    *,
+    play: bool = True,
+    repetitions: int = 1,
+) -> meshcat.animation.Animation:
+    """Animate ``result`` on ``scene`` at the display rate: q and q_d are interpolated at
+    :func:`frame_times` (not every solver sample) and sent with ``set_animation``."""
+    times = frame_times(result, fps)
+    n = scene.robot.nv
+    anim = meshcat.animation.Animation(default_framerate=fps)
+    for which in ("robot", "ghost"):
+        qs = scene.to_joint(_resample(result, "q" if which == "robot" else "q_d", times, n))
+        for k, q in enumerate(qs):
+            with anim.at_frame(scene.vis, k) as frame:
+                for i, T in enumerate(scene._poses(q)):
+                    if scene._moving[i]:  # geometry on the fixed base needs no track
+                        frame[scene.node(which, i)].set_transform(T)
+    scene.vis.set_animation(anim, play=play, repetitions=repetitions)
+    return anim
+
+
+def export_html(
+    result: SimulationResult,
+    model: RobotModel,
+    path: str | os.PathLike,
+    *,
+    fps: float = 30.0,
+    frame: str | None = None,
+    play: bool = True,
+    repetitions: int = 1,
+    ghost_opacity: float = 0.35,
+) -> Path:
+    """Write ``result`` on ``model`` as one self-contained HTML animation (no server or network
+    needed to open it; the ghost shares the robot's meshes, frames are sampled at ``fps``)."""
+    path = Path(path)
+    with local_meshcat() as vis:
+        scene = TrackingScene(
+            vis, model, frame=frame, ghost_opacity=ghost_opacity, share_ghost_geometry=True
+        )
+        scene.show_result(result)
+        animation(scene, result, fps, play=play, repetitions=repetitions)
+        html = vis.static_html()
+    marker = "</body>"
+    cut = html.rfind(marker)
+    html = html[:cut] + scene.share_ghost_script() + html[cut:]
+    try:
+        path.write_text(html, encoding="utf-8")
+    except OSError as exc:
+        raise IsstrackError(f"cannot write {path}: {exc}") from exc
+    return path
+
+
+class LiveViewer:
+    """A meshcat server on 127.0.0.1 for watching runs in a browser at :attr:`url`.
+
+    Use as a context manager; on exit the server process is terminated and waited for::
+
+        with LiveViewer(model) as viewer:   # prints the URL
+            viewer.show(result)             # replay as an animation, or stream:
+            viewer.update(t, q, q_d)
+    """
+
+    def __init__(
+        self, model: RobotModel | None = None, *, fps: float = 30.0, verbose: bool = True
+    ) -> None:
+        self.model = model
+        self.fps = float(fps)
+        self.verbose = verbose
+        self.scene: TrackingScene | None = None
+        self._stack: contextlib.ExitStack | None = None
+        self._vis: meshcat.Visualizer | None = None
+        self._last_t = -np.inf
+        self._animated = False
+
+    def __enter__(self) -> LiveViewer:
+        self._stack = contextlib.ExitStack()
+        self._vis = self._stack.enter_context(local_meshcat())
+        if self.verbose:
+            print(f"meshcat viewer: {self.url}")
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Terminate the server (idempotent)."""
+        if self._stack is not None:
+            self._stack.close()
+        self._stack, self._vis, self.scene = None, None, None
+
+    @property
+    def vis(self) -> meshcat.Visualizer:
+        if self._vis is None:
+            raise IsstrackError(
+                "the LiveViewer is not running: use it as `with LiveViewer(...) as viewer:`"
+            )
+        return self._vis
+
+    @property
+    def url(self) -> str:
+        """The viewer's web address (http://127.0.0.1:<port>/static/)."""
+        return self.vis.window.web_url
+
+    @property
+    def server_process(self) -> subprocess.Popen | None:
+        return self._vis.window.server_proc if self._vis is not None else None
+
+    def _scene(self, model: RobotModel | None) -> TrackingScene:
+        model = model or self.model
+        if model is None:
+            raise IsstrackError(
+                "no robot model: pass one to LiveViewer(model) or show(result, model)"
+            )
+        if self.scene is None or self.scene.model is not model:
+            self.vis["isstrack"].delete()
+            self.scene = TrackingScene(self.vis, model)
+            self.model = model
+        return self.scene
+
+    def show(
+        self, result: SimulationResult, model: RobotModel | None = None, *, repetitions: int = 1
+    ) -> None:
+        """Replay ``result`` as an animation sampled at ``fps``."""
+        scene = self._scene(model)
+        scene.show_result(result)
+        animation(scene, result, self.fps, play=True, repetitions=repetitions)
+        self._animated = True
+
+    def update(
+        self, t: float, q: ArrayLike, q_d: ArrayLike | None = None, *, jump: bool = False
+    ) -> bool:
+        """Show the pose at simulation time ``t``; draws at most ``fps`` times per simulated
+        second (and always on a jump). Returns whether it drew."""
+        self.vis  # noqa: B018 - raises if the viewer is not running
+        if not jump and self._last_t <= t < self._last_t + 1.0 / self.fps:
+            return False
+        scene = self._scene(None)
+        if self._animated:  # a replayed animation would override the streamed poses
+            self.vis.set_animation(meshcat.animation.Animation(), play=False)
+            self._animated = False
+        self._last_t = float(t)
+        scene.update(t, q, q_d, jump=jump)
+        return True

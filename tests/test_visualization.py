@@ -1,0 +1,282 @@
+"""meshcat scenes of tracking runs: static HTML export opened in real headless Chromium, the
+live viewer's server, frame sampling and model unwrapping."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import socket
+import time
+import urllib.error
+import urllib.request
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import isstrack_pin as ip
+from isstrack_pin import visualization as viz
+from isstrack_pin.result import SimulationResult
+
+try:  # tests/ as a package or as a plain directory on sys.path
+    from . import browser
+except ImportError:
+    import browser
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+DURATION, SAMPLES, FPS = 4.0, 401, 30.0
+JUMPS = (1.0, 2.5)
+
+
+def make_result(n: int, duration: float = DURATION, samples: int = SAMPLES) -> SimulationResult:
+    """Smooth sinusoids q(t), q_d = q + 0.05, two jumps; other fields zero."""
+    t = np.linspace(0.0, duration, samples)
+    q = 0.6 * np.sin(1.5 * t[:, None] + np.arange(n)[None, :])
+    zeros, scalar = np.zeros((samples, n)), np.zeros(samples)
+    return SimulationResult(
+        t=t,
+        q=q,
+        q_d=q + 0.05,
+        p=zeros,
+        p_hat=zeros,
+        phi=scalar,
+        u=zeros,
+        H_o=scalar,
+        H_e=scalar,
+        W=scalar,
+        qdot=zeros,
+        u_o=zeros,
+        u_d=zeros,
+        jump_times=np.array(JUMPS),
+    )
+
+
+def paper_arm() -> ip.ReparametrizedModel:
+    return ip.reparametrize(ip.load_robot("two_link_vertical", gravity=9.8), ip.PAPER_P)
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """The 2-link paper scenario, Panda and an empty meshcat scene as static HTML."""
+    out = tmp_path_factory.mktemp("html")
+    files = {}
+    for name, model in (("two_link", paper_arm()), ("panda", ip.load_robot("panda"))):
+        start = time.perf_counter()
+        files[name] = viz.export_html(make_result(model.nv), model, out / f"{name}.html")
+        print(
+            f"{name}: {files[name].stat().st_size / 1e6:.2f} MB HTML "
+            f"in {time.perf_counter() - start:.1f} s"
+        )
+    with viz.local_meshcat() as vis:
+        (out / "empty.html").write_text(vis.static_html(), encoding="utf-8")
+    files["empty"] = out / "empty.html"
+    return files
+
+
+@pytest.fixture(scope="module")
+def rendered(exported: dict[str, Path]) -> dict[str, browser.Run]:
+    """Each export opened in Chromium (instrumented copy), the same page with the tracking scene
+    hidden (same camera) and the empty scene; all runs in parallel."""
+    if browser.CHROMIUM is None:
+        pytest.skip("chromium is not installed (shutil.which('chromium') is None)")
+    pages = {}
+    for name, page in exported.items():
+        text = page.read_text(encoding="utf-8")
+        variants = {name: browser.instrument(text)}
+        if name != "empty":
+            variants[f"{name}_hidden"] = browser.instrument(text, hide_scene=True)
+        for key, content in variants.items():
+            pages[key] = page.with_name(f"{key}_check.html")
+            pages[key].write_text(content, encoding="utf-8")
+
+    def run(key: str) -> browser.Run:
+        return browser.start(pages[key], pages[key].with_name(f"{key}.png")).finish()
+
+    start = time.perf_counter()
+    with ThreadPoolExecutor(max_workers=2) as pool:  # two cores: more only adds contention
+        done = dict(zip(pages, pool.map(run, pages), strict=True))
+    print(f"{len(done)} Chromium runs in {time.perf_counter() - start:.1f} s")
+    for page in pages.values():  # large copies; the screenshots stay
+        page.unlink()
+    return done
+
+
+@pytest.mark.parametrize("name", ["two_link", "panda"])
+def test_export_renders_in_headless_chromium(name: str, rendered: dict[str, browser.Run]) -> None:
+    run, hidden, empty = rendered[name], rendered[f"{name}_hidden"], rendered["empty"]
+    assert run.proc.returncode == 0, run.log[-2000:]
+    assert browser.console_errors(run.log) == []
+    check = run.check
+    assert check, f"the checker wrote nothing; DOM starts {run.dom[:300]!r}"
+    assert check["errors"] == []
+    ngeoms = {"two_link": 3, "panda": 11}[name]
+    assert check["robot"] == ngeoms
+    assert check["ghost"] == ngeoms
+    assert check["shared"] == ngeoms  # ghost meshes reuse the robot's geometry buffers
+    assert check["translucent"] == ngeoms
+    assert check["lines"] == 2
+    assert check["jumps"] == len(JUMPS)
+    assert check["actions"] > 0
+    assert check["duration"] == pytest.approx(DURATION, abs=1.5 / FPS)
+
+    image = browser.read_png(run.png)
+    assert image.shape == (600, 800, 3)
+    vs_empty = browser.changed_fraction(image, browser.read_png(empty.png))
+    vs_hidden = browser.changed_fraction(image, browser.read_png(hidden.png))
+    print(
+        f"{name}: {vs_empty:.1%} of pixels differ from the empty scene, "
+        f"{vs_hidden:.1%} from the same view without the tracking scene"
+    )
+    assert vs_empty > 0.05
+    assert vs_hidden > 0.005  # the robot, ghost and paths themselves cover part of the view
+    if os.environ.get("ISSTRACK_SAVE_SCREENSHOTS") == "1":
+        DOCS.mkdir(exist_ok=True)
+        shutil.copyfile(run.png, DOCS / f"screenshot_{name}.png")
+
+
+def test_export_is_self_contained_and_small(exported: dict[str, Path]) -> None:
+    for name in ("two_link", "panda"):
+        page = exported[name].read_text(encoding="utf-8")
+        assert not re.search(r"<script[^>]*\bsrc\s*=", page)
+        assert not re.search(r"""<link[^>]*href\s*=\s*["']?https?:""", page)
+        assert not re.search(r"""(src|href)\s*=\s*["']https?://""", page)
+    sizes = {name: path.stat().st_size / 1e6 for name, path in exported.items()}
+    print("HTML sizes (MB):", {k: round(v, 2) for k, v in sizes.items()})
+    assert sizes["two_link"] < sizes["empty"] + 0.5  # scene + 121 frames: a few hundred kB
+    assert sizes["panda"] < 25.0  # ~10.5 MB of Collada meshes, sent once (ghost shares them)
+
+
+def _animation_keys(page: str) -> tuple[list[list[dict]], list[dict]]:
+    cmds = browser.commands(page)
+    [anim] = [c for c in cmds if c["type"] == "set_animation"]
+    return [t["keys"] for a in anim["animations"] for t in a["clip"]["tracks"]], anim["animations"]
+
+
+def test_export_frames_are_sampled_at_fps(exported: dict[str, Path], tmp_path: Path) -> None:
+    tracks, animations = _animation_keys(exported["two_link"].read_text(encoding="utf-8"))
+    expected = int(DURATION * FPS) + 1
+    assert {len(k) for k in tracks} == {expected}  # not the 401 solver samples
+    assert all(a["clip"]["fps"] == FPS for a in animations)
+    # 2 moving links x (robot, ghost); the base cylinder is fixed and not animated
+    assert len(animations) == 4
+    model = paper_arm()
+    result = make_result(2)
+    path = viz.export_html(result, model, tmp_path / "slow.html", fps=10)
+    tracks, _ = _animation_keys(path.read_text(encoding="utf-8"))
+    assert {len(k) for k in tracks} == {int(DURATION * 10) + 1}
+    np.testing.assert_allclose(viz.frame_times(result, 10)[[0, -1]], [0.0, DURATION])
+
+
+def test_export_poses_follow_result_in_paper_coordinates(exported: dict[str, Path]) -> None:
+    """The last frame places link 2 (absolute angle θ2) at the joint angles r = Pθ."""
+    result = make_result(2)
+    _, animations = _animation_keys(exported["two_link"].read_text(encoding="utf-8"))
+    link2 = next(a for a in animations if a["path"].endswith("robot/visuals/link2_0"))
+    quat = next(t for t in link2["clip"]["tracks"] if t["name"] == ".quaternion")["keys"][-1]
+    x, y, z, w = quat["value"]
+    theta = np.interp(int(DURATION * FPS) / FPS, result.t, result.q[:, 1])
+    # rotation about -y by the absolute angle θ2, composed with the cylinder's visual pitch π/2
+    expected = np.array(
+        [0.0, np.sin((np.pi / 2 - theta) / 2), 0.0, np.cos((np.pi / 2 - theta) / 2)]
+    )
+    assert np.allclose([x, y, z, w], expected, atol=1e-5) or np.allclose(
+        [x, y, z, w], -expected, atol=1e-5
+    )
+
+
+@pytest.fixture
+def live() -> viz.LiveViewer:
+    viewer = viz.LiveViewer(paper_arm(), verbose=True)
+    with viewer:
+        yield viewer
+    assert viewer.server_process is None
+
+
+def test_live_viewer_serves_on_localhost_and_stops(
+    capsys: pytest.CaptureFixture[str], live: viz.LiveViewer
+) -> None:
+    assert live.url.startswith("http://127.0.0.1:")
+    assert "127.0.0.1" in capsys.readouterr().out
+    with urllib.request.urlopen(live.url, timeout=5) as response:
+        assert response.status == 200
+        assert b"meshcat" in response.read().lower()
+    port = int(live.url.split(":")[2].split("/")[0])
+    try:
+        other = socket.gethostbyname(socket.gethostname())
+    except OSError:
+        other = "127.0.0.1"
+    if not other.startswith("127."):  # bound to loopback only: not reachable on the LAN address
+        with pytest.raises(OSError):
+            socket.create_connection((other, port), timeout=2).close()
+
+    result = make_result(2)
+    live.show(result)
+    drawn = [
+        live.update(t, q, qd, jump=bool(np.isclose(JUMPS, t).any()))
+        for t, q, qd in zip(result.t, result.q, result.q_d, strict=True)
+    ]
+    assert 0 < sum(drawn) <= DURATION * FPS + 3  # throttled to the display rate
+    cmds = browser.commands(live.vis.static_html())
+    ghost = [c for c in cmds if c["type"] == "set_object" and "/isstrack/ghost/" in c["path"]]
+    assert len(ghost) == 3
+    assert all(c["object"]["materials"][0]["opacity"] < 1 for c in ghost)
+    # streaming replaced the replayed animation (which would override the streamed poses)
+    assert [c["animations"] for c in cmds if c["type"] == "set_animation"] == [[]]
+    assert live.update(0.0, result.q[0], result.q_d[0])  # a new run restarts the paths
+    assert live.scene is not None and len(live.scene._trail) == 1
+    proc = live.server_process
+    live.close()
+    assert proc.poll() is not None
+    with pytest.raises(urllib.error.URLError):
+        urllib.request.urlopen(f"http://127.0.0.1:{port}/static/", timeout=2)
+    with pytest.raises(ip.IsstrackError, match="not running"):
+        live.update(0.0, result.q[0])
+
+
+@pytest.mark.parametrize("name", ["ur5", "xarm7", "kinova"])
+def test_scene_builds_for_example_robots(name: str) -> None:
+    model = ip.load_robot(name)
+    result = make_result(model.nv, duration=1.0, samples=50)
+    with viz.local_meshcat() as vis:
+        scene = viz.TrackingScene(vis, model)
+        scene.show_result(result)
+        anim = viz.animation(scene, result, fps=20)
+        page = vis.static_html()
+        proc = vis.window.server_proc
+    assert proc.poll() is not None
+    cmds = browser.commands(page)
+    paths = {c["path"] for c in cmds if c["type"] == "set_object"}
+    ngeoms = scene.geometry.ngeoms
+    assert sum("/isstrack/robot/visuals/" in p for p in paths) == ngeoms
+    assert sum("/isstrack/ghost/visuals/" in p for p in paths) == ngeoms
+    assert all(len(t.frames) == 21 for clip in anim.clips.values() for t in clip.tracks.values())
+    print(f"{name}: live scene {len(page) / 1e6:.1f} MB (robot and ghost meshes)")
+
+
+def test_robot_model_of_unwraps_and_rejects_paper_arm() -> None:
+    base = ip.load_robot("two_link_vertical", gravity=9.8)
+    robot, to_joint = viz.robot_model_of(base)
+    assert robot is base
+    np.testing.assert_array_equal(to_joint(np.array([0.1, 0.2])), [0.1, 0.2])
+    arm = paper_arm()
+    robot, to_joint = viz.robot_model_of(arm)
+    assert robot is arm.base
+    theta = np.array([[0.3, 0.5], [0.1, -0.2]])
+    np.testing.assert_allclose(to_joint(theta), arm.to_base(theta))
+    np.testing.assert_allclose(to_joint(theta[0]), [0.3, 0.2])
+    with pytest.raises(ip.ModelError, match="two_link_vertical"):
+        viz.robot_model_of(ip.PaperArm())
+
+
+def test_bad_inputs_raise_clear_errors(tmp_path: Path) -> None:
+    arm = paper_arm()
+    result = make_result(3)
+    with pytest.raises(ip.ConfigurationError, match=r"result\.q must be"):
+        viz.export_html(result, arm, tmp_path / "x.html")
+    with pytest.raises(ip.ConfigurationError, match="fps"):
+        viz.frame_times(make_result(2), fps=0)
+    with pytest.raises(ip.ModelError, match="PaperArm"):
+        viz.export_html(make_result(2), ip.PaperArm(), tmp_path / "y.html")
+    assert not (tmp_path / "x.html").exists()
