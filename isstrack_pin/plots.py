@@ -172,8 +172,10 @@ def plot_tracking(result: SimulationResult) -> Figure:
     ax.set(xlabel="t [s]", ylabel=r"$\phi$", title="Observer gain (19)")
     ax.legend(fontsize="small", loc="lower right")
 
-    for key in ("q", "qe", "p", "W", "u", "du"):
+    for key in ("q", "qe", "p", "W"):
         axes[key].tick_params(labelbottom=False)
+    for key in ("u", "du"):  # the full-width φ panel below has its own width: label these too
+        axes[key].set_xlabel("t [s]")
     for a in axes.values():
         a.grid(True, which="major", alpha=0.3)
     fig.suptitle(result.meta.get("title") or "Position-only ISS tracking")
