@@ -173,7 +173,8 @@ def cmd_paper(args: argparse.Namespace) -> int:
     delta = _vector(args.disturbance, 2, "disturbance")
     _say(
         args,
-        f"simulating the 2-link arm: κ = {args.kappa:g}, δ = {delta.tolist()}, t ∈ [0, {args.t_end:g}] s",
+        f"simulating the 2-link arm: κ = {args.kappa:g}, δ = {delta.tolist()}, "
+        f"t ∈ [0, {args.t_end:g}] s",
     )
     gains = {"alpha": args.alpha, "K_p": args.kp, "K_d": args.kd}
     result = run_paper(
@@ -195,7 +196,8 @@ def cmd_paper(args: argparse.Namespace) -> int:
     _write_all(args, result, model, "paper")
     _say(
         args,
-        f"final ‖q_e‖ = {result.qe_norm[-1]:.3g} rad, W: {result.W[0]:.4g} → {result.W[-1]:.3g}, {result.n_jumps} jumps",
+        f"final ‖q_e‖ = {result.qe_norm[-1]:.3g} rad, W: {result.W[0]:.4g} → {result.W[-1]:.3g}, "
+        f"{result.n_jumps} jumps",
     )
     return 0
 
@@ -216,7 +218,8 @@ def _setup_run(p: argparse.ArgumentParser) -> None:
         "--trajectory",
         choices=("sine", "quintic", "hold"),
         default="sine",
-        help="sine: per-joint sinusoids; quintic: rest-to-rest move; hold: constant (default %(default)s)",
+        help="sine: per-joint sinusoids; quintic: rest-to-rest move; "
+        "hold: constant (default %(default)s)",
     )
     t.add_argument(
         "--center",
@@ -289,7 +292,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     q0 = traj.evaluate(0.0)[0] + args.q0_offset
     _say(
         args,
-        f"simulating {model.info.source} ({n} DOF): {args.trajectory} reference, κ = {args.kappa:g}, t ∈ [0, {args.t_end:g}] s",
+        f"simulating {model.info.source} ({n} DOF): {args.trajectory} reference, "
+        f"κ = {args.kappa:g}, t ∈ [0, {args.t_end:g}] s",
     )
     result = simulate(
         ctrl,
@@ -304,7 +308,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         progress=not args.quiet,
     )
     result.meta.update(
-        title=f"{Path(args.robot).stem if args.robot.endswith('.urdf') else args.robot}: κ = {args.kappa:g}",
+        title=f"{Path(args.robot).stem if args.robot.endswith('.urdf') else args.robot}: "
+        f"κ = {args.kappa:g}",
         robot=model.info.source,
         robot_source=args.robot,
         locked_joints=list(model.info.locked_joints),
@@ -315,7 +320,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     _write_all(args, result, model, "run")
     _say(
         args,
-        f"final ‖q_e‖ = {result.qe_norm[-1]:.3g} rad, W: {result.W[0]:.4g} → {result.W[-1]:.3g}, {result.n_jumps} jumps",
+        f"final ‖q_e‖ = {result.qe_norm[-1]:.3g} rad, W: {result.W[0]:.4g} → {result.W[-1]:.3g}, "
+        f"{result.n_jumps} jumps",
     )
     return 0
 
@@ -453,21 +459,25 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         print(json.dumps(info, indent=2))
         return 0
     print(
-        f"{info['source']}\n  {model.nv} DOF, total mass {info['total_mass']:.3f} kg, gravity {model.gravity:g} m/s²"
+        f"{info['source']}\n  {model.nv} DOF, total mass {info['total_mass']:.3f} kg, "
+        f"gravity {model.gravity:g} m/s²"
     )
     print(
-        f"  locked: {', '.join(info['locked_joints']) or 'none'}; continuous → revolute: {', '.join(info['continuous_joints_converted']) or 'none'}"
+        f"  locked: {', '.join(info['locked_joints']) or 'none'}; "
+        f"continuous → revolute: {', '.join(info['continuous_joints_converted']) or 'none'}"
     )
     print(f"  {'joint':28s} {'type':10s} {'lower':>9s} {'upper':>9s} {'damping':>8s} {'mass':>8s}")
     for j in joints:
         lower = "-inf" if j["lower"] is None else f"{j['lower']:.3f}"
         upper = "inf" if j["upper"] is None else f"{j['upper']:.3f}"
         print(
-            f"  {j['name']:28s} {j['type']:10s} {lower:>9s} {upper:>9s} {j['damping']:8.3g} {j['child_mass']:8.3f}"
+            f"  {j['name']:28s} {j['type']:10s} {lower:>9s} {upper:>9s} "
+            f"{j['damping']:8.3g} {j['child_mass']:8.3f}"
         )
     e = info["mass_matrix_eigenvalues"]
     print(
-        f"  M(q) eigenvalues over {e['samples']} random q: m̲ ≈ {e['min']:.4g}, m̄ ≈ {e['max']:.4g} (eq 2)"
+        f"  M(q) eigenvalues over {e['samples']} random q: "
+        f"m̲ ≈ {e['min']:.4g}, m̄ ≈ {e['max']:.4g} (eq 2)"
     )
     return 0
 
@@ -500,7 +510,8 @@ def cmd_view(args: argparse.Namespace) -> int:
     summary_path, csv_path = args.folder / "summary.json", args.folder / "trajectory.csv"
     if not summary_path.is_file() or not csv_path.is_file():
         raise CLIError(
-            f"{args.folder} has no summary.json and trajectory.csv; run `isstrack paper` or `isstrack run` first"
+            f"{args.folder} has no summary.json and trajectory.csv; "
+            "run `isstrack paper` or `isstrack run` first"
         )
     try:
         summary = json.loads(summary_path.read_text())

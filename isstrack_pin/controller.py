@@ -97,6 +97,8 @@ class ISSTrackingController(PositionFeedbackController):
         self.observer = HybridMomentumObserver(self.gains.kappa)
         self.phi = 0.0
         self.x_p = np.zeros(self.nv)
+        self._t_last: float | None = None  # sampled-data use (step)
+        self._xp_dot_last: Vector | None = None
         self._cache_key: bytes | None = None
         self._cache_geom: MomentumGeometry | None = None
 
@@ -130,7 +132,31 @@ class ISSTrackingController(PositionFeedbackController):
             if not np.isfinite(self.phi) or self.phi < 0:
                 raise ControllerError(f"phi0 must be finite and non-negative, got {phi0!r}")
             self.x_p = p_hat0 - self.phi * q0
+        self._t_last, self._xp_dot_last = float(t0), None
         return self.x_p.copy()
+
+    def step(self, t: float, q_measured: ArrayLike) -> Vector:
+        """Sampled-data form for a real control loop: the torque for the sample (t, q).
+
+        Call :meth:`reset` first, then once per sample with increasing t. Between samples
+        the observer state is advanced by explicit Euler with the flow computed at the
+        previous sample (the input is held constant over the period, as a real loop does);
+        at the new sample the flow set is checked and the observer jumps if needed.
+        """
+        q = self.model.check_configuration(q_measured, "q_measured")
+        if self._t_last is None:
+            raise ControllerError("call reset(t0, q0) before step()")
+        t = float(t)
+        dt = t - self._t_last
+        if not np.isfinite(t) or dt < 0:
+            raise ControllerError(f"step() needs increasing finite times: got t = {t} after {self._t_last}")
+        if self._xp_dot_last is not None:
+            self.x_p = self.x_p + dt * self._xp_dot_last
+        if self.flow_margin(t, q, self.x_p) < 0:
+            self.x_p = self.jump(t, q, self.x_p)
+        out = self.output(t, q, self.x_p)
+        self._t_last, self._xp_dot_last = t, out.xp_dot
+        return out.u
 
     def output(self, t: float, q: Vector, x_p: Vector) -> ControlOutput:
         """The control law at (t, q) with observer state (x_p, self.phi)."""

@@ -1,4 +1,5 @@
-"""The library's exception hierarchy: every error it raises on bad input is an :class:`IsstrackError`."""
+"""The library's exception hierarchy: every error it raises on bad input is an
+:class:`IsstrackError`."""
 
 from __future__ import annotations
 

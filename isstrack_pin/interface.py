@@ -56,5 +56,5 @@ class PositionFeedbackController(ABC):
         """The discrete part of the state (for logging), e.g. ``{"phi": φ}``."""
         return {}
 
-    def set_discrete_state(self, state: dict[str, Any]) -> None:
+    def set_discrete_state(self, state: dict[str, Any]) -> None:  # noqa: B027 - no-op default
         """Restore a state returned by :meth:`discrete_state`."""

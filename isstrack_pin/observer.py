@@ -78,7 +78,8 @@ class HybridMomentumObserver:
             if margin > 0.0 or (not strict and margin >= 0.0):
                 return k
         raise ControllerError(
-            f"the observer gain φ would need more than {_MAX_JUMPS_AT_ONCE} jumps of κ = {self.kappa}: "
+            f"the observer gain φ would need more than {_MAX_JUMPS_AT_ONCE} jumps "
+            f"of κ = {self.kappa}: "
             "p̂ is unreasonably large; check the initial estimate and units"
         )
 

@@ -1,4 +1,5 @@
-"""The paper's numerical example (section 5): the 2-link arm, its gains, initial state and figures."""
+"""The paper's numerical example (section 5): the 2-link arm, its gains, initial state and
+figures."""
 
 from __future__ import annotations
 

@@ -135,7 +135,7 @@ def simulate(
     delta = _signal(disturbance, n, "disturbance")
     meas = _signal(noise, n, "noise")
     grid = (
-        np.linspace(t0, t1, max(2, int(round((t1 - t0) * sample_rate)) + 1))
+        np.linspace(t0, t1, max(2, round((t1 - t0) * sample_rate) + 1))
         if t_eval is None
         else np.sort(np.asarray(t_eval, float))
     )
@@ -178,7 +178,8 @@ def simulate(
         )
         if sol.status == -1:
             raise SimulationError(
-                f"the solver failed at t = {sol.t[-1] if sol.t.size else t_now:.6g} s: {sol.message}"
+                f"the solver failed at t = {sol.t[-1] if sol.t.size else t_now:.6g} s: "
+                f"{sol.message}"
             )
         state = controller.discrete_state()
         ts, ys = sol.t, sol.y.T
@@ -205,7 +206,8 @@ def simulate(
         )
         if len(jump_times) + k > max_jumps:
             raise TooManyJumpsError(
-                f"more than max_jumps = {max_jumps} observer jumps by t = {t_jump:.6g} s; raise max_jumps "
+                f"more than max_jumps = {max_jumps} observer jumps by t = {t_jump:.6g} s; "
+                "raise max_jumps "
                 "or check the initial estimate and gains"
             )
         y_jump[2 * n :] = controller.jump(t_jump, q_meas, y_jump[2 * n :])

@@ -37,7 +37,7 @@ def _derivatives(model, ctrl, t, q, qdot, x_p):
     tau = model.input_matrix(q) @ out.u - model.damping_matrix(q) @ qdot
     pdot = _true_pdot(model, q, qdot, tau)
     phat_dot = out.xp_dot + ctrl.phi * qdot  # p̂ = x_p + φq
-    qd, qd_dot, qd_ddot = ctrl.trajectory.evaluate(t)
+    _, qd_dot, qd_ddot = ctrl.trajectory.evaluate(t)
     pd_dot = g.N(qdot) @ qd_dot + g.T_inv @ qd_ddot  # d/dt T⁻¹(q)q̇_d
     xi = np.concatenate([out.q_e, out.p_e])
     xi_dot = np.concatenate([qdot - qd_dot, phat_dot - pd_dot])
@@ -177,3 +177,64 @@ def test_paper_initial_phi_is_three_kappa():
             assert ctrl.flow_margin(0.0, np.zeros(2), x_p) > 0
             ctrl.set_discrete_state({"phi": 2 * kappa})
             assert ctrl.flow_margin(0.0, np.zeros(2), x_p) <= 0
+
+
+def _rk4(f, y, h):
+    k1 = f(y)
+    k2 = f(y + 0.5 * h * k1)
+    k3 = f(y + 0.5 * h * k2)
+    k4 = f(y + h * k3)
+    return y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def test_sampled_data_step_at_1khz_matches_the_continuous_loop():
+    """step(t, q) in a 1 kHz loop (ZOH torque, plant integrated by RK4 in between)
+    tracks like the continuous-time closed loop."""
+    from isstrack_pin.simulation import simulate
+
+    model = cached_model("paper_arm")
+    q0, p0 = np.zeros(2), np.array([-1.0, 2.0])
+    cont = simulate(
+        ISSTrackingController(model, PaperTrajectory(), kappa=5.0),
+        q0=q0,
+        p0=p0,
+        t_span=(0.0, 5.0),
+        rtol=1e-9,
+        atol=1e-12,
+    )
+    ctrl = ISSTrackingController(model, PaperTrajectory(), kappa=5.0)
+    dt = 1e-3
+    y = np.concatenate([q0, np.linalg.solve(model.mass_matrix(q0), p0)])
+    ctrl.reset(0.0, q0)
+    errors = {}
+    for k in range(5001):
+        t = k * dt
+        u = ctrl.step(t, y[:2])  # positions only
+        if k % 1000 == 0:
+            errors[round(t)] = np.linalg.norm(y[:2] - PaperTrajectory().evaluate(t)[0])
+
+        def f(z, u=u):
+            tau = model.input_matrix(z[:2]) @ u - model.damping_matrix(z[:2]) @ z[2:]
+            return np.concatenate([z[2:], model.forward_dynamics(z[:2], z[2:], tau)])
+
+        y = _rk4(f, y, dt)
+    for sec, err in errors.items():
+        i = int(np.flatnonzero(np.isclose(cont.t, sec))[0])
+        assert err == pytest.approx(cont.qe_norm[i], rel=0.05, abs=1e-4)
+    assert errors[5] < 0.05 * errors[0]
+
+
+def test_step_rejects_bad_use():
+    ctrl = ISSTrackingController(cached_model("paper_arm"), PaperTrajectory(), kappa=1.0)
+    with pytest.raises(ControllerError, match="reset"):
+        ctrl.step(0.0, [0.0, 0.0])
+    ctrl.reset(0.0, [0.0, 0.0])
+    ctrl.step(0.001, [0.0, 0.0])
+    with pytest.raises(ControllerError, match="increasing"):
+        ctrl.step(0.0, [0.0, 0.0])
+    from isstrack_pin import ConfigurationError
+
+    with pytest.raises(ConfigurationError, match="NaN"):
+        ctrl.step(0.002, [np.nan, 0.0])
+    u = ctrl.step(0.002, [0.01, 0.0])
+    assert u.shape == (2,) and np.all(np.isfinite(u))

@@ -1,4 +1,5 @@
-"""The hybrid momentum observer (19)–(20) on its own, as a velocity estimator for another controller."""
+"""The hybrid momentum observer (19)–(20) on its own, as a velocity estimator for another
+controller."""
 
 from __future__ import annotations
 
@@ -85,7 +86,7 @@ def test_observer_estimates_momentum_from_positions_only(name, kappa):
     # the controller received nothing but (t, q): every q it saw is the plant's configuration
     t_seen = np.array([s[0] for s in ctrl.seen])
     assert t_seen.min() >= 0.0 and len(ctrl.seen) > 100
-    for t, q in ctrl.seen[:: max(1, len(ctrl.seen) // 20)]:
+    for _, q in ctrl.seen[:: max(1, len(ctrl.seen) // 20)]:
         assert q.shape == (n,)
     # velocity estimate T p̂ equals the true velocity at the end
     g = momentum_geometry(model, res.q[-1])

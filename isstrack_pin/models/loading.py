@@ -93,9 +93,9 @@ def _rewrite(xml: str, origin: str) -> tuple[str, tuple[str, ...]]:
     for joint in robot.robot.joints:
         if joint.type not in _SUPPORTED:
             raise UnsupportedJointError(
-                f"joint {joint.name!r} is of type {joint.type!r}: only fixed-base robots with revolute, continuous "
-                "or prismatic joints are supported (the paper's q ∈ ℝⁿ). Remove the floating/planar root joint "
-                "or fix the base in the URDF."
+                f"joint {joint.name!r} is of type {joint.type!r}: only fixed-base robots with "
+                "revolute, continuous or prismatic joints are supported (the paper's q ∈ ℝⁿ). "
+                "Remove the floating/planar root joint or fix the base in the URDF."
             )
         if joint.type == "continuous":
             joint.type = "revolute"
@@ -157,9 +157,10 @@ def _check_mass_matrix(model: PinocchioModel) -> None:
         if not np.all(np.isfinite(w)) or w[0] <= 1e-10 * max(1.0, w[-1]):
             weak = [model.joint_names[i] for i in np.flatnonzero(np.abs(U[:, 0]) > 0.3)]
             raise SingularMassMatrixError(
-                f"the mass matrix is singular (smallest eigenvalue {w[0]:.3g}) at q = {np.round(q, 3).tolist()}: "
-                f"joint(s) {', '.join(weak)} move no mass or inertia. Give their child links an <inertial> "
-                "or lock them with locked_joints=(...)."
+                f"the mass matrix is singular (smallest eigenvalue {w[0]:.3g}) "
+                f"at q = {np.round(q, 3).tolist()}: joint(s) {', '.join(weak)} move no mass or "
+                "inertia. Give their child links an <inertial> or lock them with "
+                "locked_joints=(...)."
             )
 
 
@@ -244,7 +245,8 @@ def load_robot(
 
 
 def build_visual_model(robot: PinocchioModel) -> pin.GeometryModel:
-    """Visual geometry of ``robot`` (its locked joints removed), meshes found via its package dirs."""
+    """Visual geometry of ``robot`` (its locked joints removed), meshes found via its package
+    dirs."""
     info = robot.info
     full = pin.buildModelFromXML(info.urdf_xml)
     try:

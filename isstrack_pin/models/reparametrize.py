@@ -1,4 +1,5 @@
-"""Linear changes of coordinates r = Pθ of a mechanical system (used for the paper's absolute angles)."""
+"""Linear changes of coordinates r = Pθ of a mechanical system (used for the paper's
+absolute angles)."""
 
 from __future__ import annotations
 

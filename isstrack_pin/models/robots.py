@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from importlib import resources
 from pathlib import Path
 
 from ..exceptions import RobotNotFoundError
@@ -45,16 +44,14 @@ TESTED_ROBOTS = (
 def packaged_urdf_dir() -> Path:
     """The folder of the URDFs shipped with the library.
 
-    An installed wheel has them in ``isstrack_pin.data`` (mapped from ``urdf/`` by
+    An installed wheel has them in ``isstrack_pin/data`` (mapped from ``urdf/`` by
     pyproject.toml); a source checkout or editable install reads ``urdf/`` directly.
     """
-    try:
-        path = Path(str(resources.files("isstrack_pin.data")))
-        if (path / "two_link_vertical.urdf").is_file():
-            return path
-    except ModuleNotFoundError:
-        pass
-    return Path(__file__).resolve().parents[2] / "urdf"
+    package = Path(__file__).resolve().parents[1]
+    installed = package / "data"
+    if (installed / PACKAGED_ROBOTS["two_link_vertical"]).is_file():
+        return installed
+    return package.parent / "urdf"
 
 
 def _erd_loaders() -> dict:
@@ -85,7 +82,8 @@ def robot_urdf_path(name: str) -> tuple[Path, list[str]]:
         hint = f" Did you mean {', '.join(close)}?" if close else ""
         raise RobotNotFoundError(
             f"{name!r} is not a URDF file and not a known robot.{hint} "
-            f"Known robots: {', '.join(known_robots())}. Pass a path to a .urdf file to load your own."
+            f"Known robots: {', '.join(known_robots())}. "
+            "Pass a path to a .urdf file to load your own."
         )
     loader = loaders[name]
     if not getattr(loader, "urdf_filename", ""):

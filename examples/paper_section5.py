@@ -1,0 +1,13 @@
+"""The paper's section 5 on the 2-link arm: Figures 5 and 6 for κ = 1, 5, 10, and Figure 1."""
+
+from isstrack_pin.paper import figure1_data, figure1_rate, run_paper
+from isstrack_pin.plots import plot_dissipation_map, plot_kappa_study, save_figure
+
+for number, delta in ((5, (0.0, 0.0)), (6, (1.0, 1.0))):
+    results = {k: run_paper(k, delta) for k in (1.0, 5.0, 10.0)}
+    for k, r in results.items():
+        print(f"figure {number}, κ = {k:g}: {r.n_jumps} jumps, W {r.W[0]:.3g} → {r.W[-1]:.3g}")
+    save_figure(plot_kappa_study(results, title=f"Figure {number}"), f"figure{number}.png")
+alphas, kps, rate = figure1_data()
+save_figure(plot_dissipation_map(alphas, kps, rate, K_d=10.0, marker=(0.1, 6.0)), "figure1.png")
+print(f"dissipation rate at α = 0.1, K_p = 6, K_d = 10: {figure1_rate():.4f}")
