@@ -1,6 +1,6 @@
 """Your own URDF: pass its path (here the library's 2-link arm, in relative joint angles).
 
-    python examples/track_own_urdf.py path/to/robot.urdf [locked_joint ...]
+python examples/track_own_urdf.py path/to/robot.urdf [locked_joint ...]
 """
 
 import sys

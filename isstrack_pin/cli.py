@@ -29,6 +29,13 @@ class CLIError(IsstrackError):
     """A bad command-line value."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (no usage dump) and exit code 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def command(name: str, help: str, setup: Callable[[argparse.ArgumentParser], None]):
     """Register ``func(args) -> exit code`` as subcommand ``name``."""
 
@@ -87,6 +94,12 @@ def add_solver(p: argparse.ArgumentParser, t_end: float) -> None:
         type=positive,
         default=1e-9,
         help="solver absolute tolerance (default %(default)s)",
+    )
+    g.add_argument(
+        "--method",
+        choices=("RK45", "DOP853", "LSODA"),
+        default="RK45",
+        help="solve_ivp method (default %(default)s; LSODA for stiff, heavily damped robots)",
     )
     g.add_argument(
         "--sample-rate",
@@ -185,6 +198,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
         gains=gains,
         rtol=args.rtol,
         atol=args.atol,
+        method=args.method,
         sample_rate=args.sample_rate,
         progress=not args.quiet,
     )
@@ -304,6 +318,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         noise=noise,
         rtol=args.rtol,
         atol=args.atol,
+        method=args.method,
         sample_rate=args.sample_rate,
         progress=not args.quiet,
     )
@@ -540,7 +555,7 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 # -- entry point -------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="isstrack", description="Position-only ISS trajectory tracking for URDF robots."
     )
     from . import __version__

@@ -149,7 +149,9 @@ class ISSTrackingController(PositionFeedbackController):
         t = float(t)
         dt = t - self._t_last
         if not np.isfinite(t) or dt < 0:
-            raise ControllerError(f"step() needs increasing finite times: got t = {t} after {self._t_last}")
+            raise ControllerError(
+                f"step() needs increasing finite times: got t = {t} after {self._t_last}"
+            )
         if self._xp_dot_last is not None:
             self.x_p = self.x_p + dt * self._xp_dot_last
         if self.flow_margin(t, q, self.x_p) < 0:

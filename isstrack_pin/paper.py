@@ -71,6 +71,7 @@ def run_paper(
     gains: dict[str, float] | None = None,
     rtol: float = 1e-6,
     atol: float = 1e-9,
+    method: str = "RK45",
     sample_rate: float = 100.0,
     progress: bool = False,
 ) -> SimulationResult:
@@ -92,6 +93,7 @@ def run_paper(
         controller_init={"p_hat0": np.zeros(2)},
         rtol=rtol,
         atol=atol,
+        method=method,
         sample_rate=sample_rate,
         progress=progress,
     )
@@ -159,6 +161,7 @@ def summarize(result: SimulationResult) -> dict[str, Any]:
         "m_min": meta.get("m_min"),
         "wall_time_s": meta.get("wall_time"),
         "rtol": meta.get("rtol"),
+        "method": meta.get("method"),
         "t_span": meta.get("t_span"),
         # what `isstrack view` needs to rebuild the model
         "robot_source": meta.get("robot_source"),

@@ -393,3 +393,15 @@ def test_console_script_view_error_is_one_line(console_script, tmp_path):
     )
     assert res.returncode == 2
     assert_one_line_error(res.stderr, "view")
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["paper", "--kappa", "-1"], ["bogus"], ["run"], ["paper", "--disturbance", "a,b"]],
+)
+def test_argument_errors_are_one_line(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "error:" in err[0] and "--help" in err[0]
