@@ -131,6 +131,32 @@ def add_outputs(p: argparse.ArgumentParser, default_out: str) -> None:
     g.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no messages")
 
 
+def add_robot(p: argparse.ArgumentParser) -> None:
+    p.add_argument("robot", help="example-robot-data name (panda, ur5, ...) or a URDF file path")
+    p.add_argument(
+        "--locked-joint",
+        action="append",
+        default=None,
+        metavar="NAME",
+        help="lock a joint at zero (repeatable); default: the gripper of known robots",
+    )
+    p.add_argument("--gravity", type=float, default=None, help="gravity in m/s² (default 9.81)")
+
+
+def _load(args: argparse.Namespace):
+    from .models import load_robot
+
+    return load_robot(args.robot, locked_joints=args.locked_joint, gravity=args.gravity)
+
+
+def _report(args: argparse.Namespace, result) -> None:
+    _say(
+        args,
+        f"final ‖q_e‖ = {result.qe_norm[-1]:.3g} rad, W: {result.W[0]:.4g} → {result.W[-1]:.3g}, "
+        f"{result.n_jumps} jumps",
+    )
+
+
 def _say(args: argparse.Namespace, msg: str) -> None:
     if not getattr(args, "quiet", False):
         print(msg)
@@ -146,7 +172,7 @@ def _vector(values: list[float] | None, n: int, name: str) -> np.ndarray:
     return np.array(values)
 
 
-def _write_all(args: argparse.Namespace, result, model, stem_title: str) -> dict[str, Path]:
+def _write_all(args: argparse.Namespace, result, model) -> dict[str, Path]:
     from .paper import write_outputs
 
     files = write_outputs(result, args.out)
@@ -180,6 +206,7 @@ def _setup_paper(p: argparse.ArgumentParser) -> None:
     "paper", "the paper's section-5 scenario on the 2-link arm (CSV, JSON, PNG, HTML)", _setup_paper
 )
 def cmd_paper(args: argparse.Namespace) -> int:
+    from .models import PAPER_P
     from .paper import paper_model, run_paper
 
     model = paper_model(args.model)
@@ -204,29 +231,17 @@ def cmd_paper(args: argparse.Namespace) -> int:
     )
     result.meta.update(
         robot_source="two_link_vertical",
-        reparametrize=[list(r) for r in ((1.0, 0.0), (-1.0, 1.0))],
+        reparametrize=[list(r) for r in PAPER_P],
         gravity=9.8,
     )
-    _write_all(args, result, model, "paper")
-    _say(
-        args,
-        f"final ‖q_e‖ = {result.qe_norm[-1]:.3g} rad, W: {result.W[0]:.4g} → {result.W[-1]:.3g}, "
-        f"{result.n_jumps} jumps",
-    )
+    _write_all(args, result, model)
+    _report(args, result)
     return 0
 
 
 # -- run ---------------------------------------------------------------------------------
 def _setup_run(p: argparse.ArgumentParser) -> None:
-    p.add_argument("robot", help="example-robot-data name (panda, ur5, ...) or a URDF file path")
-    p.add_argument(
-        "--locked-joint",
-        action="append",
-        default=None,
-        metavar="NAME",
-        help="lock a joint at zero (repeatable); default: the gripper of known robots",
-    )
-    p.add_argument("--gravity", type=float, default=None, help="gravity in m/s² (default 9.81)")
+    add_robot(p)
     t = p.add_argument_group("reference trajectory")
     t.add_argument(
         "--trajectory",
@@ -274,11 +289,10 @@ def _setup_run(p: argparse.ArgumentParser) -> None:
 @command("run", "track a reference on any robot name or URDF (CSV, JSON, PNG, HTML)", _setup_run)
 def cmd_run(args: argparse.Namespace) -> int:
     from .controller import ISSTrackingController
-    from .models import load_robot
     from .simulation import MeasurementNoise, simulate
     from .trajectories import QuinticTrajectory, SinusoidTrajectory, check_joint_limits
 
-    model = load_robot(args.robot, locked_joints=args.locked_joint, gravity=args.gravity)
+    model = _load(args)
     n = model.nv
     center = model.neutral() if args.center is None else _vector(args.center, n, "center")
     if args.trajectory == "sine":
@@ -332,12 +346,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         gains={"alpha": args.alpha, "K_p": args.kp, "K_d": args.kd, "kappa": args.kappa},
         disturbance=_vector(args.disturbance, n, "disturbance").tolist(),
     )
-    _write_all(args, result, model, "run")
-    _say(
-        args,
-        f"final ‖q_e‖ = {result.qe_norm[-1]:.3g} rad, W: {result.W[0]:.4g} → {result.W[-1]:.3g}, "
-        f"{result.n_jumps} jumps",
-    )
+    _write_all(args, result, model)
+    _report(args, result)
     return 0
 
 
@@ -400,14 +410,7 @@ def cmd_figure(args: argparse.Namespace) -> int:
 
 # -- inspect -----------------------------------------------------------------------------
 def _setup_inspect(p: argparse.ArgumentParser) -> None:
-    p.add_argument("robot", help="example-robot-data name or URDF file path")
-    p.add_argument(
-        "--locked-joint",
-        action="append",
-        default=None,
-        metavar="NAME",
-        help="lock a joint at zero (repeatable)",
-    )
+    add_robot(p)
     p.add_argument(
         "--samples",
         type=int,
@@ -426,11 +429,9 @@ def _setup_inspect(p: argparse.ArgumentParser) -> None:
     _setup_inspect,
 )
 def cmd_inspect(args: argparse.Namespace) -> int:
-    from .models import load_robot
-
     if args.samples < 1:
         raise CLIError("--samples must be at least 1")
-    model = load_robot(args.robot, locked_joints=args.locked_joint)
+    model = _load(args)
     pm = model.model
     lo, hi = model.position_limits
     rng = np.random.default_rng(args.seed)
