@@ -1,0 +1,44 @@
+"""The ``isstrack`` command line: ``paper``, ``run``, ``figure``, ``inspect``, ``view``.
+
+Subcommands register themselves with :func:`isstrack_pin.cli.options.command` in the
+modules imported below; shared option groups live in :mod:`isstrack_pin.cli.options`.
+Errors print one line and exit with code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..exceptions import IsstrackError
+from . import robot_commands, simulate_commands  # noqa: F401  (register the subcommands)
+from .options import _COMMANDS, _Parser
+
+__all__ = ["build_parser", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="isstrack", description="Position-only ISS trajectory tracking for URDF robots."
+    )
+    from .. import __version__
+
+    parser.add_argument("--version", action="version", version=f"isstrack {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, (help_text, setup, func) in _COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        setup(p)
+        p.set_defaults(func=func)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``isstrack``; returns the exit code (2 on bad arguments, files or models)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (IsstrackError, OSError, ValueError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"isstrack {args.command}: error: {msg}", file=sys.stderr)
+        return 2

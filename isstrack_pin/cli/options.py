@@ -1,0 +1,199 @@
+"""Shared pieces of the ``isstrack`` command line: the subcommand registry, argument types,
+option groups (robot, gains, solver, outputs) and output writing.
+
+A new subcommand is one function decorated with :func:`command` that reuses these groups.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import IsstrackError
+
+__all__ = [
+    "CLIError",
+    "add_gains",
+    "add_outputs",
+    "add_robot",
+    "add_solver",
+    "command",
+    "floats",
+    "load_model",
+    "positive",
+    "report",
+    "say",
+    "vector",
+    "write_all",
+]
+
+_COMMANDS: dict[
+    str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]
+] = {}
+
+
+class CLIError(IsstrackError):
+    """A bad command-line value."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (no usage dump) and exit code 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def command(name: str, help: str, setup: Callable[[argparse.ArgumentParser], None]):
+    """Register ``func(args) -> exit code`` as subcommand ``name``."""
+
+    def register(func: Callable[[argparse.Namespace], int]):
+        _COMMANDS[name] = (help, setup, func)
+        return func
+
+    return register
+
+
+# -- shared option groups --------------------------------------------------------------
+def floats(text: str) -> list[float]:
+    """Parse ``"1,2.5,-3"`` (argparse type)."""
+    try:
+        vals = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
+    if not vals or not all(np.isfinite(vals)):
+        raise argparse.ArgumentTypeError(f"expected finite comma-separated numbers, got {text!r}")
+    return vals
+
+
+def positive(text: str) -> float:
+    try:
+        val = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from exc
+    if not np.isfinite(val) or val <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return val
+
+
+def add_gains(p: argparse.ArgumentParser, kappa: float = 1.0) -> None:
+    g = p.add_argument_group("controller gains (eqs 19, 32; all must be positive)")
+    g.add_argument(
+        "--kappa", type=positive, default=kappa, help="observer gain κ (default %(default)s)"
+    )
+    g.add_argument("--alpha", type=positive, default=0.1, help="KPES gain α (default %(default)s)")
+    g.add_argument("--kp", type=positive, default=6.0, help="K_p = kp·I (default %(default)s)")
+    g.add_argument("--kd", type=positive, default=10.0, help="K_d = kd·I (default %(default)s)")
+
+
+def add_solver(p: argparse.ArgumentParser, t_end: float) -> None:
+    g = p.add_argument_group("simulation")
+    g.add_argument(
+        "--t-end", type=positive, default=t_end, help="final time in s (default %(default)s)"
+    )
+    g.add_argument(
+        "--rtol",
+        type=positive,
+        default=1e-6,
+        help="solver relative tolerance (default %(default)s)",
+    )
+    g.add_argument(
+        "--atol",
+        type=positive,
+        default=1e-9,
+        help="solver absolute tolerance (default %(default)s)",
+    )
+    g.add_argument(
+        "--method",
+        choices=("RK45", "DOP853", "LSODA"),
+        default="RK45",
+        help="solve_ivp method (default %(default)s; LSODA for stiff, heavily damped robots)",
+    )
+    g.add_argument(
+        "--sample-rate",
+        type=positive,
+        default=100.0,
+        help="output samples per second (default %(default)s)",
+    )
+    g.add_argument(
+        "--disturbance",
+        type=floats,
+        default=None,
+        help="constant δ_{p0} entering eq (1) as −δ: d1,d2,... or one value for all joints",
+    )
+
+
+def add_outputs(p: argparse.ArgumentParser, default_out: str) -> None:
+    g = p.add_argument_group("outputs")
+    g.add_argument(
+        "--out", type=Path, default=Path(default_out), help="output folder (default %(default)s)"
+    )
+    g.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    g.add_argument("--no-html", action="store_true", help="skip the meshcat HTML animation")
+    g.add_argument(
+        "--fps",
+        type=positive,
+        default=30.0,
+        help="animation frames per second (default %(default)s)",
+    )
+    g.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no messages")
+
+
+def add_robot(p: argparse.ArgumentParser) -> None:
+    p.add_argument("robot", help="example-robot-data name (panda, ur5, ...) or a URDF file path")
+    p.add_argument(
+        "--locked-joint",
+        action="append",
+        default=None,
+        metavar="NAME",
+        help="lock a joint at zero (repeatable); default: the gripper of known robots",
+    )
+    p.add_argument("--gravity", type=float, default=None, help="gravity in m/s² (default 9.81)")
+
+
+def load_model(args: argparse.Namespace):
+    from ..models import load_robot
+
+    return load_robot(args.robot, locked_joints=args.locked_joint, gravity=args.gravity)
+
+
+def report(args: argparse.Namespace, result) -> None:
+    say(
+        args,
+        f"final ‖q_e‖ = {result.qe_norm[-1]:.3g} rad, W: {result.W[0]:.4g} → {result.W[-1]:.3g}, "
+        f"{result.n_jumps} jumps",
+    )
+
+
+def say(args: argparse.Namespace, msg: str) -> None:
+    if not getattr(args, "quiet", False):
+        print(msg)
+
+
+def vector(values: list[float] | None, n: int, name: str) -> np.ndarray:
+    if values is None:
+        return np.zeros(n)
+    if len(values) == 1:
+        return np.full(n, values[0])
+    if len(values) != n:
+        raise CLIError(f"--{name} needs 1 or {n} values, got {len(values)}")
+    return np.array(values)
+
+
+def write_all(args: argparse.Namespace, result, model) -> dict[str, Path]:
+    from ..paper import write_outputs
+
+    files = write_outputs(result, args.out)
+    if not args.no_plots:
+        from ..plots import plot_tracking, save_figure
+
+        files["plot"] = save_figure(plot_tracking(result), args.out / "tracking.png")
+    if not args.no_html:
+        from ..visualization import export_html
+
+        files["html"] = export_html(result, model, args.out / "animation.html", fps=args.fps)
+    for kind, path in files.items():
+        say(args, f"  {kind:8s} {path}")
+    return files

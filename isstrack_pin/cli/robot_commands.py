@@ -1,0 +1,158 @@
+"""``isstrack inspect`` and ``view``: look at a robot model and replay a saved result."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .options import CLIError, add_robot, command, load_model, positive
+
+
+# -- inspect -----------------------------------------------------------------------------
+def _setup_inspect(p: argparse.ArgumentParser) -> None:
+    add_robot(p)
+    p.add_argument(
+        "--samples",
+        type=int,
+        default=200,
+        help="random configurations for the mass-matrix bounds (default %(default)s)",
+    )
+    p.add_argument(
+        "--seed", type=int, default=0, help="seed of the configuration sample (default %(default)s)"
+    )
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+
+
+@command(
+    "inspect",
+    "DOF, joints, masses, damping, conversions and mass-matrix bounds of a robot",
+    _setup_inspect,
+)
+def cmd_inspect(args: argparse.Namespace) -> int:
+    if args.samples < 1:
+        raise CLIError("--samples must be at least 1")
+    model = load_model(args)
+    pm = model.model
+    lo, hi = model.position_limits
+    rng = np.random.default_rng(args.seed)
+    lo_s, hi_s = np.where(np.isfinite(lo), lo, -np.pi), np.where(np.isfinite(hi), hi, np.pi)
+    eig = np.array(
+        [
+            np.linalg.eigvalsh(model.mass_matrix(rng.uniform(lo_s, hi_s)))[[0, -1]]
+            for _ in range(args.samples)
+        ]
+    )
+    joints = []
+    for i, name in enumerate(model.joint_names):
+        jid = pm.getJointId(name)
+        joints.append(
+            {
+                "name": name,
+                "type": pm.joints[jid].shortname().replace("JointModel", ""),
+                "lower": float(lo[i])
+                if np.isfinite(lo[i])
+                else None,  # None: unbounded (strict JSON)
+                "upper": float(hi[i]) if np.isfinite(hi[i]) else None,
+                "damping": float(model.damping_matrix(np.zeros(model.nv))[i, i]),
+                "child_mass": float(pm.inertias[jid].mass),
+            }
+        )
+    info = {
+        "source": model.info.source,
+        "dof": model.nv,
+        "joints": joints,
+        "total_mass": float(sum(pm.inertias[i].mass for i in range(pm.njoints))),
+        "gravity": model.gravity,
+        "locked_joints": list(model.info.locked_joints),
+        "continuous_joints_converted": list(model.info.converted_joints),
+        "mass_matrix_eigenvalues": {
+            "samples": args.samples,
+            "min": float(eig[:, 0].min()),
+            "max": float(eig[:, 1].max()),
+        },
+    }
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    print(
+        f"{info['source']}\n  {model.nv} DOF, total mass {info['total_mass']:.3f} kg, "
+        f"gravity {model.gravity:g} m/s²"
+    )
+    print(
+        f"  locked: {', '.join(info['locked_joints']) or 'none'}; "
+        f"continuous → revolute: {', '.join(info['continuous_joints_converted']) or 'none'}"
+    )
+    print(f"  {'joint':28s} {'type':10s} {'lower':>9s} {'upper':>9s} {'damping':>8s} {'mass':>8s}")
+    for j in joints:
+        lower = "-inf" if j["lower"] is None else f"{j['lower']:.3f}"
+        upper = "inf" if j["upper"] is None else f"{j['upper']:.3f}"
+        print(
+            f"  {j['name']:28s} {j['type']:10s} {lower:>9s} {upper:>9s} "
+            f"{j['damping']:8.3g} {j['child_mass']:8.3f}"
+        )
+    e = info["mass_matrix_eigenvalues"]
+    print(
+        f"  M(q) eigenvalues over {e['samples']} random q: "
+        f"m̲ ≈ {e['min']:.4g}, m̄ ≈ {e['max']:.4g} (eq 2)"
+    )
+    return 0
+
+
+# -- view --------------------------------------------------------------------------------
+def _setup_view(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "folder", type=Path, help="a folder written by `isstrack paper` or `isstrack run`"
+    )
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=None,
+        help="keep the server for this long, then exit (default: until Ctrl-C)",
+    )
+    p.add_argument(
+        "--fps",
+        type=positive,
+        default=30.0,
+        help="animation frames per second (default %(default)s)",
+    )
+
+
+@command("view", "replay a saved result live in the browser (meshcat on 127.0.0.1)", _setup_view)
+def cmd_view(args: argparse.Namespace) -> int:
+    from ..models import load_robot, reparametrize
+    from ..result import SimulationResult
+    from ..visualization import LiveViewer
+
+    summary_path, csv_path = args.folder / "summary.json", args.folder / "trajectory.csv"
+    if not summary_path.is_file() or not csv_path.is_file():
+        raise CLIError(
+            f"{args.folder} has no summary.json and trajectory.csv; "
+            "run `isstrack paper` or `isstrack run` first"
+        )
+    try:
+        summary = json.loads(summary_path.read_text())
+    except json.JSONDecodeError as exc:
+        raise CLIError(f"{summary_path} is not valid JSON: {exc}") from exc
+    source = summary.get("robot_source")
+    if not source:
+        raise CLIError(f"{summary_path} does not name its robot (robot_source)")
+    model = load_robot(
+        source, locked_joints=summary.get("locked_joints"), gravity=summary.get("gravity")
+    )
+    if summary.get("reparametrize"):
+        model = reparametrize(model, summary["reparametrize"])
+    result = SimulationResult.from_csv(csv_path, meta=summary)
+    with LiveViewer() as viewer:
+        viewer.show(result, model, fps=args.fps)
+        print(f"meshcat: {viewer.url}  (Ctrl-C to stop)", flush=True)
+        try:
+            deadline = None if args.seconds is None else time.monotonic() + args.seconds
+            while deadline is None or time.monotonic() < deadline:
+                time.sleep(0.2)
+        except KeyboardInterrupt:
+            pass
+    return 0

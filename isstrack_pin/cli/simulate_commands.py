@@ -1,0 +1,243 @@
+"""``isstrack paper``, ``run`` and ``figure``: simulate and write CSV, JSON, PNG and HTML."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from .options import (
+    CLIError,
+    add_gains,
+    add_outputs,
+    add_robot,
+    add_solver,
+    command,
+    floats,
+    load_model,
+    positive,
+    report,
+    say,
+    vector,
+    write_all,
+)
+
+
+# -- paper -------------------------------------------------------------------------------
+def _setup_paper(p: argparse.ArgumentParser) -> None:
+    add_gains(p)
+    add_solver(p, t_end=20.0)
+    p.add_argument(
+        "--model",
+        choices=("urdf", "closed_form"),
+        default="urdf",
+        help="URDF arm through Pinocchio, or the closed form (51)-(53)",
+    )
+    add_outputs(p, "isstrack-paper")
+
+
+@command(
+    "paper", "the paper's section-5 scenario on the 2-link arm (CSV, JSON, PNG, HTML)", _setup_paper
+)
+def cmd_paper(args: argparse.Namespace) -> int:
+    from ..models import PAPER_P
+    from ..paper import paper_model, run_paper
+
+    model = paper_model(args.model)
+    delta = vector(args.disturbance, 2, "disturbance")
+    say(
+        args,
+        f"simulating the 2-link arm: κ = {args.kappa:g}, δ = {delta.tolist()}, "
+        f"t ∈ [0, {args.t_end:g}] s",
+    )
+    gains = {"alpha": args.alpha, "K_p": args.kp, "K_d": args.kd}
+    result = run_paper(
+        args.kappa,
+        delta,
+        t_end=args.t_end,
+        model=model,
+        gains=gains,
+        rtol=args.rtol,
+        atol=args.atol,
+        method=args.method,
+        sample_rate=args.sample_rate,
+        progress=not args.quiet,
+    )
+    result.meta.update(
+        robot_source="two_link_vertical",
+        reparametrize=[list(r) for r in PAPER_P],
+        gravity=9.8,
+    )
+    write_all(args, result, model)
+    report(args, result)
+    return 0
+
+
+# -- run ---------------------------------------------------------------------------------
+def _setup_run(p: argparse.ArgumentParser) -> None:
+    add_robot(p)
+    t = p.add_argument_group("reference trajectory")
+    t.add_argument(
+        "--trajectory",
+        choices=("sine", "quintic", "hold"),
+        default="sine",
+        help="sine: per-joint sinusoids; quintic: rest-to-rest move; "
+        "hold: constant (default %(default)s)",
+    )
+    t.add_argument(
+        "--center",
+        type=floats,
+        default=None,
+        help="centre / start configuration (default: middle of the joint limits)",
+    )
+    t.add_argument(
+        "--amplitude", type=float, default=0.3, help="sine amplitude in rad (default %(default)s)"
+    )
+    t.add_argument(
+        "--frequency",
+        type=positive,
+        default=0.25,
+        help="sine frequency in Hz (default %(default)s)",
+    )
+    t.add_argument(
+        "--goal-offset",
+        type=float,
+        default=0.5,
+        help="quintic: goal = centre + offset in rad (default %(default)s)",
+    )
+    t.add_argument(
+        "--q0-offset",
+        type=float,
+        default=0.1,
+        help="initial q = q_d(0) + offset (off the trajectory; default %(default)s rad)",
+    )
+    add_gains(p, kappa=5.0)
+    add_solver(p, t_end=10.0)
+    p.add_argument(
+        "--noise", type=float, default=0.0, help="measurement-noise std on q in rad (default 0)"
+    )
+    p.add_argument("--noise-seed", type=int, default=0, help="noise seed (default %(default)s)")
+    add_outputs(p, "isstrack-run")
+
+
+@command("run", "track a reference on any robot name or URDF (CSV, JSON, PNG, HTML)", _setup_run)
+def cmd_run(args: argparse.Namespace) -> int:
+    from ..controller import ISSTrackingController
+    from ..simulation import MeasurementNoise, simulate
+    from ..trajectories import QuinticTrajectory, SinusoidTrajectory, check_joint_limits
+
+    model = load_model(args)
+    n = model.nv
+    center = model.neutral() if args.center is None else vector(args.center, n, "center")
+    if args.trajectory == "sine":
+        traj = SinusoidTrajectory(
+            center,
+            amplitude=args.amplitude,
+            frequency=args.frequency,
+            phase=np.linspace(0, np.pi, n),
+        )
+    elif args.trajectory == "quintic":
+        traj = QuinticTrajectory(center, center + args.goal_offset, 0.0, max(args.t_end / 2, 0.5))
+    else:
+        traj = SinusoidTrajectory(center, amplitude=0.0)
+    if args.noise < 0 or not np.isfinite(args.noise):
+        raise CLIError("--noise must be a non-negative number")
+    check_joint_limits(traj, model, 0.0, args.t_end)
+    ctrl = ISSTrackingController(
+        model, traj, alpha=args.alpha, K_p=args.kp, K_d=args.kd, kappa=args.kappa
+    )
+    noise = (
+        MeasurementNoise(args.noise, n, (0.0, args.t_end), seed=args.noise_seed)
+        if args.noise > 0
+        else None
+    )
+    q0 = traj.evaluate(0.0)[0] + args.q0_offset
+    say(
+        args,
+        f"simulating {model.info.source} ({n} DOF): {args.trajectory} reference, "
+        f"κ = {args.kappa:g}, t ∈ [0, {args.t_end:g}] s",
+    )
+    result = simulate(
+        ctrl,
+        q0=q0,
+        p0=np.zeros(n),
+        t_span=(0.0, args.t_end),
+        disturbance=vector(args.disturbance, n, "disturbance"),
+        noise=noise,
+        rtol=args.rtol,
+        atol=args.atol,
+        method=args.method,
+        sample_rate=args.sample_rate,
+        progress=not args.quiet,
+    )
+    result.meta.update(
+        title=f"{Path(args.robot).stem if args.robot.endswith('.urdf') else args.robot}: "
+        f"κ = {args.kappa:g}",
+        robot=model.info.source,
+        robot_source=args.robot,
+        locked_joints=list(model.info.locked_joints),
+        gravity=model.gravity,
+        gains={"alpha": args.alpha, "K_p": args.kp, "K_d": args.kd, "kappa": args.kappa},
+        disturbance=vector(args.disturbance, n, "disturbance").tolist(),
+    )
+    write_all(args, result, model)
+    report(args, result)
+    return 0
+
+
+# -- figure ------------------------------------------------------------------------------
+def _setup_figure(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "number",
+        type=int,
+        choices=(1, 5, 6),
+        help="1: dissipation-rate map; 5: κ study, δ = 0; 6: κ study, δ = [1, 1]",
+    )
+    p.add_argument(
+        "--kappas",
+        type=floats,
+        default=[1.0, 5.0, 10.0],
+        help="κ values for figures 5 and 6 (default 1,5,10)",
+    )
+    p.add_argument(
+        "--t-end", type=positive, default=20.0, help="final time in s (default %(default)s)"
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("isstrack-figures"),
+        help="output folder (default %(default)s)",
+    )
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no messages")
+
+
+@command("figure", "reproduce the paper's Figure 1, 5 or 6 as a PNG", _setup_figure)
+def cmd_figure(args: argparse.Namespace) -> int:
+    from ..paper import FIGURE1_POINT, figure1_data, figure1_rate, run_paper
+    from ..plots import plot_dissipation_map, plot_kappa_study, save_figure
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    if args.number == 1:
+        alphas, kps, rate = figure1_data()
+        fig = plot_dissipation_map(
+            alphas,
+            kps,
+            rate,
+            K_d=FIGURE1_POINT["K_d"],
+            marker=(FIGURE1_POINT["alpha"], FIGURE1_POINT["K_p"]),
+        )
+        path = save_figure(fig, args.out / "figure1.png")
+        say(args, f"rate at α = 0.1, K_p = 6, K_d = 10: {figure1_rate():.4f}")
+    else:
+        delta = (0.0, 0.0) if args.number == 5 else (1.0, 1.0)
+        results = {}
+        for k in args.kappas:
+            say(args, f"κ = {k:g} ...")
+            results[k] = run_paper(k, delta, t_end=args.t_end, progress=not args.quiet)
+        title = "Figure 5: no disturbance" if args.number == 5 else "Figure 6: δ = [1, 1]"
+        path = save_figure(
+            plot_kappa_study(results, title=title), args.out / f"figure{args.number}.png"
+        )
+    say(args, f"  figure   {path}")
+    return 0
