@@ -405,3 +405,15 @@ def test_argument_errors_are_one_line(argv, capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "error:" in err[0] and "--help" in err[0]
+
+
+def test_view_replays_a_saved_run_on_localhost(tmp_path, capsys):
+    """`view` rebuilds the model from summary.json, serves it on 127.0.0.1 and exits."""
+    out = tmp_path / "run"
+    assert (
+        main(["paper", "--t-end", "0.5", "--no-html", "--no-plots", "-q", "--out", str(out)]) == 0
+    )
+    capsys.readouterr()
+    assert main(["view", str(out), "--seconds", "0.5"]) == 0
+    printed = capsys.readouterr().out
+    assert "http://127.0.0.1:" in printed

@@ -146,8 +146,8 @@ def cmd_view(args: argparse.Namespace) -> int:
     if summary.get("reparametrize"):
         model = reparametrize(model, summary["reparametrize"])
     result = SimulationResult.from_csv(csv_path, meta=summary)
-    with LiveViewer() as viewer:
-        viewer.show(result, model, fps=args.fps)
+    with LiveViewer(model, fps=args.fps, verbose=False) as viewer:
+        viewer.show(result)
         print(f"meshcat: {viewer.url}  (Ctrl-C to stop)", flush=True)
         try:
             deadline = None if args.seconds is None else time.monotonic() + args.seconds

@@ -1,61 +1,28 @@
-"""3-D replay of tracking runs in meshcat: the robot, a translucent ghost at q_d(t), both
-end-effector paths and markers at the observer's jump instants.
-
-* :func:`export_html` writes one self-contained HTML file (no server, no network needed to view).
-* :class:`LiveViewer` serves the scene on 127.0.0.1, replays results and streams poses.
-* :class:`TrackingScene` and :func:`animation` are the building blocks of both.
-
-meshcat 0.3.2 runs its scene server in a subprocess (even ``static_html()`` needs one);
-:func:`local_meshcat` starts it bound to 127.0.0.1 and always terminates it.
-"""
+"""The tracking scene on a meshcat viewer: robot, translucent reference ghost, end-effector
+paths and markers at the observer's jump instants."""
 
 from __future__ import annotations
 
 import contextlib
 import json
-import os
-import subprocess
-import sys
 import warnings
-from collections.abc import Callable, Iterator
-from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
 with warnings.catch_warnings():  # meshcat 0.3.2 imports the deprecated zmq.eventloop.ioloop
     warnings.simplefilter("ignore", DeprecationWarning)
     import meshcat
-    import meshcat.animation
     import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 from pinocchio.visualize import MeshcatVisualizer
 
-from .exceptions import ConfigurationError, IsstrackError, ModelError
-from .models import PaperArm, PinocchioModel, ReparametrizedModel, RobotModel
-from .result import SimulationResult
+from ..exceptions import ConfigurationError, ModelError
+from ..models import PaperArm, PinocchioModel, ReparametrizedModel, RobotModel
+from ..result import SimulationResult
 
-__all__ = [
-    "LiveViewer",
-    "TrackingScene",
-    "animation",
-    "export_html",
-    "frame_times",
-    "local_meshcat",
-    "robot_model_of",
-]
-
-#: Run by ``python -c``: meshcat's server with its HTTP port bound to 127.0.0.1 (0.3.2 binds
-#: HTTP to every interface and has no option for it; its ZMQ socket already uses 127.0.0.1).
-_SERVER_CODE = """
-import tornado.web
-from meshcat.servers import zmqserver
-_listen = tornado.web.Application.listen
-def _listen_local(self, port, address=None, **kwargs):
-    return _listen(self, port, address="127.0.0.1", **kwargs)
-tornado.web.Application.listen = _listen_local
-zmqserver.main()
-"""
+__all__ = ["TrackingScene", "frame_times", "resample", "robot_model_of"]
 
 #: Appended to exported HTML: the ghost's meshes are clones of the robot's sharing their
 #: geometry buffers (so the file carries each mesh once), with a translucent material.
@@ -140,7 +107,7 @@ def frame_times(result: SimulationResult, fps: float = 30.0) -> np.ndarray:
     return t[0] + np.arange(count, dtype=np.float64) / fps
 
 
-def _resample(result: SimulationResult, attr: str, times: np.ndarray, n: int) -> np.ndarray:
+def resample(result: SimulationResult, attr: str, times: np.ndarray, n: int) -> np.ndarray:
     x = np.asarray(getattr(result, attr), dtype=np.float64)
     if x.shape != (len(result.t), n) or not np.all(np.isfinite(x)):
         raise ConfigurationError(f"result.{attr} must be a finite ({len(result.t)}, {n}) array")
@@ -151,45 +118,6 @@ def _translation(p: ArrayLike) -> np.ndarray:
     T = np.eye(4)
     T[:3, 3] = np.asarray(p, dtype=np.float64)
     return T
-
-
-@contextlib.contextmanager
-def local_meshcat() -> Iterator[meshcat.Visualizer]:
-    """A ``meshcat.Visualizer`` on a new server bound to 127.0.0.1, terminated on exit."""
-    proc = subprocess.Popen(
-        [sys.executable, "-u", "-c", _SERVER_CODE],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
-    vis = None
-    try:
-        urls: dict[str, str] = {}
-        while len(urls) < 2:
-            line = proc.stdout.readline().decode("utf-8").strip() if proc.stdout else ""
-            if not line and proc.poll() is not None:
-                raise IsstrackError(
-                    f"the meshcat server exited at start-up (code {proc.returncode})"
-                )
-            key, _, value = line.partition("=")
-            if key in ("zmq_url", "web_url"):
-                urls[key] = value
-        with contextlib.redirect_stdout(None):  # meshcat prints its URL; callers decide
-            vis = meshcat.Visualizer(zmq_url=urls["zmq_url"])
-        vis.window.web_url = urls["web_url"]
-        vis.window.server_proc = proc
-        yield vis
-    finally:
-        if vis is not None:
-            vis.window.zmq_socket.close(linger=0)
-        proc.terminate()
-        try:
-            proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-        if proc.stdout:
-            proc.stdout.close()
 
 
 class _GhostVisualizer(MeshcatVisualizer):
@@ -356,8 +284,8 @@ class TrackingScene:
         n = self.robot.nv
         t = _times(result)
         times = np.linspace(t[0], t[-1], max(2, min(len(t), max_path_points)))
-        q = self.to_joint(_resample(result, "q", times, n))
-        q_d = self.to_joint(_resample(result, "q_d", times, n))
+        q = self.to_joint(resample(result, "q", times, n))
+        q_d = self.to_joint(resample(result, "q_d", times, n))
         ee, ee_ref = np.array([self._ee(x) for x in q]), np.array([self._ee(x) for x in q_d])
         sample = np.linspace(0, len(times) - 1, min(len(times), 25)).astype(int)
         self.set_camera(np.vstack([ee, ee_ref, self._joint_points([q[i] for i in sample])]))
@@ -365,7 +293,7 @@ class TrackingScene:
         jumps = np.asarray(result.jump_times, dtype=np.float64).reshape(-1)
         if jumps.size:
             self.set_jump_markers(
-                np.array([self._ee(x) for x in self.to_joint(_resample(result, "q", jumps, n))])
+                np.array([self._ee(x) for x in self.to_joint(resample(result, "q", jumps, n))])
             )
         self.display(q[0], q_d[0], joint=True)
 
@@ -398,151 +326,3 @@ class TrackingScene:
         ]
         args = {"pairs": json.dumps(pairs), "color": self._ghost_hex, "opacity": self.ghost_opacity}
         return _SHARE_GHOST_JS % args
-
-
-def animation(
-    scene: TrackingScene,
-    result: SimulationResult,
-    fps: float = 30.0,
-    *,
-    play: bool = True,
-    repetitions: int = 1,
-) -> meshcat.animation.Animation:
-    """Animate ``result`` on ``scene`` at the display rate: q and q_d are interpolated at
-    :func:`frame_times` (not every solver sample) and sent with ``set_animation``."""
-    times = frame_times(result, fps)
-    n = scene.robot.nv
-    anim = meshcat.animation.Animation(default_framerate=fps)
-    for which in ("robot", "ghost"):
-        qs = scene.to_joint(_resample(result, "q" if which == "robot" else "q_d", times, n))
-        for k, q in enumerate(qs):
-            with anim.at_frame(scene.vis, k) as frame:
-                for i, T in enumerate(scene._poses(q)):
-                    if scene._moving[i]:  # geometry on the fixed base needs no track
-                        frame[scene.node(which, i)].set_transform(T)
-    scene.vis.set_animation(anim, play=play, repetitions=repetitions)
-    return anim
-
-
-def export_html(
-    result: SimulationResult,
-    model: RobotModel,
-    path: str | os.PathLike,
-    *,
-    fps: float = 30.0,
-    frame: str | None = None,
-    play: bool = True,
-    repetitions: int = 1,
-    ghost_opacity: float = 0.35,
-) -> Path:
-    """Write ``result`` on ``model`` as one self-contained HTML animation (no server or network
-    needed to open it; the ghost shares the robot's meshes, frames are sampled at ``fps``)."""
-    path = Path(path)
-    with local_meshcat() as vis:
-        scene = TrackingScene(
-            vis, model, frame=frame, ghost_opacity=ghost_opacity, share_ghost_geometry=True
-        )
-        scene.show_result(result)
-        animation(scene, result, fps, play=play, repetitions=repetitions)
-        html = vis.static_html()
-    marker = "</body>"
-    cut = html.rfind(marker)
-    html = html[:cut] + scene.share_ghost_script() + html[cut:]
-    try:
-        path.write_text(html, encoding="utf-8")
-    except OSError as exc:
-        raise IsstrackError(f"cannot write {path}: {exc}") from exc
-    return path
-
-
-class LiveViewer:
-    """A meshcat server on 127.0.0.1 for watching runs in a browser at :attr:`url`.
-
-    Use as a context manager; on exit the server process is terminated and waited for::
-
-        with LiveViewer(model) as viewer:   # prints the URL
-            viewer.show(result)             # replay as an animation, or stream:
-            viewer.update(t, q, q_d)
-    """
-
-    def __init__(
-        self, model: RobotModel | None = None, *, fps: float = 30.0, verbose: bool = True
-    ) -> None:
-        self.model = model
-        self.fps = float(fps)
-        self.verbose = verbose
-        self.scene: TrackingScene | None = None
-        self._stack: contextlib.ExitStack | None = None
-        self._vis: meshcat.Visualizer | None = None
-        self._last_t = -np.inf
-        self._animated = False
-
-    def __enter__(self) -> LiveViewer:
-        self._stack = contextlib.ExitStack()
-        self._vis = self._stack.enter_context(local_meshcat())
-        if self.verbose:
-            print(f"meshcat viewer: {self.url}")
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def close(self) -> None:
-        """Terminate the server (idempotent)."""
-        if self._stack is not None:
-            self._stack.close()
-        self._stack, self._vis, self.scene = None, None, None
-
-    @property
-    def vis(self) -> meshcat.Visualizer:
-        if self._vis is None:
-            raise IsstrackError(
-                "the LiveViewer is not running: use it as `with LiveViewer(...) as viewer:`"
-            )
-        return self._vis
-
-    @property
-    def url(self) -> str:
-        """The viewer's web address (http://127.0.0.1:<port>/static/)."""
-        return self.vis.window.web_url
-
-    @property
-    def server_process(self) -> subprocess.Popen | None:
-        return self._vis.window.server_proc if self._vis is not None else None
-
-    def _scene(self, model: RobotModel | None) -> TrackingScene:
-        model = model or self.model
-        if model is None:
-            raise IsstrackError(
-                "no robot model: pass one to LiveViewer(model) or show(result, model)"
-            )
-        if self.scene is None or self.scene.model is not model:
-            self.vis["isstrack"].delete()
-            self.scene = TrackingScene(self.vis, model)
-            self.model = model
-        return self.scene
-
-    def show(
-        self, result: SimulationResult, model: RobotModel | None = None, *, repetitions: int = 1
-    ) -> None:
-        """Replay ``result`` as an animation sampled at ``fps``."""
-        scene = self._scene(model)
-        scene.show_result(result)
-        animation(scene, result, self.fps, play=True, repetitions=repetitions)
-        self._animated = True
-
-    def update(
-        self, t: float, q: ArrayLike, q_d: ArrayLike | None = None, *, jump: bool = False
-    ) -> bool:
-        """Show the pose at simulation time ``t``; draws at most ``fps`` times per simulated
-        second (and always on a jump). Returns whether it drew."""
-        self.vis  # noqa: B018 - raises if the viewer is not running
-        if not jump and self._last_t <= t < self._last_t + 1.0 / self.fps:
-            return False
-        scene = self._scene(None)
-        if self._animated:  # a replayed animation would override the streamed poses
-            self.vis.set_animation(meshcat.animation.Animation(), play=False)
-            self._animated = False
-        self._last_t = float(t)
-        scene.update(t, q, q_d, jump=jump)
-        return True
