@@ -28,9 +28,8 @@ def track(
         t_span=(0.0, t_end),
         progress=True,
     )
-    print(
-        f"{name}: ‖q_e‖ {res.qe_norm[0]:.3f} → {res.qe_norm[-1]:.2e} rad, W {res.W[0]:.3g} → {res.W[-1]:.2e}"
-    )
+    print(f"{name}: ‖q_e‖ {res.qe_norm[0]:.3f} → {res.qe_norm[-1]:.2e} rad")
+    print(f"  W {res.W[0]:.3g} → {res.W[-1]:.2e}, {res.n_jumps} observer jumps")
     out = Path("example-output") / name
     out.mkdir(parents=True, exist_ok=True)
     res.to_csv(out / "trajectory.csv")

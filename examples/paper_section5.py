@@ -9,5 +9,8 @@ for number, delta in ((5, (0.0, 0.0)), (6, (1.0, 1.0))):
         print(f"figure {number}, κ = {k:g}: {r.n_jumps} jumps, W {r.W[0]:.3g} → {r.W[-1]:.3g}")
     save_figure(plot_kappa_study(results, title=f"Figure {number}"), f"figure{number}.png")
 alphas, kps, rate = figure1_data()
-save_figure(plot_dissipation_map(alphas, kps, rate, K_d=10.0, marker=(0.1, 6.0)), "figure1.png")
+save_figure(
+    plot_dissipation_map(alphas, kps, rate, K_d=10.0, marker=(0.1, 6.0, figure1_rate())),
+    "figure1.png",
+)
 print(f"dissipation rate at α = 0.1, K_p = 6, K_d = 10: {figure1_rate():.4f}")

@@ -30,7 +30,7 @@ if TYPE_CHECKING:
 
 __all__ = ["plot_dissipation_map", "plot_kappa_study", "plot_tracking", "save_figure"]
 
-_RATE_LABEL = r"$\lambda_{\min}(QR_{cl}Q)\,/\,\lambda_{\max}(Q)$"
+_RATE_LABEL = r"$2\,\lambda_{\min}(QR_{cl}Q)\,/\,\lambda_{\max}(Q)$"
 
 
 def _pyplot() -> Any:

@@ -225,7 +225,7 @@ def cmd_figure(args: argparse.Namespace) -> int:
             kps,
             rate,
             K_d=FIGURE1_POINT["K_d"],
-            marker=(FIGURE1_POINT["alpha"], FIGURE1_POINT["K_p"]),
+            marker=(FIGURE1_POINT["alpha"], FIGURE1_POINT["K_p"], figure1_rate()),
         )
         path = save_figure(fig, args.out / "figure1.png")
         say(args, f"rate at α = 0.1, K_p = 6, K_d = 10: {figure1_rate():.4f}")
