@@ -63,6 +63,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         )
     info = {
         "source": model.info.source,
+        "urdf": model.info.urdf_path,
         "dof": model.nv,
         "joints": joints,
         "total_mass": float(sum(pm.inertias[i].mass for i in range(pm.njoints))),
@@ -78,20 +79,21 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
+    urdf = f" ({info['urdf']})" if info["urdf"] and info["urdf"] != info["source"] else ""
     print(
-        f"{info['source']}\n  {model.nv} DOF, total mass {info['total_mass']:.3f} kg, "
+        f"{info['source']}{urdf}\n  {model.nv} DOF, total mass {info['total_mass']:.3f} kg, "
         f"gravity {model.gravity:g} m/s²"
     )
     print(
         f"  locked: {', '.join(info['locked_joints']) or 'none'}; "
         f"continuous → revolute: {', '.join(info['continuous_joints_converted']) or 'none'}"
     )
-    print(f"  {'joint':28s} {'type':10s} {'lower':>9s} {'upper':>9s} {'damping':>8s} {'mass':>8s}")
+    print(f"  {'joint':28s} {'type':18s} {'lower':>9s} {'upper':>9s} {'damping':>8s} {'mass':>8s}")
     for j in joints:
         lower = "-inf" if j["lower"] is None else f"{j['lower']:.3f}"
         upper = "inf" if j["upper"] is None else f"{j['upper']:.3f}"
         print(
-            f"  {j['name']:28s} {j['type']:10s} {lower:>9s} {upper:>9s} "
+            f"  {j['name']:28s} {j['type']:18s} {lower:>9s} {upper:>9s} "
             f"{j['damping']:8.3g} {j['child_mass']:8.3f}"
         )
     e = info["mass_matrix_eigenvalues"]

@@ -189,7 +189,7 @@ def load_robot(
         ModelError, ConfigurationError: with a message saying what is wrong and what to do.
     """
     xml, path, package_dirs, name = _resolve(source)
-    origin = path or name or "<xml string>"
+    origin = name or path or "<xml string>"
     xml, converted = _rewrite(xml, origin)
     full = _build_full(xml, origin)
     if locked_joints is None:

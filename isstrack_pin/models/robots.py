@@ -100,4 +100,4 @@ def robot_urdf_path(name: str) -> tuple[Path, list[str]]:
             f"the URDF of {name!r} is not installed (example-robot-data): {exc}"
         ) from exc
     # meshes are referenced as package://<name>_description/...: their parent is the package dir
-    return model_path / rel, [str(model_path), str((model_path / "../..").resolve())]
+    return (model_path / rel).resolve(), [str(model_path), str((model_path / "../..").resolve())]
