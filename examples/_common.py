@@ -9,7 +9,7 @@ import numpy as np
 from isstrack_pin import RobotModel
 from isstrack_pin.controller import ISSTrackingController
 from isstrack_pin.simulation import simulate
-from isstrack_pin.trajectories import SinusoidTrajectory, check_joint_limits
+from isstrack_pin.trajectories import SinusoidTrajectory
 
 
 def track(
@@ -19,7 +19,6 @@ def track(
     ref = SinusoidTrajectory(
         center, amplitude=0.3, frequency=0.25, phase=np.linspace(0, np.pi, model.nv)
     )
-    check_joint_limits(ref, model, 0.0, t_end)
     ctrl = ISSTrackingController(model, ref, alpha=0.1, K_p=6.0, K_d=10.0, kappa=kappa)
     res = simulate(
         ctrl,

@@ -28,6 +28,7 @@ from .geometry import momentum_geometry
 from .interface import PositionFeedbackController
 from .models.base import RobotModel
 from .result import SimulationResult
+from .trajectories import check_joint_limits
 
 __all__ = ["MeasurementNoise", "simulate"]
 
@@ -140,6 +141,9 @@ def simulate(
         else np.sort(np.asarray(t_eval, float))
     )
 
+    traj = getattr(controller, "trajectory", None)
+    if traj is not None:
+        check_joint_limits(traj, plant, t0, t1)  # warns, naming the joint and the time
     v0 = np.linalg.solve(plant.mass_matrix(q0), p0)
     x0 = controller.reset(t0, q0 + meas(t0), **(controller_init or {}))
     y = np.concatenate([q0, v0, x0])
@@ -182,7 +186,8 @@ def simulate(
                 f"{sol.message}"
             )
         state = controller.discrete_state()
-        ts, ys = sol.t, sol.y.T
+        ts = np.asarray(sol.t, dtype=np.float64)
+        ys = np.asarray(sol.y, dtype=np.float64).reshape(y.size, -1).T  # (0, m) if no output
         jumped = sol.status == 1 and sol.t_events[0].size > 0
         if jumped:
             t_jump, y_jump = float(sol.t_events[0][0]), sol.y_events[0][0].copy()

@@ -238,3 +238,18 @@ def test_step_rejects_bad_use():
         ctrl.step(0.002, [np.nan, 0.0])
     u = ctrl.step(0.002, [0.01, 0.0])
     assert u.shape == (2,) and np.all(np.isfinite(u))
+
+
+def test_controller_pickles_for_parallel_sweeps():
+    """Sweeps on all cores or a Dask cluster ship controllers to workers by pickle."""
+    import pickle
+
+    model = cached_model("panda")
+    ref = SinusoidTrajectory(model.neutral(), 0.3, 0.3)
+    ctrl = ISSTrackingController(model, ref, kappa=3.0)
+    q = model.neutral() + 0.1
+    x_p = ctrl.reset(0.0, q, p_hat0=np.linspace(-0.2, 0.2, 7))
+    clone = pickle.loads(pickle.dumps(ctrl))
+    assert clone.phi == ctrl.phi
+    np.testing.assert_array_equal(clone.output(0.4, q, x_p).u, ctrl.output(0.4, q, x_p).u)
+    assert clone.model.gravity == pytest.approx(9.81)

@@ -209,3 +209,17 @@ def test_bad_arguments(kwargs, match):
     args = {"q0": Q0, "p0": P0, "t_span": (0.0, 1.0)} | kwargs
     with pytest.raises(ConfigurationError, match=match):
         simulate(ctrl, **args)
+
+
+def test_simulate_warns_when_the_reference_leaves_joint_limits(panda_case):
+    from isstrack_pin import TrajectoryLimitWarning
+
+    model, q_ref, _ = panda_case
+    wide = SinusoidTrajectory(q_ref, amplitude=2.5, frequency=5.0)  # full swing by t = 0.05 s
+    ctrl = ISSTrackingController(model, wide, kappa=2.0)
+    with pytest.warns(TrajectoryLimitWarning, match=r"panda_joint\d.*t = \d"):
+        res = simulate(ctrl, q0=q_ref, p0=np.zeros(7), t_span=(0.0, 0.05), t_eval=[0.0, 0.05])
+    # jumps between output samples leave solver segments without outputs: still recorded
+    assert res.n_jumps > 2
+    assert np.all((res.jump_times > 0.0) & (res.jump_times < 0.05))
+    assert set(res.t) == {0.0, 0.05} | set(res.jump_times)

@@ -125,7 +125,7 @@ def _setup_run(p: argparse.ArgumentParser) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     from ..controller import ISSTrackingController
     from ..simulation import MeasurementNoise, simulate
-    from ..trajectories import QuinticTrajectory, SinusoidTrajectory, check_joint_limits
+    from ..trajectories import QuinticTrajectory, SinusoidTrajectory
 
     model = load_model(args)
     n = model.nv
@@ -143,7 +143,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         traj = SinusoidTrajectory(center, amplitude=0.0)
     if args.noise < 0 or not np.isfinite(args.noise):
         raise CLIError("--noise must be a non-negative number")
-    check_joint_limits(traj, model, 0.0, args.t_end)
     ctrl = ISSTrackingController(
         model, traj, alpha=args.alpha, K_p=args.kp, K_d=args.kd, kappa=args.kappa
     )
