@@ -26,6 +26,7 @@ __all__ = [
     "positive",
     "report",
     "say",
+    "solver_options",
     "vector",
     "write_all",
 ]
@@ -123,6 +124,18 @@ def add_solver(p: argparse.ArgumentParser, t_end: float) -> None:
         default=None,
         help="constant δ_{p0} entering eq (1) as −δ: d1,d2,... or one value for all joints",
     )
+
+
+def solver_options(args: argparse.Namespace) -> dict:
+    """The keyword arguments of :func:`~isstrack_pin.simulation.simulate` that
+    :func:`add_solver` and ``--quiet`` set."""
+    return {
+        "rtol": args.rtol,
+        "atol": args.atol,
+        "method": args.method,
+        "sample_rate": args.sample_rate,
+        "progress": not getattr(args, "quiet", False),
+    }
 
 
 def add_outputs(p: argparse.ArgumentParser, default_out: str) -> None:

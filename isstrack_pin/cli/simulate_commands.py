@@ -19,6 +19,7 @@ from .options import (
     positive,
     report,
     say,
+    solver_options,
     vector,
     write_all,
 )
@@ -58,11 +59,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
         t_end=args.t_end,
         model=model,
         gains=gains,
-        rtol=args.rtol,
-        atol=args.atol,
-        method=args.method,
-        sample_rate=args.sample_rate,
-        progress=not args.quiet,
+        **solver_options(args),
     )
     result.meta.update(
         robot_source="two_link_vertical",
@@ -164,11 +161,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         t_span=(0.0, args.t_end),
         disturbance=vector(args.disturbance, n, "disturbance"),
         noise=noise,
-        rtol=args.rtol,
-        atol=args.atol,
-        method=args.method,
-        sample_rate=args.sample_rate,
-        progress=not args.quiet,
+        **solver_options(args),
     )
     result.meta.update(
         title=f"{Path(args.robot).stem if args.robot.endswith('.urdf') else args.robot}: "
