@@ -417,3 +417,21 @@ def test_view_replays_a_saved_run_on_localhost(tmp_path, capsys):
     assert main(["view", str(out), "--seconds", "0.5"]) == 0
     printed = capsys.readouterr().out
     assert "http://127.0.0.1:" in printed
+
+
+def test_view_finds_a_urdf_run_from_another_directory(tmp_path, monkeypatch, capsys):
+    """`run` on a relative URDF path records the absolute path, so `view` works elsewhere."""
+    from isstrack_pin.models.robots import packaged_urdf_dir
+
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "arm.urdf").write_text((packaged_urdf_dir() / "two_link_vertical.urdf").read_text())
+    monkeypatch.chdir(work)
+    argv = ["run", "arm.urdf", "--t-end", "0.2", "--no-html", "--no-plots", "-q", "--out", "res"]
+    assert main(argv) == 0
+    summary = json.loads((work / "res" / "summary.json").read_text())
+    assert summary["robot_source"] == str((work / "arm.urdf").resolve())
+    monkeypatch.chdir(tmp_path)
+    capsys.readouterr()
+    assert main(["view", str(work / "res"), "--seconds", "0.2"]) == 0
+    assert "http://127.0.0.1:" in capsys.readouterr().out

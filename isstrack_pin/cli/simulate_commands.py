@@ -167,7 +167,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         title=f"{Path(args.robot).stem if args.robot.endswith('.urdf') else args.robot}: "
         f"κ = {args.kappa:g}",
         robot=model.info.source,
-        robot_source=args.robot,
+        robot_source=model.info.source,  # a name, or the absolute URDF path
         locked_joints=list(model.info.locked_joints),
         gravity=model.gravity,
         gains={"alpha": args.alpha, "K_p": args.kp, "K_d": args.kd, "kappa": args.kappa},
