@@ -155,7 +155,7 @@ class ISSTrackingController(PositionFeedbackController):
         if self._xp_dot_last is not None:
             self.x_p = self.x_p + dt * self._xp_dot_last
         if self.flow_margin(t, q, self.x_p) < 0:
-            self.x_p = self.jump(t, q, self.x_p)
+            self.x_p, _ = self.jump(t, q, self.x_p)
         out = self.output(t, q, self.x_p)
         self._t_last, self._xp_dot_last = t, out.xp_dot
         return out.u
@@ -197,17 +197,13 @@ class ISSTrackingController(PositionFeedbackController):
         g = self.geometry(q)
         return self.observer.flow_margin(g, x_c + self.phi * q, self.phi)
 
-    def jump(self, t: float, q: Vector, x_c: Vector) -> Vector:
-        """Jump (19) until the state is strictly inside C again (p̂ is unchanged)."""
+    def jump(self, t: float, q: Vector, x_c: Vector) -> tuple[Vector, int]:
+        """Jump (19) k ≥ 1 times, until the state is strictly inside C again (p̂ is
+        unchanged): returns (x_p⁺, k)."""
         g = self.geometry(q)
         k = max(1, self.observer.jumps_to_flow_set(g, x_c + self.phi * q, self.phi))
         self.phi += k * self.gains.kappa
-        return x_c - k * self.gains.kappa * q
-
-    def jump_count(self, t: float, q: Vector, x_c: Vector) -> int:
-        """How many single jumps :meth:`jump` would apply now."""
-        g = self.geometry(q)
-        return max(1, self.observer.jumps_to_flow_set(g, x_c + self.phi * q, self.phi))
+        return x_c - k * self.gains.kappa * q, k
 
     @property
     def is_hybrid(self) -> bool:

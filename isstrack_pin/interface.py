@@ -38,9 +38,9 @@ class PositionFeedbackController(ABC):
         """≥ 0 where the controller flows, < 0 where it must jump. Continuous controllers: +inf."""
         return np.inf
 
-    def jump(self, t: float, q: Vector, x_c: Vector) -> Vector:
-        """Apply the jump map (updating any discrete state) and return x_c⁺."""
-        return x_c
+    def jump(self, t: float, q: Vector, x_c: Vector) -> tuple[Vector, int]:
+        """Apply the jump map (updating any discrete state): (x_c⁺, number of single jumps)."""
+        return x_c, 0
 
     @property
     def is_hybrid(self) -> bool:

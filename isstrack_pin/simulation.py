@@ -203,19 +203,13 @@ def simulate(
             bar.update((t_jump if jumped else t1) - t_now)
         if not jumped:
             break
-        q_meas = y_jump[:n] + meas(t_jump)
-        k = (
-            controller.jump_count(t_jump, q_meas, y_jump[2 * n :])
-            if hasattr(controller, "jump_count")
-            else 1
-        )
+        y_jump[2 * n :], k = controller.jump(t_jump, y_jump[:n] + meas(t_jump), y_jump[2 * n :])
         if len(jump_times) + k > max_jumps:
             raise TooManyJumpsError(
                 f"more than max_jumps = {max_jumps} observer jumps by t = {t_jump:.6g} s; "
                 "raise max_jumps "
                 "or check the initial estimate and gains"
             )
-        y_jump[2 * n :] = controller.jump(t_jump, q_meas, y_jump[2 * n :])
         jump_times.extend([t_jump] * k)
         seg_t.append(np.array([t_jump]))
         seg_y.append(y_jump[None, :])

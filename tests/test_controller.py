@@ -127,8 +127,8 @@ def test_jump_keeps_estimate_and_restores_flow_set():
     x_p = ctrl.reset(0.0, q, p_hat0=[3.0, -2.0], phi0=0.0)
     assert ctrl.flow_margin(0.0, q, x_p) < 0
     p_hat_before = x_p + ctrl.phi * q
-    k = ctrl.jump_count(0.0, q, x_p)
-    x_new = ctrl.jump(0.0, q, x_p)
+    x_new, k = ctrl.jump(0.0, q, x_p)
+    assert k >= 1
     assert ctrl.phi == pytest.approx(k * 1.0)
     np.testing.assert_allclose(x_new + ctrl.phi * q, p_hat_before, atol=1e-14)
     assert ctrl.flow_margin(0.0, q, x_new) > 0

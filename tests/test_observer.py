@@ -53,7 +53,7 @@ class ObserverPD(PositionFeedbackController):
 
     def jump(self, t, q, x_c):
         x_c, self.phi = self.observer.jump(x_c, self.phi, q)
-        return x_c
+        return x_c, 1
 
     @property
     def is_hybrid(self):
