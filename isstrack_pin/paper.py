@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -74,6 +75,7 @@ def run_paper(
     method: str = "RK45",
     sample_rate: float = 100.0,
     progress: bool = False,
+    callback: Callable[[float, np.ndarray, bool], None] | None = None,
 ) -> SimulationResult:
     """Simulate section 5.2 (δ = 0) or 5.3 (constant δ) for one κ.
 
@@ -96,6 +98,7 @@ def run_paper(
         method=method,
         sample_rate=sample_rate,
         progress=progress,
+        callback=callback,
     )
     bound, rate, m_min = iss_bound_along(result, robot, ctrl.gains, float(np.linalg.norm(delta)))
     title = f"2-link arm, κ = {kappa:g}, δ = {delta.tolist()}"

@@ -95,6 +95,8 @@ def simulate(
     max_step: float = np.inf,
     max_jumps: int = 10_000,
     progress: bool = False,
+    callback: Callable[[float, Vector, bool], None] | None = None,
+    chunk: float | None = None,
 ) -> SimulationResult:
     """Simulate plant + controller as a hybrid system and return the sampled run.
 
@@ -115,6 +117,13 @@ def simulate(
         rtol, atol, method, max_step: passed to :func:`scipy.integrate.solve_ivp`.
         max_jumps: raise :class:`TooManyJumpsError` beyond this many observer jumps.
         progress: show a tqdm progress bar over simulated time.
+        callback: called as ``callback(t, q, jumped)`` with the plant's configuration at each
+            output sample (and after each jump) as soon as it is computed, e.g. to stream
+            the run to a :class:`~isstrack_pin.visualization.LiveViewer`.
+        chunk: integrate in pieces of this many simulated seconds, restarting the solver
+            between them (the state is continuous there), so that progress and callbacks
+            come while the run goes on. Default: 1/50 of the span when ``progress`` or
+            ``callback`` is set, else one piece.
 
     Returns:
         A :class:`SimulationResult`; W, H_o, H̃_e are filled for an ISSTrackingController.
@@ -165,16 +174,24 @@ def simulate(
     seg_y: list[np.ndarray] = []
     seg_state: list[dict] = []
     jump_times: list[float] = []
+    if chunk is None and (progress or callback is not None):
+        chunk = (t1 - t0) / 50.0
+    elif chunk is not None:
+        chunk = as_positive(chunk, "chunk")
     bar = _progress(t1 - t0) if progress else None
-    t_now, wall = t0, time.perf_counter()
+    t_now, wall, first = t0, time.perf_counter(), True
     while True:
-        sel = grid[(grid >= t_now) & (grid <= t1)]
+        t_stop = t1 if chunk is None else min(t1, t_now + chunk)
+        # output samples of this piece (t_now was recorded already, except at the start)
+        sel = grid[((grid >= t_now) if first else (grid > t_now)) & (grid <= t_stop)]
+        first = False
+        t_out = sel if sel.size and sel[-1] == t_stop else np.append(sel, t_stop)
         sol = solve_ivp(
             rhs,
-            (t_now, t1),
+            (t_now, t_stop),
             y,
             method=method,
-            t_eval=sel,
+            t_eval=t_out,
             events=events,
             rtol=rtol,
             atol=atol,
@@ -185,36 +202,37 @@ def simulate(
                 f"the solver failed at t = {sol.t[-1] if sol.t.size else t_now:.6g} s: "
                 f"{sol.message}"
             )
-        state = controller.discrete_state()
         ts = np.asarray(sol.t, dtype=np.float64)
         ys = np.asarray(sol.y, dtype=np.float64).reshape(y.size, -1).T  # (0, m) if no output
+        if not np.all(np.isfinite(ys)):
+            raise SimulationError(f"the state became non-finite near t = {ts[-1]:.6g} s")
         jumped = sol.status == 1 and sol.t_events[0].size > 0
-        if jumped:
-            t_jump, y_jump = float(sol.t_events[0][0]), sol.y_events[0][0].copy()
-            keep = ts < t_jump
-            ts, ys = ts[keep], ys[keep]
-        if ts.size:
-            seg_t.append(ts)
-            seg_y.append(ys)
-            seg_state.append(state)
-        if not np.all(np.isfinite(sol.y)):
-            raise SimulationError(f"the state became non-finite near t = {sol.t[-1]:.6g} s")
+        t_end = float(sol.t_events[0][0]) if jumped else t_stop
+        y_end = sol.y_events[0][0].copy() if jumped else ys[-1].copy()
+        keep = np.isin(ts, sel) & (ts < t_end if jumped else True)
+        _store(seg_t, seg_y, seg_state, ts[keep], ys[keep], controller, callback, n, False)
         if bar is not None:
-            bar.update((t_jump if jumped else t1) - t_now)
-        if not jumped:
-            break
-        y_jump[2 * n :], k = controller.jump(t_jump, y_jump[:n] + meas(t_jump), y_jump[2 * n :])
-        if len(jump_times) + k > max_jumps:
-            raise TooManyJumpsError(
-                f"more than max_jumps = {max_jumps} observer jumps by t = {t_jump:.6g} s; "
-                "raise max_jumps "
-                "or check the initial estimate and gains"
+            bar.update(t_end - t_now)
+        t_now, y = t_end, y_end
+        if jumped:
+            y[2 * n :], k = controller.jump(t_now, y[:n] + meas(t_now), y[2 * n :])
+            if len(jump_times) + k > max_jumps:
+                raise TooManyJumpsError(
+                    f"more than max_jumps = {max_jumps} observer jumps by t = {t_now:.6g} s; "
+                    "raise max_jumps or check the initial estimate and gains"
+                )
+            jump_times.extend([t_now] * k)
+            _store(
+                seg_t,
+                seg_y,
+                seg_state,
+                np.array([t_now]),
+                y[None, :],
+                controller,
+                callback,
+                n,
+                True,
             )
-        jump_times.extend([t_jump] * k)
-        seg_t.append(np.array([t_jump]))
-        seg_y.append(y_jump[None, :])
-        seg_state.append(controller.discrete_state())
-        t_now, y = t_jump, y_jump
         if t_now >= t1:
             break
     if bar is not None:
@@ -223,6 +241,18 @@ def simulate(
     result = _record(controller, plant, seg_t, seg_y, seg_state, np.array(jump_times), n, meas)
     result.meta.update(wall_time=wall, rtol=rtol, atol=atol, method=method, t_span=[t0, t1])
     return result
+
+
+def _store(seg_t, seg_y, seg_state, ts, ys, controller, callback, n, jumped) -> None:
+    """Keep one piece of samples (with the discrete state they belong to) and stream it."""
+    if not ts.size:
+        return
+    seg_t.append(ts)
+    seg_y.append(ys)
+    seg_state.append(controller.discrete_state())
+    if callback is not None:
+        for t, y in zip(ts, ys, strict=True):
+            callback(float(t), y[:n].copy(), jumped)
 
 
 def _progress(total: float):

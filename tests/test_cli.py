@@ -435,3 +435,26 @@ def test_view_finds_a_urdf_run_from_another_directory(tmp_path, monkeypatch, cap
     capsys.readouterr()
     assert main(["view", str(work / "res"), "--seconds", "0.2"]) == 0
     assert "http://127.0.0.1:" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("command", [["paper"], ["run", "ur5"]])
+def test_live_streams_while_running_then_replays(command, tmp_path, capsys, monkeypatch):
+    """--live: a viewer on 127.0.0.1 receives the poses during the run, then the replay."""
+    from isstrack_pin.visualization import LiveViewer
+
+    drawn = []
+    original = LiveViewer.update
+
+    def spy(self, t, q, q_d=None, *, jump=False):
+        drawn.append(t)
+        return original(self, t, q, q_d, jump=jump)
+
+    monkeypatch.setattr(LiveViewer, "update", spy)
+    argv = [*command, "--t-end", "0.5", "--no-html", "--no-plots", "--out", str(tmp_path)]
+    assert main([*argv, "--live", "--live-seconds", "0.1"]) == 0
+    out = capsys.readouterr().out
+    assert "meshcat (live): http://127.0.0.1:" in out and "replaying in" in out
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert len(drawn) >= 50 and drawn == sorted(drawn)  # streamed during the run, in order
+    assert drawn[-1] == pytest.approx(0.5)
+    assert summary["n_jumps"] >= 0

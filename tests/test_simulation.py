@@ -223,3 +223,27 @@ def test_simulate_warns_when_the_reference_leaves_joint_limits(panda_case):
     assert res.n_jumps > 2
     assert np.all((res.jump_times > 0.0) & (res.jump_times < 0.05))
     assert set(res.t) == {0.0, 0.05} | set(res.jump_times)
+
+
+def test_chunked_run_streams_every_sample_and_matches_the_single_piece_run():
+    streamed = []
+    one, _ = paper_run("paper_arm", 1.0, rtol=1e-9, atol=1e-12)
+    ctrl = ISSTrackingController(cached_model("paper_arm"), PaperTrajectory(), kappa=1.0, **GAINS)
+    res = simulate(
+        ctrl,
+        q0=Q0,
+        p0=P0,
+        t_span=(0.0, 20.0),
+        rtol=1e-9,
+        atol=1e-12,
+        callback=lambda t, q, jumped: streamed.append((t, q, jumped)),
+        chunk=0.7,
+    )
+    # no sample lost or doubled at piece ends; the event time agrees to the solver's accuracy
+    np.testing.assert_allclose(res.t, one.t, rtol=0, atol=1e-8)
+    # restarts change the step sequence: W agrees to the solver resolution (~1e-14 absolute)
+    np.testing.assert_allclose(res.W, one.W, rtol=1e-5, atol=1e-13)
+    np.testing.assert_allclose(res.jump_times, one.jump_times, atol=1e-8)
+    assert [t for t, _, _ in streamed] == list(res.t)
+    np.testing.assert_array_equal(np.array([q for _, q, _ in streamed]), res.q)
+    assert [t for t, _, j in streamed if j] == list(np.unique(res.jump_times))

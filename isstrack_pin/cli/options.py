@@ -7,7 +7,9 @@ A new subcommand is one function decorated with :func:`command` that reuses thes
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
+import contextlib
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -22,10 +24,13 @@ __all__ = [
     "add_solver",
     "command",
     "floats",
+    "live_stream",
     "load_model",
     "positive",
+    "replay_and_serve",
     "report",
     "say",
+    "serve",
     "solver_options",
     "vector",
     "write_all",
@@ -152,6 +157,56 @@ def add_outputs(p: argparse.ArgumentParser, default_out: str) -> None:
         help="animation frames per second (default %(default)s)",
     )
     g.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no messages")
+    g.add_argument(
+        "--live",
+        action="store_true",
+        help="stream the run to a meshcat viewer on 127.0.0.1 while it runs (the URL is "
+        "printed), then replay it there",
+    )
+    g.add_argument(
+        "--live-seconds",
+        type=float,
+        default=None,
+        help="with --live: keep the viewer this long after the run (default: until Ctrl-C)",
+    )
+
+
+def serve(viewer, seconds: float | None) -> None:
+    """Keep a live viewer's server up for ``seconds`` (None: until Ctrl-C)."""
+    deadline = None if seconds is None else time.monotonic() + seconds
+    try:
+        while deadline is None or time.monotonic() < deadline:
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        pass
+
+
+@contextlib.contextmanager
+def live_stream(args: argparse.Namespace, model, trajectory) -> Iterator[Callable | None]:
+    """With ``--live``: a LiveViewer on 127.0.0.1 and the ``simulate`` callback streaming to
+    it (robot at q, ghost at q_d(t)); after the run the result is replayed and served."""
+    if not getattr(args, "live", False):
+        yield None
+        return
+    from ..visualization import LiveViewer
+
+    with LiveViewer(model, fps=args.fps, verbose=False) as viewer:
+        print(f"meshcat (live): {viewer.url}", flush=True)
+
+        def stream(t: float, q: np.ndarray, jumped: bool) -> None:
+            viewer.update(t, q, trajectory.evaluate(t)[0], jump=jumped)
+
+        stream.viewer = viewer  # type: ignore[attr-defined]
+        yield stream
+
+
+def replay_and_serve(args: argparse.Namespace, stream, result) -> None:
+    """After a ``--live`` run: replay ``result`` in the live viewer and keep it up."""
+    if stream is None:
+        return
+    stream.viewer.show(result)
+    say(args, f"replaying in {stream.viewer.url} (Ctrl-C to stop)")
+    serve(stream.viewer, args.live_seconds)
 
 
 def add_robot(p: argparse.ArgumentParser) -> None:

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from pathlib import Path
 
 import numpy as np
 
-from .options import CLIError, add_robot, command, load_model, positive
+from .options import CLIError, add_robot, command, load_model, positive, serve
 
 
 # -- inspect -----------------------------------------------------------------------------
@@ -151,10 +150,5 @@ def cmd_view(args: argparse.Namespace) -> int:
     with LiveViewer(model, fps=args.fps, verbose=False) as viewer:
         viewer.show(result)
         print(f"meshcat: {viewer.url}  (Ctrl-C to stop)", flush=True)
-        try:
-            deadline = None if args.seconds is None else time.monotonic() + args.seconds
-            while deadline is None or time.monotonic() < deadline:
-                time.sleep(0.2)
-        except KeyboardInterrupt:
-            pass
+        serve(viewer, args.seconds)
     return 0

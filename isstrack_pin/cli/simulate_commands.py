@@ -15,8 +15,10 @@ from .options import (
     add_solver,
     command,
     floats,
+    live_stream,
     load_model,
     positive,
+    replay_and_serve,
     report,
     say,
     solver_options,
@@ -44,6 +46,7 @@ def _setup_paper(p: argparse.ArgumentParser) -> None:
 def cmd_paper(args: argparse.Namespace) -> int:
     from ..models import PAPER_P
     from ..paper import paper_model, run_paper
+    from ..trajectories import PaperTrajectory
 
     model = paper_model(args.model)
     delta = vector(args.disturbance, 2, "disturbance")
@@ -53,21 +56,24 @@ def cmd_paper(args: argparse.Namespace) -> int:
         f"t ∈ [0, {args.t_end:g}] s",
     )
     gains = {"alpha": args.alpha, "K_p": args.kp, "K_d": args.kd}
-    result = run_paper(
-        args.kappa,
-        delta,
-        t_end=args.t_end,
-        model=model,
-        gains=gains,
-        **solver_options(args),
-    )
-    result.meta.update(
-        robot_source="two_link_vertical",
-        reparametrize=[list(r) for r in PAPER_P],
-        gravity=9.8,
-    )
-    write_all(args, result, model)
-    report(args, result)
+    with live_stream(args, model, PaperTrajectory()) as stream:
+        result = run_paper(
+            args.kappa,
+            delta,
+            t_end=args.t_end,
+            model=model,
+            gains=gains,
+            callback=stream,
+            **solver_options(args),
+        )
+        result.meta.update(
+            robot_source="two_link_vertical",
+            reparametrize=[list(r) for r in PAPER_P],
+            gravity=9.8,
+        )
+        write_all(args, result, model)
+        report(args, result)
+        replay_and_serve(args, stream, result)
     return 0
 
 
@@ -154,27 +160,30 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"simulating {model.info.source} ({n} DOF): {args.trajectory} reference, "
         f"κ = {args.kappa:g}, t ∈ [0, {args.t_end:g}] s",
     )
-    result = simulate(
-        ctrl,
-        q0=q0,
-        p0=np.zeros(n),
-        t_span=(0.0, args.t_end),
-        disturbance=vector(args.disturbance, n, "disturbance"),
-        noise=noise,
-        **solver_options(args),
-    )
-    result.meta.update(
-        title=f"{Path(args.robot).stem if args.robot.endswith('.urdf') else args.robot}: "
-        f"κ = {args.kappa:g}",
-        robot=model.info.source,
-        robot_source=model.info.source,  # a name, or the absolute URDF path
-        locked_joints=list(model.info.locked_joints),
-        gravity=model.gravity,
-        gains={"alpha": args.alpha, "K_p": args.kp, "K_d": args.kd, "kappa": args.kappa},
-        disturbance=vector(args.disturbance, n, "disturbance").tolist(),
-    )
-    write_all(args, result, model)
-    report(args, result)
+    with live_stream(args, model, traj) as stream:
+        result = simulate(
+            ctrl,
+            q0=q0,
+            p0=np.zeros(n),
+            t_span=(0.0, args.t_end),
+            disturbance=vector(args.disturbance, n, "disturbance"),
+            noise=noise,
+            callback=stream,
+            **solver_options(args),
+        )
+        result.meta.update(
+            title=f"{Path(args.robot).stem if args.robot.endswith('.urdf') else args.robot}: "
+            f"κ = {args.kappa:g}",
+            robot=model.info.source,
+            robot_source=model.info.source,  # a name, or the absolute URDF path
+            locked_joints=list(model.info.locked_joints),
+            gravity=model.gravity,
+            gains={"alpha": args.alpha, "K_p": args.kp, "K_d": args.kd, "kappa": args.kappa},
+            disturbance=vector(args.disturbance, n, "disturbance").tolist(),
+        )
+        write_all(args, result, model)
+        report(args, result)
+        replay_and_serve(args, stream, result)
     return 0
 
 
