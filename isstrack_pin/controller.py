@@ -176,17 +176,18 @@ class ISSTrackingController(PositionFeedbackController):
         S_hat = g.S(p_hat)
         SD = S_hat - D
 
-        z = Kp @ (q_e + a * p_e)  # ∇_{q_e} V_d (36)
+        s = q_e + a * p_e
+        z = Kp @ s  # ∇_{q_e} V_d (36)
         v = a * (SD - Kd) @ z - T @ z - Kd @ p_e  # KPES (32)
         # G(u + u_o): the bracket of the feed-forward law (29)
-        force = -SD @ p_d + T @ g.grad_V + dpd_dq @ (T @ p_hat) + T_inv @ qd_ddot + v
+        force = -SD @ p_d + g.T_grad_V + dpd_dq @ (T @ p_hat) + T_inv @ qd_ddot + v
         grad_p = p_e + a * z  # ∇_{p_e} H̃_e
         y_e = -T @ (z + phi * grad_p - dpd_dq.T @ grad_p)  # (33)
         G_inv = g.G_inv()
         u_o = -G_inv @ y_e  # (39)
         u = G_inv @ force - u_o  # (29)
         xp_dot = self.observer.derivative(g, p_hat, phi, force, S_hat)
-        H_e = 0.5 * float(p_e @ p_e) + 0.5 * float((q_e + a * p_e) @ Kp @ (q_e + a * p_e))
+        H_e = 0.5 * float(p_e @ p_e + s @ z)  # (33)
         return ControlOutput(u, u_o, xp_dot, p_hat, p_d, qd, q_e, p_e, y_e, H_e, g)
 
     def evaluate(self, t: float, q: Vector, x_c: Vector) -> tuple[Vector, Vector]:

@@ -8,9 +8,11 @@ every ∂T⁻¹/∂qᵢ: in the eigenbasis the Lyapunov equation (14),
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.linalg.lapack import dsyevd
 
 from ._validation import Matrix, Vector
 from .exceptions import SingularMassMatrixError
@@ -57,6 +59,11 @@ class MomentumGeometry:
         """G⁻¹ = G0⁻¹ T⁻¹, shape (n, n)."""
         return self.terms.G0_inv @ self.T_inv
 
+    @cached_property
+    def T_grad_V(self) -> Vector:
+        """T(q)∇V(q), shape (n,): the gravity term of (11), (20) and (29), computed once."""
+        return self.T @ self.terms.grad_V
+
     def N(self, w: ArrayLike) -> Matrix:
         """Σᵢ wᵢ ∂T⁻¹/∂qᵢ, symmetric, shape (n, n)."""
         n = self.T.shape[0]
@@ -82,10 +89,28 @@ class MomentumGeometry:
         return self.T @ (self.A(w).T - self.N(w))
 
 
+def symmetric_eigh(A: Matrix) -> tuple[Vector, Matrix]:
+    """Eigenvalues (ascending) and eigenvectors of a symmetric matrix.
+
+    LAPACK's divide-and-conquer ``dsyevd`` called directly: the same result as
+    ``numpy.linalg.eigh`` at half its per-call overhead on the small matrices of a control loop.
+    """
+    lam, U, info = dsyevd(A)
+    if info != 0:
+        return np.linalg.eigh(A)  # raises LinAlgError or handles the corner case itself
+    return lam, U
+
+
+def symmetric_eigvalsh(A: Matrix) -> Vector:
+    """Eigenvalues (ascending) of a symmetric matrix (``dsyevd`` without vectors)."""
+    lam, _, info = dsyevd(A, compute_v=0)
+    return lam if info == 0 else np.linalg.eigvalsh(A)
+
+
 def geometry_from_terms(terms: ModelTerms) -> MomentumGeometry:
     """:class:`MomentumGeometry` from precomputed model terms (one eigendecomposition)."""
-    lam, U = np.linalg.eigh(terms.M)
-    if not np.all(np.isfinite(lam)) or lam[0] <= 1e-12 * max(1.0, abs(lam[-1])):
+    lam, U = symmetric_eigh(terms.M)
+    if not lam[0] > 1e-12 * max(1.0, abs(lam[-1])):  # also catches NaN
         raise SingularMassMatrixError(
             f"M(q) is not positive definite at q = {np.round(terms.q, 4).tolist()} "
             f"(eigenvalues {lam.tolist()}); the mass matrix must satisfy eq (2)"

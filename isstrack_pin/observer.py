@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike
 
 from ._validation import Matrix, Vector, as_positive
 from .exceptions import ControllerError
-from .geometry import MomentumGeometry
+from .geometry import MomentumGeometry, symmetric_eigvalsh
 
 __all__ = ["HybridMomentumObserver"]
 
@@ -39,7 +39,7 @@ class HybridMomentumObserver:
         """λ_min(φT − symm S̄(q, p̂)) − κ: ≥ 0 in the flow set C (20), < 0 outside."""
         Sb = geom.S_bar(p_hat)
         damping = phi * geom.T - 0.5 * (Sb + Sb.T)
-        return float(np.linalg.eigvalsh(damping)[0]) - self.kappa
+        return float(symmetric_eigvalsh(damping)[0]) - self.kappa
 
     def derivative(
         self,
@@ -55,7 +55,7 @@ class HybridMomentumObserver:
         has it (both are passed in so that nothing is computed twice).
         """
         S_hat = geom.S(p_hat) if S_hat is None else S_hat
-        return (S_hat - geom.D - phi * geom.T) @ p_hat - geom.T @ geom.grad_V + force
+        return (S_hat - geom.D - phi * geom.T) @ p_hat - geom.T_grad_V + force
 
     def jump(self, x_p: Vector, phi: float, q: Vector) -> tuple[Vector, float]:
         """One jump (19): (x_p − κq, φ + κ)."""
@@ -73,7 +73,7 @@ class HybridMomentumObserver:
         sym = 0.5 * (Sb + Sb.T)
         for k in range(_MAX_JUMPS_AT_ONCE):
             margin = (
-                float(np.linalg.eigvalsh((phi + k * self.kappa) * geom.T - sym)[0]) - self.kappa
+                float(symmetric_eigvalsh((phi + k * self.kappa) * geom.T - sym)[0]) - self.kappa
             )
             if margin > 0.0 or (not strict and margin >= 0.0):
                 return k
