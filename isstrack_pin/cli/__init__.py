@@ -8,6 +8,7 @@ Errors print one line and exit with code 2.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from ..exceptions import IsstrackError
@@ -38,6 +39,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
+    except BrokenPipeError:  # `isstrack inspect ... | head`: the reader left, not an error
+        sys.stdout = open(os.devnull, "w")  # silence the interpreter's flush at exit
+        return 0
     except (IsstrackError, OSError, ValueError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"isstrack {args.command}: error: {msg}", file=sys.stderr)
