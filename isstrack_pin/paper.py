@@ -152,6 +152,7 @@ def summarize(result: SimulationResult) -> dict[str, Any]:
         "robot": meta.get("robot", ""),
         "gains": meta.get("gains", {}),
         "disturbance": meta.get("disturbance"),
+        "joint_names": list(result.joint_names),
         "n_jumps": result.n_jumps,
         "jump_times": [float(t) for t in result.jump_times],
         "phi_initial": float(result.phi[0]),

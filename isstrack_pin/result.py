@@ -116,7 +116,8 @@ class SimulationResult:
     def from_csv(
         cls, path: str | os.PathLike, meta: dict[str, Any] | None = None
     ) -> SimulationResult:
-        """Read a file written by :meth:`to_csv`."""
+        """Read a file written by :meth:`to_csv`; ``meta`` (e.g. the run's summary.json)
+        supplies ``joint_names`` if it has them."""
         path = Path(path)
         try:
             with path.open(newline="") as fh:
@@ -143,6 +144,7 @@ class SimulationResult:
                 H_e=body[:, index["H_e"]],
                 W=body[:, index["W"]],
                 jump_times=np.repeat(t, np.maximum(counts, 0)),
+                joint_names=tuple((meta or {}).get("joint_names") or ()),
                 meta=dict(meta or {}),
             )
         except KeyError as exc:

@@ -458,3 +458,27 @@ def test_live_streams_while_running_then_replays(command, tmp_path, capsys, monk
     assert len(drawn) >= 50 and drawn == sorted(drawn)  # streamed during the run, in order
     assert drawn[-1] == pytest.approx(0.5)
     assert summary["n_jumps"] >= 0
+
+
+def test_saved_run_reloads_with_its_joint_names(tmp_path):
+    from isstrack_pin.result import SimulationResult
+
+    assert (
+        main(
+            [
+                "run",
+                "ur5",
+                "--t-end",
+                "0.1",
+                "--no-html",
+                "--no-plots",
+                "-q",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    back = SimulationResult.from_csv(tmp_path / "trajectory.csv", meta=summary)
+    assert back.joint_names[0] == "shoulder_pan_joint" and len(back.joint_names) == 6
