@@ -247,3 +247,25 @@ def test_chunked_run_streams_every_sample_and_matches_the_single_piece_run():
     assert [t for t, _, _ in streamed] == list(res.t)
     np.testing.assert_array_equal(np.array([q for _, q, _ in streamed]), res.q)
     assert [t for t, _, j in streamed if j] == list(np.unique(res.jump_times))
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_random_positive_gains_keep_W_under_its_exponential_bound(seed):
+    """Proposition 4(c) holds for all positive gains: random α, K_p, K_d (full SPD matrices)
+    and κ, each drawn log-uniformly over two decades, on the URDF arm."""
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((2, 2))
+    K_p = A @ A.T + np.diag(10 ** rng.uniform(-0.5, 1.0, 2))
+    B = rng.standard_normal((2, 2))
+    K_d = B @ B.T + np.diag(10 ** rng.uniform(-0.5, 1.0, 2))
+    alpha, kappa = 10 ** rng.uniform(-1.5, -0.3), 10 ** rng.uniform(-0.5, 1.0)
+    model = cached_model("urdf_arm")
+    ctrl = ISSTrackingController(
+        model, PaperTrajectory(), alpha=alpha, K_p=K_p, K_d=K_d, kappa=kappa
+    )
+    res = simulate(ctrl, q0=Q0, p0=P0, t_span=(0.0, 4.0), rtol=1e-10, atol=1e-13, sample_rate=50)
+    rate = dissipation_rate_along(model, res.q, ctrl.gains).min()
+    bound = res.W[0] * np.exp(-min(kappa, rate) * res.t)
+    assert rate > 0
+    assert np.all(res.W <= bound * (1 + 1e-6) + 1e-14)
+    assert np.all(np.diff(res.W[res.W > 1e-12]) < 0)
