@@ -9,6 +9,7 @@ from __future__ import annotations
 import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -175,7 +176,7 @@ class CallableTrajectory(Trajectory):
         self.h = as_positive(h, "h", TrajectoryError)
 
     def _q(self, t: float) -> Vector:
-        out = self.func(t)
+        out: Any = self.func(t)
         if isinstance(out, tuple):
             out = out[0]
         return as_vector(out, self.n, "q_d(t)", TrajectoryError)

@@ -124,7 +124,7 @@ def _setup_view(p: argparse.ArgumentParser) -> None:
 
 @command("view", "replay a saved result live in the browser (meshcat on 127.0.0.1)", _setup_view)
 def cmd_view(args: argparse.Namespace) -> int:
-    from ..models import load_robot, reparametrize
+    from ..models import RobotModel, load_robot, reparametrize
     from ..result import SimulationResult
     from ..visualization import LiveViewer
 
@@ -141,7 +141,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     source = summary.get("robot_source")
     if not source:
         raise CLIError(f"{summary_path} does not name its robot (robot_source)")
-    model = load_robot(
+    model: RobotModel = load_robot(
         source, locked_joints=summary.get("locked_joints"), gravity=summary.get("gravity")
     )
     if summary.get("reparametrize"):

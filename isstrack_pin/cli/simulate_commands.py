@@ -128,11 +128,12 @@ def _setup_run(p: argparse.ArgumentParser) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     from ..controller import ISSTrackingController
     from ..simulation import MeasurementNoise, simulate
-    from ..trajectories import QuinticTrajectory, SinusoidTrajectory
+    from ..trajectories import QuinticTrajectory, SinusoidTrajectory, Trajectory
 
     model = load_model(args)
     n = model.nv
     center = model.neutral() if args.center is None else vector(args.center, n, "center")
+    traj: Trajectory
     if args.trajectory == "sine":
         traj = SinusoidTrajectory(
             center,

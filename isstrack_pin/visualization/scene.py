@@ -57,7 +57,7 @@ _REFERENCE_COLOR = (0.17, 0.63, 0.17)
 _JUMP_COLOR = 0x9467BD
 
 
-def robot_model_of(model: RobotModel) -> tuple[PinocchioModel, Callable[[np.ndarray], np.ndarray]]:
+def robot_model_of(model: RobotModel) -> tuple[PinocchioModel, Callable[[ArrayLike], np.ndarray]]:
     """The Pinocchio robot behind ``model`` and the map from ``model``'s coordinates to its joints.
 
     A :class:`ReparametrizedModel` (e.g. the paper's absolute angles θ) is unwrapped, ``to_joint``
@@ -67,7 +67,7 @@ def robot_model_of(model: RobotModel) -> tuple[PinocchioModel, Callable[[np.ndar
     Raises:
         ModelError: ``model`` has no URDF geometry (e.g. :class:`PaperArm`).
     """
-    maps: list[Callable[[np.ndarray], np.ndarray]] = []
+    maps: list[Callable[[ArrayLike], np.ndarray]] = []
     while isinstance(model, ReparametrizedModel):
         maps.append(model.to_base)
         model = model.base
@@ -82,7 +82,7 @@ def robot_model_of(model: RobotModel) -> tuple[PinocchioModel, Callable[[np.ndar
             "reparametrizations have geometry"
         )
 
-    def to_joint(q: np.ndarray) -> np.ndarray:
+    def to_joint(q: ArrayLike) -> np.ndarray:
         q = np.asarray(q, dtype=np.float64)
         for f in maps:
             q = f(q)
