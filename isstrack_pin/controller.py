@@ -221,6 +221,11 @@ class ISSTrackingController(PositionFeedbackController):
         self.phi = float(state["phi"])
 
     # -- analysis helpers (storage functions need the true momentum, so they live outside) -
+    @property
+    def sampled_state(self) -> Vector:
+        """x_p after the last :meth:`step` (a copy, for logging)."""
+        return self.x_p.copy()
+
     def velocity_estimate(self, q: Vector, x_p: Vector) -> Vector:
         """q̇̂ = T(q)p̂ (the observer used as a velocity estimator)."""
         g = self.geometry(q)
