@@ -97,6 +97,7 @@ def simulate(
     progress: bool = False,
     callback: Callable[[float, Vector, bool], None] | None = None,
     chunk: float | None = None,
+    oracle_velocity: bool = False,
 ) -> SimulationResult:
     """Simulate plant + controller as a hybrid system and return the sampled run.
 
@@ -124,6 +125,9 @@ def simulate(
             between them (the state is continuous there), so that progress and callbacks
             come while the run goes on. Default: 1/50 of the span when ``progress`` or
             ``callback`` is set, else one piece.
+        oracle_velocity: the explicit opt-in that lets a controller with
+            ``uses_true_velocity`` (the velocity oracle of the comparison study) receive the
+            plant's true q̇ before every evaluation. Position-feedback controllers never see it.
 
     Returns:
         A :class:`SimulationResult`; W, H_o, H̃_e are filled for an ISSTrackingController.
@@ -142,6 +146,7 @@ def simulate(
         raise ConfigurationError(f"t_span must be finite with t_end > t0, got {t_span!r}")
     if int(max_jumps) < 0:
         raise ConfigurationError("max_jumps must be non-negative")
+    oracle = _check_oracle(controller, oracle_velocity)
     delta = _signal(disturbance, n, "disturbance")
     meas = _signal(noise, n, "noise")
     grid = (
@@ -159,6 +164,8 @@ def simulate(
 
     def rhs(t: float, y: Vector) -> Vector:
         q, v, x_c = y[:n], y[n : 2 * n], y[2 * n :]
+        if oracle:
+            controller.observe_true_velocity(v)
         u, xc_dot = controller.evaluate(t, q + meas(t), x_c)
         tau = plant.input_matrix(q) @ u - plant.damping_matrix(q) @ v - delta(t)
         return np.concatenate([v, plant.forward_dynamics(q, v, tau), xc_dot])
@@ -238,7 +245,9 @@ def simulate(
     if bar is not None:
         bar.close()
     wall = time.perf_counter() - wall
-    result = _record(controller, plant, seg_t, seg_y, seg_state, np.array(jump_times), n, meas)
+    result = _record(
+        controller, plant, seg_t, seg_y, seg_state, np.array(jump_times), n, meas, oracle
+    )
     result.meta.update(wall_time=wall, rtol=rtol, atol=atol, method=method, t_span=[t0, t1])
     return result
 
@@ -266,7 +275,25 @@ def _progress(total: float):
     )
 
 
-def _record(controller, plant, seg_t, seg_y, seg_state, jump_times, n, meas) -> SimulationResult:
+def _check_oracle(controller: PositionFeedbackController, oracle_velocity: bool) -> bool:
+    """Whether to pass the true velocity: only to an oracle controller, only when asked."""
+    wants = bool(getattr(controller, "uses_true_velocity", False))
+    if wants and not oracle_velocity:
+        raise ConfigurationError(
+            f"{type(controller).__name__} uses the plant's true velocity: pass "
+            "oracle_velocity=True to simulate it (as a reference, not a position-only controller)"
+        )
+    if oracle_velocity and not wants:
+        raise ConfigurationError(
+            f"oracle_velocity=True, but {type(controller).__name__} is a position-feedback "
+            "controller and takes no velocity"
+        )
+    return wants
+
+
+def _record(
+    controller, plant, seg_t, seg_y, seg_state, jump_times, n, meas, oracle=False
+) -> SimulationResult:
     """Evaluate the controller's outputs and the storage functions at every output sample."""
     saved = controller.discrete_state()
     cmodel = getattr(controller, "model", plant)
@@ -280,6 +307,8 @@ def _record(controller, plant, seg_t, seg_y, seg_state, jump_times, n, meas) -> 
         for t, y in zip(ts, ys, strict=True):
             q, v, x_c = y[:n], y[n : 2 * n], y[2 * n :]
             q_m = q + meas(t)
+            if oracle:
+                controller.observe_true_velocity(v)
             diag = controller.diagnostics(t, q_m, x_c)
             u = diag["u"] if "u" in diag else controller.evaluate(t, q_m, x_c)[0]
             rows["t"].append(t)

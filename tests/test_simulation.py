@@ -269,3 +269,41 @@ def test_random_positive_gains_keep_W_under_its_exponential_bound(seed):
     assert rate > 0
     assert np.all(res.W <= bound * (1 + 1e-6) + 1e-14)
     assert np.all(np.diff(res.W[res.W > 1e-12]) < 0)
+
+
+class _VelocityPD:
+    """A minimal oracle controller: G0u = ∇V(q) − K(q − q_ref) − B q̇, given the true q̇."""
+
+    from isstrack_pin.interface import PositionFeedbackController as _Base
+
+    class Ctrl(_Base):
+        uses_true_velocity = True
+
+        def __init__(self, model):
+            self.model, self.nv, self.n_states = model, model.nv, 0
+            self.seen: list = []
+
+        def reset(self, t0, q0, **initial):
+            return self._begin_sampled(t0, q0, np.zeros(0))
+
+        def observe_true_velocity(self, v):
+            self.v = np.array(v)
+            self.seen.append(self.v)
+
+        def evaluate(self, t, q, x_c):
+            tau = self.model.potential_gradient(q) - 20.0 * (q - 0.3) - 8.0 * self.v
+            return np.linalg.solve(self.model.input_matrix(q), tau), np.zeros(0)
+
+
+def test_velocity_oracle_needs_the_explicit_opt_in():
+    model = cached_model("urdf_arm")
+    oracle = _VelocityPD.Ctrl(model)
+    with pytest.raises(ConfigurationError, match="oracle_velocity=True"):
+        simulate(oracle, q0=Q0, p0=P0, t_span=(0.0, 1.0))
+    res = simulate(oracle, q0=Q0, p0=P0, t_span=(0.0, 6.0), oracle_velocity=True)
+    # the controller saw the plant's velocity: it damps the arm onto q = 0.3
+    assert np.abs(res.q[-1] - 0.3).max() < 1e-3
+    assert np.abs(res.qdot[-1]).max() < 1e-3
+    ctrl = ISSTrackingController(model, PaperTrajectory(), **GAINS)
+    with pytest.raises(ConfigurationError, match="takes no velocity"):
+        simulate(ctrl, q0=Q0, p0=P0, t_span=(0.0, 1.0), oracle_velocity=True)
