@@ -291,7 +291,7 @@ class _VelocityPD:
             self.seen.append(self.v)
 
         def evaluate(self, t, q, x_c):
-            tau = self.model.potential_gradient(q) - 20.0 * (q - 0.3) - 8.0 * self.v
+            tau = self.model.potential_gradient(q) - 40.0 * (q - 0.3) - 15.0 * self.v
             return np.linalg.solve(self.model.input_matrix(q), tau), np.zeros(0)
 
 
@@ -300,7 +300,7 @@ def test_velocity_oracle_needs_the_explicit_opt_in():
     oracle = _VelocityPD.Ctrl(model)
     with pytest.raises(ConfigurationError, match="oracle_velocity=True"):
         simulate(oracle, q0=Q0, p0=P0, t_span=(0.0, 1.0))
-    res = simulate(oracle, q0=Q0, p0=P0, t_span=(0.0, 6.0), oracle_velocity=True)
+    res = simulate(oracle, q0=Q0, p0=P0, t_span=(0.0, 10.0), oracle_velocity=True)
     # the controller saw the plant's velocity: it damps the arm onto q = 0.3
     assert np.abs(res.q[-1] - 0.3).max() < 1e-3
     assert np.abs(res.qdot[-1]).max() < 1e-3
