@@ -15,6 +15,7 @@ from .exceptions import IsstrackError
 __all__ = ["SimulationResult"]
 
 _VECTORS = ("q", "q_d", "p", "p_hat", "u", "qdot", "u_o", "u_d")
+_OPTIONAL_VECTORS = ("u_applied", "q_measured")
 _CSV_PREFIX = {
     "q": "q",
     "q_d": "qd",
@@ -24,6 +25,8 @@ _CSV_PREFIX = {
     "qdot": "qdot",
     "u_o": "u_o",
     "u_d": "u_d",
+    "u_applied": "u_applied",
+    "q_measured": "q_measured",
 }
 
 
@@ -37,7 +40,9 @@ class SimulationResult:
     ``u_o`` the observer input (39), ``u_d`` the nominal input (57) along q_d; ``H_o`` (21),
     ``H_e`` (H̃_e of 33) and ``W`` (40) the storage functions. ``jump_times`` lists the
     observer's jump instants (a time appears once per jump). ``meta`` holds the scenario
-    (robot, gains, tolerances) for summaries.
+    (robot, gains, tolerances) for summaries. Runs of the sampled loop also have
+    ``u_applied``, the torque held on the plant (after actuator limits), and ``q_measured``,
+    what the controller read (noise, counts, delay), both shape (N, n); else None.
     """
 
     t: np.ndarray
@@ -56,6 +61,8 @@ class SimulationResult:
     jump_times: np.ndarray
     joint_names: tuple[str, ...] = ()
     meta: dict[str, Any] = field(default_factory=dict)
+    u_applied: np.ndarray | None = None
+    q_measured: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -95,6 +102,9 @@ class SimulationResult:
         cols += [("H_o", self.H_o), ("H_e", self.H_e), ("W", self.W), ("qe_norm", self.qe_norm)]
         for attr in ("qdot", "u_o", "u_d"):
             vec(attr)
+        for attr in _OPTIONAL_VECTORS:
+            if getattr(self, attr) is not None:
+                vec(attr)
         # number of observer jumps at each sample's instant (k > 1 when several happen at once)
         jumps = np.array([np.count_nonzero(self.jump_times == t) for t in self.t], dtype=float)
         cols.append(("jump", jumps))
@@ -102,7 +112,8 @@ class SimulationResult:
 
     def to_csv(self, path: str | os.PathLike) -> Path:
         """Write the samples as CSV (columns t, q_i, qd_i, p_i, p_hat_i, phi, u_i, H_o, H_e, W,
-        qe_norm, then qdot_i, u_o_i, u_d_i and ``jump``, the number of jumps at that instant)."""
+        qe_norm, then qdot_i, u_o_i, u_d_i, for sampled runs u_applied_i and q_measured_i, and
+        ``jump``, the number of jumps at that instant)."""
         path = Path(path)
         cols = self._columns()
         data = np.column_stack([c for _, c in cols])
@@ -139,6 +150,11 @@ class SimulationResult:
             return cls(
                 t=t,
                 **{attr: vec(attr) for attr in _VECTORS},
+                **{
+                    attr: vec(attr)
+                    for attr in _OPTIONAL_VECTORS
+                    if f"{_CSV_PREFIX[attr]}_1" in index
+                },
                 phi=body[:, index["phi"]],
                 H_o=body[:, index["H_o"]],
                 H_e=body[:, index["H_e"]],

@@ -69,6 +69,11 @@ class PinocchioModel(RobotModel):
     def position_limits(self) -> tuple[Vector, Vector]:
         return self.model.lowerPositionLimit.copy(), self.model.upperPositionLimit.copy()
 
+    @property
+    def effort_limits(self) -> Vector:
+        """The URDF's ``<limit effort>`` per joint, shape (n,), N·m or N (0 where absent)."""
+        return np.asarray(self.model.effortLimit, dtype=np.float64).copy()
+
     def mass_matrix(self, q: ArrayLike) -> Matrix:
         q = self.check_configuration(q)
         return pin.crba(self.model, self.data, q).copy()

@@ -72,6 +72,11 @@ class ReparametrizedModel(RobotModel):
     def input_matrix(self, q: ArrayLike) -> Matrix:
         return self.P.T @ self.base.input_matrix(self._r(q))
 
+    @property
+    def effort_limits(self) -> Vector | None:
+        """The base model's actuator limits: u is the same input in both coordinates."""
+        return getattr(self.base, "effort_limits", None)
+
     def damping_matrix(self, q: ArrayLike) -> Matrix:
         return self.P.T @ self.base.damping_matrix(self._r(q)) @ self.P
 

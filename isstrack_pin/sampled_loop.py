@@ -1,0 +1,363 @@
+"""The sampled control loop: a plant integrated between samples, a controller called once per
+sample with what an encoder reads, the torque held over the period.
+
+At every sample t_k = t0 + k/rate the plant's configuration is measured (Gaussian noise,
+then quantisation to whole encoder counts, then a delay of whole samples), the controller's
+:meth:`~isstrack_pin.interface.PositionFeedbackController.step` returns u_k, actuator limits
+clip it, and the plant advances to t_{k+1} with u_k and δ_{p0}(t_k) held (zero-order hold).
+This is the loop a 1 kHz robot or a physics engine runs; :func:`~isstrack_pin.simulation.simulate`
+is what it converges to as the rate grows.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._validation import Vector, as_positive, as_vector
+from .analysis import nominal_input
+from .exceptions import ConfigurationError, SimulationError, TooManyJumpsError
+from .geometry import momentum_geometry
+from .interface import PositionFeedbackController
+from .models.base import RobotModel
+from .plants import ModelPlant, Plant
+from .result import SimulationResult
+from .trajectories import check_joint_limits
+
+__all__ = ["Encoder", "actuator_limits", "simulate_sampled"]
+
+
+@dataclass
+class Encoder:
+    """What the controller reads: q + noise, rounded to whole counts, ``delay`` samples late.
+
+    Args:
+        n: number of joints.
+        noise_std: standard deviation of white Gaussian noise per sample (rad or m; scalar or
+            per joint), or None.
+        resolution: one count in rad (or m), scalar or per joint, or None for no quantisation.
+        delay: whole samples between the measurement and the controller (≥ 0).
+        seed: seed of the noise (runs are reproducible).
+    """
+
+    n: int
+    noise_std: ArrayLike | None = None
+    resolution: ArrayLike | None = None
+    delay: int = 0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        self._std = None if self.noise_std is None else self._per_joint(self.noise_std, "noise")
+        self._res = None if self.resolution is None else self._per_joint(self.resolution, "count")
+        if self._res is not None and np.any(self._res <= 0):
+            raise ConfigurationError("the encoder resolution must be positive")
+        if int(self.delay) != self.delay or self.delay < 0:
+            raise ConfigurationError(
+                f"delay must be a whole number of samples ≥ 0, got {self.delay}"
+            )
+        self._rng = np.random.default_rng(self.seed)
+        self._fifo: deque[Vector] = deque(maxlen=int(self.delay) + 1)
+
+    def _per_joint(self, value: ArrayLike, name: str) -> Vector:
+        arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (self.n,)).copy()
+        if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+            raise ConfigurationError(f"the encoder {name} must be finite and ≥ 0, got {value!r}")
+        return arr
+
+    @classmethod
+    def from_counts(cls, n: int, counts_per_rev: int, **kwargs) -> Encoder:
+        """An encoder with ``counts_per_rev`` counts per revolution (2π/counts rad a count)."""
+        if int(counts_per_rev) != counts_per_rev or counts_per_rev < 1:
+            raise ConfigurationError(
+                f"encoder counts per revolution must be a positive integer, got {counts_per_rev!r}"
+            )
+        return cls(n, resolution=2.0 * np.pi / counts_per_rev, **kwargs)
+
+    def read(self, q: Vector) -> Vector:
+        """The measurement the controller gets at this sample for the true q."""
+        m = q if self._std is None else q + self._std * self._rng.standard_normal(self.n)
+        if self._res is not None:
+            m = np.round(m / self._res) * self._res
+        if not self._fifo:  # before the first sample arrives, the delayed reading is the first
+            self._fifo.extend([m] * self._fifo.maxlen)
+        self._fifo.append(m)
+        return self._fifo[0].copy()
+
+
+def actuator_limits(model: RobotModel, limits: ArrayLike | str | None) -> Vector | None:
+    """|u| limits, shape (n,) (N·m or N): an array, ``"urdf"`` (the URDF effort limits), None."""
+    if limits is None:
+        return None
+    if isinstance(limits, str):
+        if limits != "urdf":
+            raise ConfigurationError(f"torque limits must be 'urdf' or numbers, got {limits!r}")
+        effort = getattr(model, "effort_limits", None)
+        if effort is None:
+            raise ConfigurationError(f"{type(model).__name__} has no URDF effort limits")
+        lim = np.asarray(effort, dtype=np.float64)
+        bad = [model.joint_names[i] for i in np.flatnonzero(~(lim > 0) | ~np.isfinite(lim))]
+        if bad:
+            raise ConfigurationError(
+                f"the URDF gives no positive effort limit for joint(s) {', '.join(bad)}; "
+                "pass the limits as numbers"
+            )
+        return lim
+    lim = np.broadcast_to(np.asarray(limits, dtype=np.float64), (model.nv,)).copy()
+    if not np.all(lim > 0):
+        raise ConfigurationError(f"torque limits must be positive, got {limits!r}")
+    return lim
+
+
+def simulate_sampled(
+    controller: PositionFeedbackController,
+    *,
+    q0: ArrayLike,
+    p0: ArrayLike,
+    t_span: tuple[float, float] = (0.0, 20.0),
+    rate: float = 1000.0,
+    plant: Plant | RobotModel | None = None,
+    disturbance: Callable[[float], ArrayLike] | ArrayLike | None = None,
+    encoder: Encoder | None = None,
+    noise_std: ArrayLike | None = None,
+    encoder_counts: int | None = None,
+    delay: int = 0,
+    torque_limits: ArrayLike | str | None = None,
+    controller_init: dict | None = None,
+    record_rate: float | None = None,
+    oracle_velocity: bool = False,
+    seed: int = 0,
+    max_jumps: int = 10_000,
+    progress: bool = False,
+    callback: Callable[[float, Vector, bool], None] | None = None,
+) -> SimulationResult:
+    """Run the sampled loop and return the recorded samples.
+
+    Args:
+        controller: any position-feedback controller (its :meth:`step` is called per sample).
+        q0: initial configuration, shape (n,).
+        p0: initial canonical momentum M(q0)q̇(0), shape (n,).
+        t_span: (t0, t_end) in s.
+        rate: control rate in Hz (the period h = 1/rate).
+        plant: a :class:`~isstrack_pin.plants.Plant` (e.g. ``MujocoPlant``), a
+            :class:`RobotModel` (wrapped in an RK4 :class:`ModelPlant`), or None for the
+            controller's own model.
+        disturbance: δ_{p0} of eq (1), entering as −δ, held over each period: a vector or a
+            function of t.
+        encoder: the measurement chain; or give ``noise_std`` (rad), ``encoder_counts`` (per
+            revolution) and ``delay`` (whole samples) with ``seed``.
+        torque_limits: actuator limits on |u| applied at the plant: numbers, ``"urdf"``, None.
+        controller_init: keyword arguments for ``controller.reset`` (e.g. ``p_hat0``).
+        record_rate: samples recorded per second (default: every control sample).
+        oracle_velocity: explicit opt-in passing the true q̇ to a controller with
+            ``uses_true_velocity`` (the comparison's oracle) before each step.
+        max_jumps: raise :class:`TooManyJumpsError` beyond this many observer jumps.
+        progress: a tqdm progress bar over the samples.
+        callback: ``callback(t, q, jumped)`` at every recorded sample.
+
+    Returns:
+        A :class:`SimulationResult`: ``u`` is what the controller commanded, ``u_applied`` the
+        torque held on the plant (after the limits); ``meta["saturated_samples"]`` counts the
+        samples where a limit was active.
+    """
+    from .simulation import _check_oracle  # the same opt-in rule as the continuous simulator
+
+    model = getattr(controller, "model", None)
+    plant = _as_plant(plant if plant is not None else model)
+    n = plant.nv
+    if controller.nv != n:
+        raise ConfigurationError(f"the controller has {controller.nv} joints, the plant {n}")
+    q0 = plant.model.check_configuration(q0, "q0")
+    p0 = as_vector(p0, n, "p0")
+    rate = as_positive(rate, "rate")
+    t0, t1 = float(t_span[0]), float(t_span[1])
+    if not (np.isfinite(t0) and np.isfinite(t1) and t1 > t0):
+        raise ConfigurationError(f"t_span must be finite with t_end > t0, got {t_span!r}")
+    h = 1.0 / rate
+    n_steps = round((t1 - t0) * rate)
+    if n_steps < 1:
+        raise ConfigurationError(f"t_span {t_span!r} is shorter than one period at {rate:g} Hz")
+    if encoder is None:
+        encoder = (
+            Encoder.from_counts(n, encoder_counts, noise_std=noise_std, delay=delay, seed=seed)
+            if encoder_counts is not None
+            else Encoder(n, noise_std=noise_std, delay=delay, seed=seed)
+        )
+    elif noise_std is not None or encoder_counts is not None or delay:
+        raise ConfigurationError("pass either encoder= or noise_std/encoder_counts/delay")
+    limits = actuator_limits(plant.model, torque_limits)
+    oracle = _check_oracle(controller, oracle_velocity)
+    delta = _held_signal(disturbance, n)
+    every = (
+        1 if record_rate is None else max(1, round(rate / as_positive(record_rate, "record_rate")))
+    )
+    traj = getattr(controller, "trajectory", None)
+    if traj is not None:
+        check_joint_limits(traj, plant.model, t0, t1)
+
+    plant.reset(q0, np.linalg.solve(plant.model.mass_matrix(q0), p0))
+    controller.reset(t0, encoder.read(plant.q), **(controller_init or {}))
+    rec = _Recorder(n)
+    bar = _progress(n_steps + 1) if progress else None
+    jumps_total, saturated, wall = 0, 0, time.perf_counter()
+    for k in range(n_steps + 1):
+        t = t0 + k * h
+        q = plant.q
+        if oracle:
+            controller.observe_true_velocity(plant.v)
+        q_m = encoder.read(q)
+        phi_before = controller.discrete_state().get("phi")
+        u = np.asarray(controller.step(t, q_m), dtype=np.float64)
+        if not np.all(np.isfinite(u)):
+            raise SimulationError(
+                f"the controller returned a non-finite input at t = {t:.6g} s "
+                f"(sample period {h:g} s): the loop diverged"
+            )
+        jumps = _jumps(controller, phi_before)
+        jumps_total += jumps
+        if jumps_total > max_jumps:
+            raise TooManyJumpsError(
+                f"more than max_jumps = {max_jumps} observer jumps by t = {t:.6g} s"
+            )
+        u_applied = u if limits is None else np.clip(u, -limits, limits)
+        saturated += int(limits is not None and np.any(np.abs(u) > limits))
+        if k % every == 0 or k == n_steps or jumps:
+            rec.add(controller, t, q, plant.v, q_m, u, u_applied, jumps, oracle)
+            if callback is not None:
+                callback(t, q.copy(), jumps > 0)
+        if bar is not None:
+            bar.update(1)
+        if k < n_steps:
+            plant.step(u_applied, h, delta(t))
+    if bar is not None:
+        bar.close()
+    wall = time.perf_counter() - wall
+    result = rec.result(controller, plant, traj)
+    result.meta.update(
+        wall_time=wall,
+        t_span=[t0, t1],
+        control_rate=rate,
+        sampled=True,
+        plant=type(plant).__name__,
+        plant_integrator=getattr(plant, "integrator", None),
+        saturated_samples=saturated,
+        encoder_resolution=None if encoder._res is None else encoder._res.tolist(),
+        noise_std=None if encoder._std is None else encoder._std.tolist(),
+        delay=int(encoder.delay),
+    )
+    return result
+
+
+def _as_plant(plant: Plant | RobotModel | None) -> Plant:
+    if plant is None:
+        raise ConfigurationError("pass plant=... : the controller has no model to simulate")
+    if isinstance(plant, Plant):
+        return plant
+    if isinstance(plant, RobotModel):
+        return ModelPlant(plant)
+    raise ConfigurationError(f"plant must be a Plant or a RobotModel, got {type(plant).__name__}")
+
+
+def _held_signal(value, n: int) -> Callable[[float], Vector | None]:
+    if value is None:
+        return lambda t: None
+    if callable(value):
+        return lambda t: as_vector(value(t), n, "disturbance(t)")
+    const = as_vector(value, n, "disturbance")
+    return lambda t: const
+
+
+def _jumps(controller: PositionFeedbackController, phi_before) -> int:
+    """Observer jumps the last step made (hybrid controllers report them in ``last``)."""
+    last = getattr(controller, "last", None)
+    if last is not None and hasattr(last, "jumps"):
+        return int(last.jumps)
+    kappa = getattr(getattr(controller, "gains", None), "kappa", None)
+    phi_after = controller.discrete_state().get("phi")
+    if kappa and phi_before is not None and phi_after is not None:
+        return round((phi_after - phi_before) / kappa)
+    return 0
+
+
+def _progress(total: int):
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="sample", delay=1.0, mininterval=0.5)
+
+
+class _Recorder:
+    """Rows of the result at recorded samples (controller signals via ``diagnostics``)."""
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.rows: dict[str, list] = {
+            k: []
+            for k in (
+                "t",
+                "q",
+                "qdot",
+                "q_m",
+                "p_hat",
+                "phi",
+                "u",
+                "u_applied",
+                "u_o",
+                "q_d",
+                "H_e",
+            )
+        }
+        self.jump_times: list[float] = []
+
+    def add(self, controller, t, q, v, q_m, u, u_applied, jumps, oracle) -> None:
+        r = self.rows
+        diag = controller.diagnostics(t, q_m, controller.sampled_state)
+        nan = np.full(self.n, np.nan)
+        r["t"].append(t)
+        r["q"].append(q)
+        r["qdot"].append(v)
+        r["q_m"].append(q_m)
+        r["u"].append(u)
+        r["u_applied"].append(u_applied)
+        r["p_hat"].append(diag.get("p_hat", nan))
+        r["u_o"].append(diag.get("u_o", np.zeros(self.n)))
+        r["H_e"].append(diag.get("H_e", np.nan))
+        r["q_d"].append(diag.get("q_d", nan))
+        r["phi"].append(controller.discrete_state().get("phi", np.nan))
+        self.jump_times.extend([t] * jumps)
+
+    def result(self, controller, plant: Plant, traj) -> SimulationResult:
+        a = {k: np.array(v, dtype=np.float64) for k, v in self.rows.items()}
+        cmodel = getattr(controller, "model", plant.model)
+        if traj is not None and np.isnan(a["q_d"]).all():
+            a["q_d"] = np.array([traj.evaluate(t)[0] for t in a["t"]])
+        # p = T(q)p0 = T⁻¹(q)q̇ (10), in the controller model's coordinates
+        p = np.array(
+            [momentum_geometry(cmodel, q).T_inv @ v for q, v in zip(a["q"], a["qdot"], strict=True)]
+        )
+        p_tilde = a["p_hat"] - p
+        H_o = 0.5 * np.einsum("ij,ij->i", p_tilde, p_tilde)  # (21)
+        u_d = nominal_input(cmodel, traj, a["t"]) if traj is not None else np.full_like(p, np.nan)
+        return SimulationResult(
+            t=a["t"],
+            q=a["q"],
+            q_d=a["q_d"],
+            p=p,
+            p_hat=a["p_hat"],
+            phi=a["phi"],
+            u=a["u"],
+            H_o=H_o,
+            H_e=a["H_e"],
+            W=H_o + a["H_e"],  # (40)
+            qdot=a["qdot"],
+            u_o=a["u_o"],
+            u_d=u_d,
+            jump_times=np.array(self.jump_times),
+            joint_names=tuple(plant.joint_names),
+            meta={},
+            u_applied=a["u_applied"],
+            q_measured=a["q_m"],
+        )
