@@ -18,6 +18,13 @@ from .geometry import MomentumGeometry, momentum_geometry
 from .interface import PositionFeedbackController
 from .models.base import RobotModel
 from .observer import HybridMomentumObserver
+from .sampled_control import (
+    GEOMETRY_PREDICTIONS,
+    LoopMemory,
+    SampledStep,
+    advance_sample,
+    controller_torque_limits,
+)
 from .trajectories import Trajectory, as_trajectory
 
 __all__ = ["ControlOutput", "ISSTrackingController", "TrackingGains"]
@@ -77,6 +84,13 @@ class ISSTrackingController(PositionFeedbackController):
         alpha: α > 0 of the kinetic-potential energy shaping (32).
         K_p, K_d: positive-definite gains (scalars, diagonals or matrices).
         kappa: observer gain κ > 0 (19).
+        torque_limits: optional |u| limits of :meth:`step`'s output: None, ``"urdf"`` (the
+            URDF effort limits) or numbers (N·m or N). Saturated samples are counted in
+            :attr:`last`. The paper's guarantees (Proposition 4) assume no saturation.
+        geometry_prediction: how :meth:`step` gets the geometry at the predicted
+            mid-period configuration: ``"expand"`` (first order about the sample, one
+            model evaluation per step), ``"exact"`` (a second evaluation) or ``"sample"``
+            (the sample's geometry).
     """
 
     def __init__(
@@ -88,6 +102,8 @@ class ISSTrackingController(PositionFeedbackController):
         K_p: ArrayLike = 6.0,
         K_d: ArrayLike = 10.0,
         kappa: float = 1.0,
+        torque_limits: ArrayLike | str | None = None,
+        geometry_prediction: str = "expand",
     ) -> None:
         self.model = model
         self.nv = model.nv
@@ -97,10 +113,17 @@ class ISSTrackingController(PositionFeedbackController):
         self.observer = HybridMomentumObserver(self.gains.kappa)
         self.phi = 0.0
         self.x_p = np.zeros(self.nv)
-        self._t_last: float | None = None  # sampled-data use (step)
-        self._xp_dot_last: Vector | None = None
         self._cache_key: bytes | None = None
         self._cache_geom: MomentumGeometry | None = None
+        self.torque_limits = controller_torque_limits(model, torque_limits)
+        if geometry_prediction not in GEOMETRY_PREDICTIONS:
+            raise ControllerError(
+                f"geometry_prediction must be one of {GEOMETRY_PREDICTIONS}, "
+                f"got {geometry_prediction!r}"
+            )
+        self.geometry_prediction = geometry_prediction
+        self.last: SampledStep | None = None  # what step() logs at the last sample
+        self._loop: LoopMemory | None = None
 
     # -- geometry, computed once per configuration ---------------------------------------
     def geometry(self, q: Vector) -> MomentumGeometry:
@@ -132,37 +155,50 @@ class ISSTrackingController(PositionFeedbackController):
             if not np.isfinite(self.phi) or self.phi < 0:
                 raise ControllerError(f"phi0 must be finite and non-negative, got {phi0!r}")
             self.x_p = p_hat0 - self.phi * q0
-        self._t_last, self._xp_dot_last = float(t0), None
+        self._loop, self.last = LoopMemory(float(t0)), None
         return self.x_p.copy()
 
     def step(self, t: float, q_measured: ArrayLike) -> Vector:
-        """Sampled-data form for a real control loop: the torque for the sample (t, q).
+        """Sampled-data form for a real control loop: the torque to hold from sample (t, q).
 
-        Call :meth:`reset` first, then once per sample with increasing t. Between samples
-        the observer state is advanced by explicit Euler with the flow computed at the
-        previous sample (the input is held constant over the period, as a real loop does);
-        at the new sample the flow set is checked and the observer jumps if needed.
+        Call :meth:`reset` first, then once per sample with increasing t; the record of the
+        sample is :attr:`last` (a :class:`~isstrack_pin.sampled_control.SampledStep`).
+
+        Second-order scheme (period h = t − t_prev):
+
+        1. **Observer flow over the last period** (19)–(20) by Heun's rule, with the measured
+           q taken as linear between the two samples, u at the value that was actually held
+           (after saturation) and u_o (39) evaluated at each point: ẋ_p at the previous
+           sample is kept from the last call, the predictor x_p + hẋ_p gives ẋ_p at (t, q).
+        2. **Jump rule at the sample**: if (x_p, φ, q) ∉ C, x_p⁺ = x_p − κq, φ⁺ = φ + κ,
+           repeated until the state is strictly inside C (p̂ is unchanged). This also applies
+           (19) at the first sample when the initial state is outside C (e.g. ``phi0=0``).
+        3. **Torque for the middle of the coming hold period**: the law (29), (32), (39) at
+           t + h/2 from the observer's own prediction q + (h/2)T p̂ (q̇̂ = T p̂) and
+           x_p + (h/2)ẋ_p, with the geometry there to first order about the sample
+           (``geometry_prediction``). A held torque acts like its mid-period value to O(h²),
+           so the loop matches the continuous one to second order in h.
+
+        Consistency with (19)–(20): between samples only the flow is integrated, with the
+        input the plant really received; jumps happen only at samples, where the flow set is
+        checked on the same (q, p̂) the law uses, and they leave p̂ (hence the law) unchanged,
+        as in continuous time. The sample period must keep the stiffness
+        h·(φλ_max(T) + λ_max(D)) (:attr:`last` ``.stiffness``) small: above
+        :data:`~isstrack_pin.sampled_control.STIFFNESS_THRESHOLD` the call warns once with
+        the largest κ that would keep it under; a loop that diverges because of it raises
+        :class:`~isstrack_pin.sampled_control.SampledPeriodTooLongError`.
+
+        Cost: one model evaluation at the sample (plus ∂∇V/∂q), three law evaluations and
+        one flow-set test.
         """
-        q = self.model.check_configuration(q_measured, "q_measured")
-        if self._t_last is None:
-            raise ControllerError("call reset(t0, q0) before step()")
-        t = float(t)
-        dt = t - self._t_last
-        if not np.isfinite(t) or dt < 0:
-            raise ControllerError(
-                f"step() needs increasing finite times: got t = {t} after {self._t_last}"
-            )
-        if self._xp_dot_last is not None:
-            self.x_p = self.x_p + dt * self._xp_dot_last
-        if self.flow_margin(t, q, self.x_p) < 0:
-            self.x_p, _ = self.jump(t, q, self.x_p)
-        out = self.output(t, q, self.x_p)
-        self._t_last, self._xp_dot_last = t, out.xp_dot
-        return out.u
+        return advance_sample(self, t, q_measured)
 
-    def output(self, t: float, q: Vector, x_p: Vector) -> ControlOutput:
-        """The control law at (t, q) with observer state (x_p, self.phi)."""
-        g = self.geometry(q)
+    def output(
+        self, t: float, q: Vector, x_p: Vector, geometry: MomentumGeometry | None = None
+    ) -> ControlOutput:
+        """The control law at (t, q) with observer state (x_p, self.phi); ``geometry``
+        replaces the geometry at q (e.g. a predicted one)."""
+        g = self.geometry(q) if geometry is None else geometry
         gains, phi = self.gains, self.phi
         a, Kp, Kd = gains.alpha, gains.K_p, gains.K_d
         qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)

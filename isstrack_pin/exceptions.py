@@ -7,6 +7,7 @@ __all__ = [
     "ConfigurationError",
     "ControllerError",
     "IsstrackError",
+    "IsstrackWarning",
     "ModelError",
     "RobotNotFoundError",
     "SimulationError",
@@ -61,6 +62,10 @@ class SimulationError(IsstrackError):
 
 class TooManyJumpsError(SimulationError):
     """The observer jumped more often than the allowed maximum."""
+
+
+class IsstrackWarning(UserWarning):
+    """Base class of isstrack_pin's warnings."""
 
 
 class TrajectoryLimitWarning(UserWarning):
