@@ -24,6 +24,9 @@ def _setup_inspect(p: argparse.ArgumentParser) -> None:
         "--seed", type=int, default=0, help="seed of the configuration sample (default %(default)s)"
     )
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.add_argument(
+        "--control-rate", type=positive, default=None, help="print the largest safe κ at HZ"
+    )
 
 
 @command(
@@ -75,6 +78,13 @@ def cmd_inspect(args: argparse.Namespace) -> int:
             "max": float(eig[:, 1].max()),
         },
     }
+    info["mass_matrix_eigenvalues"]["condition"] = float(eig[:, 1].max() / eig[:, 0].min())
+    if args.control_rate is not None:
+        from ..sampled_control import STIFFNESS_THRESHOLD, max_stable_kappa
+
+        info["control_rate"] = args.control_rate
+        info["max_stable_kappa"] = max_stable_kappa(model, args.control_rate, seed=args.seed)
+        info["stiffness_threshold"] = STIFFNESS_THRESHOLD
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
@@ -98,8 +108,13 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     e = info["mass_matrix_eigenvalues"]
     print(
         f"  M(q) eigenvalues over {e['samples']} random q: "
-        f"m̲ ≈ {e['min']:.4g}, m̄ ≈ {e['max']:.4g} (eq 2)"
+        f"m̲ ≈ {e['min']:.4g}, m̄ ≈ {e['max']:.4g} (eq 2), cond(M) ≤ {e['condition']:.3g}"
     )
+    if args.control_rate is not None:
+        print(
+            f"  at {args.control_rate:g} Hz: largest safe κ ≈ {info['max_stable_kappa']:.3g} "
+            f"(sampled-loop stiffness h·(φλ_max(T) + λ_max(D)) ≤ {STIFFNESS_THRESHOLD:g} at rest)"
+        )
     return 0
 
 

@@ -121,7 +121,52 @@ def _setup_run(p: argparse.ArgumentParser) -> None:
         "--noise", type=float, default=0.0, help="measurement-noise std on q in rad (default 0)"
     )
     p.add_argument("--noise-seed", type=int, default=0, help="noise seed (default %(default)s)")
+    _add_sampled_loop(p)
     add_outputs(p, "isstrack-run")
+
+
+def _add_sampled_loop(p: argparse.ArgumentParser) -> None:
+    """Options of the sampled loop (issue 10): ``--control-rate HZ`` switches to it."""
+    from ..plants import INTEGRATORS
+
+    g = p.add_argument_group("sampled loop (with --control-rate; --noise is then per sample)")
+    g.add_argument("--control-rate", type=positive, default=None, help="control rate in Hz")
+    g.add_argument("--encoder-counts", type=int, default=None, help="encoder counts per rev")
+    g.add_argument("--delay", type=int, default=0, help="measurement delay in samples")
+    g.add_argument("--torque-limits", default=None, help="'urdf' or comma-separated |u| limits")
+    g.add_argument("--plant-integrator", choices=INTEGRATORS, default="rk4", help="plant scheme")
+
+
+def _run_sampled(args: argparse.Namespace, ctrl, model, q0, delta, stream):
+    """``isstrack run --control-rate``: :func:`~isstrack_pin.sampled_loop.simulate_sampled`."""
+    from ..plants import ModelPlant
+    from ..sampled_control import controller_torque_limits
+    from ..sampled_loop import simulate_sampled
+
+    limits = args.torque_limits
+    if limits is not None and limits != "urdf":
+        try:
+            limits = floats(limits)
+        except argparse.ArgumentTypeError as exc:
+            raise CLIError(f"--torque-limits: {exc}") from exc
+    ctrl.torque_limits = controller_torque_limits(model, limits)  # the observer sees the clip
+    return simulate_sampled(
+        ctrl,
+        q0=q0,
+        p0=np.zeros(model.nv),
+        t_span=(0.0, args.t_end),
+        rate=args.control_rate,
+        plant=ModelPlant(model, args.plant_integrator),
+        disturbance=delta,
+        noise_std=args.noise if args.noise > 0 else None,
+        encoder_counts=args.encoder_counts,
+        delay=args.delay,
+        torque_limits=limits,
+        seed=args.noise_seed,
+        record_rate=args.sample_rate,
+        progress=not args.quiet,
+        callback=stream,
+    )
 
 
 @command("run", "track a reference on any robot name or URDF (CSV, JSON, PNG, HTML)", _setup_run)
@@ -162,16 +207,20 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"κ = {args.kappa:g}, t ∈ [0, {args.t_end:g}] s",
     )
     with live_stream(args, model, traj) as stream:
-        result = simulate(
-            ctrl,
-            q0=q0,
-            p0=np.zeros(n),
-            t_span=(0.0, args.t_end),
-            disturbance=vector(args.disturbance, n, "disturbance"),
-            noise=noise,
-            callback=stream,
-            **solver_options(args),
-        )
+        if args.control_rate is not None:
+            delta = vector(args.disturbance, n, "disturbance")
+            result = _run_sampled(args, ctrl, model, q0, delta, stream)
+        else:
+            result = simulate(
+                ctrl,
+                q0=q0,
+                p0=np.zeros(n),
+                t_span=(0.0, args.t_end),
+                disturbance=vector(args.disturbance, n, "disturbance"),
+                noise=noise,
+                callback=stream,
+                **solver_options(args),
+            )
         result.meta.update(
             title=f"{Path(args.robot).stem if args.robot.endswith('.urdf') else args.robot}: "
             f"κ = {args.kappa:g}",

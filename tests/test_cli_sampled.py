@@ -1,0 +1,49 @@
+"""``isstrack run --control-rate`` and ``isstrack inspect --control-rate`` (issue 10)."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from isstrack_pin import load_robot
+from isstrack_pin.cli import main
+from isstrack_pin.sampled_control import max_stable_kappa
+
+
+def test_run_with_control_rate_uses_the_sampled_loop(tmp_path):
+    out = tmp_path / "run"
+    argv = ["run", "two_link_vertical", "--control-rate", "500", "--t-end", "0.4"]
+    argv += ["--encoder-counts", "1048576", "--noise", "1e-4", "--delay", "1"]
+    argv += ["--torque-limits", "urdf", "--plant-integrator", "semi-implicit-euler"]
+    assert main([*argv, "--out", str(out), "--no-html", "--no-plots", "-q"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    with open(out / "trajectory.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert "u_applied_1" in rows[0] and "q_measured_1" in rows[0]
+    # the controller saw quantised, noisy, delayed q: one count is 2π/2²⁰ rad
+    q = np.array([[float(r["q_1"]), float(r["q_2"])] for r in rows])
+    qm = np.array([[float(r["q_measured_1"]), float(r["q_measured_2"])] for r in rows])
+    counts = qm / (2 * np.pi / 2**20)
+    np.testing.assert_allclose(counts, np.round(counts), atol=1e-6)
+    assert np.abs(qm - q).max() > 1e-5
+    assert summary["W_final"] < summary["W_initial"]
+
+
+def test_run_rejects_bad_torque_limits(tmp_path, capsys):
+    argv = ["run", "two_link_vertical", "--control-rate", "500", "--t-end", "0.1"]
+    assert main([*argv, "--torque-limits", "1,x", "--out", str(tmp_path), "-q"]) == 2
+    assert "torque-limits" in capsys.readouterr().err
+
+
+def test_inspect_prints_the_largest_safe_kappa(capsys):
+    assert main(["inspect", "panda", "--control-rate", "1000", "--samples", "5", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    expected = max_stable_kappa(load_robot("panda"), 1000.0, seed=0)
+    assert info["max_stable_kappa"] == pytest.approx(expected)
+    assert info["mass_matrix_eigenvalues"]["condition"] >= 1.0
+    assert main(["inspect", "panda", "--control-rate", "1000", "--samples", "5"]) == 0
+    text = capsys.readouterr().out
+    assert "largest safe κ" in text and "1000 Hz" in text and "cond(M)" in text
