@@ -111,7 +111,7 @@ def symmetric_eigvalsh(A: Matrix) -> Vector:
 def geometry_from_terms(terms: ModelTerms) -> MomentumGeometry:
     """:class:`MomentumGeometry` from precomputed model terms (one eigendecomposition)."""
     lam, U = symmetric_eigh(terms.M)
-    if not (math.isfinite(lam.sum()) and lam[0] > 1e-12 * max(1.0, lam[-1])):
+    if not (math.isfinite(lam.sum()) and lam[0] > 1e-12 * lam[-1]):
         raise SingularMassMatrixError(
             f"M(q) is not positive definite at q = {np.round(terms.q, 4).tolist()} "
             f"(eigenvalues {lam.tolist()}); the mass matrix must satisfy eq (2)"

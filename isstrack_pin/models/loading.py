@@ -154,10 +154,11 @@ def _check_mass_matrix(model: PinocchioModel) -> None:
     for q in samples:
         M = model.mass_matrix(q)
         w, U = np.linalg.eigh(M)
-        if not np.all(np.isfinite(w)) or w[0] <= 1e-10 * max(1.0, w[-1]):
+        if not np.all(np.isfinite(w)) or w[0] <= 1e-10 * w[-1]:
             weak = [model.joint_names[i] for i in np.flatnonzero(np.abs(U[:, 0]) > 0.3)]
             raise SingularMassMatrixError(
-                f"the mass matrix is singular (smallest eigenvalue {w[0]:.3g}) "
+                f"the mass matrix is singular (smallest eigenvalue {w[0]:.3g}, "
+                f"condition number {w[-1] / max(w[0], 1e-300):.3g} > 1e10) "
                 f"at q = {np.round(q, 3).tolist()}: joint(s) {', '.join(weak)} move no mass or "
                 "inertia. Give their child links an <inertial> or lock them with "
                 "locked_joints=(...)."
