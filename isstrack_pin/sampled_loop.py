@@ -22,7 +22,6 @@ from numpy.typing import ArrayLike
 from ._validation import Vector, as_positive, as_vector
 from .analysis import nominal_input
 from .exceptions import ConfigurationError, SimulationError, TooManyJumpsError
-from .geometry import momentum_geometry
 from .interface import PositionFeedbackController
 from .models.base import RobotModel
 from .plants import ModelPlant, Plant
@@ -283,6 +282,12 @@ def _jumps(controller: PositionFeedbackController, phi_before) -> int:
     return 0
 
 
+def _T_inv(model: RobotModel, q: Vector) -> Vector:
+    """T⁻¹(q) = M(q)^{1/2} (eq 8) from M alone (the analysis needs no ∂M)."""
+    lam, U = np.linalg.eigh(model.mass_matrix(q))
+    return (U * np.sqrt(lam)) @ U.T
+
+
 def _progress(total: int):
     from tqdm import tqdm
 
@@ -335,9 +340,7 @@ class _Recorder:
         if traj is not None and np.isnan(a["q_d"]).all():
             a["q_d"] = np.array([traj.evaluate(t)[0] for t in a["t"]])
         # p = T(q)p0 = T⁻¹(q)q̇ (10), in the controller model's coordinates
-        p = np.array(
-            [momentum_geometry(cmodel, q).T_inv @ v for q, v in zip(a["q"], a["qdot"], strict=True)]
-        )
+        p = np.array([_T_inv(cmodel, q) @ v for q, v in zip(a["q"], a["qdot"], strict=True)])
         p_tilde = a["p_hat"] - p
         H_o = 0.5 * np.einsum("ij,ij->i", p_tilde, p_tilde)  # (21)
         u_d = nominal_input(cmodel, traj, a["t"]) if traj is not None else np.full_like(p, np.nan)

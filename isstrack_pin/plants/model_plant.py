@@ -58,6 +58,20 @@ class ModelPlant(Plant):
         self.atol = as_positive(atol, "atol")
         self._q = np.zeros(self.nv)
         self._v = np.zeros(self.nv)
+        self._aba = self._direct_aba(model)
+
+    @staticmethod
+    def _direct_aba(model: RobotModel):
+        """For a Pinocchio robot: ABA on the plant's own ``pin.Data`` with its constant D0,
+        skipping the public API's argument checks (the plant calls it 4 × substeps a period)."""
+        from ..models.pinocchio_model import PinocchioModel
+
+        if not isinstance(model, PinocchioModel):
+            return None
+        import pinocchio as pin
+
+        pmodel, data, D0 = model.model, model.model.createData(), model.damping_matrix(None)
+        return lambda q, v, f: pin.aba(pmodel, data, q, v, f - D0 @ v)
 
     def reset(self, q: ArrayLike, v: ArrayLike) -> None:
         self._q = self.model.check_configuration(q, "q").copy()
@@ -73,6 +87,8 @@ class ModelPlant(Plant):
 
     def acceleration(self, q: Vector, v: Vector, force: Vector) -> Vector:
         """q̈ for the held generalised force G0u − δ plus the damping −D0(q)q̇."""
+        if self._aba is not None:
+            return self._aba(q, v, force)
         return self.model.forward_dynamics(q, v, force - self.model.damping_matrix(q) @ v)
 
     def step(self, u: ArrayLike, dt: float, disturbance: ArrayLike | None = None) -> None:
@@ -81,21 +97,27 @@ class ModelPlant(Plant):
         force = self.model.input_matrix(self._q) @ u
         if disturbance is not None:
             force = force - as_vector(disturbance, self.nv, "disturbance")
-        if self.integrator == "dop853":
-            self._q, self._v = self._dop853(force, dt)
+        try:
+            if self.integrator == "dop853":
+                self._q, self._v = self._dop853(force, dt)
+            else:
+                q, v, h = self._q, self._v, dt / self.substeps
+                advance = {"rk4": self._rk4, "semi-implicit-euler": self._symplectic}.get(
+                    self.integrator, self._euler
+                )
+                for _ in range(self.substeps):
+                    q, v = advance(q, v, force, h)
+                self._q, self._v = q, v
+        except ConfigurationError as exc:  # a non-finite intermediate stage
+            self._q = np.full(self.nv, np.nan)
+            cause = exc
         else:
-            q, v, h = self._q, self._v, dt / self.substeps
-            advance = {"rk4": self._rk4, "semi-implicit-euler": self._symplectic}.get(
-                self.integrator, self._euler
-            )
-            for _ in range(self.substeps):
-                q, v = advance(q, v, force, h)
-            self._q, self._v = q, v
+            cause = None
         if not (np.all(np.isfinite(self._q)) and np.all(np.isfinite(self._v))):
             raise SimulationError(
                 f"the plant state became non-finite ({self.integrator}, dt = {dt:g} s): "
                 "the closed loop diverged"
-            )
+            ) from cause
 
     def _rk4(self, q: Vector, v: Vector, f: Vector, h: float) -> tuple[Vector, Vector]:
         a1 = self.acceleration(q, v, f)

@@ -1,0 +1,64 @@
+"""ModelPlant: its integrators against each other and their orders; the direct-ABA fast path."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import cached_model
+
+from isstrack_pin import ConfigurationError, SimulationError, load_robot
+from isstrack_pin.plants import INTEGRATORS, ModelPlant
+
+
+def _run(model, integrator, dt, t_end=0.4, substeps=1, u=None):
+    plant = ModelPlant(model, integrator, substeps=substeps)
+    plant.reset(np.full(model.nv, 0.3), np.full(model.nv, -0.5))
+    u = np.full(model.nv, 0.7) if u is None else u
+    for _ in range(round(t_end / dt)):
+        plant.step(u, dt, disturbance=np.full(model.nv, 0.1))
+    return plant.q, plant.v
+
+
+@pytest.mark.parametrize(
+    "integrator, order", [("rk4", 4), ("semi-implicit-euler", 1), ("euler", 1)]
+)
+def test_integrators_converge_at_their_order(integrator, order):
+    """Error against DOP853 at rtol 1e-12 falls by 2^order when the step halves."""
+    model = load_robot("two_link_vertical", damping=[0.5, 0.2])
+    exact = ModelPlant(model, "dop853", rtol=1e-12, atol=1e-14)
+    exact.reset(np.full(2, 0.3), np.full(2, -0.5))
+    exact.step(np.full(2, 0.7), 0.4, disturbance=np.full(2, 0.1))
+    errs = [np.abs(_run(model, integrator, dt)[0] - exact.q).max() for dt in (0.01, 0.005)]
+    assert errs[0] / errs[1] == pytest.approx(2.0**order, rel=0.25)
+
+
+def test_direct_aba_equals_the_model_forward_dynamics():
+    """The fast path (pin.aba on the plant's own data) is the model's (1) with −D0 q̇."""
+    model = load_robot("panda", damping=np.linspace(0.1, 0.7, 7))
+    plant = ModelPlant(model)
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        q, v, f = model.neutral() + rng.normal(size=7) * 0.3, rng.normal(size=7), rng.normal(size=7)
+        expected = model.forward_dynamics(q, v, f - model.damping_matrix(q) @ v)
+        np.testing.assert_allclose(plant.acceleration(q, v, f), expected, rtol=1e-12, atol=1e-12)
+    # and a model without the fast path (the paper's arm in absolute angles) integrates too
+    arm = cached_model("urdf_arm")
+    q_fast = _run(load_robot("two_link_vertical", gravity=9.8), "rk4", 0.01)[0]
+    assert np.all(np.isfinite(_run(arm, "rk4", 0.01)[0])) and np.all(np.isfinite(q_fast))
+
+
+def test_bad_plant_arguments():
+    model = cached_model("urdf_arm")
+    with pytest.raises(ConfigurationError, match="integrator"):
+        ModelPlant(model, "verlet")
+    with pytest.raises(ConfigurationError):
+        ModelPlant(model, substeps=0)
+    plant = ModelPlant(model)
+    plant.reset([0.0, 0.0], [0.0, 0.0])
+    with pytest.raises(ConfigurationError):
+        plant.step([1.0], 1e-3)
+    with pytest.raises(ConfigurationError):
+        plant.step([1.0, 0.0], -1e-3)
+    with pytest.raises(SimulationError, match="non-finite"):
+        plant.step([1e300, 1e300], 1.0)
+    assert set(INTEGRATORS) == {"rk4", "dop853", "semi-implicit-euler", "euler"}
