@@ -10,6 +10,7 @@ __all__ = [
     "ModelError",
     "RobotNotFoundError",
     "SimulationError",
+    "SimulationInterrupted",
     "SingularMassMatrixError",
     "TooManyJumpsError",
     "TrajectoryError",
@@ -61,6 +62,14 @@ class SimulationError(IsstrackError):
 
 class TooManyJumpsError(SimulationError):
     """The observer jumped more often than the allowed maximum."""
+
+
+class SimulationInterrupted(SimulationError):  # noqa: N818 - an interruption, not an error
+    """The user interrupted a simulation (Ctrl-C); ``partial`` holds what was computed."""
+
+    def __init__(self, message: str, partial: object | None = None) -> None:
+        super().__init__(message)
+        self.partial = partial
 
 
 class TrajectoryLimitWarning(UserWarning):

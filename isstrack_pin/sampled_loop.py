@@ -12,7 +12,6 @@ is what it converges to as the rate grows.
 from __future__ import annotations
 
 import time
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -21,71 +20,20 @@ from numpy.typing import ArrayLike
 
 from ._validation import Vector, as_positive, as_vector
 from .analysis import nominal_input
-from .exceptions import ConfigurationError, SimulationError, TooManyJumpsError
+from .encoder import Encoder
+from .exceptions import (
+    ConfigurationError,
+    SimulationError,
+    SimulationInterrupted,
+    TooManyJumpsError,
+)
 from .interface import PositionFeedbackController
 from .models.base import RobotModel
 from .plants import ModelPlant, Plant
 from .result import SimulationResult
 from .trajectories import check_joint_limits
 
-__all__ = ["Encoder", "actuator_limits", "simulate_sampled"]
-
-
-@dataclass
-class Encoder:
-    """What the controller reads: q + noise, rounded to whole counts, ``delay`` samples late.
-
-    Args:
-        n: number of joints.
-        noise_std: standard deviation of white Gaussian noise per sample (rad or m; scalar or
-            per joint), or None.
-        resolution: one count in rad (or m), scalar or per joint, or None for no quantisation.
-        delay: whole samples between the measurement and the controller (≥ 0).
-        seed: seed of the noise (runs are reproducible).
-    """
-
-    n: int
-    noise_std: ArrayLike | None = None
-    resolution: ArrayLike | None = None
-    delay: int = 0
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        self._std = None if self.noise_std is None else self._per_joint(self.noise_std, "noise")
-        self._res = None if self.resolution is None else self._per_joint(self.resolution, "count")
-        if self._res is not None and np.any(self._res <= 0):
-            raise ConfigurationError("the encoder resolution must be positive")
-        if int(self.delay) != self.delay or self.delay < 0:
-            raise ConfigurationError(
-                f"delay must be a whole number of samples ≥ 0, got {self.delay}"
-            )
-        self._rng = np.random.default_rng(self.seed)
-        self._fifo: deque[Vector] = deque(maxlen=int(self.delay) + 1)
-
-    def _per_joint(self, value: ArrayLike, name: str) -> Vector:
-        arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (self.n,)).copy()
-        if not np.all(np.isfinite(arr)) or np.any(arr < 0):
-            raise ConfigurationError(f"the encoder {name} must be finite and ≥ 0, got {value!r}")
-        return arr
-
-    @classmethod
-    def from_counts(cls, n: int, counts_per_rev: int, **kwargs) -> Encoder:
-        """An encoder with ``counts_per_rev`` counts per revolution (2π/counts rad a count)."""
-        if int(counts_per_rev) != counts_per_rev or counts_per_rev < 1:
-            raise ConfigurationError(
-                f"encoder counts per revolution must be a positive integer, got {counts_per_rev!r}"
-            )
-        return cls(n, resolution=2.0 * np.pi / counts_per_rev, **kwargs)
-
-    def read(self, q: Vector) -> Vector:
-        """The measurement the controller gets at this sample for the true q."""
-        m = q if self._std is None else q + self._std * self._rng.standard_normal(self.n)
-        if self._res is not None:
-            m = np.round(m / self._res) * self._res
-        if not self._fifo:  # before the first sample arrives, the delayed reading is the first
-            self._fifo.extend([m] * self._fifo.maxlen)
-        self._fifo.append(m)
-        return self._fifo[0].copy()
+__all__ = ["actuator_limits", "simulate_sampled"]
 
 
 def actuator_limits(model: RobotModel, limits: ArrayLike | str | None) -> Vector | None:
@@ -202,38 +150,25 @@ def simulate_sampled(
     controller.reset(t0, encoder.read(plant.q), **(controller_init or {}))
     rec = _Recorder(n)
     bar = _progress(n_steps + 1) if progress else None
-    jumps_total, saturated, wall = 0, 0, time.perf_counter()
-    for k in range(n_steps + 1):
-        t = t0 + k * h
-        q = plant.q
-        if oracle:
-            controller.observe_true_velocity(plant.v)
-        q_m = encoder.read(q)
-        phi_before = controller.discrete_state().get("phi")
-        u = np.asarray(controller.step(t, q_m), dtype=np.float64)
-        if not np.all(np.isfinite(u)):
-            raise SimulationError(
-                f"the controller returned a non-finite input at t = {t:.6g} s "
-                f"(sample period {h:g} s): the loop diverged"
-            )
-        jumps = _jumps(controller, phi_before)
-        jumps_total += jumps
-        if jumps_total > max_jumps:
-            raise TooManyJumpsError(
-                f"more than max_jumps = {max_jumps} observer jumps by t = {t:.6g} s"
-            )
-        u_applied = u if limits is None else np.clip(u, -limits, limits)
-        saturated += int(limits is not None and np.any(np.abs(u) > limits))
-        if k % every == 0 or k == n_steps or jumps:
-            rec.add(controller, t, q, plant.v, q_m, u, u_applied, jumps, oracle)
-            if callback is not None:
-                callback(t, q.copy(), jumps > 0)
+    loop = _Loop(
+        controller, plant, encoder, rec, h, every, limits, delta, oracle, max_jumps, callback
+    )
+    wall = time.perf_counter()
+    try:
+        for k in range(n_steps + 1):
+            loop.sample(k, t0 + k * h, last=k == n_steps)
+            if bar is not None:
+                bar.update(1)
+    except KeyboardInterrupt:
+        partial = rec.result(controller, plant, traj) if rec.rows["t"] else None
+        if partial is not None:
+            partial.meta.update(partial=True, t_span=[t0, rec.rows["t"][-1]])
+        raise SimulationInterrupted(
+            f"interrupted at t = {rec.rows['t'][-1] if rec.rows['t'] else t0:.4g} s", partial
+        ) from None
+    finally:
         if bar is not None:
-            bar.update(1)
-        if k < n_steps:
-            plant.step(u_applied, h, delta(t))
-    if bar is not None:
-        bar.close()
+            bar.close()
     wall = time.perf_counter() - wall
     result = rec.result(controller, plant, traj)
     result.meta.update(
@@ -243,12 +178,60 @@ def simulate_sampled(
         sampled=True,
         plant=type(plant).__name__,
         plant_integrator=getattr(plant, "integrator", None),
-        saturated_samples=saturated,
+        saturated_samples=loop.saturated,
         encoder_resolution=None if encoder._res is None else encoder._res.tolist(),
         noise_std=None if encoder._std is None else encoder._std.tolist(),
         delay=int(encoder.delay),
     )
     return result
+
+
+@dataclass
+class _Loop:
+    """The fixed pieces of one sampled run and its counters."""
+
+    controller: PositionFeedbackController
+    plant: Plant
+    encoder: Encoder
+    rec: _Recorder
+    h: float
+    every: int
+    limits: Vector | None
+    delta: Callable[[float], Vector | None]
+    oracle: bool
+    max_jumps: int
+    callback: Callable[[float, Vector, bool], None] | None
+    jumps: int = 0
+    saturated: int = 0
+
+    def sample(self, k: int, t: float, last: bool) -> None:
+        """Sample k at t: measure, step the controller, clip, record, hold u over the period."""
+        ctrl, plant = self.controller, self.plant
+        q = plant.q
+        if self.oracle:
+            ctrl.observe_true_velocity(plant.v)
+        q_m = self.encoder.read(q)
+        phi_before = ctrl.discrete_state().get("phi")
+        u = np.asarray(ctrl.step(t, q_m), dtype=np.float64)
+        if not np.all(np.isfinite(u)):
+            raise SimulationError(
+                f"the controller returned a non-finite input at t = {t:.6g} s "
+                f"(sample period {self.h:g} s): the loop diverged"
+            )
+        jumps = _jumps(ctrl, phi_before)
+        self.jumps += jumps
+        if self.jumps > self.max_jumps:
+            raise TooManyJumpsError(
+                f"more than max_jumps = {self.max_jumps} observer jumps by t = {t:.6g} s"
+            )
+        u_applied = u if self.limits is None else np.clip(u, -self.limits, self.limits)
+        self.saturated += int(self.limits is not None and np.any(np.abs(u) > self.limits))
+        if k % self.every == 0 or last or jumps:
+            self.rec.add(ctrl, t, q, plant.v, q_m, u, u_applied, jumps)
+            if self.callback is not None:
+                self.callback(t, q.copy(), jumps > 0)
+        if not last:
+            plant.step(u_applied, self.h, self.delta(t))
 
 
 def _as_plant(plant: Plant | RobotModel | None) -> Plant:
@@ -317,7 +300,7 @@ class _Recorder:
         }
         self.jump_times: list[float] = []
 
-    def add(self, controller, t, q, v, q_m, u, u_applied, jumps, oracle) -> None:
+    def add(self, controller, t, q, v, q_m, u, u_applied, jumps) -> None:
         r = self.rows
         diag = controller.diagnostics(t, q_m, controller.sampled_state)
         nan = np.full(self.n, np.nan)

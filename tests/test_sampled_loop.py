@@ -10,10 +10,12 @@ from conftest import cached_model
 
 from isstrack_pin import ConfigurationError, ControllerError, load_robot
 from isstrack_pin.controller import ISSTrackingController
+from isstrack_pin.encoder import Encoder
+from isstrack_pin.exceptions import SimulationInterrupted
 from isstrack_pin.interface import PositionFeedbackController
 from isstrack_pin.plants import ModelPlant
 from isstrack_pin.result import SimulationResult
-from isstrack_pin.sampled_loop import Encoder, actuator_limits, simulate_sampled
+from isstrack_pin.sampled_loop import actuator_limits, simulate_sampled
 from isstrack_pin.simulation import simulate
 from isstrack_pin.trajectories import PaperTrajectory
 
@@ -209,3 +211,25 @@ def test_bad_arguments_are_configuration_errors():
     ):
         with pytest.raises(ConfigurationError):
             simulate_sampled(ctrl, q0=Q0, p0=P0, **{"t_span": (0.0, 0.1), **kwargs})
+
+
+def test_ctrl_c_keeps_the_samples_computed_so_far():
+    model = cached_model("urdf_arm")
+
+    def interrupt(t, q, jumped):
+        if t >= 0.05:
+            raise KeyboardInterrupt
+
+    with pytest.raises(SimulationInterrupted) as info:
+        simulate_sampled(
+            ISSTrackingController(model, PaperTrajectory(), **GAINS),
+            q0=Q0,
+            p0=P0,
+            t_span=(0.0, 1.0),
+            rate=100,
+            callback=interrupt,
+        )
+    partial = info.value.partial
+    assert partial.meta["partial"] is True
+    np.testing.assert_allclose(partial.t, np.arange(6) / 100.0, atol=1e-12)
+    assert partial.W[0] == pytest.approx(12.016914655619729, rel=1e-12)
