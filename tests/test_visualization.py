@@ -280,3 +280,61 @@ def test_bad_inputs_raise_clear_errors(tmp_path: Path) -> None:
     with pytest.raises(ip.ModelError, match="PaperArm"):
         viz.export_html(make_result(2), ip.PaperArm(), tmp_path / "y.html")
     assert not (tmp_path / "x.html").exists()
+
+
+def _requested_urls(page: Path, tmp_path: Path) -> tuple[list[str], str]:
+    """Every URL headless Chromium requested while opening ``page`` (its net log), and the DOM
+    after the virtual time budget."""
+    import json
+    import subprocess
+    import tempfile
+
+    log = tmp_path / f"{page.stem}_netlog.json"
+    with tempfile.TemporaryDirectory(prefix="isstrack-chromium-") as profile:
+        proc = subprocess.run(
+            [
+                browser.CHROMIUM,
+                *browser.FLAGS,
+                f"--user-data-dir={profile}",
+                "--virtual-time-budget=4000",
+                f"--log-net-log={log}",
+                "--dump-dom",
+                page.resolve().as_uri(),
+            ],
+            capture_output=True,
+            timeout=120,
+            check=False,
+        )
+    text = log.read_text(encoding="utf-8").rstrip().rstrip(",")
+    if not text.endswith("}"):  # a log cut short at exit: close the events list
+        text = text.rstrip(",\n") + "]}"
+    netlog = json.loads(text)
+    start_job = netlog["constants"]["logEventTypes"]["URL_REQUEST_START_JOB"]
+    # requests the page made (its initiator is the page's origin, "null" for file:); Chromium's
+    # own background traffic (time, updates, accounts) has initiator "not an origin"
+    urls = [
+        e["params"]["url"]
+        for e in netlog.get("events", [])
+        if e.get("type") == start_job
+        and "url" in e.get("params", {})
+        and e["params"].get("initiator") != "not an origin"
+    ]
+    return urls, proc.stdout.decode("utf-8", "replace")
+
+
+def test_exported_html_makes_no_network_request(exported: dict[str, Path], tmp_path: Path) -> None:
+    """Opened in headless Chromium, the export requests only file:, data:, blob: or about:."""
+    if browser.CHROMIUM is None:
+        pytest.skip("chromium is not installed (shutil.which('chromium') is None)")
+    allowed = ("file:", "data:", "blob:", "about:")
+    # the recorder sees a network request when there is one (the network is closed here, but
+    # the attempt is logged)
+    probe = tmp_path / "probe.html"
+    probe.write_text(
+        '<html><body><img src="http://127.0.0.1:9/x.png"></body></html>', encoding="utf-8"
+    )
+    seen, _ = _requested_urls(probe, tmp_path)
+    assert any(u.startswith("http://127.0.0.1:9/") for u in seen)
+    urls, dom = _requested_urls(exported["two_link"], tmp_path)
+    assert "<canvas" in dom  # the page ran: meshcat drew its WebGL canvas
+    assert [u for u in urls if not u.startswith(allowed)] == []
