@@ -69,6 +69,8 @@ STIFFNESS_LIMIT = 2.0
 #: evaluation per step), the model evaluated at the predicted configuration (two), or the
 #: sample's geometry reused (no prediction of the geometry).
 GEOMETRY_PREDICTIONS = ("expand", "exact", "sample")
+#: Samples with jumps at a stiffness above :data:`STIFFNESS_LIMIT` that count as a runaway.
+_RUNAWAY_SAMPLES = 3
 
 
 class SampledLoopStiffnessWarning(IsstrackWarning):
@@ -259,6 +261,7 @@ class LoopMemory:
         saturated_samples: samples clipped by the torque limits so far.
         warned: whether the stiffness warning was given.
         geometry: the momentum geometry at the last sample.
+        runaway: samples with jumps since the stiffness passed :data:`STIFFNESS_LIMIT`.
     """
 
     t: float
@@ -268,6 +271,7 @@ class LoopMemory:
     saturated_samples: int = 0
     warned: bool = False
     geometry: MomentumGeometry | None = None
+    runaway: int = 0
 
 
 def _too_long(ctrl: ISSTrackingController, g: MomentumGeometry, h: float, z: float, what: str):
@@ -354,7 +358,9 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
         if saturated:
             u = np.clip(u, -lim, lim)
             mem.saturated_samples += 1
-    if z > STIFFNESS_LIMIT and jumps > 0:
+    # runaway: z beyond Heun's limit while φ (which never decreases) keeps jumping
+    mem.runaway = mem.runaway + (jumps > 0) if z > STIFFNESS_LIMIT else 0
+    if mem.runaway >= _RUNAWAY_SAMPLES:
         raise _too_long(ctrl, g, hp, z, f"φ = {ctrl.phi:.4g} still jumping")
     if z > STIFFNESS_THRESHOLD and not mem.warned:
         mem.warned = True
