@@ -91,6 +91,9 @@ class ISSTrackingController(PositionFeedbackController):
             mid-period configuration: ``"expand"`` (first order about the sample, one
             model evaluation per step), ``"exact"`` (a second evaluation) or ``"sample"``
             (the sample's geometry).
+        measurement_delay: whole samples between the measurement of q and the :meth:`step`
+            call that receives it (a known loop delay). The observer then runs on the
+            measurement times and the torque is predicted over the delay plus half a period.
     """
 
     def __init__(
@@ -104,6 +107,7 @@ class ISSTrackingController(PositionFeedbackController):
         kappa: float = 1.0,
         torque_limits: ArrayLike | str | None = None,
         geometry_prediction: str = "expand",
+        measurement_delay: int = 0,
     ) -> None:
         self.model = model
         self.nv = model.nv
@@ -122,6 +126,11 @@ class ISSTrackingController(PositionFeedbackController):
                 f"got {geometry_prediction!r}"
             )
         self.geometry_prediction = geometry_prediction
+        if int(measurement_delay) != measurement_delay or measurement_delay < 0:
+            raise ControllerError(
+                f"measurement_delay must be a whole number ≥ 0, got {measurement_delay!r}"
+            )
+        self.measurement_delay = int(measurement_delay)
         self.last: SampledStep | None = None  # what step() logs at the last sample
         self._loop: LoopMemory | None = None
 
@@ -155,7 +164,7 @@ class ISSTrackingController(PositionFeedbackController):
             if not np.isfinite(self.phi) or self.phi < 0:
                 raise ControllerError(f"phi0 must be finite and non-negative, got {phi0!r}")
             self.x_p = p_hat0 - self.phi * q0
-        self._loop, self.last = LoopMemory(float(t0)), None
+        self._loop, self.last = LoopMemory(float(t0), delay=self.measurement_delay), None
         return self.x_p.copy()
 
     def step(self, t: float, q_measured: ArrayLike) -> Vector:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import warnings
+from collections import deque
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -255,9 +256,12 @@ class LoopMemory:
 
     Attributes:
         t: time of the last sample (s).
-        xp_dot: ẋ_p at the last sample with the torque actually held (None before the first).
-        u_held: the torque held since the last sample.
-        h: the last sample period (s), used as the prediction horizon.
+        delay: whole samples between a measurement and the step that receives it.
+        xp_free: ẋ_p − G u at the last measurement, i.e. (20) without the torque.
+        G: G(q) at the last measurement.
+        t_meas: time of the last measurement (s).
+        times: the last ``delay + 1`` sample times; applied: the torques returned there.
+        h: the last sample period (s).
         saturated_samples: samples clipped by the torque limits so far.
         warned: whether the stiffness warning was given.
         geometry: the momentum geometry at the last sample.
@@ -265,8 +269,12 @@ class LoopMemory:
     """
 
     t: float
-    xp_dot: Vector | None = None
-    u_held: Vector | None = None
+    delay: int = 0
+    xp_free: Vector | None = None
+    G: Matrix | None = None
+    t_meas: float | None = None
+    times: deque = dataclasses.field(default_factory=deque)
+    applied: deque = dataclasses.field(default_factory=deque)
     h: float = 0.0
     saturated_samples: int = 0
     warned: bool = False
@@ -300,17 +308,25 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
     if not np.isfinite(t) or h < 0:
         raise ControllerError(f"step() needs increasing finite times: got t = {t} after {mem.t}")
     kappa, obs = ctrl.gains.kappa, ctrl.observer
-    g = ctrl.geometry(q)
-    x = ctrl.x_p
-    if h > 0.0 and mem.xp_dot is not None:
-        # 1. Heun over [t − h, t]: q linear, u held, u_o evaluated at each point
-        x_pred = x + h * mem.xp_dot
-        out_pred = ctrl.output(t, q, x_pred)
-        f2 = out_pred.xp_dot + g.G @ (mem.u_held - out_pred.u)
-        x = x + 0.5 * h * (mem.xp_dot + f2)
     if h > 0.0:
         mem.h = h
     hp = mem.h
+    if mem.times.maxlen != mem.delay + 1:
+        mem.times, mem.applied = deque(maxlen=mem.delay + 1), deque(maxlen=mem.delay + 1)
+    mem.times.append(t)
+    t_m = mem.times[0]  # when q was measured (``delay`` samples ago; the first sample before)
+    h_m = 0.0 if mem.t_meas is None else t_m - mem.t_meas
+    g = ctrl.geometry(q)
+    x = ctrl.x_p
+    if h_m > 0.0 and mem.xp_free is not None and len(mem.applied) == mem.applied.maxlen:
+        # 1. Heun over the last measurement interval: q linear, u held (the torque returned
+        # at its start), u_o evaluated at each point
+        u_int = mem.applied[0]
+        f1 = mem.xp_free + mem.G @ u_int
+        x_pred = x + h_m * f1
+        out_pred = ctrl.output(t_m, q, x_pred)
+        f2 = out_pred.xp_dot + g.G @ (u_int - out_pred.u)
+        x = x + 0.5 * h_m * (f1 + f2)
     # 2. jump rule (19) at the sample, repeated until strictly inside C
     p_hat = x + ctrl.phi * q
     margin = obs.flow_margin(g, p_hat, ctrl.phi)
@@ -328,23 +344,24 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
         margin = obs.flow_margin(g, p_hat, ctrl.phi)
     ctrl.x_p = x
     z = sampled_stiffness(g, ctrl.phi, hp)
-    # 3. torque for the middle of the coming hold period
-    out = ctrl.output(t, q, x)
+    # 3. torque for the middle of the coming hold period, t + h/2, predicted from t_m
+    out = ctrl.output(t_m, q, x)
     qdot_hat = g.T @ p_hat
-    if hp > 0.0:
-        dq = 0.5 * hp * qdot_hat
-        x_mid = x + 0.5 * hp * out.xp_dot
+    tau = (t - t_m) + 0.5 * hp
+    if tau > 0.0:
+        dq = tau * qdot_hat
+        x_mid = x + tau * out.xp_dot
         mode = ctrl.geometry_prediction
         if mode == "expand":
             dT = None
-            if mem.geometry is not None and h > 0.0:  # ∂T⁻¹/∂q extrapolated to mid-period
-                dT = g.dT_inv + (0.5 * hp / h) * (g.dT_inv - mem.geometry.dT_inv)
+            if mem.geometry is not None and h_m > 0.0:  # ∂T⁻¹/∂q extrapolated linearly
+                dT = g.dT_inv + (tau / h_m) * (g.dT_inv - mem.geometry.dT_inv)
             g_mid = predicted_geometry(g, dq, potential_hessian(ctrl.model, q), dT)
         elif mode == "exact":
             g_mid = momentum_geometry(ctrl.model, q + dq)
         else:
             g_mid = g
-        u = ctrl.output(t + 0.5 * hp, q + dq, x_mid, geometry=g_mid).u
+        u = ctrl.output(t_m + tau, q + dq, x_mid, geometry=g_mid).u
     else:
         u = out.u
     if not np.all(np.isfinite(u)):
@@ -374,9 +391,10 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
             SampledLoopStiffnessWarning,
             stacklevel=3,
         )
-    # ẋ_p at this sample with the torque that will really be held
-    mem.xp_dot = out.xp_dot + g.G @ (u - out.u)
-    mem.u_held, mem.t, mem.geometry = u, t, g
+    # (20) at this measurement without the torque: the held one is added over the interval
+    mem.xp_free, mem.G = out.xp_dot - g.G @ out.u, g.G
+    mem.applied.append(u)
+    mem.t, mem.t_meas, mem.geometry = t, t_m, g
     ctrl.last = SampledStep(
         t=t,
         p_hat=p_hat,

@@ -16,7 +16,7 @@ from isstrack_pin.sampled_control import max_stable_kappa
 def test_run_with_control_rate_uses_the_sampled_loop(tmp_path):
     out = tmp_path / "run"
     argv = ["run", "two_link_vertical", "--control-rate", "500", "--t-end", "0.4"]
-    argv += ["--encoder-counts", "1048576", "--noise", "1e-4", "--delay", "1"]
+    argv += ["--encoder-counts", "1048576", "--noise", "1e-4", "--delay", "1", "--compensate-delay"]
     argv += ["--torque-limits", "urdf", "--plant-integrator", "semi-implicit-euler"]
     assert main([*argv, "--out", str(out), "--no-html", "--no-plots", "-q"]) == 0
     summary = json.loads((out / "summary.json").read_text())

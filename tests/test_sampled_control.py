@@ -278,3 +278,25 @@ def test_step_validates_its_calls(arm):
         ctrl.step(0.05, np.zeros(2))
     with pytest.raises(ControllerError, match="geometry_prediction"):
         ISSTrackingController(arm, PaperTrajectory(), geometry_prediction="cubic")
+
+
+def test_known_measurement_delay_is_compensated(arm):
+    """A one-sample encoder delay costs 5e-3 rad uncompensated at 500 Hz (README table); with
+    ``measurement_delay=1`` the observer runs on the measurement times and the torque is
+    predicted over 1.5 periods, and the error is back at the undelayed level."""
+    from isstrack_pin.sampled_loop import simulate_sampled
+
+    ctrl = ISSTrackingController(arm, PaperTrajectory(), kappa=1.0, measurement_delay=1)
+    res = simulate_sampled(
+        ctrl,
+        q0=np.zeros(2),
+        p0=P0,
+        t_span=(0.0, 10.0),
+        rate=500.0,
+        delay=1,
+        record_rate=100.0,
+        controller_init={"p_hat0": np.zeros(2)},
+    )
+    assert res.qe_norm[res.t >= 8.0 - 1e-9].max() <= 5e-5
+    with pytest.raises(ControllerError, match="measurement_delay"):
+        ISSTrackingController(arm, PaperTrajectory(), measurement_delay=-1)

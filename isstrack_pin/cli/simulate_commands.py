@@ -133,6 +133,9 @@ def _add_sampled_loop(p: argparse.ArgumentParser) -> None:
     g.add_argument("--control-rate", type=positive, default=None, help="control rate in Hz")
     g.add_argument("--encoder-counts", type=int, default=None, help="encoder counts per rev")
     g.add_argument("--delay", type=int, default=0, help="measurement delay in samples")
+    g.add_argument(
+        "--compensate-delay", action="store_true", help="tell the controller about --delay"
+    )
     g.add_argument("--torque-limits", default=None, help="'urdf' or comma-separated |u| limits")
     g.add_argument("--plant-integrator", choices=INTEGRATORS, default="rk4", help="plant scheme")
 
@@ -150,6 +153,8 @@ def _run_sampled(args: argparse.Namespace, ctrl, model, q0, delta, stream):
         except argparse.ArgumentTypeError as exc:
             raise CLIError(f"--torque-limits: {exc}") from exc
     ctrl.torque_limits = controller_torque_limits(model, limits)  # the observer sees the clip
+    if args.compensate_delay:
+        ctrl.measurement_delay = args.delay
     return simulate_sampled(
         ctrl,
         q0=q0,
