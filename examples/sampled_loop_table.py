@@ -3,7 +3,8 @@
 The 2-link arm of section 5.1 (κ = 1, q(0) = 0, p0(0) = (−1, 2), p̂(0) = 0; largest ‖q_e‖ over
 8–10 s) and the Panda (κ = 5, a 0.3 rad, 0.25 Hz sinusoid from 0.1 rad off at rest, p̂(0) = 0;
 largest ‖q_e‖ over 6–8 s), at 500 Hz, 1 kHz and 2 kHz, with an ideal encoder, a 2²⁰-count
-encoder, white noise σ = 1e-4 rad, and a one-sample delay. The plant is the model integrated
+encoder, white noise σ = 1e-4 rad, and a one-sample delay (uncompensated, and known to
+the controller through ``measurement_delay=1``). The plant is the model integrated
 by RK4 between samples with the torque held (simulate_sampled). Also the continuous loop.
 
     python examples/sampled_loop_table.py [--out table.md]
@@ -24,11 +25,13 @@ from isstrack_pin.simulation import simulate
 from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
 
 RATES = (500.0, 1000.0, 2000.0)
+#: column: (simulate_sampled options, controller options)
 CONDITIONS = {
-    "ideal": {},
-    "2²⁰ counts": {"encoder_counts": 2**20},
-    "σ = 1e-4 rad": {"noise_std": 1e-4},
-    "1-sample delay": {"delay": 1},
+    "ideal": ({}, {}),
+    "2²⁰ counts": ({"encoder_counts": 2**20}, {}),
+    "σ = 1e-4 rad": ({"noise_std": 1e-4}, {}),
+    "1-sample delay": ({"delay": 1}, {}),
+    "1-sample delay, compensated": ({"delay": 1}, {"measurement_delay": 1}),
 }
 
 
@@ -44,9 +47,9 @@ def scenario(name: str):
     return model, ref, 5.0, ref.evaluate(0.0)[0] + 0.1, np.zeros(model.nv), 8.0, 6.0
 
 
-def steady_error(name: str, rate: float | None, options: dict) -> float:
+def steady_error(name: str, rate: float | None, options: dict, ctrl_options: dict) -> float:
     model, ref, kappa, q0, p0, t_end, t_win = scenario(name)
-    ctrl = ISSTrackingController(model, ref, kappa=kappa)
+    ctrl = ISSTrackingController(model, ref, kappa=kappa, **ctrl_options)
     common = dict(q0=q0, p0=p0, t_span=(0.0, t_end), controller_init={"p_hat0": np.zeros(model.nv)})
     if rate is None:
         res = simulate(ctrl, sample_rate=100.0, **common)
@@ -61,17 +64,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default=None, help="also write the markdown table here")
     ap.add_argument("--robots", default="2-link,Panda")
+    ap.add_argument("--columns", default=",".join(CONDITIONS), help="comma-separated columns")
     args = ap.parse_args()
+    columns = {k: CONDITIONS[k] for k in args.columns.split(",")}
     lines = [
-        "| robot | rate | " + " | ".join(CONDITIONS) + " |",
-        "|---|---|" + "---|" * len(CONDITIONS),
+        "| robot | rate | " + " | ".join(columns) + " |",
+        "|---|---|" + "---|" * len(columns),
     ]
     for name in args.robots.split(","):
         start = time.perf_counter()
-        cont = steady_error(name, None, {})
-        lines.append(f"| {name} | continuous | {cont:.2e} |" + " |" * (len(CONDITIONS) - 1))
+        cont = steady_error(name, None, {}, {})
+        lines.append(f"| {name} | continuous | {cont:.2e} |" + " |" * (len(columns) - 1))
         for rate in RATES:
-            cells = [f"{steady_error(name, rate, o):.2e}" for o in CONDITIONS.values()]
+            cells = [f"{steady_error(name, rate, o, c):.2e}" for o, c in columns.values()]
             lines.append(f"| {name} | {rate:g} Hz | " + " | ".join(cells) + " |")
             print(lines[-1], flush=True)
         print(f"# {name}: {time.perf_counter() - start:.0f} s", flush=True)
