@@ -1,9 +1,10 @@
 """The README's "On a real robot" table: steady ‖q_e‖ of the sampled loop (issue 10).
 
 The 2-link arm of section 5.1 (κ = 1, q(0) = 0, p0(0) = (−1, 2), p̂(0) = 0; largest ‖q_e‖ over
-8–10 s) and the Panda (κ = 5, a 0.3 rad, 0.25 Hz sinusoid from 0.1 rad off at rest, p̂(0) = 0;
-largest ‖q_e‖ over 6–8 s), at 500 Hz, 1 kHz and 2 kHz, with an ideal encoder, a 2²⁰-count
-encoder, white noise σ = 1e-4 rad, and a one-sample delay (uncompensated, and known to
+8–10 s) and the Panda (κ = 5, a 0.3 rad, 0.25 Hz sinusoid, started on it with p̂(0) = p(0), so
+that only the loop's own errors remain; largest ‖q_e‖ over 2–4 s), at 500 Hz, 1 kHz and
+2 kHz, with an ideal encoder, a 2²⁰-count encoder, white noise σ = 1e-4 rad, and a one-sample
+delay (uncompensated, and known to
 the controller through ``measurement_delay=1``). The plant is the model integrated
 by RK4 between samples with the torque held (simulate_sampled). Also the continuous loop.
 
@@ -18,7 +19,7 @@ import warnings
 
 import numpy as np
 
-from isstrack_pin import PAPER_P, load_robot, reparametrize
+from isstrack_pin import PAPER_P, load_robot, momentum_geometry, reparametrize
 from isstrack_pin.controller import ISSTrackingController
 from isstrack_pin.sampled_loop import simulate_sampled
 from isstrack_pin.simulation import simulate
@@ -44,13 +45,16 @@ def scenario(name: str):
     qc = model.neutral()
     qc[3] = -2.0
     ref = SinusoidTrajectory(qc, 0.3, 0.25, phase=np.linspace(0, np.pi, model.nv))
-    return model, ref, 5.0, ref.evaluate(0.0)[0] + 0.1, np.zeros(model.nv), 8.0, 6.0
+    qd, qd_dot, _ = ref.evaluate(0.0)
+    p0 = model.mass_matrix(qd) @ qd_dot  # on the reference, p̂(0) = p(0): only the loop's own
+    return model, ref, 5.0, qd, p0, 4.0, 2.0  # errors (sampling, counts, noise, delay) remain
 
 
 def steady_error(name: str, rate: float | None, options: dict, ctrl_options: dict) -> float:
     model, ref, kappa, q0, p0, t_end, t_win = scenario(name)
     ctrl = ISSTrackingController(model, ref, kappa=kappa, **ctrl_options)
-    common = dict(q0=q0, p0=p0, t_span=(0.0, t_end), controller_init={"p_hat0": np.zeros(model.nv)})
+    p_hat0 = np.zeros(model.nv) if name == "2-link" else momentum_geometry(model, q0).T @ p0
+    common = dict(q0=q0, p0=p0, t_span=(0.0, t_end), controller_init={"p_hat0": p_hat0})
     if rate is None:
         res = simulate(ctrl, sample_rate=100.0, **common)
     else:
