@@ -47,6 +47,8 @@ __all__ = [
     "SampledStep",
     "advance_sample",
     "controller_torque_limits",
+    "lambda_max_D",
+    "lambda_max_T",
     "max_stable_kappa",
     "potential_hessian",
     "predicted_geometry",
@@ -282,13 +284,15 @@ class LoopMemory:
     runaway: int = 0
 
 
+def _safe_kappa(kappa: float, g: MomentumGeometry, h: float, z: float) -> float:
+    """The κ that brings the stiffness z to the threshold (φ ∝ κ at a given state)."""
+    lam_D = lambda_max_D(g)
+    return kappa * max(0.0, STIFFNESS_THRESHOLD - h * lam_D) / max(z - h * lam_D, 1e-300)
+
+
 def _too_long(ctrl: ISSTrackingController, g: MomentumGeometry, h: float, z: float, what: str):
     lam_T = lambda_max_T(g)
-    safe = (
-        ctrl.gains.kappa
-        * max(0.0, STIFFNESS_THRESHOLD - h * lambda_max_D(g))
-        / max(z - h * lambda_max_D(g), 1e-300)
-    )
+    safe = _safe_kappa(ctrl.gains.kappa, g, h, z)
     return SampledPeriodTooLongError(
         f"the sampled loop diverged ({what}): the sample period h = {h:g} s is too long for "
         f"κ = {ctrl.gains.kappa:g} on this model (λ_max(T) = {lam_T:.4g}, stiffness "
@@ -382,7 +386,7 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
     if z > STIFFNESS_THRESHOLD and not mem.warned:
         mem.warned = True
         lam_D = lambda_max_D(g)
-        safe = kappa * max(0.0, STIFFNESS_THRESHOLD - hp * lam_D) / max(z - hp * lam_D, 1e-300)
+        safe = _safe_kappa(kappa, g, hp, z)
         warnings.warn(
             f"sample period h = {hp:g} s: the sampled-loop stiffness h·(φλ_max(T) + λ_max(D))"
             f" = {z:.3g} exceeds {STIFFNESS_THRESHOLD:g} (φ = {ctrl.phi:.4g}, λ_max(T) = "
