@@ -186,7 +186,9 @@ class ISSTrackingController(PositionFeedbackController):
            t + h/2 from the observer's own prediction q + (h/2)T p̂ (q̇̂ = T p̂) and
            x_p + (h/2)ẋ_p, with the geometry there to first order about the sample
            (``geometry_prediction``). A held torque acts like its mid-period value to O(h²),
-           so the loop matches the continuous one to second order in h.
+           so the loop matches the continuous one to second order in h. With a known
+           ``measurement_delay`` of d samples, steps 1–2 run on the measurement times and the
+           prediction reaches over d·h + h/2.
 
         Consistency with (19)–(20): between samples only the flow is integrated, with the
         input the plant really received; jumps happen only at samples, where the flow set is
