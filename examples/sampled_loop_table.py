@@ -32,7 +32,7 @@ CONDITIONS = {
     "2²⁰ counts": ({"encoder_counts": 2**20}, {}),
     "σ = 1e-4 rad": ({"noise_std": 1e-4}, {}),
     "1-sample delay": ({"delay": 1}, {}),
-    "1-sample delay, compensated": ({"delay": 1}, {"measurement_delay": 1}),
+    "1-sample delay (compensated)": ({"delay": 1}, {"measurement_delay": 1}),
 }
 
 
