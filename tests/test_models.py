@@ -523,3 +523,23 @@ def test_bad_velocity_or_torque_raises(get_model, model_name, which, bad):
 def test_frame_position_rejects_bad_q(get_model):
     with pytest.raises(ConfigurationError, match="NaN or inf"):
         get_model("two_link_vertical").frame_position([np.nan, 0.0], "tool")
+
+
+@pytest.mark.parametrize("th", thetas(7, 4))
+@pytest.mark.parametrize("thd", [np.array([0.7, -1.3]), np.array([-2.0, 0.4])])
+def test_closed_form_and_reparametrized_coriolis_match_christoffel(paper_arm, urdf_arm, th, thd):
+    """PaperArm's closed-form eq (56), the URDF arm's PᵀC_r P (Pinocchio) and the generic
+    Christoffel form agree, and satisfy Ṁ = C + Cᵀ (Ṁ by central differences along θ̇)."""
+    christoffel = RobotModel.coriolis_matrix(paper_arm, th, thd)
+    C_closed = paper_arm.coriolis_matrix(th, thd)
+    C_pin = urdf_arm.coriolis_matrix(th, thd)
+    np.testing.assert_allclose(C_closed, christoffel, atol=1e-14)
+    np.testing.assert_allclose(C_pin, christoffel, atol=1e-13)
+    np.testing.assert_allclose(C_pin, C_closed, atol=1e-13)
+    h = 1e-6
+    M_dot = (paper_arm.mass_matrix(th + h * thd) - paper_arm.mass_matrix(th - h * thd)) / (2 * h)
+    np.testing.assert_allclose(C_closed + C_closed.T, M_dot, atol=1e-8)
+    odd = PaperArm(**ODD)
+    np.testing.assert_allclose(
+        odd.coriolis_matrix(th, thd), RobotModel.coriolis_matrix(odd, th, thd), atol=1e-14
+    )

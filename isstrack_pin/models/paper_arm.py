@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import Matrix, Vector, as_positive
+from .._validation import Matrix, Vector, as_positive, as_vector
 from ..exceptions import ConfigurationError
 from .base import RobotModel
 
@@ -71,6 +71,14 @@ class PaperArm(RobotModel):
         dM[0, 0, 1] = dM[0, 1, 0] = -s
         dM[1, 0, 1] = dM[1, 1, 0] = s
         return dM
+
+    def coriolis_matrix(self, q: ArrayLike, v: ArrayLike) -> Matrix:
+        """C(θ, θ̇) of eq (56) as corrected (reference-facts): ½l₁l₂m₂ sin(θ₁ − θ₂)
+        [[0, θ̇₂], [−θ̇₁, 0]], shape (2, 2); the Christoffel form, so Ṁ₀ = C + Cᵀ."""
+        th = self.check_configuration(q)
+        v = as_vector(v, 2, "v")
+        s = self._c * np.sin(th[0] - th[1])
+        return np.array([[0.0, s * v[1]], [-s * v[0], 0.0]])
 
     def potential(self, q: ArrayLike) -> float:
         """V(θ) of eq (52)."""

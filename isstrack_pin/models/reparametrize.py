@@ -16,7 +16,7 @@ __all__ = ["ReparametrizedModel", "reparametrize"]
 class ReparametrizedModel(RobotModel):
     """The system ``base`` (coordinates r) written in coordinates θ with r = Pθ.
 
-    M_θ = PᵀM_rP, ∇V_θ = Pᵀ∇V_r, G0_θ = PᵀG0_r, D0_θ = PᵀD0_rP and
+    M_θ = PᵀM_rP, ∇V_θ = Pᵀ∇V_r, G0_θ = PᵀG0_r, D0_θ = PᵀD0_rP, C_θ = PᵀC_r P and
     ∂M_θ/∂θᵢ = Σⱼ Pⱼᵢ Pᵀ(∂M_r/∂rⱼ)P. Forces transform as τ_θ = Pᵀτ_r.
     """
 
@@ -100,6 +100,11 @@ class ReparametrizedModel(RobotModel):
         rdot = self.P @ as_vector(v, self.nv, "v")
         tau_r = self.P_inv.T @ as_vector(tau, self.nv, "tau")
         return self.P_inv @ self.base.forward_dynamics(r, rdot, tau_r)
+
+    def coriolis_matrix(self, q: ArrayLike, v: ArrayLike) -> Matrix:
+        """C_θ(θ, θ̇) = Pᵀ C_r(Pθ, Pθ̇) P (the base model's Coriolis matrix, e.g. Pinocchio's)."""
+        v = as_vector(v, self.nv, "v")
+        return self.P.T @ self.base.coriolis_matrix(self._r(q), self.P @ v) @ self.P
 
     def inverse_dynamics(self, q: ArrayLike, v: ArrayLike, a: ArrayLike) -> Vector:
         """τ_θ = Pᵀ τ_r(Pθ, Pθ̇, Pθ̈)."""
