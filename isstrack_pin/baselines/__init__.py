@@ -6,7 +6,7 @@ the measured q, a continuous filter state, output u); only :class:`VelocityOracl
 also receives the true velocity, through the simulators' explicit ``oracle_velocity`` opt-in.
 """
 
-from .base import BaselineController, gain, joint_inertias
+from .base import BaselineController, gain, inertia_scale
 from .dirty_derivative_11 import PAPER_GAINS_11, DirtyDerivativeController
 from .filtered_17 import PAPER_GAINS_17, FilteredQuantityController
 from .finite_time_18 import PAPER_GAINS_18, FiniteTimeController, signed_power
@@ -25,6 +25,6 @@ __all__ = [
     "SlidingModeController",
     "VelocityOracleController",
     "gain",
-    "joint_inertias",
+    "inertia_scale",
     "signed_power",
 ]

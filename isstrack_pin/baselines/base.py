@@ -18,7 +18,7 @@ from ..interface import PositionFeedbackController
 from ..models.base import RobotModel
 from ..trajectories import Trajectory, as_trajectory
 
-__all__ = ["BaselineController", "gain", "joint_inertias"]
+__all__ = ["BaselineController", "gain", "inertia_scale"]
 
 
 def gain(value: ArrayLike, n: int, name: str) -> Matrix:
@@ -26,15 +26,16 @@ def gain(value: ArrayLike, n: int, name: str) -> Matrix:
     return as_spd_gain(value, n, name, ControllerError)
 
 
-def joint_inertias(model: RobotModel, q_ref: ArrayLike) -> Vector:
-    """The diagonal of M(q_ref), shape (n,) (kg·m² or kg): each joint's own inertia.
+def inertia_scale(model: RobotModel, q_ref: ArrayLike) -> Matrix:
+    """M(q_ref), shape (n, n) (kg·m² or kg): the scale of the baselines' default gains.
 
-    The baselines' default torque-level gains are an acceleration-level gain (1/s², chosen once)
-    times these, so that every joint of any arm gets the same closed-loop bandwidth — the
-    paper's gains are for the 2-link arm (inertias 4 and 1 kg·m²), while a Panda's wrist has
-    M₇₇ ≈ 0.007 kg·m² and its shoulder ≈ 2.8 kg·m²: one scalar gain cannot suit both.
+    The default torque-level gains are an acceleration-level gain k (1/s², chosen once per law)
+    times M(q_ref), so that near q_ref the error dynamics M q̃̈ = −k M q̃ + … are the same
+    decoupled unit-inertia loop on every joint of any arm. The paper's gains are for the
+    2-link arm (M eigenvalues 0.4 and 4.6 kg·m²); a Panda's M spans 0.0065 to 3.5 kg·m²
+    (wrist to shoulder), so no scalar gain suits all its joints.
     """
-    return np.diag(model.mass_matrix(model.check_configuration(q_ref, "q_ref"))).copy()
+    return model.mass_matrix(model.check_configuration(q_ref, "q_ref")).copy()
 
 
 class BaselineController(PositionFeedbackController):
@@ -65,19 +66,19 @@ class BaselineController(PositionFeedbackController):
             if q_ref is None
             else model.check_configuration(q_ref, "q_ref")
         )
-        self._inertia: Vector | None = None
+        self._inertia: Matrix | None = None
 
     @property
-    def inertias(self) -> Vector:
-        """:func:`joint_inertias` at :attr:`q_ref` (computed once)."""
+    def inertia(self) -> Matrix:
+        """:func:`inertia_scale` at :attr:`q_ref` (computed once)."""
         if self._inertia is None:
-            self._inertia = joint_inertias(self.model, self.q_ref)
+            self._inertia = inertia_scale(self.model, self.q_ref)
         return self._inertia
 
     def _gain(self, value: ArrayLike | None, per_inertia: float, name: str) -> Matrix:
-        """``value`` as a gain, or the default ``per_inertia`` × diag(M(q_ref))."""
+        """``value`` as a gain, or the default ``per_inertia`` × M(q_ref)."""
         if value is None:
-            return np.diag(per_inertia * self.inertias)
+            return gain(per_inertia * self.inertia, self.nv, name)
         return gain(value, self.nv, name)
 
     # -- PositionFeedbackController ---------------------------------------------------------

@@ -5,7 +5,9 @@
 
 (no D0q̇_d term, as the paper's authors wrote it). ϑ = q_c + bq̃ is b s/(s + a) q̃, a
 derivative filtered at a rad/s. Per joint (unit inertia, no damping) the loop is
-s³ + as² + (k_p + bk_d)s + ak_p; the defaults put its three poles at −2 s⁻¹.
+s³ + as² + (k_p + bk_d)s + ak_p; the defaults put its three poles at −4 s⁻¹ (with poles at
+−2 s⁻¹ a Panda started 0.2 rad off still has ‖q̃(5 s)‖ ≈ 0.19 rad, at −4 s⁻¹ 0.012 rad:
+the unfiltered start q_c(t₀) = 0 kicks the wrist through the coupling).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ __all__ = ["PAPER_GAINS_11", "DirtyDerivativeController"]
 #: The gains of the paper's comparison (its authors' code) for the 2-link arm.
 PAPER_GAINS_11: dict[str, Any] = {"a": 1.5, "b": 2.0, "k_p": 1.0, "k_d": 16.0}
 
-_LAMBDA = 2.0  # the default triple pole −λ (1/s)
+_LAMBDA = 4.0  # the default triple pole −λ (1/s)
 
 
 class DirtyDerivativeController(BaselineController):
@@ -32,9 +34,9 @@ class DirtyDerivativeController(BaselineController):
 
     Args:
         model, trajectory, q_ref: see :class:`BaselineController`.
-        a: filter rate (1/s), default 3λ = 6; b: derivative gain, default 2 (the paper's).
-        k_p: N·m/rad, default λ²/3 s⁻² × diag(M(q_ref)); k_d: N·m/rad, default
-            (8λ²/3)/b s⁻² × diag(M(q_ref)) — a triple pole at −λ = −2 s⁻¹ per joint.
+        a: filter rate (1/s), default 3λ = 12; b: derivative gain, default 2 (the paper's).
+        k_p: N·m/rad, default λ²/3 s⁻² × M(q_ref); k_d: N·m/rad, default
+            (8λ²/3)/b s⁻² × M(q_ref) — a triple pole at −λ = −4 s⁻¹ per joint.
     """
 
     name = "dirty-derivative-11"

@@ -31,7 +31,7 @@ class FilteredQuantityController(BaselineController):
 
     Args:
         model, trajectory, q_ref: see :class:`BaselineController`.
-        K1: N·m/rad, scalar, per-joint vector or SPD matrix. Default 20 s⁻² × diag(M(q_ref))
+        K1: N·m/rad, scalar, per-joint vector or SPD matrix. Default 20 s⁻² × M(q_ref)
             (on the 2-link arm ≈ the paper's 50 on the heavier joint; ω ≈ 4.5 rad/s per joint).
         K2: filter rate in 1/s. Default 1.5 (near the best decay rate the structure allows,
             see the module docstring; the paper's 10 leaves an arm without joint friction

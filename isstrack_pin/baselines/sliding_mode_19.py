@@ -36,7 +36,7 @@ class SlidingModeController(BaselineController):
     Args:
         model, trajectory, q_ref: see :class:`BaselineController`.
         K1: relay amplitude (N·m), K2: stiffness (N·m/rad); scalar, per-joint vector or SPD
-            matrix. Default 4 s⁻² × diag(M(q_ref)) each (≈ the paper's 10 at the 2-link arm's
+            matrix. Default 4 s⁻² × M(q_ref) each (≈ the paper's 10 at the 2-link arm's
             mean joint inertia 2.5 kg·m²).
     """
 
