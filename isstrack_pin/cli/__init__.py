@@ -19,6 +19,8 @@ __all__ = ["build_parser", "main"]
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from . import compare_commands  # noqa: F401  (registers ``isstrack compare``)
+
     parser = _Parser(
         prog="isstrack", description="Position-only ISS trajectory tracking for URDF robots."
     )

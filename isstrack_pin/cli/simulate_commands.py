@@ -193,8 +193,9 @@ def _setup_figure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "number",
         type=int,
-        choices=(1, 5, 6),
-        help="1: dissipation-rate map; 5: κ study, δ = 0; 6: κ study, δ = [1, 1]",
+        choices=(1, 5, 6, 7),
+        help="1: dissipation-rate map; 5: κ study, δ = 0; 6: κ study, δ = [1, 1]; "
+        "7: comparison of section 5.4 (t from 0.01 s to 10 s unless --t-end)",
     )
     p.add_argument(
         "--kappas",
@@ -203,7 +204,7 @@ def _setup_figure(p: argparse.ArgumentParser) -> None:
         help="κ values for figures 5 and 6 (default 1,5,10)",
     )
     p.add_argument(
-        "--t-end", type=positive, default=20.0, help="final time in s (default %(default)s)"
+        "--t-end", type=positive, default=None, help="final time in s (default 20; 7: 10)"
     )
     p.add_argument(
         "--out",
@@ -231,12 +232,17 @@ def cmd_figure(args: argparse.Namespace) -> int:
         )
         path = save_figure(fig, args.out / "figure1.png")
         say(args, f"rate at α = 0.1, K_p = 6, K_d = 10: {figure1_rate():.4f}")
+    elif args.number == 7:
+        from ..comparison import paper_scenario, run_comparison
+
+        study = run_comparison(paper_scenario(t_end=args.t_end or 10.0), out_dir=args.out)
+        path = study.files["figure7"]
     else:
         delta = (0.0, 0.0) if args.number == 5 else (1.0, 1.0)
         results = {}
         for k in args.kappas:
             say(args, f"κ = {k:g} ...")
-            results[k] = run_paper(k, delta, t_end=args.t_end, progress=not args.quiet)
+            results[k] = run_paper(k, delta, t_end=args.t_end or 20.0, progress=not args.quiet)
         title = "Figure 5: no disturbance" if args.number == 5 else "Figure 6: δ = [1, 1]"
         path = save_figure(
             plot_kappa_study(results, title=title), args.out / f"figure{args.number}.png"

@@ -1,0 +1,127 @@
+"""``isstrack compare``: the comparison study of section 5.4 (Figure 7) and beyond it."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from .options import CLIError, command, floats, positive, say, vector
+
+
+def _names(text: str) -> list[str]:
+    from ..comparison import CONTROLLER_NAMES
+
+    names = [x.strip() for x in text.split(",") if x.strip()]
+    bad = [n for n in names if n not in CONTROLLER_NAMES]
+    if not names or bad:
+        raise argparse.ArgumentTypeError(
+            f"unknown controller {', '.join(bad) or repr(text)}; "
+            f"choose from {', '.join(CONTROLLER_NAMES)}"
+        )
+    return names
+
+
+def _non_negative(text: str) -> float:
+    try:
+        val = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a number ≥ 0, got {text!r}") from exc
+    if not np.isfinite(val) or val < 0:
+        raise argparse.ArgumentTypeError(f"expected a number ≥ 0, got {text!r}")
+    return val
+
+
+def _setup(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "robot",
+        nargs="?",
+        default=None,
+        metavar="ROBOT",
+        help="example-robot-data name (panda, ur5, ...) or URDF path; omitted: the paper's "
+        "2-link arm of section 5.4 with the paper's gains (t from 0.01 s)",
+    )
+    p.add_argument(
+        "--t-end", type=positive, default=10.0, help="final time in s (default %(default)s)"
+    )
+    p.add_argument(
+        "--disturbance",
+        type=floats,
+        default=None,
+        help="constant δ_{p0} entering eq (1) as −δ (as in `isstrack paper`, `run`): d1,d2,... "
+        "or one value for all joints",
+    )
+    p.add_argument(
+        "--noise", type=_non_negative, default=0.0, help="std of Gaussian noise on q in rad"
+    )
+    p.add_argument(
+        "--control-rate",
+        type=positive,
+        default=None,
+        metavar="HZ",
+        help="run every controller in the sampled loop at HZ with the torque held "
+        "(default: continuous time)",
+    )
+    p.add_argument(
+        "--controllers",
+        type=_names,
+        default=None,
+        help="comma-separated subset of iss-tuning-1, iss-tuning-2, filtered-17, "
+        "finite-time-18, sliding-mode-19, dirty-derivative-11, oracle-velocity (default all)",
+    )
+    p.add_argument(
+        "--kappas",
+        type=floats,
+        default=[],
+        help="extra runs of the proposed scheme (tuning 1's α, K_p, K_d) with these κ",
+    )
+    p.add_argument(
+        "--model",
+        choices=("urdf", "closed_form"),
+        default="urdf",
+        help="2-link arm only: the URDF through Pinocchio or the closed form (51)-(56)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="noise seed (default %(default)s)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("isstrack-compare"),
+        help="output folder (default %(default)s)",
+    )
+    p.add_argument("--quiet", "-q", action="store_true", help="print the summary table only")
+
+
+@command(
+    "compare",
+    "compare the proposed scheme with the baselines of section 5.4 (CSV, summary, Figure 7)",
+    _setup,
+)
+def cmd_compare(args: argparse.Namespace) -> int:
+    from ..comparison import arm_scenario, format_summary, paper_scenario, run_comparison
+
+    if args.robot is None:
+        scenario = paper_scenario(args.model, t_end=args.t_end)
+    else:
+        scenario = arm_scenario(args.robot, t_end=args.t_end)
+    if not scenario.t_end > scenario.t0:
+        raise CLIError(f"--t-end must exceed the start time {scenario.t0:g} s")
+    n = scenario.model.nv
+    delta = None if args.disturbance is None else vector(args.disturbance, n, "disturbance")
+    if any(k <= 0 for k in args.kappas):
+        raise CLIError("--kappas must be positive")
+    say(args, f"comparison: {scenario.description}")
+    study = run_comparison(
+        scenario,
+        controllers=args.controllers,
+        disturbance=delta,
+        noise_std=args.noise or None,
+        control_rate=args.control_rate,
+        iss_kappas=args.kappas,
+        seed=args.seed,
+        out_dir=args.out,
+        progress=None if args.quiet else (lambda name: print(f"  running {name} ...", flush=True)),
+    )
+    print(format_summary(study.summary))
+    say(args, f"  files    {args.out}/ (summary.csv, figure7.png, <controller>.csv)")
+    return 0
