@@ -6,10 +6,13 @@ from __future__ import annotations
 __all__ = [
     "ConfigurationError",
     "ControllerError",
+    "DefaultLockWarning",
     "IsstrackError",
+    "IsstrackWarning",
     "ModelError",
     "RobotNotFoundError",
     "SimulationError",
+    "SimulationInterrupted",
     "SingularMassMatrixError",
     "TooManyJumpsError",
     "TrajectoryError",
@@ -63,5 +66,27 @@ class TooManyJumpsError(SimulationError):
     """The observer jumped more often than the allowed maximum."""
 
 
-class TrajectoryLimitWarning(UserWarning):
+class SimulationInterrupted(SimulationError):  # noqa: N818 (name agreed with simulate)
+    """The simulation was stopped (Ctrl-C); ``partial`` holds what was computed so far.
+
+    Attributes:
+        partial: a :class:`~isstrack_pin.result.SimulationResult` of the samples up to the
+            interruption, with ``meta["partial"] = True``, or ``None`` if nothing was kept.
+    """
+
+    def __init__(self, message: str = "simulation interrupted", partial=None) -> None:
+        super().__init__(message)
+        self.partial = partial
+
+
+class IsstrackWarning(UserWarning):
+    """Base class of every warning issued by isstrack_pin (the CLI prints them as one line)."""
+
+
+class TrajectoryLimitWarning(IsstrackWarning):
     """A reference trajectory leaves a joint's position limits."""
+
+
+class DefaultLockWarning(IsstrackWarning):
+    """``load_robot`` locked joints on its own (gripper-like or mimic joints), or kept mimic
+    joints as independent coordinates because default locks were turned off."""
