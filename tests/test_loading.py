@@ -94,7 +94,7 @@ def test_panda_locks_its_fingers_by_default(get_model):
     assert panda.nv == 7
     assert panda.joint_names == tuple(f"panda_joint{i}" for i in range(1, 8))
     assert panda.info.locked_joints == ("panda_finger_joint1", "panda_finger_joint2")
-    full = load_robot("panda", locked_joints=())
+    full = load_robot("panda", default_locks=False)
     assert full.nv == 9
     assert "panda_finger_joint1" in full.joint_names and full.info.locked_joints == ()
     # the arm's mass matrix is the full one with the fingers held at 0 (rows/columns dropped)
@@ -134,12 +134,12 @@ def test_default_gripper_locking(get_model):
     assert get_model("talos_arm").info.locked_joints == ("gripper_left_joint",)
     assert get_model("ur5").info.locked_joints == ()
     # so100 with its gripper kept (its link was named like the joint: renamed, still lockable)
-    so100_full = load_robot("so100", locked_joints=())
+    so100_full = load_robot("so100", default_locks=False)
     assert so100_full.nv == 6 and so100_full.joint_names[-1] == "gripper"
 
 
 def test_locked_joints_by_name(get_model):
-    full = load_robot("ur5", locked_joints=())
+    full = load_robot("ur5", default_locks=False)
     reduced = load_robot("ur5", locked_joints=("elbow_joint", "wrist_3_joint"))
     assert reduced.nv == 4
     keep = [0, 1, 3, 4]
@@ -422,3 +422,179 @@ def test_invalid_input_matrix(G0, fragment):
 def test_invalid_gravity(g):
     with raises(ConfigurationError, match="gravity must be finite"):
         load_robot("two_link_vertical", gravity=g)
+
+
+# ---- default locks of unknown URDFs (issue 7) ------------------------------------------------
+FINGER_LIMIT = '<limit lower="0" upper="0.04" effort="10" velocity="1"/>'
+
+
+def arm_with_tip(*tip: str) -> str:
+    """A 2-joint arm base → a → b, with ``tip`` parts hanging off b."""
+    return robot(
+        link("base", None),
+        link("a"),
+        link("b"),
+        joint("j1", "revolute", "base", "a", axis="0 1 0"),
+        joint("j2", "revolute", "a", "b", axis="0 1 0"),
+        *tip,
+    )
+
+
+def load_warned(xml, **kwargs):
+    from isstrack_pin import DefaultLockWarning
+
+    with pytest.warns(DefaultLockWarning) as record:
+        model = load_robot(xml, **kwargs)
+    return model, " ".join(str(w.message) for w in record)
+
+
+def test_unknown_urdf_locks_gripper_joints_by_name_with_a_notice():
+    xml = arm_with_tip(
+        link("claw_base", 0.2),
+        joint("left_jaw", "revolute", "b", "claw_base", axis="1 0 0"),
+    )
+    model, notice = load_warned(xml)
+    assert model.joint_names == ("j1", "j2")
+    assert model.info.locked_joints == ("left_jaw",)
+    assert model.info.default_locked_joints == ("left_jaw",)
+    assert "left_jaw" in notice and "default_locks=False" in notice
+    full = load_robot(xml, default_locks=False)
+    assert full.joint_names == ("j1", "j2", "left_jaw") and full.info.locked_joints == ()
+
+
+def test_short_prismatic_stroke_at_the_end_is_a_finger_a_long_one_is_not():
+    xml = arm_with_tip(link("pad", 0.05), joint("slide", "prismatic", "b", "pad", FINGER_LIMIT))
+    model, notice = load_warned(xml)
+    assert model.nv == 2 and "slide" in notice
+    long_stroke = '<limit lower="-1" upper="1" effort="10" velocity="1"/>'
+    xml = arm_with_tip(link("pad", 0.05), joint("slide", "prismatic", "b", "pad", long_stroke))
+    assert load_robot(xml).joint_names == ("j1", "j2", "slide")
+    # a short prismatic joint in the middle of the chain is part of the arm
+    xml = robot(
+        link("base", None),
+        link("a"),
+        link("b"),
+        joint("slide", "prismatic", "base", "a", FINGER_LIMIT),
+        joint("j2", "revolute", "a", "b", axis="0 1 0"),
+    )
+    assert load_robot(xml).joint_names == ("slide", "j2")
+
+
+def test_joints_below_a_hand_link_are_locked_with_their_subtree():
+    xml = arm_with_tip(
+        link("hand", 0.3),
+        link("k1", 0.05),
+        link("k2", 0.05),
+        joint("hand_mount", "fixed", "b", "hand", extra=""),
+        joint("knuckle", "revolute", "hand", "k1", axis="1 0 0"),
+        joint("tip", "revolute", "k1", "k2", axis="1 0 0"),
+    )
+    model, notice = load_warned(xml)
+    assert model.joint_names == ("j1", "j2")
+    assert model.info.locked_joints == ("knuckle", "tip")
+
+
+def test_a_robot_that_is_only_a_gripper_keeps_its_joints():
+    xml = robot(
+        link("palm", None),
+        link("f1", 0.05),
+        link("f2", 0.05),
+        joint("finger_1", "prismatic", "palm", "f1", FINGER_LIMIT, axis="1 0 0"),
+        joint("finger_2", "prismatic", "palm", "f2", FINGER_LIMIT, axis="-1 0 0"),
+    )
+    assert load_robot(xml).joint_names == ("finger_1", "finger_2")
+
+
+def test_mimic_joints_are_locked_with_a_notice():
+    mimic = LIMIT.replace("/>", '/><mimic joint="j2" multiplier="1" offset="0"/>', 1)
+    xml = arm_with_tip(link("c"), joint("j3", "revolute", "b", "c", mimic, axis="0 1 0"))
+    model, notice = load_warned(xml)
+    assert model.joint_names == ("j1", "j2")
+    assert "<mimic>" in notice and "j3" in notice
+    from isstrack_pin import DefaultLockWarning
+
+    with pytest.warns(DefaultLockWarning, match="j3 are kept as independent coordinates"):
+        assert load_robot(xml, default_locks=False).nv == 3
+
+
+def test_locked_joints_add_to_the_default_locks():
+    xml = arm_with_tip(link("pad", 0.05), joint("finger", "prismatic", "b", "pad", FINGER_LIMIT))
+    model, _ = load_warned(xml, locked_joints=["j1"])
+    assert model.joint_names == ("j2",)
+    assert model.info.locked_joints == ("finger", "j1")
+    assert load_robot("panda", locked_joints=["panda_joint1"]).nv == 6  # the table's defaults too
+    only_j1 = load_robot(xml, locked_joints=["j1"], default_locks=False)
+    assert only_j1.joint_names == ("j2", "finger")
+
+
+def test_pybullet_panda_gets_its_fingers_locked():
+    """A real third-party file: pybullet_data's Panda (not described to the library)."""
+    import pybullet_data  # in the `test` extra
+
+    path = Path(pybullet_data.getDataPath()) / "franka_panda" / "panda.urdf"
+    model, notice = load_warned(path)
+    assert model.joint_names == tuple(f"panda_joint{i}" for i in range(1, 8))
+    assert "panda_finger_joint1" in notice and "panda_finger_joint2" in notice
+    model, _ = load_warned(path, locked_joints=["panda_joint1"])
+    assert model.nv == 6 and "panda_finger_joint1" in model.info.locked_joints
+
+
+def test_spherical_joint_inside_the_chain_is_named_with_its_place():
+    xml = robot(
+        link("base", None),
+        link("a"),
+        link("b"),
+        joint("j1", "revolute", "base", "a"),
+        joint("ball", "spherical", "a", "b", extra=""),
+    )
+    with raises(UnsupportedJointError, match="'ball' is of type 'spherical'") as info:
+        load_robot(xml)
+    msg = str(info.value)
+    assert "'ball' is of type 'spherical'" in msg and "'a' and 'b'" in msg
+    assert "inside the chain" in msg and "root joint" not in msg and "floating" not in msg
+
+
+def test_a_directory_is_not_a_missing_file(tmp_path):
+    (tmp_path / "arm.urdf").write_text(ONE_LINK)
+    with raises(URDFError, match=r"is a directory, not a URDF file.*arm\.urdf"):
+        load_robot(tmp_path)
+
+
+def test_a_folder_named_like_a_robot_does_not_hide_the_robot(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "two_link_vertical").mkdir()  # e.g. an earlier --out folder
+    assert load_robot("two_link_vertical").nv == 2
+
+
+ASCII_STL = """solid t
+facet normal 0 0 1
+outer loop
+vertex 0 0 0
+vertex 0.1 0 0
+vertex 0 0.1 0
+endloop
+endfacet
+endsolid t
+"""
+
+
+def test_package_dirs_find_package_meshes(tmp_path):
+    from isstrack_pin.models.loading import build_visual_model
+
+    (tmp_path / "pkgs" / "mypkg" / "meshes").mkdir(parents=True)
+    (tmp_path / "pkgs" / "mypkg" / "meshes" / "tri.stl").write_text(ASCII_STL)
+    visual = (
+        '<visual><geometry><mesh filename="package://mypkg/meshes/tri.stl"/></geometry></visual>'
+    )
+    xml = ONE_LINK.replace('<link name="a">', f'<link name="a">{visual}')
+    (tmp_path / "elsewhere").mkdir()
+    (tmp_path / "elsewhere" / "arm.urdf").write_text(xml)
+    plain = load_robot(tmp_path / "elsewhere" / "arm.urdf")
+    with raises(URDFError, match="visual meshes"):
+        build_visual_model(plain)
+    found = load_robot(tmp_path / "elsewhere" / "arm.urdf", package_dirs=[tmp_path / "pkgs"])
+    assert found.info.package_dirs[0] == str((tmp_path / "pkgs").resolve())
+    assert str((tmp_path / "elsewhere").resolve()) in found.info.package_dirs
+    assert build_visual_model(found).ngeoms == 1
+    with raises(ConfigurationError, match="is not a directory"):
+        load_robot(ONE_LINK, package_dirs=[tmp_path / "nope"])

@@ -523,3 +523,37 @@ def test_bad_velocity_or_torque_raises(get_model, model_name, which, bad):
 def test_frame_position_rejects_bad_q(get_model):
     with pytest.raises(ConfigurationError, match="NaN or inf"):
         get_model("two_link_vertical").frame_position([np.nan, 0.0], "tool")
+
+
+# ---- joint kinds and units (issue 7) ---------------------------------------------------------
+SLIDER_ARM = """<?xml version="1.0"?><robot name="slider_arm">
+<link name="base"/>
+<link name="carriage"><inertial><origin xyz="0 0 0"/><mass value="2.0"/>
+<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
+<link name="arm"><inertial><origin xyz="0.5 0 0"/><mass value="1.0"/>
+<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>
+<joint name="lift" type="prismatic"><parent link="base"/><child link="carriage"/>
+<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="100" velocity="1"/></joint>
+<joint name="swing" type="revolute"><parent link="carriage"/><child link="arm"/>
+<axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="10" velocity="1"/></joint>
+</robot>"""
+
+
+def test_joint_kinds_of_a_prismatic_and_revolute_robot():
+    from isstrack_pin.models import joint_units
+
+    model = load_robot(SLIDER_ARM, gravity=9.81)
+    assert model.joint_kinds == ("prismatic", "revolute")
+    assert joint_units(model.joint_kinds) == (("m", "rad"), ("N", "N·m"))
+    # the lift coordinate is a length: ∂V/∂z = (total mass)·g in N, and M_zz = total mass in kg
+    q = np.array([0.3, 0.0])
+    assert model.potential_gradient(q)[0] == pytest.approx(3.0 * 9.81, rel=1e-12)
+    assert model.mass_matrix(q)[0, 0] == pytest.approx(3.0, rel=1e-12)
+    assert reparametrize(model, np.diag([2.0, 1.0])).joint_kinds == ("prismatic", "revolute")
+
+
+def test_joint_kinds_default_to_revolute():
+    assert PaperArm().joint_kinds == ("revolute", "revolute")
+    assert reparametrize(load_robot("two_link_vertical"), P).joint_kinds == ("revolute",) * 2
+    panda = load_robot("panda", default_locks=False)
+    assert panda.joint_kinds == ("revolute",) * 7 + ("prismatic",) * 2

@@ -1,6 +1,6 @@
 """Robot models: the interface of eq (1), Pinocchio-backed URDF robots and the paper's arm."""
 
-from .base import ModelTerms, RobotModel
+from .base import ModelTerms, RobotModel, joint_units
 from .loading import load_robot
 from .paper_arm import PaperArm
 from .pinocchio_model import LoadInfo, PinocchioModel
@@ -18,6 +18,7 @@ __all__ = [
     "PinocchioModel",
     "ReparametrizedModel",
     "RobotModel",
+    "joint_units",
     "known_robots",
     "load_robot",
     "reparametrize",

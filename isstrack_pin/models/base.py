@@ -12,6 +12,7 @@ for torques.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,7 +20,17 @@ from numpy.typing import ArrayLike
 
 from .._validation import Matrix, Vector, as_vector
 
-__all__ = ["ModelTerms", "RobotModel"]
+__all__ = ["JOINT_UNITS", "ModelTerms", "RobotModel", "joint_units"]
+
+#: Position and generalised-force units of each joint kind.
+JOINT_UNITS: dict[str, tuple[str, str]] = {"revolute": ("rad", "N·m"), "prismatic": ("m", "N")}
+
+
+def joint_units(kinds: Sequence[str]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(position units, force units), one per coordinate, for ``RobotModel.joint_kinds``:
+    rad and N·m for revolute joints, m and N for prismatic ones."""
+    units = [JOINT_UNITS.get(k, JOINT_UNITS["revolute"]) for k in kinds]
+    return tuple(u[0] for u in units), tuple(u[1] for u in units)
 
 
 @dataclass(frozen=True)
@@ -62,6 +73,12 @@ class RobotModel(ABC):
     nv: int
     #: One name per coordinate.
     joint_names: tuple[str, ...]
+
+    @property
+    def joint_kinds(self) -> tuple[str, ...]:
+        """``"revolute"`` or ``"prismatic"`` per coordinate (units: :func:`joint_units`).
+        All revolute unless the model says otherwise."""
+        return ("revolute",) * self.nv
 
     # -- configuration handling -------------------------------------------------------
     def check_configuration(self, q: ArrayLike, name: str = "q") -> Vector:

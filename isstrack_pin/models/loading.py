@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import io
 import os
-from pathlib import Path
+import warnings
 from xml.etree import ElementTree
 
 import numpy as np
@@ -20,13 +20,16 @@ from numpy.typing import ArrayLike
 from .._validation import as_matrix, as_spd_gain
 from ..exceptions import (
     ConfigurationError,
+    DefaultLockWarning,
     ModelError,
     SingularMassMatrixError,
     UnsupportedJointError,
     URDFError,
 )
+from .default_locks import DefaultLocks, find_default_locks
 from .pinocchio_model import LoadInfo, PinocchioModel
-from .robots import DEFAULT_LOCKED_JOINTS, robot_urdf_path
+from .robots import DEFAULT_LOCKED_JOINTS
+from .sources import check_package_dirs, resolve_source
 
 __all__ = ["build_visual_model", "load_robot"]
 
@@ -36,37 +39,30 @@ _CONTINUOUS_LIMIT = (
 _SUPPORTED = {"revolute", "continuous", "prismatic", "fixed"}
 
 
-def _resolve(source: str | os.PathLike) -> tuple[str, str | None, list[str], str]:
-    """(xml text, file path or None, package dirs, robot name or '')."""
-    if isinstance(source, os.PathLike) or (
-        isinstance(source, str) and "<robot" not in source and not source.lstrip().startswith("<")
-    ):
-        text = os.fspath(source)
-        path = Path(text).expanduser()
-        looks_like_path = (
-            path.suffix.lower() in {".urdf", ".xml"} or os.sep in text or path.exists()
-        )
-        if looks_like_path:
-            if not path.is_file():
-                raise URDFError(
-                    f"URDF file not found: {path}. Check the path, or pass a robot name."
-                )
-            try:
-                xml = path.read_text(encoding="utf-8")
-            except (OSError, UnicodeDecodeError) as exc:
-                raise URDFError(f"cannot read URDF file {path}: {exc}") from exc
-            return xml, str(path.resolve()), [str(path.resolve().parent)], ""
-        urdf_path, package_dirs = robot_urdf_path(text)
-        return urdf_path.read_text(encoding="utf-8"), str(urdf_path), package_dirs, text
-    if isinstance(source, str):
-        return source, None, [], ""
-    raise URDFError(
-        f"source must be a URDF path, URDF XML string or robot name, got {type(source).__name__}"
+def _unsupported(robot: yourdfpy.Robot, joint, origin: str) -> UnsupportedJointError:
+    """The error for a joint of a type outside q ∈ ℝⁿ, saying which joint it is and where."""
+    children = {j.child for j in robot.joints}
+    at_root = joint.parent not in children
+    where = (
+        f"the root joint, between links {joint.parent!r} and {joint.child!r}"
+        if at_root
+        else f"between links {joint.parent!r} and {joint.child!r}, inside the chain"
+    )
+    if at_root and joint.type in {"floating", "planar"}:
+        allowed = "only fixed-base robots with revolute, continuous or prismatic joints"
+        fix = "Remove this root joint or make it fixed: the base must be fixed."
+    else:
+        allowed = "only one-DOF revolute, continuous or prismatic joints (and fixed ones)"
+        fix = "Replace it by one-DOF revolute/prismatic joints or make it fixed."
+    return UnsupportedJointError(
+        f"joint {joint.name!r} is of type {joint.type!r} ({where}; {origin}): {allowed} are "
+        f"supported (the paper's q ∈ ℝⁿ). {fix}"
     )
 
 
-def _rewrite(xml: str, origin: str) -> tuple[str, tuple[str, ...]]:
-    """Parse with yourdfpy, reject unsupported joints, turn continuous joints into revolute ones."""
+def _rewrite(xml: str, origin: str) -> tuple[str, tuple[str, ...], DefaultLocks]:
+    """Parse with yourdfpy, reject unsupported joints, turn continuous joints into revolute
+    ones; also returns the joints to lock by default."""
     try:  # yourdfpy silently recovers from broken XML: check well-formedness strictly first
         root = ElementTree.fromstring(xml)
     except ElementTree.ParseError as exc:
@@ -89,14 +85,11 @@ def _rewrite(xml: str, origin: str) -> tuple[str, tuple[str, ...]]:
         raise URDFError(f"malformed URDF ({origin}): {exc}") from exc
     if not robot.robot.links:
         raise URDFError(f"URDF ({origin}) has no links")
+    defaults = find_default_locks(robot.robot)
     converted = []
     for joint in robot.robot.joints:
         if joint.type not in _SUPPORTED:
-            raise UnsupportedJointError(
-                f"joint {joint.name!r} is of type {joint.type!r}: only fixed-base robots with "
-                "revolute, continuous or prismatic joints are supported (the paper's q ∈ ℝⁿ). "
-                "Remove the floating/planar root joint or fix the base in the URDF."
-            )
+            raise _unsupported(robot.robot, joint, origin)
         if joint.type == "continuous":
             joint.type = "revolute"
             limit = joint.limit or yourdfpy.Limit()
@@ -108,7 +101,7 @@ def _rewrite(xml: str, origin: str) -> tuple[str, tuple[str, ...]]:
             )
             converted.append(joint.name)
     _rename_links_named_like_joints(robot.robot)
-    return robot.write_xml_string().decode("utf-8"), tuple(converted)
+    return robot.write_xml_string().decode("utf-8"), tuple(converted), defaults
 
 
 def _rename_links_named_like_joints(robot: yourdfpy.Robot) -> None:
@@ -164,6 +157,28 @@ def _check_mass_matrix(model: PinocchioModel) -> None:
             )
 
 
+def _default_locks(name: str, defaults: DefaultLocks, origin: str) -> tuple[str, ...]:
+    """The table's joints for known robots; else the gripper-like and mimic joints, with a
+    one-line notice."""
+    if name in DEFAULT_LOCKED_JOINTS:
+        return DEFAULT_LOCKED_JOINTS[name]
+    if defaults.all:
+        parts = []
+        if defaults.gripper:
+            parts.append(f"the gripper-like joint(s) {', '.join(defaults.gripper)}")
+        mimic_only = [j for j in defaults.mimic if j not in defaults.gripper]
+        if mimic_only:
+            parts.append(f"the <mimic> joint(s) {', '.join(mimic_only)}")
+        elif defaults.mimic:
+            parts[-1] += f" ({len(defaults.mimic)} of them <mimic> joints)"
+        warnings.warn(
+            f"{origin}: locked {' and '.join(parts)} at zero (default_locks=False keeps them)",
+            DefaultLockWarning,
+            stacklevel=3,
+        )
+    return defaults.all
+
+
 def load_robot(
     source: str | os.PathLike,
     *,
@@ -171,35 +186,46 @@ def load_robot(
     gravity: float | None = None,
     damping: ArrayLike | None = None,
     input_matrix: ArrayLike | None = None,
+    default_locks: bool = True,
+    package_dirs: tuple[str | os.PathLike, ...] | list[str | os.PathLike] | None = None,
 ) -> PinocchioModel:
     """Load a fixed-base robot as a :class:`PinocchioModel`.
 
     Args:
         source: a URDF file path, a URDF XML string, or a robot name (``"two_link_vertical"``
             or an example-robot-data robot such as ``"panda"``, ``"ur5"``, ``"kinova"``).
-        locked_joints: joints to lock at zero. ``None`` locks the gripper joints of known robots;
-            pass ``()`` to keep every joint.
+        locked_joints: joints to lock at zero, in addition to the default locks.
+        default_locks: lock the gripper joints of known robots; for other URDFs the
+            gripper-like and ``<mimic>`` joints (see :mod:`~isstrack_pin.models.default_locks`),
+            with a :class:`~isstrack_pin.exceptions.DefaultLockWarning` naming them. Pass
+            ``False`` (and no ``locked_joints``) to keep every joint.
         gravity: gravitational acceleration in m/s², pointing along -z (default 9.81).
         damping: D0 as a scalar, a vector of joint coefficients or an (n, n) matrix in
             N·m·s/rad; default: the URDF's ``<dynamics damping>``.
         input_matrix: G0, an invertible (n, n) matrix; default identity.
+        package_dirs: more folders searched for ``package://`` meshes (for the visual model),
+            before the default ones.
 
     Raises:
         URDFError, RobotNotFoundError, UnsupportedJointError, SingularMassMatrixError,
         ModelError, ConfigurationError: with a message saying what is wrong and what to do.
     """
-    xml, path, package_dirs, name = _resolve(source)
+    xml, path, source_dirs, name = resolve_source(source)
     origin = name or path or "<xml string>"
-    xml, converted = _rewrite(xml, origin)
+    search_dirs = [*check_package_dirs(package_dirs), *source_dirs]
+    xml, converted, defaults = _rewrite(xml, origin)
     full = _build_full(xml, origin)
-    if locked_joints is None:
-        locked = DEFAULT_LOCKED_JOINTS.get(name, ())
-    else:
-        if isinstance(locked_joints, str):
-            raise ConfigurationError(
-                "locked_joints must be a sequence of joint names, not a string"
-            )
-        locked = tuple(locked_joints)
+    if isinstance(locked_joints, str):
+        raise ConfigurationError("locked_joints must be a sequence of joint names, not a string")
+    auto = _default_locks(name, defaults, origin) if default_locks else ()
+    if not default_locks and defaults.mimic:
+        warnings.warn(
+            f"{origin}: the <mimic> joint(s) {', '.join(defaults.mimic)} are kept as independent "
+            "coordinates (default_locks=False)",
+            DefaultLockWarning,
+            stacklevel=2,
+        )
+    locked = auto + tuple(j for j in dict.fromkeys(locked_joints or ()) if j not in auto)
     ids = _lock_ids(full, locked)
     model = pin.buildReducedModel(full, ids, pin.neutral(full)) if ids else full
     if model.nv == 0:
@@ -235,9 +261,10 @@ def load_robot(
         source=origin,
         urdf_path=path,
         locked_joints=locked,
+        default_locked_joints=auto,
         converted_joints=converted,
         urdf_xml=xml,
-        package_dirs=tuple(package_dirs),
+        package_dirs=tuple(dict.fromkeys(search_dirs)),
     )
     robot = PinocchioModel(model, D0, G0, info)
     _check_mass_matrix(robot)

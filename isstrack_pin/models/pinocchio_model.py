@@ -26,6 +26,8 @@ class LoadInfo:
         converted_joints: ``continuous`` joints rewritten as unbounded revolute joints.
         urdf_xml: the (rewritten) URDF text Pinocchio parsed.
         package_dirs: directories searched for ``package://`` mesh paths.
+        default_locked_joints: the part of ``locked_joints`` locked by default (gripper,
+            mimic joints), not asked for by the caller.
     """
 
     source: str
@@ -34,6 +36,13 @@ class LoadInfo:
     converted_joints: tuple[str, ...] = ()
     urdf_xml: str = field(default="", repr=False)
     package_dirs: tuple[str, ...] = ()
+    default_locked_joints: tuple[str, ...] = ()
+
+
+def _joint_kind(shortname: str) -> str:
+    """``"prismatic"`` for Pinocchio's JointModelPX/PY/PZ/PrismaticUnaligned, else revolute."""
+    prismatic = shortname in {"JointModelPX", "JointModelPY", "JointModelPZ"}
+    return "prismatic" if prismatic or shortname.startswith("JointModelPrismatic") else "revolute"
 
 
 class PinocchioModel(RobotModel):
@@ -51,6 +60,9 @@ class PinocchioModel(RobotModel):
         self.data = model.createData()
         self.nv = int(model.nv)
         self.joint_names = tuple(model.names[i] for i in range(1, model.njoints))
+        self._joint_kinds = tuple(
+            _joint_kind(model.joints[i].shortname()) for i in range(1, model.njoints)
+        )
         self.info = info
         self._D0 = np.array(D0, dtype=np.float64)
         self._G0 = np.array(G0, dtype=np.float64)
@@ -59,6 +71,11 @@ class PinocchioModel(RobotModel):
         self._G0_inv.flags.writeable = False
         self._D0.flags.writeable = False
         self._eye = np.eye(self.nv)
+
+    @property
+    def joint_kinds(self) -> tuple[str, ...]:
+        """From the Pinocchio joint types (JointModelP*: prismatic, else revolute)."""
+        return self._joint_kinds
 
     @property
     def gravity(self) -> float:

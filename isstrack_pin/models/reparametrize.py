@@ -37,6 +37,12 @@ class ReparametrizedModel(RobotModel):
         if len(self.joint_names) != n:
             raise ConfigurationError(f"joint_names must have {n} entries")
 
+    @property
+    def joint_kinds(self) -> tuple[str, ...]:
+        """The base model's kinds, coordinate by coordinate (meaningful when P mixes only
+        joints of one kind, as the paper's P does)."""
+        return self.base.joint_kinds
+
     def to_base(self, theta: ArrayLike) -> Vector:
         """r = Pθ: the base model's coordinates of a configuration θ (any leading shape)."""
         return np.asarray(theta, dtype=np.float64) @ self.P.T
