@@ -492,6 +492,7 @@ def test_joints_below_a_hand_link_are_locked_with_their_subtree():
     model, notice = load_warned(xml)
     assert model.joint_names == ("j1", "j2")
     assert model.info.locked_joints == ("knuckle", "tip")
+    assert "knuckle, tip" in notice
 
 
 def test_a_robot_that_is_only_a_gripper_keeps_its_joints():
