@@ -76,6 +76,7 @@ def run_paper(
     sample_rate: float = 100.0,
     progress: bool = False,
     callback: Callable[[float, np.ndarray, bool], None] | None = None,
+    max_jumps: int = 10_000,
 ) -> SimulationResult:
     """Simulate section 5.2 (δ = 0) or 5.3 (constant δ) for one κ.
 
@@ -99,6 +100,7 @@ def run_paper(
         sample_rate=sample_rate,
         progress=progress,
         callback=callback,
+        max_jumps=max_jumps,
     )
     bound, rate, m_min = iss_bound_along(result, robot, ctrl.gains, float(np.linalg.norm(delta)))
     title = f"2-link arm, κ = {kappa:g}, δ = {delta.tolist()}"
@@ -172,6 +174,9 @@ def summarize(result: SimulationResult) -> dict[str, Any]:
         "locked_joints": meta.get("locked_joints"),
         "gravity": meta.get("gravity"),
         "reparametrize": meta.get("reparametrize"),
+        "package_dirs": meta.get("package_dirs"),
+        # a run stopped by Ctrl-C: the samples end where it stopped
+        "partial": bool(meta.get("partial", False)),
     }
 
 

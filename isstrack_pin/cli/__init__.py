@@ -2,7 +2,8 @@
 
 Subcommands register themselves with :func:`isstrack_pin.cli.options.command` in the
 modules imported below; shared option groups live in :mod:`isstrack_pin.cli.options`.
-Errors print one line and exit with code 2.
+Errors print one line and exit with code 2; Ctrl-C prints one line and exits with 130 (a
+simulation stopped midway leaves its partial CSV); library warnings print as one line.
 """
 
 from __future__ import annotations
@@ -11,8 +12,9 @@ import argparse
 import os
 import sys
 
-from ..exceptions import IsstrackError
+from ..exceptions import IsstrackError, SimulationInterrupted
 from . import robot_commands, simulate_commands  # noqa: F401  (register the subcommands)
+from .messages import error_line, interrupted_line, one_line_warnings
 from .options import _COMMANDS, _Parser
 
 __all__ = ["build_parser", "main"]
@@ -34,15 +36,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run ``isstrack``; returns the exit code (2 on bad arguments, files or models)."""
+    """Run ``isstrack``; returns the exit code (2 on bad arguments, files or models, 130 on
+    Ctrl-C)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args))
+        with one_line_warnings():
+            return int(args.func(args))
+    except (KeyboardInterrupt, SimulationInterrupted) as exc:
+        print(interrupted_line(args.command, exc), file=sys.stderr)
+        return 130
     except BrokenPipeError:  # `isstrack inspect ... | head`: the reader left, not an error
         sys.stdout = open(os.devnull, "w")  # silence the interpreter's flush at exit
         return 0
     except (IsstrackError, OSError, ValueError) as exc:
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"isstrack {args.command}: error: {msg}", file=sys.stderr)
+        print(error_line(args.command, exc), file=sys.stderr)
         return 2

@@ -9,12 +9,14 @@ from __future__ import annotations
 import argparse
 import contextlib
 import time
+import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import IsstrackError
+from ..exceptions import IsstrackError, IsstrackWarning
+from .checks import NUMBER_LIST, CLIError, in_range, non_negative_int
 
 __all__ = [
     "CLIError",
@@ -41,12 +43,13 @@ _COMMANDS: dict[
 ] = {}
 
 
-class CLIError(IsstrackError):
-    """A bad command-line value."""
-
-
 class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line error (no usage dump) and exit code 2."""
+    """argparse with a one-line error (no usage dump) and exit code 2; negative numbers and
+    lists of them (``--kappas -1,2``, ``--disturbance -1,1``) are values, not options."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NUMBER_LIST
 
     def error(self, message: str):  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
@@ -84,10 +87,13 @@ def positive(text: str) -> float:
     return val
 
 
-def add_gains(p: argparse.ArgumentParser, kappa: float = 1.0) -> None:
+def add_gains(p: argparse.ArgumentParser, kappa: float = 1.0, kappa_note: str = "") -> None:
     g = p.add_argument_group("controller gains (eqs 19, 32; all must be positive)")
     g.add_argument(
-        "--kappa", type=positive, default=kappa, help="observer gain κ (default %(default)s)"
+        "--kappa",
+        type=positive,
+        default=kappa,
+        help=f"observer gain κ (default %(default)s{kappa_note})",
     )
     g.add_argument("--alpha", type=positive, default=0.1, help="KPES gain α (default %(default)s)")
     g.add_argument("--kp", type=positive, default=6.0, help="K_p = kp·I (default %(default)s)")
@@ -101,15 +107,21 @@ def add_solver(p: argparse.ArgumentParser, t_end: float) -> None:
     )
     g.add_argument(
         "--rtol",
-        type=positive,
+        type=in_range(1e-13, 0.1),
         default=1e-6,
-        help="solver relative tolerance (default %(default)s)",
+        help="solver relative tolerance, in (1e-13, 0.1] (default %(default)s)",
     )
     g.add_argument(
         "--atol",
-        type=positive,
+        type=in_range(0.0, 1.0),
         default=1e-9,
-        help="solver absolute tolerance (default %(default)s)",
+        help="solver absolute tolerance, in (0, 1] (default %(default)s)",
+    )
+    g.add_argument(
+        "--max-jumps",
+        type=non_negative_int,
+        default=10_000,
+        help="stop with an error after this many observer jumps (default %(default)s)",
     )
     g.add_argument(
         "--method",
@@ -140,6 +152,7 @@ def solver_options(args: argparse.Namespace) -> dict:
         "method": args.method,
         "sample_rate": args.sample_rate,
         "progress": not getattr(args, "quiet", False),
+        "max_jumps": args.max_jumps,
     }
 
 
@@ -165,7 +178,7 @@ def add_outputs(p: argparse.ArgumentParser, default_out: str) -> None:
     )
     g.add_argument(
         "--live-seconds",
-        type=float,
+        type=positive,
         default=None,
         help="with --live: keep the viewer this long after the run (default: until Ctrl-C)",
     )
@@ -205,7 +218,8 @@ def replay_and_serve(args: argparse.Namespace, stream, result) -> None:
     if stream is None:
         return
     stream.viewer.show(result)
-    say(args, f"replaying in {stream.viewer.url} (Ctrl-C to stop)")
+    until = "(Ctrl-C to stop)" if args.live_seconds is None else f"for {args.live_seconds:g} s"
+    say(args, f"replaying in {stream.viewer.url} {until}")
     serve(stream.viewer, args.live_seconds)
 
 
@@ -216,7 +230,21 @@ def add_robot(p: argparse.ArgumentParser) -> None:
         action="append",
         default=None,
         metavar="NAME",
-        help="lock a joint at zero (repeatable); default: the gripper of known robots",
+        help="lock a joint at zero (repeatable), in addition to the default locks",
+    )
+    p.add_argument(
+        "--no-default-locks",
+        action="store_true",
+        help="keep every joint: by default the gripper of known robots, and gripper-like "
+        "(finger, gripper, hand, jaw, short prismatic end) and <mimic> joints of other URDFs "
+        "are locked at zero",
+    )
+    p.add_argument(
+        "--package-dir",
+        action="append",
+        default=None,
+        metavar="DIR",
+        help="a folder searched for package:// meshes (repeatable)",
     )
     p.add_argument("--gravity", type=float, default=None, help="gravity in m/s² (default 9.81)")
 
@@ -224,14 +252,25 @@ def add_robot(p: argparse.ArgumentParser) -> None:
 def load_model(args: argparse.Namespace):
     from ..models import load_robot
 
-    return load_robot(args.robot, locked_joints=args.locked_joint, gravity=args.gravity)
+    return load_robot(
+        args.robot,
+        locked_joints=args.locked_joint,
+        gravity=args.gravity,
+        default_locks=not args.no_default_locks,
+        package_dirs=args.package_dir,
+    )
 
 
 def report(args: argparse.Namespace, result) -> None:
+    from ..models import joint_units
+
+    units = set(joint_units(result.meta.get("joint_kinds", ()))[0]) or {"rad"}
+    unit = units.pop() if len(units) == 1 else "(rad and m mixed)"
+    jumps = f"{result.n_jumps} jump" + ("" if result.n_jumps == 1 else "s")
     say(
         args,
-        f"final ‖q_e‖ = {result.qe_norm[-1]:.3g} rad, W: {result.W[0]:.4g} → {result.W[-1]:.3g}, "
-        f"{result.n_jumps} jumps",
+        f"final ‖q_e‖ = {result.qe_norm[-1]:.3g} {unit}, "
+        f"W: {result.W[0]:.4g} → {result.W[-1]:.3g}, {jumps}",
     )
 
 
@@ -251,8 +290,11 @@ def vector(values: list[float] | None, n: int, name: str) -> np.ndarray:
 
 
 def write_all(args: argparse.Namespace, result, model) -> dict[str, Path]:
+    """CSV, JSON, PNG and HTML of ``result``; ``model`` is the one displayed. An animation
+    that cannot be made is a warning: the run's data are written already."""
     from ..paper import write_outputs
 
+    result.meta.setdefault("joint_kinds", list(model.joint_kinds))
     files = write_outputs(result, args.out)
     if not args.no_plots:
         from ..plots import plot_tracking, save_figure
@@ -261,7 +303,10 @@ def write_all(args: argparse.Namespace, result, model) -> dict[str, Path]:
     if not args.no_html:
         from ..visualization import export_html
 
-        files["html"] = export_html(result, model, args.out / "animation.html", fps=args.fps)
+        try:
+            files["html"] = export_html(result, model, args.out / "animation.html", fps=args.fps)
+        except IsstrackError as exc:
+            warnings.warn(f"animation.html not written: {exc}", IsstrackWarning, stacklevel=2)
     for kind, path in files.items():
         say(args, f"  {kind:8s} {path}")
     return files

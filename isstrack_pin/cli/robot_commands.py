@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..models import joint_units
 from .options import CLIError, add_robot, command, load_model, positive, serve
 
 
@@ -46,12 +47,16 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         ]
     )
     joints = []
+    units, force_units = joint_units(model.joint_kinds)
     for i, name in enumerate(model.joint_names):
         jid = pm.getJointId(name)
         joints.append(
             {
                 "name": name,
                 "type": pm.joints[jid].shortname().replace("JointModel", ""),
+                "kind": model.joint_kinds[i],
+                "unit": units[i],
+                "force_unit": force_units[i],
                 "lower": float(lo[i])
                 if np.isfinite(lo[i])
                 else None,  # None: unbounded (strict JSON)
@@ -68,6 +73,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         "total_mass": float(sum(pm.inertias[i].mass for i in range(pm.njoints))),
         "gravity": model.gravity,
         "locked_joints": list(model.info.locked_joints),
+        "default_locked_joints": list(model.info.default_locked_joints),
         "continuous_joints_converted": list(model.info.converted_joints),
         "mass_matrix_eigenvalues": {
             "samples": args.samples,
@@ -83,16 +89,22 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         f"{info['source']}{urdf}\n  {model.nv} DOF, total mass {info['total_mass']:.3f} kg, "
         f"gravity {model.gravity:g} m/s²"
     )
+    by_default = info["default_locked_joints"]
     print(
-        f"  locked: {', '.join(info['locked_joints']) or 'none'}; "
+        f"  locked: {', '.join(info['locked_joints']) or 'none'}"
+        + (f" (by default: {', '.join(by_default)})" if by_default else "")
+        + "; "
         f"continuous → revolute: {', '.join(info['continuous_joints_converted']) or 'none'}"
     )
-    print(f"  {'joint':28s} {'type':18s} {'lower':>9s} {'upper':>9s} {'damping':>8s} {'mass':>8s}")
+    print(
+        f"  {'joint':28s} {'type':18s} {'unit':4s} {'lower':>9s} {'upper':>9s} "
+        f"{'damping':>8s} {'mass':>8s}"
+    )
     for j in joints:
         lower = "-inf" if j["lower"] is None else f"{j['lower']:.3f}"
         upper = "inf" if j["upper"] is None else f"{j['upper']:.3f}"
         print(
-            f"  {j['name']:28s} {j['type']:18s} {lower:>9s} {upper:>9s} "
+            f"  {j['name']:28s} {j['type']:18s} {j['unit']:4s} {lower:>9s} {upper:>9s} "
             f"{j['damping']:8.3g} {j['child_mass']:8.3f}"
         )
     e = info["mass_matrix_eigenvalues"]
@@ -110,9 +122,16 @@ def _setup_view(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--seconds",
-        type=float,
+        type=positive,
         default=None,
-        help="keep the server for this long, then exit (default: until Ctrl-C)",
+        help="keep the server for this many seconds (> 0), then exit (default: until Ctrl-C)",
+    )
+    p.add_argument(
+        "--package-dir",
+        action="append",
+        default=None,
+        metavar="DIR",
+        help="a folder searched for package:// meshes (repeatable; added to the run's own)",
     )
     p.add_argument(
         "--fps",
@@ -120,6 +139,11 @@ def _setup_view(p: argparse.ArgumentParser) -> None:
         default=30.0,
         help="animation frames per second (default %(default)s)",
     )
+
+
+def _existing(folders) -> list[str]:
+    """The saved --package-dir folders that still exist."""
+    return [f for f in folders or () if Path(f).is_dir()]
 
 
 @command("view", "replay a saved result live in the browser (meshcat on 127.0.0.1)", _setup_view)
@@ -141,14 +165,19 @@ def cmd_view(args: argparse.Namespace) -> int:
     source = summary.get("robot_source")
     if not source:
         raise CLIError(f"{summary_path} does not name its robot (robot_source)")
-    model: RobotModel = load_robot(
-        source, locked_joints=summary.get("locked_joints"), gravity=summary.get("gravity")
+    model: RobotModel = load_robot(  # exactly the run's locks: they include its defaults
+        source,
+        locked_joints=summary.get("locked_joints"),
+        gravity=summary.get("gravity"),
+        default_locks=False,
+        package_dirs=[*(args.package_dir or ()), *_existing(summary.get("package_dirs"))],
     )
     if summary.get("reparametrize"):
         model = reparametrize(model, summary["reparametrize"])
     result = SimulationResult.from_csv(csv_path, meta=summary)
     with LiveViewer(model, fps=args.fps, verbose=False) as viewer:
         viewer.show(result)
-        print(f"meshcat: {viewer.url}  (Ctrl-C to stop)", flush=True)
+        until = "  (Ctrl-C to stop)" if args.seconds is None else f"  (for {args.seconds:g} s)"
+        print(f"meshcat: {viewer.url}{until}", flush=True)
         serve(viewer, args.seconds)
     return 0

@@ -7,6 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..exceptions import SimulationInterrupted
+from .checks import check_out_dir, positive_floats, preflight_html
+from .messages import save_partial
 from .options import (
     CLIError,
     add_gains,
@@ -26,16 +29,27 @@ from .options import (
     write_all,
 )
 
+#: Why ``paper`` and ``run`` have different default κ (shown in their --help).
+_PAPER_KAPPA_NOTE = (
+    ": the paper's section 5.2 uses κ = 1; `isstrack run` defaults to 5 for faster observer "
+    "convergence on real arms"
+)
+_RUN_KAPPA_NOTE = (
+    ": faster observer convergence on real arms than the κ = 1 of the paper's section 5.2, "
+    "which `isstrack paper` uses"
+)
+
 
 # -- paper -------------------------------------------------------------------------------
 def _setup_paper(p: argparse.ArgumentParser) -> None:
-    add_gains(p)
+    add_gains(p, kappa=1.0, kappa_note=_PAPER_KAPPA_NOTE)
     add_solver(p, t_end=20.0)
     p.add_argument(
         "--model",
         choices=("urdf", "closed_form"),
         default="urdf",
-        help="URDF arm through Pinocchio, or the closed form (51)-(53)",
+        help="URDF arm through Pinocchio, or the closed form (51)-(53) (the animation shows "
+        "the URDF arm: the same system)",
     )
     add_outputs(p, "isstrack-paper")
 
@@ -49,29 +63,43 @@ def cmd_paper(args: argparse.Namespace) -> int:
     from ..trajectories import PaperTrajectory
 
     model = paper_model(args.model)
+    display = model if args.model == "urdf" else paper_model("urdf")  # same system, θ coords
     delta = vector(args.disturbance, 2, "disturbance")
+    check_out_dir(args.out)
+    preflight_html(args, display)
     say(
         args,
         f"simulating the 2-link arm: κ = {args.kappa:g}, δ = {delta.tolist()}, "
         f"t ∈ [0, {args.t_end:g}] s",
     )
     gains = {"alpha": args.alpha, "K_p": args.kp, "K_d": args.kd}
-    with live_stream(args, model, PaperTrajectory()) as stream:
-        result = run_paper(
-            args.kappa,
-            delta,
-            t_end=args.t_end,
-            model=model,
-            gains=gains,
-            callback=stream,
-            **solver_options(args),
-        )
+    meta = {
+        "robot_source": "two_link_vertical",
+        "reparametrize": [list(r) for r in PAPER_P],
+        "gravity": 9.8,
+        "gains": dict(gains, kappa=args.kappa),
+        "disturbance": delta.tolist(),
+    }
+    with live_stream(args, display, PaperTrajectory()) as stream:
+        try:
+            result = run_paper(
+                args.kappa,
+                delta,
+                t_end=args.t_end,
+                model=model,
+                gains=gains,
+                callback=stream,
+                **solver_options(args),
+            )
+        except SimulationInterrupted as exc:
+            save_partial(args, exc, meta, model)
+            raise
         result.meta.update(
-            robot_source="two_link_vertical",
-            reparametrize=[list(r) for r in PAPER_P],
-            gravity=9.8,
+            robot_source=meta["robot_source"],
+            reparametrize=meta["reparametrize"],
+            gravity=meta["gravity"],
         )
-        write_all(args, result, model)
+        write_all(args, result, display)
         report(args, result)
         replay_and_serve(args, stream, result)
     return 0
@@ -95,7 +123,10 @@ def _setup_run(p: argparse.ArgumentParser) -> None:
         help="centre / start configuration (default: middle of the joint limits)",
     )
     t.add_argument(
-        "--amplitude", type=float, default=0.3, help="sine amplitude in rad (default %(default)s)"
+        "--amplitude",
+        type=float,
+        default=0.3,
+        help="sine amplitude in rad, m for prismatic joints (default %(default)s)",
     )
     t.add_argument(
         "--frequency",
@@ -107,15 +138,15 @@ def _setup_run(p: argparse.ArgumentParser) -> None:
         "--goal-offset",
         type=float,
         default=0.5,
-        help="quintic: goal = centre + offset in rad (default %(default)s)",
+        help="quintic: goal = centre + offset in rad or m (default %(default)s)",
     )
     t.add_argument(
         "--q0-offset",
         type=float,
         default=0.1,
-        help="initial q = q_d(0) + offset (off the trajectory; default %(default)s rad)",
+        help="initial q = q_d(0) + offset (off the trajectory; default %(default)s rad or m)",
     )
-    add_gains(p, kappa=5.0)
+    add_gains(p, kappa=5.0, kappa_note=_RUN_KAPPA_NOTE)
     add_solver(p, t_end=10.0)
     p.add_argument(
         "--noise", type=float, default=0.0, help="measurement-noise std on q in rad (default 0)"
@@ -156,36 +187,51 @@ def cmd_run(args: argparse.Namespace) -> int:
         else None
     )
     q0 = traj.evaluate(0.0)[0] + args.q0_offset
+    disturbance = vector(args.disturbance, n, "disturbance")
+    check_out_dir(args.out)
+    preflight_html(args, model)
     say(
         args,
-        f"simulating {model.info.source} ({n} DOF): {args.trajectory} reference, "
-        f"κ = {args.kappa:g}, t ∈ [0, {args.t_end:g}] s",
+        f"simulating {model.info.source} ({n} DOF{_kinds_note(model)}): {args.trajectory} "
+        f"reference, κ = {args.kappa:g}, t ∈ [0, {args.t_end:g}] s",
     )
+    meta = {
+        "title": f"{Path(args.robot).stem if args.robot.endswith('.urdf') else args.robot}: "
+        f"κ = {args.kappa:g}",
+        "robot": model.info.source,
+        "robot_source": model.info.source,  # a name, or the absolute URDF path
+        "locked_joints": list(model.info.locked_joints),
+        "package_dirs": [str(Path(d).resolve()) for d in args.package_dir or ()],
+        "gravity": model.gravity,
+        "gains": {"alpha": args.alpha, "K_p": args.kp, "K_d": args.kd, "kappa": args.kappa},
+        "disturbance": disturbance.tolist(),
+        "joint_kinds": list(model.joint_kinds),
+    }
     with live_stream(args, model, traj) as stream:
-        result = simulate(
-            ctrl,
-            q0=q0,
-            p0=np.zeros(n),
-            t_span=(0.0, args.t_end),
-            disturbance=vector(args.disturbance, n, "disturbance"),
-            noise=noise,
-            callback=stream,
-            **solver_options(args),
-        )
-        result.meta.update(
-            title=f"{Path(args.robot).stem if args.robot.endswith('.urdf') else args.robot}: "
-            f"κ = {args.kappa:g}",
-            robot=model.info.source,
-            robot_source=model.info.source,  # a name, or the absolute URDF path
-            locked_joints=list(model.info.locked_joints),
-            gravity=model.gravity,
-            gains={"alpha": args.alpha, "K_p": args.kp, "K_d": args.kd, "kappa": args.kappa},
-            disturbance=vector(args.disturbance, n, "disturbance").tolist(),
-        )
+        try:
+            result = simulate(
+                ctrl,
+                q0=q0,
+                p0=np.zeros(n),
+                t_span=(0.0, args.t_end),
+                disturbance=disturbance,
+                noise=noise,
+                callback=stream,
+                **solver_options(args),
+            )
+        except SimulationInterrupted as exc:
+            save_partial(args, exc, meta, model)
+            raise
+        result.meta.update(meta)
         write_all(args, result, model)
         report(args, result)
         replay_and_serve(args, stream, result)
     return 0
+
+
+def _kinds_note(model) -> str:
+    n_prismatic = list(model.joint_kinds).count("prismatic")
+    return f", {n_prismatic} prismatic: m and N" if n_prismatic else ""
 
 
 # -- figure ------------------------------------------------------------------------------
@@ -198,9 +244,9 @@ def _setup_figure(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--kappas",
-        type=floats,
+        type=positive_floats,
         default=[1.0, 5.0, 10.0],
-        help="κ values for figures 5 and 6 (default 1,5,10)",
+        help="positive κ values for figures 5 and 6 (default 1,5,10)",
     )
     p.add_argument(
         "--t-end", type=positive, default=20.0, help="final time in s (default %(default)s)"
@@ -219,6 +265,7 @@ def cmd_figure(args: argparse.Namespace) -> int:
     from ..paper import FIGURE1_POINT, figure1_data, figure1_rate, run_paper
     from ..plots import plot_dissipation_map, plot_kappa_study, save_figure
 
+    check_out_dir(args.out)
     args.out.mkdir(parents=True, exist_ok=True)
     if args.number == 1:
         alphas, kps, rate = figure1_data()

@@ -218,14 +218,15 @@ def load_robot(
     if isinstance(locked_joints, str):
         raise ConfigurationError("locked_joints must be a sequence of joint names, not a string")
     auto = _default_locks(name, defaults, origin) if default_locks else ()
-    if not default_locks and defaults.mimic:
+    locked = auto + tuple(j for j in dict.fromkeys(locked_joints or ()) if j not in auto)
+    free_mimic = [j for j in defaults.mimic if j not in locked]
+    if free_mimic:
         warnings.warn(
-            f"{origin}: the <mimic> joint(s) {', '.join(defaults.mimic)} are kept as independent "
+            f"{origin}: the <mimic> joint(s) {', '.join(free_mimic)} are kept as independent "
             "coordinates (default_locks=False)",
             DefaultLockWarning,
             stacklevel=2,
         )
-    locked = auto + tuple(j for j in dict.fromkeys(locked_joints or ()) if j not in auto)
     ids = _lock_ids(full, locked)
     model = pin.buildReducedModel(full, ids, pin.neutral(full)) if ids else full
     if model.nv == 0:

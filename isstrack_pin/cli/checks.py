@@ -1,0 +1,133 @@
+"""Checks the command line makes before simulating, so that nothing fails after the work:
+argument ranges, the output folder, the meshes of the HTML animation."""
+
+from __future__ import annotations
+
+import argparse
+import re
+import tempfile
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import IsstrackError, IsstrackWarning, URDFError
+
+__all__ = [
+    "NUMBER_LIST",
+    "CLIError",
+    "check_out_dir",
+    "in_range",
+    "non_negative_int",
+    "positive_floats",
+    "preflight_html",
+]
+
+#: A number or comma-separated numbers, possibly negative (``-1``, ``-1,2``, ``-1e-3``): argparse
+#: must take such a token as an option's value, not as an unknown option.
+NUMBER_LIST = re.compile(
+    r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?(,\s*-?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?)*,?$"
+)
+
+
+class CLIError(IsstrackError):
+    """A bad command-line value."""
+
+
+def in_range(low: float, high: float) -> Callable[[str], float]:
+    """argparse type: a number in (low, high]."""
+
+    def parse(text: str) -> float:
+        try:
+            val = float(text)
+        except ValueError:
+            val = np.nan
+        if not (np.isfinite(val) and low < val <= high):
+            raise argparse.ArgumentTypeError(
+                f"expected a number in ({low:g}, {high:g}], got {text!r}"
+            )
+        return val
+
+    return parse
+
+
+def non_negative_int(text: str) -> int:
+    """argparse type: an integer ≥ 0."""
+    try:
+        val = int(text)
+    except ValueError:
+        val = -1
+    if val < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number ≥ 0, got {text!r}")
+    return val
+
+
+def positive_floats(text: str) -> list[float]:
+    """argparse type: comma-separated positive numbers (e.g. κ values)."""
+    from .options import floats
+
+    vals = floats(text)
+    bad = [v for v in vals if v <= 0]
+    if bad:
+        raise argparse.ArgumentTypeError(f"values must be positive, got {bad[0]:g} in {text!r}")
+    return vals
+
+
+def check_out_dir(path: Path, option: str = "--out") -> None:
+    """Fail now, with one line, if ``path`` cannot become a writable output folder.
+
+    The folder (and missing parents) is created to try a write, then removed again, so a run
+    that fails later leaves nothing behind.
+    """
+    if path.exists() and not path.is_dir():
+        raise CLIError(f"{option} {path} is an existing file, not a folder; pass a folder")
+    created = []
+    probe = path
+    while not probe.exists():
+        created.append(probe)
+        probe = probe.parent
+    if not probe.is_dir():
+        raise CLIError(f"{option} {path}: {probe} is a file, not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        raise CLIError(
+            f"{option} {path} is not a writable folder ({exc.strerror or exc}); pass another"
+        ) from exc
+    finally:
+        for folder in created:  # deepest first
+            try:
+                folder.rmdir()
+            except OSError:
+                break
+
+
+def preflight_html(args: argparse.Namespace, display_model) -> None:
+    """Before simulating: warn (one line) if the HTML animation cannot find the robot's meshes.
+
+    The run goes on; the animation falls back to simpler geometry, ``--package-dir`` helps
+    find ``package://`` meshes and ``--no-html`` skips the animation.
+    """
+    if getattr(args, "no_html", True) or display_model is None:
+        return
+    from ..models import PinocchioModel, ReparametrizedModel
+    from ..models.loading import build_visual_model
+
+    base = display_model
+    while isinstance(base, ReparametrizedModel):
+        base = base.base
+    if not isinstance(base, PinocchioModel):
+        return
+    try:
+        build_visual_model(base)
+    except URDFError as exc:
+        warnings.warn(
+            f"{str(exc).splitlines()[0]}; the animation will show the collision geometry or the "
+            "link frames instead. --package-dir DIR adds a folder for package:// meshes, "
+            "--no-html skips the animation",
+            IsstrackWarning,
+            stacklevel=2,
+        )
