@@ -482,3 +482,493 @@ def test_saved_run_reloads_with_its_joint_names(tmp_path):
     summary = json.loads((tmp_path / "summary.json").read_text())
     back = SimulationResult.from_csv(tmp_path / "trajectory.csv", meta=summary)
     assert back.joint_names[0] == "shoulder_pan_joint" and len(back.joint_names) == 6
+
+
+# ---- issue 7: Ctrl-C ---------------------------------------------------------------------------
+def fake_interrupted_simulate(t_stop: float = 0.2):
+    """A ``simulate`` that runs the real one up to ``t_stop`` and then raises
+    SimulationInterrupted with that run as ``partial`` (what simulate does on Ctrl-C)."""
+    from isstrack_pin import SimulationInterrupted
+    from isstrack_pin import simulation as sim
+
+    real = sim.simulate
+
+    def fake(controller, **kwargs):
+        kwargs["t_span"] = (kwargs.get("t_span", (0.0, 1.0))[0], t_stop)
+        kwargs["progress"] = False
+        partial = real(controller, **kwargs)
+        partial.meta["partial"] = True
+        raise SimulationInterrupted("interrupted", partial=partial)
+
+    return fake
+
+
+def test_ctrl_c_in_run_saves_the_partial_run_and_exits_130(tmp_path, capsys, monkeypatch):
+    from isstrack_pin import simulation as sim
+
+    monkeypatch.setattr(sim, "simulate", fake_interrupted_simulate(0.2))
+    out = tmp_path / "run"
+    argv = ["run", "two_link_vertical", "--t-end", "5", "--no-html", "--no-plots", "-q"]
+    assert main([*argv, "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert err.strip().splitlines() == [
+        f"isstrack run: interrupted; the partial run is in {out} (summary.json: partial = true)"
+    ]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["partial"] is True and summary["robot_source"] == "two_link_vertical"
+    header, body = read_csv(out / "trajectory.csv")
+    assert body[-1, header.index("t")] == pytest.approx(0.2)
+
+
+def test_ctrl_c_in_paper_saves_the_partial_run(tmp_path, capsys, monkeypatch):
+    import isstrack_pin.paper as paper
+
+    monkeypatch.setattr(paper, "simulate", fake_interrupted_simulate(0.1))
+    argv = ["paper", "--no-html", "--no-plots", "-q", "--out", str(tmp_path)]
+    assert main(argv) == 130
+    assert "isstrack paper: interrupted" in assert_single_line(capsys.readouterr().err)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["partial"] is True and summary["reparametrize"] == [[1.0, 0.0], [-1.0, 1.0]]
+
+
+def assert_single_line(err: str) -> str:
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+@pytest.mark.parametrize("where", ["simulate", "run_paper"])
+def test_bare_keyboard_interrupt_is_one_line_and_130(where, tmp_path, capsys, monkeypatch):
+    """Ctrl-C outside simulate's own handling (or before it gives a partial run)."""
+    import isstrack_pin.paper as paper
+    from isstrack_pin import SimulationInterrupted
+
+    def interrupt(*args, **kwargs):
+        if where == "simulate":
+            raise SimulationInterrupted("interrupted", partial=None)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(paper, where, interrupt)
+    argv = ["figure", "5", "--t-end", "0.1", "--out", str(tmp_path), "-q"]
+    assert main(argv) == 130
+    assert assert_single_line(capsys.readouterr().err) == "isstrack figure: interrupted"
+    assert not (tmp_path / "figure5.png").exists()
+
+
+def test_sigint_stops_a_real_run_with_130_and_no_traceback(console_script, tmp_path):
+    import os
+    import signal
+    import time
+
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    argv = [console_script, "run", "two_link_vertical", "--t-end", "10000", "--no-html"]
+    proc = subprocess.Popen(
+        [*argv, "--no-plots", "--out", str(tmp_path / "out")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    try:
+        line = proc.stdout.readline()  # "simulating ...": the simulation has started
+        assert line.startswith("simulating"), line
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err
+    assert err.strip().splitlines()[-1].startswith("isstrack run: interrupted")
+
+
+# ---- issue 7: warnings as one line ---------------------------------------------------------
+def test_trajectory_limit_warning_is_one_clean_line(tmp_path, capsys):
+    argv = ["run", "two_link_vertical", "--center", "3.1,3.1", "--t-end", "0.3", "-q"]
+    assert main([*argv, "--no-html", "--no-plots", "--out", str(tmp_path)]) == 0
+    err = capsys.readouterr().err
+    assert err.strip().splitlines() == [
+        "isstrack: warning: the reference leaves the position limits of joint 'joint1' "
+        "at t = 0.089 s"
+    ]
+
+
+# ---- issue 7: checks before the work ------------------------------------------------------------
+@pytest.fixture
+def no_simulation(monkeypatch):
+    """Fail the test if a simulation starts."""
+    import isstrack_pin.paper as paper
+    from isstrack_pin import simulation as sim
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("simulated although the arguments were bad")
+
+    monkeypatch.setattr(sim, "simulate", forbidden)
+    monkeypatch.setattr(paper, "simulate", forbidden)
+    monkeypatch.setattr(paper, "run_paper", forbidden)
+
+
+@pytest.mark.parametrize("command", [["run", "two_link_vertical"], ["paper"], ["figure", "5"]])
+@pytest.mark.parametrize("where", ["existing_file", "/proc/x", "file_parent"])
+def test_bad_out_fails_before_simulating(command, where, tmp_path, capsys, no_simulation):
+    (tmp_path / "existing_file").write_text("x")
+    out = {
+        "existing_file": tmp_path / "existing_file",
+        "/proc/x": Path("/proc/x"),
+        "file_parent": tmp_path / "existing_file" / "sub",
+    }[where]
+    assert main([*command, "-q", "--out", str(out)]) == 2
+    line = assert_one_line_error(capsys.readouterr().err, command[0])
+    assert "--out" in line and str(out) in line
+
+
+def test_out_check_leaves_nothing_behind(tmp_path, monkeypatch):
+    from isstrack_pin import SimulationError
+    from isstrack_pin import simulation as sim
+
+    def fail(*args, **kwargs):
+        raise SimulationError("solver failed")
+
+    monkeypatch.setattr(sim, "simulate", fail)
+    out = tmp_path / "a" / "b"
+    assert main(["run", "two_link_vertical", "-q", "--no-html", "--out", str(out)]) == 2
+    assert not (tmp_path / "a").exists()
+
+
+MISSING_MESH_URDF = """<?xml version="1.0"?><robot name="meshy">
+<link name="base"/>
+<link name="a"><visual><geometry><mesh filename="package://meshy_pkg/meshes/tri.stl"/></geometry>
+</visual><inertial><origin xyz="0.5 0 0"/><mass value="1"/>
+<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>
+<joint name="j1" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 1 0"/>
+<limit lower="-3" upper="3" effort="10" velocity="10"/></joint>
+</robot>"""
+
+TRIANGLE_STL = "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 0.1 0 0\n" + (
+    "vertex 0 0.1 0\nendloop\nendfacet\nendsolid t\n"
+)
+
+
+def test_missing_meshes_are_reported_before_simulating(tmp_path, capsys, monkeypatch):
+    from isstrack_pin import IsstrackError
+    from isstrack_pin import simulation as sim
+
+    urdf = tmp_path / "meshy.urdf"
+    urdf.write_text(MISSING_MESH_URDF)
+    seen = []
+
+    def stop(*args, **kwargs):
+        seen.append(capsys.readouterr().err)  # what was printed before simulating
+        raise IsstrackError("stop here")
+
+    monkeypatch.setattr(sim, "simulate", stop)
+    assert main(["run", str(urdf), "-q", "--no-plots", "--out", str(tmp_path / "o")]) == 2
+    (before,) = seen
+    (line,) = before.strip().splitlines()
+    assert line.startswith("isstrack: warning: cannot load the visual meshes of")
+    assert "--package-dir DIR" in line and "--no-html" in line and "package_dirs" not in line
+    # --package-dir finds them: no warning; --no-html: no check at all
+    pkg = tmp_path / "pkgs" / "meshy_pkg" / "meshes"
+    pkg.mkdir(parents=True)
+    (pkg / "tri.stl").write_text(TRIANGLE_STL)
+    capsys.readouterr()
+    seen.clear()
+    argv = ["run", str(urdf), "-q", "--package-dir", str(tmp_path / "pkgs")]
+    assert main([*argv, "--out", str(tmp_path / "o")]) == 2
+    assert seen == [""]
+    capsys.readouterr()
+    seen.clear()
+    assert main(["run", str(urdf), "-q", "--no-html", "--out", str(tmp_path / "o")]) == 2
+    assert seen == [""]
+
+
+def test_package_dir_must_be_a_folder(tmp_path, capsys):
+    argv = ["inspect", "two_link_vertical", "--package-dir", str(tmp_path / "nope")]
+    assert main(argv) == 2
+    assert "is not a directory" in assert_one_line_error(capsys.readouterr().err, "inspect")
+
+
+def test_run_with_missing_meshes_still_succeeds(tmp_path, capsys):
+    """The data are written whatever happens to the animation; no traceback, exit 0."""
+    urdf = tmp_path / "meshy.urdf"
+    urdf.write_text(MISSING_MESH_URDF)
+    out = tmp_path / "o"
+    assert main(["run", str(urdf), "--t-end", "0.2", "-q", "--no-plots", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert all(ln.startswith("isstrack: warning: ") for ln in err.strip().splitlines()), err
+    assert (out / "trajectory.csv").is_file() and (out / "summary.json").is_file()
+
+
+def test_paper_closed_form_writes_its_animation(tmp_path, capsys):
+    """`--model closed_form` displays the equivalent URDF arm instead of failing at the HTML."""
+    argv = ["paper", "--model", "closed_form", "--t-end", "0.2", "--no-plots", "-q"]
+    assert main([*argv, "--out", str(tmp_path)]) == 0
+    assert capsys.readouterr().err == ""
+    html = (tmp_path / "animation.html").read_text()
+    assert "<html" in html.lower() and len(html) > 10_000
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert "PaperArm" in summary["robot"]
+
+
+# ---- issue 7: third-party URDFs ---------------------------------------------------------------
+def small_urdf(tmp_path: Path, tip: str, name: str = "arm.urdf") -> Path:
+    """A 2-link arm (joints j1, j2) with ``tip`` (links and joints) hanging off link b."""
+    inertial = (
+        '<inertial><origin xyz="0.5 0 0"/><mass value="1"/>'
+        '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>'
+    )
+    limit = '<limit lower="-3" upper="3" effort="10" velocity="10"/>'
+    body = (
+        f'<link name="base"/><link name="a">{inertial}</link><link name="b">{inertial}</link>'
+        '<joint name="j1" type="revolute"><parent link="base"/><child link="a"/>'
+        f'<axis xyz="0 1 0"/>{limit}</joint>'
+        '<joint name="j2" type="revolute"><parent link="a"/><child link="b"/>'
+        f'<origin xyz="1 0 0"/><axis xyz="0 1 0"/>{limit}</joint>'
+    )
+    path = tmp_path / name
+    path.write_text(f'<?xml version="1.0"?><robot name="arm">{body}{tip}</robot>')
+    return path
+
+
+FINGER = (
+    '<link name="pad"><inertial><mass value="0.05"/>'
+    '<inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial></link>'
+    '<joint name="finger_joint" type="prismatic"><parent link="b"/><child link="pad"/>'
+    '<axis xyz="1 0 0"/><limit lower="0" upper="0.04" effort="10" velocity="1"/></joint>'
+)
+
+
+def test_gripper_of_an_unknown_urdf_is_locked_with_a_notice(tmp_path, capsys):
+    urdf = small_urdf(tmp_path, FINGER)
+    assert main(["inspect", str(urdf), "--json", "--samples", "5"]) == 0
+    captured = capsys.readouterr()
+    info = json.loads(captured.out)
+    assert info["dof"] == 2 and info["locked_joints"] == ["finger_joint"]
+    assert info["default_locked_joints"] == ["finger_joint"]
+    (line,) = captured.err.strip().splitlines()
+    assert line.startswith("isstrack: warning: ") and "finger_joint" in line
+    assert "--no-default-locks keeps them" in line and "default_locks=False" not in line
+    # --locked-joint adds to the default locks
+    assert main(["inspect", str(urdf), "--json", "--samples", "5", "--locked-joint", "j1"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["dof"] == 1 and info["locked_joints"] == ["finger_joint", "j1"]
+    assert main(["inspect", str(urdf), "--json", "--samples", "5", "--no-default-locks"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["dof"] == 3 and captured.err == ""
+
+
+def test_locked_joint_adds_to_the_defaults_of_known_robots(capsys):
+    argv = ["inspect", "panda", "--json", "--samples", "5", "--locked-joint", "panda_joint1"]
+    assert main(argv) == 0
+    assert json.loads(capsys.readouterr().out)["dof"] == 6
+
+
+def test_mimic_joints_are_locked_with_a_notice(tmp_path, capsys):
+    mimic = (
+        '<link name="c"><inertial><origin xyz="0.5 0 0"/><mass value="1"/>'
+        '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>'
+        '<joint name="follower" type="revolute"><parent link="b"/><child link="c"/>'
+        '<origin xyz="1 0 0"/><axis xyz="0 1 0"/>'
+        '<limit lower="-3" upper="3" effort="10" velocity="10"/>'
+        '<mimic joint="j2" multiplier="1" offset="0"/></joint>'
+    )
+    urdf = small_urdf(tmp_path, mimic)
+    assert main(["inspect", str(urdf), "--json", "--samples", "5"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["dof"] == 2
+    assert "<mimic> joint(s) follower" in captured.err
+
+
+def test_prismatic_joints_are_shown_in_m_and_n(tmp_path, capsys):
+    urdf = small_urdf(tmp_path, FINGER)
+    argv = ["inspect", str(urdf), "--no-default-locks", "--samples", "5"]
+    assert main(argv) == 0
+    rows = {ln.split()[0]: ln.split() for ln in capsys.readouterr().out.splitlines()[4:]}
+    assert rows["finger_joint"][2] == "m" and rows["j1"][2] == "rad"
+    assert main([*argv, "--json"]) == 0
+    joints = {j["name"]: j for j in json.loads(capsys.readouterr().out)["joints"]}
+    assert (joints["finger_joint"]["kind"], joints["finger_joint"]["force_unit"]) == (
+        "prismatic",
+        "N",
+    )
+    assert (joints["j2"]["unit"], joints["j2"]["force_unit"]) == ("rad", "N·m")
+
+
+def test_run_records_joint_kinds_for_the_plots(tmp_path, capsys, monkeypatch):
+    import isstrack_pin.paper as paper
+
+    written = {}
+    real = paper.write_outputs
+
+    def spy(result, out_dir):
+        written.update(result.meta)
+        return real(result, out_dir)
+
+    monkeypatch.setattr(paper, "write_outputs", spy)
+    urdf = small_urdf(tmp_path, FINGER)
+    argv = ["run", str(urdf), "--no-default-locks", "--t-end", "0.2", "--amplitude", "0.01"]
+    assert main([*argv, "--no-html", "--no-plots", "--out", str(tmp_path / "o")]) == 0
+    assert written["joint_kinds"] == ["revolute", "revolute", "prismatic"]
+    out = capsys.readouterr().out
+    assert "(3 DOF, 1 prismatic: m and N)" in out
+    assert "final ‖q_e‖ = " in out and "(rad and m mixed)" in out
+
+
+# ---- issue 7: messages in CLI words -------------------------------------------------------------
+def test_singular_mass_matrix_message_speaks_cli(tmp_path, capsys):
+    empty = (
+        '<link name="tip"/><joint name="j_empty" type="revolute"><parent link="b"/>'
+        '<child link="tip"/><axis xyz="0 1 0"/>'
+        '<limit lower="-3" upper="3" effort="10" velocity="10"/></joint>'
+    )
+    urdf = small_urdf(tmp_path, empty)
+    assert main(["inspect", str(urdf)]) == 2
+    line = assert_one_line_error(capsys.readouterr().err, "inspect")
+    assert "--locked-joint NAME" in line and "locked_joints=" not in line
+    assert main(["inspect", str(urdf), "--locked-joint", "j_empty", "--samples", "5"]) == 0
+
+
+def test_spherical_joint_message_names_the_joint(tmp_path, capsys):
+    ball = (
+        '<link name="c"><inertial><mass value="1"/>'
+        '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>'
+        '<joint name="wrist_ball" type="spherical"><parent link="b"/><child link="c"/></joint>'
+    )
+    assert main(["inspect", str(small_urdf(tmp_path, ball))]) == 2
+    line = assert_one_line_error(capsys.readouterr().err, "inspect")
+    assert "'wrist_ball' is of type 'spherical'" in line and "'b' and 'c'" in line
+    assert "inside the chain" in line and "root joint" not in line
+
+
+def test_directory_as_robot(tmp_path, capsys):
+    assert main(["run", str(tmp_path)]) == 2
+    line = assert_one_line_error(capsys.readouterr().err, "run")
+    assert "is a directory" in line and "not found" not in line
+
+
+def test_too_many_jumps_names_the_cli_option(tmp_path, capsys, monkeypatch):
+    from isstrack_pin import TooManyJumpsError
+    from isstrack_pin import simulation as sim
+
+    seen = {}
+
+    def jumpy(controller, **kwargs):
+        seen.update(kwargs)
+        raise TooManyJumpsError(
+            f"more than max_jumps = {kwargs['max_jumps']} observer jumps by t = 0.1 s; "
+            "raise max_jumps or check the initial estimate and gains"
+        )
+
+    monkeypatch.setattr(sim, "simulate", jumpy)
+    argv = ["run", "two_link_vertical", "--max-jumps", "7", "-q", "--out", str(tmp_path)]
+    assert main(argv) == 2
+    line = assert_one_line_error(capsys.readouterr().err, "run")
+    assert seen["max_jumps"] == 7
+    assert "--max-jumps = 7" in line and "raise --max-jumps" in line and " max_jumps" not in line
+
+
+def test_paper_passes_max_jumps(monkeypatch, tmp_path):
+    import isstrack_pin.paper as paper
+
+    seen = {}
+
+    def capture(controller, **kwargs):
+        seen.update(kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(paper, "simulate", capture)
+    assert main(["paper", "--max-jumps", "3", "-q", "--out", str(tmp_path)]) == 130
+    assert seen["max_jumps"] == 3
+
+
+# ---- issue 7: argument ranges --------------------------------------------------------------
+@pytest.mark.parametrize(
+    "argv, fragment",
+    [
+        (["paper", "--rtol", "10"], "--rtol"),
+        (["paper", "--rtol", "0.5"], "--rtol"),
+        (["paper", "--rtol", "1e-14"], "--rtol"),
+        (["run", "ur5", "--atol", "0"], "--atol"),
+        (["run", "ur5", "--atol", "2"], "--atol"),
+        (["paper", "--max-jumps", "-1"], "--max-jumps"),
+        (["paper", "--max-jumps", "1.5"], "--max-jumps"),
+        (["view", "somewhere", "--seconds", "-1"], "--seconds"),
+        (["view", "somewhere", "--seconds", "0"], "--seconds"),
+        (["paper", "--live", "--live-seconds", "0"], "--live-seconds"),
+        (["figure", "5", "--kappas", "-1,2"], "positive"),
+        (["figure", "5", "--kappas=-1,2"], "positive"),
+        (["figure", "5", "--kappas", "0,2"], "positive"),
+    ],
+)
+def test_issue7_argument_ranges(argv, fragment, capsys):
+    with pytest.raises(SystemExit) as excinfo:
+        main(argv)
+    assert_argparse_error(excinfo, capsys.readouterr().err, fragment)
+
+
+def test_negative_number_lists_are_values():
+    parser = build_parser()
+    assert parser.parse_args(["paper", "--disturbance", "-1,1"]).disturbance == [-1.0, 1.0]
+    assert parser.parse_args(["run", "ur5", "--q0-offset", "-1e-3"]).q0_offset == -1e-3
+    assert parser.parse_args(["run", "ur5", "--center", "-.5,2"]).center == [-0.5, 2.0]
+    assert parser.parse_args(["paper", "--rtol", "1e-8", "--max-jumps", "0"]).max_jumps == 0
+
+
+def test_kappa_defaults_are_explained_in_help(capsys):
+    for name in ("paper", "run"):
+        with pytest.raises(SystemExit):
+            main([name, "--help"])
+        text = " ".join(capsys.readouterr().out.split())
+        assert "section 5.2" in text and "κ = 1" in text and "faster observer convergence" in text
+
+
+def test_view_with_seconds_does_not_promise_ctrl_c(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert (
+        main(["paper", "--t-end", "0.2", "--no-html", "--no-plots", "-q", "--out", str(out)]) == 0
+    )
+    capsys.readouterr()
+    assert main(["view", str(out), "--seconds", "0.2"]) == 0
+    printed = capsys.readouterr().out
+    assert "http://127.0.0.1:" in printed and "Ctrl-C" not in printed
+
+
+def test_live_seconds_does_not_promise_ctrl_c(tmp_path, capsys):
+    argv = ["paper", "--t-end", "0.2", "--no-html", "--no-plots", "--out", str(tmp_path)]
+    assert main([*argv, "--live", "--live-seconds", "0.1"]) == 0
+    out = capsys.readouterr().out
+    assert "replaying in" in out and "Ctrl-C" not in out
+
+
+@pytest.mark.parametrize("n, text", [(0, "0 jumps"), (1, "1 jump"), (3, "3 jumps")])
+def test_report_counts_jumps_in_english(n, text, capsys):
+    from types import SimpleNamespace
+
+    from isstrack_pin.cli.options import report
+
+    result = SimpleNamespace(
+        n_jumps=n, qe_norm=np.array([1.0, 0.1]), W=np.array([2.0, 1.0]), meta={}
+    )
+    report(argparse.Namespace(quiet=False), result)
+    line = capsys.readouterr().out.strip()
+    assert line.endswith(text) and "rad" in line
+
+
+def test_track_own_urdf_example_writes_to_the_robots_folder(tmp_path, monkeypatch):
+    import runpy
+
+    examples = Path(__file__).resolve().parents[1] / "examples"
+    monkeypatch.syspath_prepend(str(examples))
+    import _common
+
+    names = []
+    monkeypatch.setattr(_common, "track", lambda model, center, name, **kw: names.append(name))
+    urdf = small_urdf(tmp_path, "", name="my_arm.urdf")
+    monkeypatch.setattr(sys, "argv", ["track_own_urdf.py", str(urdf)])
+    runpy.run_path(str(examples / "track_own_urdf.py"), run_name="__main__")
+    assert names == ["my_arm"]
