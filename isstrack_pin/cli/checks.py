@@ -124,8 +124,9 @@ def preflight_html(args: argparse.Namespace, display_model) -> None:
     try:
         build_visual_model(base)
     except URDFError as exc:
+        reason = str(exc).splitlines()[0].split(" (package_dirs=")[0].rstrip(".")
         warnings.warn(
-            f"{str(exc).splitlines()[0]}; the animation will show the collision geometry or the "
+            f"{reason}; the animation will show the collision geometry or the "
             "link frames instead. --package-dir DIR adds a folder for package:// meshes, "
             "--no-html skips the animation",
             IsstrackWarning,

@@ -90,10 +90,14 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         f"gravity {model.gravity:g} m/s²"
     )
     by_default = info["default_locked_joints"]
+    if by_default and by_default == info["locked_joints"]:
+        locked = f"{', '.join(by_default)} (by default)"
+    elif by_default:
+        locked = f"{', '.join(info['locked_joints'])} (by default: {', '.join(by_default)})"
+    else:
+        locked = ", ".join(info["locked_joints"]) or "none"
     print(
-        f"  locked: {', '.join(info['locked_joints']) or 'none'}"
-        + (f" (by default: {', '.join(by_default)})" if by_default else "")
-        + "; "
+        f"  locked: {locked}; "
         f"continuous → revolute: {', '.join(info['continuous_joints_converted']) or 'none'}"
     )
     print(

@@ -10,6 +10,7 @@ from __future__ import annotations
 import io
 import os
 import warnings
+from pathlib import Path
 from xml.etree import ElementTree
 
 import numpy as np
@@ -163,6 +164,7 @@ def _default_locks(name: str, defaults: DefaultLocks, origin: str) -> tuple[str,
     if name in DEFAULT_LOCKED_JOINTS:
         return DEFAULT_LOCKED_JOINTS[name]
     if defaults.all:
+        origin = Path(origin).name if os.sep in origin else origin  # the file, not its folder
         parts = []
         if defaults.gripper:
             parts.append(f"the gripper-like joint(s) {', '.join(defaults.gripper)}")
@@ -282,7 +284,9 @@ def build_visual_model(robot: PinocchioModel) -> pin.GeometryModel:
             full, info.urdf_xml, pin.GeometryType.VISUAL, package_dirs=list(info.package_dirs)
         )
     except (RuntimeError, ValueError) as exc:
-        raise URDFError(f"cannot load the visual meshes of {info.source}: {exc}") from exc
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        hint = " (package_dirs=[...] of load_robot adds folders)" if "package://" in first else ""
+        raise URDFError(f"cannot load the visual meshes of {info.source}: {first}{hint}") from exc
     ids = [full.getJointId(j) for j in info.locked_joints]
     if ids:
         _, geoms = pin.buildReducedModel(full, [geom], ids, pin.neutral(full))
