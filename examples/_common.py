@@ -28,7 +28,8 @@ def track(
         progress=True,
     )
     print(f"{name}: ‖q_e‖ {res.qe_norm[0]:.3f} → {res.qe_norm[-1]:.2e} rad")
-    print(f"  W {res.W[0]:.3g} → {res.W[-1]:.2e}, {res.n_jumps} observer jumps")
+    jumps = f"{res.n_jumps} observer jump" + ("" if res.n_jumps == 1 else "s")
+    print(f"  W {res.W[0]:.3g} → {res.W[-1]:.2e}, {jumps}")
     out = Path("example-output") / name
     out.mkdir(parents=True, exist_ok=True)
     res.to_csv(out / "trajectory.csv")

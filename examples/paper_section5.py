@@ -6,7 +6,8 @@ from isstrack_pin.plots import plot_dissipation_map, plot_kappa_study, save_figu
 for number, delta in ((5, (0.0, 0.0)), (6, (1.0, 1.0))):
     results = {k: run_paper(k, delta) for k in (1.0, 5.0, 10.0)}
     for k, r in results.items():
-        print(f"figure {number}, κ = {k:g}: {r.n_jumps} jumps, W {r.W[0]:.3g} → {r.W[-1]:.3g}")
+        jumps = f"{r.n_jumps} jump" + ("" if r.n_jumps == 1 else "s")
+        print(f"figure {number}, κ = {k:g}: {jumps}, W {r.W[0]:.3g} → {r.W[-1]:.3g}")
     save_figure(plot_kappa_study(results, title=f"Figure {number}"), f"figure{number}.png")
 alphas, kps, rate = figure1_data()
 save_figure(
