@@ -900,9 +900,9 @@ def test_paper_passes_max_jumps(monkeypatch, tmp_path):
         (["view", "somewhere", "--seconds", "-1"], "--seconds"),
         (["view", "somewhere", "--seconds", "0"], "--seconds"),
         (["paper", "--live", "--live-seconds", "0"], "--live-seconds"),
-        (["figure", "5", "--kappas", "-1,2"], "positive"),
-        (["figure", "5", "--kappas=-1,2"], "positive"),
-        (["figure", "5", "--kappas", "0,2"], "positive"),
+        (["figure", "5", "--kappas", "-1,2"], "κ must be positive, got -1"),
+        (["figure", "5", "--kappas=-1,2"], "κ must be positive, got -1"),
+        (["figure", "5", "--kappas", "0,2"], "κ must be positive, got 0"),
     ],
 )
 def test_issue7_argument_ranges(argv, fragment, capsys):

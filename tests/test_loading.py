@@ -11,6 +11,7 @@ import pytest
 from isstrack_pin import (
     ConfigurationError,
     IsstrackError,
+    IsstrackWarning,
     ModelError,
     PinocchioModel,
     RobotNotFoundError,
@@ -94,7 +95,8 @@ def test_panda_locks_its_fingers_by_default(get_model):
     assert panda.nv == 7
     assert panda.joint_names == tuple(f"panda_joint{i}" for i in range(1, 8))
     assert panda.info.locked_joints == ("panda_finger_joint1", "panda_finger_joint2")
-    full = load_robot("panda", default_locks=False)
+    with pytest.warns(IsstrackWarning, match="panda_finger_joint2 are kept as independent"):
+        full = load_robot("panda", default_locks=False)
     assert full.nv == 9
     assert "panda_finger_joint1" in full.joint_names and full.info.locked_joints == ()
     # the arm's mass matrix is the full one with the fingers held at 0 (rows/columns dropped)

@@ -10,6 +10,7 @@ from isstrack_pin import (
     PAPER_P,
     ConfigurationError,
     IsstrackError,
+    IsstrackWarning,
     ModelError,
     PaperArm,
     PinocchioModel,
@@ -555,5 +556,6 @@ def test_joint_kinds_of_a_prismatic_and_revolute_robot():
 def test_joint_kinds_default_to_revolute():
     assert PaperArm().joint_kinds == ("revolute", "revolute")
     assert reparametrize(load_robot("two_link_vertical"), P).joint_kinds == ("revolute",) * 2
-    panda = load_robot("panda", default_locks=False)
+    with pytest.warns(IsstrackWarning, match="panda_finger_joint2 are kept as independent"):
+        panda = load_robot("panda", default_locks=False)
     assert panda.joint_kinds == ("revolute",) * 7 + ("prismatic",) * 2

@@ -63,15 +63,21 @@ def non_negative_int(text: str) -> int:
     return val
 
 
-def positive_floats(text: str) -> list[float]:
-    """argparse type: comma-separated positive numbers (e.g. κ values)."""
-    from .options import floats
+def positive_floats(symbol: str) -> Callable[[str], list[float]]:
+    """argparse type: comma-separated positive numbers, e.g. ``positive_floats("κ")``."""
 
-    vals = floats(text)
-    bad = [v for v in vals if v <= 0]
-    if bad:
-        raise argparse.ArgumentTypeError(f"values must be positive, got {bad[0]:g} in {text!r}")
-    return vals
+    def parse(text: str) -> list[float]:
+        from .options import floats
+
+        vals = floats(text)
+        bad = [v for v in vals if v <= 0]
+        if bad:
+            raise argparse.ArgumentTypeError(
+                f"{symbol} must be positive, got {bad[0]:g} in {text!r}"
+            )
+        return vals
+
+    return parse
 
 
 def check_out_dir(path: Path, option: str = "--out") -> None:

@@ -244,7 +244,7 @@ def _setup_figure(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--kappas",
-        type=positive_floats,
+        type=positive_floats("κ"),
         default=[1.0, 5.0, 10.0],
         help="positive κ values for figures 5 and 6 (default 1,5,10)",
     )
