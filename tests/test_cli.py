@@ -532,6 +532,23 @@ def test_ctrl_c_in_paper_saves_the_partial_run(tmp_path, capsys, monkeypatch):
     assert summary["partial"] is True and summary["reparametrize"] == [[1.0, 0.0], [-1.0, 1.0]]
 
 
+def test_ctrl_c_before_any_sample_saves_nothing(tmp_path, capsys, monkeypatch):
+    from types import SimpleNamespace
+
+    from isstrack_pin import SimulationInterrupted
+    from isstrack_pin import simulation as sim
+
+    def interrupted(*args, **kwargs):
+        empty = SimpleNamespace(t=np.zeros(0), meta={"partial": True})
+        raise SimulationInterrupted("interrupted", partial=empty)
+
+    monkeypatch.setattr(sim, "simulate", interrupted)
+    out = tmp_path / "o"
+    assert main(["run", "two_link_vertical", "-q", "--no-html", "--out", str(out)]) == 130
+    assert assert_single_line(capsys.readouterr().err) == "isstrack run: interrupted"
+    assert not out.exists()
+
+
 def assert_single_line(err: str) -> str:
     assert "Traceback" not in err
     lines = err.strip().splitlines()

@@ -9,7 +9,12 @@ import sys
 import warnings
 from collections.abc import Iterator
 
-from ..exceptions import IsstrackWarning, SimulationInterrupted, TooManyJumpsError
+from ..exceptions import (
+    IsstrackError,
+    IsstrackWarning,
+    SimulationInterrupted,
+    TooManyJumpsError,
+)
 
 __all__ = [
     "CLI_WORDS",
@@ -76,11 +81,14 @@ def save_partial(args: argparse.Namespace, exc: SimulationInterrupted, meta: dic
     """On Ctrl-C: write the samples computed so far (CSV and summary.json with
     ``"partial": true``) into ``--out``; the folder is recorded on the exception."""
     partial = exc.partial
-    if partial is None:
-        return
+    if partial is None or len(getattr(partial, "t", ())) == 0:
+        return  # nothing computed yet
     from ..paper import write_outputs
 
     partial.meta.update(meta, partial=True)
     partial.meta.setdefault("joint_kinds", list(model.joint_kinds))
-    write_outputs(partial, args.out)
+    try:
+        write_outputs(partial, args.out)
+    except (IsstrackError, OSError, ValueError, IndexError):
+        return  # the interruption is what the user hears about, not a failed rescue
     exc.saved_to = args.out  # type: ignore[attr-defined]
