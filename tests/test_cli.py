@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import isstrack_pin.paper  # noqa: F401  (bound to the real simulate before any test patches it)
 from isstrack_pin import __version__
 from isstrack_pin.cli import build_parser, main
 
