@@ -531,6 +531,7 @@ def test_ctrl_c_in_paper_saves_the_partial_run(tmp_path, capsys, monkeypatch):
     assert "isstrack paper: interrupted" in assert_single_line(capsys.readouterr().err)
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["partial"] is True and summary["reparametrize"] == [[1.0, 0.0], [-1.0, 1.0]]
+    assert summary["gains"]["kappa"] == 1.0 and "two_link_vertical" in summary["robot"]
 
 
 def test_ctrl_c_before_any_sample_saves_nothing(tmp_path, capsys, monkeypatch):

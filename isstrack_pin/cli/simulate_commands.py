@@ -73,7 +73,9 @@ def cmd_paper(args: argparse.Namespace) -> int:
         f"t ∈ [0, {args.t_end:g}] s",
     )
     gains = {"alpha": args.alpha, "K_p": args.kp, "K_d": args.kd}
-    meta = {
+    meta = {  # what a partial run (Ctrl-C) records; a complete one gets run_paper's meta too
+        "title": f"2-link arm, κ = {args.kappa:g}, δ = {delta.tolist()}",
+        "robot": f"two_link_vertical ({args.model})",
         "robot_source": "two_link_vertical",
         "reparametrize": [list(r) for r in PAPER_P],
         "gravity": 9.8,
