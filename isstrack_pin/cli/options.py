@@ -120,6 +120,7 @@ def add_solver(p: argparse.ArgumentParser, t_end: float) -> None:
     g.add_argument(
         "--max-jumps",
         type=non_negative_int,
+        metavar="N",
         default=10_000,
         help="stop with an error after this many observer jumps (default %(default)s)",
     )
