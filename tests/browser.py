@@ -174,3 +174,167 @@ def commands(page: str) -> list[dict]:
     """The meshcat commands embedded in a static HTML export, decoded."""
     blobs = re.findall(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)', page)
     return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+
+
+class DevTools:
+    """Headless Chromium driven over the DevTools protocol (tornado's websocket client, no
+    extra package): open a page, wait in real time, evaluate JavaScript, take screenshots.
+
+    Used for the live viewer, whose scene arrives over a websocket after the page has loaded
+    (``--screenshot`` would capture the page before it).
+    """
+
+    def __init__(self, width: int = 800, height: int = 600) -> None:
+        import asyncio
+        import time
+        import urllib.request
+
+        from tornado.websocket import websocket_connect
+
+        assert CHROMIUM is not None
+        self.profile = tempfile.TemporaryDirectory(prefix="isstrack-devtools-")
+        flags = [
+            f for f in FLAGS if not f.startswith(("--window-size", "--enable-logging", "--v="))
+        ]
+        cmd = [
+            CHROMIUM,
+            *flags,
+            f"--window-size={width},{height}",
+            f"--user-data-dir={self.profile.name}",
+            "--remote-debugging-port=0",
+            "about:blank",
+        ]
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        self.loop = asyncio.new_event_loop()
+        self._id = 0
+        try:
+            port = None
+            while port is None:
+                line = self.proc.stderr.readline().decode("utf-8", "replace")
+                if not line:
+                    raise RuntimeError("chromium exited before opening its DevTools port")
+                match = re.search(r"DevTools listening on ws://[^:]+:(\d+)/", line)
+                port = int(match.group(1)) if match else None
+            self.proc.stderr.close()  # nothing else is read; a full pipe must not block it
+            url = None
+            for _ in range(100):
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/json", timeout=5) as r:
+                    pages = [p for p in json.load(r) if p["type"] == "page"]
+                if pages:
+                    url = pages[0]["webSocketDebuggerUrl"]
+                    break
+                time.sleep(0.05)
+            assert url, "chromium opened no page"
+
+            async def connect():
+                return await websocket_connect(url, max_message_size=1 << 28)
+
+            self.ws = self.loop.run_until_complete(connect())
+            self.call(  # the page's viewport, not the window with its (headless) frame
+                "Emulation.setDeviceMetricsOverride",
+                width=width,
+                height=height,
+                deviceScaleFactor=1,
+                mobile=False,
+            )
+        except BaseException:
+            self.close()
+            raise
+
+    def call(self, method: str, **params: object) -> dict:
+        """Send one DevTools command and return its result."""
+        self._id += 1
+        ident = self._id
+
+        async def go() -> dict:
+            await self.ws.write_message(
+                json.dumps({"id": ident, "method": method, "params": params})
+            )
+            while True:
+                message = await self.ws.read_message()
+                if message is None:
+                    raise RuntimeError("the DevTools connection closed")
+                reply = json.loads(message)
+                if reply.get("id") == ident:
+                    if "error" in reply:
+                        raise RuntimeError(f"{method}: {reply['error']}")
+                    return reply["result"]
+
+        return self.loop.run_until_complete(go())
+
+    def open(self, url: str) -> None:
+        self.call("Page.navigate", url=url)
+
+    def evaluate(self, expression: str) -> object:
+        """The JSON value of ``expression`` in the page (None if it threw)."""
+        result = self.call("Runtime.evaluate", expression=expression, returnByValue=True)
+        return None if "exceptionDetails" in result else result["result"].get("value")
+
+    def wait_for(self, expression: str, timeout: float = 30.0, interval: float = 0.1) -> float:
+        """Seconds until ``expression`` is truthy in the page (raises TimeoutError)."""
+        import time
+
+        start = time.perf_counter()
+        while not self.evaluate(expression):
+            if time.perf_counter() - start > timeout:
+                raise TimeoutError(f"{expression!r} still false after {timeout} s")
+            time.sleep(interval)
+        return time.perf_counter() - start
+
+    def screenshot(self, path: Path) -> np.ndarray:
+        """Write a PNG of the page to ``path`` and return its RGB pixels (:func:`read_png`)."""
+        data = self.call("Page.captureScreenshot", format="png")["data"]
+        Path(path).write_bytes(base64.b64decode(data))
+        return read_png(Path(path))
+
+    def close(self) -> None:
+        """Close the connection and terminate Chromium (idempotent)."""
+        ws = getattr(self, "ws", None)
+        if ws is not None:
+            ws.close()
+            self.ws = None
+        if not self.loop.is_closed():
+            self.loop.close()
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.profile.cleanup()
+
+    def __enter__(self) -> DevTools:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+#: JavaScript: a JSON summary of the tracking scene in a meshcat page (robot and ghost meshes,
+#: shared geometry, lines, jump markers, camera position, background colour, legend).
+SCENE_STATE_JS = """(function () {
+  function child(n, k) { return n ? n.children[k] : undefined; }
+  var root = child(child(viewer.scene_tree, "meshcat"), "isstrack");
+  function meshes(which) {
+    var out = [], n = child(root, which);
+    if (n) n.object.traverse(function (o) { if (o.isMesh) out.push(o); });
+    return out;
+  }
+  var robot = meshes("robot"), ghost = meshes("ghost"), lines = 0, jumps = meshes("jumps");
+  var geometries = new Set(robot.map(function (m) { return m.geometry; }));
+  if (root) root.object.traverse(function (o) { if (o.isLine) lines++; });
+  var bg = child(viewer.scene_tree, "Background");
+  var legend = document.getElementById("isstrack-legend");
+  return {
+    robot: robot.length,
+    ghost: ghost.length,
+    shared: ghost.filter(function (m) { return geometries.has(m.geometry); }).length,
+    lines: lines,
+    jumps: jumps.length,
+    camera: viewer.camera.position.toArray(),
+    top_color: bg ? bg.object.top_color : null,
+    legend: legend ? legend.innerText : null,
+    actions: viewer.animator.actions.length
+  };
+})()"""

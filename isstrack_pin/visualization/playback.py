@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike
 from ..exceptions import IsstrackError
 from ..models import RobotModel
 from ..result import SimulationResult
+from .page import page_extra
 from .scene import TrackingScene, frame_times, resample
 from .server import local_meshcat
 
@@ -61,7 +62,11 @@ def export_html(
     ghost_opacity: float = 0.35,
 ) -> Path:
     """Write ``result`` on ``model`` as one self-contained HTML animation (no server or network
-    needed to open it; the ghost shares the robot's meshes, frames are sampled at ``fps``)."""
+    needed to open it) and return its path (``path.stat().st_size`` is its size in bytes).
+
+    Each mesh is stored once, as quantized binary (:mod:`.meshes`); the ghost shares the robot's
+    meshes in the browser; frames are sampled at ``fps``; a legend names the paths and markers.
+    """
     path = Path(path)
     with local_meshcat() as vis:
         scene = TrackingScene(
@@ -70,9 +75,8 @@ def export_html(
         scene.show_result(result)
         animation(scene, result, fps, play=play, repetitions=repetitions)
         html = vis.static_html()
-    marker = "</body>"
-    cut = html.rfind(marker)
-    html = html[:cut] + scene.share_ghost_script() + html[cut:]
+    cut = html.rfind("</body>")
+    html = html[:cut] + scene.page_extra() + html[cut:]
     try:
         path.write_text(html, encoding="utf-8")
     except OSError as exc:
@@ -82,6 +86,10 @@ def export_html(
 
 class LiveViewer:
     """A meshcat server on 127.0.0.1 for watching runs in a browser at :attr:`url`.
+
+    The page at :attr:`url` shows what :func:`export_html` writes (camera, background, ghost,
+    paths, legend), to a browser that connects at any time: the server replays its scene tree
+    camera and background first, meshes smallest first (:mod:`.server`).
 
     Use as a context manager; on exit the server process is terminated and waited for::
 
@@ -104,7 +112,14 @@ class LiveViewer:
 
     def __enter__(self) -> LiveViewer:
         self._stack = contextlib.ExitStack()
-        self._vis = self._stack.enter_context(local_meshcat())
+        extra = page_extra(TrackingScene.default_ghost_hex(), TrackingScene.default_ghost_opacity)
+        self._vis = self._stack.enter_context(local_meshcat(page_extra=extra))
+        try:
+            if self.model is not None:  # a browser opened during a long run sees the robot
+                self._scene(self.model)
+        except BaseException:
+            self.close()
+            raise
         if self.verbose:
             print(f"meshcat viewer: {self.url}")
         return self
@@ -143,7 +158,7 @@ class LiveViewer:
             )
         if self.scene is None or self.scene.model is not model:
             self.vis["isstrack"].delete()
-            self.scene = TrackingScene(self.vis, model)
+            self.scene = TrackingScene(self.vis, model, share_ghost_geometry=True)
             self.model = model
         return self.scene
 

@@ -4,7 +4,6 @@ paths and markers at the observer's jump instants."""
 from __future__ import annotations
 
 import contextlib
-import json
 import warnings
 from collections.abc import Callable
 from typing import Any
@@ -21,40 +20,12 @@ from pinocchio.visualize import MeshcatVisualizer
 from ..exceptions import ConfigurationError, ModelError
 from ..models import PaperArm, PinocchioModel, ReparametrizedModel, RobotModel
 from ..result import SimulationResult
+from .meshes import compact_mesh
+from .page import JUMP_COLOR, ROBOT_PATH_COLOR, page_extra
 
 __all__ = ["TrackingScene", "frame_times", "resample", "robot_model_of"]
 
-#: Appended to exported HTML: the ghost's meshes are clones of the robot's sharing their
-#: geometry buffers (so the file carries each mesh once), with a translucent material.
-_SHARE_GHOST_JS = """<script>
-(function () {
-  var pairs = %(pairs)s, THREE = MeshCat.THREE, tries = 0;
-  function object(path) { return viewer.scene_tree.find(path.concat(["<object>"])).object; }
-  function share() {
-    if (!pairs.every(function (p) { return object(p[0]).isMesh; }) && ++tries < 400) {
-      setTimeout(share, 25);
-      return;
-    }
-    var material = new THREE.MeshPhongMaterial(
-      {color: %(color)d, transparent: true, opacity: %(opacity)f, depthWrite: false});
-    pairs.forEach(function (p) {
-      var source = object(p[0]);
-      if (!source.isMesh) return;
-      var mesh = new THREE.Mesh(source.geometry, material);
-      mesh.matrix.copy(source.matrix);
-      mesh.matrix.decompose(mesh.position, mesh.quaternion, mesh.scale);
-      viewer.scene_tree.find(p[1].concat(["<object>"])).set_object(mesh);
-    });
-    viewer.set_dirty();
-  }
-  share();
-})();
-</script>
-"""
-
-_ROBOT_PATH_COLOR = 0xD62728
 _REFERENCE_COLOR = (0.17, 0.63, 0.17)
-_JUMP_COLOR = 0x9467BD
 
 
 def robot_model_of(model: RobotModel) -> tuple[PinocchioModel, Callable[[ArrayLike], np.ndarray]]:
@@ -120,21 +91,26 @@ def _translation(p: ArrayLike) -> np.ndarray:
     return T
 
 
-class _GhostVisualizer(MeshcatVisualizer):
-    """Loads meshes as plain triangles so that the colour/opacity override applies (Pinocchio
-    sends Collada files as-is, with their own materials)."""
+class _CompactVisualizer(MeshcatVisualizer):
+    """Sends mesh files as :class:`~.meshes.CompactMeshGeometry` (quantized binary, a fraction of
+    the file's text) with the file's colours; the ghost variant (``as_geometry``) returns the bare
+    geometry so that Pinocchio applies its colour/opacity override. A file trimesh cannot read
+    goes through Pinocchio's own loader."""
+
+    as_geometry = False
 
     def loadMeshFromFile(self, geometry_object: pin.GeometryObject) -> Any:
-        from pinocchio.visualize.meshcat_visualizer import loadMesh
-
         try:
-            tri = loadMesh(geometry_object.geometry)  # BVH vertices already carry meshScale
-        except Exception:  # no coal mesh: fall back to the file (its own colours)
+            geometry = compact_mesh(geometry_object.meshPath)
+        except Exception:  # not readable by trimesh: Pinocchio sends the file as it is
             return super().loadMeshFromFile(geometry_object)
-        if not isinstance(tri, mg.TriangularMeshGeometry):
-            return None
-        scale = np.asarray(geometry_object.meshScale, dtype=np.float32)
-        return mg.TriangularMeshGeometry(tri.vertices / scale, tri.faces)
+        if self.as_geometry or geometry.color is None or geometry_object.overrideMaterial:
+            return geometry  # Pinocchio wraps it in a material of the URDF's (or ghost) colour
+        return mg.Mesh(geometry, mg.MeshPhongMaterial(vertexColors=True))
+
+
+class _GhostVisualizer(_CompactVisualizer):
+    as_geometry = True
 
 
 class TrackingScene:
@@ -145,8 +121,8 @@ class TrackingScene:
         model: a URDF robot or a reparametrization of one (configurations are in its coordinates).
         frame: end-effector frame (default ``end_effector_frame()`` of the URDF robot).
         ghost_color, ghost_opacity: RGB (0–1) and opacity of the reference ghost.
-        share_ghost_geometry: do not send the ghost's meshes; :meth:`share_ghost_script` then gives
-            the script that clones the robot's in the browser (used by :func:`export_html`).
+        share_ghost_geometry: do not send the ghost's meshes; the script of :meth:`page_extra`
+            (on the exported page and the live viewer's) gives the ghost the robot's in the browser.
     """
 
     def __init__(
@@ -177,9 +153,15 @@ class TrackingScene:
         self._trail: list[tuple[float, np.ndarray]] = []
         self._trail_ref: list[tuple[float, np.ndarray]] = []
         self._jumps: list[np.ndarray] = []
+        # background and camera first: a browser draws them before the meshes have arrived
+        vis["/Background"].set_property("top_color", [0.97, 0.97, 0.98])
+        vis["/Background"].set_property("bottom_color", [0.75, 0.78, 0.82])
+        q0 = np.zeros(self.robot.nv)
+        self.set_camera(self._joint_points([q0, *self._random_configurations(12)]))
+        self.share_ghost_geometry = bool(share_ghost_geometry)
         with warnings.catch_warnings(), contextlib.redirect_stdout(None):
             warnings.simplefilter("ignore")  # Pinocchio warns about meshcat lacking get_image
-            viz = MeshcatVisualizer(self.robot.model, None, self.geometry)
+            viz = _CompactVisualizer(self.robot.model, None, self.geometry)
             viz.initViewer(viewer=vis[root])
             viz.loadViewerModel(rootNodeName="robot")
             if not share_ghost_geometry:
@@ -188,11 +170,15 @@ class TrackingScene:
                 ghost.loadViewerModel(
                     rootNodeName="ghost", visual_color=[*self.ghost_color, self.ghost_opacity]
                 )
-        q0 = np.zeros(self.robot.nv)
         self.display(q0, q0, joint=True)
-        self.set_camera(self._joint_points([q0, *self._random_configurations(12)]))
-        vis["/Background"].set_property("top_color", [0.97, 0.97, 0.98])
-        vis["/Background"].set_property("bottom_color", [0.75, 0.78, 0.82])
+
+    default_ghost_opacity = 0.35
+
+    @staticmethod
+    def default_ghost_hex() -> int:
+        """The default ghost colour as RGB hex."""
+        r, g, b = (round(255 * c) for c in _REFERENCE_COLOR)
+        return (r << 16) | (g << 8) | b
 
     def node(self, which: str, index: int) -> str:
         """Viewer path of geometry ``index`` of ``which`` ("robot" or "ghost")."""
@@ -233,7 +219,7 @@ class TrackingScene:
     def set_paths(self, ee: np.ndarray, ee_ref: np.ndarray) -> None:
         """Draw the end-effector path ``ee`` and the reference path ``ee_ref`` ((N, 3) arrays)."""
         for name, pts, color in (
-            ("path", ee, _ROBOT_PATH_COLOR),
+            ("path", ee, ROBOT_PATH_COLOR),
             ("reference_path", ee_ref, self._ghost_hex),
         ):
             pts = np.asarray(pts, dtype=np.float32).reshape(-1, 3)
@@ -251,7 +237,7 @@ class TrackingScene:
         radius = radius or max(0.008, 0.015 * self._radius)
         for k, p in enumerate(np.asarray(points, dtype=np.float64).reshape(-1, 3)):
             node = self.vis[f"{self.root}/jumps/{k}"]
-            node.set_object(mg.Sphere(radius), mg.MeshLambertMaterial(color=_JUMP_COLOR))
+            node.set_object(mg.Sphere(radius), mg.MeshLambertMaterial(color=JUMP_COLOR))
             node.set_transform(_translation(p))
 
     @property
@@ -318,11 +304,7 @@ class TrackingScene:
             np.array([p for _, p in self._trail]), np.array([p for _, p in self._trail_ref])
         )
 
-    def share_ghost_script(self) -> str:
-        """HTML ``<script>`` creating the ghost's meshes in the browser from the robot's."""
-        pairs = [
-            [f"meshcat/{self.node(w, i)}".split("/") for w in ("robot", "ghost")]
-            for i in range(self.geometry.ngeoms)
-        ]
-        args = {"pairs": json.dumps(pairs), "color": self._ghost_hex, "opacity": self.ghost_opacity}
-        return _SHARE_GHOST_JS % args
+    def page_extra(self) -> str:
+        """HTML for the page showing this scene: the legend of paths and jump markers, and the
+        script giving ghost nodes without meshes the robot's (shared geometry buffers)."""
+        return page_extra(self._ghost_hex, self.ghost_opacity, self.root)
