@@ -7,6 +7,7 @@ __all__ = [
     "ConfigurationError",
     "ControllerError",
     "IsstrackError",
+    "IsstrackWarning",
     "ModelError",
     "RobotNotFoundError",
     "SimulationError",
@@ -65,3 +66,7 @@ class TooManyJumpsError(SimulationError):
 
 class TrajectoryLimitWarning(UserWarning):
     """A reference trajectory leaves a joint's position limits."""
+
+
+class IsstrackWarning(UserWarning):
+    """Base class of the warnings isstrack_pin issues."""

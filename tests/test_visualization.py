@@ -14,9 +14,12 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
+import umsgpack
 
 import isstrack_pin as ip
+import isstrack_pin.visualization.visual_model
 from isstrack_pin import visualization as viz
 from isstrack_pin.result import SimulationResult
 
@@ -145,7 +148,8 @@ def test_export_is_self_contained_and_small(exported: dict[str, Path]) -> None:
     sizes = {name: path.stat().st_size / 1e6 for name, path in exported.items()}
     print("HTML sizes (MB):", {k: round(v, 2) for k, v in sizes.items()})
     assert sizes["two_link"] < sizes["empty"] + 0.5  # scene + 121 frames: a few hundred kB
-    assert sizes["panda"] < 25.0  # ~10.5 MB of Collada meshes, sent once (ghost shares them)
+    # 10.5 MB of Collada text (15.3 MB of HTML before) is 2.5 MB as quantized binary meshes
+    assert sizes["panda"] < 6.0
 
 
 def _animation_keys(page: str) -> tuple[list[list[dict]], list[dict]]:
@@ -220,8 +224,10 @@ def test_live_viewer_serves_on_localhost_and_stops(
     assert 0 < sum(drawn) <= DURATION * FPS + 3  # throttled to the display rate
     cmds = browser.commands(live.vis.static_html())
     ghost = [c for c in cmds if c["type"] == "set_object" and "/isstrack/ghost/" in c["path"]]
-    assert len(ghost) == 3
-    assert all(c["object"]["materials"][0]["opacity"] < 1 for c in ghost)
+    assert ghost == []  # the page's script gives the ghost the robot's meshes (sent once)
+    with urllib.request.urlopen(live.url, timeout=5) as response:
+        page = response.read().decode("utf-8")
+    assert 'id="isstrack-legend"' in page and "isstrack_shared" in page
     # streaming replaced the replayed animation (which would override the streamed poses)
     assert [c["animations"] for c in cmds if c["type"] == "set_animation"] == [[]]
     assert live.update(0.0, result.q[0], result.q_d[0])  # a new run restarts the paths
@@ -280,3 +286,204 @@ def test_bad_inputs_raise_clear_errors(tmp_path: Path) -> None:
     with pytest.raises(ip.ModelError, match="PaperArm"):
         viz.export_html(make_result(2), ip.PaperArm(), tmp_path / "y.html")
     assert not (tmp_path / "x.html").exists()
+
+
+# -- the live page in a real browser ------------------------------------------------------------
+READY_JS = (
+    f"(function () {{ var s = {browser.SCENE_STATE_JS}; "
+    "return s.robot > 0 && s.shared == s.robot && s.lines == 2; })()"
+)
+PAUSE_JS = "viewer.animator.pause(), viewer.animator.seek(0), true"
+HIDE_ROBOT_JS = (
+    "['robot', 'ghost'].forEach(function (w) { viewer.scene_tree.find(['meshcat', 'isstrack', w])"
+    ".object.visible = false; }), viewer.set_dirty(), true"
+)
+
+
+@pytest.mark.parametrize("name", ["ur5"])
+def test_live_page_matches_the_export_for_a_late_browser(name: str, tmp_path: Path) -> None:
+    """A browser opening the live URL after the replay started gets the whole scene: the same
+    camera, background, ghost, paths, legend and pixels as the exported file; the robot fills
+    part of the view (compared with the same page with robot and ghost hidden)."""
+    if browser.CHROMIUM is None:
+        pytest.skip("chromium is not installed (shutil.which('chromium') is None)")
+    model = ip.load_robot(name)
+    result = make_result(model.nv)
+    exported = viz.export_html(result, model, tmp_path / "export.html")
+    with browser.DevTools() as page:
+        with viz.LiveViewer(model, verbose=False) as live:
+            live.show(result)
+            time.sleep(0.5)  # the browser connects after everything was sent
+            page.open(live.url)
+            seconds = page.wait_for(READY_JS, timeout=60)
+            live_state = page.evaluate(browser.SCENE_STATE_JS)
+            page.evaluate(PAUSE_JS)
+            time.sleep(0.5)
+            live_png = page.screenshot(tmp_path / "live.png")
+            page.evaluate(HIDE_ROBOT_JS)
+            time.sleep(0.5)
+            hidden_png = page.screenshot(tmp_path / "live_hidden.png")
+            proc = live.server_process
+        assert proc.poll() is not None
+        page.open(exported.resolve().as_uri())
+        page.wait_for(READY_JS, timeout=60)
+        export_state = page.evaluate(browser.SCENE_STATE_JS)
+        page.evaluate(PAUSE_JS)
+        time.sleep(0.5)
+        export_png = page.screenshot(tmp_path / "export.png")
+    print(f"{name}: live scene complete {seconds:.2f} s after opening the page; {live_state}")
+    ngeoms = model.build_visual_model().ngeoms
+    assert live_state["robot"] == live_state["ghost"] == live_state["shared"] == ngeoms
+    assert live_state["jumps"] == len(JUMPS)
+    assert "end-effector path" in live_state["legend"] and "jumps" in live_state["legend"]
+    np.testing.assert_allclose(live_state["camera"], export_state["camera"], rtol=1e-9)
+    assert live_state["top_color"] == export_state["top_color"] != [135, 206, 250]
+    assert {k: v for k, v in live_state.items() if k != "camera"} == {
+        k: v for k, v in export_state.items() if k != "camera"
+    }
+    same = browser.changed_fraction(live_png, export_png)
+    h, w, _ = live_png.shape
+    centre = (slice(h // 8, 7 * h // 8), slice(w // 8, 7 * w // 8))
+    robot = browser.changed_fraction(live_png[centre], hidden_png[centre])
+    print(f"{name}: {same:.2%} of pixels differ live vs export, robot covers {robot:.1%}")
+    assert same < 0.002
+    assert robot > 0.02  # the robot and ghost are in view, not a speck or off screen
+
+
+# -- missing meshes: collision geometry or link frames -----------------------------------------
+_INERTIA = '<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/>'
+
+
+def _urdf_missing_meshes(collision: bool) -> str:
+    coll = (
+        '<collision><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.03" length="0.4"/>'
+        "</geometry></collision>"
+        if collision
+        else ""
+    )
+    return f"""<robot name="lost">
+  <link name="base"><inertial><mass value="1"/>{_INERTIA}</inertial>
+    <visual><geometry><mesh filename="package://nowhere/base.stl"/></geometry></visual></link>
+  <link name="l1"><inertial><origin xyz="0 0 0.2"/><mass value="1"/>{_INERTIA}</inertial>
+    <visual><geometry><mesh filename="meshes/l1.stl"/></geometry></visual>{coll}</link>
+  <link name="l2"><inertial><origin xyz="0 0 0.15"/><mass value="1"/>{_INERTIA}</inertial>
+    <visual><geometry><mesh filename="meshes/l2.stl"/></geometry></visual></link>
+  <link name="tool"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="10" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.4"/>
+    <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="10" velocity="1"/></joint>
+  <joint name="jt" type="fixed"><parent link="l2"/><child link="tool"/><origin xyz="0 0 0.3"/>
+  </joint>
+</robot>"""
+
+
+@pytest.mark.parametrize("collision", [True, False])
+def test_missing_meshes_fall_back_with_a_warning(collision: bool, tmp_path: Path) -> None:
+    (tmp_path / "arm.urdf").write_text(_urdf_missing_meshes(collision), encoding="utf-8")
+    model = ip.load_robot(tmp_path / "arm.urdf")
+    expected = "collision geometry" if collision else "spheres and cylinders"
+    with pytest.warns(ip.exceptions.IsstrackWarning, match=expected) as record:
+        path = viz.export_html(make_result(2, duration=1.0, samples=11), model, tmp_path / "a.html")
+    [warning] = [w for w in record if issubclass(w.category, ip.exceptions.IsstrackWarning)]
+    assert "--package-dir" in str(warning.message)
+    cmds = browser.commands(path.read_text(encoding="utf-8"))
+    robot = [c for c in cmds if c["type"] == "set_object" and "/isstrack/robot/" in c["path"]]
+    kinds = sorted(c["object"]["geometries"][0]["type"] for c in robot)
+    if collision:  # the one collision cylinder of l1
+        assert kinds == ["CylinderGeometry"]
+        return
+    # spheres at base, j1, j2; cylinders j1 -> j2 (0.4 m) and j2 -> tool (0.3 m)
+    assert kinds == ["CylinderGeometry"] * 2 + ["SphereGeometry"] * 3
+    heights = sorted(c["object"]["geometries"][0]["height"] for c in robot if "Cyl" in str(c))
+    np.testing.assert_allclose(heights, [0.3, 0.4])
+    geometry = viz.visual_model.link_frame_model(model)
+    data, gdata = model.model.createData(), geometry.createData()
+    q = np.array([0.7, -0.4])
+    pin.forwardKinematics(model.model, data, q)
+    pin.updateGeometryPlacements(model.model, data, geometry, gdata)
+    at = {o.name: gdata.oMg[i] for i, o in enumerate(geometry.geometryObjects)}
+    # closed form: rotations about y; joint 2 at 0.4 (sin q1, 0, cos q1)
+    np.testing.assert_allclose(
+        at["frame_j2"].translation, 0.4 * np.array([np.sin(0.7), 0, np.cos(0.7)]), atol=1e-12
+    )
+    tip = at["frame_j2"].translation + 0.3 * np.array([np.sin(0.3), 0, np.cos(0.3)])
+    mid = at["link_j2_jt"]  # the cylinder j2 -> tool: centred half-way, axis along the link
+    np.testing.assert_allclose(
+        mid.translation, 0.5 * (at["frame_j2"].translation + tip), atol=1e-12
+    )
+    np.testing.assert_allclose(
+        mid.rotation[:, 2], np.array([np.sin(0.3), 0, np.cos(0.3)]), atol=1e-12
+    )
+
+
+# -- compact meshes -----------------------------------------------------------------------------
+def test_compact_mesh_quantizes_merges_and_encodes() -> None:
+    """A cube as a triangle soup (36 vertices, flat normals): merged to 4 vertices per face
+    (24), positions within half-extent / 32767, triangles unchanged as point sets."""
+    from isstrack_pin.visualization.meshes import CompactMeshGeometry
+
+    corners = np.array([[x, y, z] for x in (0, 2) for y in (0, 1) for z in (0, 0.5)], float)
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    tris = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+    soup = corners[tris].reshape(-1, 3) + np.array([0.1, -0.2, 0.3])
+    normals = np.repeat(np.cross(soup[1::3] - soup[0::3], soup[2::3] - soup[0::3]), 3, axis=0)
+    mesh = CompactMeshGeometry(soup, np.arange(36).reshape(-1, 3), normals)
+    assert len(mesh.position) == 24 and len(mesh.faces) == 12
+    step = mesh.half_extent / 32767
+    np.testing.assert_allclose(mesh.half_extent, [1.0, 0.5, 0.25])
+    got = {tuple(sorted(map(tuple, np.round(mesh.vertices[f], 6)))) for f in mesh.faces}
+    want = {tuple(sorted(map(tuple, np.round(soup[3 * k : 3 * k + 3], 6)))) for k in range(12)}
+    assert got == want
+    assert np.abs(mesh.vertices - np.round(mesh.vertices / step) * step).max() <= step.max()
+    lowered = mesh.lower({})["data"]
+    pos = lowered["attributes"]["position"]
+    assert (pos["type"], pos["normalized"]) == ("Int16Array", True)
+    decoded = np.frombuffer(pos["array"].data, dtype=np.int16).reshape(-1, 3)
+    T = mesh.intrinsic_transform().T  # three.js reads the flattened matrix column-major
+    np.testing.assert_allclose(decoded / 32767 @ T[:3, :3].T + T[:3, 3], mesh.vertices, atol=1e-12)
+    assert lowered["index"]["type"] == "Uint16Array"
+
+
+def test_compact_mesh_matches_the_assimp_loader() -> None:
+    """trimesh reads Panda's Collada meshes as coal/assimp does (bounding boxes), with the
+    files' two colours, in a quarter of the text's bytes."""
+    import umsgpack
+    from pinocchio.visualize.meshcat_visualizer import loadMesh
+
+    from isstrack_pin.visualization.meshes import compact_mesh
+
+    geometry = ip.load_robot("panda").build_visual_model()
+    text = packed = 0
+    colours = set()
+    for g in geometry.geometryObjects:
+        mesh = compact_mesh(g.meshPath)
+        ref = loadMesh(g.geometry).vertices / np.asarray(g.meshScale)
+        np.testing.assert_allclose(
+            mesh.vertices.min(0), ref.min(0), atol=2 * mesh.half_extent.max() / 32767
+        )
+        np.testing.assert_allclose(
+            mesh.vertices.max(0), ref.max(0), atol=2 * mesh.half_extent.max() / 32767
+        )
+        colours |= {tuple(c) for c in mesh.color}
+        text += Path(g.meshPath).stat().st_size
+        packed += len(umsgpack.packb(mesh.lower({})))
+    print(f"panda meshes: {text / 1e6:.1f} MB of files, {packed / 1e6:.2f} MB compact")
+    assert {(230, 235, 237), (64, 64, 64)} <= colours
+    assert packed < 0.25 * text
+
+
+def test_server_replays_camera_and_background_before_meshes() -> None:
+    with viz.local_meshcat() as vis:
+        scene = viz.TrackingScene(vis, ip.load_robot("ur5"))
+        scene.show_result(make_result(6, duration=1.0, samples=11))
+        vis["isstrack/late"].set_property("visible", True)  # set after the meshes
+        cmds = browser.commands(vis.static_html())
+    kinds = [(c["type"], c["path"]) for c in cmds]
+    first_mesh = next(i for i, (t, p) in enumerate(kinds) if t == "set_object")
+    camera = kinds.index(("set_property", "/Cameras/default/rotated/<object>"))
+    background = max(i for i, (t, p) in enumerate(kinds) if p == "/Background")
+    assert camera < first_mesh and background < first_mesh
+    assert kinds.index(("set_property", "/meshcat/isstrack/late")) < first_mesh
+    sizes = [len(umsgpack.packb(c)) for c in cmds if c["type"] == "set_object"]
+    assert sizes == sorted(sizes)  # smallest first: the lines and markers before the meshes

@@ -245,18 +245,9 @@ def load_robot(
 
 
 def build_visual_model(robot: PinocchioModel) -> pin.GeometryModel:
-    """Visual geometry of ``robot`` (its locked joints removed), meshes found via its package
-    dirs."""
-    info = robot.info
-    full = pin.buildModelFromXML(info.urdf_xml)
-    try:
-        geom = pin.buildGeomFromUrdfString(
-            full, info.urdf_xml, pin.GeometryType.VISUAL, package_dirs=list(info.package_dirs)
-        )
-    except (RuntimeError, ValueError) as exc:
-        raise URDFError(f"cannot load the visual meshes of {info.source}: {exc}") from exc
-    ids = [full.getJointId(j) for j in info.locked_joints]
-    if ids:
-        _, geoms = pin.buildReducedModel(full, [geom], ids, pin.neutral(full))
-        geom = geoms[0]
-    return geom
+    """The geometry ``robot`` is drawn with; see
+    :func:`isstrack_pin.visualization.visual_model.build_visual_model` (visual meshes, else the
+    collision geometry, else link frames, with a warning)."""
+    from ..visualization.visual_model import build_visual_model as build
+
+    return build(robot)
