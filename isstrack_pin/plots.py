@@ -6,7 +6,8 @@ non-interactive ``Agg`` backend is selected, so nothing here ever needs a displa
 the caller chose before (e.g. a notebook's inline backend) is left alone. Nothing calls
 ``plt.show()``: keep the returned figure, or write it with :func:`save_figure`.
 
-Units assume revolute joints: q in rad, u in N·m, storage functions in J, and the
+Units follow ``result.meta.get("joint_kinds")`` (one of "revolute"/"prismatic" per joint,
+revolute by default): q in rad or m, u in N·m or N; storage functions are in J and the
 transformed momentum p = T(q)p₀ (eq 10) in √J, since its kinetic energy is ½‖p‖².
 """
 
@@ -54,6 +55,37 @@ def _joint_names(result: SimulationResult) -> tuple[str, ...]:
     return names if len(names) == result.n else tuple(f"joint {i + 1}" for i in range(result.n))
 
 
+_UNITS = {"revolute": ("rad", "N·m"), "prismatic": ("m", "N")}
+
+
+def _joint_kinds(result: SimulationResult) -> tuple[str, ...]:
+    """``result.meta["joint_kinds"]`` checked, or all "revolute"."""
+    kinds = result.meta.get("joint_kinds")
+    if kinds is None:
+        return ("revolute",) * result.n
+    kinds = tuple(str(k) for k in kinds)
+    if len(kinds) != result.n or not set(kinds) <= set(_UNITS):
+        raise ConfigurationError(
+            f'meta["joint_kinds"] must give "revolute" or "prismatic" for each of the '
+            f"{result.n} joints, got {kinds!r}"
+        )
+    return kinds
+
+
+def _units(kinds: Sequence[str]) -> tuple[str, str]:
+    """(position unit, input unit) of joints of ``kinds``: "rad"/"N·m", "m"/"N" or both."""
+    present = [k for k in _UNITS if k in kinds]
+    return tuple(" | ".join(_UNITS[k][i] for k in present) for i in (0, 1))  # type: ignore[return-value]
+
+
+def _joint_labels(result: SimulationResult) -> tuple[str, ...]:
+    """Joint names, with the unit of each joint when revolute and prismatic joints mix."""
+    names, kinds = _joint_names(result), _joint_kinds(result)
+    if len(set(kinds)) < 2:
+        return names
+    return tuple(f"{n} [{_UNITS[k][0]}, {_UNITS[k][1]}]" for n, k in zip(names, kinds, strict=True))
+
+
 def _check_result(result: SimulationResult) -> None:
     """Raise :class:`ConfigurationError` unless every sample array matches ``t``."""
     if not isinstance(result, SimulationResult):
@@ -88,19 +120,24 @@ def plot_tracking(result: SimulationResult) -> Figure:
 
     Panels: q and q_d per joint (solid/dashed, one colour per joint, keyed by a single
     figure legend that holds for every per-joint panel); ‖q_e‖ (eq 25, log);
-    the momentum estimation error p̃ = p̂ − p (eq 21) per component; the storage functions
-    W = H_o + H̃_e (eqs 21, 33, 40, log; plus ``meta["iss_bound"]``, eq 42, dashed when
-    given); u per joint; u − u_d with u_d the nominal input (eq 57); and the observer gain
-    φ (eq 19) as a step plot with its jump instants marked. The title is
-    ``result.meta.get("title")``.
+    the momentum estimation error |p̃_i| = |p̂_i − p_i| (eq 21) per component, log (the
+    error at t = 0 is orders of magnitude above the rest); the storage functions H_o, H̃_e
+    and W = H_o + H̃_e on top, dashed, so that it shows where H̃_e ≈ W (eqs 21, 33, 40, log;
+    plus ``meta["iss_bound"]``, eq 42, dotted when given); u per joint; u − u_d with u_d the
+    nominal input (eq 57); and the observer gain φ (eq 19) as a step plot with its jump
+    instants marked, a thin strip when φ is constant. Units per ``meta["joint_kinds"]``.
+    The title is ``result.meta.get("title")``.
     """
     plt = _pyplot()
     _check_result(result)
-    names = _joint_names(result)
+    names = _joint_labels(result)
+    q_unit, u_unit = _units(_joint_kinds(result))
     n, t = result.n, result.t
     colours = [f"C{i % 10}" for i in range(n)]
-    fig = plt.figure(figsize=(12, 11), layout="constrained")
-    grid = fig.add_gridspec(4, 2, height_ratios=[1, 1, 1, 0.7])
+    phi = np.asarray(result.phi, dtype=float)
+    phi_constant = bool(np.ptp(phi) <= 1e-12 * max(1.0, float(np.abs(phi).max())))
+    fig = plt.figure(figsize=(12, 10.2 if phi_constant else 11), layout="constrained")
+    grid = fig.add_gridspec(4, 2, height_ratios=[1, 1, 1, 0.25 if phi_constant else 0.7])
     ax_q = fig.add_subplot(grid[0, 0])
     axes = {
         "q": ax_q,
@@ -125,27 +162,31 @@ def plot_tracking(result: SimulationResult) -> Figure:
     ]
     handles = [*ax.get_lines()[::2], *style]
     fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 6))
-    ax.set(ylabel="q, $q_d$ [rad]", title="Configuration and reference")
+    ax.set(ylabel=f"q, $q_d$ [{q_unit}]", title="Configuration and reference")
 
     ax = axes["qe"]
     ax.plot(t, result.qe_norm, color="k", label=r"$\|q_e\|$")
     ax.set_yscale("log")
-    ax.set(ylabel=r"$\|q - q_d\|$ [rad]", title="Tracking error (25)")
+    ax.set(ylabel=rf"$\|q - q_d\|$ [{q_unit}]", title="Tracking error (25)")
     ax.legend(fontsize="small")
 
     ax = axes["p"]
-    p_tilde = result.p_tilde
+    p_tilde = np.abs(result.p_tilde)
     for i, name in enumerate(names):
         ax.plot(t, p_tilde[:, i], color=colours[i], label=name)
-    ax.set(ylabel=r"$\hat p - p$ [$\sqrt{\mathrm{J}}$]", title="Momentum estimation error (21)")
+    ax.set_yscale("log", nonpositive="mask")
+    ax.set(
+        ylabel=r"$|\hat p_i - p_i|$ [$\sqrt{\mathrm{J}}$]", title="Momentum estimation error (21)"
+    )
 
     ax = axes["W"]
-    ax.plot(t, result.W, color="k", lw=2, label="$W$")
-    ax.plot(t, result.H_o, color="C0", label="$H_o$")
-    ax.plot(t, result.H_e, color="C3", label=r"$\tilde H_e$")
+    ax.plot(t, result.H_o, color="C0", lw=1.5, label="$H_o$")
+    ax.plot(t, result.H_e, color="C3", lw=1.5, label=r"$\tilde H_e$")
+    # W = H_o + H̃_e lies on H̃_e once H_o is small: dashed and on top, both stay visible
+    ax.plot(t, result.W, color="k", lw=1.6, ls=(0, (5, 3)), zorder=3, label="$W$")
     bound = _iss_bound(result)
     if bound is not None:
-        ax.plot(t, bound, color="k", ls="--", label="ISS bound (42)")
+        ax.plot(t, bound, color="0.35", ls=":", lw=1.5, label="ISS bound (42)")
     ax.set_yscale("log")
     ax.set(ylabel="storage [J]", title="Storage functions (21), (33), (40)")
     ax.legend(fontsize="small")
@@ -153,13 +194,13 @@ def plot_tracking(result: SimulationResult) -> Figure:
     ax = axes["u"]
     for i, name in enumerate(names):
         ax.plot(t, result.u[:, i], color=colours[i], label=name)
-    ax.set(ylabel="u [N·m]", title="Applied input")
+    ax.set(ylabel=f"u [{u_unit}]", title="Applied input")
 
     ax = axes["du"]
     du = result.u - result.u_d
     for i, name in enumerate(names):
         ax.plot(t, du[:, i], color=colours[i], label=name)
-    ax.set(ylabel="$u - u_d$ [N·m]", title="Deviation from the nominal input (57)")
+    ax.set(ylabel=f"$u - u_d$ [{u_unit}]", title="Deviation from the nominal input (57)")
 
     ax = axes["phi"]
     ax.step(t, result.phi, where="post", color="k", label=r"$\phi$")
@@ -169,8 +210,12 @@ def plot_tracking(result: SimulationResult) -> Figure:
     ax.plot(jumps, np.asarray(result.phi)[idx], "v", color="C3", label=f"jumps ({jumps.size})")
     for tj in jumps:
         ax.axvline(tj, color="C3", lw=0.5, alpha=0.4)
-    ax.set(xlabel="t [s]", ylabel=r"$\phi$", title="Observer gain (19)")
-    ax.legend(fontsize="small", loc="lower right")
+    title = "Observer gain (19)"
+    if phi_constant:
+        title += f": constant, φ = {phi[0]:.4g}"
+        ax.set_yticks([phi[0]])
+    ax.set(xlabel="t [s]", ylabel=r"$\phi$", title=title)
+    ax.legend(fontsize="small", loc="lower right", ncol=2 if phi_constant else 1)
 
     for key in ("q", "qe", "p", "W"):
         axes[key].tick_params(labelbottom=False)
@@ -287,6 +332,7 @@ def plot_kappa_study(
     if any(res.n != n for _, res in items):
         raise ConfigurationError("all results of a κ study must have the same number of joints")
     names = _joint_names(first)
+    kinds = _joint_kinds(first)
 
     fig = plt.figure(figsize=(12, max(6.0, 1.6 * 2 * n + 1.0)), layout="constrained")
     grid = fig.add_gridspec(2 * n, 2, width_ratios=[1.2, 1])
@@ -301,7 +347,7 @@ def plot_kappa_study(
         ax.plot(first.t, first.q_d[:, j], color="k", ls="--", label="$q_d$")
         for c, (kappa, res) in enumerate(items):
             ax.plot(res.t, res.q[:, j], color=f"C{c % 10}", label=f"κ = {kappa:g}")
-        ax.set_ylabel(f"q [rad]\n{name}")
+        ax.set_ylabel(f"q [{_UNITS[kinds[j]][0]}]\n{name}")
         ax = left[n + j]
         for c, (kappa, res) in enumerate(items):
             ax.plot(res.t, res.p_tilde[:, j], color=f"C{c % 10}", label=f"κ = {kappa:g}")
@@ -315,11 +361,30 @@ def plot_kappa_study(
         ax.tick_params(labelbottom=False)
     left[-1].set_xlabel("t [s]")
 
+    bounds = [(c, kappa, res, _iss_bound(res)) for c, (kappa, res) in enumerate(items)]
+    bounds = [b for b in bounds if b[3] is not None]
+    ref_t, ref = (bounds[0][2].t, bounds[0][3]) if bounds else (None, None)
+    same = len(bounds) > 1 and all(
+        np.allclose(np.interp(ref_t, res.t, b), ref, rtol=1e-6, atol=1e-12 * np.abs(ref).max())
+        for _, _, res, b in bounds
+    )
+    dashes = [(0, (6, 3)), (0, (2, 2)), (0, (8, 2, 2, 2)), (0, (4, 4)), (0, (1, 3))]
     for c, (kappa, res) in enumerate(items):
         ax_w.plot(res.t, res.W, color=f"C{c % 10}", label=f"κ = {kappa:g}")
         bound = _iss_bound(res)
-        if bound is not None:
-            ax_w.plot(res.t, bound, color=f"C{c % 10}", ls="--", label=f"ISS bound κ = {kappa:g}")
+        if bound is not None and not same:
+            ax_w.plot(
+                res.t,
+                bound,
+                color=f"C{c % 10}",
+                ls=dashes[c % len(dashes)],
+                label=f"ISS bound κ = {kappa:g}",
+            )
+    if same:  # eq 42 does not depend on κ here: one line, and the legend says so
+        kappas = ", ".join(f"{b[1]:g}" for b in bounds)
+        ax_w.plot(
+            ref_t, ref, color="k", ls="--", label=f"ISS bound (42), the same for κ = {kappas}"
+        )
     ax_w.set_yscale("log")
     ax_w.set(xlabel="t [s]", ylabel="W [J]", title="Lyapunov / ISS storage function W (40)")
     ax_w.grid(True, which="both", alpha=0.3)

@@ -108,16 +108,20 @@ def test_plot_tracking_two_joints_curves_and_scales():
 
     ax = axis_by_title(fig, "Momentum estimation")
     assert len(ax.get_lines()) == 2
-    np.testing.assert_array_equal(ax.get_lines()[1].get_ydata(), res.p_tilde[:, 1])
+    assert ax.get_yscale() == "log"  # the t = 0 error does not flatten the rest
+    np.testing.assert_array_equal(ax.get_lines()[1].get_ydata(), np.abs(res.p_tilde[:, 1]))
 
     ax = axis_by_title(fig, "Storage")
     assert ax.get_yscale() == "log"
     assert "J" in ax.get_ylabel()
     lines = ax.get_lines()
-    assert [ln.get_label() for ln in lines] == ["$W$", "$H_o$", r"$\tilde H_e$"]
-    np.testing.assert_array_equal(lines[0].get_ydata(), res.W)
-    np.testing.assert_array_equal(lines[1].get_ydata(), res.H_o)
-    np.testing.assert_array_equal(lines[2].get_ydata(), res.H_e)
+    assert [ln.get_label() for ln in lines] == ["$H_o$", r"$\tilde H_e$", "$W$"]
+    np.testing.assert_array_equal(lines[2].get_ydata(), res.W)
+    np.testing.assert_array_equal(lines[0].get_ydata(), res.H_o)
+    np.testing.assert_array_equal(lines[1].get_ydata(), res.H_e)
+    # W (= H̃_e once H_o is small) is drawn over H̃_e, dashed, so H̃_e cannot hide it
+    assert lines[2].get_zorder() > lines[1].get_zorder()
+    assert lines[2].get_linestyle() == "--" and lines[1].get_linestyle() == "-"
 
     ax = axis_by_title(fig, "Applied input")
     assert "N·m" in ax.get_ylabel()
@@ -150,7 +154,7 @@ def test_plot_tracking_seven_joints_with_iss_bound_and_defaults():
     assert len(axis_by_title(fig, "Momentum estimation").get_lines()) == 7
     lines = axis_by_title(fig, "Storage").get_lines()
     assert lines[-1].get_label() == "ISS bound (42)"
-    assert lines[-1].get_linestyle() == "--"
+    assert lines[-1].get_linestyle() == ":"
     np.testing.assert_array_equal(lines[-1].get_ydata(), res.meta["iss_bound"])
     step, marks = axis_by_title(fig, "Observer gain").get_lines()
     np.testing.assert_array_equal(step.get_ydata(), res.phi)
@@ -295,3 +299,63 @@ def test_missing_matplotlib_gives_install_hint(monkeypatch):
     monkeypatch.setitem(sys.modules, "matplotlib", None)
     with pytest.raises(IsstrackError, match=r"install isstrack_pin\[plot\]"):
         plot_tracking(make_result(2))
+
+
+def _phi_height_ratio(fig) -> float:
+    ax = axis_by_title(fig, "Observer gain")
+    ratios = ax.get_subplotspec().get_gridspec().get_height_ratios()
+    return ratios[-1] / ratios[0]
+
+
+def test_plot_tracking_constant_phi_gets_a_thin_strip():
+    jumping = plot_tracking(make_result(2))
+    constant = plot_tracking(make_result(2, jumps=()))
+    assert _phi_height_ratio(constant) < 0.5 * _phi_height_ratio(jumping)
+    assert "constant, φ = 1" in axis_by_title(constant, "Observer gain").get_title()
+    assert "constant" not in axis_by_title(jumping, "Observer gain").get_title()
+
+
+def test_plot_units_follow_joint_kinds():
+    res = make_result(2, meta={"joint_kinds": ("prismatic", "prismatic")})
+    fig = plot_tracking(res)
+    assert axis_by_title(fig, "Configuration").get_ylabel() == "q, $q_d$ [m]"
+    assert axis_by_title(fig, "Applied input").get_ylabel() == "u [N]"
+    assert "[m]" in axis_by_title(fig, "Tracking error").get_ylabel()
+    assert "N·m" not in axis_by_title(fig, "nominal input").get_ylabel()
+    mixed = make_result(2, meta={"joint_kinds": ("revolute", "prismatic")})
+    fig = plot_tracking(mixed)
+    assert axis_by_title(fig, "Applied input").get_ylabel() == "u [N·m | N]"
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels[:2] == ["j1 [rad, N·m]", "j2 [m, N]"]
+    fig = plot_kappa_study({1.0: mixed, 2.0: mixed})
+    ylabels = [ax.get_ylabel() for ax in fig.axes]
+    assert "q [rad]\nj1" in ylabels and "q [m]\nj2" in ylabels
+    with pytest.raises(ConfigurationError, match="joint_kinds"):
+        plot_tracking(make_result(2, meta={"joint_kinds": ("revolute", "helical")}))
+
+
+def test_kappa_study_coinciding_bounds_share_one_labelled_line():
+    """When eq 42 gives the same bound for every κ, one line says so (three coinciding
+    lines showed only the last one's colour); distinct bounds get distinct dash patterns."""
+    results = {}
+    for kappa in (1.0, 5.0, 10.0):
+        res = make_result(2, rate=0.5 + 0.1 * kappa)
+        res.meta["iss_bound"] = res.W[0] * np.exp(-0.3 * res.t) + 0.1
+        results[kappa] = res
+    ax_w = axis_by_title(plot_kappa_study(results), "storage function W")
+    labels = [ln.get_label() for ln in ax_w.get_lines()]
+    assert labels == ["κ = 1", "κ = 5", "κ = 10", "ISS bound (42), the same for κ = 1, 5, 10"]
+    np.testing.assert_array_equal(ax_w.get_lines()[-1].get_ydata(), results[1.0].meta["iss_bound"])
+    results[10.0].meta["iss_bound"] = results[10.0].meta["iss_bound"] * 1.5
+    ax_w = axis_by_title(plot_kappa_study(results), "storage function W")
+    bounds = [ln for ln in ax_w.get_lines() if "ISS" in ln.get_label()]
+    assert len(bounds) == 3
+    assert (
+        len(
+            {
+                str(ln.get_dashes() if hasattr(ln, "get_dashes") else ln._dash_pattern)
+                for ln in bounds
+            }
+        )
+        == 3
+    )
