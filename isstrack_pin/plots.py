@@ -211,11 +211,15 @@ def plot_tracking(result: SimulationResult) -> Figure:
     for tj in jumps:
         ax.axvline(tj, color="C3", lw=0.5, alpha=0.4)
     title = "Observer gain (19)"
-    if phi_constant:
-        title += f": constant, φ = {phi[0]:.4g}"
+    if phi_constant:  # a thin strip; the title says what a legend would
+        count = (
+            "no jumps" if jumps.size == 0 else f"{jumps.size} jump{'s' if jumps.size > 1 else ''}"
+        )
+        title += f": constant, φ = {phi[0]:.4g}, {count}"
         ax.set_yticks([phi[0]])
     ax.set(xlabel="t [s]", ylabel=r"$\phi$", title=title)
-    ax.legend(fontsize="small", loc="lower right", ncol=2 if phi_constant else 1)
+    if not phi_constant:
+        ax.legend(fontsize="small", loc="lower right")
 
     for key in ("q", "qe", "p", "W"):
         axes[key].tick_params(labelbottom=False)
