@@ -322,8 +322,10 @@ def plot_kappa_study(
     Left column: q_j per κ against q_d,j (dashed black, from the smallest κ) for each joint
     j, then the momentum estimation error p̃_j = p̂_j − p_j (eq 21) per κ for each joint.
     Right column, full height: W(t) (eq 40) per κ on a log scale, labelled ``κ = …``, and
-    the ISS bound (eq 42) dashed in the same colour for results whose
-    ``meta["iss_bound"]`` holds it as an array over t. Results are drawn in increasing κ.
+    the ISS bound (eq 42) for results whose ``meta["iss_bound"]`` holds it as an array over
+    t: in the same colour with a dash pattern per κ, or, when all bounds agree within 2 %
+    (without a disturbance they differ only through the rate met along each run), as one
+    black dashed line whose label says so. Results are drawn in increasing κ.
     """
     plt = _pyplot()
     if not results:
@@ -368,10 +370,18 @@ def plot_kappa_study(
     bounds = [(c, kappa, res, _iss_bound(res)) for c, (kappa, res) in enumerate(items)]
     bounds = [b for b in bounds if b[3] is not None]
     ref_t, ref = (bounds[0][2].t, bounds[0][3]) if bounds else (None, None)
-    same = len(bounds) > 1 and all(
-        np.allclose(np.interp(ref_t, res.t, b), ref, rtol=1e-6, atol=1e-12 * np.abs(ref).max())
-        for _, _, res, b in bounds
+    # the bounds (42) coincide when they differ only through the rate (34) met along each run
+    spread = (
+        max(
+            float(
+                np.max(np.abs(np.interp(ref_t, res.t, b) - ref) / np.maximum(np.abs(ref), 1e-300))
+            )
+            for _, _, res, b in bounds
+        )
+        if len(bounds) > 1
+        else np.inf
     )
+    same = spread < 0.02  # closer than a line width on the log axis
     dashes = [(0, (6, 3)), (0, (2, 2)), (0, (8, 2, 2, 2)), (0, (4, 4)), (0, (1, 3))]
     for c, (kappa, res) in enumerate(items):
         ax_w.plot(res.t, res.W, color=f"C{c % 10}", label=f"κ = {kappa:g}")
@@ -384,11 +394,11 @@ def plot_kappa_study(
                 ls=dashes[c % len(dashes)],
                 label=f"ISS bound κ = {kappa:g}",
             )
-    if same:  # eq 42 does not depend on κ here: one line, and the legend says so
+    if same:  # one line instead of coinciding ones, and the legend says so
         kappas = ", ".join(f"{b[1]:g}" for b in bounds)
-        ax_w.plot(
-            ref_t, ref, color="k", ls="--", label=f"ISS bound (42), the same for κ = {kappas}"
-        )
+        how = "the same" if spread < 1e-9 else f"the same within {100 * spread:.2g} %"
+        label = f"ISS bound (42), {how} for κ = {kappas}"
+        ax_w.plot(ref_t, ref, color="k", ls="--", label=label)
     ax_w.set_yscale("log")
     ax_w.set(xlabel="t [s]", ylabel="W [J]", title="Lyapunov / ISS storage function W (40)")
     ax_w.grid(True, which="both", alpha=0.3)

@@ -345,8 +345,13 @@ def test_kappa_study_coinciding_bounds_share_one_labelled_line():
     ax_w = axis_by_title(plot_kappa_study(results), "storage function W")
     labels = [ln.get_label() for ln in ax_w.get_lines()]
     assert labels == ["κ = 1", "κ = 5", "κ = 10", "ISS bound (42), the same for κ = 1, 5, 10"]
+    results[5.0].meta["iss_bound"] = results[5.0].meta["iss_bound"] * 1.005
+    ax_w = axis_by_title(plot_kappa_study(results), "storage function W")
+    assert ax_w.get_lines()[-1].get_label() == (
+        "ISS bound (42), the same within 0.5 % for κ = 1, 5, 10"
+    )
     np.testing.assert_array_equal(ax_w.get_lines()[-1].get_ydata(), results[1.0].meta["iss_bound"])
-    results[10.0].meta["iss_bound"] = results[10.0].meta["iss_bound"] * 1.5
+    results[10.0].meta["iss_bound"] = results[10.0].meta["iss_bound"] * 1.5  # 50 % apart
     ax_w = axis_by_title(plot_kappa_study(results), "storage function W")
     bounds = [ln for ln in ax_w.get_lines() if "ISS" in ln.get_label()]
     assert len(bounds) == 3
