@@ -289,9 +289,10 @@ def test_bad_inputs_raise_clear_errors(tmp_path: Path) -> None:
 
 
 # -- the live page in a real browser ------------------------------------------------------------
-READY_JS = (
+READY_JS = (  # % number of geometries: every mesh, its ghost, both paths, markers, animation
     f"(function () {{ var s = {browser.SCENE_STATE_JS}; "
-    "return s.robot > 0 && s.shared == s.robot && s.lines == 2; })()"
+    "return s.robot == %(n)d && s.shared == %(n)d && s.lines == 2 && s.jumps == 2 "
+    "&& s.actions > 0; })()"
 )
 PAUSE_JS = "viewer.animator.pause(), viewer.animator.seek(0), true"
 HIDE_ROBOT_JS = (
@@ -310,12 +311,14 @@ def test_live_page_matches_the_export_for_a_late_browser(name: str, tmp_path: Pa
     model = ip.load_robot(name)
     result = make_result(model.nv)
     exported = viz.export_html(result, model, tmp_path / "export.html")
+    ngeoms = model.build_visual_model().ngeoms
+    ready = READY_JS % {"n": ngeoms}
     with browser.DevTools() as page:
         with viz.LiveViewer(model, verbose=False) as live:
             live.show(result)
             time.sleep(0.5)  # the browser connects after everything was sent
             page.open(live.url)
-            seconds = page.wait_for(READY_JS, timeout=60)
+            seconds = page.wait_for(ready, timeout=60)
             live_state = page.evaluate(browser.SCENE_STATE_JS)
             page.evaluate(PAUSE_JS)
             time.sleep(0.5)
@@ -326,13 +329,12 @@ def test_live_page_matches_the_export_for_a_late_browser(name: str, tmp_path: Pa
             proc = live.server_process
         assert proc.poll() is not None
         page.open(exported.resolve().as_uri())
-        page.wait_for(READY_JS, timeout=60)
+        page.wait_for(ready, timeout=60)
         export_state = page.evaluate(browser.SCENE_STATE_JS)
         page.evaluate(PAUSE_JS)
         time.sleep(0.5)
         export_png = page.screenshot(tmp_path / "export.png")
     print(f"{name}: live scene complete {seconds:.2f} s after opening the page; {live_state}")
-    ngeoms = model.build_visual_model().ngeoms
     assert live_state["robot"] == live_state["ghost"] == live_state["shared"] == ngeoms
     assert live_state["jumps"] == len(JUMPS)
     assert "end-effector path" in live_state["legend"] and "jumps" in live_state["legend"]

@@ -30,8 +30,10 @@ _SHARE_GHOST_JS = """<script>
       var current = child(target, "<object>");
       if (current && current.object.isMesh && (!current.object.userData.isstrack_shared ||
           current.object.geometry === source.object.geometry)) return;
+      // polygon offset: where ghost and robot coincide the ghost wins the depth test cleanly
       material = material || new THREE.MeshPhongMaterial({color: opts.color, transparent: true,
-        opacity: opts.opacity, depthWrite: false});
+        opacity: opts.opacity, depthWrite: false, polygonOffset: true,
+        polygonOffsetFactor: -2, polygonOffsetUnits: -2});
       var mesh = new THREE.Mesh(source.object.geometry, material);
       mesh.userData.isstrack_shared = true;
       mesh.matrix.copy(source.object.matrix);
