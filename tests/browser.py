@@ -192,7 +192,9 @@ class DevTools:
         from tornado.websocket import websocket_connect
 
         assert CHROMIUM is not None
-        self.profile = tempfile.TemporaryDirectory(prefix="isstrack-devtools-")
+        self.profile = tempfile.TemporaryDirectory(
+            prefix="isstrack-devtools-", ignore_cleanup_errors=True
+        )
         flags = [
             f for f in FLAGS if not f.startswith(("--window-size", "--enable-logging", "--v="))
         ]
