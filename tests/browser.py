@@ -206,18 +206,17 @@ class DevTools:
             "--remote-debugging-port=0",
             "about:blank",
         ]
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         self.loop = asyncio.new_event_loop()
         self._id = 0
         try:
-            port = None
-            while port is None:
-                line = self.proc.stderr.readline().decode("utf-8", "replace")
-                if not line:
-                    raise RuntimeError("chromium exited before opening its DevTools port")
-                match = re.search(r"DevTools listening on ws://[^:]+:(\d+)/", line)
-                port = int(match.group(1)) if match else None
-            self.proc.stderr.close()  # nothing else is read; a full pipe must not block it
+            port_file = Path(self.profile.name) / "DevToolsActivePort"  # "<port>\n<path>"
+            deadline = time.monotonic() + 60
+            while not (port_file.exists() and port_file.read_text().strip()):
+                if self.proc.poll() is not None or time.monotonic() > deadline:
+                    raise RuntimeError("chromium did not open its DevTools port")
+                time.sleep(0.05)
+            port = int(port_file.read_text().split()[0])
             url = None
             for _ in range(100):
                 with urllib.request.urlopen(f"http://127.0.0.1:{port}/json", timeout=5) as r:
