@@ -107,6 +107,8 @@ def test_paper_messages(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "κ = 1" in out and "trajectory.csv" in out and "summary.json" in out
     assert "final ‖q_e‖" in out
+    size = (tmp_path / "trajectory.csv").stat().st_size
+    assert f"trajectory.csv ({size / 1e3:.1f} kB)" in out  # each file's size is printed
     assert main([*argv, "-q"]) == 0
     assert capsys.readouterr().out == ""
 

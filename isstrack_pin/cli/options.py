@@ -309,5 +309,13 @@ def write_all(args: argparse.Namespace, result, model) -> dict[str, Path]:
         except IsstrackError as exc:
             warnings.warn(f"animation.html not written: {exc}", IsstrackWarning, stacklevel=2)
     for kind, path in files.items():
-        say(args, f"  {kind:8s} {path}")
+        say(args, f"  {kind:8s} {path} ({_size(Path(path).stat().st_size)})")
     return files
+
+
+def _size(n_bytes: int) -> str:
+    """A file size for people: 812 B, 41.3 kB, 4.1 MB."""
+    for unit, scale in (("MB", 1e6), ("kB", 1e3)):
+        if n_bytes >= scale:
+            return f"{n_bytes / scale:.1f} {unit}"
+    return f"{n_bytes} B"
