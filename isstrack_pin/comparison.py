@@ -51,17 +51,24 @@ from .result import SimulationResult
 from .trajectories import PaperTrajectory, SinusoidTrajectory, Trajectory
 
 __all__ = [
+    "BENT_CONFIGURATIONS",
     "CONTROLLER_NAMES",
     "ISS_TUNINGS",
     "LABELS",
+    "SLIDING_MODE_STEP",
     "SUMMARY_COLUMNS",
     "ComparisonStudy",
     "ControllerRun",
     "Scenario",
     "arm_scenario",
+    "build_controller",
+    "format_summary",
     "paper_scenario",
+    "record_times",
     "run_comparison",
+    "run_controller",
     "summary_row",
+    "write_study",
 ]
 
 #: The study's controllers, in the order of the summary table.

@@ -161,6 +161,16 @@ def test_disturbance_every_controller_has_a_steady_error_and_iss_shrinks_with_ka
     assert steady[0] > steady[1] > steady[2], steady
 
 
+def test_noise_is_seeded_and_reaches_the_controller():
+    sc = paper_scenario(t_end=0.3)
+    clean = run_controller("filtered-17", sc)
+    a = run_controller("filtered-17", sc, noise_std=1e-3, seed=3)
+    b = run_controller("filtered-17", sc, noise_std=1e-3, seed=3)
+    np.testing.assert_array_equal(a.u, b.u)
+    # K1 = 50 on a 1e-3 rad noise: the inputs differ by about 0.05 N·m
+    assert 1e-3 < np.abs(a.u - clean.u).max() < 1.0
+
+
 def test_unknown_names_and_bad_values_raise():
     with pytest.raises(ConfigurationError, match="unknown controller"):
         run_comparison(controllers=["pid"])

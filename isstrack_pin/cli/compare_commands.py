@@ -110,6 +110,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
     delta = None if args.disturbance is None else vector(args.disturbance, n, "disturbance")
     if any(k <= 0 for k in args.kappas):
         raise CLIError("--kappas must be positive")
+    import importlib.util
+
+    figure = importlib.util.find_spec("matplotlib") is not None
+    if not figure:
+        say(
+            args,
+            "matplotlib is not installed: figure7.png skipped (pip install isstrack_pin[plot])",
+        )
     say(args, f"comparison: {scenario.description}")
     study = run_comparison(
         scenario,
@@ -120,6 +128,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         iss_kappas=args.kappas,
         seed=args.seed,
         out_dir=args.out,
+        figure=figure,
         progress=None if args.quiet else (lambda name: print(f"  running {name} ...", flush=True)),
     )
     print(format_summary(study.summary))
