@@ -55,6 +55,11 @@ class VelocityOracleController(BaselineController):
         self.K_v = self._gain(K_v, 0.0, "K_v")
         self._v: Vector | None = None
 
+    def reset(self, t0: float, q0: ArrayLike, *, x0: ArrayLike | None = None) -> Vector:
+        """Forget the last velocity (a new run must pass its own before the first evaluation)."""
+        self._v = None
+        return super().reset(t0, q0, x0=x0)
+
     def observe_true_velocity(self, v: ArrayLike) -> None:
         """Receive the plant's velocity q̇ (shape (n,)) for the next evaluation."""
         self._v = as_vector(v, self.nv, "v", ControllerError)
