@@ -1,0 +1,233 @@
+"""MuJoCo as the plant of the sampled loop (optional extra ``[mujoco]``).
+
+The MuJoCo model is compiled from the controller's own URDF (:func:`.engine_urdf.dynamics_urdf`:
+no geometry, locked joints fixed, no joint limits) with
+``<compiler discardvisual="true" fusestatic="false" balanceinertia="false"/>``: MuJoCo's default
+``fusestatic`` would fuse zero-mass fixed links away together with their inertia. Joint damping
+is the model's D₀ (diagonal), armature the model's (Pinocchio ``model.armature``, zero for a
+URDF), friction loss zero, gravity the model's, contacts and limits disabled. Torques
+G0 u − δ enter through ``qfrc_applied``, mapped to MuJoCo's dof order by joint name.
+
+When built, the plant runs :func:`isstrack_pin.model_check.check_plant` and refuses an engine
+model whose M(q), gravity torque or damping differ from the library's by more than
+``tolerance`` (relative), unless ``check=False``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._validation import Matrix, Vector, as_positive, as_vector
+from ..exceptions import ConfigurationError, ModelError, SimulationError
+from ..models.pinocchio_model import PinocchioModel
+from .base import Plant
+from .engine_urdf import dynamics_urdf, require, validated_damping
+
+__all__ = ["MUJOCO_COMPILER", "MUJOCO_INTEGRATORS", "MujocoPlant", "mujoco_urdf"]
+
+#: integrator name → ``mujoco.mjtIntegrator`` member.
+MUJOCO_INTEGRATORS = {
+    "RK4": "mjINT_RK4",
+    "implicit": "mjINT_IMPLICIT",
+    "implicitfast": "mjINT_IMPLICITFAST",
+    "Euler": "mjINT_EULER",
+}
+
+#: compiler options of the generated model: inertias exactly as in the file.
+MUJOCO_COMPILER = {
+    "angle": "radian",
+    "discardvisual": "true",
+    "fusestatic": "false",
+    "balanceinertia": "false",
+    "inertiafromgeom": "false",
+    "boundmass": "0",
+    "boundinertia": "0",
+}
+
+
+def mujoco_urdf(model: PinocchioModel) -> str:
+    """The URDF text (with its ``<mujoco>`` compiler block) :class:`MujocoPlant` compiles."""
+    return dynamics_urdf(model, validated_damping(model), MUJOCO_COMPILER)
+
+
+class MujocoPlant(Plant):
+    """A MuJoCo model of the same robot, advanced by MuJoCo's own integrator.
+
+    Args:
+        model: the library model (from :func:`~isstrack_pin.load_robot`) the engine model is
+            built from; its D₀ must be diagonal.
+        integrator: ``"RK4"``, ``"implicit"``, ``"implicitfast"`` or ``"Euler"`` (MuJoCo's
+            semi-implicit Euler, damping integrated implicitly).
+        substeps: MuJoCo steps per control period (timestep = dt / substeps).
+        check: run the model-agreement check on construction.
+        tolerance: largest relative error of M, gravity torque and damping the check accepts.
+        xml: the engine model as XML text (a URDF with a ``<mujoco>`` block, or MJCF) instead
+            of the generated :func:`mujoco_urdf`; joints are matched by name. Damping,
+            armature and friction loss are then the file's, not the model's.
+        armature: rotor inertia per joint (kg·m², shape (n,)) given to MuJoCo; default the
+            model's own (``model.model.armature``). A value the library model does not have
+            is a model error the check reports.
+        frictionloss: dry friction per joint (N·m, shape (n,)); default 0. The library model
+            has none: a nonzero value is a deliberate model error (not checked).
+
+    Raises:
+        MissingExtraError: ``mujoco`` is not installed.
+        ModelError: the engine's joints do not match, D₀ is not diagonal, or the check fails.
+    """
+
+    def __init__(
+        self,
+        model: PinocchioModel,
+        integrator: str = "RK4",
+        substeps: int = 1,
+        check: bool = True,
+        tolerance: float = 1e-8,
+        xml: str | None = None,
+        armature: ArrayLike | None = None,
+        frictionloss: ArrayLike | None = None,
+    ) -> None:
+        mujoco = require("mujoco", "mujoco")
+        if integrator not in MUJOCO_INTEGRATORS:
+            raise ConfigurationError(
+                f"unknown MuJoCo integrator {integrator!r}; choose one of "
+                f"{', '.join(MUJOCO_INTEGRATORS)}"
+            )
+        if int(substeps) != substeps or substeps < 1:
+            raise ConfigurationError(f"substeps must be a positive integer, got {substeps!r}")
+        self._mj = mujoco
+        self.model = model
+        self.nv = model.nv
+        self.joint_names = tuple(model.joint_names)
+        self.integrator = integrator
+        self.substeps = int(substeps)
+        generated = xml is None
+        text = mujoco_urdf(model) if generated else xml
+        try:
+            self.mj_model = mujoco.MjModel.from_xml_string(text)
+        except ValueError as exc:
+            reason = "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+            raise ModelError(
+                f"MuJoCo cannot compile the robot ({model.info.source}): {reason}. MuJoCo "
+                "rejects physically invalid inertias that Pinocchio accepts: fix the URDF's "
+                "<inertial> of that link (or pass your own xml=..., then check the mismatch)"
+            ) from exc
+        m = self.mj_model
+        self._qadr, self._dofadr = self._map_joints()
+        if generated:
+            m.dof_damping[self._dofadr] = validated_damping(model)
+            pin_armature = np.asarray(model.model.armature, dtype=np.float64)
+            m.dof_armature[self._dofadr] = (
+                pin_armature if armature is None else as_vector(armature, self.nv, "armature")
+            )
+        elif armature is not None:
+            m.dof_armature[self._dofadr] = as_vector(armature, self.nv, "armature")
+        if generated or frictionloss is not None:
+            m.dof_frictionloss[self._dofadr] = (
+                0.0 if frictionloss is None else as_vector(frictionloss, self.nv, "frictionloss")
+            )
+        m.jnt_limited[:] = 0
+        m.opt.gravity[:] = np.asarray(model.model.gravity.linear, dtype=np.float64)
+        m.opt.integrator = int(getattr(mujoco.mjtIntegrator, MUJOCO_INTEGRATORS[integrator]))
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(
+            mujoco.mjtDisableBit.mjDSBL_LIMIT
+        )
+        self.mj_data = mujoco.MjData(m)
+        self._M = np.zeros((m.nv, m.nv))
+        self.tolerance = as_positive(tolerance, "tolerance")
+        self.check_report = None
+        if check:
+            from ..model_check import check_plant
+
+            report = check_plant(model, self)
+            self.check_report = report
+            if not report.passed(self.tolerance):
+                raise ModelError(
+                    f"the MuJoCo model of {model.info.source} does not match the library model: "
+                    f"{report.summary()} (tolerance {self.tolerance:g}). Pass check=False to "
+                    "simulate it anyway."
+                )
+
+    def _map_joints(self) -> tuple[np.ndarray, np.ndarray]:
+        m, mujoco = self.mj_model, self._mj
+        hinge_or_slide = {int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)}
+        names = []
+        for j in range(m.njnt):
+            if int(m.jnt_type[j]) not in hinge_or_slide:
+                raise ModelError(
+                    f"the MuJoCo model has a free or ball joint {m.joint(j).name!r}: only "
+                    "fixed-base robots with hinge/slide joints are supported"
+                )
+            names.append(m.joint(j).name)
+        if sorted(names) != sorted(self.joint_names) or m.nv != self.nv:
+            raise ModelError(
+                f"the MuJoCo model's joints ({', '.join(names)}) are not the library model's "
+                f"({', '.join(self.joint_names)})"
+            )
+        ids = [names.index(n) for n in self.joint_names]
+        return (
+            np.array([m.jnt_qposadr[j] for j in ids], dtype=int),
+            np.array([m.jnt_dofadr[j] for j in ids], dtype=int),
+        )
+
+    # -- Plant ---------------------------------------------------------------------------
+    def reset(self, q: ArrayLike, v: ArrayLike) -> None:
+        d = self.mj_data
+        self._mj.mj_resetData(self.mj_model, d)
+        d.qpos[self._qadr] = self.model.check_configuration(q, "q")
+        d.qvel[self._dofadr] = as_vector(v, self.nv, "v")
+        self._mj.mj_forward(self.mj_model, d)
+
+    @property
+    def q(self) -> Vector:
+        return self.mj_data.qpos[self._qadr].copy()
+
+    @property
+    def v(self) -> Vector:
+        return self.mj_data.qvel[self._dofadr].copy()
+
+    def step(self, u: ArrayLike, dt: float, disturbance: ArrayLike | None = None) -> None:
+        dt = as_positive(dt, "dt")
+        u = as_vector(u, self.nv, "u")
+        force = self.model.input_matrix(self.q) @ u
+        if disturbance is not None:
+            force = force - as_vector(disturbance, self.nv, "disturbance")
+        m, d = self.mj_model, self.mj_data
+        m.opt.timestep = dt / self.substeps
+        d.qfrc_applied[:] = 0.0
+        d.qfrc_applied[self._dofadr] = force
+        for _ in range(self.substeps):
+            self._mj.mj_step(m, d)
+        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            raise SimulationError(
+                f"the MuJoCo state became non-finite ({self.integrator}, dt = {dt:g} s): "
+                "the closed loop diverged"
+            )
+
+    # -- the engine's model terms (for the agreement check) ------------------------------
+    def _at(self, q: ArrayLike, v: ArrayLike | None = None):
+        m = self.mj_model
+        d = self._mj.MjData(m)
+        d.qpos[self._qadr] = as_vector(q, self.nv, "q")
+        if v is not None:
+            d.qvel[self._dofadr] = as_vector(v, self.nv, "v")
+        self._mj.mj_forward(m, d)
+        return d
+
+    def engine_mass_matrix(self, q: ArrayLike) -> Matrix:
+        """MuJoCo's M(q) (``mj_fullM``, armature included), library joint order, (n, n)."""
+        d = self._at(q)
+        M = np.zeros((self.mj_model.nv, self.mj_model.nv))
+        self._mj.mj_fullM(self.mj_model, d, M)
+        return M[np.ix_(self._dofadr, self._dofadr)]
+
+    def engine_gravity(self, q: ArrayLike) -> Vector:
+        """MuJoCo's gravity torque ∇V(q) (``qfrc_bias`` at q̇ = 0), shape (n,)."""
+        return self._at(q).qfrc_bias[self._dofadr].copy()
+
+    def engine_damping(self, q: ArrayLike) -> Matrix:
+        """MuJoCo's damping matrix: column i is −``qfrc_passive`` at q̇ = e_i, (n, n)."""
+        D = np.empty((self.nv, self.nv))
+        for i in range(self.nv):
+            D[:, i] = -self._at(q, np.eye(self.nv)[i]).qfrc_passive[self._dofadr]
+        return D
