@@ -69,6 +69,15 @@ def _require_urdf(model: PinocchioModel) -> str:
     return xml
 
 
+def _add_zero_inertial(link: ElementTree.Element) -> None:
+    inertial = ElementTree.SubElement(link, "inertial")
+    ElementTree.SubElement(inertial, "origin", xyz="0 0 0", rpy="0 0 0")
+    ElementTree.SubElement(inertial, "mass", value="0")
+    ElementTree.SubElement(
+        inertial, "inertia", ixx="0", ixy="0", ixz="0", iyy="0", iyz="0", izz="0"
+    )
+
+
 def _static_links(root: ElementTree.Element, locked: set[str]) -> set[str]:
     """Links welded to the world (the root and what hangs off it by fixed or locked joints):
     their inertia cannot enter M(q) or ∇V(q)."""
@@ -95,6 +104,7 @@ def dynamics_urdf(
     model: PinocchioModel,
     damping: np.ndarray | None = None,
     mujoco_compiler: dict[str, str] | None = None,
+    strip_static_inertia: bool = True,
 ) -> str:
     """The model's URDF reduced to its dynamics, as XML text.
 
@@ -104,16 +114,21 @@ def dynamics_urdf(
             order of ``model.joint_names``); friction is written as 0. Default: leave as is.
         mujoco_compiler: attributes of a ``<mujoco><compiler/></mujoco>`` block added inside
             ``<robot>`` (MuJoCo reads it; other URDF readers ignore it).
+        strip_static_inertia: drop the ``<inertial>`` of links welded to the world (MuJoCo
+            validates it). If False, links without ``<inertial>`` get an explicit massless one
+            (PyBullet would give them a default mass of 1 kg, Pinocchio gives them none).
     """
     root = ElementTree.fromstring(_require_urdf(model))
     locked = set(model.info.locked_joints)
     moving = {name: i for i, name in enumerate(model.joint_names)}
-    static = _static_links(root, locked)
+    static = _static_links(root, locked) if strip_static_inertia else set()
     for link in root.findall("link"):
         tags = ("visual", "collision", "inertial") if link.get("name") in static else ()
         for tag in ("visual", "collision", *tags):
             for el in link.findall(tag):
                 link.remove(el)
+        if not strip_static_inertia and link.find("inertial") is None:
+            _add_zero_inertial(link)
     for joint in root.findall("joint"):
         name = joint.get("name", "")
         jtype = joint.get("type", "")
@@ -147,4 +162,5 @@ def dynamics_urdf(
         block = ElementTree.Element("mujoco")
         ElementTree.SubElement(block, "compiler", {k: str(v) for k, v in mujoco_compiler.items()})
         root.insert(0, block)
+    ElementTree.indent(root)  # one element per line: PyBullet's reader fails on very long lines
     return ElementTree.tostring(root, encoding="unicode")
