@@ -16,8 +16,11 @@ unless ``check=False``.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 import tempfile
+from collections.abc import Iterator
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -29,6 +32,22 @@ from .base import Plant
 from .engine_urdf import dynamics_urdf, require, validated_damping
 
 __all__ = ["PyBulletPlant"]
+
+
+@contextlib.contextmanager
+def _silenced() -> Iterator[None]:
+    """Send the C library's stdout (``b3Warning`` lines from the URDF importer) to /dev/null,
+    so that machine-readable output (``--json``) stays clean. Errors still raise."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
 
 
 class PyBulletPlant(Plant):
@@ -100,12 +119,13 @@ class PyBulletPlant(Plant):
             with os.fdopen(fd, "w", encoding="utf-8") as f:
                 f.write(text)
             try:
-                return p.loadURDF(
-                    path,
-                    useFixedBase=True,
-                    flags=p.URDF_USE_INERTIA_FROM_FILE,
-                    physicsClientId=self._cid,
-                )
+                with _silenced():
+                    return p.loadURDF(
+                        path,
+                        useFixedBase=True,
+                        flags=p.URDF_USE_INERTIA_FROM_FILE,
+                        physicsClientId=self._cid,
+                    )
             except p.error as exc:
                 raise ModelError(
                     f"PyBullet cannot load the robot ({self.model.info.source}): {exc}"
