@@ -12,8 +12,8 @@ import os
 import sys
 
 from ..exceptions import IsstrackError
+from . import engine_commands as _engine_commands  # noqa: F401  (check-model)
 from . import robot_commands, simulate_commands  # noqa: F401  (register the subcommands)
-from . import engine_commands  # noqa: F401  (check-model)
 from .options import _COMMANDS, _Parser
 
 __all__ = ["build_parser", "main"]

@@ -20,7 +20,7 @@ import numpy as np
 from ..exceptions import ConfigurationError, IsstrackError, ModelError
 from ..models.pinocchio_model import PinocchioModel
 
-__all__ = ["MissingExtraError", "dynamics_urdf", "require", "validated_damping"]
+__all__ = ["MissingExtraError", "dynamics_urdf", "require", "require_urdf", "validated_damping"]
 
 
 class MissingExtraError(IsstrackError, ImportError):
@@ -58,7 +58,12 @@ def validated_damping(model: PinocchioModel) -> np.ndarray:
     return np.diag(D0).copy()
 
 
-def _require_urdf(model: PinocchioModel) -> str:
+def require_urdf(model: PinocchioModel) -> str:
+    """The URDF text the model was built from.
+
+    Raises:
+        ConfigurationError: the model was not made by :func:`~isstrack_pin.load_robot`.
+    """
     info = getattr(model, "info", None)
     xml = getattr(info, "urdf_xml", "") if info is not None else ""
     if not isinstance(model, PinocchioModel) or not xml:
@@ -118,7 +123,7 @@ def dynamics_urdf(
             validates it). If False, links without ``<inertial>`` get an explicit massless one
             (PyBullet would give them a default mass of 1 kg, Pinocchio gives them none).
     """
-    root = ElementTree.fromstring(_require_urdf(model))
+    root = ElementTree.fromstring(require_urdf(model))
     locked = set(model.info.locked_joints)
     moving = {name: i for i, name in enumerate(model.joint_names)}
     static = _static_links(root, locked) if strip_static_inertia else set()

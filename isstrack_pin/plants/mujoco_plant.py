@@ -22,7 +22,7 @@ from .._validation import Matrix, Vector, as_positive, as_vector
 from ..exceptions import ConfigurationError, ModelError, SimulationError
 from ..models.pinocchio_model import PinocchioModel
 from .base import Plant
-from .engine_urdf import dynamics_urdf, require, validated_damping
+from .engine_urdf import dynamics_urdf, require, require_urdf, validated_damping
 
 __all__ = ["MUJOCO_COMPILER", "MUJOCO_INTEGRATORS", "MujocoPlant", "mujoco_urdf"]
 
@@ -93,6 +93,7 @@ class MujocoPlant(Plant):
                 f"unknown MuJoCo integrator {integrator!r}; choose one of "
                 f"{', '.join(MUJOCO_INTEGRATORS)}"
             )
+        require_urdf(model)
         if int(substeps) != substeps or substeps < 1:
             raise ConfigurationError(f"substeps must be a positive integer, got {substeps!r}")
         self._mj = mujoco

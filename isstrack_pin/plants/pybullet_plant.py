@@ -29,7 +29,7 @@ from .._validation import Matrix, Vector, as_positive, as_vector
 from ..exceptions import ConfigurationError, ModelError, SimulationError
 from ..models.pinocchio_model import PinocchioModel
 from .base import Plant
-from .engine_urdf import dynamics_urdf, require, validated_damping
+from .engine_urdf import dynamics_urdf, require, require_urdf, validated_damping
 
 __all__ = ["PyBulletPlant"]
 
@@ -75,6 +75,7 @@ class PyBulletPlant(Plant):
         urdf: str | None = None,
     ) -> None:
         p = require("pybullet", "pybullet")
+        require_urdf(model)
         if int(substeps) != substeps or substeps < 1:
             raise ConfigurationError(f"substeps must be a positive integer, got {substeps!r}")
         self._p = p

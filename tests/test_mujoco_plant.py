@@ -1,0 +1,129 @@
+"""MujocoPlant: the same robot in MuJoCo, compared step by step with the library's own plant."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from isstrack_pin import ConfigurationError, ModelError, load_robot
+from isstrack_pin.controller import ISSTrackingController
+from isstrack_pin.plants import ModelPlant
+from isstrack_pin.plants.engine_urdf import MissingExtraError, dynamics_urdf
+from isstrack_pin.plants.mujoco_plant import MujocoPlant, mujoco_urdf
+from isstrack_pin.trajectories import SinusoidTrajectory
+
+pytest.importorskip("mujoco")  # part of the test extra; absent only outside CI
+
+D_PANDA = [0.3, 0.5, 0.2, 0.4, 0.1, 0.2, 0.05]  # N·m·s/rad, exercises the damping
+
+
+def open_loop(plant, model, u_seq, h, q0, v0=None, disturbance=None):
+    plant.reset(q0, np.zeros(model.nv) if v0 is None else v0)
+    for u in u_seq:
+        plant.step(u, h, disturbance)
+    return plant.q, plant.v
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return load_robot("panda", damping=D_PANDA, input_matrix=np.diag(np.linspace(0.8, 1.4, 7)))
+
+
+def test_generated_urdf_is_dynamics_only(panda):
+    xml = mujoco_urdf(panda)
+    assert "<visual" not in xml and "<collision" not in xml and "<mesh" not in xml
+    assert 'fusestatic="false"' in xml and 'balanceinertia="false"' in xml
+    # the locked fingers are fixed joints: MuJoCo sees the 7 arm joints only
+    plant = MujocoPlant(panda)
+    assert plant.mj_model.nv == 7
+    np.testing.assert_array_equal(plant.mj_model.dof_damping[plant._dofadr], D_PANDA)
+    assert not plant.mj_model.dof_frictionloss.any() and not plant.mj_model.dof_armature.any()
+    np.testing.assert_allclose(plant.mj_model.opt.gravity, [0, 0, -9.81])
+    assert plant.check_report.worst < 1e-12
+
+
+def test_rk4_matches_the_model_plant_with_damping_input_matrix_and_disturbance(panda):
+    """Same held inputs → same trajectory to integrator accuracy (RK4 on both sides)."""
+    rng = np.random.default_rng(3)
+    u_seq = rng.normal(scale=3.0, size=(200, 7))
+    q0 = panda.neutral() + rng.uniform(-0.5, 0.5, 7)
+    v0 = rng.normal(size=7)
+    delta = rng.normal(size=7)
+    q_mj, v_mj = open_loop(MujocoPlant(panda, "RK4", substeps=2), panda, u_seq, 1e-3, q0, v0, delta)
+    q_ref, v_ref = open_loop(ModelPlant(panda, "rk4", 8), panda, u_seq, 1e-3, q0, v0, delta)
+    assert np.abs(q_ref - q0).max() > 0.05  # it moved
+    np.testing.assert_allclose(q_mj, q_ref, atol=1e-9)
+    np.testing.assert_allclose(v_mj, v_ref, atol=1e-7)
+    # a wrong damping would show: the undamped plant ends elsewhere
+    undamped = load_robot("panda", input_matrix=panda.input_matrix(q0))
+    q_u, _ = open_loop(ModelPlant(undamped, "rk4", 8), undamped, u_seq, 1e-3, q0, v0, delta)
+    assert np.abs(q_u - q_ref).max() > 1e-4
+
+
+@pytest.mark.parametrize("integrator", ["implicit", "implicitfast", "Euler"])
+def test_first_order_integrators_are_close_to_rk4(panda, integrator):
+    rng = np.random.default_rng(4)
+    u_seq = rng.normal(scale=3.0, size=(200, 7))
+    q0 = panda.neutral() + 0.3
+    q_1, _ = open_loop(MujocoPlant(panda, integrator, 4), panda, u_seq, 1e-3, q0)
+    q_ref, _ = open_loop(ModelPlant(panda, "rk4", 4), panda, u_seq, 1e-3, q0)
+    err = np.abs(q_1 - q_ref).max()
+    assert 1e-9 < err < 1e-3  # first order: visibly different, yet close
+
+
+def test_closed_loop_through_mujoco_equals_the_pinocchio_plant(get_model):
+    """The ISS controller at 1 kHz on UR5, 0.3 s: MuJoCo RK4 and ModelPlant agree."""
+    model = get_model("ur5")
+    centre = model.neutral()
+    centre[1], centre[2] = -1.0, 1.5
+    ref = SinusoidTrajectory(centre, 0.3, 0.25, phase=np.linspace(0, np.pi, 6))
+    q0 = ref.evaluate(0.0)[0] + 0.2
+    runs = []
+    for plant in (MujocoPlant(model), ModelPlant(model, "rk4", 4)):
+        ctrl = ISSTrackingController(model, ref, kappa=5.0)
+        ctrl.reset(0.0, q0)
+        plant.reset(q0, np.zeros(6))
+        for k in range(300):
+            plant.step(ctrl.step(k * 1e-3, plant.q), 1e-3)
+        runs.append(plant.q)
+    assert np.abs(runs[1] - q0).max() > 0.01
+    np.testing.assert_allclose(runs[0], runs[1], atol=1e-9)
+
+
+def test_fused_static_links_are_refused(pybullet_panda):
+    """MuJoCo's default fusestatic drops panda_link8's inertia (pybullet_data's Panda): the
+    check on construction refuses the model, check=False builds it anyway."""
+    xml = mujoco_urdf(pybullet_panda).replace('fusestatic="false"', 'fusestatic="true"')
+    with pytest.raises(ModelError, match="mass_matrix"):
+        MujocoPlant(pybullet_panda, xml=xml)
+    plant = MujocoPlant(pybullet_panda, xml=xml, check=False)
+    assert plant.check_report is None
+    MujocoPlant(pybullet_panda)  # the generated model passes
+
+
+@pytest.fixture(scope="module")
+def pybullet_panda():
+    pybullet_data = pytest.importorskip("pybullet_data")
+    path = Path(pybullet_data.getDataPath()) / "franka_panda" / "panda.urdf"
+    return load_robot(path, locked_joints=("panda_finger_joint1", "panda_finger_joint2"))
+
+
+def test_bad_input(panda, get_model, monkeypatch):
+    with pytest.raises(ConfigurationError, match="integrator"):
+        MujocoPlant(panda, "rk45")
+    with pytest.raises(ConfigurationError, match="substeps"):
+        MujocoPlant(panda, substeps=0)
+    coupled = load_robot("two_link_vertical", damping=[[1.0, 0.2], [0.2, 1.0]])
+    with pytest.raises(ModelError, match="not diagonal"):
+        MujocoPlant(coupled)
+    with pytest.raises(ConfigurationError, match="load_robot"):
+        MujocoPlant(get_model("paper_arm"))
+    other = dynamics_urdf(get_model("ur5"), None, {"angle": "radian"})
+    with pytest.raises(ModelError, match="joints"):
+        MujocoPlant(panda, xml=other)
+    monkeypatch.setitem(sys.modules, "mujoco", None)
+    with pytest.raises(MissingExtraError, match=r"isstrack_pin\[mujoco\]"):
+        MujocoPlant(panda)
