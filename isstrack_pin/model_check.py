@@ -1,6 +1,7 @@
 """Model agreement between the library's model and a physics engine's model of the same robot.
 
-At the neutral configuration and at ``n_random`` random ones, the engine's mass matrix M(q),
+At the neutral configuration q = 0, the middle of the joint limits and ``n_random`` random
+configurations, the engine's mass matrix M(q),
 gravity torque ∇V(q) (the generalised gravity of eq (1)) and damping matrix D₀ are compared
 with the library's. The relative error of a quantity X at one configuration is
 ‖X_engine − X_library‖ / max(‖X_library‖, ‖X_engine‖, atol) (Frobenius/2-norm); the report
@@ -75,15 +76,19 @@ def _relative(engine: np.ndarray, library: np.ndarray) -> float:
 
 
 def configurations(model: PinocchioModel, n_random: int, seed: int) -> list[np.ndarray]:
-    """The neutral configuration and ``n_random`` uniform ones within the joint limits
-    (±π where a joint is unbounded)."""
+    """The neutral configuration q = 0 (the URDF's zero pose, Pinocchio's neutral), the
+    middle of the joint limits if that differs, and ``n_random`` uniform ones within the joint
+    limits (±π where a joint is unbounded)."""
     if int(n_random) != n_random or n_random < 0:
         raise ConfigurationError(f"n_random must be a non-negative integer, got {n_random!r}")
     rng = np.random.default_rng(seed)
     lo, hi = model.position_limits
     lo = np.where(np.isfinite(lo), lo, -np.pi)
     hi = np.where(np.isfinite(hi), hi, np.pi)
-    return [np.zeros(model.nv)] + [rng.uniform(lo, hi) for _ in range(int(n_random))]
+    qs = [np.zeros(model.nv)]
+    if np.any(model.neutral() != 0.0):
+        qs.append(model.neutral())
+    return qs + [rng.uniform(lo, hi) for _ in range(int(n_random))]
 
 
 def check_plant(
