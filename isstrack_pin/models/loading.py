@@ -25,6 +25,7 @@ from ..exceptions import (
     UnsupportedJointError,
     URDFError,
 )
+from .mjcf import build_visual_model_mjcf, is_mjcf, load_mjcf
 from .pinocchio_model import LoadInfo, PinocchioModel
 from .robots import DEFAULT_LOCKED_JOINTS, robot_urdf_path
 
@@ -190,6 +191,16 @@ def load_robot(
     """
     xml, path, package_dirs, name = _resolve(source)
     origin = name or path or "<xml string>"
+    if is_mjcf(xml):  # MuJoCo XML: Pinocchio's MJCF parser (models/mjcf.py)
+        if path is None:
+            raise URDFError("pass an MJCF robot as a file path (its assets are relative to it)")
+        return load_mjcf(
+            path,
+            locked_joints=tuple(locked_joints or ()),
+            gravity=gravity,
+            damping=damping,
+            input_matrix=input_matrix,
+        )
     xml, converted = _rewrite(xml, origin)
     full = _build_full(xml, origin)
     if locked_joints is None:
@@ -248,6 +259,8 @@ def build_visual_model(robot: PinocchioModel) -> pin.GeometryModel:
     """Visual geometry of ``robot`` (its locked joints removed), meshes found via its package
     dirs."""
     info = robot.info
+    if info.mjcf_path:
+        return build_visual_model_mjcf(robot)
     full = pin.buildModelFromXML(info.urdf_xml)
     try:
         geom = pin.buildGeomFromUrdfString(

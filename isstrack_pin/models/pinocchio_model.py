@@ -26,6 +26,7 @@ class LoadInfo:
         converted_joints: ``continuous`` joints rewritten as unbounded revolute joints.
         urdf_xml: the (rewritten) URDF text Pinocchio parsed.
         package_dirs: directories searched for ``package://`` mesh paths.
+        mjcf_path: the MJCF file, for a robot loaded from MJCF (then ``urdf_xml`` is empty).
     """
 
     source: str
@@ -34,6 +35,7 @@ class LoadInfo:
     converted_joints: tuple[str, ...] = ()
     urdf_xml: str = field(default="", repr=False)
     package_dirs: tuple[str, ...] = ()
+    mjcf_path: str | None = None
 
 
 class PinocchioModel(RobotModel):

@@ -54,6 +54,9 @@ def mujoco_urdf(model: PinocchioModel) -> str:
 class MujocoPlant(Plant):
     """A MuJoCo model of the same robot, advanced by MuJoCo's own integrator.
 
+    A URDF robot is compiled from :func:`mujoco_urdf`; an MJCF robot (loaded from a
+    ``<mujoco>`` file) from its own file, joints the library model lacks deleted.
+
     Args:
         model: the library model (from :func:`~isstrack_pin.load_robot`) the engine model is
             built from; its D₀ must be diagonal.
@@ -93,7 +96,9 @@ class MujocoPlant(Plant):
                 f"unknown MuJoCo integrator {integrator!r}; choose one of "
                 f"{', '.join(MUJOCO_INTEGRATORS)}"
             )
-        require_urdf(model)
+        mjcf_path = getattr(getattr(model, "info", None), "mjcf_path", None)
+        if not mjcf_path:
+            require_urdf(model)
         if int(substeps) != substeps or substeps < 1:
             raise ConfigurationError(f"substeps must be a positive integer, got {substeps!r}")
         self._mj = mujoco
@@ -103,9 +108,12 @@ class MujocoPlant(Plant):
         self.integrator = integrator
         self.substeps = int(substeps)
         generated = xml is None
-        text = mujoco_urdf(model) if generated else xml
         try:
-            self.mj_model = mujoco.MjModel.from_xml_string(text)
+            if generated and mjcf_path:
+                self.mj_model = self._compile_mjcf(mjcf_path)
+            else:
+                text = mujoco_urdf(model) if generated else xml
+                self.mj_model = mujoco.MjModel.from_xml_string(text)
         except ValueError as exc:
             reason = "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
             raise ModelError(
@@ -148,6 +156,17 @@ class MujocoPlant(Plant):
                     f"{report.summary()} (tolerance {self.tolerance:g}). Pass check=False to "
                     "simulate it anyway."
                 )
+
+    def _compile_mjcf(self, path: str):
+        """An MJCF robot: MuJoCo compiles the file itself; joints the library model does not
+        have (locked ones, other free-standing bodies) are deleted, which welds their bodies
+        at their zero position, as Pinocchio's reduced model does."""
+        spec = self._mj.MjSpec.from_file(path)
+        keep = set(self.joint_names)
+        for joint in list(spec.joints):
+            if joint.name not in keep:
+                spec.delete(joint)
+        return spec.compile()
 
     def _map_joints(self) -> tuple[np.ndarray, np.ndarray]:
         m, mujoco = self.mj_model, self._mj
