@@ -1,7 +1,9 @@
 """``isstrack check-model``: does a physics engine's model of the robot equal the library's?
+And the ``--plant`` option of ``isstrack run``: close the sampled loop through MuJoCo or
+PyBullet instead of the library's own model.
 
-Exit codes: 0 all relative errors ≤ threshold, 1 above it, 2 bad input (unknown robot,
-missing extra, a file the engine cannot compile).
+Exit codes of check-model: 0 all relative errors ≤ threshold, 1 above it, 2 bad input
+(unknown robot, missing extra, a file the engine cannot compile).
 """
 
 from __future__ import annotations
@@ -9,7 +11,87 @@ from __future__ import annotations
 import argparse
 import json
 
-from .options import add_robot, command, load_model, positive
+from .options import CLIError, add_robot, command, load_model, positive
+
+#: --plant choices: the library's own model (RK4 by default) or a physics engine.
+PLANTS = ("pinocchio", "mujoco", "pybullet")
+
+
+def add_plant_options(p: argparse.ArgumentParser) -> None:
+    """``--plant``, ``--plant-integrator``, ``--substeps`` (and ``--control-rate`` if the
+    parser has none yet) for ``isstrack run``."""
+    g = p.add_argument_group("plant of the sampled loop (needs --control-rate)")
+    if "--control-rate" not in p._option_string_actions:
+        g.add_argument(
+            "--control-rate",
+            type=positive,
+            default=None,
+            metavar="HZ",
+            help="run the sampled loop at this rate (torque held over each period)",
+        )
+    g.add_argument(
+        "--plant",
+        choices=PLANTS,
+        default="pinocchio",
+        help="what the loop closes through: the library's model, MuJoCo ([mujoco] extra) or "
+        "PyBullet ([pybullet] extra); default %(default)s",
+    )
+    g.add_argument(
+        "--plant-integrator",
+        default=None,
+        help="MuJoCo: RK4 (default), implicit, implicitfast, Euler; pinocchio: rk4 (default), "
+        "dop853, semi-implicit-euler, euler; PyBullet has its own",
+    )
+    g.add_argument(
+        "--substeps",
+        type=int,
+        default=None,
+        help="plant integration steps per control period (default: 1 for engines, 4 for rk4)",
+    )
+
+
+def make_plant(args: argparse.Namespace, model):
+    """The plant ``--plant`` asks for (None: the default ModelPlant of simulate_sampled).
+
+    Raises:
+        CLIError: an engine plant without ``--control-rate``; MissingExtraError: the engine's
+        extra is not installed (the message names it).
+    """
+    name = getattr(args, "plant", "pinocchio")
+    rate = getattr(args, "control_rate", None)
+    integrator, substeps = args.plant_integrator, args.substeps
+    if rate is None:
+        if name != "pinocchio" or integrator is not None or substeps is not None:
+            raise CLIError(f"--plant {name} needs --control-rate (e.g. --control-rate 1000)")
+        return None
+    kwargs = {} if substeps is None else {"substeps": substeps}
+    if name == "mujoco":
+        from ..plants.mujoco_plant import MujocoPlant
+
+        return MujocoPlant(model, integrator or "RK4", **kwargs)
+    if name == "pybullet":
+        if integrator is not None:
+            raise CLIError("PyBullet has one integrator: drop --plant-integrator")
+        from ..plants.pybullet_plant import PyBulletPlant
+
+        return PyBulletPlant(model, **kwargs)
+    from ..plants import ModelPlant
+
+    return ModelPlant(model, integrator or "rk4", **kwargs)
+
+
+def run_sampled(args: argparse.Namespace, controller, plant, **kwargs):
+    """``simulate_sampled`` at ``--control-rate`` through ``plant``; its name in the meta."""
+    from ..sampled_loop import simulate_sampled
+
+    try:
+        result = simulate_sampled(controller, rate=args.control_rate, plant=plant, **kwargs)
+    finally:
+        if plant is not None:
+            plant.close()
+    label = args.plant if plant is None else f"{args.plant} ({getattr(plant, 'integrator', '')})"
+    result.meta.update(plant=label, control_rate=args.control_rate)
+    return result
 
 
 def _setup_check_model(p: argparse.ArgumentParser) -> None:

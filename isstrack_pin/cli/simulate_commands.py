@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .engine_commands import add_plant_options, make_plant, run_sampled
 from .options import (
     CLIError,
     add_gains,
@@ -122,6 +123,7 @@ def _setup_run(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--noise-seed", type=int, default=0, help="noise seed (default %(default)s)")
     add_outputs(p, "isstrack-run")
+    add_plant_options(p)  # --plant (engine_commands.py)
 
 
 @command("run", "track a reference on any robot name or URDF (CSV, JSON, PNG, HTML)", _setup_run)
@@ -161,17 +163,33 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"simulating {model.info.source} ({n} DOF): {args.trajectory} reference, "
         f"κ = {args.kappa:g}, t ∈ [0, {args.t_end:g}] s",
     )
+    plant = make_plant(args, model)  # --plant/--control-rate (engine_commands.py)
     with live_stream(args, model, traj) as stream:
-        result = simulate(
-            ctrl,
-            q0=q0,
-            p0=np.zeros(n),
-            t_span=(0.0, args.t_end),
-            disturbance=vector(args.disturbance, n, "disturbance"),
-            noise=noise,
-            callback=stream,
-            **solver_options(args),
-        )
+        if args.control_rate is not None:  # the sampled loop, through --plant
+            result = run_sampled(
+                args,
+                ctrl,
+                plant,
+                q0=q0,
+                p0=np.zeros(n),
+                t_span=(0.0, args.t_end),
+                disturbance=vector(args.disturbance, n, "disturbance"),
+                noise_std=args.noise if args.noise > 0 else None,
+                seed=args.noise_seed,
+                callback=stream,
+                progress=not args.quiet,
+            )
+        else:
+            result = simulate(
+                ctrl,
+                q0=q0,
+                p0=np.zeros(n),
+                t_span=(0.0, args.t_end),
+                disturbance=vector(args.disturbance, n, "disturbance"),
+                noise=noise,
+                callback=stream,
+                **solver_options(args),
+            )
         result.meta.update(
             title=f"{Path(args.robot).stem if args.robot.endswith('.urdf') else args.robot}: "
             f"κ = {args.kappa:g}",

@@ -1,0 +1,95 @@
+"""``isstrack check-model`` and ``isstrack run --plant``."""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from isstrack_pin.cli import main
+
+pytest.importorskip("mujoco")
+pytest.importorskip("pybullet")
+
+TWO_LINK_MJCF = Path(__file__).parent / "data" / "two_link_vertical.xml"
+
+
+def one_line_error(err: str, command: str) -> str:
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"isstrack {command}: error: ")
+    return lines[0]
+
+
+def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    with path.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+def test_check_model_passes_and_fails_on_the_threshold(capsys):
+    assert main(["check-model", "ur5", "--engine", "mujoco"]) == 0
+    out = capsys.readouterr().out
+    assert "mass_matrix" in out and "gravity" in out and "damping" in out and "agree" in out
+    # the same numbers judged against an impossible threshold: exit code 1
+    assert main(["check-model", "ur5", "--threshold", "1e-30"]) == 1
+    assert "DO NOT agree" in capsys.readouterr().out
+
+
+def test_check_model_json_is_clean_even_when_pybullet_complains(capsys):
+    """allegro_left_hand has inertias PyBullet zeroes (with b3Warning lines on stdout): the
+    JSON stays parseable and the mismatch gives exit code 1."""
+    assert main(["check-model", "allegro_left_hand", "--engine", "pybullet", "--json"]) == 1
+    report = json.loads(capsys.readouterr().out)
+    assert report["passed"] is False and report["errors"]["mass_matrix"] > 1e-2
+    assert main(["check-model", str(TWO_LINK_MJCF), "--json", "--random", "2"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["n_configurations"] == 3 and report["passed"] is True
+
+
+def test_check_model_bad_input(capsys, monkeypatch):
+    assert main(["check-model", "no_such_robot"]) == 2
+    one_line_error(capsys.readouterr().err, "check-model")
+    assert main(["check-model", "allegro_left_hand"]) == 2  # MuJoCo refuses the inertia
+    assert "inertia" in one_line_error(capsys.readouterr().err, "check-model")
+    monkeypatch.setitem(sys.modules, "mujoco", None)
+    assert main(["check-model", "panda"]) == 2
+    assert "isstrack_pin[mujoco]" in one_line_error(capsys.readouterr().err, "check-model")
+
+
+def run(tmp_path: Path, name: str, *extra: str) -> tuple[list[str], np.ndarray]:
+    out = tmp_path / name
+    argv = ["run", "ur5", "--t-end", "0.2", "--no-plots", "--no-html", "-q", "--out", str(out)]
+    assert main([*argv, *extra]) == 0
+    assert (out / "summary.json").is_file()
+    return read_csv(out / "trajectory.csv")
+
+
+def test_run_through_mujoco_writes_the_same_outputs(tmp_path):
+    head_mj, mj = run(tmp_path, "mj", "--plant", "mujoco", "--control-rate", "1000")
+    head_pin, pin = run(tmp_path, "pin", "--plant", "pinocchio", "--control-rate", "1000")
+    head_pb, pb = run(tmp_path, "pb", "--plant", "pybullet", "--control-rate", "1000")
+    assert head_mj == head_pin == head_pb
+    assert mj.shape == pin.shape == (201, len(head_pin))
+    q = [i for i, h in enumerate(head_pin) if h.startswith("q_")]
+    assert np.abs(pin[-1, q] - pin[0, q]).max() > 1e-3  # it moved
+    np.testing.assert_allclose(mj[:, q], pin[:, q], atol=1e-9)  # RK4 vs RK4
+    np.testing.assert_allclose(pb[:, q], pin[:, q], atol=1e-3)  # semi-implicit Euler
+    assert np.abs(pb[:, q] - pin[:, q]).max() > 1e-9
+
+
+def test_run_plant_errors(tmp_path, capsys, monkeypatch):
+    argv = ["run", "ur5", "--t-end", "0.1", "-q", "--out", str(tmp_path)]
+    assert main([*argv, "--plant", "mujoco"]) == 2  # no --control-rate
+    assert "--control-rate" in one_line_error(capsys.readouterr().err, "run")
+    rate = ["--control-rate", "1000"]
+    assert main([*argv, *rate, "--plant", "mujoco", "--plant-integrator", "rk45"]) == 2
+    assert "integrator" in one_line_error(capsys.readouterr().err, "run")
+    monkeypatch.setitem(sys.modules, "mujoco", None)
+    assert main([*argv, *rate, "--plant", "mujoco"]) == 2
+    assert "isstrack_pin[mujoco]" in one_line_error(capsys.readouterr().err, "run")
