@@ -127,3 +127,30 @@ def test_bad_input(panda, get_model, monkeypatch):
     monkeypatch.setitem(sys.modules, "mujoco", None)
     with pytest.raises(MissingExtraError, match=r"isstrack_pin\[mujoco\]"):
         MujocoPlant(panda)
+
+
+def test_simulate_sampled_through_mujoco(get_model):
+    """The README scenario for 1 s through simulate_sampled: RK4 agrees with the Pinocchio
+    plant to 1e-8 in ‖q_e‖, MuJoCo's Euler within the issue's 5 % (first order, 1 ms)."""
+    from isstrack_pin.sampled_loop import simulate_sampled
+
+    model = get_model("panda")
+    centre = model.neutral()
+    centre[3] = -2.0
+    ref = SinusoidTrajectory(centre, 0.3, 0.25, phase=np.linspace(0, np.pi, 7))
+
+    def run(plant):
+        ctrl = ISSTrackingController(model, ref, kappa=5.0)
+        q0 = ref.evaluate(0.0)[0] + 0.2
+        return simulate_sampled(
+            ctrl, q0=q0, p0=np.zeros(7), t_span=(0.0, 1.0), rate=1000.0, plant=plant
+        ).qe_norm
+
+    base = run(ModelPlant(model, "rk4", 4))
+    assert base[-1] < 0.6 * base[0]  # it converges
+    rel = {}
+    for integrator in ("RK4", "Euler"):
+        with MujocoPlant(model, integrator) as plant:
+            rel[integrator] = np.abs(run(plant) - base).max() / base.max()
+    assert rel["RK4"] < 1e-8
+    assert 1e-6 < rel["Euler"] < 0.05
