@@ -93,3 +93,26 @@ def test_run_plant_errors(tmp_path, capsys, monkeypatch):
     monkeypatch.setitem(sys.modules, "mujoco", None)
     assert main([*argv, *rate, "--plant", "mujoco"]) == 2
     assert "isstrack_pin[mujoco]" in one_line_error(capsys.readouterr().err, "run")
+
+
+def test_everything_else_works_without_the_engines(tmp_path):
+    """A fresh interpreter in which mujoco and pybullet cannot be imported: the library, the
+    CLI and a default run work; only the engine plant asks for its extra."""
+    import subprocess
+
+    code = f"""
+import sys
+sys.modules["mujoco"] = None
+sys.modules["pybullet"] = None
+import isstrack_pin, isstrack_pin.model_check, isstrack_pin.plants.mujoco_plant
+from isstrack_pin.cli import main
+out = {str(tmp_path)!r}
+assert main(["run", "ur5", "--t-end", "0.05", "-q", "--no-plots", "--no-html", "--out", out]) == 0
+assert main(["run", "ur5", "--t-end", "0.05", "-q", "--no-plots", "--no-html", "--out", out,
+             "--control-rate", "1000"]) == 0
+assert main(["run", "ur5", "--t-end", "0.05", "-q", "--out", out, "--control-rate", "1000",
+             "--plant", "pybullet"]) == 2
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "isstrack_pin[pybullet]" in proc.stderr
