@@ -10,6 +10,7 @@ import pytest
 
 from isstrack_pin import ConfigurationError, ModelError, load_robot
 from isstrack_pin.controller import ISSTrackingController
+from isstrack_pin.exceptions import DefaultLockWarning
 from isstrack_pin.plants import ModelPlant
 from isstrack_pin.plants.engine_urdf import MissingExtraError, dynamics_urdf
 from isstrack_pin.plants.mujoco_plant import MujocoPlant, mujoco_urdf
@@ -108,7 +109,8 @@ def test_fused_static_links_are_refused(pybullet_panda):
 def pybullet_panda():
     pybullet_data = pytest.importorskip("pybullet_data")
     path = Path(pybullet_data.getDataPath()) / "franka_panda" / "panda.urdf"
-    return load_robot(path, locked_joints=("panda_finger_joint1", "panda_finger_joint2"))
+    with pytest.warns(DefaultLockWarning, match="panda_finger_joint1"):  # fingers locked
+        return load_robot(path)
 
 
 def test_bad_input(panda, get_model, monkeypatch):

@@ -163,6 +163,8 @@ def load_mjcf(
     """
     from .loading import _check_mass_matrix, _lock_ids
 
+    if isinstance(locked_joints, str):
+        raise ConfigurationError("locked_joints must be a sequence of joint names, not a string")
     file = Path(path).resolve()
     origin = str(file)
     try:
