@@ -74,6 +74,11 @@ class MujocoPlant(Plant):
         frictionloss: dry friction per joint (N·m, shape (n,)); default 0. The library model
             has none: a nonzero value is a deliberate model error (not checked).
 
+    Attributes:
+        mj_model, mj_data: MuJoCo's ``MjModel`` and ``MjData`` (inspect, do not re-time).
+        check_report: the :class:`~isstrack_pin.model_check.ModelCheckReport` of the
+            construction check (None with ``check=False``).
+
     Raises:
         MissingExtraError: ``mujoco`` is not installed.
         ModelError: the engine's joints do not match, D₀ is not diagonal, or the check fails.
@@ -116,10 +121,14 @@ class MujocoPlant(Plant):
                 self.mj_model = mujoco.MjModel.from_xml_string(text)
         except ValueError as exc:
             reason = "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
-            raise ModelError(
-                f"MuJoCo cannot compile the robot ({model.info.source}): {reason}. MuJoCo "
-                "rejects physically invalid inertias that Pinocchio accepts: fix the URDF's "
+            hint = (
+                ". MuJoCo rejects physically invalid inertias that Pinocchio accepts: fix the "
                 "<inertial> of that link (or pass your own xml=..., then check the mismatch)"
+                if "inertia" in reason or "mass" in reason
+                else ""
+            )
+            raise ModelError(
+                f"MuJoCo cannot compile the robot ({model.info.source}): {reason}{hint}"
             ) from exc
         m = self.mj_model
         self._qadr, self._dofadr = self._map_joints()
@@ -142,13 +151,12 @@ class MujocoPlant(Plant):
             mujoco.mjtDisableBit.mjDSBL_LIMIT
         )
         self.mj_data = mujoco.MjData(m)
-        self._M = np.zeros((m.nv, m.nv))
         self.tolerance = as_positive(tolerance, "tolerance")
         self.check_report = None
         if check:
             from ..model_check import check_plant
 
-            report = check_plant(model, self)
+            report = check_plant(model, self, engine="mujoco")
             self.check_report = report
             if not report.passed(self.tolerance):
                 raise ModelError(

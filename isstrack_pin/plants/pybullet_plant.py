@@ -61,6 +61,10 @@ class PyBulletPlant(Plant):
         urdf: the engine model as URDF text instead of the generated one (joints matched by
             name; its inertias and damping are then the file's).
 
+    Attributes:
+        check_report: the :class:`~isstrack_pin.model_check.ModelCheckReport` of the
+            construction check (None with ``check=False``).
+
     Raises:
         MissingExtraError: ``pybullet`` is not installed.
         ModelError: the joints do not match, D₀ is not diagonal, or the check fails.
