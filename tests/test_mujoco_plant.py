@@ -156,3 +156,16 @@ def test_simulate_sampled_through_mujoco(get_model):
             rel[integrator] = np.abs(run(plant) - base).max() / base.max()
     assert rel["RK4"] < 1e-8
     assert 1e-6 < rel["Euler"] < 0.05
+
+
+def test_divergence_is_an_error_not_a_silent_reset(panda):
+    """MuJoCo resets an unstable state to qpos0 by default; the plant disables that and
+    raises instead."""
+    from isstrack_pin import SimulationError
+
+    plant = MujocoPlant(panda, "Euler")
+    assert plant.mj_model.opt.disableflags & int(plant._mj.mjtDisableBit.mjDSBL_AUTORESET)
+    plant.reset(panda.neutral(), np.zeros(7))
+    with pytest.raises(SimulationError, match="diverged"):
+        for _ in range(5):
+            plant.step(np.full(7, 1e300), 1e-3)

@@ -147,8 +147,11 @@ class MujocoPlant(Plant):
         m.jnt_limited[:] = 0
         m.opt.gravity[:] = np.asarray(model.model.gravity.linear, dtype=np.float64)
         m.opt.integrator = int(getattr(mujoco.mjtIntegrator, MUJOCO_INTEGRATORS[integrator]))
-        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(
-            mujoco.mjtDisableBit.mjDSBL_LIMIT
+        off = mujoco.mjtDisableBit
+        # no contacts, no limits; and no silent reset to qpos0 when the state blows up
+        # (MuJoCo's default), so that a diverging loop is an error, not a restart
+        m.opt.disableflags |= (
+            int(off.mjDSBL_CONTACT) | int(off.mjDSBL_LIMIT) | int(off.mjDSBL_AUTORESET)
         )
         self.mj_data = mujoco.MjData(m)
         self.tolerance = as_positive(tolerance, "tolerance")
@@ -224,11 +227,15 @@ class MujocoPlant(Plant):
         m.opt.timestep = dt / self.substeps
         d.qfrc_applied[:] = 0.0
         d.qfrc_applied[self._dofadr] = force
+        bad_qacc = d.warning[int(self._mj.mjtWarning.mjWARN_BADQACC)]
+        before = bad_qacc.number
         for _ in range(self.substeps):
             self._mj.mj_step(m, d)
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        finite = np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
+        if bad_qacc.number != before or not finite:
             raise SimulationError(
-                f"the MuJoCo state became non-finite ({self.integrator}, dt = {dt:g} s): "
+                f"the MuJoCo state became non-finite or unstable ({self.integrator}, "
+                f"dt = {dt:g} s): "
                 "the closed loop diverged"
             )
 
