@@ -158,14 +158,17 @@ def test_simulate_sampled_through_mujoco(get_model):
     assert 1e-6 < rel["Euler"] < 0.05
 
 
-def test_divergence_is_an_error_not_a_silent_reset(panda):
-    """MuJoCo resets an unstable state to qpos0 by default; the plant disables that and
-    raises instead."""
+def test_divergence_is_an_error_not_a_silent_reset(panda, tmp_path, monkeypatch):
+    """MuJoCo resets an unstable state to qpos0 by default and logs to MUJOCO_LOG.TXT in the
+    working directory; the plant disables the reset, keeps the log out and raises."""
     from isstrack_pin import SimulationError
 
+    monkeypatch.chdir(tmp_path)
     plant = MujocoPlant(panda, "Euler")
     assert plant.mj_model.opt.disableflags & int(plant._mj.mjtDisableBit.mjDSBL_AUTORESET)
     plant.reset(panda.neutral(), np.zeros(7))
-    with pytest.raises(SimulationError, match="diverged"):
+    with pytest.raises(SimulationError, match=r"diverged.*MuJoCo: Nan, Inf or huge"):
         for _ in range(5):
             plant.step(np.full(7, 1e300), 1e-3)
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    assert plant._mj.get_mju_user_warning() is None  # MuJoCo's handler restored

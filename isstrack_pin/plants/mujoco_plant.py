@@ -229,14 +229,22 @@ class MujocoPlant(Plant):
         d.qfrc_applied[self._dofadr] = force
         bad_qacc = d.warning[int(self._mj.mjtWarning.mjWARN_BADQACC)]
         before = bad_qacc.number
-        for _ in range(self.substeps):
-            self._mj.mj_step(m, d)
+        messages: list[str] = []
+        previous = self._mj.get_mju_user_warning()
+        # MuJoCo's own warning handler prints and appends to MUJOCO_LOG.TXT in the working
+        # directory; collect the message instead (and raise below)
+        self._mj.set_mju_user_warning(messages.append)
+        try:
+            for _ in range(self.substeps):
+                self._mj.mj_step(m, d)
+        finally:
+            self._mj.set_mju_user_warning(previous)
         finite = np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
-        if bad_qacc.number != before or not finite:
+        if messages or bad_qacc.number != before or not finite:
             raise SimulationError(
                 f"the MuJoCo state became non-finite or unstable ({self.integrator}, "
-                f"dt = {dt:g} s): "
-                "the closed loop diverged"
+                f"dt = {dt:g} s): the closed loop diverged"
+                + (f" (MuJoCo: {messages[0].strip()})" if messages else "")
             )
 
     # -- the engine's model terms (for the agreement check) ------------------------------
