@@ -690,7 +690,7 @@ def test_missing_meshes_are_reported_before_simulating(tmp_path, capsys, monkeyp
     assert main(["run", str(urdf), "-q", "--no-plots", "--out", str(tmp_path / "o")]) == 2
     (before,) = seen
     (line,) = before.strip().splitlines()
-    assert line.startswith("isstrack: warning: cannot load the visual meshes of")
+    assert line.startswith("isstrack: warning: the visual meshes of")
     assert "--package-dir DIR" in line and "--no-html" in line and "package_dirs" not in line
     # --package-dir finds them: no warning; --no-html: no check at all
     pkg = tmp_path / "pkgs" / "meshy_pkg" / "meshes"

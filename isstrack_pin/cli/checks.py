@@ -127,14 +127,22 @@ def preflight_html(args: argparse.Namespace, display_model) -> None:
         base = base.base
     if not isinstance(base, PinocchioModel):
         return
-    try:
-        build_visual_model(base)
-    except URDFError as exc:
-        reason = str(exc).splitlines()[0].split(" (package_dirs=")[0].rstrip(".")
-        warnings.warn(
-            f"{reason}; the animation will show the collision geometry or the "
-            "link frames instead. --package-dir DIR adds a folder for package:// meshes, "
-            "--no-html skips the animation",
-            IsstrackWarning,
-            stacklevel=2,
-        )
+    with warnings.catch_warnings(record=True) as caught:  # the fallback geometry's notice
+        warnings.simplefilter("always", IsstrackWarning)
+        try:
+            build_visual_model(base)
+        except URDFError as exc:
+            reason = str(exc).splitlines()[0].split(" (package_dirs=")[0].rstrip(".")
+            warnings.warn(
+                f"{reason}; the animation will show the collision geometry or the link frames "
+                "instead (--package-dir DIR adds a folder for package:// meshes)",
+                IsstrackWarning,
+                stacklevel=2,
+            )
+    for w in caught:
+        if issubclass(w.category, IsstrackWarning):
+            warnings.warn(
+                f"{w.message}; --no-html skips the animation", IsstrackWarning, stacklevel=2
+            )
+        else:
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
