@@ -601,3 +601,12 @@ def test_package_dirs_find_package_meshes(tmp_path):
     assert build_visual_model(found).ngeoms == 1
     with raises(ConfigurationError, match="is not a directory"):
         load_robot(ONE_LINK, package_dirs=[tmp_path / "nope"])
+
+
+def test_urdf_yourdfpy_cannot_write_back_still_loads_or_fails_cleanly():
+    """icub's URDF has elements yourdfpy cannot write back; with nothing to rewrite Pinocchio
+    reads the original file, and the robot's real problem (a massless neck) is reported."""
+    from isstrack_pin import SingularMassMatrixError
+
+    with pytest.raises(SingularMassMatrixError, match="neck_yaw"):
+        load_robot("icub")

@@ -102,13 +102,22 @@ def _rewrite(xml: str, origin: str) -> tuple[str, tuple[str, ...], DefaultLocks]
                 upper=_CONTINUOUS_LIMIT,
             )
             converted.append(joint.name)
-    _rename_links_named_like_joints(robot.robot)
-    return robot.write_xml_string().decode("utf-8"), tuple(converted), defaults
+    renamed = _rename_links_named_like_joints(robot.robot)
+    try:
+        return robot.write_xml_string().decode("utf-8"), tuple(converted), defaults
+    except Exception as exc:  # yourdfpy cannot write back some elements (icub's)
+        if not converted and not renamed:
+            return xml, (), defaults  # nothing to rewrite: Pinocchio reads the original
+        raise URDFError(
+            f"cannot rewrite the URDF ({origin}) to convert its continuous joints "
+            f"{', '.join(converted)}: {exc}"
+        ) from exc
 
 
-def _rename_links_named_like_joints(robot: yourdfpy.Robot) -> None:
+def _rename_links_named_like_joints(robot: yourdfpy.Robot) -> dict[str, str]:
     """Pinocchio cannot lock a joint whose child link has the joint's name (so100's ``gripper``):
-    such links get a ``_link`` suffix; joint names, which the user refers to, stay."""
+    such links get a ``_link`` suffix; joint names, which the user refers to, stay. Returns the
+    renaming."""
     joint_names = {j.name for j in robot.joints}
     renamed = {}
     for link in robot.links:
@@ -118,6 +127,7 @@ def _rename_links_named_like_joints(robot: yourdfpy.Robot) -> None:
     for joint in robot.joints:
         joint.parent = renamed.get(joint.parent, joint.parent)
         joint.child = renamed.get(joint.child, joint.child)
+    return renamed
 
 
 def _build_full(xml: str, origin: str) -> pin.Model:
