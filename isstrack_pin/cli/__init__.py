@@ -13,6 +13,7 @@ import os
 import sys
 
 from ..exceptions import IsstrackError, SimulationInterrupted
+from . import engine_commands as _engine_commands  # noqa: F401  (check-model)
 from . import robot_commands, simulate_commands  # noqa: F401  (register the subcommands)
 from .messages import error_line, interrupted_line, one_line_warnings
 from .options import _COMMANDS, _Parser

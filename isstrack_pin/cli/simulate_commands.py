@@ -9,6 +9,7 @@ import numpy as np
 
 from ..exceptions import SimulationInterrupted
 from .checks import check_out_dir, positive_floats, preflight_html
+from .engine_commands import add_plant_options, make_plant, run_sampled
 from .messages import save_partial
 from .options import (
     CLIError,
@@ -155,6 +156,7 @@ def _setup_run(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--noise-seed", type=int, default=0, help="noise seed (default %(default)s)")
     add_outputs(p, "isstrack-run")
+    add_plant_options(p)  # --plant (engine_commands.py)
 
 
 @command("run", "track a reference on any robot name or URDF (CSV, JSON, PNG, HTML)", _setup_run)
@@ -209,18 +211,34 @@ def cmd_run(args: argparse.Namespace) -> int:
         "disturbance": disturbance.tolist(),
         "joint_kinds": list(model.joint_kinds),
     }
+    plant = make_plant(args, model)  # --plant/--control-rate (engine_commands.py)
     with live_stream(args, model, traj) as stream:
         try:
-            result = simulate(
-                ctrl,
-                q0=q0,
-                p0=np.zeros(n),
-                t_span=(0.0, args.t_end),
-                disturbance=disturbance,
-                noise=noise,
-                callback=stream,
-                **solver_options(args),
-            )
+            if args.control_rate is not None:  # the sampled loop, through --plant
+                result = run_sampled(
+                    args,
+                    ctrl,
+                    plant,
+                    q0=q0,
+                    p0=np.zeros(n),
+                    t_span=(0.0, args.t_end),
+                    disturbance=disturbance,
+                    noise_std=args.noise if args.noise > 0 else None,
+                    seed=args.noise_seed,
+                    callback=stream,
+                    progress=not args.quiet,
+                )
+            else:
+                result = simulate(
+                    ctrl,
+                    q0=q0,
+                    p0=np.zeros(n),
+                    t_span=(0.0, args.t_end),
+                    disturbance=disturbance,
+                    noise=noise,
+                    callback=stream,
+                    **solver_options(args),
+                )
         except SimulationInterrupted as exc:
             save_partial(args, exc, meta, model)
             raise

@@ -28,6 +28,7 @@ from ..exceptions import (
     URDFError,
 )
 from .default_locks import DefaultLocks, find_default_locks
+from .mjcf import build_visual_model_mjcf, is_mjcf, load_mjcf
 from .pinocchio_model import LoadInfo, PinocchioModel
 from .robots import DEFAULT_LOCKED_JOINTS
 from .sources import check_package_dirs, resolve_source
@@ -101,13 +102,22 @@ def _rewrite(xml: str, origin: str) -> tuple[str, tuple[str, ...], DefaultLocks]
                 upper=_CONTINUOUS_LIMIT,
             )
             converted.append(joint.name)
-    _rename_links_named_like_joints(robot.robot)
-    return robot.write_xml_string().decode("utf-8"), tuple(converted), defaults
+    renamed = _rename_links_named_like_joints(robot.robot)
+    try:
+        return robot.write_xml_string().decode("utf-8"), tuple(converted), defaults
+    except Exception as exc:  # yourdfpy cannot write back some elements (icub's)
+        if not converted and not renamed:
+            return xml, (), defaults  # nothing to rewrite: Pinocchio reads the original
+        raise URDFError(
+            f"cannot rewrite the URDF ({origin}) to convert its continuous joints "
+            f"{', '.join(converted)}: {exc}"
+        ) from exc
 
 
-def _rename_links_named_like_joints(robot: yourdfpy.Robot) -> None:
+def _rename_links_named_like_joints(robot: yourdfpy.Robot) -> dict[str, str]:
     """Pinocchio cannot lock a joint whose child link has the joint's name (so100's ``gripper``):
-    such links get a ``_link`` suffix; joint names, which the user refers to, stay."""
+    such links get a ``_link`` suffix; joint names, which the user refers to, stay. Returns the
+    renaming."""
     joint_names = {j.name for j in robot.joints}
     renamed = {}
     for link in robot.links:
@@ -117,6 +127,7 @@ def _rename_links_named_like_joints(robot: yourdfpy.Robot) -> None:
     for joint in robot.joints:
         joint.parent = renamed.get(joint.parent, joint.parent)
         joint.child = renamed.get(joint.child, joint.child)
+    return renamed
 
 
 def _build_full(xml: str, origin: str) -> pin.Model:
@@ -214,6 +225,16 @@ def load_robot(
     """
     xml, path, source_dirs, name = resolve_source(source)
     origin = name or path or "<xml string>"
+    if is_mjcf(xml):  # MuJoCo XML: Pinocchio's MJCF parser (models/mjcf.py)
+        if path is None:
+            raise URDFError("pass an MJCF robot as a file path (its assets are relative to it)")
+        return load_mjcf(
+            path,
+            locked_joints=tuple(locked_joints or ()),
+            gravity=gravity,
+            damping=damping,
+            input_matrix=input_matrix,
+        )
     search_dirs = [*check_package_dirs(package_dirs), *source_dirs]
     xml, converted, defaults = _rewrite(xml, origin)
     full = _build_full(xml, origin)
@@ -278,6 +299,8 @@ def build_visual_model(robot: PinocchioModel) -> pin.GeometryModel:
     """The geometry ``robot`` is drawn with; see
     :func:`isstrack_pin.visualization.visual_model.build_visual_model` (visual meshes, else the
     collision geometry, else link frames, with a warning)."""
+    if robot.info.mjcf_path:  # an MJCF robot (models/mjcf.py)
+        return build_visual_model_mjcf(robot)
     from ..visualization.visual_model import build_visual_model as build
 
     return build(robot)

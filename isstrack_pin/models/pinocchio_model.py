@@ -28,6 +28,7 @@ class LoadInfo:
         package_dirs: directories searched for ``package://`` mesh paths.
         default_locked_joints: the part of ``locked_joints`` locked by default (gripper,
             mimic joints), not asked for by the caller.
+        mjcf_path: the MJCF file, for a robot loaded from MJCF (then ``urdf_xml`` is empty).
     """
 
     source: str
@@ -37,6 +38,7 @@ class LoadInfo:
     urdf_xml: str = field(default="", repr=False)
     package_dirs: tuple[str, ...] = ()
     default_locked_joints: tuple[str, ...] = ()
+    mjcf_path: str | None = None
 
 
 def _joint_kind(shortname: str) -> str:
