@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from xml.etree import ElementTree
 
@@ -593,12 +594,15 @@ def test_package_dirs_find_package_meshes(tmp_path):
     (tmp_path / "elsewhere").mkdir()
     (tmp_path / "elsewhere" / "arm.urdf").write_text(xml)
     plain = load_robot(tmp_path / "elsewhere" / "arm.urdf")
-    with raises(URDFError, match="visual meshes"):
-        build_visual_model(plain)
+    with pytest.warns(IsstrackWarning, match="visual meshes.*--package-dir"):
+        build_visual_model(plain)  # falls back to simpler geometry, says how to find them
     found = load_robot(tmp_path / "elsewhere" / "arm.urdf", package_dirs=[tmp_path / "pkgs"])
     assert found.info.package_dirs[0] == str((tmp_path / "pkgs").resolve())
     assert str((tmp_path / "elsewhere").resolve()) in found.info.package_dirs
-    assert build_visual_model(found).ngeoms == 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", IsstrackWarning)  # found: no fallback notice
+        geom = build_visual_model(found)
+    assert geom.ngeoms == 1 and geom.geometryObjects[0].meshPath.endswith("tri.stl")
     with raises(ConfigurationError, match="is not a directory"):
         load_robot(ONE_LINK, package_dirs=[tmp_path / "nope"])
 
