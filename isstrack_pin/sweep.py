@@ -1,0 +1,482 @@
+"""Parameter sweeps: many simulations of one :class:`~isstrack_pin.scenario.Scenario` in
+parallel, on all local cores or on a Dask cluster, resumable, one CSV row per run.
+
+Each run varies the gains κ, α, K_p = kp·I, K_d = kd·I (eqs 19, 32) and records
+
+* ``final_qe_norm``: ‖q_e(t_end)‖ in rad (25);
+* ``final_W``: W(t_end) (40);
+* ``jumps``: the number of observer jumps;
+* ``peak_u``: max over the output samples and joints of |u_i| (N·m);
+* ``wall_time_s``: the simulation's wall time in the worker;
+* ``error``: empty, or ``"ErrorType: message"`` when the run raised (the metrics are then
+  empty in the CSV and NaN in Python) — the sweep goes on.
+
+``DIR/sweep.csv`` gains a row as soon as a run finishes; a sweep started again with the same
+``out`` skips every parameter set already in the file (matched by its exact values, errors
+included: simulations are deterministic) and at the end rewrites the file in design order.
+``DIR/sweep.json`` records the scenario; resuming with another scenario is an error.
+
+Random designs draw each gain log-uniformly when its range spans at least a decade
+(hi/lo ≥ 10), uniformly otherwise, from ``numpy.random.default_rng(seed)`` row by row, so the
+same seed with a larger N extends the same sample.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .exceptions import ConfigurationError, IsstrackError
+from .result import SimulationResult
+from .scenario import GAIN_NAMES, Scenario
+
+__all__ = [
+    "DEFAULT_METRICS",
+    "METRICS",
+    "SweepResult",
+    "design_points",
+    "grid_points",
+    "random_points",
+    "run_sweep",
+    "steady_qe_norm",
+]
+
+Point = dict[str, float]
+
+
+def steady_qe_norm(result: SimulationResult, fraction: float = 0.2) -> float:
+    """max ‖q_e(t)‖ over the last ``fraction`` of the run (t ≥ t_end − fraction·span), rad."""
+    t = result.t
+    tail = t >= t[-1] - fraction * (t[-1] - t[0])
+    return float(np.max(result.qe_norm[tail]))
+
+
+#: The metrics a sweep can record, by column name: functions of a SimulationResult.
+METRICS: dict[str, Callable[[SimulationResult], float]] = {
+    "final_qe_norm": lambda r: float(r.qe_norm[-1]),
+    "final_W": lambda r: float(r.W[-1]),
+    "jumps": lambda r: int(r.n_jumps),
+    "peak_u": lambda r: float(np.max(np.abs(r.u))),
+    "steady_qe_norm": steady_qe_norm,
+}
+#: The columns of ``sweep.csv`` after the gains (then ``wall_time_s, error``).
+DEFAULT_METRICS: tuple[str, ...] = ("final_qe_norm", "final_W", "jumps", "peak_u")
+
+
+@dataclass
+class SweepResult:
+    """The rows of a sweep (one dict per run, keys :attr:`columns`) in design order.
+
+    ``computed`` runs were simulated now, ``reused`` were found in an earlier ``sweep.csv``.
+    """
+
+    rows: list[dict[str, Any]]
+    columns: tuple[str, ...]
+    computed: int
+    reused: int
+    path: Path | None
+
+    def column(self, name: str) -> np.ndarray:
+        """One column as a float array (NaN where a run failed)."""
+        return np.array([_as_float(row[name]) for row in self.rows], dtype=float)
+
+    @property
+    def failed(self) -> list[dict[str, Any]]:
+        return [row for row in self.rows if row["error"]]
+
+
+# -- designs ---------------------------------------------------------------------------
+def _check_name(name: str) -> str:
+    if name not in GAIN_NAMES:
+        raise ConfigurationError(f"unknown parameter {name!r}; choose from {', '.join(GAIN_NAMES)}")
+    return name
+
+
+def _check_gain(name: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ConfigurationError(f"{name} must be a number, got {value!r}") from exc
+    if not math.isfinite(v) or v <= 0:
+        raise ConfigurationError(f"{name} must be a positive gain, got {value!r}")
+    return v
+
+
+def grid_points(grid: Mapping[str, Sequence[float]]) -> list[Point]:
+    """The cartesian product of per-gain value lists, first name varying slowest."""
+    names = [_check_name(k) for k in grid]
+    values = []
+    for name in names:
+        vals = [_check_gain(name, v) for v in grid[name]]
+        if not vals:
+            raise ConfigurationError(f"the grid of {name} has no values")
+        values.append(vals)
+    return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*values)]
+
+
+def random_points(n: int, ranges: Mapping[str, tuple[float, float]], seed: int = 0) -> list[Point]:
+    """``n`` points drawn from ``ranges`` (name → (lo, hi)): log-uniform where hi/lo ≥ 10,
+    uniform otherwise; reproducible from ``seed`` (row-major, so a larger ``n`` extends)."""
+    if int(n) != n or n < 1:
+        raise ConfigurationError(f"the number of random runs must be a positive integer, got {n}")
+    if not ranges:
+        raise ConfigurationError("a random design needs at least one range (NAME=lo:hi)")
+    names = [_check_name(k) for k in ranges]
+    lo = np.array([_check_gain(k, ranges[k][0]) for k in names])
+    hi = np.array([_check_gain(k, ranges[k][1]) for k in names])
+    for k, a, b in zip(names, lo, hi, strict=True):
+        if a >= b:
+            raise ConfigurationError(f"the range of {k} needs lo < hi, got {a:g}:{b:g}")
+    u = np.random.default_rng(seed).random((int(n), len(names)))
+    log = hi / lo >= 10.0
+    vals = np.where(log, lo * (hi / lo) ** u, lo + (hi - lo) * u)
+    return [{k: float(v) for k, v in zip(names, row, strict=True)} for row in vals]
+
+
+def design_points(
+    base: Mapping[str, float],
+    grid: Mapping[str, Sequence[float]] | None = None,
+    random: int | None = None,
+    ranges: Mapping[str, tuple[float, float]] | None = None,
+    seed: int = 0,
+) -> list[Point]:
+    """Complete points (every name of GAIN_NAMES): the grid × the random sample, the gains in
+    neither taken from ``base``. Without grid and random: the single point ``base``."""
+    grid, ranges = dict(grid or {}), dict(ranges or {})
+    both = set(grid) & set(ranges)
+    if both:
+        raise ConfigurationError(f"{', '.join(sorted(both))} given both a grid and a range")
+    if ranges and not random:
+        raise ConfigurationError("ranges need a number of random runs (--random N)")
+    if random and not ranges:
+        raise ConfigurationError("a random design needs at least one range (NAME=lo:hi)")
+    g = grid_points(grid) if grid else [{}]
+    r = random_points(random, ranges, seed) if random else [{}]
+    full = {k: _check_gain(k, base[k]) for k in GAIN_NAMES}
+    return [dict(full, **a, **b) for a in g for b in r]
+
+
+# -- one run ---------------------------------------------------------------------------
+def _evaluate(scenario: Scenario, point: Point, metrics: tuple[str, ...]) -> dict[str, Any]:
+    """Simulate one point and summarise it; an exception becomes the row's ``error``."""
+    row: dict[str, Any] = {k: point[k] for k in GAIN_NAMES}
+    wall = time.perf_counter()
+    try:
+        result = scenario.simulate(*(point[k] for k in GAIN_NAMES))
+        row.update({m: METRICS[m](result) for m in metrics})
+        row["error"] = ""
+    except Exception as exc:
+        row.update(_failed(metrics, exc))
+    row["wall_time_s"] = time.perf_counter() - wall
+    return row
+
+
+def _failed(metrics: tuple[str, ...], exc: BaseException) -> dict[str, Any]:
+    msg = str(exc).splitlines()[0] if str(exc) else ""
+    return {**{m: math.nan for m in metrics}, "error": f"{type(exc).__name__}: {msg}".strip()}
+
+
+# -- backends: each yields (index, row) as runs finish -----------------------------------
+def _local(
+    scenario: Scenario, todo: list[tuple[int, Point]], metrics: tuple[str, ...], workers: int
+) -> Iterator[tuple[int, dict[str, Any]]]:
+    if workers == 1:
+        for i, p in todo:
+            yield i, _evaluate(scenario, p, metrics)
+        return
+    pool = ProcessPoolExecutor(max_workers=workers)
+    try:
+        futures = {pool.submit(_evaluate, scenario, p, metrics): (i, p) for i, p in todo}
+        for fut in as_completed(futures):
+            i, p = futures[fut]
+            yield i, _result_or_error(fut, p, metrics)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _dask(
+    scenario: Scenario, todo: list[tuple[int, Point]], metrics: tuple[str, ...], scheduler: Any
+) -> Iterator[tuple[int, dict[str, Any]]]:
+    try:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+    except ImportError as exc:
+        raise IsstrackError(
+            "a Dask scheduler needs dask.distributed: pip install 'isstrack_pin[dask]'"
+        ) from exc
+    own = isinstance(scheduler, str)
+    try:
+        client = Client(scheduler, timeout=10) if own else scheduler
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise IsstrackError(f"cannot connect to the Dask scheduler {scheduler!r}: {exc}") from exc
+    try:
+        futures = {
+            client.submit(_evaluate, scenario, p, metrics, pure=False): (i, p) for i, p in todo
+        }
+        for fut in dask_completed(list(futures)):
+            i, p = futures[fut]
+            yield i, _result_or_error(fut, p, metrics)
+    finally:
+        if own:
+            client.close()
+
+
+def _result_or_error(fut: Any, point: Point, metrics: tuple[str, ...]) -> dict[str, Any]:
+    """A finished future's row; a worker that died or could not unpickle gives an error row."""
+    try:
+        return fut.result()
+    except Exception as exc:
+        row = {k: point[k] for k in GAIN_NAMES}
+        row.update(_failed(metrics, exc))
+        row["wall_time_s"] = math.nan
+        return row
+
+
+# -- the sweep -------------------------------------------------------------------------
+def run_sweep(
+    scenario: Scenario | str,
+    *,
+    points: Sequence[Mapping[str, float]] | None = None,
+    grid: Mapping[str, Sequence[float]] | None = None,
+    random: int | None = None,
+    ranges: Mapping[str, tuple[float, float]] | None = None,
+    base: Mapping[str, float] | None = None,
+    seed: int = 0,
+    t_end: float | None = None,
+    workers: int | None = None,
+    scheduler: Any = None,
+    out: str | os.PathLike | None = None,
+    metrics: Sequence[str] = DEFAULT_METRICS,
+    progress: bool = True,
+) -> SweepResult:
+    """Simulate ``scenario`` for every point of a grid and/or random design, in parallel.
+
+    Args:
+        scenario: a :class:`Scenario`, or a robot name / ``"paper"`` for its defaults.
+        points: explicit points (name → value; missing names from ``base``), instead of or
+            in addition to (appended after) the grid × random design.
+        grid: name → values, a cartesian product (names from ``kappa, alpha, kp, kd``).
+        random, ranges, seed: ``random`` points drawn from ``ranges`` (name → (lo, hi)),
+            log-uniform where hi/lo ≥ 10, uniform otherwise.
+        base: the fixed gains (default the scenario's: tuning 1 for ``paper``).
+        t_end: overrides the scenario's final time (s).
+        workers: local processes (default all cores; 1 runs in this process).
+        scheduler: a Dask scheduler address (``"tcp://host:8786"``) or a
+            ``distributed.Client``; the runs then go to that cluster (extra ``[dask]``).
+        out: folder for ``sweep.csv`` and ``sweep.json`` (resumed if present); None: no files.
+        metrics: the result columns (keys of :data:`METRICS`).
+        progress: a tqdm bar over the runs.
+
+    Returns:
+        A :class:`SweepResult` with one row per point, in design order.
+    """
+    if isinstance(scenario, str):
+        scenario = Scenario(scenario)
+    if t_end is not None:
+        from dataclasses import replace
+
+        scenario = replace(scenario, t_end=t_end)
+    metrics = tuple(metrics)
+    for m in metrics:
+        if m not in METRICS:
+            raise ConfigurationError(f"unknown metric {m!r}; choose from {', '.join(METRICS)}")
+    defaults = dict(scenario.default_gains(), **(base or {}))
+    design: list[Point] = []
+    if grid or random or points is None:
+        design = design_points(defaults, grid, random, ranges, seed)
+    for p in points or ():
+        design.append({k: _check_gain(k, p.get(k, defaults[k])) for k in GAIN_NAMES})
+    columns = (*GAIN_NAMES, *metrics, "wall_time_s", "error")
+    path = None if out is None else Path(out) / "sweep.csv"
+    done = _open(path, scenario, columns) if path is not None else {}
+    if path is not None and path.exists():  # drop a line cut short by an interruption
+        _rewrite(path, columns, list(done.values()))
+
+    rows: dict[int, dict[str, Any]] = {}
+    todo: list[tuple[int, Point]] = []
+    seen: dict[tuple[float, ...], int] = {}
+    for i, p in enumerate(design):
+        key = _key(p)
+        if key in done:
+            rows[i] = done[key]
+        elif key in seen:  # a duplicate point in the design: simulate it once
+            continue
+        else:
+            seen[key] = i
+            todo.append((i, p))
+    reused = len(rows)
+    if scheduler is not None:
+        runs = _dask(scenario, todo, metrics, scheduler)
+    else:
+        n_workers = _workers(workers)
+        runs = _local(scenario, todo, metrics, min(n_workers, max(1, len(todo))))
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(todo), unit="run", disable=not progress or not todo, delay=0.5)
+    try:
+        with _Appender(path, columns) as append:
+            for i, row in runs:
+                rows[i] = row
+                append(row)
+                bar.update(1)
+    finally:
+        bar.close()
+    for i, p in enumerate(design):  # duplicates share their first occurrence's row
+        if i not in rows:
+            rows[i] = rows[seen[_key(p)]]
+    ordered = [{c: rows[i][c] for c in columns} for i in range(len(design))]
+    if path is not None:
+        keys = {_key(r) for r in ordered}
+        others = [r for k, r in done.items() if k not in keys]
+        _rewrite(path, columns, others + _unique(ordered))
+    return SweepResult(ordered, columns, len(todo), reused, path)
+
+
+def _workers(workers: int | None) -> int:
+    if workers is None:
+        try:
+            return max(1, len(os.sched_getaffinity(0)))
+        except AttributeError:  # not on Linux
+            return max(1, os.cpu_count() or 1)
+    if int(workers) != workers or workers < 1:
+        raise ConfigurationError(f"workers must be a positive integer, got {workers!r}")
+    return int(workers)
+
+
+def _key(row: Mapping[str, Any]) -> tuple[float, ...]:
+    return tuple(float(row[k]) for k in GAIN_NAMES)
+
+
+def _unique(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    seen: set[tuple[float, ...]] = set()
+    out = []
+    for r in rows:
+        if _key(r) not in seen:
+            seen.add(_key(r))
+            out.append(r)
+    return out
+
+
+def _as_float(x: Any) -> float:
+    return math.nan if x is None or x == "" else float(x)
+
+
+# -- files -----------------------------------------------------------------------------
+def _plain(obj: Any) -> Any:
+    return json.loads(json.dumps(obj))
+
+
+def _open(
+    path: Path, scenario: Scenario, columns: tuple[str, ...]
+) -> dict[tuple[float, ...], dict[str, Any]]:
+    """Check ``sweep.json`` against the scenario and return the rows already in the CSV."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meta_path = path.with_suffix(".json")
+    meta = {"scenario": scenario.describe(), "columns": list(columns)}
+    if meta_path.exists():
+        try:
+            old = json.loads(meta_path.read_text())
+        except (OSError, ValueError) as exc:
+            raise IsstrackError(f"cannot read {meta_path}: {exc}") from exc
+        if old != _plain(meta):
+            raise ConfigurationError(
+                f"{path.parent} holds a sweep of another scenario or other columns "
+                f"(see {meta_path.name}); use another output folder"
+            )
+    elif path.exists():
+        raise ConfigurationError(f"{path} exists without {meta_path.name}; use another folder")
+    meta_path.write_text(json.dumps(meta, indent=2) + "\n")
+    done: dict[tuple[float, ...], dict[str, Any]] = {}
+    if not path.exists():
+        return done
+    try:
+        with path.open(newline="") as fh:
+            reader = csv.DictReader(fh)
+            if tuple(reader.fieldnames or ()) != columns:
+                raise ConfigurationError(f"{path} has other columns than {', '.join(columns)}")
+            for rec in reader:
+                row = _parse(rec, columns)
+                if row is not None:  # a line cut by an interruption is recomputed
+                    done[_key(row)] = row
+    except (OSError, csv.Error) as exc:
+        raise IsstrackError(f"cannot read {path}: {exc}") from exc
+    return done
+
+
+def _parse(rec: dict[str, str | None], columns: tuple[str, ...]) -> dict[str, Any] | None:
+    try:
+        row: dict[str, Any] = {}
+        for c in columns:
+            text = rec[c]
+            if text is None:
+                return None
+            if c == "error":
+                row[c] = text
+            elif c == "jumps":
+                row[c] = int(text) if text else math.nan
+            else:
+                row[c] = _as_float(text)
+        return row
+    except (KeyError, ValueError):
+        return None
+
+
+def _format(row: Mapping[str, Any], columns: tuple[str, ...]) -> list[str]:
+    failed = bool(row["error"])
+    out = []
+    for c in columns:
+        v = row[c]
+        if c == "error":
+            out.append(v)
+        elif failed and c not in GAIN_NAMES and c != "wall_time_s":
+            out.append("")
+        elif isinstance(v, (int, np.integer)) and not isinstance(v, bool):
+            out.append(str(int(v)))
+        else:
+            out.append(repr(float(v)))
+    return out
+
+
+class _Appender:
+    """Append rows to the CSV as they come (header first if the file is new)."""
+
+    def __init__(self, path: Path | None, columns: tuple[str, ...]) -> None:
+        self.path, self.columns, self.fh = path, columns, None
+
+    def __enter__(self) -> Callable[[Mapping[str, Any]], None]:
+        if self.path is not None:
+            new = not self.path.exists() or self.path.stat().st_size == 0
+            self.fh = self.path.open("a", newline="")
+            self.writer = csv.writer(self.fh)
+            if new:
+                self.writer.writerow(self.columns)
+        return self.append
+
+    def append(self, row: Mapping[str, Any]) -> None:
+        if self.fh is not None:
+            self.writer.writerow(_format(row, self.columns))
+            self.fh.flush()
+
+    def __exit__(self, *exc: object) -> None:
+        if self.fh is not None:
+            self.fh.close()
+
+
+def _rewrite(path: Path, columns: tuple[str, ...], rows: list[dict[str, Any]]) -> None:
+    tmp = path.with_suffix(".csv.tmp")
+    with tmp.open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(columns)
+        writer.writerows(_format(r, columns) for r in rows)
+    os.replace(tmp, path)
