@@ -12,7 +12,7 @@ import os
 import sys
 
 from ..exceptions import IsstrackError
-from . import robot_commands, simulate_commands  # noqa: F401  (register the subcommands)
+from . import robot_commands, simulate_commands, sweep_commands  # noqa: F401 (subcommands)
 from .options import _COMMANDS, _Parser
 
 __all__ = ["build_parser", "main"]
