@@ -87,7 +87,12 @@ def _add_scenario(p: argparse.ArgumentParser) -> None:
     )
     s.add_argument("--rtol", type=positive, default=1e-6, help="solver rtol (%(default)s)")
     s.add_argument("--atol", type=positive, default=1e-9, help="solver atol (%(default)s)")
-    s.add_argument("--method", choices=("RK45", "DOP853", "LSODA"), default="RK45")
+    s.add_argument(
+        "--method",
+        choices=("RK45", "DOP853", "LSODA"),
+        default="RK45",
+        help="solve_ivp method (default %(default)s)",
+    )
     s.add_argument(
         "--locked-joint", action="append", default=None, metavar="NAME", help="as for run"
     )

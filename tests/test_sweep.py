@@ -1,0 +1,291 @@
+"""Sweeps: designs, metrics against direct runs, local pool and Dask against the in-process
+backend, resuming, per-run errors."""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from isstrack_pin.exceptions import ConfigurationError, IsstrackError, SimulationError
+from isstrack_pin.paper import run_paper
+from isstrack_pin.scenario import Scenario
+from isstrack_pin.sweep import (
+    DEFAULT_METRICS,
+    design_points,
+    grid_points,
+    random_points,
+    run_sweep,
+    steady_qe_norm,
+)
+
+COLUMNS = ["kappa", "alpha", "kp", "kd", *DEFAULT_METRICS, "wall_time_s", "error"]
+#: short, loose-but-honest runs: the backends are compared with each other, not with the paper
+FAST = Scenario("paper", disturbance=(1.0, 1.0), t_end=1.0, rtol=1e-4, atol=1e-7)
+
+
+def read_rows(path: Path) -> tuple[list[str], list[dict[str, str]]]:
+    with path.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        return list(reader.fieldnames or []), list(reader)
+
+
+def without_wall_time(rows):
+    return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
+
+
+# ---- designs --------------------------------------------------------------------------
+def test_grid_is_the_cartesian_product():
+    pts = grid_points({"kappa": [1, 2], "kp": [3, 4, 5]})
+    expected = [{"kappa": a, "kp": b} for a in (1.0, 2.0) for b in (3.0, 4.0, 5.0)]
+    assert pts == expected
+    full = design_points({"kappa": 9, "alpha": 0.1, "kp": 6, "kd": 10}, grid={"kd": [1, 2]})
+    assert full == [
+        {"kappa": 9.0, "alpha": 0.1, "kp": 6.0, "kd": 1.0},
+        {"kappa": 9.0, "alpha": 0.1, "kp": 6.0, "kd": 2.0},
+    ]
+
+
+def test_random_design_log_uniform_over_decades_uniform_otherwise():
+    pts = random_points(4000, {"kp": (0.1, 100.0), "alpha": (0.2, 0.5)}, seed=3)
+    kp = np.array([p["kp"] for p in pts])
+    alpha = np.array([p["alpha"] for p in pts])
+    assert kp.min() >= 0.1 and kp.max() <= 100.0
+    assert alpha.min() >= 0.2 and alpha.max() <= 0.5
+    # log-uniform: log10(kp) uniform on [-1, 2] (mean 0.5, var 9/12); a quarter below 10^-0.25
+    logs = np.log10(kp)
+    assert abs(logs.mean() - 0.5) < 0.05 and abs(logs.var() - 0.75) < 0.05
+    assert abs(np.mean(kp < 10**-0.25) - 0.25) < 0.03
+    # uniform: mean 0.35, var 0.09/12
+    assert abs(alpha.mean() - 0.35) < 0.005 and abs(alpha.var() - 0.0075) < 0.0005
+    # deterministic, and a larger N with the same seed extends the same sample
+    again = random_points(10, {"kp": (0.1, 100.0), "alpha": (0.2, 0.5)}, seed=3)
+    assert again == pts[:10]
+    assert random_points(10, {"kp": (0.1, 100.0), "alpha": (0.2, 0.5)}, seed=4) != again
+
+
+@pytest.mark.parametrize(
+    "kwargs, fragment",
+    [
+        ({"grid": {"gamma": [1.0]}}, "unknown parameter 'gamma'"),
+        ({"grid": {"kp": [1.0, -2.0]}}, "positive"),
+        ({"grid": {"kp": [0.0]}}, "positive"),
+        ({"grid": {"kp": [math.nan]}}, "positive"),
+        ({"random": 3, "ranges": {"kp": (5.0, 1.0)}}, "lo < hi"),
+        ({"random": 3, "ranges": {"kp": (-1.0, 1.0)}}, "positive"),
+        ({"random": 3}, "range"),
+        ({"ranges": {"kp": (1.0, 2.0)}}, "random"),
+        ({"grid": {"kp": [1.0]}, "random": 2, "ranges": {"kp": (1.0, 2.0)}}, "both"),
+    ],
+)
+def test_bad_designs_raise_configuration_errors(kwargs, fragment):
+    with pytest.raises(ConfigurationError, match=fragment):
+        run_sweep(FAST, workers=1, progress=False, **kwargs)
+
+
+# ---- metrics against independent runs --------------------------------------------------
+def test_paper_rows_match_run_paper_called_directly():
+    res = run_sweep(FAST, grid={"kappa": [2.0]}, base={"kp": 8.0}, workers=1, progress=False)
+    (row,) = res.rows
+    direct = run_paper(
+        2.0,
+        [1.0, 1.0],
+        t_end=1.0,
+        gains={"alpha": 0.1, "K_p": 8.0, "K_d": 10.0},
+        rtol=1e-4,
+        atol=1e-7,
+    )
+    assert (row["kappa"], row["alpha"], row["kp"], row["kd"]) == (2.0, 0.1, 8.0, 10.0)
+    assert row["final_qe_norm"] == direct.qe_norm[-1]
+    assert row["final_qe_norm"] == pytest.approx(np.hypot(*(direct.q[-1] - direct.q_d[-1])), 1e-14)
+    assert row["final_W"] == direct.W[-1]
+    assert row["jumps"] == len(direct.jump_times)
+    assert row["peak_u"] == np.max(np.abs(direct.u))
+    assert row["error"] == "" and row["wall_time_s"] > 0
+    assert list(res.rows[0]) == COLUMNS
+
+
+def test_steady_qe_norm_is_the_max_over_the_last_fifth():
+    class Fake:
+        t = np.linspace(0.0, 10.0, 11)
+        qe_norm = np.array([9.0, 8, 7, 6, 5, 4, 3, 2, 0.5, 1.5, 0.1])
+
+    # t >= 8: samples 8, 9, 10 -> max(0.5, 1.5, 0.1)
+    assert steady_qe_norm(Fake()) == 1.5
+    assert steady_qe_norm(Fake(), fraction=0.05) == 0.1
+
+
+def test_robot_scenario_is_the_one_isstrack_run_simulates(tmp_path):
+    """The same numbers as `isstrack run ROBOT` with its defaults (sine about neutral)."""
+    from isstrack_pin.cli import main
+
+    out = tmp_path / "run"
+    argv = ["run", "two_link_vertical", "--t-end", "1", "--rtol", "1e-4", "--atol", "1e-7"]
+    assert (
+        main([*argv, "--disturbance", "0.5", "--no-html", "--no-plots", "-q", "--out", str(out)])
+        == 0
+    )
+    with (out / "trajectory.csv").open() as fh:
+        last = list(csv.DictReader(fh))[-1]
+    sc = Scenario("two_link_vertical", disturbance=(0.5,), t_end=1.0, rtol=1e-4, atol=1e-7)
+    (row,) = run_sweep(sc, workers=1, progress=False).rows
+    assert row["kappa"] == 5.0  # `isstrack run`'s default κ
+    assert row["final_qe_norm"] == pytest.approx(float(last["qe_norm"]), rel=1e-12)
+    assert row["final_W"] == pytest.approx(float(last["W"]), rel=1e-12)
+
+
+# ---- backends ----------------------------------------------------------------------------
+GRID = {"kappa": [1.0, 4.0], "kd": [5.0, 10.0]}
+
+
+@pytest.fixture(scope="module")
+def in_process(tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial")
+    return run_sweep(FAST, grid=GRID, workers=1, out=out, progress=False)
+
+
+def test_in_process_sweep_writes_the_csv(in_process):
+    header, rows = read_rows(in_process.path)
+    assert header == COLUMNS
+    expected = [(a, b) for a, b in itertools.product(GRID["kappa"], GRID["kd"])]
+    assert [(float(r["kappa"]), float(r["kd"])) for r in rows] == expected
+    assert all(r["error"] == "" for r in rows)
+    for r, mem in zip(rows, in_process.rows, strict=True):
+        for c in COLUMNS[:-1]:
+            assert float(r[c]) == mem[c]  # repr round trip: exact
+    assert in_process.computed == 4 and in_process.reused == 0
+
+
+def test_process_pool_matches_in_process(in_process, tmp_path):
+    pool = run_sweep(FAST, grid=GRID, workers=2, out=tmp_path, progress=False)
+    assert without_wall_time(pool.rows) == without_wall_time(in_process.rows)
+    assert read_rows(pool.path)[1] != [] and pool.computed == 4
+
+
+@pytest.fixture(scope="module")
+def dask_cluster():
+    distributed = pytest.importorskip("distributed")
+    cluster = distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+    )
+    yield cluster
+    cluster.close()
+
+
+def test_dask_cluster_matches_the_local_backend(dask_cluster, in_process, tmp_path):
+    res = run_sweep(
+        FAST, grid=GRID, scheduler=dask_cluster.scheduler_address, out=tmp_path, progress=False
+    )
+    assert without_wall_time(res.rows) == without_wall_time(in_process.rows)
+    header, rows = read_rows(res.path)
+    assert header == COLUMNS and len(rows) == 4
+
+
+def test_dask_accepts_a_client(dask_cluster, in_process):
+    from distributed import Client
+
+    with Client(dask_cluster) as client:
+        res = run_sweep(FAST, grid=GRID, scheduler=client, progress=False)
+    assert without_wall_time(res.rows) == without_wall_time(in_process.rows)
+
+
+def test_missing_dask_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import now raises ImportError
+    with pytest.raises(IsstrackError, match=r"isstrack_pin\[dask\]"):
+        run_sweep(FAST, grid=GRID, scheduler="tcp://127.0.0.1:1", progress=False)
+
+
+# ---- resuming and errors -----------------------------------------------------------------
+@pytest.fixture
+def counted(monkeypatch):
+    """Count (and optionally fail) simulations run in this process."""
+    calls: list[tuple[float, ...]] = []
+    real = Scenario.simulate
+    fail: dict[str, object] = {}
+
+    def simulate(self, kappa, alpha, kp, kd, **kw):
+        calls.append((kappa, alpha, kp, kd))
+        if "raise_at" in fail and kappa == fail["raise_at"]:
+            raise SimulationError("provoked failure\nsecond line")
+        if "interrupt_after" in fail and len(calls) > fail["interrupt_after"]:
+            raise KeyboardInterrupt
+        return real(self, kappa, alpha, kp, kd, **kw)
+
+    monkeypatch.setattr(Scenario, "simulate", simulate)
+    return calls, fail
+
+
+def test_resume_skips_rows_already_written(counted, tmp_path, in_process):
+    calls, _ = counted
+    part = run_sweep(
+        FAST, grid={"kappa": [1.0], "kd": [5.0, 10.0]}, workers=1, out=tmp_path, progress=False
+    )
+    assert len(calls) == 2 and part.computed == 2
+    full = run_sweep(FAST, grid=GRID, workers=1, out=tmp_path, progress=False)
+    assert len(calls) == 4  # only the two κ = 4 rows were simulated
+    assert (full.computed, full.reused) == (2, 2)
+    assert without_wall_time(full.rows) == without_wall_time(in_process.rows)
+    assert [r["wall_time_s"] for r in full.rows[:2]] == [r["wall_time_s"] for r in part.rows]
+    again = run_sweep(FAST, grid=GRID, workers=1, out=tmp_path, progress=False)
+    assert len(calls) == 4 and again.computed == 0
+    assert len(read_rows(tmp_path / "sweep.csv")[1]) == 4
+
+
+def test_interrupted_sweep_keeps_finished_rows_and_resumes(counted, tmp_path):
+    calls, fail = counted
+    fail["interrupt_after"] = 3
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(FAST, grid=GRID, workers=1, out=tmp_path, progress=False)
+    assert len(read_rows(tmp_path / "sweep.csv")[1]) == 3
+    # a line cut short by the interruption is recomputed, not misread
+    with (tmp_path / "sweep.csv").open("a") as fh:
+        fh.write("4.0,0.1,6.0,10.0,0.12")
+    del fail["interrupt_after"]
+    res = run_sweep(FAST, grid=GRID, workers=1, out=tmp_path, progress=False)
+    assert (res.computed, res.reused) == (1, 3)
+    assert calls[-1] == (4.0, 0.1, 6.0, 10.0) and len(calls) == 5
+    assert all(r["error"] == "" for r in res.rows)
+
+
+def test_a_failing_run_records_its_error_and_the_sweep_goes_on(counted, tmp_path):
+    calls, fail = counted
+    fail["raise_at"] = 4.0
+    res = run_sweep(FAST, grid={"kappa": [1.0, 4.0, 2.0]}, workers=1, out=tmp_path, progress=False)
+    assert len(calls) == 3
+    bad = res.rows[1]
+    assert bad["error"] == "SimulationError: provoked failure"
+    assert all(math.isnan(bad[m]) for m in DEFAULT_METRICS)
+    assert all(
+        r["error"] == "" and math.isfinite(r["final_qe_norm"]) for r in (res.rows[0], res.rows[2])
+    )
+    _, rows = read_rows(tmp_path / "sweep.csv")
+    assert rows[1]["error"] == "SimulationError: provoked failure"
+    assert all(rows[1][m] == "" for m in DEFAULT_METRICS) and rows[1]["kappa"] == "4.0"
+    # an error row is a finished run: resuming does not recompute it
+    again = run_sweep(
+        FAST, grid={"kappa": [1.0, 4.0, 2.0]}, workers=1, out=tmp_path, progress=False
+    )
+    assert len(calls) == 3 and again.rows[1]["error"] == bad["error"]
+
+
+def test_errors_raised_in_pool_workers_become_rows(tmp_path):
+    """A library error inside the worker process (δ of the wrong size for the 2-link arm)."""
+    sc = Scenario("paper", disturbance=(1.0, 1.0, 1.0), t_end=1.0, rtol=1e-4)
+    res = run_sweep(sc, grid={"kappa": [1.0, 2.0]}, workers=2, out=tmp_path, progress=False)
+    assert [r["error"].split(":")[0] for r in res.rows] == ["ConfigurationError"] * 2
+    assert all("disturbance" in r["error"] for r in res.rows)
+
+
+def test_resuming_another_scenario_is_refused(in_process):
+    other = Scenario("paper", disturbance=(0.0, 0.0), t_end=1.0, rtol=1e-4, atol=1e-7)
+    with pytest.raises(ConfigurationError, match="another scenario"):
+        run_sweep(other, grid=GRID, workers=1, out=in_process.path.parent, progress=False)
