@@ -1,0 +1,139 @@
+"""``isstrack sweep`` and ``isstrack tune`` on the command line (in-process)."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+
+import pytest
+
+from isstrack_pin.cli import build_parser, main
+
+FAST = ["--t-end", "1", "--rtol", "1e-4", "--atol", "1e-7"]
+
+
+def one_line_error(err: str, command: str) -> str:
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"isstrack {command}: error: ")
+    return lines[0]
+
+
+def test_sweep_grid_and_random(tmp_path, capsys):
+    out = tmp_path / "s"
+    argv = ["sweep", "paper", "--grid", "kappa=1,3", "--random", "2", "--range", "kp=1:100"]
+    assert main([*argv, "--kd", "8", *FAST, "--workers", "2", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "4 runs (4 simulated, 0 from an earlier sweep, 0 failed)" in text
+    with (out / "sweep.csv").open() as fh:
+        reader = csv.DictReader(fh)
+        rows = list(reader)
+    assert reader.fieldnames == [
+        "kappa",
+        "alpha",
+        "kp",
+        "kd",
+        "final_qe_norm",
+        "final_W",
+        "jumps",
+        "peak_u",
+        "wall_time_s",
+        "error",
+    ]
+    assert [float(r["kappa"]) for r in rows] == [1.0, 1.0, 3.0, 3.0]
+    assert {r["kd"] for r in rows} == {"8.0"} and {r["alpha"] for r in rows} == {"0.1"}
+    kps = [float(r["kp"]) for r in rows]
+    assert kps[:2] == kps[2:] and all(1 <= k <= 100 for k in kps)  # same sample per κ
+    # run again with one more κ: only those two runs are simulated
+    assert main(["sweep", "paper", "--grid", "kappa=1,3,9", *argv[4:], "--kd", "8", *FAST,
+                 "--workers", "1", "--out", str(out), "-q"]) == 0  # fmt: skip
+    with (out / "sweep.csv").open() as fh:
+        assert len(list(csv.DictReader(fh))) == 6
+
+
+@pytest.mark.parametrize(
+    "extra, fragment",
+    [
+        (["--grid", "gamma=1,2"], "unknown parameter 'gamma'"),
+        (["--grid", "kp"], "NAME=v1,v2"),
+        (["--grid", "kp=1,x"], "expected a number"),
+        (["--grid", "kp=1,-2"], "positive"),
+        (["--grid", "kd=0"], "positive"),
+        (["--random", "2", "--range", "kp=5:1"], "lo < hi"),
+        (["--random", "2", "--range", "kp=0:1"], "positive"),
+        (["--random", "2", "--range", "kp=1-5"], "lo:hi"),
+        (["--random", "0", "--range", "kp=1:5"], "positive integer"),
+        (["--workers", "0"], "positive integer"),
+    ],
+)
+def test_sweep_argument_errors(extra, fragment, tmp_path, capsys):
+    with pytest.raises(SystemExit) as excinfo:
+        main(["sweep", "paper", *extra, "--out", str(tmp_path)])
+    assert excinfo.value.code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert fragment in err
+
+
+@pytest.mark.parametrize(
+    "extra, fragment",
+    [
+        (["--random", "3"], "--range"),
+        (["--range", "kp=1:5"], "--random"),
+        (["--grid", "kp=1", "--grid", "kp=2"], "given twice"),
+        (["--grid", "kp=1", "--kp", "3"], "fixed"),
+        (["--disturbance", "1,2,3"], "disturbance"),
+    ],
+)
+def test_sweep_library_errors(extra, fragment, tmp_path, capsys):
+    assert main(["sweep", "paper", *extra, *FAST, "--out", str(tmp_path)]) == 2
+    assert fragment in one_line_error(capsys.readouterr().err, "sweep")
+    assert not (tmp_path / "sweep.csv").exists()
+
+
+def test_unknown_robot(tmp_path, capsys):
+    assert main(["sweep", "no_such_robot", "--grid", "kp=1", "--out", str(tmp_path)]) == 2
+    one_line_error(capsys.readouterr().err, "sweep")
+
+
+def test_scheduler_without_dask_names_the_extra(monkeypatch, tmp_path, capsys):
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    argv = ["sweep", "paper", "--grid", "kp=1", *FAST, "--scheduler", "tcp://127.0.0.1:1"]
+    assert main([*argv, "--out", str(tmp_path)]) == 2
+    assert "isstrack_pin[dask]" in one_line_error(capsys.readouterr().err, "sweep")
+
+
+def test_tune_writes_its_files(tmp_path, capsys):
+    out = tmp_path / "t"
+    argv = ["tune", "paper", "--disturbance", "1,1", "--cap-u", "300", *FAST]
+    assert (
+        main([*argv, "--random", "3", "--rounds", "1", "--batch", "2", "-q", "--out", str(out)])
+        == 0
+    )
+    assert capsys.readouterr().out == ""
+    for name in ("sweep.csv", "sweep.json", "tune.csv", "tune.json", "tune.png"):
+        assert (out / name).stat().st_size > 0
+    with (out / "tune.csv").open() as fh:
+        assert len(list(csv.DictReader(fh))) == 1 + 3 + 2
+
+
+def test_tune_with_an_impossible_cap_says_so(tmp_path, capsys):
+    argv = ["tune", "paper", "--cap-u", "1e-3", *FAST, "--random", "1", "--rounds", "0"]
+    assert main([*argv, "-q", "--out", str(tmp_path)]) == 2
+    assert "--cap-u" in one_line_error(capsys.readouterr().err, "tune")
+
+
+@pytest.mark.parametrize("name", ["sweep", "tune"])
+def test_help_documents_every_option(name, capsys):
+    with pytest.raises(SystemExit) as excinfo:
+        main([name, "--help"])
+    assert excinfo.value.code == 0
+    text = capsys.readouterr().out
+    parser = build_parser()
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    for action in sub.choices[name]._actions:
+        assert action.help and action.help.strip(), action.dest
+        for opt in action.option_strings:
+            assert opt in text

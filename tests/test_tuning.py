@@ -1,0 +1,86 @@
+"""Gain tuning: the objective, the influence ranking, and a search that beats the paper's
+tuning 1 on the 2-link arm under δ = [1, 1]."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+from isstrack_pin.exceptions import ConfigurationError
+from isstrack_pin.scenario import Scenario
+from isstrack_pin.tuning import TuneResult, evaluate_objective, influence, objective, tune
+
+TUNING_1 = {"kappa": 1.0, "alpha": 0.1, "kp": 6.0, "kd": 10.0}  # sections 5.2-5.3
+CAP_U = 200.0  # tuning 1 peaks at about 141 N·m (the initial momentum error), so it is feasible
+PAPER_DISTURBED = Scenario("paper", disturbance=(1.0, 1.0), t_end=5.0, rtol=1e-5, atol=1e-8)
+
+
+def row(steady=0.1, peak=10.0, error="", **gains):
+    return {"steady_qe_norm": steady, "peak_u": peak, "error": error, **TUNING_1, **gains}
+
+
+def test_objective_is_the_steady_error_with_an_input_cap():
+    assert objective(row(0.3, 50.0), cap_u=100.0) == 0.3
+    assert objective(row(0.3, 100.0), cap_u=100.0) == 0.3  # the cap itself is allowed
+    assert objective(row(0.3, 100.5), cap_u=100.0) == math.inf
+    assert objective(row(math.nan, math.nan, "SimulationError: x"), cap_u=100.0) == math.inf
+    assert objective(row(math.nan, 1.0), cap_u=100.0) == math.inf
+
+
+def test_influence_ranks_by_rank_correlation():
+    rng = np.random.default_rng(0)
+    rows = []
+    for _ in range(60):
+        kp, kd, kappa, alpha = np.exp(rng.uniform(-2, 2, 4))
+        # J falls with kp exactly, with kd partly (noise), independent of kappa and alpha
+        J = 1.0 / kp + 0.2 / kd + 0.05 * rng.random()
+        rows.append(row(J, 1.0, kappa=kappa, alpha=alpha, kp=kp, kd=kd))
+    rows.append(row(0.01, 1e9, kp=1e6))  # infeasible rows are left out
+    infl = influence(rows, cap_u=10.0)
+    assert infl["kp"] > infl["kd"] > max(infl["kappa"], infl["alpha"])
+    assert max(infl["kappa"], infl["alpha"]) < 0.35
+    res = TuneResult(TUNING_1, 0.0, TUNING_1, 1.0, 10.0, rows, infl)
+    assert res.most_influential == ("kp", "kd")
+
+
+def test_bad_tuning_settings():
+    with pytest.raises(ConfigurationError, match="cap"):
+        tune(PAPER_DISTURBED, cap_u=-1.0, progress=False)
+    with pytest.raises(ConfigurationError, match="batch"):
+        tune(PAPER_DISTURBED, cap_u=1.0, batch=0, progress=False)
+
+
+def test_tune_beats_tuning_1_on_the_paper_arm(tmp_path):
+    res = tune(
+        PAPER_DISTURBED,
+        cap_u=CAP_U,
+        n_random=8,
+        rounds=2,
+        batch=4,
+        bounds={"kappa": (0.5, 20.0), "alpha": (0.02, 1.0), "kp": (1.0, 50.0), "kd": (1.0, 50.0)},
+        seed=1,
+        workers=2,
+        out=tmp_path,
+        progress=False,
+    )
+    # tuning 1's objective, computed independently of the search with the same function
+    J1 = evaluate_objective(PAPER_DISTURBED, TUNING_1, CAP_U)
+    assert 0.1 < J1 < 1.0 and res.baseline_objective == J1
+    assert res.best_objective < 0.8 * J1, (res.best, res.best_objective, J1)
+    # the reported best reproduces in a fresh in-process run, within the cap
+    assert evaluate_objective(PAPER_DISTURBED, res.best, CAP_U) == res.best_objective
+    assert len(res.rows) == 1 + 8 + 2 * 4
+    assert {r["stage"] for r in res.rows} == {0, 1, 2}
+    # files: every evaluated row with its objective; the summary; the plot
+    with res.files["csv"].open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == len(res.rows)
+    assert min(float(r["objective"]) for r in rows) == res.best_objective
+    summary = json.loads(res.files["summary"].read_text())
+    assert summary["best"] == res.best and summary["baseline_objective"] == J1
+    assert summary["most_influential"] == list(res.most_influential)
+    assert res.files["plot"].read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
