@@ -239,7 +239,7 @@ def _finite(obj: Any) -> Any:
 
 def plot_tuning(result: TuneResult, path: str | os.PathLike) -> Path:
     """Scatter of every evaluated point over the two most influential gains (log axes),
-    coloured by J (log scale); infeasible points grey, best ★, baseline ◆."""
+    coloured by J (log scale); infeasible points grey, best ★, the default gains ◆."""
     from .plots import _pyplot, save_figure
 
     plt = _pyplot()  # a clear IsstrackError naming the [plot] extra if matplotlib is missing
@@ -257,14 +257,18 @@ def plot_tuning(result: TuneResult, path: str | os.PathLike) -> Path:
         fig.colorbar(sc, ax=ax, label="J = max ‖q_e‖ over the last 20 % (rad)")
     ax.scatter([result.best[gx]], [result.best[gy]], marker="*", s=220, c="red", label="best")
     ax.scatter(
-        [result.baseline[gx]], [result.baseline[gy]], marker="D", s=60, c="k", label="baseline"
+        [result.baseline[gx]], [result.baseline[gy]], marker="D", s=60, c="k", label="defaults"
     )
+    from matplotlib.ticker import NullFormatter
+
     ax.set_xscale("log")
     ax.set_yscale("log")
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_minor_formatter(NullFormatter())
     ax.set_xlabel(f"{gx} (|ρ| = {result.influence[gx]:.2f})")
     ax.set_ylabel(f"{gy} (|ρ| = {result.influence[gy]:.2f})")
     ax.set_title(
-        f"tuning: J = {result.best_objective:.3g} (baseline {result.baseline_objective:.3g})"
+        f"tuning: J = {result.best_objective:.3g} (defaults {result.baseline_objective:.3g})"
         f", peak |u| ≤ {result.cap_u:g}"
     )
     ax.legend(loc="best", fontsize="small")
