@@ -17,6 +17,7 @@ from isstrack_pin.paper import run_paper
 from isstrack_pin.scenario import Scenario
 from isstrack_pin.sweep import (
     DEFAULT_METRICS,
+    METRICS,
     design_points,
     grid_points,
     random_points,
@@ -118,6 +119,8 @@ def test_steady_qe_norm_is_the_max_over_the_last_fifth():
     # t >= 8: samples 8, 9, 10 -> max(0.5, 1.5, 0.1)
     assert steady_qe_norm(Fake()) == 1.5
     assert steady_qe_norm(Fake(), fraction=0.05) == 0.1
+    Fake.u = np.array([[1.0, -7.5], [3.0, 2.0]])
+    assert METRICS["peak_u"](Fake()) == 7.5  # |u_i|: a negative peak counts
 
 
 def test_robot_scenario_is_the_one_isstrack_run_simulates(tmp_path):
@@ -131,12 +134,15 @@ def test_robot_scenario_is_the_one_isstrack_run_simulates(tmp_path):
         == 0
     )
     with (out / "trajectory.csv").open() as fh:
-        last = list(csv.DictReader(fh))[-1]
+        samples = list(csv.DictReader(fh))
+    last = samples[-1]
+    u = np.array([[float(r["u_1"]), float(r["u_2"])] for r in samples])
     sc = Scenario("two_link_vertical", disturbance=(0.5,), t_end=1.0, rtol=1e-4, atol=1e-7)
     (row,) = run_sweep(sc, workers=1, progress=False).rows
     assert row["kappa"] == 5.0  # `isstrack run`'s default κ
     assert row["final_qe_norm"] == pytest.approx(float(last["qe_norm"]), rel=1e-12)
     assert row["final_W"] == pytest.approx(float(last["W"]), rel=1e-12)
+    assert row["peak_u"] == pytest.approx(np.abs(u).max(), rel=1e-12)
 
 
 # ---- backends ----------------------------------------------------------------------------
@@ -186,6 +192,9 @@ def test_dask_cluster_matches_the_local_backend(dask_cluster, in_process, tmp_pa
         FAST, grid=GRID, scheduler=dask_cluster.scheduler_address, out=tmp_path, progress=False
     )
     assert without_wall_time(res.rows) == without_wall_time(in_process.rows)
+    # the runs went to the cluster: its scheduler has seen the four tasks finish
+    prefix = dask_cluster.scheduler.task_prefixes.get("evaluate")
+    assert prefix is not None and prefix.state_counts["memory"] >= 4
     header, rows = read_rows(res.path)
     assert header == COLUMNS and len(rows) == 4
 
