@@ -199,6 +199,17 @@ def test_dask_cluster_matches_the_local_backend(dask_cluster, in_process, tmp_pa
     assert header == COLUMNS and len(rows) == 4
 
 
+def test_cli_sweep_on_the_cluster(dask_cluster, in_process, tmp_path):
+    from isstrack_pin.cli import main
+
+    argv = ["sweep", "paper", "--disturbance", "1,1", "--t-end", "1", "--rtol", "1e-4"]
+    argv += ["--atol", "1e-7", "--grid", "kappa=1,4", "--grid", "kd=5,10", "-q"]
+    assert main([*argv, "--scheduler", dask_cluster.scheduler_address, "--out", str(tmp_path)]) == 0
+    _, rows = read_rows(tmp_path / "sweep.csv")
+    _, local = read_rows(in_process.path)
+    assert without_wall_time(rows) == without_wall_time(local)
+
+
 def test_dask_accepts_a_client(dask_cluster, in_process):
     from distributed import Client
 
