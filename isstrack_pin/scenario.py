@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import os
 import threading
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -66,7 +66,6 @@ class Scenario:
     atol: float = 1e-9
     method: str = "RK45"
     sample_rate: float = 100.0
-    _defaults: dict[str, float] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         robot = str(self.robot)
@@ -84,8 +83,6 @@ class Scenario:
         if not np.isfinite(t_end) or t_end <= 0:
             raise ConfigurationError(f"t_end must be a positive number, got {self.t_end!r}")
         object.__setattr__(self, "t_end", t_end)
-        defaults = _PAPER_DEFAULTS if self.is_paper else _ROBOT_DEFAULTS
-        object.__setattr__(self, "_defaults", dict(defaults))
 
     @property
     def is_paper(self) -> bool:
@@ -93,12 +90,11 @@ class Scenario:
 
     def default_gains(self) -> dict[str, float]:
         """The gains used for those a sweep leaves fixed (keys :data:`GAIN_NAMES`)."""
-        return dict(self._defaults)
+        return dict(_PAPER_DEFAULTS if self.is_paper else _ROBOT_DEFAULTS)
 
     def describe(self) -> dict[str, Any]:
         """A JSON-able record of the scenario (written next to a sweep's CSV)."""
         d = asdict(self)
-        d.pop("_defaults")
         d["disturbance"] = list(self.disturbance) if self.disturbance is not None else None
         d["locked_joints"] = list(self.locked_joints) if self.locked_joints is not None else None
         return d

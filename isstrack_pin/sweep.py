@@ -16,16 +16,12 @@ Each run varies the gains κ, α, K_p = kp·I, K_d = kd·I (eqs 19, 32) and reco
 included: simulations are deterministic) and at the end rewrites the file in design order.
 ``DIR/sweep.json`` records the scenario; resuming with another scenario is an error.
 
-Random designs draw each gain log-uniformly when its range spans at least a decade
-(hi/lo ≥ 10), uniformly otherwise, from ``numpy.random.default_rng(seed)`` row by row, so the
-same seed with a larger N extends the same sample.
+Designs (grids, log-uniform random samples) are built by :mod:`isstrack_pin.sweep_design`,
+the folder is kept by :mod:`isstrack_pin.sweep_store`.
 """
 
 from __future__ import annotations
 
-import csv
-import itertools
-import json
 import math
 import os
 import time
@@ -40,6 +36,8 @@ import numpy as np
 from .exceptions import ConfigurationError, IsstrackError
 from .result import SimulationResult
 from .scenario import GAIN_NAMES, Scenario
+from .sweep_design import Point, check_gain, design_points, grid_points, random_points
+from .sweep_store import Appender, as_float, open_store, point_key, rewrite
 
 __all__ = [
     "DEFAULT_METRICS",
@@ -51,8 +49,6 @@ __all__ = [
     "run_sweep",
     "steady_qe_norm",
 ]
-
-Point = dict[str, float]
 
 
 def steady_qe_norm(result: SimulationResult, fraction: float = 0.2) -> float:
@@ -89,82 +85,11 @@ class SweepResult:
 
     def column(self, name: str) -> np.ndarray:
         """One column as a float array (NaN where a run failed)."""
-        return np.array([_as_float(row[name]) for row in self.rows], dtype=float)
+        return np.array([as_float(row[name]) for row in self.rows], dtype=float)
 
     @property
     def failed(self) -> list[dict[str, Any]]:
         return [row for row in self.rows if row["error"]]
-
-
-# -- designs ---------------------------------------------------------------------------
-def _check_name(name: str) -> str:
-    if name not in GAIN_NAMES:
-        raise ConfigurationError(f"unknown parameter {name!r}; choose from {', '.join(GAIN_NAMES)}")
-    return name
-
-
-def _check_gain(name: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ConfigurationError(f"{name} must be a number, got {value!r}") from exc
-    if not math.isfinite(v) or v <= 0:
-        raise ConfigurationError(f"{name} must be a positive gain, got {value!r}")
-    return v
-
-
-def grid_points(grid: Mapping[str, Sequence[float]]) -> list[Point]:
-    """The cartesian product of per-gain value lists, first name varying slowest."""
-    names = [_check_name(k) for k in grid]
-    values = []
-    for name in names:
-        vals = [_check_gain(name, v) for v in grid[name]]
-        if not vals:
-            raise ConfigurationError(f"the grid of {name} has no values")
-        values.append(vals)
-    return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*values)]
-
-
-def random_points(n: int, ranges: Mapping[str, tuple[float, float]], seed: int = 0) -> list[Point]:
-    """``n`` points drawn from ``ranges`` (name → (lo, hi)): log-uniform where hi/lo ≥ 10,
-    uniform otherwise; reproducible from ``seed`` (row-major, so a larger ``n`` extends)."""
-    if int(n) != n or n < 1:
-        raise ConfigurationError(f"the number of random runs must be a positive integer, got {n}")
-    if not ranges:
-        raise ConfigurationError("a random design needs at least one range (NAME=lo:hi)")
-    names = [_check_name(k) for k in ranges]
-    lo = np.array([_check_gain(k, ranges[k][0]) for k in names])
-    hi = np.array([_check_gain(k, ranges[k][1]) for k in names])
-    for k, a, b in zip(names, lo, hi, strict=True):
-        if a >= b:
-            raise ConfigurationError(f"the range of {k} needs lo < hi, got {a:g}:{b:g}")
-    u = np.random.default_rng(seed).random((int(n), len(names)))
-    log = hi / lo >= 10.0
-    vals = np.where(log, lo * (hi / lo) ** u, lo + (hi - lo) * u)
-    return [{k: float(v) for k, v in zip(names, row, strict=True)} for row in vals]
-
-
-def design_points(
-    base: Mapping[str, float],
-    grid: Mapping[str, Sequence[float]] | None = None,
-    random: int | None = None,
-    ranges: Mapping[str, tuple[float, float]] | None = None,
-    seed: int = 0,
-) -> list[Point]:
-    """Complete points (every name of GAIN_NAMES): the grid × the random sample, the gains in
-    neither taken from ``base``. Without grid and random: the single point ``base``."""
-    grid, ranges = dict(grid or {}), dict(ranges or {})
-    both = set(grid) & set(ranges)
-    if both:
-        raise ConfigurationError(f"{', '.join(sorted(both))} given both a grid and a range")
-    if ranges and not random:
-        raise ConfigurationError("ranges need a number of random runs (--random N)")
-    if random and not ranges:
-        raise ConfigurationError("a random design needs at least one range (NAME=lo:hi)")
-    g = grid_points(grid) if grid else [{}]
-    r = random_points(random, ranges, seed) if random else [{}]
-    full = {k: _check_gain(k, base[k]) for k in GAIN_NAMES}
-    return [dict(full, **a, **b) for a in g for b in r]
 
 
 # -- one run ---------------------------------------------------------------------------
@@ -296,18 +221,18 @@ def run_sweep(
     if grid or random or points is None:
         design = design_points(defaults, grid, random, ranges, seed)
     for p in points or ():
-        design.append({k: _check_gain(k, p.get(k, defaults[k])) for k in GAIN_NAMES})
+        design.append({k: check_gain(k, p.get(k, defaults[k])) for k in GAIN_NAMES})
     columns = (*GAIN_NAMES, *metrics, "wall_time_s", "error")
     path = None if out is None else Path(out) / "sweep.csv"
-    done = _open(path, scenario, columns) if path is not None else {}
+    done = open_store(path, scenario, columns) if path is not None else {}
     if path is not None and path.exists():  # drop a line cut short by an interruption
-        _rewrite(path, columns, list(done.values()))
+        rewrite(path, columns, list(done.values()))
 
     rows: dict[int, dict[str, Any]] = {}
     todo: list[tuple[int, Point]] = []
     seen: dict[tuple[float, ...], int] = {}
     for i, p in enumerate(design):
-        key = _key(p)
+        key = point_key(p)
         if key in done:
             rows[i] = done[key]
         elif key in seen:  # a duplicate point in the design: simulate it once
@@ -325,7 +250,7 @@ def run_sweep(
 
     bar = tqdm(total=len(todo), unit="run", disable=not progress or not todo, delay=0.5)
     try:
-        with _Appender(path, columns) as append:
+        with Appender(path, columns) as append:
             for i, row in runs:
                 rows[i] = row
                 append(row)
@@ -334,12 +259,12 @@ def run_sweep(
         bar.close()
     for i, p in enumerate(design):  # duplicates share their first occurrence's row
         if i not in rows:
-            rows[i] = rows[seen[_key(p)]]
+            rows[i] = rows[seen[point_key(p)]]
     ordered = [{c: rows[i][c] for c in columns} for i in range(len(design))]
     if path is not None:
-        keys = {_key(r) for r in ordered}
+        keys = {point_key(r) for r in ordered}
         others = [r for k, r in done.items() if k not in keys]
-        _rewrite(path, columns, others + _unique(ordered))
+        rewrite(path, columns, others + _unique(ordered))
     return SweepResult(ordered, columns, len(todo), reused, path)
 
 
@@ -354,129 +279,11 @@ def _workers(workers: int | None) -> int:
     return int(workers)
 
 
-def _key(row: Mapping[str, Any]) -> tuple[float, ...]:
-    return tuple(float(row[k]) for k in GAIN_NAMES)
-
-
 def _unique(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     seen: set[tuple[float, ...]] = set()
     out = []
     for r in rows:
-        if _key(r) not in seen:
-            seen.add(_key(r))
+        if point_key(r) not in seen:
+            seen.add(point_key(r))
             out.append(r)
     return out
-
-
-def _as_float(x: Any) -> float:
-    return math.nan if x is None or x == "" else float(x)
-
-
-# -- files -----------------------------------------------------------------------------
-def _plain(obj: Any) -> Any:
-    return json.loads(json.dumps(obj))
-
-
-def _open(
-    path: Path, scenario: Scenario, columns: tuple[str, ...]
-) -> dict[tuple[float, ...], dict[str, Any]]:
-    """Check ``sweep.json`` against the scenario and return the rows already in the CSV."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    meta_path = path.with_suffix(".json")
-    meta = {"scenario": scenario.describe(), "columns": list(columns)}
-    if meta_path.exists():
-        try:
-            old = json.loads(meta_path.read_text())
-        except (OSError, ValueError) as exc:
-            raise IsstrackError(f"cannot read {meta_path}: {exc}") from exc
-        if old != _plain(meta):
-            raise ConfigurationError(
-                f"{path.parent} holds a sweep of another scenario or other columns "
-                f"(see {meta_path.name}); use another output folder"
-            )
-    elif path.exists():
-        raise ConfigurationError(f"{path} exists without {meta_path.name}; use another folder")
-    meta_path.write_text(json.dumps(meta, indent=2) + "\n")
-    done: dict[tuple[float, ...], dict[str, Any]] = {}
-    if not path.exists():
-        return done
-    try:
-        with path.open(newline="") as fh:
-            reader = csv.DictReader(fh)
-            if tuple(reader.fieldnames or ()) != columns:
-                raise ConfigurationError(f"{path} has other columns than {', '.join(columns)}")
-            for rec in reader:
-                row = _parse(rec, columns)
-                if row is not None:  # a line cut by an interruption is recomputed
-                    done[_key(row)] = row
-    except (OSError, csv.Error) as exc:
-        raise IsstrackError(f"cannot read {path}: {exc}") from exc
-    return done
-
-
-def _parse(rec: dict[str, str | None], columns: tuple[str, ...]) -> dict[str, Any] | None:
-    try:
-        row: dict[str, Any] = {}
-        for c in columns:
-            text = rec[c]
-            if text is None:
-                return None
-            if c == "error":
-                row[c] = text
-            elif c == "jumps":
-                row[c] = int(text) if text else math.nan
-            else:
-                row[c] = _as_float(text)
-        return row
-    except (KeyError, ValueError):
-        return None
-
-
-def _format(row: Mapping[str, Any], columns: tuple[str, ...]) -> list[str]:
-    failed = bool(row["error"])
-    out = []
-    for c in columns:
-        v = row[c]
-        if c == "error":
-            out.append(v)
-        elif failed and c not in GAIN_NAMES and c != "wall_time_s":
-            out.append("")
-        elif isinstance(v, (int, np.integer)) and not isinstance(v, bool):
-            out.append(str(int(v)))
-        else:
-            out.append(repr(float(v)))
-    return out
-
-
-class _Appender:
-    """Append rows to the CSV as they come (header first if the file is new)."""
-
-    def __init__(self, path: Path | None, columns: tuple[str, ...]) -> None:
-        self.path, self.columns, self.fh = path, columns, None
-
-    def __enter__(self) -> Callable[[Mapping[str, Any]], None]:
-        if self.path is not None:
-            new = not self.path.exists() or self.path.stat().st_size == 0
-            self.fh = self.path.open("a", newline="")
-            self.writer = csv.writer(self.fh)
-            if new:
-                self.writer.writerow(self.columns)
-        return self.append
-
-    def append(self, row: Mapping[str, Any]) -> None:
-        if self.fh is not None:
-            self.writer.writerow(_format(row, self.columns))
-            self.fh.flush()
-
-    def __exit__(self, *exc: object) -> None:
-        if self.fh is not None:
-            self.fh.close()
-
-
-def _rewrite(path: Path, columns: tuple[str, ...], rows: list[dict[str, Any]]) -> None:
-    tmp = path.with_suffix(".csv.tmp")
-    with tmp.open("w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(columns)
-        writer.writerows(_format(r, columns) for r in rows)
-    os.replace(tmp, path)
