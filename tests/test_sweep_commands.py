@@ -137,3 +137,32 @@ def test_help_documents_every_option(name, capsys):
         assert action.help and action.help.strip(), action.dest
         for opt in action.option_strings:
             assert opt in text
+
+
+def test_ctrl_c_keeps_the_finished_runs(monkeypatch, tmp_path, capsys):
+    from isstrack_pin.scenario import Scenario
+
+    real, calls = Scenario.simulate, []
+
+    def simulate(self, *gains, **kw):
+        calls.append(gains)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(self, *gains, **kw)
+
+    monkeypatch.setattr(Scenario, "simulate", simulate)
+    argv = ["sweep", "paper", "--grid", "kappa=1,2,3", *FAST, "--workers", "1", "-q"]
+    with pytest.raises(SystemExit) as excinfo:
+        main([*argv, "--out", str(tmp_path)])
+    assert excinfo.value.code == 130
+    assert "run the same command again to resume" in one_line_error_free(capsys)
+    with (tmp_path / "sweep.csv").open() as fh:
+        assert [r["kappa"] for r in csv.DictReader(fh)] == ["1.0"]
+    assert main([*argv, "--out", str(tmp_path)]) == 0
+    assert [g[0] for g in calls] == [1.0, 2.0, 2.0, 3.0]
+
+
+def one_line_error_free(capsys) -> str:
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    return err

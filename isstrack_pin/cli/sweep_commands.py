@@ -4,7 +4,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 from ..scenario import GAIN_NAMES, Scenario
@@ -134,6 +137,20 @@ def _check_scenario(scenario: Scenario) -> None:
     scenario.disturbance_vector(model.nv)
 
 
+@contextlib.contextmanager
+def _resumable(args: argparse.Namespace) -> Iterator[None]:
+    """Ctrl-C: one line saying that the finished runs are kept, exit code 130."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        print(
+            f"isstrack {args.command}: interrupted; the finished runs are in "
+            f"{args.out / 'sweep.csv'} — run the same command again to resume",
+            file=sys.stderr,
+        )
+        raise SystemExit(130) from None
+
+
 # -- sweep -------------------------------------------------------------------------------
 def _setup_sweep(p: argparse.ArgumentParser) -> None:
     _add_scenario(p)
@@ -188,18 +205,19 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             raise CLIError(f"--{k} is fixed but also varied by --grid/--range")
     scenario = _scenario(args)
     _check_scenario(scenario)
-    res = run_sweep(
-        scenario,
-        grid=grid,
-        random=args.random,
-        ranges=ranges,
-        base=fixed,
-        seed=args.seed,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        out=args.out,
-        progress=not args.quiet,
-    )
+    with _resumable(args):
+        res = run_sweep(
+            scenario,
+            grid=grid,
+            random=args.random,
+            ranges=ranges,
+            base=fixed,
+            seed=args.seed,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            out=args.out,
+            progress=not args.quiet,
+        )
     ok = [r for r in res.rows if not r["error"]]
     say(
         args,
@@ -247,19 +265,20 @@ def cmd_tune(args: argparse.Namespace) -> int:
         raise CLIError("--rounds must be a non-negative integer")
     scenario = _scenario(args)
     _check_scenario(scenario)
-    res = tune(
-        scenario,
-        cap_u=args.cap_u,
-        bounds=_pairs(args.range, "--range"),
-        n_random=args.random,
-        rounds=args.rounds,
-        batch=args.batch,
-        seed=args.seed,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        out=args.out,
-        progress=not args.quiet,
-    )
+    with _resumable(args):
+        res = tune(
+            scenario,
+            cap_u=args.cap_u,
+            bounds=_pairs(args.range, "--range"),
+            n_random=args.random,
+            rounds=args.rounds,
+            batch=args.batch,
+            seed=args.seed,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            out=args.out,
+            progress=not args.quiet,
+        )
     fmt = ", ".join(f"{k} = {res.best[k]:.4g}" for k in GAIN_NAMES)
     say(args, f"best: {fmt}")
     say(
