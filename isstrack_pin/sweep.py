@@ -9,11 +9,13 @@ Each run varies the gains κ, α, K_p = kp·I, K_d = kd·I (eqs 19, 32) and reco
 * ``peak_u``: max over the output samples and joints of |u_i| (N·m);
 * ``wall_time_s``: the simulation's wall time in the worker;
 * ``error``: empty, or ``"ErrorType: message"`` when the run raised (the metrics are then
-  empty in the CSV and NaN in Python) — the sweep goes on.
+  empty in the CSV and NaN in Python) — the sweep goes on. ``"WorkerError: ..."`` when the
+  worker itself was lost (killed, out of memory); such rows are simulated again on resume.
 
 ``DIR/sweep.csv`` gains a row as soon as a run finishes; a sweep started again with the same
 ``out`` skips every parameter set already in the file (matched by its exact values, errors
-included: simulations are deterministic) and at the end rewrites the file in design order.
+included: simulations are deterministic; lost workers excepted) and at the end rewrites the
+file in design order.
 ``DIR/sweep.json`` records the scenario; resuming with another scenario is an error.
 
 Designs (grids, log-uniform random samples) are built by :mod:`isstrack_pin.sweep_design`,
@@ -24,6 +26,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -37,7 +40,7 @@ from .exceptions import ConfigurationError, IsstrackError
 from .result import SimulationResult
 from .scenario import GAIN_NAMES, Scenario
 from .sweep_design import Point, check_gain, design_points, grid_points, random_points
-from .sweep_store import Appender, as_float, open_store, point_key, rewrite
+from .sweep_store import WORKER_ERROR, Appender, as_float, open_store, point_key, rewrite
 
 __all__ = [
     "DEFAULT_METRICS",
@@ -89,7 +92,13 @@ class SweepResult:
 
     @property
     def failed(self) -> list[dict[str, Any]]:
+        """Rows whose run raised (or whose worker was lost)."""
         return [row for row in self.rows if row["error"]]
+
+    @property
+    def lost(self) -> list[dict[str, Any]]:
+        """Rows whose worker was lost: a resumed sweep simulates them again."""
+        return [row for row in self.rows if row["error"].startswith(WORKER_ERROR)]
 
 
 # -- one run ---------------------------------------------------------------------------
@@ -112,6 +121,33 @@ def _failed(metrics: tuple[str, ...], exc: BaseException) -> dict[str, Any]:
     return {**{m: math.nan for m in metrics}, "error": f"{type(exc).__name__}: {msg}".strip()}
 
 
+# -- pool workers: Ctrl-C stops the run in progress, quietly --------------------------------
+_WORKER = {"busy": False, "interrupted": False}
+
+
+def _init_worker() -> None:
+    """In each pool process: on SIGINT (Ctrl-C reaches the whole process group) the run in
+    progress raises KeyboardInterrupt and no queued run starts; an idle worker just waits
+    for the pool to shut down instead of printing a traceback."""
+    signal.signal(signal.SIGINT, _on_sigint)
+
+
+def _on_sigint(signum: int, frame: Any) -> None:
+    _WORKER["interrupted"] = True
+    if _WORKER["busy"]:
+        raise KeyboardInterrupt
+
+
+def _pool_evaluate(scenario: Scenario, point: Point, metrics: tuple[str, ...]) -> dict:
+    if _WORKER["interrupted"]:
+        raise KeyboardInterrupt
+    _WORKER["busy"] = True
+    try:
+        return _evaluate(scenario, point, metrics)
+    finally:
+        _WORKER["busy"] = False
+
+
 # -- backends: each yields (index, row) as runs finish -----------------------------------
 def _local(
     scenario: Scenario, todo: list[tuple[int, Point]], metrics: tuple[str, ...], workers: int
@@ -120,9 +156,9 @@ def _local(
         for i, p in todo:
             yield i, _evaluate(scenario, p, metrics)
         return
-    pool = ProcessPoolExecutor(max_workers=workers)
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker)
     try:
-        futures = {pool.submit(_evaluate, scenario, p, metrics): (i, p) for i, p in todo}
+        futures = {pool.submit(_pool_evaluate, scenario, p, metrics): (i, p) for i, p in todo}
         for fut in as_completed(futures):
             i, p = futures[fut]
             yield i, _result_or_error(fut, p, metrics)
@@ -158,12 +194,14 @@ def _dask(
 
 
 def _result_or_error(fut: Any, point: Point, metrics: tuple[str, ...]) -> dict[str, Any]:
-    """A finished future's row; a worker that died or could not unpickle gives an error row."""
+    """A finished future's row. A worker that died or could not unpickle the task gives a
+    row with error ``"WorkerError: ..."``, which a resumed sweep simulates again."""
     try:
         return fut.result()
     except Exception as exc:
         row = {k: point[k] for k in GAIN_NAMES}
         row.update(_failed(metrics, exc))
+        row["error"] = f"{WORKER_ERROR}: {row['error']}"
         row["wall_time_s"] = math.nan
         return row
 

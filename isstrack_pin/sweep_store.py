@@ -21,7 +21,11 @@ import numpy as np
 from .exceptions import ConfigurationError, IsstrackError
 from .scenario import GAIN_NAMES, Scenario
 
-__all__ = ["Appender", "as_float", "open_store", "point_key", "rewrite"]
+__all__ = ["WORKER_ERROR", "Appender", "as_float", "open_store", "point_key", "rewrite"]
+
+#: Prefix of the ``error`` of a run whose worker was lost rather than a run that raised:
+#: such rows are not "done" and a resumed sweep simulates them again.
+WORKER_ERROR = "WorkerError"
 
 
 def point_key(row: Mapping[str, Any]) -> tuple[float, ...]:
@@ -68,7 +72,8 @@ def open_store(
                 raise ConfigurationError(f"{path} has other columns than {', '.join(columns)}")
             for rec in reader:
                 row = _parse(rec, columns)
-                if row is not None:  # a line cut by an interruption is recomputed
+                # a line cut by an interruption, or a lost worker's row, is simulated again
+                if row is not None and not row["error"].startswith(WORKER_ERROR):
                     done[point_key(row)] = row
     except (OSError, csv.Error) as exc:
         raise IsstrackError(f"cannot read {path}: {exc}") from exc

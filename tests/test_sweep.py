@@ -277,3 +277,19 @@ def test_resuming_another_scenario_is_refused(in_process):
     other = Scenario("paper", disturbance=(0.0, 0.0), t_end=1.0, rtol=1e-4, atol=1e-7)
     with pytest.raises(ConfigurationError, match="another scenario"):
         run_sweep(other, grid=GRID, workers=1, out=in_process.path.parent, progress=False)
+
+
+def test_rows_of_lost_workers_are_simulated_again(counted, tmp_path):
+    calls, _ = counted
+    run_sweep(FAST, grid={"kappa": [1.0, 4.0]}, workers=1, out=tmp_path, progress=False)
+    path = tmp_path / "sweep.csv"
+    header, rows = read_rows(path)
+    rows[1].update({m: "" for m in DEFAULT_METRICS})
+    rows[1]["error"] = "WorkerError: BrokenProcessPool: a process was terminated abruptly"
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, header)
+        writer.writeheader()
+        writer.writerows(rows)
+    res = run_sweep(FAST, grid={"kappa": [1.0, 4.0]}, workers=1, out=tmp_path, progress=False)
+    assert (res.computed, res.reused) == (1, 1) and calls[-1][0] == 4.0
+    assert res.lost == [] and read_rows(path)[1][1]["error"] == ""

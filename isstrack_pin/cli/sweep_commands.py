@@ -218,6 +218,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             out=args.out,
             progress=not args.quiet,
         )
+    if res.lost:
+        print(
+            f"isstrack sweep: {len(res.lost)} runs lost their worker (see the error column); "
+            "run the same command again to retry them",
+            file=sys.stderr,
+        )
     ok = [r for r in res.rows if not r["error"]]
     say(
         args,
@@ -228,7 +234,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         best = min(ok, key=lambda r: r["final_qe_norm"])
         gains = ", ".join(f"{k} = {best[k]:.4g}" for k in GAIN_NAMES)
         say(args, f"smallest final ‖q_e‖ = {best['final_qe_norm']:.3g} rad at {gains}")
-    return 0
+    return 1 if res.lost else 0
 
 
 # -- tune --------------------------------------------------------------------------------
