@@ -6,7 +6,8 @@ error under δ,
     J(κ, α, K_p, K_d) = max ‖q_e(t)‖ over the last 20 % of the run  (rad),
 
 with a cap on the input: a run whose peak |u_i| over the output samples exceeds ``cap_u``
-(or that fails) is infeasible, J = +inf.
+(or that fails) is infeasible, J = +inf. Without a cap given, it is the peak |u_i| of the
+scenario's default gains: better tracking for no more torque than the defaults use.
 
 Search (all evaluations are sweeps, so each stage runs on all local cores or on a Dask
 cluster, and an interrupted tuning resumes from ``sweep.csv``):
@@ -53,10 +54,10 @@ __all__ = [
 
 #: Default search box (lo, hi) per gain; every range spans at least a decade (log-uniform).
 SEARCH_BOUNDS: dict[str, tuple[float, float]] = {
-    "kappa": (0.1, 50.0),
-    "alpha": (0.01, 2.0),
-    "kp": (0.5, 200.0),
-    "kd": (0.5, 200.0),
+    "kappa": (0.2, 20.0),
+    "alpha": (0.02, 1.0),
+    "kp": (1.0, 100.0),
+    "kd": (1.0, 100.0),
 }
 _METRICS = (*DEFAULT_METRICS, "steady_qe_norm")
 
@@ -118,7 +119,7 @@ class TuneResult:
 def tune(
     scenario: Scenario | str,
     *,
-    cap_u: float,
+    cap_u: float | None = None,
     bounds: Mapping[str, tuple[float, float]] | None = None,
     n_random: int = 24,
     rounds: int = 3,
@@ -131,7 +132,8 @@ def tune(
     out: str | os.PathLike | None = None,
     progress: bool = True,
 ) -> TuneResult:
-    """Search κ, α, K_p, K_d minimising J (module docstring) with peak |u| ≤ ``cap_u``.
+    """Search κ, α, K_p, K_d minimising J (module docstring) with peak |u| ≤ ``cap_u``
+    (default: the peak of the scenario's default gains).
 
     Writes into ``out`` (if given): ``sweep.csv``/``sweep.json`` (the sweep cache),
     ``tune.csv`` (every evaluated row with ``objective`` and ``stage``), ``tune.json``
@@ -142,9 +144,10 @@ def tune(
         scenario = Scenario(scenario)
     if t_end is not None:
         scenario = replace(scenario, t_end=t_end)
-    cap_u = float(cap_u)
-    if not math.isfinite(cap_u) or cap_u <= 0:
-        raise ConfigurationError(f"the input cap must be a positive number, got {cap_u!r}")
+    if cap_u is not None:
+        cap_u = float(cap_u)
+        if not math.isfinite(cap_u) or cap_u <= 0:
+            raise ConfigurationError(f"the input cap must be a positive number, got {cap_u!r}")
     for name, val in (("n_random", n_random), ("batch", batch)):
         if int(val) != val or val < 1:
             raise ConfigurationError(f"{name} must be a positive integer, got {val!r}")
@@ -165,6 +168,10 @@ def tune(
     stage1 = [baseline, *random_points(n_random, box, seed)]
     res = run_sweep(scenario, points=stage1, **sweep_kw)
     rows = [dict(r, stage=0) for r in res.rows]
+    if cap_u is None:
+        if rows[0]["error"]:
+            raise ConfigurationError(f"the default gains fail ({rows[0]['error']}); pass a cap")
+        cap_u = float(rows[0]["peak_u"])
     baseline_J = objective(rows[0], cap_u)
     infl = influence(rows, cap_u)
     rng = np.random.default_rng([seed, 1])

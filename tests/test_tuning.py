@@ -84,3 +84,14 @@ def test_tune_beats_tuning_1_on_the_paper_arm(tmp_path):
     assert summary["best"] == res.best and summary["baseline_objective"] == J1
     assert summary["most_influential"] == list(res.most_influential)
     assert res.files["plot"].read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
+
+
+def test_default_cap_is_the_peak_input_of_the_default_gains():
+    from isstrack_pin.paper import run_paper
+
+    sc = Scenario("paper", disturbance=(1.0, 1.0), t_end=1.0, rtol=1e-4, atol=1e-7)
+    res = tune(sc, n_random=1, rounds=0, workers=1, progress=False)
+    direct = run_paper(1.0, [1.0, 1.0], t_end=1.0, rtol=1e-4, atol=1e-7)  # tuning 1
+    assert res.cap_u == np.max(np.abs(direct.u))
+    assert res.baseline == TUNING_1 and math.isfinite(res.baseline_objective)
+    assert res.best_objective <= res.baseline_objective

@@ -245,7 +245,10 @@ def _setup_tune(p: argparse.ArgumentParser) -> None:
         "|u_i| > cap are infeasible)"
     )
     t.add_argument(
-        "--cap-u", type=positive, default=200.0, help="cap on peak |u_i| (default %(default)s)"
+        "--cap-u",
+        type=positive,
+        default=None,
+        help="cap on peak |u_i| (default: the peak of the default gains' run)",
     )
     t.add_argument("--random", type=count, default=24, help="stage-1 random points (%(default)s)")
     t.add_argument("--rounds", type=int, default=3, help="refinement rounds (%(default)s)")
@@ -256,7 +259,7 @@ def _setup_tune(p: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="NAME=lo:hi",
-        help="search range of one gain (default kappa 0.1:50, alpha 0.01:2, kp and kd 0.5:200)",
+        help="search range of one gain (default kappa 0.2:20, alpha 0.02:1, kp and kd 1:100)",
     )
     p.add_argument(
         "--out", type=Path, default=Path("isstrack-tune"), help="output folder (%(default)s)"
