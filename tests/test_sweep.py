@@ -143,7 +143,8 @@ def test_process_pool_matches_in_process(in_process, tmp_path):
 
 @pytest.fixture(scope="module")
 def dask_cluster():
-    distributed = pytest.importorskip("distributed")
+    import distributed  # in the [test] extra
+
     cluster = distributed.LocalCluster(
         n_workers=2,
         threads_per_worker=1,
