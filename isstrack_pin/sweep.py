@@ -260,6 +260,7 @@ def run_sweep(
         design = design_points(defaults, grid, random, ranges, seed)
     for p in points or ():
         design.append({k: check_gain(k, p.get(k, defaults[k])) for k in GAIN_NAMES})
+    n_workers = _workers(workers) if scheduler is None else 0
     columns = (*GAIN_NAMES, *metrics, "wall_time_s", "error")
     path = None if out is None else Path(out) / "sweep.csv"
     done = open_store(path, scenario, columns) if path is not None else {}
@@ -282,7 +283,6 @@ def run_sweep(
     if scheduler is not None:
         runs = _dask(scenario, todo, metrics, scheduler)
     else:
-        n_workers = _workers(workers)
         runs = _local(scenario, todo, metrics, min(n_workers, max(1, len(todo))))
     from tqdm import tqdm
 
