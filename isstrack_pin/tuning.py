@@ -21,9 +21,9 @@ This is a batch (1+λ) evolution strategy: derivative-free, because J is a maxim
 samples and the cap makes it discontinuous, and batch-parallel, which a sequential
 ``scipy.optimize`` method (Nelder–Mead, one evaluation per step) is not.
 
-"Most influential" gains: the two with the largest |Spearman ρ| between gain and J over the
-feasible points of stage 1 (the unbiased random sample; refinement points cluster about the
-incumbent).
+"Most influential" gains: the two with the largest |Spearman ρ| (rank correlation) between
+gain and J over every feasible evaluated point, random and refinement stages together (a
+tight cap can leave few feasible random points).
 """
 
 from __future__ import annotations
@@ -87,7 +87,7 @@ def influence(rows: Sequence[Mapping[str, Any]], cap_u: float) -> dict[str, floa
     out = {}
     for k in GAIN_NAMES:
         g = np.array([float(r[k]) for r in feas])
-        if len(feas) < 3 or np.ptp(g) == 0 or np.ptp(J) == 0:
+        if len(feas) < 5 or np.ptp(g) == 0 or np.ptp(J) == 0:
             out[k] = math.nan
         else:
             out[k] = float(abs(spearmanr(g, J).statistic))
@@ -173,7 +173,6 @@ def tune(
             raise ConfigurationError(f"the default gains fail ({rows[0]['error']}); pass a cap")
         cap_u = float(rows[0]["peak_u"])
     baseline_J = objective(rows[0], cap_u)
-    infl = influence(rows, cap_u)
     rng = np.random.default_rng([seed, 1])
     for r in range(int(rounds)):
         best = min(rows, key=lambda row: objective(row, cap_u))
@@ -188,6 +187,7 @@ def tune(
     for row in rows:
         row["objective"] = objective(row, cap_u)
     best = min(rows, key=lambda row: row["objective"])
+    infl = influence(rows, cap_u)
     result = TuneResult(
         best={k: float(best[k]) for k in GAIN_NAMES},
         best_objective=float(best["objective"]),
