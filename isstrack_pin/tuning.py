@@ -210,16 +210,12 @@ def _write(result: TuneResult, out: Path, scenario: Scenario, res: SweepResult) 
     with csv_path.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
-        for row in result.rows:
-            w.writerow(
-                [
-                    "" if row[c] is None else repr(row[c]) if isinstance(row[c], float) else row[c]
-                    for c in cols
-                ]
-            )
+        for row in result.rows:  # floats by repr (exact); inf: infeasible, nan: failed run
+            w.writerow([repr(row[c]) if isinstance(row[c], float) else row[c] for c in cols])
     summary = {
         "objective": "max ||q_e|| over the last 20% of the run (rad); infeasible if "
         f"peak |u_i| > {result.cap_u:g} or the run failed",
+        "cap_u": result.cap_u,
         "scenario": scenario.describe(),
         "best": result.best,
         "best_objective": result.best_objective,
