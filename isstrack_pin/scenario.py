@@ -20,12 +20,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .exceptions import ConfigurationError
 from .models.base import RobotModel
 from .result import SimulationResult
+from .trajectories import SinusoidTrajectory
 
-__all__ = ["GAIN_NAMES", "Scenario", "scenario_model"]
+__all__ = ["GAIN_NAMES", "Scenario", "scenario_model", "sine_reference"]
 
 #: The gains a scenario is simulated for: κ (19), α, K_p = kp·I, K_d = kd·I (32).
 GAIN_NAMES: tuple[str, ...] = ("kappa", "alpha", "kp", "kd")
@@ -136,15 +138,9 @@ class Scenario:
             )
         from .controller import ISSTrackingController
         from .simulation import simulate
-        from .trajectories import SinusoidTrajectory
 
         n = model.nv
-        traj = SinusoidTrajectory(
-            model.neutral(),
-            amplitude=self.amplitude,
-            frequency=self.frequency,
-            phase=np.linspace(0, np.pi, n),
-        )
+        traj = sine_reference(model, self.amplitude, self.frequency)
         ctrl = ISSTrackingController(model, traj, alpha=alpha, K_p=kp, K_d=kd, kappa=kappa)
         return simulate(
             ctrl,
@@ -154,6 +150,20 @@ class Scenario:
             disturbance=self.disturbance_vector(n),
             **solver,
         )
+
+
+def sine_reference(
+    model: RobotModel,
+    amplitude: float = 0.3,
+    frequency: float = 0.25,
+    center: ArrayLike | None = None,
+) -> SinusoidTrajectory:
+    """``isstrack run``'s default reference: q_d,i(t) = c_i + A sin(2πft + φ_i) with the
+    phases φ spread evenly over [0, π] and c the neutral configuration (A in rad, f in Hz)."""
+    c = model.neutral() if center is None else center
+    return SinusoidTrajectory(
+        c, amplitude=amplitude, frequency=frequency, phase=np.linspace(0, np.pi, model.nv)
+    )
 
 
 def scenario_model(scenario: Scenario) -> RobotModel:
