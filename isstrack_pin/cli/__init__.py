@@ -14,7 +14,7 @@ import sys
 
 from ..exceptions import IsstrackError, SimulationInterrupted
 from . import engine_commands as _engine_commands  # noqa: F401  (check-model)
-from . import robot_commands, simulate_commands  # noqa: F401  (register the subcommands)
+from . import robot_commands, simulate_commands, sweep_commands  # noqa: F401  (subcommands)
 from .messages import error_line, interrupted_line, one_line_warnings
 from .options import _COMMANDS, _Parser
 
