@@ -18,7 +18,6 @@ import pinocchio as pin
 import yourdfpy
 from numpy.typing import ArrayLike
 
-from .._validation import as_matrix, as_spd_gain
 from ..exceptions import (
     ConfigurationError,
     DefaultLockWarning,
@@ -28,6 +27,7 @@ from ..exceptions import (
     URDFError,
 )
 from .default_locks import DefaultLocks, find_default_locks
+from .dynamics_parameters import damping_and_input, set_gravity
 from .mjcf import build_visual_model_mjcf, is_mjcf, load_mjcf
 from .pinocchio_model import LoadInfo, PinocchioModel
 from .robots import DEFAULT_LOCKED_JOINTS
@@ -263,24 +263,8 @@ def load_robot(
             idx = model.joints[model.getJointId(jname)].idx_q
             model.lowerPositionLimit[idx] = -np.inf
             model.upperPositionLimit[idx] = np.inf
-    if gravity is not None:
-        g = float(gravity)
-        if not np.isfinite(g):
-            raise ConfigurationError(f"gravity must be finite, got {gravity!r}")
-        model.gravity.linear = np.array([0.0, 0.0, -g])
-    n = model.nv
-    if damping is None:
-        D0 = np.diag(np.asarray(model.damping, dtype=np.float64))
-    else:
-        D0 = as_spd_gain(damping, n, "damping", ConfigurationError, allow_zero=True)
-    if input_matrix is None:
-        G0 = np.eye(n)
-    else:
-        G0 = as_matrix(input_matrix, n, "input_matrix")
-        if np.linalg.matrix_rank(G0) < n:
-            raise ConfigurationError(
-                "input_matrix G0 must be invertible (the system is fully actuated)"
-            )
+    set_gravity(model, gravity)
+    D0, G0 = damping_and_input(model, damping, input_matrix)
     info = LoadInfo(
         source=origin,
         urdf_path=path,

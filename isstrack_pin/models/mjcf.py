@@ -35,8 +35,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .._validation import as_matrix, as_spd_gain
 from ..exceptions import ConfigurationError, ModelError, UnsupportedJointError, URDFError
+from .dynamics_parameters import damping_and_input, set_gravity
 from .pinocchio_model import LoadInfo, PinocchioModel
 
 __all__ = ["MJCFError", "is_mjcf", "load_mjcf"]
@@ -189,24 +189,8 @@ def load_mjcf(
         raise ModelError(f"the robot ({origin}) has no movable joint left")
     if gravity is None:
         model.gravity.linear = g_file
-    else:
-        g = float(gravity)
-        if not np.isfinite(g):
-            raise ConfigurationError(f"gravity must be finite, got {gravity!r}")
-        model.gravity.linear = np.array([0.0, 0.0, -g])
-    n = model.nv
-    if damping is None:
-        D0 = np.diag(np.asarray(model.damping, dtype=np.float64))
-    else:
-        D0 = as_spd_gain(damping, n, "damping", ConfigurationError, allow_zero=True)
-    if input_matrix is None:
-        G0 = np.eye(n)
-    else:
-        G0 = as_matrix(input_matrix, n, "input_matrix")
-        if np.linalg.matrix_rank(G0) < n:
-            raise ConfigurationError(
-                "input_matrix G0 must be invertible (the system is fully actuated)"
-            )
+    set_gravity(model, gravity)
+    D0, G0 = damping_and_input(model, damping, input_matrix)
     info = LoadInfo(
         source=origin,
         urdf_path=None,
