@@ -6,6 +6,7 @@ from __future__ import annotations
 __all__ = [
     "ConfigurationError",
     "ControllerError",
+    "DefaultLockWarning",
     "IsstrackError",
     "IsstrackWarning",
     "ModelError",
@@ -65,17 +66,29 @@ class TooManyJumpsError(SimulationError):
     """The observer jumped more often than the allowed maximum."""
 
 
-class SimulationInterrupted(SimulationError):  # noqa: N818 - an interruption, not an error
-    """The user interrupted a simulation (Ctrl-C); ``partial`` holds what was computed."""
+class SimulationInterrupted(SimulationError):  # noqa: N818 (name agreed with simulate)
+    """The simulation was stopped (Ctrl-C); ``partial`` holds what was computed so far.
 
-    def __init__(self, message: str, partial: object | None = None) -> None:
+    Attributes:
+        partial: a :class:`~isstrack_pin.result.SimulationResult` of the samples up to the
+            interruption, with ``meta["partial"] = True``, or ``None`` if nothing was kept.
+    """
+
+    def __init__(
+        self, message: str = "simulation interrupted", partial: object | None = None
+    ) -> None:
         super().__init__(message)
         self.partial = partial
 
 
 class IsstrackWarning(UserWarning):
-    """Base class of isstrack_pin's warnings."""
+    """Base class of every warning issued by isstrack_pin (the CLI prints them as one line)."""
 
 
-class TrajectoryLimitWarning(UserWarning):
+class TrajectoryLimitWarning(IsstrackWarning):
     """A reference trajectory leaves a joint's position limits."""
+
+
+class DefaultLockWarning(IsstrackWarning):
+    """``load_robot`` locked joints on its own (gripper-like or mimic joints), or kept mimic
+    joints as independent coordinates because default locks were turned off."""
