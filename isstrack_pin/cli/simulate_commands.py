@@ -191,7 +191,6 @@ def _sampled_options(args: argparse.Namespace, ctrl, model) -> dict:
         "encoder_counts": args.encoder_counts,
         "delay": args.delay,
         "torque_limits": limits,
-        "record_rate": args.sample_rate,
     }
 
 
