@@ -160,9 +160,16 @@ class ISSTrackingController(PositionFeedbackController):
         self._t_last, self._xp_dot_last = t, out.xp_dot
         return out.u
 
-    def output(self, t: float, q: Vector, x_p: Vector) -> ControlOutput:
-        """The control law at (t, q) with observer state (x_p, self.phi)."""
-        g = self.geometry(q)
+    def output(
+        self, t: float, q: Vector, x_p: Vector, geometry: MomentumGeometry | None = None
+    ) -> ControlOutput:
+        """The control law at (t, q) with observer state (x_p, self.phi).
+
+        ``geometry`` is the momentum geometry at q if the caller already has it (e.g. the
+        sampled-data scheme evaluating at a predicted configuration); default: computed here
+        (once per configuration, cached).
+        """
+        g = self.geometry(q) if geometry is None else geometry
         gains, phi = self.gains, self.phi
         a, Kp, Kd = gains.alpha, gains.K_p, gains.K_d
         qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)
