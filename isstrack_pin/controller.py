@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike
 
 from ._validation import Matrix, Vector, as_positive, as_spd_gain, as_vector
 from .exceptions import ControllerError
-from .geometry import MomentumGeometry, momentum_geometry
+from .geometry import MomentumGeometry, geometry_at, symmetric_eigvalsh
 from .interface import PositionFeedbackController
 from .models.base import RobotModel
 from .observer import HybridMomentumObserver
@@ -101,16 +101,25 @@ class ISSTrackingController(PositionFeedbackController):
         self._xp_dot_last: Vector | None = None
         self._cache_key: bytes | None = None
         self._cache_geom: MomentumGeometry | None = None
+        constant = model.constant_input_and_damping()
+        # constant D0 = 0 and G0 = I (most URDF robots) skip their products in the law
+        self._undamped = constant is not None and not np.any(constant[1])
+        self._unit_input = constant is not None and np.array_equal(constant[0], np.eye(self.nv))
 
     # -- geometry, computed once per configuration ---------------------------------------
     def geometry(self, q: Vector) -> MomentumGeometry:
-        """The momentum geometry at q, reused while q does not change."""
+        """The momentum geometry at q (a finite float64 vector of shape (n,), as the simulator
+        and :meth:`step` pass it), reused while q does not change."""
         key = q.tobytes()
         if key != self._cache_key:
-            self._cache_geom = momentum_geometry(self.model, q)
+            self._cache_geom = geometry_at(self.model, q)
             self._cache_key = key
-        assert self._cache_geom is not None
-        return self._cache_geom
+        return self._cache_geom  # type: ignore[return-value]
+
+    def share_geometry(self, g: MomentumGeometry) -> None:
+        """Make ``g`` (the geometry at ``g.q``) the cached one, e.g. after computing it
+        elsewhere for the same configuration."""
+        self._cache_key, self._cache_geom = g.q.tobytes(), g
 
     # -- PositionFeedbackController -------------------------------------------------------
     def reset(
@@ -165,45 +174,63 @@ class ISSTrackingController(PositionFeedbackController):
     ) -> ControlOutput:
         """The control law at (t, q) with observer state (x_p, self.phi).
 
-        ``geometry`` is the momentum geometry at q if the caller already has it (e.g. the
-        sampled-data scheme evaluating at a predicted configuration); default: computed here
-        (once per configuration, cached).
+        ``q`` and ``x_p`` are finite float64 vectors of shape (n,) (the simulator and
+        :meth:`step` validate at their boundary). ``geometry`` is the momentum geometry at q
+        if the caller already has it (e.g. the sampled-data scheme evaluating at a predicted
+        configuration); default: computed here (once per configuration, cached).
         """
         g = self.geometry(q) if geometry is None else geometry
+        return ControlOutput(*self._law(t, q, x_p, g, True), g)
+
+    def _law(self, t: float, q: Vector, x_p: Vector, g: MomentumGeometry, full: bool) -> tuple:
+        """(u, xp_dot) or, with ``full``, every field of :class:`ControlOutput` but the geometry.
+
+        (29), (32), (33), (39) and (20) rearranged so that the shared products are formed
+        once: with ∇_{p_e}H̃_e = p_e + αz, the terms T∇V cancel in ẋ_p and
+        α z − p_d = ∇_{p_e}H̃_e − p̂ (tested against :mod:`isstrack_pin.reference` to 1e-12).
+        """
         gains, phi = self.gains, self.phi
-        a, Kp, Kd = gains.alpha, gains.K_p, gains.K_d
+        a = gains.alpha
         qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)
-        T, T_inv, D = g.T, g.T_inv, g.D
-
-        p_hat = x_p + phi * q
-        p_d = T_inv @ qd_dot
-        q_e = q - qd
+        T, T_inv = g.T, g.T_inv
+        p_hat = x_p + phi * q  # (19)
+        p_d = T_inv @ qd_dot  # (27)
         p_e = p_hat - p_d
-        dpd_dq = g.A(qd_dot)  # ∂p_d/∂q = A(q, q̇_d) (27), (15)
-        S_hat = g.S(p_hat)
-        SD = S_hat - D
-
+        q_e = q - qd
         s = q_e + a * p_e
-        z = Kp @ s  # ∇_{q_e} V_d (36)
-        v = a * (SD - Kd) @ z - T @ z - Kd @ p_e  # KPES (32)
-        # G(u + u_o): the bracket of the feed-forward law (29)
-        force = -SD @ p_d + g.T_grad_V + dpd_dq @ (T @ p_hat) + T_inv @ qd_ddot + v
+        z = gains.K_p @ s  # ∇_{q_e} V_d (36)
         grad_p = p_e + a * z  # ∇_{p_e} H̃_e
-        y_e = -T @ (z + phi * grad_p - dpd_dq.T @ grad_p)  # (33)
-        G_inv = g.G_inv()
-        u_o = -G_inv @ y_e  # (39)
-        u = G_inv @ force - u_o  # (29)
-        xp_dot = self.observer.derivative(g, p_hat, phi, force, S_hat)
+        w = T @ p_hat  # q̇̂
+        Ad_T = g.A_T(qd_dot)  # (∂p_d/∂q)ᵀ = A(q, q̇_d)ᵀ (27), (15)
+        Ap_T = g.A_T(p_hat)
+        SD = T @ (Ap_T - Ap_T.T) @ T  # S(q, p̂) (16) ...
+        if not self._undamped:
+            SD -= g.D  # ... − D
+        SD_g = SD @ grad_p
+        # the part shared by ẋ_p (20) and G(u + u_o) (29) with the KPES v of (32)
+        common = SD_g - T @ z - gains.K_d @ grad_p + Ad_T.T @ w + T_inv @ qd_ddot
+        xp_dot = common - phi * w
+        force = common - SD @ p_hat + g.T_grad_V  # G(u + u_o)
+        y_e = T @ (Ad_T @ grad_p - z - phi * grad_p)  # (33)
+        if self._unit_input:
+            u_o, u = -(T_inv @ y_e), T_inv @ (force + y_e)  # (39), (29) with G⁻¹ = T⁻¹
+        else:
+            G_inv = g.G_inv()
+            u_o, u = -(G_inv @ y_e), G_inv @ (force + y_e)
+        if not full:
+            return u, xp_dot
         H_e = 0.5 * float(p_e @ p_e + s @ z)  # (33)
-        return ControlOutput(u, u_o, xp_dot, p_hat, p_d, qd, q_e, p_e, y_e, H_e, g)
+        return u, u_o, xp_dot, p_hat, p_d, qd, q_e, p_e, y_e, H_e
 
     def evaluate(self, t: float, q: Vector, x_c: Vector) -> tuple[Vector, Vector]:
-        out = self.output(t, q, x_c)
-        return out.u, out.xp_dot
+        """(u, ẋ_p) at (t, q, x_p) without the rest of :class:`ControlOutput`."""
+        return self._law(t, q, x_c, self.geometry(q), False)
 
     def flow_margin(self, t: float, q: Vector, x_c: Vector) -> float:
-        g = self.geometry(q)
-        return self.observer.flow_margin(g, x_c + self.phi * q, self.phi)
+        """λ_min(φT − symm S̄(q, p̂)) − κ (20) at the measured q."""
+        phi = self.phi
+        damping2 = self.geometry(q).flow_damping(x_c + phi * q, phi)
+        return 0.5 * float(symmetric_eigvalsh(damping2)[0]) - self.gains.kappa
 
     def jump(self, t: float, q: Vector, x_c: Vector) -> tuple[Vector, int]:
         """Jump (19) k ≥ 1 times, until the state is strictly inside C again (p̂ is
@@ -212,6 +239,10 @@ class ISSTrackingController(PositionFeedbackController):
         k = max(1, self.observer.jumps_to_flow_set(g, x_c + self.phi * q, self.phi))
         self.phi += k * self.gains.kappa
         return x_c - k * self.gains.kappa * q, k
+
+    def jumps_needed(self, t: float, q: Vector, x_c: Vector) -> int:
+        """How many jumps (19) put the state strictly inside C (0 if it is already)."""
+        return self.observer.jumps_to_flow_set(self.geometry(q), x_c + self.phi * q, self.phi)
 
     @property
     def is_hybrid(self) -> bool:

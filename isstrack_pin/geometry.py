@@ -8,8 +8,6 @@ every ∂T⁻¹/∂qᵢ: in the eigenbasis the Lyapunov equation (14),
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -19,30 +17,37 @@ from ._validation import Matrix, Vector
 from .exceptions import SingularMassMatrixError
 from .models.base import ModelTerms, RobotModel
 
-__all__ = ["MomentumGeometry", "momentum_geometry"]
+__all__ = ["MomentumGeometry", "geometry_at", "geometry_from_terms", "momentum_geometry"]
 
 
-@dataclass(frozen=True)
 class MomentumGeometry:
-    """T, T⁻¹, ∂T⁻¹/∂q and the model terms at one configuration q.
+    """T, T⁻¹, ∂T⁻¹/∂q and the model terms at one configuration q (read-only).
 
     Attributes:
         terms: the model terms (M, ∂M/∂q, ∇V, G0, D0) at q.
         T: M^{-1/2}, symmetric positive definite, shape (n, n) (eq 8).
         T_inv: M^{1/2}, shape (n, n).
-        dT_inv: shape (n, n, n); ``dT_inv[i]`` = ∂T⁻¹/∂qᵢ, the solution of (14).
-        D: T D0 T, shape (n, n) (eq 12).
-        G: T G0, shape (n, n) (eq 12).
+        dT_inv: shape (n, n, n), C-contiguous; ``dT_inv[i]`` = ∂T⁻¹/∂qᵢ, the solution of (14).
         eigenvalues: eigenvalues of M(q), ascending, shape (n,).
+        U: orthonormal eigenvectors of M(q) (columns), C-contiguous, shape (n, n).
+        D: T D0 T, shape (n, n) (eq 12), computed on first use.
+        G: T G0, shape (n, n) (eq 12), computed on first use.
     """
 
-    terms: ModelTerms
-    T: Matrix
-    T_inv: Matrix
-    dT_inv: np.ndarray
-    D: Matrix
-    G: Matrix
-    eigenvalues: Vector
+    __slots__ = ("T", "T_inv", "U", "_D", "_G", "_G_inv", "_TgV", "dT_inv", "eigenvalues", "terms")
+
+    def __init__(
+        self,
+        terms: ModelTerms,
+        T: Matrix,
+        T_inv: Matrix,
+        dT_inv: np.ndarray,
+        eigenvalues: Vector,
+        U: Matrix | None = None,
+    ) -> None:
+        self.terms, self.T, self.T_inv, self.dT_inv = terms, T, T_inv, dT_inv
+        self.eigenvalues, self.U = eigenvalues, U
+        self._D = self._G = self._G_inv = self._TgV = None
 
     @property
     def q(self) -> Vector:
@@ -56,29 +61,51 @@ class MomentumGeometry:
     def grad_V(self) -> Vector:
         return self.terms.grad_V
 
+    @property
+    def D(self) -> Matrix:
+        """D = T D0 T (12), shape (n, n)."""
+        if self._D is None:
+            self._D = self.T @ self.terms.D0 @ self.T
+        return self._D
+
+    @property
+    def G(self) -> Matrix:
+        """G = T G0 (12), shape (n, n)."""
+        if self._G is None:
+            self._G = self.T @ self.terms.G0
+        return self._G
+
     def G_inv(self) -> Matrix:
         """G⁻¹ = G0⁻¹ T⁻¹, shape (n, n)."""
-        return self.terms.G0_inv @ self.T_inv
+        if self._G_inv is None:
+            self._G_inv = self.terms.G0_inv @ self.T_inv
+        return self._G_inv
 
-    @cached_property
+    @property
     def T_grad_V(self) -> Vector:
         """T(q)∇V(q), shape (n,): the gravity term of (11), (20) and (29), computed once."""
-        return self.T @ self.terms.grad_V
+        if self._TgV is None:
+            self._TgV = self.T @ self.terms.grad_V
+        return self._TgV
 
     def N(self, w: ArrayLike) -> Matrix:
         """Σᵢ wᵢ ∂T⁻¹/∂qᵢ, symmetric, shape (n, n)."""
         n = self.T.shape[0]
         return (np.asarray(w, dtype=np.float64) @ self.dT_inv.reshape(n, n * n)).reshape(n, n)
 
+    def A_T(self, p: Vector) -> Matrix:
+        """A(q, p)ᵀ (row i is (∂T⁻¹/∂qᵢ) p), shape (n, n): one matrix-vector product."""
+        n = self.T.shape[0]
+        return (self.dT_inv.reshape(n * n, n) @ p).reshape(n, n)
+
     def A(self, p: ArrayLike) -> Matrix:
         """A(q, p) of eq (15): column i is (∂T⁻¹/∂qᵢ) p, shape (n, n)."""
-        n = self.T.shape[0]
-        return (self.dT_inv.reshape(n * n, n) @ np.asarray(p, dtype=np.float64)).reshape(n, n).T
+        return self.A_T(np.asarray(p, dtype=np.float64)).T
 
     def S(self, p: ArrayLike) -> Matrix:
         """S(q, p) = T [Aᵀ - A] T of eq (16), skew-symmetric and linear in p, shape (n, n)."""
-        A = self.A(p)
-        return self.T @ (A.T - A) @ self.T
+        At = self.A_T(np.asarray(p, dtype=np.float64))
+        return self.T @ (At - At.T) @ self.T
 
     def S_bar(self, p: ArrayLike) -> Matrix:
         """S̄(q, p) of eq (18), defined by S̄(q, a) b = S(q, b) a, shape (n, n).
@@ -87,7 +114,13 @@ class MomentumGeometry:
         T [A(w)ᵀ - N(w)] e_j, so S̄(q, p) = T [A(T p)ᵀ - N(T p)].
         """
         w = self.T @ np.asarray(p, dtype=np.float64)
-        return self.T @ (self.A(w).T - self.N(w))
+        return self.T @ (self.A_T(w) - self.N(w))
+
+    def flow_damping(self, p_hat: Vector, phi: float) -> Matrix:
+        """2(φT − symm S̄(q, p̂)), shape (n, n): twice the matrix of the flow condition (20)."""
+        w = self.T @ p_hat
+        B = self.T @ (self.A_T(w) - self.N(w))
+        return (2.0 * phi) * self.T - (B + B.T)
 
 
 def symmetric_eigh(A: Matrix) -> tuple[Vector, Matrix]:
@@ -109,28 +142,28 @@ def symmetric_eigvalsh(A: Matrix) -> Vector:
 
 
 def geometry_from_terms(terms: ModelTerms) -> MomentumGeometry:
-    """:class:`MomentumGeometry` from precomputed model terms (one eigendecomposition)."""
-    lam, U = symmetric_eigh(terms.M)
-    if not (math.isfinite(lam.sum()) and lam[0] > 1e-12 * max(1.0, lam[-1])):
-        raise SingularMassMatrixError(
-            f"M(q) is not positive definite at q = {np.round(terms.q, 4).tolist()} "
-            f"(eigenvalues {lam.tolist()}); the mass matrix must satisfy eq (2)"
-        )
+    """:class:`MomentumGeometry` from precomputed model terms (one eigendecomposition).
+
+    With M = U diag(λ) Uᵀ and s = √λ: T = U diag(1/s) Uᵀ, T⁻¹ = U diag(s) Uᵀ, and (14) is
+    diagonal in the eigenbasis, so ∂T⁻¹/∂qᵢ = U [(Uᵀ ∂M/∂qᵢ U) / (s_a + s_b)] Uᵀ: four
+    batched products on C-contiguous operands (``dsyevd`` returns Fortran-ordered U).
+    """
+    lam, U, info = dsyevd(terms.M)
+    if info != 0 or not (math.isfinite(lam[-1]) and lam[0] > 1e-12 * max(1.0, lam[-1])):
+        if info != 0:
+            lam, U = np.linalg.eigh(terms.M)  # raises LinAlgError or handles the corner case
+        if not (math.isfinite(lam.sum()) and lam[0] > 1e-12 * max(1.0, lam[-1])):
+            raise SingularMassMatrixError(
+                f"M(q) is not positive definite at q = {np.round(terms.q, 4).tolist()} "
+                f"(eigenvalues {lam.tolist()}); the mass matrix must satisfy eq (2)"
+            )
+    U = np.ascontiguousarray(U)
+    Ut = U.T.copy()
     s = np.sqrt(lam)
-    T = (U / s) @ U.T
-    T_inv = (U * s) @ U.T
-    # (14) in the eigenbasis: Uᵀ ∂M U = X̃ diag(s) + diag(s) X̃
-    dM_eig = U.T @ terms.dM @ U
-    dT_inv = U @ (dM_eig / (s[:, None] + s[None, :])) @ U.T
-    return MomentumGeometry(
-        terms=terms,
-        T=T,
-        T_inv=T_inv,
-        dT_inv=dT_inv,
-        D=T @ terms.D0 @ T,
-        G=T @ terms.G0,
-        eigenvalues=lam,
-    )
+    T = (U / s) @ Ut
+    T_inv = (U * s) @ Ut
+    dT_inv = U @ ((Ut @ terms.dM @ U) / (s[:, None] + s)) @ Ut
+    return MomentumGeometry(terms, T, T_inv, dT_inv, lam, U)
 
 
 def momentum_geometry(model: RobotModel, q: ArrayLike) -> MomentumGeometry:
@@ -141,3 +174,9 @@ def momentum_geometry(model: RobotModel, q: ArrayLike) -> MomentumGeometry:
         SingularMassMatrixError: M(q) is not positive definite.
     """
     return geometry_from_terms(model.terms(q))
+
+
+def geometry_at(model: RobotModel, q: Vector) -> MomentumGeometry:
+    """:func:`momentum_geometry` for a validated ``q`` (finite float64, shape (n,)): the
+    simulator's hot path, with no checks of ``q``."""
+    return geometry_from_terms(model._terms(q))

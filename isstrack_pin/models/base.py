@@ -22,9 +22,11 @@ from .._validation import Matrix, Vector, as_vector
 __all__ = ["ModelTerms", "RobotModel"]
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class ModelTerms:
     """Everything the observer and controller need from the model at one configuration.
+
+    Treat it as read-only (it is shared by the geometry, the controller and the recording).
 
     Attributes:
         q: configuration, shape (n,).
@@ -46,7 +48,7 @@ class ModelTerms:
 
     def __post_init__(self) -> None:
         if self.G0_inv is None:
-            object.__setattr__(self, "G0_inv", np.linalg.inv(self.G0))
+            self.G0_inv = np.linalg.inv(self.G0)
 
 
 class RobotModel(ABC):
@@ -111,8 +113,14 @@ class RobotModel(ABC):
         return np.zeros((self.nv, self.nv))
 
     def terms(self, q: ArrayLike) -> ModelTerms:
-        """All model terms at ``q`` in one call (subclasses share work between them)."""
-        q = self.check_configuration(q)
+        """All model terms at ``q`` in one call (validates ``q``, then :meth:`_terms`)."""
+        return self._terms(self.check_configuration(q))
+
+    # -- unchecked fast paths (the simulator's hot loop; arguments validated by the caller) --
+    def _terms(self, q: Vector) -> ModelTerms:
+        """:meth:`terms` for a ``q`` already known to be a finite float64 vector of shape (n,).
+
+        Subclasses replace it by one that shares work between the terms."""
         return ModelTerms(
             q=q,
             M=self.mass_matrix(q),
@@ -122,6 +130,11 @@ class RobotModel(ABC):
             D0=self.damping_matrix(q),
         )
 
+    def constant_input_and_damping(self) -> tuple[Matrix, Matrix] | None:
+        """(G0, D0) if both are constant matrices (the simulator then applies them without a
+        call per step), else ``None``."""
+        return None
+
     # -- plant dynamics (used by the simulator, never by the controller) -------------------
     def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
         """Joint acceleration q̈ from M q̈ + C(q, v) v + ∇V = tau (no damping, no input map).
@@ -130,22 +143,32 @@ class RobotModel(ABC):
         adds G0 u, -D0 v and -δ itself. The generic form uses the Christoffel identity
         C(q, v) v = Ṁ v - ½ [vᵀ ∂M/∂qᵢ v]ᵢ.
         """
-        t = self.terms(q)
-        v = as_vector(v, self.nv, "v")
-        tau = as_vector(tau, self.nv, "tau")
-        Mdot = np.tensordot(v, t.dM, axes=1)
-        quad = np.einsum("j,ijk,k->i", v, t.dM, v)
-        rhs = tau - Mdot @ v + 0.5 * quad - t.grad_V
+        q = self.check_configuration(q)
+        return self._forward_dynamics(q, as_vector(v, self.nv, "v"), as_vector(tau, self.nv, "tau"))
+
+    def _forward_dynamics(
+        self, q: Vector, v: Vector, tau: Vector, terms: ModelTerms | None = None
+    ) -> Vector:
+        """:meth:`forward_dynamics` on validated arrays; ``terms`` are the model terms at q if
+        the caller has them already (the generic form then needs no model call)."""
+        t = self._terms(q) if terms is None else terms
+        n = self.nv
+        dM_v = (t.dM.reshape(n * n, n) @ v).reshape(n, n)  # [i, j] = (∂M/∂qᵢ v)_j
+        # Ṁ v = Σᵢ vᵢ ∂M/∂qᵢ v, and [vᵀ ∂M/∂qᵢ v]ᵢ
+        rhs = tau - v @ dM_v + 0.5 * (dM_v @ v) - t.grad_V
         return np.linalg.solve(t.M, rhs)
 
     def inverse_dynamics(self, q: ArrayLike, v: ArrayLike, a: ArrayLike) -> Vector:
         """M(q) a + C(q, v) v + ∇V(q): the force producing acceleration ``a`` (no damping)."""
-        t = self.terms(q)
-        v = as_vector(v, self.nv, "v")
-        a = as_vector(a, self.nv, "a")
-        Mdot = np.tensordot(v, t.dM, axes=1)
-        quad = np.einsum("j,ijk,k->i", v, t.dM, v)
-        return t.M @ a + Mdot @ v - 0.5 * quad + t.grad_V
+        q = self.check_configuration(q)
+        return self._inverse_dynamics(q, as_vector(v, self.nv, "v"), as_vector(a, self.nv, "a"))
+
+    def _inverse_dynamics(self, q: Vector, v: Vector, a: Vector) -> Vector:
+        """:meth:`inverse_dynamics` on validated arrays."""
+        t = self._terms(q)
+        n = self.nv
+        dM_v = (t.dM.reshape(n * n, n) @ v).reshape(n, n)
+        return t.M @ a + v @ dM_v - 0.5 * (dM_v @ v) + t.grad_V
 
     def coriolis_matrix(self, q: ArrayLike, v: ArrayLike) -> Matrix:
         """Christoffel-symbol Coriolis matrix C(q, v) with Ṁ = C + Cᵀ, shape (n, n)."""

@@ -78,12 +78,12 @@ class PinocchioModel(RobotModel):
         return self._dM(q)
 
     def _dM(self, q: Vector) -> np.ndarray:
-        n = self.nv
-        dM = np.empty((n, n, n))
-        for k in range(n):
-            C = pin.computeCoriolisMatrix(self.model, self.data, q, self._eye[k])
-            np.add(C, C.T, out=dM[k])
-        return dM
+        """∂M/∂q_k = C(q, e_k) + C(q, e_k)ᵀ, shape (n, n, n): n Coriolis calls, one addition."""
+        model, data, eye = self.model, self.data, self._eye
+        C = np.empty((self.nv, self.nv, self.nv))
+        for k in range(self.nv):
+            C[k] = pin.computeCoriolisMatrix(model, data, q, eye[k])
+        return C + C.transpose(0, 2, 1)
 
     def potential(self, q: ArrayLike) -> float:
         q = self.check_configuration(q)
@@ -99,33 +99,36 @@ class PinocchioModel(RobotModel):
     def damping_matrix(self, q: ArrayLike) -> Matrix:
         return self._D0.copy()
 
-    def terms(self, q: ArrayLike) -> ModelTerms:
-        q = self.check_configuration(q)
-        M = pin.crba(self.model, self.data, q).copy()
-        grad_V = pin.computeGeneralizedGravity(self.model, self.data, q).copy()
-        return ModelTerms(
-            q=q, M=M, dM=self._dM(q), grad_V=grad_V, G0=self._G0, D0=self._D0, G0_inv=self._G0_inv
-        )
+    def constant_input_and_damping(self) -> tuple[Matrix, Matrix]:
+        return self._G0, self._D0
+
+    def _terms(self, q: Vector) -> ModelTerms:
+        """CRBA, generalised gravity and n Coriolis matrices: the calls the geometry needs."""
+        model, data = self.model, self.data
+        M = pin.crba(model, data, q).copy()
+        grad_V = pin.computeGeneralizedGravity(model, data, q).copy()
+        return ModelTerms(q, M, self._dM(q), grad_V, self._G0, self._D0, self._G0_inv)
 
     def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
         """Pinocchio's ABA (it applies gravity and Coriolis forces, not damping)."""
-        return pin.aba(
-            self.model,
-            self.data,
-            self.check_configuration(q),
-            as_vector(v, self.nv, "v"),
-            as_vector(tau, self.nv, "tau"),
-        ).copy()
+        return self._forward_dynamics(
+            self.check_configuration(q), as_vector(v, self.nv, "v"), as_vector(tau, self.nv, "tau")
+        )
+
+    def _forward_dynamics(
+        self, q: Vector, v: Vector, tau: Vector, terms: ModelTerms | None = None
+    ) -> Vector:
+        """ABA is O(n) and needs none of the terms (``terms`` is ignored)."""
+        return pin.aba(self.model, self.data, q, v, tau).copy()
 
     def inverse_dynamics(self, q: ArrayLike, v: ArrayLike, a: ArrayLike) -> Vector:
         """Pinocchio's RNEA (gravity and Coriolis forces, no damping)."""
-        return pin.rnea(
-            self.model,
-            self.data,
-            self.check_configuration(q),
-            as_vector(v, self.nv, "v"),
-            as_vector(a, self.nv, "a"),
-        ).copy()
+        return self._inverse_dynamics(
+            self.check_configuration(q), as_vector(v, self.nv, "v"), as_vector(a, self.nv, "a")
+        )
+
+    def _inverse_dynamics(self, q: Vector, v: Vector, a: Vector) -> Vector:
+        return pin.rnea(self.model, self.data, q, v, a).copy()
 
     def coriolis_matrix(self, q: ArrayLike, v: ArrayLike) -> Matrix:
         q = self.check_configuration(q)

@@ -30,6 +30,8 @@ class ReparametrizedModel(RobotModel):
         self.base = base
         self.P = P
         self.P_inv = np.linalg.inv(P)
+        self._PT = np.ascontiguousarray(P.T)
+        self._PinvT = np.ascontiguousarray(self.P_inv.T)
         self.nv = n
         self.joint_names = (
             tuple(joint_names) if joint_names else tuple(f"theta{i + 1}" for i in range(n))
@@ -55,9 +57,10 @@ class ReparametrizedModel(RobotModel):
         return self._transform_dM(self.base.mass_matrix_derivatives(self._r(q)))
 
     def _transform_dM(self, dM_r: np.ndarray) -> np.ndarray:
-        P = self.P
-        congruent = np.einsum("ai,jab,bk->jik", P, dM_r, P)  # Pᵀ (∂M_r/∂r_j) P
-        return np.einsum("ji,jab->iab", P, congruent)  # chain rule ∂/∂θᵢ = Σ_j P_ji ∂/∂r_j
+        n = self.nv
+        congruent = self._PT @ dM_r @ self.P  # Pᵀ (∂M_r/∂r_j) P
+        # chain rule ∂/∂θᵢ = Σ_j P_ji ∂/∂r_j
+        return (self._PT @ congruent.reshape(n, n * n)).reshape(n, n, n)
 
     def joints_outside_limits(self, q: ArrayLike) -> list[str]:
         """Limits are the base model's, checked at r = Pθ (they are not a box in θ)."""
@@ -75,26 +78,45 @@ class ReparametrizedModel(RobotModel):
     def damping_matrix(self, q: ArrayLike) -> Matrix:
         return self.P.T @ self.base.damping_matrix(self._r(q)) @ self.P
 
-    def terms(self, q: ArrayLike) -> ModelTerms:
-        q = self.check_configuration(q)
-        t = self.base.terms(self.P @ q)
-        P = self.P
+    def constant_input_and_damping(self) -> tuple[Matrix, Matrix] | None:
+        base = self.base.constant_input_and_damping()
+        if base is None:
+            return None
+        if not hasattr(self, "_constant_GD"):
+            G0, D0 = base
+            self._constant_GD = (self._PT @ G0, self._PT @ D0 @ self.P)
+        return self._constant_GD
+
+    def _terms(self, q: Vector) -> ModelTerms:
+        t = self.base._terms(self.P @ q)
+        P, PT = self.P, self._PT
+        constant = self.constant_input_and_damping()
+        G0, D0 = constant if constant is not None else (PT @ t.G0, PT @ t.D0 @ P)
         return ModelTerms(
-            q=q,
-            M=P.T @ t.M @ P,
-            dM=self._transform_dM(t.dM),
-            grad_V=P.T @ t.grad_V,
-            G0=P.T @ t.G0,
-            D0=P.T @ t.D0 @ P,
-            G0_inv=t.G0_inv @ self.P_inv.T,
+            q,
+            PT @ t.M @ P,
+            self._transform_dM(t.dM),
+            PT @ t.grad_V,
+            G0,
+            D0,
+            t.G0_inv @ self._PinvT,
         )
 
     def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
         """θ̈ = P⁻¹ r̈ with r̈ from the base model's forward dynamics at τ_r = P⁻ᵀτ_θ."""
-        r = self._r(q)
-        rdot = self.P @ as_vector(v, self.nv, "v")
-        tau_r = self.P_inv.T @ as_vector(tau, self.nv, "tau")
-        return self.P_inv @ self.base.forward_dynamics(r, rdot, tau_r)
+        return self._forward_dynamics(
+            self.check_configuration(q), as_vector(v, self.nv, "v"), as_vector(tau, self.nv, "tau")
+        )
+
+    def _forward_dynamics(
+        self, q: Vector, v: Vector, tau: Vector, terms: ModelTerms | None = None
+    ) -> Vector:
+        P = self.P
+        return self.P_inv @ self.base._forward_dynamics(P @ q, P @ v, self._PinvT @ tau)
+
+    def _inverse_dynamics(self, q: Vector, v: Vector, a: Vector) -> Vector:
+        P = self.P
+        return self._PT @ self.base._inverse_dynamics(P @ q, P @ v, P @ a)
 
     def inverse_dynamics(self, q: ArrayLike, v: ArrayLike, a: ArrayLike) -> Vector:
         """τ_θ = Pᵀ τ_r(Pθ, Pθ̇, Pθ̈)."""
