@@ -7,10 +7,13 @@ __all__ = [
     "ConfigurationError",
     "ControllerError",
     "IsstrackError",
+    "IsstrackWarning",
     "ModelError",
     "RobotNotFoundError",
     "SimulationError",
+    "SimulationInterrupted",
     "SingularMassMatrixError",
+    "SlowSimulationWarning",
     "TooManyJumpsError",
     "TrajectoryError",
     "TrajectoryLimitWarning",
@@ -59,9 +62,25 @@ class SimulationError(IsstrackError):
     """The closed-loop simulation failed (solver failure, non-finite state)."""
 
 
+class SimulationInterrupted(SimulationError):  # noqa: N818 - the name is the contract
+    """The user interrupted a simulation (Ctrl-C); ``partial`` holds what was computed."""
+
+    def __init__(self, message: str, partial: object | None = None) -> None:
+        super().__init__(message)
+        self.partial = partial
+
+
 class TooManyJumpsError(SimulationError):
     """The observer jumped more often than the allowed maximum."""
 
 
 class TrajectoryLimitWarning(UserWarning):
     """A reference trajectory leaves a joint's position limits."""
+
+
+class IsstrackWarning(UserWarning):
+    """Base class of isstrack_pin's warnings."""
+
+
+class SlowSimulationWarning(IsstrackWarning):
+    """The observer's stiffness (φλ_max(T)) will make an explicit solver take very many steps."""
