@@ -16,7 +16,7 @@ from ._validation import Matrix, Vector, as_positive, as_spd_gain, as_vector
 from .exceptions import ControllerError
 from .geometry import MomentumGeometry, geometry_at, symmetric_eigvalsh
 from .interface import PositionFeedbackController
-from .models.base import RobotModel
+from .models.base import ModelTerms, RobotModel
 from .observer import HybridMomentumObserver
 from .trajectories import Trajectory, as_trajectory
 
@@ -115,6 +115,11 @@ class ISSTrackingController(PositionFeedbackController):
             self._cache_geom = geometry_at(self.model, q)
             self._cache_key = key
         return self._cache_geom  # type: ignore[return-value]
+
+    def cached_terms(self, q: Vector) -> ModelTerms | None:
+        """The model terms at q if the cached geometry is at exactly this q, else ``None``."""
+        g = self._cache_geom
+        return g.terms if g is not None and q.tobytes() == self._cache_key else None
 
     def share_geometry(self, g: MomentumGeometry) -> None:
         """Make ``g`` (the geometry at ``g.q``) the cached one, e.g. after computing it

@@ -6,31 +6,33 @@ ABA for URDF robots), independently of the controller's formulas:
     M(q) q̈ + C(q, q̇) q̇ + ∇V(q) = G0(q) u − D0(q) q̇ − δ_{p0}(t),
 
 which is eq (1) with p0 = M(q)q̇ and the disturbance entering as −δ, as the paper writes it.
-The controller receives only t and q + noise(t). Observer jumps are located by scipy's
-event detection on the flow margin, and the solver restarts after each jump.
+The controller receives only t and q + noise(t). Observer jumps are located on the solver's
+dense output (:mod:`isstrack_pin.hybrid_integration`), and the solver restarts after each
+jump; the samples are recorded afterwards in batches (:mod:`isstrack_pin.recording`).
 """
 
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
 from ._validation import Vector, as_positive, as_vector
-from .analysis import nominal_input
-from .exceptions import ConfigurationError, SimulationError, TooManyJumpsError
-from .geometry import momentum_geometry
+from .exceptions import ConfigurationError, SimulationInterrupted, SlowSimulationWarning
+from .geometry import symmetric_eigvalsh
+from .hybrid_integration import HybridSystem, Samples, integrate_hybrid, wall_clock_progress
 from .interface import PositionFeedbackController
 from .models.base import RobotModel
+from .recording import record
 from .result import SimulationResult
 from .trajectories import check_joint_limits
 
-__all__ = ["MeasurementNoise", "simulate"]
+__all__ = ["SLOW_STEPS", "MeasurementNoise", "observer_stiffness", "simulate", "warn_if_stiff"]
 
 Signal = Callable[[float], ArrayLike]
 
@@ -67,14 +69,17 @@ class MeasurementNoise:
         return self._spline(t)
 
 
-def _signal(value: Signal | ArrayLike | None, n: int, name: str) -> Callable[[float], Vector]:
+def _signal(
+    value: Signal | ArrayLike | None, n: int, name: str, t0: float
+) -> Callable[[float], Vector] | None:
+    """A function of t for a constant, a callable (its value checked once, at t0) or None."""
     if value is None:
-        zero = np.zeros(n)
-        return lambda t: zero
+        return None
     if callable(value):
-        return lambda t: as_vector(value(t), n, f"{name}(t)")
+        as_vector(value(t0), n, f"{name}(t)")  # the boundary check; the hot loop trusts it
+        return lambda t: np.asarray(value(t), dtype=np.float64)
     const = as_vector(value, n, name)
-    return lambda t: const
+    return (lambda t: const) if np.any(const) else None
 
 
 def simulate(
@@ -115,23 +120,121 @@ def simulate(
         controller_init: keyword arguments for ``controller.reset`` (e.g. ``p_hat0``).
         t_eval: output times; default a uniform grid at ``sample_rate`` Hz. Jump times are
             always added.
-        rtol, atol, method, max_step: passed to :func:`scipy.integrate.solve_ivp`.
+        rtol, atol, method, max_step: of the scipy solver (``RK45``, ``RK23``, ``DOP853``,
+            ``Radau``, ``BDF``, ``LSODA``), stepped directly from one jump to the next.
         max_jumps: raise :class:`TooManyJumpsError` beyond this many observer jumps.
-        progress: show a tqdm progress bar over simulated time.
+        progress: show a tqdm progress bar; it appears once the run has taken a second of
+            wall time.
         callback: called as ``callback(t, q, jumped)`` with the plant's configuration at each
             output sample (and after each jump) as soon as it is computed, e.g. to stream
             the run to a :class:`~isstrack_pin.visualization.LiveViewer`.
-        chunk: integrate in pieces of this many simulated seconds, restarting the solver
-            between them (the state is continuous there), so that progress and callbacks
-            come while the run goes on. Default: 1/50 of the span when ``progress`` or
-            ``callback`` is set, else one piece.
+        chunk: accepted for compatibility and checked; it has no effect any more, since
+            samples stream after every solver step without restarting the solver.
         oracle_velocity: the explicit opt-in that lets a controller with
             ``uses_true_velocity`` (the velocity oracle of the comparison study) receive the
             plant's true q̇ before every evaluation. Position-feedback controllers never see it.
 
     Returns:
         A :class:`SimulationResult`; W, H_o, H̃_e are filled for an ISSTrackingController.
+        ``meta`` holds the wall time and the solver's counts (``n_rhs``, ``n_steps``).
+
+    Raises:
+        SimulationInterrupted: on Ctrl-C, with ``partial``, the result of the samples
+            computed so far (``meta["partial"] = True``).
+
+    Warns:
+        SlowSimulationWarning: the observer stiffness makes an explicit method very slow.
+
+    Before integrating, and after each jump, the jump rule (19) is applied until the observer
+    state is strictly inside the flow set C (e.g. for ``controller_init={"phi0": 0.0}``).
     """
+    setup = _prepare(
+        controller,
+        plant,
+        q0,
+        p0,
+        t_span,
+        disturbance,
+        noise,
+        t_eval,
+        sample_rate,
+        max_jumps,
+        chunk,
+        oracle_velocity,
+    )
+    y0 = _initial_state(setup, controller_init)
+    loop = _ClosedLoop(setup)
+    warn_if_stiff(controller, setup.q0, setup.t1 - setup.t0, method)
+    samples = Samples()
+    on_progress, close_bar = wall_clock_progress(setup.t1 - setup.t0, setup.t0, progress)
+    on_sample = None
+    if callback is not None:
+        n = setup.n
+
+        def on_sample(t: float, y: Vector, jumped: bool) -> None:
+            callback(t, y[:n].copy(), jumped)
+
+    wall = time.perf_counter()
+    try:
+        integrate_hybrid(
+            loop.system(),
+            y0,
+            (setup.t0, setup.t1),
+            setup.grid,
+            method=method,
+            rtol=rtol,
+            atol=atol,
+            max_step=max_step,
+            max_jumps=setup.max_jumps,
+            on_sample=on_sample,
+            on_progress=on_progress,
+            samples=samples,
+        )
+    except KeyboardInterrupt:
+        close_bar()
+        partial = _result(setup, samples, time.perf_counter() - wall, rtol, atol, method)
+        partial.meta["partial"] = True
+        t_last = samples.t[-1] if samples.t else setup.t0
+        raise SimulationInterrupted(
+            f"simulation interrupted at t = {t_last:.6g} s of {setup.t1:.6g} s", partial
+        ) from None
+    close_bar()
+    return _result(setup, samples, time.perf_counter() - wall, rtol, atol, method)
+
+
+@dataclass
+class _Setup:
+    """Everything :func:`simulate` validated at its boundary."""
+
+    controller: PositionFeedbackController
+    plant: RobotModel
+    n: int
+    q0: Vector
+    p0: Vector
+    t0: float
+    t1: float
+    grid: np.ndarray
+    delta: Callable[[float], Vector] | None
+    meas: Callable[[float], Vector] | None
+    max_jumps: int
+    oracle: bool
+
+
+def _prepare(
+    controller,
+    plant,
+    q0,
+    p0,
+    t_span,
+    disturbance,
+    noise,
+    t_eval,
+    sample_rate,
+    max_jumps,
+    chunk,
+    oracle_velocity,
+) -> _Setup:
+    """Validate every argument (the only checks of the run) and warn about the reference."""
     model = getattr(controller, "model", None)
     plant = plant if plant is not None else model
     if plant is None:
@@ -146,133 +249,147 @@ def simulate(
         raise ConfigurationError(f"t_span must be finite with t_end > t0, got {t_span!r}")
     if int(max_jumps) < 0:
         raise ConfigurationError("max_jumps must be non-negative")
+    if chunk is not None:
+        as_positive(chunk, "chunk")
     oracle = _check_oracle(controller, oracle_velocity)
-    delta = _signal(disturbance, n, "disturbance")
-    meas = _signal(noise, n, "noise")
-    grid = (
-        np.linspace(t0, t1, max(2, round((t1 - t0) * sample_rate) + 1))
-        if t_eval is None
-        else np.sort(np.asarray(t_eval, float))
-    )
-
+    if t_eval is None:
+        rate = as_positive(sample_rate, "sample_rate")
+        grid = np.linspace(t0, t1, max(2, round((t1 - t0) * rate) + 1))
+    else:
+        grid = np.sort(np.asarray(t_eval, dtype=np.float64).reshape(-1))
+        if not np.all(np.isfinite(grid)):
+            raise ConfigurationError("t_eval must be finite")
+        grid = grid[(grid >= t0) & (grid <= t1)]
     traj = getattr(controller, "trajectory", None)
     if traj is not None:
         check_joint_limits(traj, plant, t0, t1)  # warns, naming the joint and the time
-    v0 = np.linalg.solve(plant.mass_matrix(q0), p0)
-    x0 = controller.reset(t0, q0 + meas(t0), **(controller_init or {}))
-    y = np.concatenate([q0, v0, x0])
+    return _Setup(
+        controller,
+        plant,
+        n,
+        q0,
+        p0,
+        t0,
+        t1,
+        grid,
+        _signal(disturbance, n, "disturbance", t0),
+        _signal(noise, n, "noise", t0),
+        int(max_jumps),
+        oracle,
+    )
 
-    def rhs(t: float, y: Vector) -> Vector:
-        q, v, x_c = y[:n], y[n : 2 * n], y[2 * n :]
-        if oracle:
-            controller.observe_true_velocity(v)
-        u, xc_dot = controller.evaluate(t, q + meas(t), x_c)
-        tau = plant.input_matrix(q) @ u - plant.damping_matrix(q) @ v - delta(t)
-        return np.concatenate([v, plant.forward_dynamics(q, v, tau), xc_dot])
 
-    def margin(t: float, y: Vector) -> float:
-        return controller.flow_margin(t, y[:n] + meas(t), y[2 * n :])
+def _initial_state(setup: _Setup, controller_init: dict | None) -> Vector:
+    """[q0, q̇0, x_c(0)] with q̇0 = M(q0)⁻¹p0 and the controller reset at the measured q0."""
+    q0_meas = setup.q0 if setup.meas is None else setup.q0 + setup.meas(setup.t0)
+    v0 = np.linalg.solve(setup.plant.mass_matrix(setup.q0), setup.p0)
+    x0 = setup.controller.reset(setup.t0, q0_meas, **(controller_init or {}))
+    return np.concatenate([setup.q0, v0, np.asarray(x0, dtype=np.float64)])
 
-    margin.terminal = True  # type: ignore[attr-defined]
-    margin.direction = -1  # type: ignore[attr-defined]
-    events = [margin] if controller.is_hybrid else None
 
-    seg_t: list[np.ndarray] = []
-    seg_y: list[np.ndarray] = []
-    seg_state: list[dict] = []
-    jump_times: list[float] = []
-    if chunk is None and (progress or callback is not None):
-        chunk = (t1 - t0) / 50.0
-    elif chunk is not None:
-        chunk = as_positive(chunk, "chunk")
-    bar = _progress(t1 - t0) if progress else None
-    t_now, wall, first = t0, time.perf_counter(), True
-    while True:
-        t_stop = t1 if chunk is None else min(t1, t_now + chunk)
-        # output samples of this piece (t_now was recorded already, except at the start)
-        sel = grid[((grid >= t_now) if first else (grid > t_now)) & (grid <= t_stop)]
-        first = False
-        t_out = sel if sel.size and sel[-1] == t_stop else np.append(sel, t_stop)
-        sol = solve_ivp(
-            rhs,
-            (t_now, t_stop),
-            y,
-            method=method,
-            t_eval=t_out,
-            events=events,
-            rtol=rtol,
-            atol=atol,
-            max_step=max_step,
+class _ClosedLoop:
+    """The flow, margin and jump of plant + controller on the state y = [q, q̇, x_c].
+
+    Nothing is validated here (the arguments were, at the boundary); the controller's
+    geometry at the measured q is computed once per (t, y) and, when the plant is the
+    controller's model and there is no noise, lent to the plant's forward dynamics.
+    """
+
+    def __init__(self, setup: _Setup) -> None:
+        self.s = setup
+        c, plant = setup.controller, setup.plant
+        constant = plant.constant_input_and_damping()
+        self.G0, self.D0 = constant if constant is not None else (None, None)
+        self.unit_input = self.G0 is not None and np.array_equal(self.G0, np.eye(setup.n))
+        self.undamped = self.D0 is not None and not np.any(self.D0)
+        shares = setup.meas is None and plant is getattr(c, "model", None)
+        self.shared_terms = getattr(c, "cached_terms", None) if shares else None
+
+    def measured(self, t: float, q: Vector) -> Vector:
+        return q if self.s.meas is None else q + self.s.meas(t)
+
+    def rhs(self, t: float, y: Vector) -> Vector:
+        n, s = self.s.n, self.s
+        q, v, x_c = y[:n].copy(), y[n : 2 * n], y[2 * n :]
+        if s.oracle:
+            s.controller.observe_true_velocity(v)
+        u, xc_dot = s.controller.evaluate(t, self.measured(t, q), x_c)
+        plant = s.plant
+        if self.G0 is None:
+            tau = plant.input_matrix(q) @ u - plant.damping_matrix(q) @ v
+        else:
+            tau = u if self.unit_input else self.G0 @ u
+            if not self.undamped:
+                tau = tau - self.D0 @ v
+        if s.delta is not None:
+            tau = tau - s.delta(t)
+        terms = self.shared_terms(q) if self.shared_terms is not None else None
+        out = np.empty_like(y)
+        out[:n] = v
+        out[n : 2 * n] = plant._forward_dynamics(q, v, tau, terms)
+        out[2 * n :] = xc_dot
+        return out
+
+    def margin(self, t: float, y: Vector) -> float:
+        n = self.s.n
+        return self.s.controller.flow_margin(t, self.measured(t, y[:n].copy()), y[2 * n :])
+
+    def jump(self, t: float, y: Vector) -> tuple[Vector, int]:
+        n = self.s.n
+        y = y.copy()
+        y[2 * n :], k = self.s.controller.jump(t, self.measured(t, y[:n].copy()), y[2 * n :])
+        return y, k
+
+    def jumps_needed(self, t: float, y: Vector) -> int:
+        n, c = self.s.n, self.s.controller
+        if hasattr(c, "jumps_needed"):
+            return c.jumps_needed(t, self.measured(t, y[:n].copy()), y[2 * n :])
+        return int(c.flow_margin(t, self.measured(t, y[:n].copy()), y[2 * n :]) < 0.0)
+
+    def known_terms(self, t: float, y: Vector) -> object:
+        cached = getattr(self.s.controller, "cached_terms", None)
+        return cached(self.measured(t, y[: self.s.n])) if cached is not None else None
+
+    def system(self) -> HybridSystem:
+        c = self.s.controller
+        return HybridSystem(
+            rhs=self.rhs,
+            margin=self.margin if c.is_hybrid else None,
+            jump=self.jump,
+            jumps_needed=self.jumps_needed,
+            state=c.discrete_state,
+            known_terms=self.known_terms,
         )
-        if sol.status == -1:
-            raise SimulationError(
-                f"the solver failed at t = {sol.t[-1] if sol.t.size else t_now:.6g} s: "
-                f"{sol.message}"
-            )
-        ts = np.asarray(sol.t, dtype=np.float64)
-        ys = np.asarray(sol.y, dtype=np.float64).reshape(y.size, -1).T  # (0, m) if no output
-        if not np.all(np.isfinite(ys)):
-            raise SimulationError(f"the state became non-finite near t = {ts[-1]:.6g} s")
-        jumped = sol.status == 1 and sol.t_events[0].size > 0
-        t_end = float(sol.t_events[0][0]) if jumped else t_stop
-        y_end = sol.y_events[0][0].copy() if jumped else ys[-1].copy()
-        keep = np.isin(ts, sel) & (ts < t_end if jumped else True)
-        _store(seg_t, seg_y, seg_state, ts[keep], ys[keep], controller, callback, n, False)
-        if bar is not None:
-            bar.update(t_end - t_now)
-        t_now, y = t_end, y_end
-        if jumped:
-            y[2 * n :], k = controller.jump(t_now, y[:n] + meas(t_now), y[2 * n :])
-            if len(jump_times) + k > max_jumps:
-                raise TooManyJumpsError(
-                    f"more than max_jumps = {max_jumps} observer jumps by t = {t_now:.6g} s; "
-                    "raise max_jumps or check the initial estimate and gains"
-                )
-            jump_times.extend([t_now] * k)
-            _store(
-                seg_t,
-                seg_y,
-                seg_state,
-                np.array([t_now]),
-                y[None, :],
-                controller,
-                callback,
-                n,
-                True,
-            )
-        if t_now >= t1:
-            break
-    if bar is not None:
-        bar.close()
-    wall = time.perf_counter() - wall
-    result = _record(
-        controller, plant, seg_t, seg_y, seg_state, np.array(jump_times), n, meas, oracle
+
+
+def _result(
+    setup: _Setup, samples: Samples, wall: float, rtol: float, atol: float, method: str
+) -> SimulationResult:
+    """Record the samples (outputs, storage functions) into a :class:`SimulationResult`."""
+    t, Y = samples.arrays(2 * setup.n + setup.controller.n_states)
+    rec = time.perf_counter()
+    result = record(
+        setup.controller,
+        setup.plant,
+        t,
+        Y,
+        samples.state,
+        np.array(samples.jump_times, dtype=np.float64),
+        setup.meas,
+        setup.oracle,
+        samples.terms,
     )
-    result.meta.update(wall_time=wall, rtol=rtol, atol=atol, method=method, t_span=[t0, t1])
+    result.meta.update(
+        wall_time=wall,
+        record_time=time.perf_counter() - rec,
+        rtol=rtol,
+        atol=atol,
+        method=method,
+        t_span=[setup.t0, setup.t1],
+        n_rhs=samples.n_rhs,
+        n_steps=samples.n_steps,
+    )
     return result
-
-
-def _store(seg_t, seg_y, seg_state, ts, ys, controller, callback, n, jumped) -> None:
-    """Keep one piece of samples (with the discrete state they belong to) and stream it."""
-    if not ts.size:
-        return
-    seg_t.append(ts)
-    seg_y.append(ys)
-    seg_state.append(controller.discrete_state())
-    if callback is not None:
-        for t, y in zip(ts, ys, strict=True):
-            callback(float(t), y[:n].copy(), jumped)
-
-
-def _progress(total: float):
-    from tqdm import tqdm
-
-    return tqdm(
-        total=total,
-        unit="s",
-        delay=1.0,
-        bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]",
-    )
 
 
 def _check_oracle(controller: PositionFeedbackController, oracle_velocity: bool) -> bool:
@@ -291,63 +408,45 @@ def _check_oracle(controller: PositionFeedbackController, oracle_velocity: bool)
     return wants
 
 
-def _record(
-    controller, plant, seg_t, seg_y, seg_state, jump_times, n, meas, oracle=False
-) -> SimulationResult:
-    """Evaluate the controller's outputs and the storage functions at every output sample."""
-    saved = controller.discrete_state()
-    cmodel = getattr(controller, "model", plant)
-    traj = getattr(controller, "trajectory", None)
-    nan_vec = np.full(n, np.nan)
-    rows: dict[str, list] = {
-        k: [] for k in ("t", "q", "qdot", "p", "p_hat", "phi", "u", "u_o", "q_d", "H_e")
-    }
-    for ts, ys, state in zip(seg_t, seg_y, seg_state, strict=True):
-        controller.set_discrete_state(state)
-        for t, y in zip(ts, ys, strict=True):
-            q, v, x_c = y[:n], y[n : 2 * n], y[2 * n :]
-            q_m = q + meas(t)
-            if oracle:
-                controller.observe_true_velocity(v)
-            diag = controller.diagnostics(t, q_m, x_c)
-            u = diag["u"] if "u" in diag else controller.evaluate(t, q_m, x_c)[0]
-            rows["t"].append(t)
-            rows["q"].append(q)
-            rows["qdot"].append(v)
-            # p = T(q)p0 = T⁻¹(q)q̇ (10), in the controller model's coordinates
-            rows["p"].append(momentum_geometry(cmodel, q).T_inv @ v)
-            rows["u"].append(u)
-            rows["p_hat"].append(diag.get("p_hat", nan_vec))
-            rows["u_o"].append(diag.get("u_o", np.zeros(n)))
-            rows["H_e"].append(diag.get("H_e", np.nan))
-            rows["q_d"].append(
-                diag.get("q_d", traj.evaluate(t)[0] if traj is not None else nan_vec)
-            )
-            rows["phi"].append(state.get("phi", np.nan))
-    controller.set_discrete_state(saved)
-    arr = {k: np.array(v, dtype=np.float64) for k, v in rows.items()}
-    p_tilde = arr["p_hat"] - arr["p"]
-    H_o = 0.5 * np.einsum("ij,ij->i", p_tilde, p_tilde)  # (21)
-    u_d = (
-        nominal_input(cmodel, traj, arr["t"])
-        if traj is not None
-        else np.full_like(arr["q"], np.nan)
-    )
-    return SimulationResult(
-        t=arr["t"],
-        q=arr["q"],
-        q_d=arr["q_d"],
-        p=arr["p"],
-        p_hat=arr["p_hat"],
-        phi=arr["phi"],
-        u=arr["u"],
-        H_o=H_o,
-        H_e=arr["H_e"],
-        W=H_o + arr["H_e"],  # (40)
-        qdot=arr["qdot"],
-        u_o=arr["u_o"],
-        u_d=u_d,
-        jump_times=jump_times,
-        joint_names=tuple(plant.joint_names),
-        meta={},
+#: An explicit method needs about ``stiffness · span / _STABILITY[method]`` steps.
+_STABILITY = {"RK45": 3.3, "RK23": 2.5, "DOP853": 6.0}
+#: Warn above this many predicted steps (a few seconds of wall time on a 2-link arm).
+SLOW_STEPS = 50_000
+
+
+def observer_stiffness(controller: PositionFeedbackController, q: Vector) -> float | None:
+    """φλ_max(T(q)) + λ_max(D(q)) in 1/s: the fastest rate of the observer flow (20), or
+    ``None`` for a controller without the observer."""
+    phi = getattr(controller, "phi", None)
+    geometry = getattr(controller, "geometry", None)
+    if phi is None or geometry is None:
+        return None
+    g = geometry(q)
+    lam_T = 1.0 / float(np.sqrt(g.eigenvalues[0]))  # λ_max(T) = 1/√λ_min(M)
+    lam_D = float(symmetric_eigvalsh(g.D)[-1])
+    return float(phi) * lam_T + lam_D
+
+
+def warn_if_stiff(
+    controller: PositionFeedbackController, q0: Vector, span: float, method: str
+) -> None:
+    """Warn (:class:`SlowSimulationWarning`) when an explicit method will need more than
+    :data:`SLOW_STEPS` steps for the observer's stiffness, naming a κ that would be fast."""
+    c = _STABILITY.get(method)
+    sigma = observer_stiffness(controller, q0) if c is not None else None
+    if sigma is None or sigma * span / c <= SLOW_STEPS:
+        return
+    kappa = float(controller.gains.kappa)
+    g = controller.geometry(q0)
+    lam_T = 1.0 / float(np.sqrt(g.eigenvalues[0]))
+    lam_D = sigma - float(controller.phi) * lam_T
+    phi_per_kappa = max(float(controller.phi) / kappa, 1.0)
+    fast = (SLOW_STEPS * c / span - lam_D) / (phi_per_kappa * lam_T)
+    advice = f"κ ≤ {fast:.3g} would be fast" if fast > 0 else "a smaller κ would be faster"
+    warnings.warn(
+        f"the observer stiffness φλ_max(T) + λ_max(D) ≈ {sigma:.3g} 1/s at κ = {kappa:g} makes "
+        f"{method} take about {sigma * span / c:.2g} steps for {span:g} s: {advice}, "
+        "or use method='LSODA' (a stiff solver)",
+        SlowSimulationWarning,
+        stacklevel=3,
     )
