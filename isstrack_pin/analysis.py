@@ -48,12 +48,39 @@ def dissipation_rate(T: ArrayLike, D: ArrayLike | None, gains: TrackingGains) ->
 def dissipation_rate_along(
     model: RobotModel, qs: ArrayLike, gains: TrackingGains, include_D: bool = True
 ) -> Vector:
-    """The rate (34) at each configuration of ``qs`` (shape (N, n)), shape (N,)."""
-    rates = []
-    for q in np.atleast_2d(qs):
-        g = momentum_geometry(model, q)
-        rates.append(dissipation_rate(g.T, g.D if include_D else None, gains))
-    return np.array(rates)
+    """The rate (34) at each configuration of ``qs`` (shape (N, n)), shape (N,).
+
+    Batched: one stacked eigendecomposition of the M(q) and one of the Q R_cl Q."""
+    qs = np.atleast_2d(np.asarray(qs, dtype=np.float64))
+    T, D, _ = _mass_roots(model, qs, include_D)
+    n = qs.shape[1]
+    Q = gains.Q()
+    R = np.zeros((len(qs), 2 * n, 2 * n))
+    R[:, :n, :n] = gains.alpha * T
+    R[:, n:, n:] = D + gains.K_d
+    QRQ = Q @ R @ Q
+    lam_min = np.linalg.eigvalsh(0.5 * (QRQ + QRQ.swapaxes(-1, -2)))[:, 0]
+    return 2.0 * lam_min / float(np.linalg.eigvalsh(Q)[-1])
+
+
+def _mass_roots(
+    model: RobotModel, qs: np.ndarray, include_D: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """T(q), D(q) = T D0 T (zeros without ``include_D``) and the eigenvalues of M(q) at the
+    rows of ``qs``, stacked."""
+    for q in qs:
+        model.check_configuration(q)
+    M = np.stack([model.mass_matrix(q) for q in qs])
+    lam, U = np.linalg.eigh(M)
+    if not np.all(lam[:, 0] > 0):
+        momentum_geometry(model, qs[int(np.argmin(lam[:, 0]))])  # raises the library's error
+    T = (U / np.sqrt(lam)[:, None, :]) @ U.swapaxes(-1, -2)
+    if include_D:
+        D0 = np.stack([model.damping_matrix(q) for q in qs])
+        D = T @ D0 @ T
+    else:
+        D = np.zeros_like(T)
+    return T, D, lam
 
 
 def dissipation_map(
@@ -97,12 +124,18 @@ def iss_bound(
 
 def nominal_input(model: RobotModel, trajectory: Trajectory, t: ArrayLike) -> np.ndarray:
     """u_d of eq (57) along q_d: G0⁻¹(q_d)[M q̈_d + C q̇_d + D0 q̇_d + ∇V(q_d)], shape (N, n)."""
+    constant = model.constant_input_and_damping()
+    times = np.atleast_1d(np.asarray(t, dtype=np.float64))
     rows = []
-    for s in np.atleast_1d(t):
-        qd, qd_dot, qd_ddot = trajectory.evaluate(float(s))
-        tau = model.inverse_dynamics(qd, qd_dot, qd_ddot) + model.damping_matrix(qd) @ qd_dot
-        rows.append(np.linalg.solve(model.input_matrix(qd), tau))
-    return np.array(rows)
+    for s in times:
+        qd, qd_dot, qd_ddot = (np.asarray(x, dtype=np.float64) for x in trajectory.evaluate(s))
+        if constant is None:
+            tau = model.inverse_dynamics(qd, qd_dot, qd_ddot) + model.damping_matrix(qd) @ qd_dot
+            rows.append(np.linalg.solve(model.input_matrix(qd), tau))
+        else:  # validated once by the trajectory; the unchecked inverse dynamics
+            rows.append(model._inverse_dynamics(qd, qd_dot, qd_ddot) + constant[1] @ qd_dot)
+    out = np.array(rows).reshape(times.size, model.nv)
+    return out if constant is None else np.linalg.solve(constant[0], out.T).T
 
 
 def iss_bound_along(
@@ -115,7 +148,7 @@ def iss_bound_along(
     """
     qs = result.q[::stride]
     rates = dissipation_rate_along(model, qs, gains)
-    m_min = min(float(np.linalg.eigvalsh(model.mass_matrix(q))[0]) for q in qs)
+    m_min = float(np.linalg.eigvalsh(np.stack([model.mass_matrix(q) for q in qs]))[:, 0].min())
     rate = float(rates.min())
     bound = iss_bound(result.t - result.t[0], float(result.W[0]), gains.kappa, rate, m_min, gamma)
     return bound, rate, m_min
