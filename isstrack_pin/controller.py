@@ -101,6 +101,8 @@ class ISSTrackingController(PositionFeedbackController):
         self._xp_dot_last: Vector | None = None
         self._cache_key: bytes | None = None
         self._cache_geom: MomentumGeometry | None = None
+        self._cache_key2: bytes | None = None
+        self._cache_geom2: MomentumGeometry | None = None
         constant = model.constant_input_and_damping()
         # constant D0 = 0 and G0 = I (most URDF robots) skip their products in the law
         self._undamped = constant is not None and not np.any(constant[1])
@@ -109,22 +111,28 @@ class ISSTrackingController(PositionFeedbackController):
     # -- geometry, computed once per configuration ---------------------------------------
     def geometry(self, q: Vector) -> MomentumGeometry:
         """The momentum geometry at q (a finite float64 vector of shape (n,), as the simulator
-        and :meth:`step` pass it), reused while q does not change."""
+        and :meth:`step` pass it), kept for the last two configurations (a solver alternates
+        between a state and its trial steps)."""
         key = q.tobytes()
-        if key != self._cache_key:
-            self._cache_geom = geometry_at(self.model, q)
-            self._cache_key = key
-        return self._cache_geom  # type: ignore[return-value]
+        if key == self._cache_key:
+            return self._cache_geom  # type: ignore[return-value]
+        if key == self._cache_key2:
+            self._cache_key, self._cache_key2 = key, self._cache_key
+            self._cache_geom, self._cache_geom2 = self._cache_geom2, self._cache_geom
+            return self._cache_geom  # type: ignore[return-value]
+        g = geometry_at(self.model, q)
+        self._cache_key2, self._cache_geom2 = self._cache_key, self._cache_geom
+        self._cache_key, self._cache_geom = key, g
+        return g
 
     def cached_terms(self, q: Vector) -> ModelTerms | None:
-        """The model terms at q if the cached geometry is at exactly this q, else ``None``."""
-        g = self._cache_geom
-        return g.terms if g is not None and q.tobytes() == self._cache_key else None
-
-    def share_geometry(self, g: MomentumGeometry) -> None:
-        """Make ``g`` (the geometry at ``g.q``) the cached one, e.g. after computing it
-        elsewhere for the same configuration."""
-        self._cache_key, self._cache_geom = g.q.tobytes(), g
+        """The model terms at q if a cached geometry is at exactly this q, else ``None``."""
+        key = q.tobytes()
+        if key == self._cache_key:
+            return self._cache_geom.terms  # type: ignore[union-attr]
+        if key == self._cache_key2:
+            return self._cache_geom2.terms  # type: ignore[union-attr]
+        return None
 
     # -- PositionFeedbackController -------------------------------------------------------
     def reset(

@@ -135,8 +135,8 @@ def integrate_hybrid(
     elif out.jump_times:
         emit(t0, y.copy(), True)
     while t < t1:
+        g_old = system.margin(t, y) if hybrid else 1.0  # before the solver's first trial step
         solver = solver_cls(rhs, t, y, t1, rtol=rtol, atol=atol, max_step=max_step)
-        g_old = system.margin(t, y) if hybrid else 1.0
         while True:
             message = solver.step()
             if solver.status == "failed":
@@ -151,16 +151,13 @@ def integrate_hybrid(
             dense = None
             if event:
                 dense = solver.dense_output()
+                known = {t_old: g_old, t_new: g_new}  # brentq starts at the bracket's ends
+
+                def g(s: float, d=dense, known=known) -> float:
+                    return known[s] if s in known else system.margin(s, d(s))
+
                 t_stop = (
-                    t_old
-                    if g_old <= 0.0
-                    else brentq(
-                        lambda s, d=dense: system.margin(s, d(s)),
-                        t_old,
-                        t_new,
-                        xtol=4 * _EPS,
-                        rtol=4 * _EPS,
-                    )
+                    t_old if g_old <= 0.0 else brentq(g, t_old, t_new, xtol=4 * _EPS, rtol=4 * _EPS)
                 )
             # output samples in (t_old, t_stop] (before the event: strictly before it)
             j = int(np.searchsorted(grid, t_stop, side="left" if event else "right"))

@@ -281,9 +281,13 @@ def _prepare(
 
 def _initial_state(setup: _Setup, controller_init: dict | None) -> Vector:
     """[q0, q̇0, x_c(0)] with q̇0 = M(q0)⁻¹p0 and the controller reset at the measured q0."""
+    c = setup.controller
     q0_meas = setup.q0 if setup.meas is None else setup.q0 + setup.meas(setup.t0)
-    v0 = np.linalg.solve(setup.plant.mass_matrix(setup.q0), setup.p0)
-    x0 = setup.controller.reset(setup.t0, q0_meas, **(controller_init or {}))
+    x0 = c.reset(setup.t0, q0_meas, **(controller_init or {}))
+    known = getattr(c, "cached_terms", None)
+    terms = known(setup.q0) if known is not None and setup.plant is c.model else None
+    M0 = terms.M if terms is not None else setup.plant.mass_matrix(setup.q0)
+    v0 = np.linalg.solve(M0, setup.p0)
     return np.concatenate([setup.q0, v0, np.asarray(x0, dtype=np.float64)])
 
 
