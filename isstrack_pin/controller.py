@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import _kernels
 from ._validation import Matrix, Vector, as_positive, as_spd_gain, as_vector
 from .exceptions import ControllerError
 from .geometry import MomentumGeometry, geometry_at, symmetric_eigvalsh
@@ -206,6 +207,15 @@ class ISSTrackingController(PositionFeedbackController):
         a = gains.alpha
         qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)
         T, T_inv = g.T, g.T_inv
+        if _kernels.AVAILABLE:
+            tm = g.terms
+            r = _kernels.law_kernel(
+                T, T_inv, g.dT_inv, tm.D0, tm.G0_inv, tm.grad_V, q, x_p, phi, qd, qd_dot,
+                qd_ddot, a, gains.K_p, gains.K_d, self._undamped, self._unit_input,
+            )  # fmt: skip
+            if not full:
+                return r[0], r[2]
+            return r[0], r[1], r[2], r[3], r[4], qd, r[5], r[6], r[7], float(r[8])
         p_hat = x_p + phi * q  # (19)
         p_d = T_inv @ qd_dot  # (27)
         p_e = p_hat - p_d
@@ -242,7 +252,12 @@ class ISSTrackingController(PositionFeedbackController):
     def flow_margin(self, t: float, q: Vector, x_c: Vector) -> float:
         """λ_min(φT − symm S̄(q, p̂)) − κ (20) at the measured q."""
         phi = self.phi
-        damping2 = self.geometry(q).flow_damping(x_c + phi * q, phi)
+        g = self.geometry(q)
+        if _kernels.AVAILABLE:
+            return float(
+                _kernels.flow_margin_kernel(g.T, g.dT_inv, x_c + phi * q, phi, self.gains.kappa)
+            )
+        damping2 = g.flow_damping(x_c + phi * q, phi)
         return 0.5 * float(symmetric_eigvalsh(damping2)[0]) - self.gains.kappa
 
     def jump(self, t: float, q: Vector, x_c: Vector) -> tuple[Vector, int]:

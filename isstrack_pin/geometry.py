@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.linalg.lapack import dsyevd
 
+from . import _kernels
 from ._validation import Matrix, Vector
 from .exceptions import SingularMassMatrixError
 from .models.base import ModelTerms, RobotModel
@@ -148,6 +149,14 @@ def geometry_from_terms(terms: ModelTerms) -> MomentumGeometry:
     diagonal in the eigenbasis, so ∂T⁻¹/∂qᵢ = U [(Uᵀ ∂M/∂qᵢ U) / (s_a + s_b)] Uᵀ: four
     batched products on C-contiguous operands (``dsyevd`` returns Fortran-ordered U).
     """
+    if _kernels.AVAILABLE:
+        try:
+            lam, U, T, T_inv, dT_inv = _kernels.geometry_kernel(terms.M, terms.dM)
+        except (np.linalg.LinAlgError, ZeroDivisionError):
+            pass  # non-finite M: the numpy path below reports it
+        else:
+            if math.isfinite(lam[-1]) and lam[0] > 1e-12 * max(1.0, lam[-1]):
+                return MomentumGeometry(terms, T, T_inv, dT_inv, lam, U)
     lam, U, info = dsyevd(terms.M)
     if info != 0 or not (math.isfinite(lam[-1]) and lam[0] > 1e-12 * max(1.0, lam[-1])):
         if info != 0:

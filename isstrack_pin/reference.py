@@ -57,9 +57,9 @@ def reference_geometry(model, q: ArrayLike) -> ReferenceGeometry:
     T = U @ np.diag(1.0 / s) @ U.T
     T_inv = U @ np.diag(s) @ U.T
     # (14): ∂M/∂qᵢ = X T⁻¹ + T⁻¹ X; in the eigenbasis X̃_ab = (Uᵀ ∂M U)_ab / (s_a + s_b)
-    dM_eig = np.einsum("ak,iab,bl->ikl", U, dM, U)
+    dM_eig = np.einsum("ak,iab,bl->ikl", U, dM, U, optimize=True)
     X_eig = dM_eig / (s[:, None] + s[None, :])
-    dT_inv = np.einsum("ak,ikl,bl->iab", U, X_eig, U)
+    dT_inv = np.einsum("ak,ikl,bl->iab", U, X_eig, U, optimize=True)
     return ReferenceGeometry(
         q=q,
         M=M,

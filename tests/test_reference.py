@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from isstrack_pin import load_robot, momentum_geometry
+from isstrack_pin import _kernels, load_robot, momentum_geometry
 from isstrack_pin.controller import ISSTrackingController
 from isstrack_pin.models.robots import TESTED_ROBOTS
 from isstrack_pin.reference import reference_control, reference_flow_margin, reference_geometry
@@ -31,8 +31,18 @@ def _close(a, b, what):
     np.testing.assert_allclose(a, b, rtol=0, atol=TOL * scale, err_msg=what)
 
 
+@pytest.fixture(params=["compiled", "numpy"])
+def fast_path(request, monkeypatch):
+    """Both fast paths: the numba kernels (the ``fast`` extra) and the numpy one."""
+    if request.param == "numpy":
+        monkeypatch.setattr(_kernels, "AVAILABLE", False)
+    else:
+        assert _kernels.AVAILABLE, "the test extra installs numba: the kernels must be tested"
+    return request.param
+
+
 @pytest.mark.parametrize("name", MODELS)
-def test_fast_path_matches_the_plain_reference(name, get_model, sample_q):
+def test_fast_path_matches_the_plain_reference(name, get_model, sample_q, fast_path):
     model = _model(name, get_model)
     n = model.nv
     rng = np.random.default_rng(11)

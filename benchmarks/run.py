@@ -1,0 +1,335 @@
+"""The speed benchmark of issue 11: one command, a table, a JSON record and a log-log plot.
+
+    python benchmarks/run.py [--quick] [--out FILE.json] [--plot FILE.png]
+
+(defaults: benchmarks/results.json and docs/step_time_vs_n.png).
+
+For the 2-link arm (the paper's model, absolute angles), UR5, Panda and synthetic serial
+chains of 12, 24 and 48 DOF built here, it measures
+
+* the floor: the calls an evaluation cannot avoid (one CRBA, one generalised gravity, n
+  Coriolis matrices at unit velocities, one ``numpy.linalg.eigh``);
+* the evaluation the simulator makes at a new configuration (``flow_margin`` + ``evaluate``,
+  geometry included), median and 99th percentile, and its ratio to the floor;
+* the same evaluation by the plain numpy reference path (:mod:`isstrack_pin.reference`);
+* the sampled-data ``step(t, q)`` a robot loop calls;
+
+then the paper scenario (section 5, κ = 5, 20 s, rtol 1e-6, the whole ``run_paper``) and a
+Panda 10 s tracking run (the ``isstrack run panda`` defaults): wall times, recording time and
+the solver's evaluation counts. Timings interleave the measured functions in one process and
+take medians, so ratios stay meaningful on a loaded machine; the JSON records the load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import scipy
+
+import isstrack_pin
+from isstrack_pin import _kernels, load_robot
+from isstrack_pin.controller import ISSTrackingController
+from isstrack_pin.models.pinocchio_model import LoadInfo, PinocchioModel
+from isstrack_pin.paper import paper_model, run_paper
+from isstrack_pin.reference import reference_control, reference_flow_margin, reference_geometry
+from isstrack_pin.simulation import simulate
+from isstrack_pin.trajectories import SinusoidTrajectory
+
+TARGETS = {
+    "panda_eval_ratio": 1.5,
+    "panda_eval_us": 50.0,
+    "two_link_eval_us": 25.0,
+    "chain48_ratio": 2.0,
+    "chain48_us": 5000.0,
+    "paper_s": 0.3,
+    "paper_record_share": 0.2,
+    "panda_run_s": 1.0,
+}
+
+
+def serial_chain(n: int, seed: int = 0) -> PinocchioModel:
+    """A fixed-base chain of n revolute joints with axes cycling x, y, z, 0.1 m links and
+    random masses (0.5–2 kg) and inertias, as a :class:`PinocchioModel`."""
+    rng = np.random.default_rng(seed)
+    model = pin.Model()
+    parent = 0
+    joints = (pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ)
+    for i in range(n):
+        placement = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.1 if i else 0.0]))
+        jid = model.addJoint(parent, joints[i % 3](), placement, f"joint{i + 1}")
+        inertia = pin.Inertia(
+            rng.uniform(0.5, 2.0), np.array([0.0, 0.0, 0.05]), np.diag(rng.uniform(0.01, 0.05, 3))
+        )
+        model.appendBodyToJoint(jid, inertia, pin.SE3.Identity())
+        parent = jid
+    return PinocchioModel(model, np.zeros((n, n)), np.eye(n), LoadInfo(f"chain{n}", None))
+
+
+def timings(funcs: dict, repeat: int) -> dict[str, list[float]]:
+    """Interleaved single-call timings in µs: round r calls every function once."""
+    out: dict[str, list[float]] = {k: [] for k in funcs}
+    for f in funcs.values():
+        f()
+    for _ in range(repeat):
+        for k, f in funcs.items():
+            t = time.perf_counter()
+            f()
+            out[k].append((time.perf_counter() - t) * 1e6)
+    return out
+
+
+def p99(xs: list[float]) -> float:
+    return float(np.percentile(xs, 99))
+
+
+def step_case(name: str, model, repeat: int) -> dict:
+    """Floor, fast evaluation, reference evaluation and step() of one robot, in µs."""
+    n = model.nv
+    rng = np.random.default_rng(1)
+    center = model.neutral()
+    traj = SinusoidTrajectory(center, 0.3, 0.25, phase=np.linspace(0, np.pi, n))
+    ctrl = ISSTrackingController(model, traj, kappa=5.0)
+    q0 = center + rng.uniform(-0.3, 0.3, n)
+    x_p = ctrl.reset(0.0, q0, p_hat0=rng.uniform(-0.2, 0.2, n))
+    qs = [q0 + rng.uniform(-0.2, 0.2, n) for _ in range(256)]
+    base = model.base if hasattr(model, "base") else model
+    m, d, eye = base.model, base.data, np.eye(n)
+    k = [0]
+
+    def next_q():
+        k[0] = (k[0] + 1) % len(qs)
+        return qs[k[0]]
+
+    def floor():
+        q = next_q()
+        M = pin.crba(m, d, q)
+        pin.computeGeneralizedGravity(m, d, q)
+        for j in range(n):
+            pin.computeCoriolisMatrix(m, d, q, eye[j])
+        np.linalg.eigh(M)
+
+    def evaluation():
+        q = next_q() + 1e-12 * k[0]  # a configuration not in the geometry cache
+        ctrl.flow_margin(0.0, q, x_p)
+        ctrl.evaluate(0.0, q, x_p)
+
+    def numpy_path():
+        _kernels.AVAILABLE = False
+        try:
+            evaluation()
+        finally:
+            _kernels.AVAILABLE = compiled
+
+    def reference():
+        q = next_q()
+        g = reference_geometry(model, q)
+        reference_flow_margin(g, x_p + ctrl.phi * q, ctrl.phi, 5.0)
+        reference_control(g, traj.evaluate(0.0), x_p, ctrl.phi, 0.1, ctrl.gains.K_p, ctrl.gains.K_d)
+
+    compiled = _kernels.AVAILABLE
+    ctrl_s = ISSTrackingController(model, traj, kappa=5.0)
+    ctrl_s.reset(0.0, q0, p_hat0=np.zeros(n))
+    clock = [0.0]
+
+    def step():
+        clock[0] += 1e-3
+        ctrl_s.step(clock[0], q0 + 0.01 * np.sin(clock[0]))
+
+    funcs = {"floor": floor, "evaluation": evaluation, "numpy_path": numpy_path, "step": step}
+    reps = max(50, repeat // max(1, n // 6) ** 2)
+    t = timings(funcs, reps)
+    t.update(timings({"reference": reference}, max(10, reps // 10)))
+    fl = statistics.median(t["floor"])
+    row = {"robot": name, "n": n, "repeat": reps, "floor_us": fl, "compiled": compiled}
+    for key in ("evaluation", "numpy_path", "reference", "step"):
+        med = statistics.median(t[key])
+        row[f"{key}_us"] = med
+        row[f"{key}_p99_us"] = p99(t[key])
+        row[f"{key}_ratio"] = med / fl
+    return row
+
+
+def paper_case(runs: int) -> dict:
+    walls, solves, records, metas = [], [], [], None
+    for _ in range(runs):
+        t = time.perf_counter()
+        res = run_paper(kappa=5.0)
+        walls.append(time.perf_counter() - t)
+        solves.append(res.meta["wall_time"])
+        records.append(res.meta["record_time"])
+        metas = res.meta
+    total = statistics.median(walls)
+    return {
+        "total_s": total,
+        "solve_s": statistics.median(solves),
+        "record_s": statistics.median(records),
+        "record_share": statistics.median(records) / total,
+        "n_rhs": metas["n_rhs"],
+        "n_steps": metas["n_steps"],
+        "n_jumps": len(metas.get("iss_bound", [])) and None,
+    }
+
+
+def panda_case(runs: int) -> dict:
+    model = load_robot("panda")
+    n = model.nv
+    traj = SinusoidTrajectory(model.neutral(), 0.3, 0.25, phase=np.linspace(0, np.pi, n))
+    walls, meta = [], None
+    for _ in range(runs):
+        ctrl = ISSTrackingController(model, traj, kappa=5.0)
+        t = time.perf_counter()
+        res = simulate(ctrl, q0=traj.evaluate(0.0)[0] + 0.1, p0=np.zeros(n), t_span=(0.0, 10.0))
+        walls.append(time.perf_counter() - t)
+        meta = res.meta
+    return {
+        "total_s": statistics.median(walls),
+        "record_s": meta["record_time"],
+        "n_rhs": meta["n_rhs"],
+        "n_steps": meta["n_steps"],
+    }
+
+
+def environment() -> dict:
+    cpu = platform.processor()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "load_average": list(os.getloadavg()),
+        "python": sys.version.split()[0],
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "pinocchio": pin.__version__,
+        "isstrack_pin": isstrack_pin.__version__,
+    }
+
+
+def print_table(rows: list[dict], paper: dict, panda: dict, env: dict) -> None:
+    print(f"{env['date']}  {env['cpu']} ({env['cores']} cores), load {env['load_average'][0]:.1f}")
+    print(
+        f"{'robot':8s} {'n':>3s} {'floor µs':>9s} {'eval µs':>9s} {'p99':>8s} {'ratio':>6s} "
+        f"{'numpy µs':>9s} {'ratio':>6s} {'plain µs':>9s} {'ratio':>6s} "
+        f"{'step µs':>9s} {'ratio':>6s}"
+    )
+    for r in rows:
+        print(
+            f"{r['robot']:8s} {r['n']:3d} {r['floor_us']:9.1f} {r['evaluation_us']:9.1f} "
+            f"{r['evaluation_p99_us']:8.1f} {r['evaluation_ratio']:6.2f} {r['numpy_path_us']:9.1f} "
+            f"{r['numpy_path_ratio']:6.2f} {r['reference_us']:9.1f} {r['reference_ratio']:6.2f} "
+            f"{r['step_us']:9.1f} {r['step_ratio']:6.2f}"
+        )
+    kind = "numba kernels" if rows[0]["compiled"] else "numpy (numba not installed)"
+    print(f"eval: the library's evaluation ({kind}); numpy: its numpy path; plain: the reference")
+    print(
+        f"paper scenario (κ = 5, 20 s, rtol 1e-6): {paper['total_s']:.3f} s total, solve "
+        f"{paper['solve_s']:.3f} s, recording {paper['record_s']:.3f} s "
+        f"({100 * paper['record_share']:.0f} %), {paper['n_rhs']} rhs evaluations, "
+        f"{paper['n_steps']} steps"
+    )
+    print(
+        f"Panda 10 s tracking run: {panda['total_s']:.3f} s, {panda['n_rhs']} rhs evaluations, "
+        f"{panda['n_steps']} steps"
+    )
+
+
+def growth_plot(rows: list[dict], path: Path) -> float:
+    """Log-log plot of the evaluation and the floor against n; returns the fitted slope."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ns = np.array([r["n"] for r in rows], dtype=float)
+    ev = np.array([r["evaluation_us"] for r in rows])
+    fl = np.array([r["floor_us"] for r in rows])
+    big = ns >= 7
+    slope = float(np.polyfit(np.log(ns[big]), np.log(ev[big]), 1)[0])
+    fig, ax = plt.subplots(figsize=(4.2, 3.0), dpi=110)
+    order = np.argsort(ns)
+    ax.loglog(ns[order], ev[order], "o-", label=f"evaluation (slope {slope:.2f})")
+    ax.loglog(ns[order], fl[order], "s--", label="floor (Pinocchio + eigh)")
+    ref = ev[order][-1] * (ns[order] / ns[order][-1]) ** 4
+    ax.loglog(ns[order], ref, ":", color="gray", label="O(n⁴)")
+    ax.set_xlabel("degrees of freedom n")
+    ax.set_ylabel("time per call [µs]")
+    ax.legend(fontsize=7)
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return slope
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
+    parser.add_argument("--out", default="benchmarks/results.json", help="JSON output path")
+    parser.add_argument("--plot", default="docs/step_time_vs_n.png", help="log-log plot path")
+    args = parser.parse_args()
+    repeat, runs = (200, 1) if args.quick else (3000, 5)
+    robots = [
+        ("2-link", paper_model("urdf")),
+        ("ur5", load_robot("ur5")),
+        ("panda", load_robot("panda")),
+        ("chain12", serial_chain(12)),
+        ("chain24", serial_chain(24)),
+        ("chain48", serial_chain(48)),
+    ]
+    rows = [step_case(name, model, repeat) for name, model in robots]
+    paper = paper_case(runs)
+    panda = panda_case(max(1, runs - 2))
+    env = environment()
+    slope = growth_plot(rows, Path(args.plot))
+    print_table(rows, paper, panda, env)
+    print(f"evaluation time grows as n^{slope:.2f} from n = 7 to 48 ({args.plot})")
+    by = {r["robot"]: r for r in rows}
+    checks = {
+        "panda_eval_ratio": by["panda"]["evaluation_ratio"],
+        "panda_eval_us": by["panda"]["evaluation_us"],
+        "two_link_eval_us": by["2-link"]["evaluation_us"],
+        "chain48_ratio": by["chain48"]["evaluation_ratio"],
+        "chain48_us": by["chain48"]["evaluation_us"],
+        "paper_s": paper["total_s"],
+        "paper_record_share": paper["record_share"],
+        "panda_run_s": panda["total_s"],
+    }
+    verdict = {
+        k: {"value": v, "target": TARGETS[k], "met": v <= TARGETS[k]} for k, v in checks.items()
+    }
+    for k, v in verdict.items():
+        met = "met" if v["met"] else "NOT met"
+        print(f"  {k:20s} {v['value']:10.3f}  target ≤ {v['target']:<8g} {met}")
+    record = {
+        "environment": env,
+        "robots": rows,
+        "paper": paper,
+        "panda_run": panda,
+        "growth_slope": slope,
+        "targets": verdict,
+    }
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(record, indent=2) + "\n")
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

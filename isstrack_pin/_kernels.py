@@ -1,0 +1,51 @@
+"""Compiled kernels of the fast path (optional: ``pip install "isstrack_pin[fast]"``, numba).
+
+Each kernel does, in one call, what :mod:`isstrack_pin.geometry` and
+:meth:`ISSTrackingController._law` do with a few dozen numpy calls, so that numpy's per-call
+overhead on the small matrices of a robot disappears. The results equal the numpy path to
+rounding (both are tested against :mod:`isstrack_pin.reference` to 1e-12). numba is imported
+on the first kernel call, not with the library, and its compilation is cached on disk
+(``cache=True``): the first run after installing compiles for a few seconds, later runs load
+the machine code. ``ISSTRACK_NO_NUMBA=1`` disables the kernels.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+
+__all__ = ["AVAILABLE", "flow_margin_kernel", "geometry_kernel", "law_kernel"]
+
+#: Whether the kernels are used (numba installed and not disabled).
+AVAILABLE = importlib.util.find_spec("numba") is not None and not os.environ.get(
+    "ISSTRACK_NO_NUMBA"
+)
+
+
+def _load() -> None:
+    """Import the compiled kernels and put them in place of the stubs below."""
+    from . import _kernels_numba as compiled
+
+    globals().update(
+        geometry_kernel=compiled.geometry_kernel,
+        flow_margin_kernel=compiled.flow_margin_kernel,
+        law_kernel=compiled.law_kernel,
+    )
+
+
+def geometry_kernel(M, dM):  # replaced by the compiled kernel on first use
+    """(λ, U, T, T⁻¹, ∂T⁻¹/∂q) from M (n, n) and ∂M/∂q (n, n, n): (8) and (14)."""
+    _load()
+    return geometry_kernel(M, dM)
+
+
+def flow_margin_kernel(T, dT, p_hat, phi, kappa):
+    """λ_min(φT − symm S̄(q, p̂)) − κ (20)."""
+    _load()
+    return flow_margin_kernel(T, dT, p_hat, phi, kappa)
+
+
+def law_kernel(*args):
+    """The rearranged control law (see :mod:`isstrack_pin._kernels_numba`)."""
+    _load()
+    return law_kernel(*args)
