@@ -25,7 +25,7 @@ from ..exceptions import (
     UnsupportedJointError,
     URDFError,
 )
-from .pinocchio_model import LoadInfo, PinocchioModel
+from .pinocchio_model import LoadInfo, PinocchioModel, register_visual_builder
 from .robots import DEFAULT_LOCKED_JOINTS, robot_urdf_path
 
 __all__ = ["build_visual_model", "load_robot"]
@@ -260,3 +260,6 @@ def build_visual_model(robot: PinocchioModel) -> pin.GeometryModel:
         _, geoms = pin.buildReducedModel(full, [geom], ids, pin.neutral(full))
         geom = geoms[0]
     return geom
+
+
+register_visual_builder(build_visual_model)  # pinocchio_model.py does not import this module

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -12,7 +13,7 @@ from .._validation import Matrix, Vector, as_vector
 from ..exceptions import ModelError
 from .base import ModelTerms, RobotModel
 
-__all__ = ["LoadInfo", "PinocchioModel"]
+__all__ = ["LoadInfo", "PinocchioModel", "register_visual_builder"]
 
 
 @dataclass(frozen=True)
@@ -150,7 +151,18 @@ class PinocchioModel(RobotModel):
         return self.model.frames[len(self.model.frames) - 1].name
 
     def build_visual_model(self) -> pin.GeometryModel:
-        """The visual geometry (meshes resolved through ``package_dirs``) of the reduced model."""
-        from .loading import build_visual_model
+        """The visual geometry (meshes resolved through ``package_dirs``) of the reduced model,
+        built by the function :mod:`.loading` registers (:func:`register_visual_builder`)."""
+        if _VISUAL_BUILDER[0] is None:
+            raise ModelError("no visual-model builder: import isstrack_pin.models first")
+        return _VISUAL_BUILDER[0](self)
 
-        return build_visual_model(self)
+
+#: The function that builds a model's visual geometry from its URDF (set by ``loading``, so
+#: that this module does not import the loader that imports it).
+_VISUAL_BUILDER: list[Callable[[PinocchioModel], pin.GeometryModel] | None] = [None]
+
+
+def register_visual_builder(builder: Callable[[PinocchioModel], pin.GeometryModel]) -> None:
+    """Set the function :meth:`PinocchioModel.build_visual_model` calls."""
+    _VISUAL_BUILDER[0] = builder
