@@ -1,3 +1,4 @@
+# ruff: noqa: E402  (the BLAS thread settings must precede the numpy import)
 """The speed benchmark of issue 11: one command, a table, a JSON record and a log-log plot.
 
     python benchmarks/run.py [--quick] [--out FILE.json] [--plot FILE.png]
@@ -22,10 +23,15 @@ take medians, so ratios stay meaningful on a loaded machine; the JSON records th
 
 from __future__ import annotations
 
+import os
+
+# one BLAS thread, as in a control loop (threaded BLAS on tiny matrices only adds contention)
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 import argparse
 import datetime
 import json
-import os
 import platform
 import statistics
 import sys

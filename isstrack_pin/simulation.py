@@ -328,11 +328,7 @@ class _ClosedLoop:
         if s.delta is not None:
             tau = tau - s.delta(t)
         terms = self.shared_terms(q) if self.shared_terms is not None else None
-        out = np.empty_like(y)
-        out[:n] = v
-        out[n : 2 * n] = plant._forward_dynamics(q, v, tau, terms)
-        out[2 * n :] = xc_dot
-        return out
+        return np.concatenate((v, plant._forward_dynamics(q, v, tau, terms), xc_dot))
 
     def margin(self, t: float, y: Vector) -> float:
         n = self.s.n
