@@ -1,4 +1,9 @@
-"""The numba kernels behind :mod:`isstrack_pin._kernels` (imported on first use only)."""
+"""The numba kernels behind :mod:`isstrack_pin._kernels` (imported on first use only).
+
+They work in M's eigenbasis: with M = U diag(s²) Uᵀ, the geometry keeps
+X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U = (Uᵀ ∂M/∂qᵢ U) / (s_a + s_b) (eq 14 is diagonal there) and never
+rotates it back, so the only O(n⁴) work is the two products per i of that rotation.
+"""
 
 from __future__ import annotations
 
@@ -12,7 +17,8 @@ _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
 @_jit
 def geometry_kernel(M, dM):
-    """(λ, U, T, T⁻¹, ∂T⁻¹/∂q) from M (n, n) and ∂M/∂q (n, n, n): (8) and (14)."""
+    """(λ, U, Uᵀ, T, T⁻¹, X) from M (n, n) and ∂M/∂q (n, n, n): (8) and (14) in the
+    eigenbasis, X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U."""
     n = M.shape[0]
     lam, U = np.linalg.eigh(M)
     U = np.ascontiguousarray(U)
@@ -26,14 +32,14 @@ def geometry_kernel(M, dM):
             Ui[a, k] = U[a, k] / s[k]
     T = Ui @ Ut
     T_inv = Us @ Ut
-    dT = np.empty((n, n, n))
+    X = np.empty((n, n, n))
     for i in range(n):
-        X = Ut @ np.ascontiguousarray(dM[i]) @ U
+        Xi = Ut @ dM[i] @ U
         for a in range(n):
             for b in range(n):
-                X[a, b] /= s[a] + s[b]
-        dT[i] = U @ X @ Ut
-    return lam, U, T, T_inv, dT
+                Xi[a, b] /= s[a] + s[b]
+        X[i] = Xi
+    return lam, U, Ut, T, T_inv, X
 
 
 @_jit
@@ -62,53 +68,50 @@ def _mtv(A, x):
 
 
 @_jit
-def _A_T(dT, p):
-    """A(q, p)ᵀ: row i is (∂T⁻¹/∂qᵢ) p."""
-    n = p.shape[0]
+def _R(X, p_eig):
+    """R[i] = X[i] p̃: row i is Uᵀ (∂T⁻¹/∂qᵢ) p for p̃ = Uᵀ p."""
+    n = p_eig.shape[0]
     out = np.empty((n, n))
     for i in range(n):
-        out[i] = _mv(dT[i], p)
+        out[i] = _mv(X[i], p_eig)
     return out
 
 
 @_jit
-def flow_margin_kernel(T, dT, p_hat, phi, kappa):
-    """λ_min(φT − symm S̄(q, p̂)) − κ (20), with S̄ = T [A(Tp̂)ᵀ − N(Tp̂)] (18)."""
+def _N_eig(X, w):
+    """Uᵀ N(w) U = Σᵢ wᵢ X[i] (w in the original coordinates)."""
+    n = w.shape[0]
+    out = np.zeros((n, n))
+    for i in range(n):
+        out += w[i] * X[i]
+    return out
+
+
+@_jit
+def flow_margin_kernel(X, Ut, s, T, p_hat, phi, kappa):
+    """λ_min(φT − symm S̄(q, p̂)) − κ (20) from its rotation by U, which has the same
+    eigenvalues: Uᵀ(φT)U = φ diag(1/s), Uᵀ S̄ U = diag(1/s)[Uᵀ R(w) − Ñ(w)], w = Tp̂ (18)."""
     n = p_hat.shape[0]
     w = _mv(T, p_hat)
-    R = _A_T(dT, w)
-    for i in range(n):  # R − N(w), N(w) = Σᵢ wᵢ ∂T⁻¹/∂qᵢ
-        R -= w[i] * dT[i]
-    B = T @ R
+    B = Ut @ _R(X, _mv(Ut, w)) - _N_eig(X, w)
     damping = np.empty((n, n))
     for a in range(n):
         for b in range(n):
-            damping[a, b] = phi * T[a, b] - 0.5 * (B[a, b] + B[b, a])
+            damping[a, b] = -0.5 * (B[a, b] / s[a] + B[b, a] / s[b])
+        damping[a, a] += phi / s[a]
     return np.linalg.eigvalsh(damping)[0] - kappa
 
 
 @_jit
 def law_kernel(
-    T,
-    T_inv,
-    dT,
-    D0,
-    G0_inv,
-    grad_V,
-    q,
-    x_p,
-    phi,
-    qd,
-    qd_dot,
-    qd_ddot,
-    alpha,
-    K_p,
-    K_d,
-    undamped,
-    unit_input,
-):
-    """The rearranged law of :meth:`ISSTrackingController._law`: (u, u_o, ẋ_p, p̂, p_d,
-    q_e, p_e, ỹ_e, H̃_e), with D = T D0 T and G⁻¹ = G0⁻¹T⁻¹ (12) formed here."""
+    X, Ut, T, T_inv, D0, G0_inv, grad_V, q, x_p, phi, qd, qd_dot, qd_ddot, alpha, K_p, K_d,
+    undamped, unit_input,
+):  # fmt: skip
+    """The rearranged law of :meth:`ISSTrackingController._law`: (u, u_o, ẋ_p, p̂, p_d, q_e,
+    p_e, ỹ_e, H̃_e), with D = T D0 T and G⁻¹ = G0⁻¹T⁻¹ (12) formed here.
+
+    A(q, p)ᵀ = R(p̃) Uᵀ, so S(q, p̂) = T (A(p̂)ᵀ − A(p̂)) T and the products with
+    A(q, q̇_d) go through the eigenbasis without ∂T⁻¹/∂q itself."""
     n = q.shape[0]
     p_hat = x_p + phi * q
     p_d = _mv(T_inv, qd_dot)
@@ -118,8 +121,8 @@ def law_kernel(
     z = _mv(K_p, s)
     grad_p = p_e + alpha * z
     w = _mv(T, p_hat)
-    Ad_T = _A_T(dT, qd_dot)
-    Ap_T = _A_T(dT, p_hat)
+    Rd = _R(X, _mv(Ut, qd_dot))  # A(q̇_d)ᵀ = Rd Uᵀ
+    Ap_T = _R(X, _mv(Ut, p_hat)) @ Ut  # A(p̂)ᵀ
     K = np.empty((n, n))
     for a in range(n):
         for b in range(n):
@@ -127,11 +130,12 @@ def law_kernel(
     SD = T @ K @ T
     if not undamped:
         SD -= T @ D0 @ T
-    common = _mv(SD, grad_p) - _mv(T, z) - _mv(K_d, grad_p) + _mtv(Ad_T, w)
-    common += _mv(T_inv, qd_ddot)
+    # A(q̇_d) w = U Rdᵀ w and A(q̇_d)ᵀ g = Rd Uᵀ g
+    Ad_w = _mtv(Ut, _mtv(Rd, w))
+    common = _mv(SD, grad_p) - _mv(T, z) - _mv(K_d, grad_p) + Ad_w + _mv(T_inv, qd_ddot)
     xp_dot = common - phi * w
     force = common - _mv(SD, p_hat) + _mv(T, grad_V)
-    y_e = _mv(T, _mv(Ad_T, grad_p) - z - phi * grad_p)
+    y_e = _mv(T, _mv(Rd, _mv(Ut, grad_p)) - z - phi * grad_p)
     if unit_input:
         u_o = -_mv(T_inv, y_e)
         u = _mv(T_inv, force + y_e)

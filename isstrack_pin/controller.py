@@ -207,10 +207,10 @@ class ISSTrackingController(PositionFeedbackController):
         a = gains.alpha
         qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)
         T, T_inv = g.T, g.T_inv
-        if _kernels.AVAILABLE:
+        if g.X is not None:  # the compiled kernels (geometry in M's eigenbasis)
             tm = g.terms
             r = _kernels.law_kernel(
-                T, T_inv, g.dT_inv, tm.D0, tm.G0_inv, tm.grad_V, q, x_p, phi, qd, qd_dot,
+                g.X, g.Ut, T, T_inv, tm.D0, tm.G0_inv, tm.grad_V, q, x_p, phi, qd, qd_dot,
                 qd_ddot, a, gains.K_p, gains.K_d, self._undamped, self._unit_input,
             )  # fmt: skip
             if not full:
@@ -253,9 +253,10 @@ class ISSTrackingController(PositionFeedbackController):
         """λ_min(φT − symm S̄(q, p̂)) − κ (20) at the measured q."""
         phi = self.phi
         g = self.geometry(q)
-        if _kernels.AVAILABLE:
+        if g.X is not None:  # the compiled kernels
+            s = g.sqrt_eigenvalues
             return float(
-                _kernels.flow_margin_kernel(g.T, g.dT_inv, x_c + phi * q, phi, self.gains.kappa)
+                _kernels.flow_margin_kernel(g.X, g.Ut, s, g.T, x_c + phi * q, phi, self.gains.kappa)
             )
         damping2 = g.flow_damping(x_c + phi * q, phi)
         return 0.5 * float(symmetric_eigvalsh(damping2)[0]) - self.gains.kappa

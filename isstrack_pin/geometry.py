@@ -28,27 +28,46 @@ class MomentumGeometry:
         terms: the model terms (M, ∂M/∂q, ∇V, G0, D0) at q.
         T: M^{-1/2}, symmetric positive definite, shape (n, n) (eq 8).
         T_inv: M^{1/2}, shape (n, n).
-        dT_inv: shape (n, n, n), C-contiguous; ``dT_inv[i]`` = ∂T⁻¹/∂qᵢ, the solution of (14).
+        dT_inv: shape (n, n, n), C-contiguous; ``dT_inv[i]`` = ∂T⁻¹/∂qᵢ, the solution of (14)
+            (formed on first use when the geometry came from the compiled kernel).
         eigenvalues: eigenvalues of M(q), ascending, shape (n,).
         U: orthonormal eigenvectors of M(q) (columns), C-contiguous, shape (n, n).
+        X: ``X[i]`` = Uᵀ (∂T⁻¹/∂qᵢ) U, shape (n, n, n), or ``None`` (numpy path).
         D: T D0 T, shape (n, n) (eq 12), computed on first use.
         G: T G0, shape (n, n) (eq 12), computed on first use.
     """
 
-    __slots__ = ("T", "T_inv", "U", "_D", "_G", "_G_inv", "_TgV", "dT_inv", "eigenvalues", "terms")
+    __slots__ = (
+        "T", "T_inv", "U", "Ut", "X", "_D", "_G", "_G_inv", "_TgV", "_dT_inv", "eigenvalues",
+        "terms",
+    )  # fmt: skip
 
     def __init__(
         self,
         terms: ModelTerms,
         T: Matrix,
         T_inv: Matrix,
-        dT_inv: np.ndarray,
+        dT_inv: np.ndarray | None,
         eigenvalues: Vector,
         U: Matrix | None = None,
+        X: np.ndarray | None = None,
+        Ut: Matrix | None = None,
     ) -> None:
-        self.terms, self.T, self.T_inv, self.dT_inv = terms, T, T_inv, dT_inv
-        self.eigenvalues, self.U = eigenvalues, U
+        self.terms, self.T, self.T_inv, self._dT_inv = terms, T, T_inv, dT_inv
+        self.eigenvalues, self.U, self.X, self.Ut = eigenvalues, U, X, Ut
         self._D = self._G = self._G_inv = self._TgV = None
+
+    @property
+    def dT_inv(self) -> np.ndarray:
+        """∂T⁻¹/∂q, shape (n, n, n); ``[i]`` = ∂T⁻¹/∂qᵢ, the solution of (14)."""
+        if self._dT_inv is None:
+            self._dT_inv = self.U @ self.X @ self.Ut
+        return self._dT_inv
+
+    @property
+    def sqrt_eigenvalues(self) -> Vector:
+        """s = √λ(M), ascending, shape (n,)."""
+        return np.sqrt(self.eigenvalues)
 
     @property
     def q(self) -> Vector:
@@ -151,12 +170,12 @@ def geometry_from_terms(terms: ModelTerms) -> MomentumGeometry:
     """
     if _kernels.AVAILABLE:
         try:
-            lam, U, T, T_inv, dT_inv = _kernels.geometry_kernel(terms.M, terms.dM)
+            lam, U, Ut, T, T_inv, X = _kernels.geometry_kernel(terms.M, terms.dM)
         except (np.linalg.LinAlgError, ZeroDivisionError):
             pass  # non-finite M: the numpy path below reports it
         else:
             if math.isfinite(lam[-1]) and lam[0] > 1e-12 * max(1.0, lam[-1]):
-                return MomentumGeometry(terms, T, T_inv, dT_inv, lam, U)
+                return MomentumGeometry(terms, T, T_inv, None, lam, U, X, Ut)
     lam, U, info = dsyevd(terms.M)
     if info != 0 or not (math.isfinite(lam[-1]) and lam[0] > 1e-12 * max(1.0, lam[-1])):
         if info != 0:
@@ -172,7 +191,7 @@ def geometry_from_terms(terms: ModelTerms) -> MomentumGeometry:
     T = (U / s) @ Ut
     T_inv = (U * s) @ Ut
     dT_inv = U @ ((Ut @ terms.dM @ U) / (s[:, None] + s)) @ Ut
-    return MomentumGeometry(terms, T, T_inv, dT_inv, lam, U)
+    return MomentumGeometry(terms, T, T_inv, dT_inv, lam, U, None, Ut)
 
 
 def momentum_geometry(model: RobotModel, q: ArrayLike) -> MomentumGeometry:
