@@ -152,7 +152,7 @@ def step_case(name: str, model, repeat: int) -> dict:
         ctrl_s.step(clock[0], q0 + 0.01 * np.sin(clock[0]))
 
     funcs = {"floor": floor, "evaluation": evaluation, "numpy_path": numpy_path, "step": step}
-    reps = max(50, repeat // max(1, n // 6) ** 2)
+    reps = max(200, repeat // max(1, n // 6) ** 2)
     t = timings(funcs, reps)
     t.update(timings({"reference": reference}, max(10, reps // 10)))
     fl = statistics.median(t["floor"])

@@ -442,7 +442,11 @@ def warn_if_stiff(
     lam_D = sigma - float(controller.phi) * lam_T
     phi_per_kappa = max(float(controller.phi) / kappa, 1.0)
     fast = (SLOW_STEPS * c / span - lam_D) / (phi_per_kappa * lam_T)
-    advice = f"κ ≤ {fast:.3g} would be fast" if fast > 0 else "a smaller κ would be faster"
+    advice = (
+        f"κ ≤ {fast:.3g} would be fast"
+        if fast > 0
+        else "the damping D = T D0 T alone makes it stiff, whatever κ"
+    )
     warnings.warn(
         f"the observer stiffness φλ_max(T) + λ_max(D) ≈ {sigma:.3g} 1/s at κ = {kappa:g} makes "
         f"{method} take about {sigma * span / c:.2g} steps for {span:g} s: {advice}, "
