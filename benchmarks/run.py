@@ -261,6 +261,7 @@ def growth_plot(rows: list[dict], path: Path) -> float:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     ns = np.array([r["n"] for r in rows], dtype=float)
     ev = np.array([r["evaluation_us"] for r in rows])
@@ -271,8 +272,11 @@ def growth_plot(rows: list[dict], path: Path) -> float:
     order = np.argsort(ns)
     ax.loglog(ns[order], ev[order], "o-", label=f"evaluation (slope {slope:.2f})")
     ax.loglog(ns[order], fl[order], "s--", label="floor (Pinocchio + eigh)")
-    ref = ev[order][-1] * (ns[order] / ns[order][-1]) ** 4
-    ax.loglog(ns[order], ref, ":", color="gray", label="O(n⁴)")
+    guide = ns[order][ns[order] >= 12]
+    ax.loglog(guide, ev[order][-1] * (guide / guide[-1]) ** 4, ":", color="gray", label="∝ n⁴")
+    ax.set_xticks(sorted(set(ns.astype(int))))
+    ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.set_xlabel("degrees of freedom n")
     ax.set_ylabel("time per call [µs]")
     ax.legend(fontsize=7)
