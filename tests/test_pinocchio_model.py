@@ -34,3 +34,29 @@ def test_unchecked_terms_equal_the_checked_ones_and_the_coriolis_identity(get_mo
     np.testing.assert_array_equal(
         robot._forward_dynamics(q, v, tau), robot.forward_dynamics(q, v, tau)
     )
+
+
+def test_subclasses_overriding_only_the_public_methods_are_used_without_recursion(get_model):
+    """A user model that overrides ``terms``/``forward_dynamics`` through ``super()`` (e.g. to
+    add a payload) is what the simulator's unchecked paths call, with no infinite loop."""
+    from isstrack_pin import PaperArm
+
+    class Heavier(PaperArm):
+        def terms(self, q):
+            t = super().terms(q)
+            t.M = 2.0 * t.M
+            t.dM = 2.0 * t.dM
+            return t
+
+        def forward_dynamics(self, q, v, tau):
+            return 0.5 * super().forward_dynamics(q, v, tau)
+
+    model, q = Heavier(), np.array([0.3, -0.2])
+    np.testing.assert_allclose(model._terms(q).M, 2.0 * PaperArm().mass_matrix(q), rtol=1e-15)
+    v, tau = np.array([0.1, 0.4]), np.array([1.0, -2.0])
+    own = model.forward_dynamics(q, v, tau)  # its halving, on top of its doubled M
+    np.testing.assert_array_equal(model._forward_dynamics(q, v, tau), own)
+    t = model.terms(q)  # the generic Christoffel form with the doubled terms, by hand
+    coriolis = np.einsum("k,kij,j->i", v, t.dM, v) - 0.5 * np.einsum("i,kij,j->k", v, t.dM, v)
+    expected = 0.5 * np.linalg.solve(t.M, tau - coriolis - t.grad_V)
+    np.testing.assert_allclose(own, expected, rtol=1e-13)

@@ -114,13 +114,22 @@ class RobotModel(ABC):
 
     def terms(self, q: ArrayLike) -> ModelTerms:
         """All model terms at ``q`` in one call (validates ``q``, then :meth:`_terms`)."""
-        return self._terms(self.check_configuration(q))
+        q = self.check_configuration(q)
+        if type(self)._terms is RobotModel._terms:
+            return self._generic_terms(q)
+        return self._terms(q)
 
     # -- unchecked fast paths (the simulator's hot loop; arguments validated by the caller) --
     def _terms(self, q: Vector) -> ModelTerms:
         """:meth:`terms` for a ``q`` already known to be a finite float64 vector of shape (n,).
 
-        Subclasses replace it by one that shares work between the terms."""
+        Subclasses replace it by one that shares work between the terms; a subclass that
+        overrides only :meth:`terms` gets its own :meth:`terms` here."""
+        if type(self).terms is not RobotModel.terms:
+            return self.terms(q)
+        return self._generic_terms(q)
+
+    def _generic_terms(self, q: Vector) -> ModelTerms:
         return ModelTerms(
             q=q,
             M=self.mass_matrix(q),
@@ -144,13 +153,24 @@ class RobotModel(ABC):
         C(q, v) v = Ṁ v - ½ [vᵀ ∂M/∂qᵢ v]ᵢ.
         """
         q = self.check_configuration(q)
-        return self._forward_dynamics(q, as_vector(v, self.nv, "v"), as_vector(tau, self.nv, "tau"))
+        v, tau = as_vector(v, self.nv, "v"), as_vector(tau, self.nv, "tau")
+        if type(self)._forward_dynamics is RobotModel._forward_dynamics:
+            return self._generic_forward_dynamics(q, v, tau, None)
+        return self._forward_dynamics(q, v, tau)
 
     def _forward_dynamics(
         self, q: Vector, v: Vector, tau: Vector, terms: ModelTerms | None = None
     ) -> Vector:
         """:meth:`forward_dynamics` on validated arrays; ``terms`` are the model terms at q if
-        the caller has them already (the generic form then needs no model call)."""
+        the caller has them already (the generic form then needs no model call). A subclass
+        that overrides only :meth:`forward_dynamics` gets its own here."""
+        if type(self).forward_dynamics is not RobotModel.forward_dynamics:
+            return self.forward_dynamics(q, v, tau)
+        return self._generic_forward_dynamics(q, v, tau, terms)
+
+    def _generic_forward_dynamics(
+        self, q: Vector, v: Vector, tau: Vector, terms: ModelTerms | None
+    ) -> Vector:
         t = self._terms(q) if terms is None else terms
         n = self.nv
         dM_v = (t.dM.reshape(n * n, n) @ v).reshape(n, n)  # [i, j] = (∂M/∂qᵢ v)_j
@@ -161,10 +181,19 @@ class RobotModel(ABC):
     def inverse_dynamics(self, q: ArrayLike, v: ArrayLike, a: ArrayLike) -> Vector:
         """M(q) a + C(q, v) v + ∇V(q): the force producing acceleration ``a`` (no damping)."""
         q = self.check_configuration(q)
-        return self._inverse_dynamics(q, as_vector(v, self.nv, "v"), as_vector(a, self.nv, "a"))
+        v, a = as_vector(v, self.nv, "v"), as_vector(a, self.nv, "a")
+        if type(self)._inverse_dynamics is RobotModel._inverse_dynamics:
+            return self._generic_inverse_dynamics(q, v, a)
+        return self._inverse_dynamics(q, v, a)
 
     def _inverse_dynamics(self, q: Vector, v: Vector, a: Vector) -> Vector:
-        """:meth:`inverse_dynamics` on validated arrays."""
+        """:meth:`inverse_dynamics` on validated arrays (a subclass's own public one if it
+        overrides only that)."""
+        if type(self).inverse_dynamics is not RobotModel.inverse_dynamics:
+            return self.inverse_dynamics(q, v, a)
+        return self._generic_inverse_dynamics(q, v, a)
+
+    def _generic_inverse_dynamics(self, q: Vector, v: Vector, a: Vector) -> Vector:
         t = self._terms(q)
         n = self.nv
         dM_v = (t.dM.reshape(n * n, n) @ v).reshape(n, n)
