@@ -34,15 +34,15 @@ def _load() -> None:
 
 
 def geometry_kernel(M, dM):  # replaced by the compiled kernel on first use
-    """(λ, U, Uᵀ, T, T⁻¹, X) with X[i] = Uᵀ(∂T⁻¹/∂qᵢ)U: (8) and (14) in M's eigenbasis."""
+    """(λ, U, [Uᵀ, T, T⁻¹], X) with X[i] = Uᵀ(∂T⁻¹/∂qᵢ)U: (8) and (14) in M's eigenbasis."""
     _load()
     return geometry_kernel(M, dM)
 
 
-def flow_margin_kernel(X, Ut, s, T, p_hat, phi, kappa):
+def flow_margin_kernel(X, F, s, p_hat, phi, kappa):
     """λ_min(φT − symm S̄(q, p̂)) − κ (20)."""
     _load()
-    return flow_margin_kernel(X, Ut, s, T, p_hat, phi, kappa)
+    return flow_margin_kernel(X, F, s, p_hat, phi, kappa)
 
 
 def law_kernel(*args):

@@ -17,12 +17,14 @@ _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
 @_jit
 def geometry_kernel(M, dM):
-    """(λ, U, Uᵀ, T, T⁻¹, X) from M (n, n) and ∂M/∂q (n, n, n): (8) and (14) in the
-    eigenbasis, X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U."""
+    """(λ, U, F, X) from M (n, n) and ∂M/∂q (n, n, n): (8) and (14) in M's eigenbasis, with
+    the factors F = [Uᵀ, T, T⁻¹] stacked, shape (3, n, n), and X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U."""
     n = M.shape[0]
     lam, U = np.linalg.eigh(M)
     U = np.ascontiguousarray(U)
+    F = np.empty((3, n, n))
     Ut = np.ascontiguousarray(U.T)
+    F[0] = Ut
     s = np.sqrt(lam)
     Us = np.empty((n, n))
     Ui = np.empty((n, n))
@@ -30,8 +32,8 @@ def geometry_kernel(M, dM):
         for k in range(n):
             Us[a, k] = U[a, k] * s[k]
             Ui[a, k] = U[a, k] / s[k]
-    T = Ui @ Ut
-    T_inv = Us @ Ut
+    F[1] = Ui @ Ut
+    F[2] = Us @ Ut
     X = np.empty((n, n, n))
     for i in range(n):
         Xi = Ut @ dM[i] @ U
@@ -39,7 +41,7 @@ def geometry_kernel(M, dM):
             for b in range(n):
                 Xi[a, b] /= s[a] + s[b]
         X[i] = Xi
-    return lam, U, Ut, T, T_inv, X
+    return lam, U, F, X
 
 
 @_jit
@@ -88,10 +90,12 @@ def _N_eig(X, w):
 
 
 @_jit
-def flow_margin_kernel(X, Ut, s, T, p_hat, phi, kappa):
+def flow_margin_kernel(X, F, s, p_hat, phi, kappa):
     """λ_min(φT − symm S̄(q, p̂)) − κ (20) from its rotation by U, which has the same
-    eigenvalues: Uᵀ(φT)U = φ diag(1/s), Uᵀ S̄ U = diag(1/s)[Uᵀ R(w) − Ñ(w)], w = Tp̂ (18)."""
+    eigenvalues: Uᵀ(φT)U = φ diag(1/s), Uᵀ S̄ U = diag(1/s)[Uᵀ R(w) − Ñ(w)], w = Tp̂ (18).
+    ``F`` = [Uᵀ, T, T⁻¹]."""
     n = p_hat.shape[0]
+    Ut, T = F[0], F[1]
     w = _mv(T, p_hat)
     B = Ut @ _R(X, _mv(Ut, w)) - _N_eig(X, w)
     damping = np.empty((n, n))
@@ -103,16 +107,17 @@ def flow_margin_kernel(X, Ut, s, T, p_hat, phi, kappa):
 
 
 @_jit
-def law_kernel(
-    X, Ut, T, T_inv, D0, G0_inv, grad_V, q, x_p, phi, qd, qd_dot, qd_ddot, alpha, K_p, K_d,
-    undamped, unit_input,
-):  # fmt: skip
-    """The rearranged law of :meth:`ISSTrackingController._law`: (u, u_o, ẋ_p, p̂, p_d, q_e,
-    p_e, ỹ_e, H̃_e), with D = T D0 T and G⁻¹ = G0⁻¹T⁻¹ (12) formed here.
+def law_kernel(X, F, C, q, x_p, qd, qd_dot, qd_ddot, grad_V, phi, alpha, undamped, unit_input):
+    """The rearranged law of :meth:`ISSTrackingController._law`, with ``F`` = [Uᵀ, T, T⁻¹]
+    and ``C`` = [D0, G0⁻¹, K_p, K_d] stacked (D = T D0 T and G⁻¹ = G0⁻¹T⁻¹ (12) are formed
+    here). Returns rows (u, u_o, ẋ_p, p̂, p_d, q_e, p_e, ỹ_e, [H̃_e, 0, …]), shape (9, n).
 
     A(q, p)ᵀ = R(p̃) Uᵀ, so S(q, p̂) = T (A(p̂)ᵀ − A(p̂)) T and the products with
     A(q, q̇_d) go through the eigenbasis without ∂T⁻¹/∂q itself."""
     n = q.shape[0]
+    Ut, T, T_inv = F[0], F[1], F[2]
+    D0, G0_inv, K_p, K_d = C[0], C[1], C[2], C[3]
+    out = np.zeros((9, n))
     p_hat = x_p + phi * q
     p_d = _mv(T_inv, qd_dot)
     p_e = p_hat - p_d
@@ -133,14 +138,19 @@ def law_kernel(
     # A(q̇_d) w = U Rdᵀ w and A(q̇_d)ᵀ g = Rd Uᵀ g
     Ad_w = _mtv(Ut, _mtv(Rd, w))
     common = _mv(SD, grad_p) - _mv(T, z) - _mv(K_d, grad_p) + Ad_w + _mv(T_inv, qd_ddot)
-    xp_dot = common - phi * w
     force = common - _mv(SD, p_hat) + _mv(T, grad_V)
     y_e = _mv(T, _mv(Rd, _mv(Ut, grad_p)) - z - phi * grad_p)
     if unit_input:
-        u_o = -_mv(T_inv, y_e)
-        u = _mv(T_inv, force + y_e)
+        out[1] = -_mv(T_inv, y_e)
+        out[0] = _mv(T_inv, force + y_e)
     else:
-        u_o = -_mv(G0_inv, _mv(T_inv, y_e))
-        u = _mv(G0_inv, _mv(T_inv, force + y_e))
-    H_e = 0.5 * (np.dot(p_e, p_e) + np.dot(s, z))
-    return u, u_o, xp_dot, p_hat, p_d, q_e, p_e, y_e, H_e
+        out[1] = -_mv(G0_inv, _mv(T_inv, y_e))
+        out[0] = _mv(G0_inv, _mv(T_inv, force + y_e))
+    out[2] = common - phi * w
+    out[3] = p_hat
+    out[4] = p_d
+    out[5] = q_e
+    out[6] = p_e
+    out[7] = y_e
+    out[8, 0] = 0.5 * (np.dot(p_e, p_e) + np.dot(s, z))
+    return out

@@ -108,6 +108,9 @@ class ISSTrackingController(PositionFeedbackController):
         # constant D0 = 0 and G0 = I (most URDF robots) skip their products in the law
         self._undamped = constant is not None and not np.any(constant[1])
         self._unit_input = constant is not None and np.array_equal(constant[0], np.eye(self.nv))
+        # D0 and G0⁻¹ when constant, stacked with the gains for the compiled law (_constants)
+        self._DG = None if constant is None else (constant[1], np.linalg.inv(constant[0]))
+        self._stacked: tuple[TrackingGains, np.ndarray] | None = None
 
     # -- geometry, computed once per configuration ---------------------------------------
     def geometry(self, q: Vector) -> MomentumGeometry:
@@ -209,13 +212,14 @@ class ISSTrackingController(PositionFeedbackController):
         T, T_inv = g.T, g.T_inv
         if g.X is not None:  # the compiled kernels (geometry in M's eigenbasis)
             tm = g.terms
+            C = self._constants(tm)
             r = _kernels.law_kernel(
-                g.X, g.Ut, T, T_inv, tm.D0, tm.G0_inv, tm.grad_V, q, x_p, phi, qd, qd_dot,
-                qd_ddot, a, gains.K_p, gains.K_d, self._undamped, self._unit_input,
+                g.X, g.factors, C, q, x_p, qd, qd_dot, qd_ddot, tm.grad_V, phi, a,
+                self._undamped, self._unit_input,
             )  # fmt: skip
             if not full:
                 return r[0], r[2]
-            return r[0], r[1], r[2], r[3], r[4], qd, r[5], r[6], r[7], float(r[8])
+            return r[0], r[1], r[2], r[3], r[4], qd, r[5], r[6], r[7], float(r[8, 0])
         p_hat = x_p + phi * q  # (19)
         p_d = T_inv @ qd_dot  # (27)
         p_e = p_hat - p_d
@@ -245,6 +249,16 @@ class ISSTrackingController(PositionFeedbackController):
         H_e = 0.5 * float(p_e @ p_e + s @ z)  # (33)
         return u, u_o, xp_dot, p_hat, p_d, qd, q_e, p_e, y_e, H_e
 
+    def _constants(self, terms: ModelTerms) -> np.ndarray:
+        """[D0, G0⁻¹, K_p, K_d], shape (4, n, n): kept while the model's D0, G0 are constant
+        and the gains object is the same."""
+        gains = self.gains
+        if self._DG is None:
+            return np.stack([terms.D0, terms.G0_inv, gains.K_p, gains.K_d])
+        if self._stacked is None or self._stacked[0] is not gains:
+            self._stacked = (gains, np.stack([*self._DG, gains.K_p, gains.K_d]))
+        return self._stacked[1]
+
     def evaluate(self, t: float, q: Vector, x_c: Vector) -> tuple[Vector, Vector]:
         """(u, ẋ_p) at (t, q, x_p) without the rest of :class:`ControlOutput`."""
         return self._law(t, q, x_c, self.geometry(q), False)
@@ -254,9 +268,8 @@ class ISSTrackingController(PositionFeedbackController):
         phi = self.phi
         g = self.geometry(q)
         if g.X is not None:  # the compiled kernels
-            s = g.sqrt_eigenvalues
-            return float(
-                _kernels.flow_margin_kernel(g.X, g.Ut, s, g.T, x_c + phi * q, phi, self.gains.kappa)
+            return _kernels.flow_margin_kernel(
+                g.X, g.factors, g.sqrt_eigenvalues, x_c + phi * q, phi, self.gains.kappa
             )
         damping2 = g.flow_damping(x_c + phi * q, phi)
         return 0.5 * float(symmetric_eigvalsh(damping2)[0]) - self.gains.kappa

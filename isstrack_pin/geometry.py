@@ -39,7 +39,7 @@ class MomentumGeometry:
 
     __slots__ = (
         "T", "T_inv", "U", "Ut", "X", "_D", "_G", "_G_inv", "_TgV", "_dT_inv", "eigenvalues",
-        "terms",
+        "factors", "s", "terms",
     )  # fmt: skip
 
     def __init__(
@@ -56,6 +56,8 @@ class MomentumGeometry:
         self.terms, self.T, self.T_inv, self._dT_inv = terms, T, T_inv, dT_inv
         self.eigenvalues, self.U, self.X, self.Ut = eigenvalues, U, X, Ut
         self._D = self._G = self._G_inv = self._TgV = None
+        self.factors: np.ndarray | None = None  # [Uᵀ, T, T⁻¹] stacked (compiled kernels)
+        self.s: Vector | None = None  # √λ, on first use
 
     @property
     def dT_inv(self) -> np.ndarray:
@@ -67,7 +69,9 @@ class MomentumGeometry:
     @property
     def sqrt_eigenvalues(self) -> Vector:
         """s = √λ(M), ascending, shape (n,)."""
-        return np.sqrt(self.eigenvalues)
+        if self.s is None:
+            self.s = np.sqrt(self.eigenvalues)
+        return self.s
 
     @property
     def q(self) -> Vector:
@@ -170,12 +174,14 @@ def geometry_from_terms(terms: ModelTerms) -> MomentumGeometry:
     """
     if _kernels.AVAILABLE:
         try:
-            lam, U, Ut, T, T_inv, X = _kernels.geometry_kernel(terms.M, terms.dM)
+            lam, U, F, X = _kernels.geometry_kernel(terms.M, terms.dM)
         except (np.linalg.LinAlgError, ZeroDivisionError):
             pass  # non-finite M: the numpy path below reports it
         else:
             if math.isfinite(lam[-1]) and lam[0] > 1e-12 * max(1.0, lam[-1]):
-                return MomentumGeometry(terms, T, T_inv, None, lam, U, X, Ut)
+                g = MomentumGeometry(terms, F[1], F[2], None, lam, U, X, F[0])
+                g.factors = F
+                return g
     lam, U, info = dsyevd(terms.M)
     if info != 0 or not (math.isfinite(lam[-1]) and lam[0] > 1e-12 * max(1.0, lam[-1])):
         if info != 0:
