@@ -14,7 +14,7 @@ from __future__ import annotations
 import importlib.util
 import os
 
-__all__ = ["AVAILABLE", "flow_margin_kernel", "geometry_kernel", "law_kernel"]
+__all__ = ["AVAILABLE", "congruence_kernel", "flow_margin_kernel", "geometry_kernel", "law_kernel"]
 
 #: Whether the kernels are used (numba installed and not disabled).
 AVAILABLE = importlib.util.find_spec("numba") is not None and not os.environ.get(
@@ -30,6 +30,7 @@ def _load() -> None:
         geometry_kernel=compiled.geometry_kernel,
         flow_margin_kernel=compiled.flow_margin_kernel,
         law_kernel=compiled.law_kernel,
+        congruence_kernel=compiled.congruence_kernel,
     )
 
 
@@ -49,3 +50,9 @@ def law_kernel(*args):
     """The rearranged control law (see :mod:`isstrack_pin._kernels_numba`)."""
     _load()
     return law_kernel(*args)
+
+
+def congruence_kernel(P, M, dM, grad_V):
+    """(PᵀMP, ∂M_θ/∂θ, Pᵀ∇V) of a change of coordinates r = Pθ."""
+    _load()
+    return congruence_kernel(P, M, dM, grad_V)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["flow_margin_kernel", "geometry_kernel", "law_kernel"]
+__all__ = ["congruence_kernel", "flow_margin_kernel", "geometry_kernel", "law_kernel"]
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -154,3 +154,19 @@ def law_kernel(X, F, C, q, x_p, qd, qd_dot, qd_ddot, grad_V, phi, alpha, undampe
     out[7] = y_e
     out[8, 0] = 0.5 * (np.dot(p_e, p_e) + np.dot(s, z))
     return out
+
+
+@_jit
+def congruence_kernel(P, M, dM, grad_V):
+    """The terms in coordinates θ with r = Pθ: (PᵀMP, ∂M_θ/∂θ, Pᵀ∇V), where
+    ∂M_θ/∂θᵢ = Σⱼ Pⱼᵢ Pᵀ(∂M/∂rⱼ)P."""
+    n = M.shape[0]
+    Pt = np.ascontiguousarray(P.T)
+    congruent = np.empty((n, n, n))
+    for j in range(n):
+        congruent[j] = Pt @ dM[j] @ P
+    dM_theta = np.zeros((n, n, n))
+    for i in range(n):
+        for j in range(n):
+            dM_theta[i] += P[j, i] * congruent[j]
+    return Pt @ M @ P, dM_theta, _mtv(P, grad_V)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .. import _kernels
 from .._validation import Matrix, Vector, as_matrix, as_vector
 from ..exceptions import ConfigurationError
 from .base import ModelTerms, RobotModel
@@ -85,12 +86,17 @@ class ReparametrizedModel(RobotModel):
         if not hasattr(self, "_constant_GD"):
             G0, D0 = base
             self._constant_GD = (self._PT @ G0, self._PT @ D0 @ self.P)
+            self._constant_G0_inv = np.linalg.inv(self._constant_GD[0])
         return self._constant_GD
 
     def _terms(self, q: Vector) -> ModelTerms:
         t = self.base._terms(self.P @ q)
         P, PT = self.P, self._PT
         constant = self.constant_input_and_damping()
+        if _kernels.AVAILABLE and constant is not None:
+            M, dM, grad_V = _kernels.congruence_kernel(P, t.M, t.dM, t.grad_V)
+            G0_inv = self._constant_G0_inv
+            return ModelTerms(q, M, dM, grad_V, constant[0], constant[1], G0_inv)
         G0, D0 = constant if constant is not None else (PT @ t.G0, PT @ t.D0 @ P)
         return ModelTerms(
             q,
