@@ -13,8 +13,16 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import warnings
 
-__all__ = ["AVAILABLE", "congruence_kernel", "flow_margin_kernel", "geometry_kernel", "law_kernel"]
+__all__ = [
+    "AVAILABLE",
+    "congruence_kernel",
+    "flow_margin_kernel",
+    "geometry_kernel",
+    "law_kernel",
+    "usable",
+]
 
 #: Whether the kernels are used (numba installed and not disabled).
 AVAILABLE = importlib.util.find_spec("numba") is not None and not os.environ.get(
@@ -22,8 +30,40 @@ AVAILABLE = importlib.util.find_spec("numba") is not None and not os.environ.get
 )
 
 
+_LOADED = False
+
+
+def usable() -> bool:
+    """Whether to use the kernels: numba is installed, not disabled, and the kernels load.
+
+    The first call imports them (numba caches the compiled code under
+    ``NUMBA_CACHE_DIR``, by default next to this package, or in ``~/.cache/isstrack_pin``
+    when that is not writable). If loading fails, a warning says why and the numpy path is
+    used from then on."""
+    global AVAILABLE
+    if AVAILABLE and not _LOADED:
+        try:
+            _load()
+        except Exception as exc:  # a broken numba install must not break the library
+            AVAILABLE = False
+            from .exceptions import IsstrackWarning
+
+            warnings.warn(
+                f"the compiled kernels (numba) could not be loaded ({exc}); using numpy",
+                IsstrackWarning,
+                stacklevel=2,
+            )
+    return AVAILABLE
+
+
 def _load() -> None:
     """Import the compiled kernels and put them in place of the stubs below."""
+    global _LOADED
+    here = os.path.dirname(os.path.abspath(__file__))
+    if "NUMBA_CACHE_DIR" not in os.environ and not os.access(here, os.W_OK):
+        os.environ["NUMBA_CACHE_DIR"] = os.path.join(
+            os.path.expanduser("~"), ".cache", "isstrack_pin", "numba"
+        )
     from . import _kernels_numba as compiled
 
     globals().update(
@@ -32,6 +72,7 @@ def _load() -> None:
         law_kernel=compiled.law_kernel,
         congruence_kernel=compiled.congruence_kernel,
     )
+    _LOADED = True
 
 
 def geometry_kernel(M, dM):  # replaced by the compiled kernel on first use

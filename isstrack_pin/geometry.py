@@ -172,7 +172,7 @@ def geometry_from_terms(terms: ModelTerms) -> MomentumGeometry:
     diagonal in the eigenbasis, so ∂T⁻¹/∂qᵢ = U [(Uᵀ ∂M/∂qᵢ U) / (s_a + s_b)] Uᵀ: four
     batched products on C-contiguous operands (``dsyevd`` returns Fortran-ordered U).
     """
-    if _kernels.AVAILABLE:
+    if _kernels.AVAILABLE and _kernels.usable():
         try:
             lam, U, F, X = _kernels.geometry_kernel(terms.M, terms.dM)
         except (np.linalg.LinAlgError, ZeroDivisionError):

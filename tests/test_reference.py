@@ -73,3 +73,20 @@ def test_fast_path_matches_the_plain_reference(name, get_model, sample_q, fast_p
         u, xp_dot = ctrl.evaluate(t, q, x_p)
         _close(u, want["u"], "evaluate u")
         _close(xp_dot, want["xp_dot"], "evaluate xp_dot")
+
+
+def test_a_broken_numba_install_falls_back_to_numpy_with_a_warning(monkeypatch, get_model):
+    from isstrack_pin import IsstrackWarning
+
+    def broken():
+        raise ImportError("numba is broken here")
+
+    monkeypatch.setattr(_kernels, "AVAILABLE", True)
+    monkeypatch.setattr(_kernels, "_LOADED", False)
+    monkeypatch.setattr(_kernels, "_load", broken)
+    model = get_model("panda")
+    q = model.neutral()
+    with pytest.warns(IsstrackWarning, match="numba is broken here"):
+        g = momentum_geometry(model, q)
+    assert not _kernels.AVAILABLE and g.X is None  # the numpy path
+    _close(g.dT_inv, reference_geometry(model, q).dT_inv, "dT_inv")

@@ -93,7 +93,7 @@ class ReparametrizedModel(RobotModel):
         t = self.base._terms(self.P @ q)
         P, PT = self.P, self._PT
         constant = self.constant_input_and_damping()
-        if _kernels.AVAILABLE and constant is not None:
+        if constant is not None and _kernels.AVAILABLE and _kernels.usable():
             M, dM, grad_V = _kernels.congruence_kernel(P, t.M, t.dM, t.grad_V)
             G0_inv = self._constant_G0_inv
             return ModelTerms(q, M, dM, grad_V, constant[0], constant[1], G0_inv)
