@@ -14,6 +14,25 @@ __all__ = ["congruence_kernel", "flow_margin_kernel", "geometry_kernel", "law_ke
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
+#: Below this size, matrix products are loops (BLAS's per-call cost dominates there).
+_SMALL = 16
+
+
+@_jit
+def _mm(A, B):
+    """A @ B: loops for small matrices, BLAS above :data:`_SMALL`."""
+    n, k = A.shape
+    m = B.shape[1]
+    if n > _SMALL or m > _SMALL:
+        return A @ B
+    out = np.zeros((n, m))
+    for a in range(n):
+        for c in range(k):
+            x = A[a, c]
+            for b in range(m):
+                out[a, b] += x * B[c, b]
+    return out
+
 
 @_jit
 def geometry_kernel(M, dM):
@@ -32,11 +51,11 @@ def geometry_kernel(M, dM):
         for k in range(n):
             Us[a, k] = U[a, k] * s[k]
             Ui[a, k] = U[a, k] / s[k]
-    F[1] = Ui @ Ut
-    F[2] = Us @ Ut
+    F[1] = _mm(Ui, Ut)
+    F[2] = _mm(Us, Ut)
     X = np.empty((n, n, n))
     for i in range(n):
-        Xi = Ut @ dM[i] @ U
+        Xi = _mm(_mm(Ut, dM[i]), U)
         for a in range(n):
             for b in range(n):
                 Xi[a, b] /= s[a] + s[b]
@@ -97,7 +116,7 @@ def flow_margin_kernel(X, F, s, p_hat, phi, kappa):
     n = p_hat.shape[0]
     Ut, T = F[0], F[1]
     w = _mv(T, p_hat)
-    B = Ut @ _R(X, _mv(Ut, w)) - _N_eig(X, w)
+    B = _mm(Ut, _R(X, _mv(Ut, w))) - _N_eig(X, w)
     damping = np.empty((n, n))
     for a in range(n):
         for b in range(n):
@@ -127,14 +146,14 @@ def law_kernel(X, F, C, q, x_p, qd, qd_dot, qd_ddot, grad_V, phi, alpha, undampe
     grad_p = p_e + alpha * z
     w = _mv(T, p_hat)
     Rd = _R(X, _mv(Ut, qd_dot))  # A(q̇_d)ᵀ = Rd Uᵀ
-    Ap_T = _R(X, _mv(Ut, p_hat)) @ Ut  # A(p̂)ᵀ
+    Ap_T = _mm(_R(X, _mv(Ut, p_hat)), Ut)  # A(p̂)ᵀ
     K = np.empty((n, n))
     for a in range(n):
         for b in range(n):
             K[a, b] = Ap_T[a, b] - Ap_T[b, a]
-    SD = T @ K @ T
+    SD = _mm(_mm(T, K), T)
     if not undamped:
-        SD -= T @ D0 @ T
+        SD -= _mm(_mm(T, D0), T)
     # A(q̇_d) w = U Rdᵀ w and A(q̇_d)ᵀ g = Rd Uᵀ g
     Ad_w = _mtv(Ut, _mtv(Rd, w))
     common = _mv(SD, grad_p) - _mv(T, z) - _mv(K_d, grad_p) + Ad_w + _mv(T_inv, qd_ddot)
@@ -164,9 +183,9 @@ def congruence_kernel(P, M, dM, grad_V):
     Pt = np.ascontiguousarray(P.T)
     congruent = np.empty((n, n, n))
     for j in range(n):
-        congruent[j] = Pt @ dM[j] @ P
+        congruent[j] = _mm(_mm(Pt, dM[j]), P)
     dM_theta = np.zeros((n, n, n))
     for i in range(n):
         for j in range(n):
             dM_theta[i] += P[j, i] * congruent[j]
-    return Pt @ M @ P, dM_theta, _mtv(P, grad_V)
+    return _mm(_mm(Pt, M), P), dM_theta, _mtv(P, grad_V)
