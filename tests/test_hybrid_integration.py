@@ -132,3 +132,38 @@ def test_one_crba_per_configuration_and_none_repeated(monkeypatch):
     assert set(rhs_q) <= set(crba_q)
     # what else needed a CRBA: event localisation and interpolated output samples only
     assert len(crba_q) - len(set(rhs_q)) <= res.t.size + 60 * res.n_jumps
+
+
+def test_progress_follows_wall_time_step_by_step(monkeypatch):
+    """The bar is fed after every solver step (at most every 0.1 s of wall time), not per
+    chunk of simulated time: a stiff run shows progress from its first steps on."""
+    import isstrack_pin.hybrid_integration as hi
+
+    updates: list[float] = []
+
+    class FakeBar:
+        def __init__(self, total, delay, **kwargs):
+            assert delay == 1.0  # appears after one second of wall time
+            self.total, self.n = total, 0.0
+
+        def update(self, dt):
+            self.n += dt
+            updates.append(self.n)
+
+        def close(self):
+            pass
+
+    clock = [0.0]
+
+    def fake_clock():
+        clock[0] += 0.2  # every step "takes" 0.2 s of wall time
+        return clock[0]
+
+    import tqdm
+
+    monkeypatch.setattr(tqdm, "tqdm", FakeBar)
+    monkeypatch.setattr(hi.time, "perf_counter", fake_clock)
+    res = simulate(_ctrl(kappa=50.0), q0=Q0, p0=P0, t_span=(0.0, 0.5), progress=True)
+    assert len(updates) >= res.meta["n_steps"] - 1 > 50  # more than one per 1/50 chunk
+    assert updates[-1] == pytest.approx(0.5)
+    assert np.all(np.diff(updates) > 0)
