@@ -18,7 +18,7 @@ from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, Radau
 from scipy.optimize import brentq
 
 from ._validation import Vector
-from .exceptions import ConfigurationError, SimulationError
+from .exceptions import ConfigurationError, SimulationError, TooManyJumpsError
 
 __all__ = ["SOLVERS", "HybridSystem", "Samples", "integrate_hybrid", "wall_clock_progress"]
 
@@ -89,109 +89,131 @@ def integrate_hybrid(
     the run is interrupted.
 
     Raises:
-        ConfigurationError: unknown method. SimulationError: solver failure, non-finite state,
-        more than ``max_jumps`` jumps (:class:`TooManyJumpsError`, raised by the caller's
-        ``jump``-count check below).
+        ConfigurationError: unknown method. SimulationError: solver failure or non-finite
+        state. TooManyJumpsError: more than ``max_jumps`` jumps.
     """
-    from .exceptions import TooManyJumpsError
-
     if method not in SOLVERS:
         raise ConfigurationError(f"method must be one of {', '.join(SOLVERS)}, got {method!r}")
-    solver_cls = SOLVERS[method]
-    out = samples if samples is not None else Samples()
+    run = _HybridRun(system, grid, samples if samples is not None else Samples(), max_jumps)
+    run.on_sample, run.on_progress = on_sample, on_progress
+    options = {"rtol": rtol, "atol": atol, "max_step": max_step}
     t0, t1 = t_span
-    i_grid = int(np.searchsorted(grid, t0, side="left"))
-    t, y = t0, np.array(y0, dtype=np.float64)
-    hybrid = system.margin is not None
-
-    def rhs(s: float, x: Vector) -> Vector:
-        out.n_rhs += 1
-        return system.rhs(s, x)
-
-    def emit(s: float, x: Vector, jumped: bool) -> None:
-        out.t.append(s)
-        out.y.append(x)
-        out.state.append(system.state())
-        out.terms.append(system.known_terms(s, x))
-        if on_sample is not None:
-            on_sample(s, x, jumped)
-
-    def restart_jumps(s: float, x: Vector) -> Vector:
-        """The jump rule (19) at a (re)start: jump until strictly inside the flow set."""
-        if hybrid and system.jumps_needed is not None and system.jumps_needed(s, x) > 0:
-            x, k = system.jump(s, x)
-            out.jump_times.extend([s] * k)
-            if len(out.jump_times) > max_jumps:
-                raise TooManyJumpsError(
-                    f"more than max_jumps = {max_jumps} observer jumps by t = {s:.6g} s; "
-                    "raise max_jumps or check the initial estimate and gains"
-                )
-        return x
-
-    y = restart_jumps(t, y)
-    if i_grid < grid.size and grid[i_grid] == t0:
-        emit(t0, y.copy(), bool(out.jump_times))
-        i_grid += 1
-    elif out.jump_times:
-        emit(t0, y.copy(), True)
+    t, y = run.start(t0, np.array(y0, dtype=np.float64))
     while t < t1:
-        g_old = system.margin(t, y) if hybrid else 1.0  # before the solver's first trial step
-        solver = solver_cls(rhs, t, y, t1, rtol=rtol, atol=atol, max_step=max_step)
+        t, y = run.segment(SOLVERS[method], t, y, t1, options)
+    return run.out
+
+
+class _HybridRun:
+    """The pieces of :func:`integrate_hybrid`: sampling, jumping, one flow segment."""
+
+    def __init__(self, system: HybridSystem, grid: np.ndarray, out: Samples, max_jumps: int):
+        self.system, self.grid, self.out, self.max_jumps = system, grid, out, max_jumps
+        self.hybrid = system.margin is not None
+        self.i_grid = 0
+        self.on_sample: Callable[[float, Vector, bool], None] | None = None
+        self.on_progress: Callable[[float], None] | None = None
+
+    def rhs(self, t: float, y: Vector) -> Vector:
+        self.out.n_rhs += 1
+        return self.system.rhs(t, y)
+
+    def emit(self, t: float, y: Vector, jumped: bool) -> None:
+        """Keep one sample (with the discrete state it belongs to) and stream it."""
+        out = self.out
+        out.t.append(t)
+        out.y.append(y)
+        out.state.append(self.system.state())
+        out.terms.append(self.system.known_terms(t, y))
+        if self.on_sample is not None:
+            self.on_sample(t, y, jumped)
+
+    def count_jumps(self, t: float, k: int) -> None:
+        self.out.jump_times.extend([t] * k)
+        if len(self.out.jump_times) > self.max_jumps:
+            raise TooManyJumpsError(
+                f"more than max_jumps = {self.max_jumps} observer jumps by t = {t:.6g} s; "
+                "raise max_jumps or check the initial estimate and gains"
+            )
+
+    def jump_into_flow_set(self, t: float, y: Vector) -> Vector:
+        """The jump rule (19) at a (re)start: jump until strictly inside the flow set."""
+        system = self.system
+        if self.hybrid and system.jumps_needed is not None and system.jumps_needed(t, y) > 0:
+            y, k = system.jump(t, y)
+            self.count_jumps(t, k)
+        return y
+
+    def start(self, t0: float, y0: Vector) -> tuple[float, Vector]:
+        """The initial state after the jump rule, sampled at t0 if t0 is on the grid or jumped."""
+        grid = self.grid
+        self.i_grid = int(np.searchsorted(grid, t0, side="left"))
+        y = self.jump_into_flow_set(t0, y0)
+        on_grid = self.i_grid < grid.size and grid[self.i_grid] == t0
+        if on_grid or self.out.jump_times:
+            self.emit(t0, y.copy(), bool(self.out.jump_times))
+            self.i_grid += int(on_grid)
+        return t0, y
+
+    def locate_event(self, dense, t_old: float, t_new: float, g_old: float, g_new: float):
+        """Where the margin crosses zero in [t_old, t_new] (Brent's method on dense output)."""
+        if g_old <= 0.0:
+            return t_old
+        known = {t_old: g_old, t_new: g_new}  # brentq starts at the bracket's ends
+
+        def g(s: float) -> float:
+            return known[s] if s in known else self.system.margin(s, dense(s))
+
+        return brentq(g, t_old, t_new, xtol=4 * _EPS, rtol=4 * _EPS)
+
+    def emit_grid(self, solver, dense, t_stop: float, before: bool) -> None:
+        """The output samples up to t_stop (strictly before it when ``before``)."""
+        grid = self.grid
+        j = int(np.searchsorted(grid, t_stop, side="left" if before else "right"))
+        if j <= self.i_grid:
+            return
+        times = grid[self.i_grid : j]
+        if times.size == 1 and times[0] == solver.t and not before:
+            states = [solver.y.copy()]
+        else:
+            dense = dense if dense is not None else solver.dense_output()
+            states = list(np.asarray(dense(times)).T.reshape(times.size, -1))
+        for s, x in zip(times, states, strict=True):
+            self.emit(float(s), np.array(x), False)
+        self.i_grid = j
+
+    def segment(self, solver_cls, t: float, y: Vector, t1: float, options: dict):
+        """Flow from (t, y) with one solver until a jump (applied) or t1: the new (t, y)."""
+        system = self.system
+        g_old = system.margin(t, y) if self.hybrid else 1.0  # before the first trial step
+        solver = solver_cls(self.rhs, t, y, t1, **options)
         while True:
             message = solver.step()
             if solver.status == "failed":
                 raise SimulationError(f"the solver failed at t = {solver.t:.6g} s: {message}")
-            out.n_steps += 1
+            self.out.n_steps += 1
             t_old, t_new, y_new = solver.t_old, solver.t, solver.y
             if not np.all(np.isfinite(y_new)):
                 raise SimulationError(f"the state became non-finite near t = {t_new:.6g} s")
-            g_new = system.margin(t_new, y_new) if hybrid else 1.0
+            g_new = system.margin(t_new, y_new) if self.hybrid else 1.0
             event = g_new < 0.0 or (g_new == 0.0 and g_old > 0.0)
-            t_stop = t_new
-            dense = None
+            dense = solver.dense_output() if event else None
+            t_stop = self.locate_event(dense, t_old, t_new, g_old, g_new) if event else t_new
+            self.emit_grid(solver, dense, t_stop, before=event)
+            if self.on_progress is not None:
+                self.on_progress(t_stop)
             if event:
-                dense = solver.dense_output()
-                known = {t_old: g_old, t_new: g_new}  # brentq starts at the bracket's ends
-
-                def g(s: float, d=dense, known=known) -> float:
-                    return known[s] if s in known else system.margin(s, d(s))
-
-                t_stop = (
-                    t_old if g_old <= 0.0 else brentq(g, t_old, t_new, xtol=4 * _EPS, rtol=4 * _EPS)
-                )
-            # output samples in (t_old, t_stop] (before the event: strictly before it)
-            j = int(np.searchsorted(grid, t_stop, side="left" if event else "right"))
-            if j > i_grid:
-                times = grid[i_grid:j]
-                if times.size == 1 and times[0] == t_new and not event:
-                    states = [y_new.copy()]
-                else:
-                    dense = dense if dense is not None else solver.dense_output()
-                    states = list(np.asarray(dense(times)).T.reshape(times.size, -1))
-                for s, x in zip(times, states, strict=True):
-                    emit(float(s), np.array(x), False)
-                i_grid = j
-            if on_progress is not None:
-                on_progress(t_stop)
-            if event:
-                y_ev = np.asarray(dense(t_stop), dtype=np.float64).reshape(-1)
-                y_ev, k = system.jump(t_stop, y_ev)
-                out.jump_times.extend([t_stop] * k)
-                if len(out.jump_times) > max_jumps:
-                    raise TooManyJumpsError(
-                        f"more than max_jumps = {max_jumps} observer jumps by t = {t_stop:.6g} s; "
-                        "raise max_jumps or check the initial estimate and gains"
-                    )
-                t, y = t_stop, restart_jumps(t_stop, y_ev)
-                emit(t, y.copy(), True)
-                if i_grid < grid.size and grid[i_grid] == t:
-                    i_grid += 1
-                break
-            g_old = g_new
+                y_ev, k = system.jump(t_stop, np.asarray(dense(t_stop), dtype=np.float64))
+                self.count_jumps(t_stop, k)
+                y_ev = self.jump_into_flow_set(t_stop, y_ev)
+                self.emit(t_stop, y_ev.copy(), True)
+                grid = self.grid
+                if self.i_grid < grid.size and grid[self.i_grid] == t_stop:
+                    self.i_grid += 1
+                return t_stop, y_ev
             if solver.status == "finished":
-                t, y = t_new, y_new
-                break
-    return out
+                return t_new, y_new
+            g_old = g_new
 
 
 def wall_clock_progress(total: float, t0: float, enabled: bool) -> tuple:
