@@ -14,6 +14,7 @@ __all__ = [
     "SimulationError",
     "SimulationInterrupted",
     "SingularMassMatrixError",
+    "SlowSimulationWarning",
     "TooManyJumpsError",
     "TrajectoryError",
     "TrajectoryLimitWarning",
@@ -92,3 +93,7 @@ class TrajectoryLimitWarning(IsstrackWarning):
 class DefaultLockWarning(IsstrackWarning):
     """``load_robot`` locked joints on its own (gripper-like or mimic joints), or kept mimic
     joints as independent coordinates because default locks were turned off."""
+
+
+class SlowSimulationWarning(IsstrackWarning):
+    """The observer's stiffness (φλ_max(T)) will make an explicit solver take very many steps."""

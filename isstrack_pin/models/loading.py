@@ -29,7 +29,7 @@ from ..exceptions import (
 from .default_locks import DefaultLocks, find_default_locks
 from .dynamics_parameters import damping_and_input, set_gravity
 from .mjcf import build_visual_model_mjcf, is_mjcf, load_mjcf
-from .pinocchio_model import LoadInfo, PinocchioModel
+from .pinocchio_model import LoadInfo, PinocchioModel, register_visual_builder
 from .robots import DEFAULT_LOCKED_JOINTS
 from .sources import check_package_dirs, resolve_source
 
@@ -288,3 +288,6 @@ def build_visual_model(robot: PinocchioModel) -> pin.GeometryModel:
     from ..visualization.visual_model import build_visual_model as build
 
     return build(robot)
+
+
+register_visual_builder(build_visual_model)  # pinocchio_model.py does not import this module
