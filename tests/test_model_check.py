@@ -26,6 +26,7 @@ INVALID_INERTIA = {
     "finger_edu",
     "human",
     "hyq",
+    "icub_reduced",
     "pr2",
 }
 
@@ -37,10 +38,7 @@ def loadable_robots() -> list:
         for name in known_robots():
             try:
                 models.append(load_robot(name))
-            except IsstrackError:  # e.g. SDF-only descriptions
-                continue
-            except TypeError:  # icub: load_robot's own bug (a raw lxml TypeError), not ours
-                assert name.startswith("icub")
+            except IsstrackError:  # e.g. SDF-only descriptions, icub's massless neck
                 continue
     return models
 
