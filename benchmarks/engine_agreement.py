@@ -1,6 +1,6 @@
 """The same sampled loop closed through the library's model and through physics engines.
 
-Scenario (README "Other physics engines"): ISSTrackingController (α = 0.1, K_p = 6, K_d = 10,
+Scenario (docs/engines.md): ISSTrackingController (α = 0.1, K_p = 6, K_d = 10,
 κ = 5) at 1 kHz, q_d = c + 0.3 sin(2π·0.25 t + φ_i) about a bent configuration c, starting
 0.2 rad off the reference with p(0) = 0, over 0–5 s. The reference run is the Pinocchio
 plant (ModelPlant, RK4, 4 sub-steps per period). For each engine plant it prints

@@ -1,4 +1,5 @@
-"""The ``isstrack`` command line: ``paper``, ``run``, ``figure``, ``inspect``, ``view``.
+"""The ``isstrack`` command line: ``paper``, ``run``, ``figure``, ``inspect``, ``view``,
+``compare``, ``check-model``, ``sweep`` and ``tune``.
 
 Subcommands register themselves with :func:`isstrack_pin.cli.options.command` in the
 modules imported below; shared option groups live in :mod:`isstrack_pin.cli.options`.

@@ -281,7 +281,7 @@ def _setup_figure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no messages")
 
 
-@command("figure", "reproduce the paper's Figure 1, 5 or 6 as a PNG", _setup_figure)
+@command("figure", "reproduce the paper's Figure 1, 5, 6 or 7 as a PNG", _setup_figure)
 def cmd_figure(args: argparse.Namespace) -> int:
     from ..paper import FIGURE1_POINT, figure1_data, figure1_rate, run_paper
     from ..plots import plot_dissipation_map, plot_kappa_study, save_figure
