@@ -26,18 +26,9 @@ from .exceptions import ConfigurationError, SimulationError
 from .interface import PositionFeedbackController
 from .models.base import RobotModel
 from .result import SimulationResult
+from .simulation import _check_oracle, _signal
 
 __all__ = ["simulate_fixed_step"]
-
-
-def _signal(value, n: int, name: str) -> Callable[[float], Vector]:
-    if value is None:
-        zero = np.zeros(n)
-        return lambda t: zero
-    if callable(value):
-        return lambda t: as_vector(value(t), n, f"{name}(t)")
-    const = as_vector(value, n, name)
-    return lambda t: const
 
 
 def simulate_fixed_step(
@@ -62,8 +53,6 @@ def simulate_fixed_step(
     :func:`~isstrack_pin.simulation.simulate`; the result has t, q, q̇, q_d, u and u_d (eq 57)
     filled (observer fields are NaN) and ``meta["n_steps"]``.
     """
-    from .simulation import _check_oracle
-
     plant = plant if plant is not None else getattr(controller, "model", None)
     if plant is None:
         raise ConfigurationError("pass plant=... : the controller has no model to simulate")
@@ -77,8 +66,9 @@ def simulate_fixed_step(
     if not (np.isfinite(t0) and np.isfinite(t1) and t1 > t0):
         raise ConfigurationError(f"t_span must be finite with t_end > t0, got {t_span!r}")
     oracle = _check_oracle(controller, oracle_velocity)
-    delta = _signal(disturbance, n, "disturbance")
-    meas = _signal(noise, n, "noise")
+    zero = np.zeros(n)
+    delta = _signal(disturbance, n, "disturbance", t0) or (lambda t: zero)
+    meas = _signal(noise, n, "noise", t0) or (lambda t: zero)
     if t_eval is None:
         grid = np.linspace(t0, t1, max(2, round((t1 - t0) * sample_rate) + 1))
     else:
