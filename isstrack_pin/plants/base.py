@@ -6,7 +6,8 @@ from abc import ABC, abstractmethod
 
 from numpy.typing import ArrayLike
 
-from .._validation import Vector
+from .._validation import Vector, as_positive, as_vector
+from ..exceptions import ConfigurationError, ModelError
 from ..models.base import RobotModel
 
 __all__ = ["Plant"]
@@ -52,6 +53,48 @@ class Plant(ABC):
 
         The generalised force applied is G0 u − δ; damping D0 q̇ is the plant's own physics.
         """
+
+    # -- shared by the implementations ----------------------------------------------------
+    def _bind(self, model: RobotModel, substeps: int) -> None:
+        """Set :attr:`model`, :attr:`nv`, :attr:`joint_names` and the checked ``substeps``
+        (steps per control period, a positive integer)."""
+        if int(substeps) != substeps or substeps < 1:
+            raise ConfigurationError(f"substeps must be a positive integer, got {substeps!r}")
+        self.model = model
+        self.nv = model.nv
+        self.joint_names = tuple(model.joint_names)
+        self.substeps = int(substeps)
+
+    def _checked_state(self, q: ArrayLike, v: ArrayLike) -> tuple[Vector, Vector]:
+        """The arguments of :meth:`reset` validated: q against the model, v of shape (n,)."""
+        return self.model.check_configuration(q, "q"), as_vector(v, self.nv, "v")
+
+    def _held_force(
+        self, q: Vector, u: ArrayLike, dt: float, disturbance: ArrayLike | None
+    ) -> tuple[float, Vector]:
+        """The arguments of :meth:`step` validated, and the generalised force G0(q)u − δ held
+        over the period at the current configuration q: (dt in s, force of shape (n,))."""
+        dt = as_positive(dt, "dt")
+        force = self.model.input_matrix(q) @ as_vector(u, self.nv, "u")
+        if disturbance is not None:
+            force = force - as_vector(disturbance, self.nv, "disturbance")
+        return dt, force
+
+    def _check_agreement(self, engine: str, label: str, tolerance: float) -> None:
+        """Run :func:`~isstrack_pin.model_check.check_plant` into :attr:`check_report`; close
+        the plant and raise :class:`ModelError` when M, gravity or damping differ by more than
+        ``tolerance`` (relative)."""
+        from ..model_check import check_plant
+
+        report = check_plant(self.model, self, engine=engine)
+        self.check_report = report
+        if not report.passed(tolerance):
+            self.close()
+            raise ModelError(
+                f"the {label} model of {self.model.info.source} does not match the library "
+                f"model: {report.summary()} (tolerance {tolerance:g}). Pass check=False to "
+                "simulate it anyway."
+            )
 
     def close(self) -> None:  # noqa: B027 - nothing to release by default
         """Release engine resources."""

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
-from .._validation import Vector, as_positive, as_vector
+from .._validation import Vector, as_positive
 from ..exceptions import ConfigurationError, SimulationError
 from ..models.base import RobotModel
 from .base import Plant
@@ -47,13 +47,8 @@ class ModelPlant(Plant):
             raise ConfigurationError(
                 f"unknown integrator {integrator!r}; choose one of {', '.join(INTEGRATORS)}"
             )
-        if int(substeps) != substeps or substeps < 1:
-            raise ConfigurationError(f"substeps must be a positive integer, got {substeps!r}")
-        self.model = model
-        self.nv = model.nv
-        self.joint_names = tuple(model.joint_names)
+        self._bind(model, substeps)
         self.integrator = integrator
-        self.substeps = int(substeps)
         self.rtol = as_positive(rtol, "rtol")
         self.atol = as_positive(atol, "atol")
         self._q = np.zeros(self.nv)
@@ -74,8 +69,8 @@ class ModelPlant(Plant):
         return lambda q, v, f: pin.aba(pmodel, data, q, v, f - D0 @ v)
 
     def reset(self, q: ArrayLike, v: ArrayLike) -> None:
-        self._q = self.model.check_configuration(q, "q").copy()
-        self._v = as_vector(v, self.nv, "v").copy()
+        q, v = self._checked_state(q, v)
+        self._q, self._v = q.copy(), v.copy()
 
     @property
     def q(self) -> Vector:
@@ -92,11 +87,7 @@ class ModelPlant(Plant):
         return self.model.forward_dynamics(q, v, force - self.model.damping_matrix(q) @ v)
 
     def step(self, u: ArrayLike, dt: float, disturbance: ArrayLike | None = None) -> None:
-        dt = as_positive(dt, "dt")
-        u = as_vector(u, self.nv, "u")
-        force = self.model.input_matrix(self._q) @ u
-        if disturbance is not None:
-            force = force - as_vector(disturbance, self.nv, "disturbance")
+        dt, force = self._held_force(self._q, u, dt, disturbance)
         try:
             if self.integrator == "dop853":
                 self._q, self._v = self._dop853(force, dt)

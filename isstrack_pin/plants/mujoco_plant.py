@@ -104,14 +104,9 @@ class MujocoPlant(Plant):
         mjcf_path = getattr(getattr(model, "info", None), "mjcf_path", None)
         if not mjcf_path:
             require_urdf(model)
-        if int(substeps) != substeps or substeps < 1:
-            raise ConfigurationError(f"substeps must be a positive integer, got {substeps!r}")
+        self._bind(model, substeps)
         self._mj = mujoco
-        self.model = model
-        self.nv = model.nv
-        self.joint_names = tuple(model.joint_names)
         self.integrator = integrator
-        self.substeps = int(substeps)
         generated = xml is None
         try:
             if generated and mjcf_path:
@@ -157,16 +152,7 @@ class MujocoPlant(Plant):
         self.tolerance = as_positive(tolerance, "tolerance")
         self.check_report = None
         if check:
-            from ..model_check import check_plant
-
-            report = check_plant(model, self, engine="mujoco")
-            self.check_report = report
-            if not report.passed(self.tolerance):
-                raise ModelError(
-                    f"the MuJoCo model of {model.info.source} does not match the library model: "
-                    f"{report.summary()} (tolerance {self.tolerance:g}). Pass check=False to "
-                    "simulate it anyway."
-                )
+            self._check_agreement("mujoco", "MuJoCo", self.tolerance)
 
     def _compile_mjcf(self, path: str):
         """An MJCF robot: MuJoCo compiles the file itself; joints the library model does not
@@ -205,8 +191,7 @@ class MujocoPlant(Plant):
     def reset(self, q: ArrayLike, v: ArrayLike) -> None:
         d = self.mj_data
         self._mj.mj_resetData(self.mj_model, d)
-        d.qpos[self._qadr] = self.model.check_configuration(q, "q")
-        d.qvel[self._dofadr] = as_vector(v, self.nv, "v")
+        d.qpos[self._qadr], d.qvel[self._dofadr] = self._checked_state(q, v)
         self._mj.mj_forward(self.mj_model, d)
 
     @property
@@ -218,11 +203,7 @@ class MujocoPlant(Plant):
         return self.mj_data.qvel[self._dofadr].copy()
 
     def step(self, u: ArrayLike, dt: float, disturbance: ArrayLike | None = None) -> None:
-        dt = as_positive(dt, "dt")
-        u = as_vector(u, self.nv, "u")
-        force = self.model.input_matrix(self.q) @ u
-        if disturbance is not None:
-            force = force - as_vector(disturbance, self.nv, "disturbance")
+        dt, force = self._held_force(self.q, u, dt, disturbance)
         m, d = self.mj_model, self.mj_data
         m.opt.timestep = dt / self.substeps
         d.qfrc_applied[:] = 0.0

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import Matrix, Vector, as_positive, as_vector
-from ..exceptions import ConfigurationError, ModelError, SimulationError
+from ..exceptions import ModelError, SimulationError
 from ..models.pinocchio_model import PinocchioModel
 from .base import Plant
 from .engine_urdf import dynamics_urdf, require, require_urdf, validated_damping
@@ -80,13 +80,8 @@ class PyBulletPlant(Plant):
     ) -> None:
         p = require("pybullet", "pybullet")
         require_urdf(model)
-        if int(substeps) != substeps or substeps < 1:
-            raise ConfigurationError(f"substeps must be a positive integer, got {substeps!r}")
+        self._bind(model, substeps)
         self._p = p
-        self.model = model
-        self.nv = model.nv
-        self.joint_names = tuple(model.joint_names)
-        self.substeps = int(substeps)
         self.integrator = "semi-implicit Euler"
         text = (
             dynamics_urdf(model, validated_damping(model), strip_static_inertia=False)
@@ -105,17 +100,7 @@ class PyBulletPlant(Plant):
         self.tolerance = as_positive(tolerance, "tolerance")
         self.check_report = None
         if check:
-            from ..model_check import check_plant
-
-            report = check_plant(model, self, engine="pybullet")
-            self.check_report = report
-            if not report.passed(self.tolerance):
-                self.close()
-                raise ModelError(
-                    f"the PyBullet model of {model.info.source} does not match the library "
-                    f"model: {report.summary()} (tolerance {self.tolerance:g}). Pass "
-                    "check=False to simulate it anyway."
-                )
+            self._check_agreement("pybullet", "PyBullet", self.tolerance)
 
     def _load(self, text: str) -> int:
         p = self._p
@@ -175,8 +160,7 @@ class PyBulletPlant(Plant):
 
     # -- Plant ---------------------------------------------------------------------------
     def reset(self, q: ArrayLike, v: ArrayLike) -> None:
-        q = self.model.check_configuration(q, "q")
-        v = as_vector(v, self.nv, "v")
+        q, v = self._checked_state(q, v)
         for i, j in enumerate(self._jid):
             self._p.resetJointState(
                 self._body, j, float(q[i]), float(v[i]), physicsClientId=self._cid
@@ -194,11 +178,7 @@ class PyBulletPlant(Plant):
         return np.array([s[1] for s in self._states()], dtype=np.float64)
 
     def step(self, u: ArrayLike, dt: float, disturbance: ArrayLike | None = None) -> None:
-        dt = as_positive(dt, "dt")
-        u = as_vector(u, self.nv, "u")
-        force = self.model.input_matrix(self.q) @ u
-        if disturbance is not None:
-            force = force - as_vector(disturbance, self.nv, "disturbance")
+        dt, force = self._held_force(self.q, u, dt, disturbance)
         p, cid = self._p, self._cid
         h = dt / self.substeps
         if self._dt != h:
