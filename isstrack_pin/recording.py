@@ -20,7 +20,13 @@ from .interface import PositionFeedbackController
 from .models.base import ModelTerms, RobotModel
 from .result import SimulationResult
 
-__all__ = ["BatchGeometry", "batch_geometry", "batch_tracking_outputs", "record"]
+__all__ = [
+    "BatchGeometry",
+    "batch_geometry",
+    "batch_tracking_outputs",
+    "record",
+    "storage_functions",
+]
 
 #: Samples per block: keeps the (block, n, n, n) arrays of ∂M/∂q and ∂T⁻¹/∂q near 16 MB.
 _BLOCK_FLOATS = 2_000_000
@@ -147,8 +153,8 @@ def record(
             for key in ("u", "u_o", "p_hat", "q_d"):
                 rows[key][blk] = out[key]
             H_e[blk] = out["H_e"]
-            T_inv = out["T_inv"] if meas is None else _T_inv(cmodel, q[blk])
-            rows["p"][blk] = _mv(T_inv, v[blk])  # p = T⁻¹(q)q̇ (10)
+            if meas is None:  # T⁻¹ at the measured q is T⁻¹ at the plant's q
+                rows["p"][blk] = _mv(out["T_inv"], v[blk])  # p = T⁻¹(q)q̇ (10)
     elif N:
         saved = controller.discrete_state()
         for k in range(N):
@@ -167,29 +173,62 @@ def record(
             elif traj is not None:
                 rows["q_d"][k] = traj.evaluate(float(t[k]))[0]
         controller.set_discrete_state(saved)
-        for blk in _blocks(N, n):
-            rows["p"][blk] = _mv(_T_inv(cmodel, q[blk]), v[blk])
-    p_tilde = rows["p_hat"] - rows["p"]
-    H_o = 0.5 * np.einsum("ij,ij->i", p_tilde, p_tilde)  # (21)
-    u_d = nominal_input(cmodel, traj, t) if traj is not None and N else np.full((N, n), np.nan)
+    known_p = rows["p"] if _is_tracking(controller) and meas is None else None
+    st = storage_functions(cmodel, traj, t, q, v, rows["p_hat"], H_e, p=known_p)
     return SimulationResult(
         t=t,
         q=q.copy(),
         q_d=rows["q_d"],
-        p=rows["p"],
+        p=st["p"],
         p_hat=rows["p_hat"],
         phi=phi,
         u=rows["u"],
-        H_o=H_o,
+        H_o=st["H_o"],
         H_e=H_e,
-        W=H_o + H_e,  # (40)
+        W=st["W"],
         qdot=v.copy(),
         u_o=rows["u_o"],
-        u_d=u_d,
+        u_d=st["u_d"],
         jump_times=np.asarray(jump_times, dtype=np.float64),
         joint_names=tuple(plant.joint_names),
         meta={},
     )
+
+
+def storage_functions(
+    model: RobotModel,
+    traj: object | None,
+    t: np.ndarray,
+    q: np.ndarray,
+    qdot: np.ndarray,
+    p_hat: np.ndarray,
+    H_e: np.ndarray,
+    p: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
+    """The analysis rows of a run from the plant's true state, in ``model``'s coordinates.
+
+    Args:
+        model: the controller's model (its T⁻¹ = M^{1/2}, eq 8, and u_d).
+        traj: the reference (a :class:`~isstrack_pin.trajectories.Trajectory`) or None.
+        t: sample times, shape (N,) (s).
+        q, qdot: the plant's configuration and true velocity, shape (N, n).
+        p_hat: the controller's momentum estimate p̂, shape (N, n) (NaN where it has none).
+        H_e: the controller's H̃_e (33), shape (N,) (NaN where it has none).
+        p: the momentum when already computed (skips the mass matrices), shape (N, n).
+
+    Returns:
+        ``p`` = T⁻¹(q)q̇ (10), ``H_o`` = ½‖p̂ − p‖² (21), ``W`` = H_o + H̃_e (40) and ``u_d``,
+        the nominal input (57) along the reference (NaN without one), shapes (N, n)/(N,).
+    """
+    N, n = q.shape
+    if p is None:
+        p = np.empty((N, n))
+        for blk in _blocks(N, n):
+            p[blk] = _mv(_T_inv(model, q[blk]), qdot[blk])
+    p_tilde = p_hat - p
+    H_o = 0.5 * np.einsum("ij,ij->i", p_tilde, p_tilde)  # (21)
+    u_d = nominal_input(model, traj, t) if traj is not None and N else np.full((N, n), np.nan)
+    return {"p": p, "H_o": H_o, "W": H_o + H_e, "u_d": u_d}  # W: (40)
 
 
 def _is_tracking(controller: PositionFeedbackController) -> bool:

@@ -19,7 +19,6 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._validation import Vector, as_positive, as_vector
-from .analysis import nominal_input
 from .encoder import Encoder
 from .exceptions import (
     ConfigurationError,
@@ -30,6 +29,7 @@ from .exceptions import (
 from .interface import PositionFeedbackController
 from .models.base import RobotModel
 from .plants import ModelPlant, Plant
+from .recording import storage_functions
 from .result import SimulationResult
 from .trajectories import check_joint_limits
 
@@ -265,12 +265,6 @@ def _jumps(controller: PositionFeedbackController, phi_before) -> int:
     return 0
 
 
-def _T_inv(model: RobotModel, q: Vector) -> Vector:
-    """T⁻¹(q) = M(q)^{1/2} (eq 8) from M alone (the analysis needs no ∂M)."""
-    lam, U = np.linalg.eigh(model.mass_matrix(q))
-    return (U * np.sqrt(lam)) @ U.T
-
-
 def _progress(total: int):
     from tqdm import tqdm
 
@@ -322,25 +316,22 @@ class _Recorder:
         cmodel = getattr(controller, "model", plant.model)
         if traj is not None and np.isnan(a["q_d"]).all():
             a["q_d"] = np.array([traj.evaluate(t)[0] for t in a["t"]])
-        # p = T(q)p0 = T⁻¹(q)q̇ (10), in the controller model's coordinates
-        p = np.array([_T_inv(cmodel, q) @ v for q, v in zip(a["q"], a["qdot"], strict=True)])
-        p_tilde = a["p_hat"] - p
-        H_o = 0.5 * np.einsum("ij,ij->i", p_tilde, p_tilde)  # (21)
-        u_d = nominal_input(cmodel, traj, a["t"]) if traj is not None else np.full_like(p, np.nan)
+        # p = T(q)p0 = T⁻¹(q)q̇ (10), H_o, W and u_d, in the controller model's coordinates
+        st = storage_functions(cmodel, traj, a["t"], a["q"], a["qdot"], a["p_hat"], a["H_e"])
         return SimulationResult(
             t=a["t"],
             q=a["q"],
             q_d=a["q_d"],
-            p=p,
+            p=st["p"],
             p_hat=a["p_hat"],
             phi=a["phi"],
             u=a["u"],
-            H_o=H_o,
+            H_o=st["H_o"],
             H_e=a["H_e"],
-            W=H_o + a["H_e"],  # (40)
+            W=st["W"],
             qdot=a["qdot"],
             u_o=a["u_o"],
-            u_d=u_d,
+            u_d=st["u_d"],
             jump_times=np.array(self.jump_times),
             joint_names=tuple(plant.joint_names),
             meta={},
