@@ -4,13 +4,12 @@ argument ranges, the output folder, the meshes of the HTML animation."""
 from __future__ import annotations
 
 import argparse
+import math
 import re
 import tempfile
 import warnings
 from collections.abc import Callable
 from pathlib import Path
-
-import numpy as np
 
 from ..exceptions import IsstrackError, IsstrackWarning, URDFError
 
@@ -19,8 +18,11 @@ __all__ = [
     "CLIError",
     "check_out_dir",
     "in_range",
+    "non_negative",
     "non_negative_int",
+    "parsed",
     "positive_floats",
+    "positive_int",
     "preflight_html",
 ]
 
@@ -35,32 +37,42 @@ class CLIError(IsstrackError):
     """A bad command-line value."""
 
 
+def parsed(
+    text: str, convert: Callable[[str], float], ok: Callable[[float], bool], expected: str
+) -> float:
+    """``convert(text)`` if it converts, is finite and satisfies ``ok``; else argparse's error
+    "expected {expected}, got {text!r}" (the core of the number types below)."""
+    try:
+        val = convert(text)
+    except ValueError:
+        val = None
+    if val is None or (isinstance(val, float) and not math.isfinite(val)) or not ok(val):
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+    return val
+
+
 def in_range(low: float, high: float) -> Callable[[str], float]:
     """argparse type: a number in (low, high]."""
 
     def parse(text: str) -> float:
-        try:
-            val = float(text)
-        except ValueError:
-            val = np.nan
-        if not (np.isfinite(val) and low < val <= high):
-            raise argparse.ArgumentTypeError(
-                f"expected a number in ({low:g}, {high:g}], got {text!r}"
-            )
-        return val
+        return parsed(text, float, lambda v: low < v <= high, f"a number in ({low:g}, {high:g}]")
 
     return parse
 
 
+def non_negative(text: str) -> float:
+    """argparse type: a number ≥ 0."""
+    return parsed(text, float, lambda v: v >= 0, "a number ≥ 0")
+
+
 def non_negative_int(text: str) -> int:
     """argparse type: an integer ≥ 0."""
-    try:
-        val = int(text)
-    except ValueError:
-        val = -1
-    if val < 0:
-        raise argparse.ArgumentTypeError(f"expected a whole number ≥ 0, got {text!r}")
-    return val
+    return parsed(text, int, lambda v: v >= 0, "a whole number ≥ 0")
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer ≥ 1."""
+    return parsed(text, int, lambda v: v >= 1, "a positive integer")
 
 
 def positive_floats(symbol: str) -> Callable[[str], list[float]]:

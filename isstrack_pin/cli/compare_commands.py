@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
-
+from .checks import non_negative
 from .options import CLIError, command, floats, positive, say, vector
 
 
@@ -21,16 +20,6 @@ def _names(text: str) -> list[str]:
             f"choose from {', '.join(CONTROLLER_NAMES)}"
         )
     return names
-
-
-def _non_negative(text: str) -> float:
-    try:
-        val = float(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected a number ≥ 0, got {text!r}") from exc
-    if not np.isfinite(val) or val < 0:
-        raise argparse.ArgumentTypeError(f"expected a number ≥ 0, got {text!r}")
-    return val
 
 
 def _setup(p: argparse.ArgumentParser) -> None:
@@ -53,7 +42,7 @@ def _setup(p: argparse.ArgumentParser) -> None:
         "or one value for all joints",
     )
     p.add_argument(
-        "--noise", type=_non_negative, default=0.0, help="std of Gaussian noise on q in rad"
+        "--noise", type=non_negative, default=0.0, help="std of Gaussian noise on q in rad"
     )
     p.add_argument(
         "--control-rate",

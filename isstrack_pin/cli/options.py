@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import IsstrackError, IsstrackWarning
-from .checks import NUMBER_LIST, CLIError, in_range, non_negative_int
+from .checks import NUMBER_LIST, CLIError, in_range, non_negative_int, parsed
 
 __all__ = [
     "CLIError",
@@ -78,13 +78,8 @@ def floats(text: str) -> list[float]:
 
 
 def positive(text: str) -> float:
-    try:
-        val = float(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from exc
-    if not np.isfinite(val) or val <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return val
+    """argparse type: a number > 0."""
+    return parsed(text, float, lambda v: v > 0, "a positive number")
 
 
 def add_gains(p: argparse.ArgumentParser, kappa: float = 1.0, kappa_note: str = "") -> None:

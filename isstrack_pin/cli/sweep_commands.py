@@ -11,6 +11,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from ..scenario import GAIN_NAMES, Scenario
+from .checks import positive_int
 from .options import CLIError, command, floats, positive, say
 
 
@@ -58,16 +59,6 @@ def range_arg(text: str) -> tuple[str, tuple[float, float]]:
     return name, (a, b)
 
 
-def count(text: str) -> int:
-    try:
-        val = int(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from exc
-    if val < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return val
-
-
 # -- shared options ----------------------------------------------------------------------
 def _add_scenario(p: argparse.ArgumentParser) -> None:
     p.add_argument(
@@ -102,7 +93,7 @@ def _add_scenario(p: argparse.ArgumentParser) -> None:
     s.add_argument("--gravity", type=float, default=None, help="gravity in m/s² (robots)")
     r = p.add_argument_group("execution")
     r.add_argument(
-        "--workers", type=count, default=None, help="local processes (default: all cores)"
+        "--workers", type=positive_int, default=None, help="local processes (default: all cores)"
     )
     r.add_argument(
         "--scheduler",
@@ -166,7 +157,7 @@ def _setup_sweep(p: argparse.ArgumentParser) -> None:
         metavar="NAME=v1,v2,...",
         help="values of one gain (repeatable: cartesian product)",
     )
-    d.add_argument("--random", type=count, default=None, metavar="N", help="N random points")
+    d.add_argument("--random", type=positive_int, default=None, metavar="N", help="N random points")
     d.add_argument(
         "--range",
         type=range_arg,
@@ -250,9 +241,11 @@ def _setup_tune(p: argparse.ArgumentParser) -> None:
         default=None,
         help="cap on peak |u_i| (default: the peak of the default gains' run)",
     )
-    t.add_argument("--random", type=count, default=24, help="stage-1 random points (%(default)s)")
+    t.add_argument(
+        "--random", type=positive_int, default=24, help="stage-1 random points (%(default)s)"
+    )
     t.add_argument("--rounds", type=int, default=3, help="refinement rounds (%(default)s)")
-    t.add_argument("--batch", type=count, default=8, help="points per round (%(default)s)")
+    t.add_argument("--batch", type=positive_int, default=8, help="points per round (%(default)s)")
     t.add_argument(
         "--range",
         type=range_arg,
