@@ -20,13 +20,13 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import Vector, as_positive, as_vector
+from ._validation import Vector, as_positive
 from .analysis import nominal_input
 from .exceptions import ConfigurationError, SimulationError
 from .interface import PositionFeedbackController
 from .models.base import RobotModel
 from .result import SimulationResult
-from .simulation import _check_oracle, _signal
+from .simulation import _check_oracle, _check_run, _signal
 
 __all__ = ["simulate_fixed_step"]
 
@@ -57,14 +57,8 @@ def simulate_fixed_step(
     if plant is None:
         raise ConfigurationError("pass plant=... : the controller has no model to simulate")
     n = plant.nv
-    if controller.nv != n:
-        raise ConfigurationError(f"the controller has {controller.nv} joints, the plant {n}")
+    q0, p0, t0, t1 = _check_run(controller, plant, q0, p0, t_span)
     h = as_positive(step, "step")
-    q0 = plant.check_configuration(q0, "q0")
-    p0 = as_vector(p0, n, "p0")
-    t0, t1 = float(t_span[0]), float(t_span[1])
-    if not (np.isfinite(t0) and np.isfinite(t1) and t1 > t0):
-        raise ConfigurationError(f"t_span must be finite with t_end > t0, got {t_span!r}")
     oracle = _check_oracle(controller, oracle_velocity)
     zero = np.zeros(n)
     delta = _signal(disturbance, n, "disturbance", t0) or (lambda t: zero)

@@ -111,19 +111,13 @@ def simulate_sampled(
         torque held on the plant (after the limits); ``meta["saturated_samples"]`` counts the
         samples where a limit was active.
     """
-    from .simulation import _check_oracle  # the same opt-in rule as the continuous simulator
+    from .simulation import _check_oracle, _check_run  # the continuous simulator's rules
 
     model = getattr(controller, "model", None)
     plant = _as_plant(plant if plant is not None else model)
     n = plant.nv
-    if controller.nv != n:
-        raise ConfigurationError(f"the controller has {controller.nv} joints, the plant {n}")
-    q0 = plant.model.check_configuration(q0, "q0")
-    p0 = as_vector(p0, n, "p0")
+    q0, p0, t0, t1 = _check_run(controller, plant.model, q0, p0, t_span)
     rate = as_positive(rate, "rate")
-    t0, t1 = float(t_span[0]), float(t_span[1])
-    if not (np.isfinite(t0) and np.isfinite(t1) and t1 > t0):
-        raise ConfigurationError(f"t_span must be finite with t_end > t0, got {t_span!r}")
     h = 1.0 / rate
     n_steps = round((t1 - t0) * rate)
     if n_steps < 1:

@@ -234,18 +234,11 @@ def _prepare(
     oracle_velocity,
 ) -> _Setup:
     """Validate every argument (the only checks of the run) and warn about the reference."""
-    model = getattr(controller, "model", None)
-    plant = plant if plant is not None else model
+    plant = plant if plant is not None else getattr(controller, "model", None)
     if plant is None:
         raise ConfigurationError("pass plant=... : the controller has no model to simulate")
     n = plant.nv
-    if controller.nv != n:
-        raise ConfigurationError(f"the controller has {controller.nv} joints, the plant {n}")
-    q0 = plant.check_configuration(q0, "q0")
-    p0 = as_vector(p0, n, "p0")
-    t0, t1 = (float(t_span[0]), float(t_span[1]))
-    if not (np.isfinite(t0) and np.isfinite(t1) and t1 > t0):
-        raise ConfigurationError(f"t_span must be finite with t_end > t0, got {t_span!r}")
+    q0, p0, t0, t1 = _check_run(controller, plant, q0, p0, t_span)
     if int(max_jumps) < 0:
         raise ConfigurationError("max_jumps must be non-negative")
     if chunk is not None:
@@ -276,6 +269,29 @@ def _prepare(
         int(max_jumps),
         oracle,
     )
+
+
+def _check_run(
+    controller: PositionFeedbackController,
+    plant: RobotModel,
+    q0: ArrayLike,
+    p0: ArrayLike,
+    t_span: tuple[float, float],
+) -> tuple[Vector, Vector, float, float]:
+    """The arguments every closed-loop simulator checks at its boundary: the controller has
+    the plant's n joints, q0 is a configuration of ``plant`` (shape (n,)), p0 a finite vector
+    of shape (n,) and t_span = (t0, t_end) finite with t_end > t0 (s).
+
+    Returns (q0, p0, t0, t_end); raises :class:`ConfigurationError`."""
+    n = plant.nv
+    if controller.nv != n:
+        raise ConfigurationError(f"the controller has {controller.nv} joints, the plant {n}")
+    q0 = plant.check_configuration(q0, "q0")
+    p0 = as_vector(p0, n, "p0")
+    t0, t1 = float(t_span[0]), float(t_span[1])
+    if not (np.isfinite(t0) and np.isfinite(t1) and t1 > t0):
+        raise ConfigurationError(f"t_span must be finite with t_end > t0, got {t_span!r}")
+    return q0, p0, t0, t1
 
 
 def _initial_state(setup: _Setup, controller_init: dict | None) -> Vector:
