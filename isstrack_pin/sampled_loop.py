@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import Vector, as_positive, as_vector
+from ._validation import Vector, as_positive
 from .encoder import Encoder
 from .exceptions import (
     ConfigurationError,
@@ -111,7 +111,8 @@ def simulate_sampled(
         torque held on the plant (after the limits); ``meta["saturated_samples"]`` counts the
         samples where a limit was active.
     """
-    from .simulation import _check_oracle, _check_run  # the continuous simulator's rules
+    # the continuous simulator's boundary rules and disturbance signal
+    from .simulation import _check_oracle, _check_run, _signal
 
     model = getattr(controller, "model", None)
     plant = _as_plant(plant if plant is not None else model)
@@ -132,7 +133,8 @@ def simulate_sampled(
         raise ConfigurationError("pass either encoder= or noise_std/encoder_counts/delay")
     limits = actuator_limits(plant.model, torque_limits)
     oracle = _check_oracle(controller, oracle_velocity)
-    delta = _held_signal(disturbance, n)
+    # checked at t0 here; the plant's step checks every held value (Plant._held_force)
+    delta = _signal(disturbance, n, "disturbance", t0) or (lambda t: None)
     every = (
         1 if record_rate is None else max(1, round(rate / as_positive(record_rate, "record_rate")))
     )
@@ -236,15 +238,6 @@ def _as_plant(plant: Plant | RobotModel | None) -> Plant:
     if isinstance(plant, RobotModel):
         return ModelPlant(plant)
     raise ConfigurationError(f"plant must be a Plant or a RobotModel, got {type(plant).__name__}")
-
-
-def _held_signal(value, n: int) -> Callable[[float], Vector | None]:
-    if value is None:
-        return lambda t: None
-    if callable(value):
-        return lambda t: as_vector(value(t), n, "disturbance(t)")
-    const = as_vector(value, n, "disturbance")
-    return lambda t: const
 
 
 def _jumps(controller: PositionFeedbackController, phi_before) -> int:
