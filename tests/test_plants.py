@@ -62,3 +62,24 @@ def test_bad_plant_arguments():
     with pytest.raises(SimulationError, match="non-finite"):
         plant.step([1e300, 1e300], 1.0)
     assert set(INTEGRATORS) == {"rk4", "dop853", "semi-implicit-euler", "euler"}
+
+
+def test_held_force_is_G0_u_minus_delta():
+    """One explicit Euler step by hand with the generalised force G0(q)u − δ − D0(q)q̇ of (1)
+    (the force Plant._held_force hands every engine)."""
+    model = load_robot("two_link_vertical", damping=[0.5, 0.2])
+    q, v, u, delta, h = (
+        np.array([0.3, -0.2]),
+        np.array([0.4, 0.1]),
+        np.array([0.7, -1.1]),
+        0.2,
+        1e-3,
+    )
+    plant = ModelPlant(model, "euler", substeps=1)
+    plant.reset(q, v)
+    plant.step(u, h, disturbance=np.array([delta, -delta]))
+    force = model.input_matrix(q) @ u - np.array([delta, -delta]) - model.damping_matrix(q) @ v
+    np.testing.assert_allclose(plant.q, q + h * v, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        plant.v, v + h * model.forward_dynamics(q, v, force), rtol=1e-13, atol=1e-15
+    )
