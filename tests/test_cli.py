@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import shutil
@@ -13,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_support import assert_one_line_error, read_csv
 
 import isstrack_pin.paper  # noqa: F401  (bound to the real simulate before any test patches it)
 from isstrack_pin import __version__
@@ -20,23 +20,6 @@ from isstrack_pin.cli import build_parser, main
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 SUBCOMMANDS = ("paper", "run", "figure", "inspect", "view")
-
-
-def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
-    with path.open(newline="") as fh:
-        rows = list(csv.reader(fh))
-    return rows[0], np.array(rows[1:], dtype=float)
-
-
-def assert_one_line_error(err: str, command: str | None = None) -> str:
-    """The library-error contract: exactly one stderr line, naming an error, no traceback."""
-    assert "Traceback" not in err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert "error" in lines[0]
-    if command is not None:
-        assert lines[0].startswith(f"isstrack {command}: error: ")
-    return lines[0]
 
 
 def assert_argparse_error(excinfo, err: str, fragment: str) -> None:

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_support import assert_one_line_error, read_csv
 
 from isstrack_pin.cli import main
 
@@ -16,20 +16,6 @@ pytest.importorskip("mujoco")
 pytest.importorskip("pybullet")
 
 TWO_LINK_MJCF = Path(__file__).parent / "data" / "two_link_vertical.xml"
-
-
-def one_line_error(err: str, command: str) -> str:
-    assert "Traceback" not in err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith(f"isstrack {command}: error: ")
-    return lines[0]
-
-
-def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
-    with path.open(newline="") as fh:
-        rows = list(csv.reader(fh))
-    return rows[0], np.array(rows[1:], dtype=float)
 
 
 def test_check_model_passes_and_fails_on_the_threshold(capsys):
@@ -54,12 +40,12 @@ def test_check_model_json_is_clean_even_when_pybullet_complains(capsys):
 
 def test_check_model_bad_input(capsys, monkeypatch):
     assert main(["check-model", "no_such_robot"]) == 2
-    one_line_error(capsys.readouterr().err, "check-model")
+    assert_one_line_error(capsys.readouterr().err, "check-model")
     assert main(["check-model", "allegro_left_hand"]) == 2  # MuJoCo refuses the inertia
-    assert "inertia" in one_line_error(capsys.readouterr().err, "check-model")
+    assert "inertia" in assert_one_line_error(capsys.readouterr().err, "check-model")
     monkeypatch.setitem(sys.modules, "mujoco", None)
     assert main(["check-model", "panda"]) == 2
-    assert "isstrack_pin[mujoco]" in one_line_error(capsys.readouterr().err, "check-model")
+    assert "isstrack_pin[mujoco]" in assert_one_line_error(capsys.readouterr().err, "check-model")
 
 
 def run(tmp_path: Path, name: str, *extra: str) -> tuple[list[str], np.ndarray]:
@@ -86,13 +72,13 @@ def test_run_through_mujoco_writes_the_same_outputs(tmp_path):
 def test_run_plant_errors(tmp_path, capsys, monkeypatch):
     argv = ["run", "ur5", "--t-end", "0.1", "-q", "--out", str(tmp_path)]
     assert main([*argv, "--plant", "mujoco"]) == 2  # no --control-rate
-    assert "--control-rate" in one_line_error(capsys.readouterr().err, "run")
+    assert "--control-rate" in assert_one_line_error(capsys.readouterr().err, "run")
     rate = ["--control-rate", "1000"]
     assert main([*argv, *rate, "--plant", "mujoco", "--plant-integrator", "rk45"]) == 2
-    assert "integrator" in one_line_error(capsys.readouterr().err, "run")
+    assert "integrator" in assert_one_line_error(capsys.readouterr().err, "run")
     monkeypatch.setitem(sys.modules, "mujoco", None)
     assert main([*argv, *rate, "--plant", "mujoco"]) == 2
-    assert "isstrack_pin[mujoco]" in one_line_error(capsys.readouterr().err, "run")
+    assert "isstrack_pin[mujoco]" in assert_one_line_error(capsys.readouterr().err, "run")
 
 
 def test_everything_else_works_without_the_engines(tmp_path):

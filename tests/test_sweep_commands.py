@@ -7,18 +7,11 @@ import csv
 import sys
 
 import pytest
+from cli_support import assert_one_line_error
 
 from isstrack_pin.cli import build_parser, main
 
 FAST = ["--t-end", "1", "--rtol", "1e-4", "--atol", "1e-7"]
-
-
-def one_line_error(err: str, command: str) -> str:
-    assert "Traceback" not in err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith(f"isstrack {command}: error: ")
-    return lines[0]
 
 
 def test_sweep_grid_and_random(tmp_path, capsys):
@@ -89,20 +82,20 @@ def test_sweep_argument_errors(extra, fragment, tmp_path, capsys):
 )
 def test_sweep_library_errors(extra, fragment, tmp_path, capsys):
     assert main(["sweep", "paper", *extra, *FAST, "--out", str(tmp_path)]) == 2
-    assert fragment in one_line_error(capsys.readouterr().err, "sweep")
+    assert fragment in assert_one_line_error(capsys.readouterr().err, "sweep")
     assert not (tmp_path / "sweep.csv").exists()
 
 
 def test_unknown_robot(tmp_path, capsys):
     assert main(["sweep", "no_such_robot", "--grid", "kp=1", "--out", str(tmp_path)]) == 2
-    one_line_error(capsys.readouterr().err, "sweep")
+    assert_one_line_error(capsys.readouterr().err, "sweep")
 
 
 def test_scheduler_without_dask_names_the_extra(monkeypatch, tmp_path, capsys):
     monkeypatch.setitem(sys.modules, "distributed", None)
     argv = ["sweep", "paper", "--grid", "kp=1", *FAST, "--scheduler", "tcp://127.0.0.1:1"]
     assert main([*argv, "--out", str(tmp_path)]) == 2
-    assert "isstrack_pin[dask]" in one_line_error(capsys.readouterr().err, "sweep")
+    assert "isstrack_pin[dask]" in assert_one_line_error(capsys.readouterr().err, "sweep")
 
 
 def test_tune_writes_its_files(tmp_path, capsys):
@@ -122,7 +115,7 @@ def test_tune_writes_its_files(tmp_path, capsys):
 def test_tune_with_an_impossible_cap_says_so(tmp_path, capsys):
     argv = ["tune", "paper", "--cap-u", "1e-3", *FAST, "--random", "1", "--rounds", "0"]
     assert main([*argv, "-q", "--out", str(tmp_path)]) == 2
-    assert "--cap-u" in one_line_error(capsys.readouterr().err, "tune")
+    assert "--cap-u" in assert_one_line_error(capsys.readouterr().err, "tune")
 
 
 @pytest.mark.parametrize("name", ["sweep", "tune"])
