@@ -73,5 +73,5 @@ class VelocityOracleController(BaselineController):
             )
         v = self._v
         a = qd_ddot - self.K_v @ (v - qd_dot) - self.K_p @ q_tilde
-        tau = self.model.inverse_dynamics(q, v, a) + self.model.damping_matrix(q) @ v
+        tau = self.feedforward(q, v, a)  # computed torque: (1)'s left side + D0 q̇ at (q, q̇, a)
         return tau, np.zeros(0)
