@@ -17,6 +17,7 @@ __all__ = [
     "NUMBER_LIST",
     "CLIError",
     "check_out_dir",
+    "comma_items",
     "in_range",
     "non_negative",
     "non_negative_int",
@@ -35,6 +36,11 @@ NUMBER_LIST = re.compile(
 
 class CLIError(IsstrackError):
     """A bad command-line value."""
+
+
+def comma_items(text: str) -> list[str]:
+    """The non-empty, stripped items of a comma-separated list (``"a, b,,c"`` → a, b, c)."""
+    return [x.strip() for x in text.split(",") if x.strip()]
 
 
 def parsed(

@@ -5,14 +5,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .checks import non_negative
+from .checks import comma_items, non_negative
 from .options import CLIError, command, floats, positive, say, vector
 
 
 def _names(text: str) -> list[str]:
     from ..comparison import CONTROLLER_NAMES
 
-    names = [x.strip() for x in text.split(",") if x.strip()]
+    names = comma_items(text)
     bad = [n for n in names if n not in CONTROLLER_NAMES]
     if not names or bad:
         raise argparse.ArgumentTypeError(

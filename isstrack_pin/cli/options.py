@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import IsstrackError, IsstrackWarning
-from .checks import NUMBER_LIST, CLIError, in_range, non_negative_int, parsed
+from .checks import NUMBER_LIST, CLIError, comma_items, in_range, non_negative_int, parsed
 
 __all__ = [
     "CLIError",
@@ -69,7 +69,7 @@ def command(name: str, help: str, setup: Callable[[argparse.ArgumentParser], Non
 def floats(text: str) -> list[float]:
     """Parse ``"1,2.5,-3"`` (argparse type)."""
     try:
-        vals = [float(x) for x in text.split(",") if x.strip()]
+        vals = [float(x) for x in comma_items(text)]
     except ValueError as exc:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
     if not vals or not all(np.isfinite(vals)):

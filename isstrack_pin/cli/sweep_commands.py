@@ -11,7 +11,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from ..scenario import GAIN_NAMES, Scenario
-from .checks import positive_int
+from .checks import comma_items, positive_int
 from .options import CLIError, command, floats, positive, say
 
 
@@ -41,7 +41,7 @@ def _gain(text: str, name: str) -> float:
 def grid_arg(text: str) -> tuple[str, list[float]]:
     """``NAME=v1,v2,...`` (argparse type)."""
     name, values = _name_value(text, "v1,v2,...")
-    vals = [_gain(v.strip(), name) for v in values.split(",") if v.strip()]
+    vals = [_gain(v, name) for v in comma_items(values)]
     if not vals:
         raise argparse.ArgumentTypeError(f"{name}: no values in {text!r}")
     return name, vals
