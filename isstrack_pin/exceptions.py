@@ -20,6 +20,7 @@ __all__ = [
     "TrajectoryLimitWarning",
     "URDFError",
     "UnsupportedJointError",
+    "is_interrupt",
 ]
 
 
@@ -97,3 +98,15 @@ class DefaultLockWarning(IsstrackWarning):
 
 class SlowSimulationWarning(IsstrackWarning):
     """The observer's stiffness (φλ_max(T)) will make an explicit solver take very many steps."""
+
+
+def is_interrupt(exc: BaseException | None) -> bool:
+    """Whether ``exc`` is a Ctrl-C: a KeyboardInterrupt, or an error a C extension raised
+    because one arrived inside it (numba's dispatcher reports it as a SystemError)."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False

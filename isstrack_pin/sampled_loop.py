@@ -25,6 +25,7 @@ from .exceptions import (
     SimulationError,
     SimulationInterrupted,
     TooManyJumpsError,
+    is_interrupt,
 )
 from .interface import PositionFeedbackController
 from .models.base import RobotModel
@@ -155,7 +156,9 @@ def simulate_sampled(
             loop.sample(k, t0 + k * h, last=k == n_steps)
             if bar is not None:
                 bar.update(1)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemError) as exc:
+        if not is_interrupt(exc):
+            raise
         partial = rec.result(controller, plant, traj) if rec.rows["t"] else None
         if partial is not None:
             partial.meta.update(partial=True, t_span=[t0, rec.rows["t"][-1]])

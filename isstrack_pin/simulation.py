@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike
 from scipy.interpolate import CubicSpline
 
 from ._validation import Vector, as_positive, as_vector
-from .exceptions import ConfigurationError, SimulationInterrupted
+from .exceptions import ConfigurationError, SimulationInterrupted, is_interrupt
 from .hybrid_integration import HybridSystem, Samples, integrate_hybrid, wall_clock_progress
 from .interface import PositionFeedbackController
 from .models.base import RobotModel
@@ -189,7 +189,9 @@ def simulate(
             on_progress=on_progress,
             samples=samples,
         )
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemError) as exc:
+        if not is_interrupt(exc):
+            raise
         close_bar()
         partial = _result(setup, samples, time.perf_counter() - wall, rtol, atol, method)
         partial.meta["partial"] = True

@@ -543,18 +543,24 @@ def assert_single_line(err: str) -> str:
     return lines[0]
 
 
-@pytest.mark.parametrize("where", ["simulate", "run_paper"])
+@pytest.mark.parametrize("where", ["simulate", "run_paper", "numba"])
 def test_bare_keyboard_interrupt_is_one_line_and_130(where, tmp_path, capsys, monkeypatch):
-    """Ctrl-C outside simulate's own handling (or before it gives a partial run)."""
+    """Ctrl-C outside simulate's own handling (or before it gives a partial run), also when a
+    C extension reports it as a SystemError (numba's dispatcher, seen while kernels load)."""
     import isstrack_pin.paper as paper
     from isstrack_pin import SimulationInterrupted
 
     def interrupt(*args, **kwargs):
         if where == "simulate":
             raise SimulationInterrupted("interrupted", partial=None)
+        if where == "numba":
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt as exc:
+                raise SystemError("returned a result with an exception set") from exc
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(paper, where, interrupt)
+    monkeypatch.setattr(paper, "run_paper" if where == "numba" else where, interrupt)
     argv = ["figure", "5", "--t-end", "0.1", "--out", str(tmp_path), "-q"]
     assert main(argv) == 130
     assert assert_single_line(capsys.readouterr().err) == "isstrack figure: interrupted"

@@ -233,3 +233,41 @@ def test_ctrl_c_keeps_the_samples_computed_so_far():
     assert partial.meta["partial"] is True
     np.testing.assert_allclose(partial.t, np.arange(6) / 100.0, atol=1e-12)
     assert partial.W[0] == pytest.approx(12.016914655619729, rel=1e-12)
+
+
+def test_ctrl_c_inside_a_c_extension_is_still_an_interrupt():
+    """numba's dispatcher reports a Ctrl-C that arrives inside it as a SystemError whose
+    context is the KeyboardInterrupt: that is an interruption too; other SystemErrors pass."""
+    model = cached_model("urdf_arm")
+
+    def interrupt_in_c(t, q, jumped):
+        if t >= 0.02:
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt as exc:
+                raise SystemError("returned a result with an exception set") from exc
+
+    def broken(t, q, jumped):
+        raise SystemError("a real internal error")
+
+    for run in (simulate_sampled, simulate):
+        kwargs = {"rate": 100} if run is simulate_sampled else {}
+        with pytest.raises(SimulationInterrupted) as info:
+            run(
+                ISSTrackingController(model, PaperTrajectory(), **GAINS),
+                q0=Q0,
+                p0=P0,
+                t_span=(0.0, 1.0),
+                callback=interrupt_in_c,
+                **kwargs,
+            )
+        assert info.value.partial.meta["partial"] is True
+        with pytest.raises(SystemError, match="real internal"):
+            run(
+                ISSTrackingController(model, PaperTrajectory(), **GAINS),
+                q0=Q0,
+                p0=P0,
+                t_span=(0.0, 1.0),
+                callback=broken,
+                **kwargs,
+            )

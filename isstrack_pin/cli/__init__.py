@@ -13,7 +13,7 @@ import argparse
 import os
 import sys
 
-from ..exceptions import IsstrackError, SimulationInterrupted
+from ..exceptions import IsstrackError, SimulationInterrupted, is_interrupt
 from . import engine_commands as _engine_commands  # noqa: F401  (check-model)
 from . import robot_commands, simulate_commands, sweep_commands  # noqa: F401  (subcommands)
 from .messages import error_line, interrupted_line, one_line_warnings
@@ -49,6 +49,11 @@ def main(argv: list[str] | None = None) -> int:
             return int(args.func(args))
     except (KeyboardInterrupt, SimulationInterrupted) as exc:
         print(interrupted_line(args.command, exc), file=sys.stderr)
+        return 130
+    except SystemError as exc:  # Ctrl-C inside a C extension (numba) comes as a SystemError
+        if not is_interrupt(exc):
+            raise
+        print(interrupted_line(args.command, KeyboardInterrupt()), file=sys.stderr)
         return 130
     except BrokenPipeError:  # `isstrack inspect ... | head`: the reader left, not an error
         sys.stdout = open(os.devnull, "w")  # silence the interpreter's flush at exit
