@@ -14,11 +14,13 @@ __all__ = [
     "SimulationError",
     "SimulationInterrupted",
     "SingularMassMatrixError",
+    "SlowSimulationWarning",
     "TooManyJumpsError",
     "TrajectoryError",
     "TrajectoryLimitWarning",
     "URDFError",
     "UnsupportedJointError",
+    "is_interrupt",
 ]
 
 
@@ -92,3 +94,19 @@ class TrajectoryLimitWarning(IsstrackWarning):
 class DefaultLockWarning(IsstrackWarning):
     """``load_robot`` locked joints on its own (gripper-like or mimic joints), or kept mimic
     joints as independent coordinates because default locks were turned off."""
+
+
+class SlowSimulationWarning(IsstrackWarning):
+    """The observer's stiffness (φλ_max(T)) will make an explicit solver take very many steps."""
+
+
+def is_interrupt(exc: BaseException | None) -> bool:
+    """Whether ``exc`` is a Ctrl-C: a KeyboardInterrupt, or an error a C extension raised
+    because one arrived inside it (numba's dispatcher reports it as a SystemError)."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False

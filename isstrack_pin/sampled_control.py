@@ -153,15 +153,8 @@ def predicted_geometry(
     T_inv = g.T_inv + N
     T = g.T - g.T @ N @ g.T
     terms = dataclasses.replace(g.terms, q=g.q + dq, grad_V=g.grad_V + grad_V_jac @ dq)
-    return dataclasses.replace(
-        g,
-        terms=terms,
-        T=T,
-        T_inv=T_inv,
-        dT_inv=g.dT_inv if dT_inv is None else dT_inv,
-        D=T @ terms.D0 @ T,
-        G=T @ terms.G0,
-    )
+    # no eigenbasis (U, X): the law takes its numpy path with these T, T⁻¹, ∂T⁻¹/∂q
+    return MomentumGeometry(terms, T, T_inv, g.dT_inv if dT_inv is None else dT_inv, g.eigenvalues)
 
 
 def lambda_max_T(g: MomentumGeometry) -> float:
@@ -333,7 +326,7 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
         x = x + 0.5 * h_m * (f1 + f2)
     # 2. jump rule (19) at the sample, repeated until strictly inside C
     p_hat = x + ctrl.phi * q
-    margin = obs.flow_margin(g, p_hat, ctrl.phi)
+    margin = ctrl.flow_margin(t_m, q, x)
     jumps = 0
     if margin < 0.0 or not np.isfinite(margin):
         try:
@@ -345,7 +338,7 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
             raise
         ctrl.phi += jumps * kappa
         x = x - jumps * kappa * q
-        margin = obs.flow_margin(g, p_hat, ctrl.phi)
+        margin = ctrl.flow_margin(t_m, q, x)
     ctrl.x_p = x
     z = sampled_stiffness(g, ctrl.phi, hp)
     # 3. torque for the middle of the coming hold period, t + h/2, predicted from t_m

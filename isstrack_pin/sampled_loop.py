@@ -18,18 +18,19 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import Vector, as_positive, as_vector
-from .analysis import nominal_input
+from ._validation import Vector, as_positive
 from .encoder import Encoder
 from .exceptions import (
     ConfigurationError,
     SimulationError,
     SimulationInterrupted,
     TooManyJumpsError,
+    is_interrupt,
 )
 from .interface import PositionFeedbackController
 from .models.base import RobotModel
 from .plants import ModelPlant, Plant
+from .recording import storage_functions
 from .result import SimulationResult
 from .trajectories import check_joint_limits
 
@@ -111,19 +112,14 @@ def simulate_sampled(
         torque held on the plant (after the limits); ``meta["saturated_samples"]`` counts the
         samples where a limit was active.
     """
-    from .simulation import _check_oracle  # the same opt-in rule as the continuous simulator
+    # the continuous simulator's boundary rules and disturbance signal
+    from .simulation import _check_oracle, _check_run, _signal
 
     model = getattr(controller, "model", None)
     plant = _as_plant(plant if plant is not None else model)
     n = plant.nv
-    if controller.nv != n:
-        raise ConfigurationError(f"the controller has {controller.nv} joints, the plant {n}")
-    q0 = plant.model.check_configuration(q0, "q0")
-    p0 = as_vector(p0, n, "p0")
+    q0, p0, t0, t1 = _check_run(controller, plant.model, q0, p0, t_span)
     rate = as_positive(rate, "rate")
-    t0, t1 = float(t_span[0]), float(t_span[1])
-    if not (np.isfinite(t0) and np.isfinite(t1) and t1 > t0):
-        raise ConfigurationError(f"t_span must be finite with t_end > t0, got {t_span!r}")
     h = 1.0 / rate
     n_steps = round((t1 - t0) * rate)
     if n_steps < 1:
@@ -138,7 +134,8 @@ def simulate_sampled(
         raise ConfigurationError("pass either encoder= or noise_std/encoder_counts/delay")
     limits = actuator_limits(plant.model, torque_limits)
     oracle = _check_oracle(controller, oracle_velocity)
-    delta = _held_signal(disturbance, n)
+    # checked at t0 here; the plant's step checks every held value (Plant._held_force)
+    delta = _signal(disturbance, n, "disturbance", t0) or (lambda t: None)
     every = (
         1 if record_rate is None else max(1, round(rate / as_positive(record_rate, "record_rate")))
     )
@@ -159,7 +156,9 @@ def simulate_sampled(
             loop.sample(k, t0 + k * h, last=k == n_steps)
             if bar is not None:
                 bar.update(1)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemError) as exc:
+        if not is_interrupt(exc):
+            raise
         partial = rec.result(controller, plant, traj) if rec.rows["t"] else None
         if partial is not None:
             partial.meta.update(partial=True, t_span=[t0, rec.rows["t"][-1]])
@@ -244,15 +243,6 @@ def _as_plant(plant: Plant | RobotModel | None) -> Plant:
     raise ConfigurationError(f"plant must be a Plant or a RobotModel, got {type(plant).__name__}")
 
 
-def _held_signal(value, n: int) -> Callable[[float], Vector | None]:
-    if value is None:
-        return lambda t: None
-    if callable(value):
-        return lambda t: as_vector(value(t), n, "disturbance(t)")
-    const = as_vector(value, n, "disturbance")
-    return lambda t: const
-
-
 def _jumps(controller: PositionFeedbackController, phi_before) -> int:
     """Observer jumps the last step made (hybrid controllers report them in ``last``)."""
     last = getattr(controller, "last", None)
@@ -263,12 +253,6 @@ def _jumps(controller: PositionFeedbackController, phi_before) -> int:
     if kappa and phi_before is not None and phi_after is not None:
         return round((phi_after - phi_before) / kappa)
     return 0
-
-
-def _T_inv(model: RobotModel, q: Vector) -> Vector:
-    """T⁻¹(q) = M(q)^{1/2} (eq 8) from M alone (the analysis needs no ∂M)."""
-    lam, U = np.linalg.eigh(model.mass_matrix(q))
-    return (U * np.sqrt(lam)) @ U.T
 
 
 def _progress(total: int):
@@ -322,25 +306,22 @@ class _Recorder:
         cmodel = getattr(controller, "model", plant.model)
         if traj is not None and np.isnan(a["q_d"]).all():
             a["q_d"] = np.array([traj.evaluate(t)[0] for t in a["t"]])
-        # p = T(q)p0 = T⁻¹(q)q̇ (10), in the controller model's coordinates
-        p = np.array([_T_inv(cmodel, q) @ v for q, v in zip(a["q"], a["qdot"], strict=True)])
-        p_tilde = a["p_hat"] - p
-        H_o = 0.5 * np.einsum("ij,ij->i", p_tilde, p_tilde)  # (21)
-        u_d = nominal_input(cmodel, traj, a["t"]) if traj is not None else np.full_like(p, np.nan)
+        # p = T(q)p0 = T⁻¹(q)q̇ (10), H_o, W and u_d, in the controller model's coordinates
+        st = storage_functions(cmodel, traj, a["t"], a["q"], a["qdot"], a["p_hat"], a["H_e"])
         return SimulationResult(
             t=a["t"],
             q=a["q"],
             q_d=a["q_d"],
-            p=p,
+            p=st["p"],
             p_hat=a["p_hat"],
             phi=a["phi"],
             u=a["u"],
-            H_o=H_o,
+            H_o=st["H_o"],
             H_e=a["H_e"],
-            W=H_o + a["H_e"],  # (40)
+            W=st["W"],
             qdot=a["qdot"],
             u_o=a["u_o"],
-            u_d=u_d,
+            u_d=st["u_d"],
             jump_times=np.array(self.jump_times),
             joint_names=tuple(plant.joint_names),
             meta={},

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import shutil
@@ -13,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_support import assert_one_line_error, read_csv
 
 import isstrack_pin.paper  # noqa: F401  (bound to the real simulate before any test patches it)
 from isstrack_pin import __version__
@@ -20,23 +20,6 @@ from isstrack_pin.cli import build_parser, main
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 SUBCOMMANDS = ("paper", "run", "figure", "inspect", "view")
-
-
-def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
-    with path.open(newline="") as fh:
-        rows = list(csv.reader(fh))
-    return rows[0], np.array(rows[1:], dtype=float)
-
-
-def assert_one_line_error(err: str, command: str | None = None) -> str:
-    """The library-error contract: exactly one stderr line, naming an error, no traceback."""
-    assert "Traceback" not in err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert "error" in lines[0]
-    if command is not None:
-        assert lines[0].startswith(f"isstrack {command}: error: ")
-    return lines[0]
 
 
 def assert_argparse_error(excinfo, err: str, fragment: str) -> None:
@@ -560,18 +543,24 @@ def assert_single_line(err: str) -> str:
     return lines[0]
 
 
-@pytest.mark.parametrize("where", ["simulate", "run_paper"])
+@pytest.mark.parametrize("where", ["simulate", "run_paper", "numba"])
 def test_bare_keyboard_interrupt_is_one_line_and_130(where, tmp_path, capsys, monkeypatch):
-    """Ctrl-C outside simulate's own handling (or before it gives a partial run)."""
+    """Ctrl-C outside simulate's own handling (or before it gives a partial run), also when a
+    C extension reports it as a SystemError (numba's dispatcher, seen while kernels load)."""
     import isstrack_pin.paper as paper
     from isstrack_pin import SimulationInterrupted
 
     def interrupt(*args, **kwargs):
         if where == "simulate":
             raise SimulationInterrupted("interrupted", partial=None)
+        if where == "numba":
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt as exc:
+                raise SystemError("returned a result with an exception set") from exc
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(paper, where, interrupt)
+    monkeypatch.setattr(paper, "run_paper" if where == "numba" else where, interrupt)
     argv = ["figure", "5", "--t-end", "0.1", "--out", str(tmp_path), "-q"]
     assert main(argv) == 130
     assert assert_single_line(capsys.readouterr().err) == "isstrack figure: interrupted"

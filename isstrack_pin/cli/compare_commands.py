@@ -5,15 +5,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
-
+from .checks import comma_items, non_negative
 from .options import CLIError, command, floats, positive, say, vector
 
 
 def _names(text: str) -> list[str]:
     from ..comparison import CONTROLLER_NAMES
 
-    names = [x.strip() for x in text.split(",") if x.strip()]
+    names = comma_items(text)
     bad = [n for n in names if n not in CONTROLLER_NAMES]
     if not names or bad:
         raise argparse.ArgumentTypeError(
@@ -21,16 +20,6 @@ def _names(text: str) -> list[str]:
             f"choose from {', '.join(CONTROLLER_NAMES)}"
         )
     return names
-
-
-def _non_negative(text: str) -> float:
-    try:
-        val = float(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected a number ≥ 0, got {text!r}") from exc
-    if not np.isfinite(val) or val < 0:
-        raise argparse.ArgumentTypeError(f"expected a number ≥ 0, got {text!r}")
-    return val
 
 
 def _setup(p: argparse.ArgumentParser) -> None:
@@ -53,7 +42,7 @@ def _setup(p: argparse.ArgumentParser) -> None:
         "or one value for all joints",
     )
     p.add_argument(
-        "--noise", type=_non_negative, default=0.0, help="std of Gaussian noise on q in rad"
+        "--noise", type=non_negative, default=0.0, help="std of Gaussian noise on q in rad"
     )
     p.add_argument(
         "--control-rate",

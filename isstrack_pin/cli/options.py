@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import IsstrackError, IsstrackWarning
-from .checks import NUMBER_LIST, CLIError, in_range, non_negative_int
+from .checks import NUMBER_LIST, CLIError, comma_items, in_range, non_negative_int, parsed
 
 __all__ = [
     "CLIError",
@@ -69,7 +69,7 @@ def command(name: str, help: str, setup: Callable[[argparse.ArgumentParser], Non
 def floats(text: str) -> list[float]:
     """Parse ``"1,2.5,-3"`` (argparse type)."""
     try:
-        vals = [float(x) for x in text.split(",") if x.strip()]
+        vals = [float(x) for x in comma_items(text)]
     except ValueError as exc:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
     if not vals or not all(np.isfinite(vals)):
@@ -78,13 +78,8 @@ def floats(text: str) -> list[float]:
 
 
 def positive(text: str) -> float:
-    try:
-        val = float(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from exc
-    if not np.isfinite(val) or val <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return val
+    """argparse type: a number > 0."""
+    return parsed(text, float, lambda v: v > 0, "a positive number")
 
 
 def add_gains(p: argparse.ArgumentParser, kappa: float = 1.0, kappa_note: str = "") -> None:

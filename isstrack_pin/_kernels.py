@@ -1,0 +1,99 @@
+"""Compiled kernels of the fast path (optional: ``pip install "isstrack_pin[fast]"``, numba).
+
+Each kernel does, in one call, what :mod:`isstrack_pin.geometry` and
+:meth:`ISSTrackingController._law` do with a few dozen numpy calls, so that numpy's per-call
+overhead on the small matrices of a robot disappears. The results equal the numpy path to
+rounding (both are tested against :mod:`isstrack_pin.reference` to 1e-12). numba is imported
+on the first kernel call, not with the library, and its compilation is cached on disk
+(``cache=True``): the first run after installing compiles for a few seconds, later runs load
+the machine code. ``ISSTRACK_NO_NUMBA=1`` disables the kernels.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import warnings
+
+__all__ = [
+    "AVAILABLE",
+    "congruence_kernel",
+    "flow_margin_kernel",
+    "geometry_kernel",
+    "law_kernel",
+    "usable",
+]
+
+#: Whether the kernels are used (numba installed and not disabled).
+AVAILABLE = importlib.util.find_spec("numba") is not None and not os.environ.get(
+    "ISSTRACK_NO_NUMBA"
+)
+
+
+_LOADED = False
+
+
+def usable() -> bool:
+    """Whether to use the kernels: numba is installed, not disabled, and the kernels load.
+
+    The first call imports them (numba caches the compiled code under
+    ``NUMBA_CACHE_DIR``, by default next to this package, or in ``~/.cache/isstrack_pin``
+    when that is not writable). If loading fails, a warning says why and the numpy path is
+    used from then on."""
+    global AVAILABLE
+    if AVAILABLE and not _LOADED:
+        try:
+            _load()
+        except Exception as exc:  # a broken numba install must not break the library
+            AVAILABLE = False
+            from .exceptions import IsstrackWarning
+
+            warnings.warn(
+                f"the compiled kernels (numba) could not be loaded ({exc}); using numpy",
+                IsstrackWarning,
+                stacklevel=2,
+            )
+    return AVAILABLE
+
+
+def _load() -> None:
+    """Import the compiled kernels and put them in place of the stubs below."""
+    global _LOADED
+    here = os.path.dirname(os.path.abspath(__file__))
+    if "NUMBA_CACHE_DIR" not in os.environ and not os.access(here, os.W_OK):
+        os.environ["NUMBA_CACHE_DIR"] = os.path.join(
+            os.path.expanduser("~"), ".cache", "isstrack_pin", "numba"
+        )
+    from . import _kernels_numba as compiled
+
+    globals().update(
+        geometry_kernel=compiled.geometry_kernel,
+        flow_margin_kernel=compiled.flow_margin_kernel,
+        law_kernel=compiled.law_kernel,
+        congruence_kernel=compiled.congruence_kernel,
+    )
+    _LOADED = True
+
+
+def geometry_kernel(M, dM):  # replaced by the compiled kernel on first use
+    """(λ, U, [Uᵀ, T, T⁻¹], X) with X[i] = Uᵀ(∂T⁻¹/∂qᵢ)U: (8) and (14) in M's eigenbasis."""
+    _load()
+    return geometry_kernel(M, dM)
+
+
+def flow_margin_kernel(X, F, s, p_hat, phi, kappa):
+    """λ_min(φT − symm S̄(q, p̂)) − κ (20)."""
+    _load()
+    return flow_margin_kernel(X, F, s, p_hat, phi, kappa)
+
+
+def law_kernel(*args):
+    """The rearranged control law (see :mod:`isstrack_pin._kernels_numba`)."""
+    _load()
+    return law_kernel(*args)
+
+
+def congruence_kernel(P, M, dM, grad_V):
+    """(PᵀMP, ∂M_θ/∂θ, Pᵀ∇V) of a change of coordinates r = Pθ."""
+    _load()
+    return congruence_kernel(P, M, dM, grad_V)
