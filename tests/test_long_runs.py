@@ -44,18 +44,22 @@ def _long_run(model, ref, kappa, q0, p0, delta, t_end, rate):
     plant.reset(res.q[-1], res.qdot[-1])
     rng = np.random.default_rng(0)
     h = 1.0 / rate
-    for k in range(200):  # warm caches
-        plant.step(ctrl.step(t_end + k * h, plant.q + 1e-4 * rng.standard_normal(model.nv)), h)
-    tracemalloc.start()
-    try:
-        before = tracemalloc.get_traced_memory()[0]
-        for k in range(200, 1200):
+
+    def steps(ks):
+        for k in ks:
             q_m = plant.q + 1e-4 * rng.standard_normal(model.nv)
             plant.step(ctrl.step(t_end + k * h, q_m), h, delta)
+
+    steps(range(200))
+    tracemalloc.start()
+    try:  # the live caches (geometries of the last samples) are replaced, never accumulated
+        steps(range(200, 400))
+        before = tracemalloc.get_traced_memory()[0]
+        steps(range(400, 1400))
         growth = tracemalloc.get_traced_memory()[0] - before
     finally:
         tracemalloc.stop()
-    assert growth < 20_000  # bytes over 1000 samples: no per-sample leak
+    assert growth < 5_000  # bytes over 1000 samples: no per-sample leak
     return res
 
 
