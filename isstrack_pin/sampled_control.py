@@ -211,37 +211,42 @@ def max_stable_kappa(
     return max(0.0, best)
 
 
-def controller_torque_limits(model: RobotModel, limits: ArrayLike | str | None) -> Vector | None:
-    """|u| limits of the controller's output, shape (n,): None, ``"urdf"`` or numbers.
+def controller_torque_limits(
+    model: RobotModel,
+    limits: ArrayLike | str | None,
+    error: type[Exception] = ControllerError,
+) -> Vector | None:
+    """|u| limits, shape (n,) (N·m or N): None, ``"urdf"`` or numbers.
 
     ``"urdf"`` takes the URDF's ``<limit effort>``; a joint without a positive limit is an
-    error (pass numbers then).
+    error (pass numbers then). Used for the controller's output saturation and, with
+    ``error=ConfigurationError``, for the actuator limits of the sampled loop.
     """
     if limits is None:
         return None
     n = model.nv
     if isinstance(limits, str):
         if limits != "urdf":
-            raise ControllerError(f"torque_limits must be None, 'urdf' or numbers, got {limits!r}")
+            raise error(f"torque limits must be None, 'urdf' or numbers, got {limits!r}")
         effort = getattr(model, "effort_limits", None)
         if effort is None:
-            raise ControllerError(
-                f"{type(model).__name__} has no URDF effort limits; pass torque_limits as numbers"
+            raise error(
+                f"{type(model).__name__} has no URDF effort limits; pass torque limits as numbers"
             )
         lim = np.array(effort, dtype=np.float64)
         bad = [model.joint_names[i] for i in np.flatnonzero(~(np.isfinite(lim) & (lim > 0)))]
         if bad:
-            raise ControllerError(
+            raise error(
                 f"the URDF gives no positive effort limit for joint(s) {', '.join(bad)}; "
-                "pass torque_limits as numbers"
+                "pass torque limits as numbers"
             )
         return lim
     try:
         lim = np.broadcast_to(np.asarray(limits, dtype=np.float64), (n,)).copy()
     except (TypeError, ValueError) as exc:
-        raise ControllerError(f"torque_limits must be {n} positive numbers: {exc}") from exc
+        raise error(f"torque limits must be {n} positive numbers: {exc}") from exc
     if not np.all(np.isfinite(lim) & (lim > 0)):
-        raise ControllerError(f"torque_limits must be finite and positive, got {limits!r}")
+        raise error(f"torque limits must be finite and positive, got {limits!r}")
     return lim
 
 

@@ -32,33 +32,16 @@ from .models.base import RobotModel
 from .plants import ModelPlant, Plant
 from .recording import storage_functions
 from .result import SimulationResult
+from .sampled_control import controller_torque_limits
 from .trajectories import check_joint_limits
 
 __all__ = ["actuator_limits", "simulate_sampled"]
 
 
 def actuator_limits(model: RobotModel, limits: ArrayLike | str | None) -> Vector | None:
-    """|u| limits, shape (n,) (N·m or N): an array, ``"urdf"`` (the URDF effort limits), None."""
-    if limits is None:
-        return None
-    if isinstance(limits, str):
-        if limits != "urdf":
-            raise ConfigurationError(f"torque limits must be 'urdf' or numbers, got {limits!r}")
-        effort = getattr(model, "effort_limits", None)
-        if effort is None:
-            raise ConfigurationError(f"{type(model).__name__} has no URDF effort limits")
-        lim = np.asarray(effort, dtype=np.float64)
-        bad = [model.joint_names[i] for i in np.flatnonzero(~(lim > 0) | ~np.isfinite(lim))]
-        if bad:
-            raise ConfigurationError(
-                f"the URDF gives no positive effort limit for joint(s) {', '.join(bad)}; "
-                "pass the limits as numbers"
-            )
-        return lim
-    lim = np.broadcast_to(np.asarray(limits, dtype=np.float64), (model.nv,)).copy()
-    if not np.all(lim > 0):
-        raise ConfigurationError(f"torque limits must be positive, got {limits!r}")
-    return lim
+    """|u| limits of the actuators, shape (n,) (N·m or N): numbers, ``"urdf"`` (the URDF
+    effort limits) or None; the same rule as the controller's ``torque_limits``."""
+    return controller_torque_limits(model, limits, error=ConfigurationError)
 
 
 def simulate_sampled(
