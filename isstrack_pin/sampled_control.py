@@ -50,6 +50,7 @@ __all__ = [
     "lambda_max_D",
     "lambda_max_T",
     "max_stable_kappa",
+    "period_too_long",
     "potential_hessian",
     "predicted_geometry",
     "sampled_stiffness",
@@ -288,13 +289,19 @@ def _safe_kappa(kappa: float, g: MomentumGeometry, h: float, z: float) -> float:
     return kappa * max(0.0, STIFFNESS_THRESHOLD - h * lam_D) / max(z - h * lam_D, 1e-300)
 
 
-def _too_long(ctrl: ISSTrackingController, g: MomentumGeometry, h: float, z: float, what: str):
+def period_too_long(
+    ctrl: ISSTrackingController, g: MomentumGeometry, h: float, z: float, what: str
+) -> SampledPeriodTooLongError:
+    """The error for a loop that diverged at stiffness z > :data:`STIFFNESS_THRESHOLD`: it
+    names the sample period, κ, λ_max(T) and the κ that keeps the stiffness under the
+    threshold."""
     lam_T = lambda_max_T(g)
     safe = _safe_kappa(ctrl.gains.kappa, g, h, z)
+    bound = STIFFNESS_LIMIT if z > STIFFNESS_LIMIT else STIFFNESS_THRESHOLD
     return SampledPeriodTooLongError(
         f"the sampled loop diverged ({what}): the sample period h = {h:g} s is too long for "
         f"κ = {ctrl.gains.kappa:g} on this model (λ_max(T) = {lam_T:.4g}, stiffness "
-        f"h·(φλ_max(T) + λ_max(D)) = {z:.3g} > {STIFFNESS_LIMIT:g}). Raise the control rate "
+        f"h·(φλ_max(T) + λ_max(D)) = {z:.3g} > {bound:g}). Raise the control rate "
         f"or lower κ (≤ {safe:.3g} keeps the stiffness under {STIFFNESS_THRESHOLD:g})"
     )
 
@@ -339,7 +346,7 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
         except ControllerError as exc:
             z = sampled_stiffness(g, ctrl.phi, hp)
             if hp > 0.0 and z > STIFFNESS_THRESHOLD:
-                raise _too_long(ctrl, g, hp, z, "φ ran away") from exc
+                raise period_too_long(ctrl, g, hp, z, "φ ran away") from exc
             raise
         ctrl.phi += jumps * kappa
         x = x - jumps * kappa * q
@@ -368,7 +375,7 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
         u = out.u
     if not np.all(np.isfinite(u)):
         if z > STIFFNESS_THRESHOLD:
-            raise _too_long(ctrl, g, hp, z, "the torque is not finite")
+            raise period_too_long(ctrl, g, hp, z, "the torque is not finite")
         raise ControllerError(f"the control law returned a non-finite torque at t = {t:g} s")
     saturated = False
     lim = ctrl.torque_limits
@@ -380,7 +387,7 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
     # runaway: z beyond Heun's limit while φ (which never decreases) keeps jumping
     mem.runaway = mem.runaway + (jumps > 0) if z > STIFFNESS_LIMIT else 0
     if mem.runaway >= _RUNAWAY_SAMPLES:
-        raise _too_long(ctrl, g, hp, z, f"φ = {ctrl.phi:.4g} still jumping")
+        raise period_too_long(ctrl, g, hp, z, f"φ = {ctrl.phi:.4g} still jumping")
     if z > STIFFNESS_THRESHOLD and not mem.warned:
         mem.warned = True
         lam_D = lambda_max_D(g)

@@ -32,7 +32,7 @@ from .models.base import RobotModel
 from .plants import ModelPlant, Plant
 from .recording import storage_functions
 from .result import SimulationResult
-from .sampled_control import controller_torque_limits
+from .sampled_control import STIFFNESS_THRESHOLD, controller_torque_limits, period_too_long
 from .trajectories import check_joint_limits
 
 __all__ = ["actuator_limits", "simulate_sampled"]
@@ -213,7 +213,14 @@ class _Loop:
             if self.callback is not None:
                 self.callback(t, q.copy(), jumps > 0)
         if not last:
-            plant.step(u_applied, self.h, self.delta(t))
+            try:
+                plant.step(u_applied, self.h, self.delta(t))
+            except SimulationError as exc:  # the plant blew up: say why if the period is
+                z = getattr(getattr(ctrl, "last", None), "stiffness", 0.0)
+                if z > STIFFNESS_THRESHOLD:
+                    what = f"the plant's state became non-finite after t = {t:.6g} s"
+                    raise period_too_long(ctrl, ctrl.geometry(q_m), self.h, z, what) from exc
+                raise
 
 
 def _as_plant(plant: Plant | RobotModel | None) -> Plant:

@@ -271,3 +271,21 @@ def test_ctrl_c_inside_a_c_extension_is_still_an_interrupt():
                 callback=broken,
                 **kwargs,
             )
+
+
+def test_a_plant_blown_up_by_a_long_period_names_the_period():
+    """At 10 Hz Panda's loop diverges in the plant before the controller sees a runaway: the
+    error still says that the sample period is too long for κ, not just 'non-finite'."""
+    from isstrack_pin.sampled_control import SampledLoopStiffnessWarning, SampledPeriodTooLongError
+    from isstrack_pin.trajectories import SinusoidTrajectory
+
+    panda = cached_model("panda")
+    center = panda.neutral()
+    ctrl = ISSTrackingController(panda, SinusoidTrajectory(center, 0.3, 0.25), kappa=5.0)
+    with (
+        pytest.warns(SampledLoopStiffnessWarning),
+        pytest.raises(
+            SampledPeriodTooLongError, match=r"sample period h = 0\.1 s is too long for κ = 5"
+        ),
+    ):
+        simulate_sampled(ctrl, q0=center + 0.2, p0=np.zeros(7), t_span=(0.0, 1.0), rate=10)
