@@ -267,6 +267,9 @@ class LoopMemory:
         warned: whether the stiffness warning was given.
         geometry: the momentum geometry at the last sample.
         runaway: samples with jumps since the stiffness passed :data:`STIFFNESS_LIMIT`.
+        worst: the largest stiffness met since reset and the sample period it came with, so
+            that a runaway found later (the observer state a long period left behind) still
+            blames the period.
     """
 
     t: float
@@ -281,6 +284,7 @@ class LoopMemory:
     warned: bool = False
     geometry: MomentumGeometry | None = None
     runaway: int = 0
+    worst: tuple[float, float] = (0.0, 0.0)
 
 
 def _safe_kappa(kappa: float, g: MomentumGeometry, h: float, z: float) -> float:
@@ -344,15 +348,16 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
         try:
             jumps = max(1, obs.jumps_to_flow_set(g, p_hat, ctrl.phi))
         except ControllerError as exc:
-            z = sampled_stiffness(g, ctrl.phi, hp)
-            if hp > 0.0 and z > STIFFNESS_THRESHOLD:
-                raise period_too_long(ctrl, g, hp, z, "φ ran away") from exc
+            z, h_z = max((sampled_stiffness(g, ctrl.phi, hp), hp), mem.worst)
+            if h_z > 0.0 and z > STIFFNESS_THRESHOLD:
+                raise period_too_long(ctrl, g, h_z, z, "φ ran away") from exc
             raise
         ctrl.phi += jumps * kappa
         x = x - jumps * kappa * q
         margin = ctrl.flow_margin(t_m, q, x)
     ctrl.x_p = x
     z = sampled_stiffness(g, ctrl.phi, hp)
+    mem.worst = max(mem.worst, (z, hp))
     # 3. torque for the middle of the coming hold period, t + h/2, predicted from t_m
     out = ctrl.output(t_m, q, x)
     qdot_hat = g.T @ p_hat

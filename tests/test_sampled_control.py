@@ -300,3 +300,25 @@ def test_known_measurement_delay_is_compensated(arm):
     assert res.qe_norm[res.t >= 8.0 - 1e-9].max() <= 5e-5
     with pytest.raises(ControllerError, match="measurement_delay"):
         ISSTrackingController(arm, PaperTrajectory(), measurement_delay=-1)
+
+
+def test_a_runaway_after_one_long_period_still_blames_the_period():
+    """One 1.8 s gap between samples leaves the observer far off; the jump rule then runs
+    away at a normal 1 ms sample. The error must name the long period, not the estimate."""
+    import warnings
+
+    from isstrack_pin import load_robot
+    from isstrack_pin.sampled_control import SampledPeriodTooLongError
+    from isstrack_pin.trajectories import SinusoidTrajectory
+
+    panda = load_robot("panda")
+    c0 = panda.neutral()
+    ctrl = ISSTrackingController(panda, SinusoidTrajectory(c0, 0.3, 0.25), kappa=5.0)
+    ctrl.reset(0.0, c0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for k in range(3200):
+            ctrl.step(1e-3 * (k + 1), c0 + 0.01 * np.sin(1e-3 * k))
+        with pytest.raises(SampledPeriodTooLongError, match=r"h = 1\.8\d* s is too long"):
+            for k in range(5000, 5100):
+                ctrl.step(1e-3 * (k + 1), c0 + 0.01 * np.sin(1e-3 * k))
