@@ -177,6 +177,19 @@ def summarize(result: SimulationResult) -> dict[str, Any]:
         "package_dirs": meta.get("package_dirs"),
         # a run stopped by Ctrl-C: the samples end where it stopped
         "partial": bool(meta.get("partial", False)),
+        # the sampled loop (simulate_sampled); null for a continuous-time run
+        **{
+            key: meta.get(key)
+            for key in (
+                "control_rate",
+                "plant",
+                "plant_integrator",
+                "saturated_samples",
+                "encoder_resolution",
+                "noise_std",
+                "delay",
+            )
+        },
     }
 
 

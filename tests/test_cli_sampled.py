@@ -30,6 +30,12 @@ def test_run_with_control_rate_uses_the_sampled_loop(tmp_path):
     np.testing.assert_allclose(counts, np.round(counts), atol=1e-6)
     assert np.abs(qm - q).max() > 1e-5
     assert summary["W_final"] < summary["W_initial"]
+    # the summary says how the loop ran
+    assert summary["control_rate"] == 500.0 and summary["delay"] == 1
+    assert summary["plant"] == "pinocchio (semi-implicit-euler)"
+    assert summary["plant_integrator"] == "semi-implicit-euler"
+    assert summary["encoder_resolution"] == [2 * np.pi / 2**20] * 2
+    assert summary["noise_std"] == [1e-4, 1e-4]
 
 
 def test_run_rejects_bad_torque_limits(tmp_path, capsys):
