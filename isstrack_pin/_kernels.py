@@ -20,7 +20,10 @@ __all__ = [
     "congruence_kernel",
     "flow_margin_kernel",
     "geometry_kernel",
+    "heun_kernel",
     "law_kernel",
+    "step_kernel",
+    "torque_kernel",
     "usable",
 ]
 
@@ -65,12 +68,16 @@ def _load() -> None:
             os.path.expanduser("~"), ".cache", "isstrack_pin", "numba"
         )
     from . import _kernels_numba as compiled
+    from . import _sampled_kernels_numba as sampled
 
     globals().update(
         geometry_kernel=compiled.geometry_kernel,
         flow_margin_kernel=compiled.flow_margin_kernel,
         law_kernel=compiled.law_kernel,
         congruence_kernel=compiled.congruence_kernel,
+        heun_kernel=sampled.heun_kernel,
+        step_kernel=sampled.step_kernel,
+        torque_kernel=sampled.torque_kernel,
     )
     _LOADED = True
 
@@ -97,3 +104,21 @@ def congruence_kernel(P, M, dM, grad_V):
     """(PᵀMP, ∂M_θ/∂θ, Pᵀ∇V) of a change of coordinates r = Pθ."""
     _load()
     return congruence_kernel(P, M, dM, grad_V)
+
+
+def heun_kernel(*args):
+    """The sampled step's Heun corrector and flow margin (:mod:`._sampled_kernels_numba`)."""
+    _load()
+    return heun_kernel(*args)
+
+
+def torque_kernel(*args):
+    """The sampled step's torque at the predicted mid-period (:mod:`._sampled_kernels_numba`)."""
+    _load()
+    return torque_kernel(*args)
+
+
+def step_kernel(*args):
+    """The sampled step's Heun corrector, flow margin and torque in one call."""
+    _load()
+    return step_kernel(*args)

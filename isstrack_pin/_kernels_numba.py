@@ -89,40 +89,164 @@ def _mtv(A, x):
 
 
 @_jit
-def _R(X, p_eig):
-    """R[i] = X[i] p̃: row i is Uᵀ (∂T⁻¹/∂qᵢ) p for p̃ = Uᵀ p."""
-    n = p_eig.shape[0]
-    out = np.empty((n, n))
-    for i in range(n):
-        out[i] = _mv(X[i], p_eig)
-    return out
+def _mv_to(out, A, x):
+    """out = A x, in place."""
+    n, m = A.shape
+    for a in range(n):
+        acc = 0.0
+        for b in range(m):
+            acc += A[a, b] * x[b]
+        out[a] = acc
 
 
 @_jit
-def _N_eig(X, w):
-    """Uᵀ N(w) U = Σᵢ wᵢ X[i] (w in the original coordinates)."""
-    n = w.shape[0]
-    out = np.zeros((n, n))
-    for i in range(n):
-        out += w[i] * X[i]
-    return out
+def _mtv_to(out, A, x):
+    """out = Aᵀ x, in place."""
+    n, m = A.shape
+    out[:] = 0.0
+    for a in range(n):
+        xa = x[a]
+        for b in range(m):
+            out[b] += A[a, b] * xa
 
 
 @_jit
-def flow_margin_kernel(X, F, s, p_hat, phi, kappa):
+def _mm_to(out, A, B):
+    """out = A B, in place (loops for small matrices, BLAS above :data:`_SMALL`)."""
+    n, k = A.shape
+    m = B.shape[1]
+    if n > _SMALL or m > _SMALL:
+        out[:, :] = A @ B
+        return
+    out[:, :] = 0.0
+    for a in range(n):
+        for c in range(k):
+            x = A[a, c]
+            for b in range(m):
+                out[a, b] += x * B[c, b]
+
+
+@_jit
+def _R_to(out, X, p_eig):
+    """out[i] = X[i] p̃: row i is Uᵀ (∂T⁻¹/∂qᵢ) p for p̃ = Uᵀ p."""
+    for i in range(p_eig.shape[0]):
+        _mv_to(out[i], X[i], p_eig)
+
+
+#: Scratch sizes of :func:`law_to` (vectors, matrices) and :func:`flow_margin_to`.
+LAW_VECTORS, LAW_MATRICES = 9, 4
+
+
+@_jit
+def flow_margin_to(V, Ms, X, F, s, p_hat, phi, kappa):
     """λ_min(φT − symm S̄(q, p̂)) − κ (20) from its rotation by U, which has the same
     eigenvalues: Uᵀ(φT)U = φ diag(1/s), Uᵀ S̄ U = diag(1/s)[Uᵀ R(w) − Ñ(w)], w = Tp̂ (18).
-    ``F`` = [Uᵀ, T, T⁻¹]."""
+    ``F`` = [Uᵀ, T, T⁻¹]; ``V`` (≥ 2, n) and ``Ms`` (≥ 2, n, n) are scratch."""
     n = p_hat.shape[0]
     Ut, T = F[0], F[1]
-    w = _mv(T, p_hat)
-    B = _mm(Ut, _R(X, _mv(Ut, w))) - _N_eig(X, w)
+    w, pe, R, B = V[0], V[1], Ms[0], Ms[1]
+    _mv_to(w, T, p_hat)
+    _mv_to(pe, Ut, w)
+    _R_to(R, X, pe)
+    _mm_to(B, Ut, R)
+    for i in range(n):  # − Ñ(w) = − Σᵢ wᵢ X[i]
+        wi = w[i]
+        Xi = X[i]
+        for a in range(n):
+            for b in range(n):
+                B[a, b] -= wi * Xi[a, b]
     damping = np.empty((n, n))
     for a in range(n):
         for b in range(n):
             damping[a, b] = -0.5 * (B[a, b] / s[a] + B[b, a] / s[b])
         damping[a, a] += phi / s[a]
     return np.linalg.eigvalsh(damping)[0] - kappa
+
+
+@_jit
+def flow_margin_kernel(X, F, s, p_hat, phi, kappa):
+    """:func:`flow_margin_to` with its own scratch."""
+    n = p_hat.shape[0]
+    return flow_margin_to(np.empty((2, n)), np.empty((2, n, n)), X, F, s, p_hat, phi, kappa)
+
+
+@_jit
+def law_to(
+    out, V, Ms, X, F, C, q, x_p, qd, qd_dot, qd_ddot, grad_V, phi, alpha, undamped, unit_input
+):  # fmt: skip
+    """:func:`law_kernel` into ``out`` (9, n), with scratch ``V`` (:data:`LAW_VECTORS`, n)
+    and ``Ms`` (:data:`LAW_MATRICES`, n, n): no allocation for n ≤ :data:`_SMALL`."""
+    n = q.shape[0]
+    Ut, T, T_inv = F[0], F[1], F[2]
+    D0, G0_inv, K_p, K_d = C[0], C[1], C[2], C[3]
+    p_hat, p_d, p_e, q_e, s, z, grad_p = out[3], out[4], out[6], out[5], V[0], V[1], V[2]
+    w, ue, tmp, tmp2, common, force, y_e = V[3], V[4], V[5], V[6], V[7], V[8], out[7]
+    Rd, Rp, SD, tmpM = Ms[0], Ms[1], Ms[2], Ms[3]
+    for a in range(n):
+        p_hat[a] = x_p[a] + phi * q[a]  # (19)
+        q_e[a] = q[a] - qd[a]
+    _mv_to(p_d, T_inv, qd_dot)  # (27)
+    for a in range(n):
+        p_e[a] = p_hat[a] - p_d[a]
+        s[a] = q_e[a] + alpha * p_e[a]
+    _mv_to(z, K_p, s)
+    for a in range(n):
+        grad_p[a] = p_e[a] + alpha * z[a]
+    _mv_to(w, T, p_hat)
+    _mv_to(ue, Ut, qd_dot)
+    _R_to(Rd, X, ue)  # A(q̇_d)ᵀ = Rd Uᵀ
+    _mv_to(ue, Ut, p_hat)
+    _R_to(Rp, X, ue)
+    _mm_to(tmpM, Rp, Ut)  # A(p̂)ᵀ
+    for a in range(n):
+        for b in range(n):
+            Rp[a, b] = tmpM[a, b] - tmpM[b, a]
+    _mm_to(tmpM, T, Rp)
+    _mm_to(SD, tmpM, T)  # S(q, p̂) (16)
+    if not undamped:
+        _mm_to(tmpM, T, D0)
+        _mm_to(Rp, tmpM, T)
+        for a in range(n):
+            for b in range(n):
+                SD[a, b] -= Rp[a, b]  # − D (12)
+    # common = SD∇p − T z − K_d ∇p + A(q̇_d) w + T⁻¹ q̈_d, with A(q̇_d) w = U Rdᵀ w
+    _mtv_to(tmp, Rd, w)
+    _mtv_to(common, Ut, tmp)
+    _mv_to(tmp, SD, grad_p)
+    _mv_to(tmp2, T, z)
+    for a in range(n):
+        common[a] += tmp[a] - tmp2[a]
+    _mv_to(tmp, K_d, grad_p)
+    _mv_to(tmp2, T_inv, qd_ddot)
+    for a in range(n):
+        common[a] += tmp2[a] - tmp[a]
+    _mv_to(tmp, SD, p_hat)
+    _mv_to(tmp2, T, grad_V)
+    for a in range(n):
+        force[a] = common[a] - tmp[a] + tmp2[a]
+    # ỹ_e = T (A(q̇_d)ᵀ ∇p − z − φ ∇p) (33)
+    _mv_to(tmp, Ut, grad_p)
+    _mv_to(tmp2, Rd, tmp)
+    for a in range(n):
+        tmp2[a] -= z[a] + phi * grad_p[a]
+    _mv_to(y_e, T, tmp2)
+    for a in range(n):
+        tmp2[a] = force[a] + y_e[a]
+    if unit_input:
+        _mv_to(out[1], T_inv, y_e)
+        _mv_to(out[0], T_inv, tmp2)
+    else:
+        _mv_to(tmp, T_inv, y_e)
+        _mv_to(out[1], G0_inv, tmp)
+        _mv_to(tmp, T_inv, tmp2)
+        _mv_to(out[0], G0_inv, tmp)
+    hs = 0.0
+    for a in range(n):
+        out[1, a] = -out[1, a]
+        out[2, a] = common[a] - phi * w[a]
+        hs += p_e[a] * p_e[a] + s[a] * z[a]
+    out[8, :] = 0.0
+    out[8, 0] = 0.5 * hs
 
 
 @_jit
@@ -134,44 +258,13 @@ def law_kernel(X, F, C, q, x_p, qd, qd_dot, qd_ddot, grad_V, phi, alpha, undampe
     A(q, p)ᵀ = R(p̃) Uᵀ, so S(q, p̂) = T (A(p̂)ᵀ − A(p̂)) T and the products with
     A(q, q̇_d) go through the eigenbasis without ∂T⁻¹/∂q itself."""
     n = q.shape[0]
-    Ut, T, T_inv = F[0], F[1], F[2]
-    D0, G0_inv, K_p, K_d = C[0], C[1], C[2], C[3]
-    out = np.zeros((9, n))
-    p_hat = x_p + phi * q
-    p_d = _mv(T_inv, qd_dot)
-    p_e = p_hat - p_d
-    q_e = q - qd
-    s = q_e + alpha * p_e
-    z = _mv(K_p, s)
-    grad_p = p_e + alpha * z
-    w = _mv(T, p_hat)
-    Rd = _R(X, _mv(Ut, qd_dot))  # A(q̇_d)ᵀ = Rd Uᵀ
-    Ap_T = _mm(_R(X, _mv(Ut, p_hat)), Ut)  # A(p̂)ᵀ
-    K = np.empty((n, n))
-    for a in range(n):
-        for b in range(n):
-            K[a, b] = Ap_T[a, b] - Ap_T[b, a]
-    SD = _mm(_mm(T, K), T)
-    if not undamped:
-        SD -= _mm(_mm(T, D0), T)
-    # A(q̇_d) w = U Rdᵀ w and A(q̇_d)ᵀ g = Rd Uᵀ g
-    Ad_w = _mtv(Ut, _mtv(Rd, w))
-    common = _mv(SD, grad_p) - _mv(T, z) - _mv(K_d, grad_p) + Ad_w + _mv(T_inv, qd_ddot)
-    force = common - _mv(SD, p_hat) + _mv(T, grad_V)
-    y_e = _mv(T, _mv(Rd, _mv(Ut, grad_p)) - z - phi * grad_p)
-    if unit_input:
-        out[1] = -_mv(T_inv, y_e)
-        out[0] = _mv(T_inv, force + y_e)
-    else:
-        out[1] = -_mv(G0_inv, _mv(T_inv, y_e))
-        out[0] = _mv(G0_inv, _mv(T_inv, force + y_e))
-    out[2] = common - phi * w
-    out[3] = p_hat
-    out[4] = p_d
-    out[5] = q_e
-    out[6] = p_e
-    out[7] = y_e
-    out[8, 0] = 0.5 * (np.dot(p_e, p_e) + np.dot(s, z))
+    out = np.empty((9, n))
+    V = np.empty((LAW_VECTORS, n))
+    Ms = np.empty((LAW_MATRICES, n, n))
+    law_to(
+        out, V, Ms, X, F, C, q, x_p, qd, qd_dot, qd_ddot, grad_V, phi, alpha, undamped,
+        unit_input,
+    )  # fmt: skip
     return out
 
 

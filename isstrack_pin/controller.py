@@ -21,11 +21,11 @@ from .models.base import ModelTerms, RobotModel
 from .observer import HybridMomentumObserver
 from .sampled_control import (
     GEOMETRY_PREDICTIONS,
-    LoopMemory,
     SampledStep,
-    advance_sample,
     controller_torque_limits,
+    potential_hessian_function,
 )
+from .sampled_step import LoopMemory, advance_sample
 from .trajectories import Trajectory, as_trajectory
 
 __all__ = ["ControlOutput", "ISSTrackingController", "TrackingGains"]
@@ -136,6 +136,7 @@ class ISSTrackingController(PositionFeedbackController):
                 f"got {geometry_prediction!r}"
             )
         self.geometry_prediction = geometry_prediction
+        self._grad_V_jac = potential_hessian_function(model)  # ∂∇V/∂q, for step()
         if int(measurement_delay) != measurement_delay or measurement_delay < 0:
             raise ControllerError(
                 f"measurement_delay must be a whole number ≥ 0, got {measurement_delay!r}"

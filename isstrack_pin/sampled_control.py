@@ -1,10 +1,11 @@
-"""The second-order sampled-data form of the ISS controller (``ISSTrackingController.step``).
+"""What the second-order sampled-data step of the ISS controller needs besides the law.
 
-The scheme (documented in full on :meth:`~isstrack_pin.controller.ISSTrackingController.step`)
-advances the observer (19)–(20) over each period by Heun's rule with q linear between the
+The scheme (documented in full on :meth:`~isstrack_pin.controller.ISSTrackingController.step`,
+carried out by :mod:`isstrack_pin.sampled_step`) advances the observer (19)–(20) over each
+period by Heun's rule with q linear between the
 samples and u held, applies the jump rule at the sample, and computes the torque for the
 *middle* of the coming hold period from the observer's own prediction
-q + (h/2)T p̂, x_p + (h/2)ẋ_p. This module holds what that needs besides the control law:
+q + (h/2)T p̂, x_p + (h/2)ẋ_p. This module holds:
 
 * :func:`predicted_geometry`: the momentum geometry at q + δq to first order about the
   sample (T⁻¹ + Σᵢ δqᵢ ∂T⁻¹/∂qᵢ, ∂T/∂qᵢ = −T (∂T⁻¹/∂qᵢ) T, ∇V + (∂∇V/∂q) δq), so that a step
@@ -21,18 +22,20 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import warnings
-from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from ._validation import Matrix, Vector
 from .exceptions import ConfigurationError, ControllerError, IsstrackWarning
 from .geometry import MomentumGeometry, momentum_geometry, symmetric_eigvalsh
 from .models.base import RobotModel
+from .models.pinocchio_model import PinocchioModel
+from .models.reparametrize import ReparametrizedModel
 
 if TYPE_CHECKING:
     from .controller import ISSTrackingController
@@ -41,17 +44,16 @@ __all__ = [
     "GEOMETRY_PREDICTIONS",
     "STIFFNESS_LIMIT",
     "STIFFNESS_THRESHOLD",
-    "LoopMemory",
     "SampledLoopStiffnessWarning",
     "SampledPeriodTooLongError",
     "SampledStep",
-    "advance_sample",
     "controller_torque_limits",
     "lambda_max_D",
     "lambda_max_T",
     "max_stable_kappa",
     "period_too_long",
     "potential_hessian",
+    "potential_hessian_function",
     "predicted_geometry",
     "sampled_stiffness",
 ]
@@ -73,8 +75,6 @@ STIFFNESS_LIMIT = 2.0
 #: evaluation per step), the model evaluated at the predicted configuration (two), or the
 #: sample's geometry reused (no prediction of the geometry).
 GEOMETRY_PREDICTIONS = ("expand", "exact", "sample")
-#: Samples with jumps at a stiffness above :data:`STIFFNESS_LIMIT` that count as a runaway.
-_RUNAWAY_SAMPLES = 3
 
 
 class SampledLoopStiffnessWarning(IsstrackWarning):
@@ -118,16 +118,36 @@ class SampledStep:
 def potential_hessian(model: RobotModel, q: Vector) -> Matrix:
     """∂∇V/∂q at q, shape (n, n): Pinocchio's gravity derivatives for URDF models, the chain
     rule for a reparametrized model, central differences of ∇V otherwise."""
-    from .models.pinocchio_model import PinocchioModel
-    from .models.reparametrize import ReparametrizedModel
+    return potential_hessian_function(model)(q)
 
-    if isinstance(model, PinocchioModel):
-        import pinocchio as pin
 
-        return np.array(pin.computeGeneralizedGravityDerivatives(model.model, model.data, q))
-    if isinstance(model, ReparametrizedModel):
-        P = model.P
-        return P.T @ potential_hessian(model.base, P @ q) @ P
+def potential_hessian_function(model: RobotModel) -> Callable[[Vector], Matrix]:
+    """q ↦ ∂∇V/∂q for ``model``: the dispatch of :func:`potential_hessian` done once, for
+    the sampled step's hot path (a picklable object, as controllers are pickled for sweeps)."""
+    return _PotentialHessian(model)
+
+
+class _PotentialHessian:
+    """∂∇V/∂q of one model (see :func:`potential_hessian`)."""
+
+    def __init__(self, model: RobotModel) -> None:
+        self.model = model
+        self.base = None
+        if isinstance(model, ReparametrizedModel):
+            self.base = _PotentialHessian(model.base)
+
+    def __call__(self, q: Vector) -> Matrix:
+        model = self.model
+        if self.base is not None:
+            P = model.P
+            return P.T @ self.base(P @ q) @ P
+        if isinstance(model, PinocchioModel):
+            return np.array(pin.computeGeneralizedGravityDerivatives(model.model, model.data, q))
+        return _finite_difference_hessian(model, q)
+
+
+def _finite_difference_hessian(model: RobotModel, q: Vector) -> Matrix:
+    """Central differences of ∇V, symmetrised."""
     n = q.shape[0]
     eps = 1e-6 * max(1.0, float(np.max(np.abs(q))))
     H = np.empty((n, n))
@@ -251,42 +271,6 @@ def controller_torque_limits(
     return lim
 
 
-@dataclass
-class LoopMemory:
-    """What :func:`advance_sample` keeps between samples.
-
-    Attributes:
-        t: time of the last sample (s).
-        delay: whole samples between a measurement and the step that receives it.
-        xp_free: ẋ_p − G u at the last measurement, i.e. (20) without the torque.
-        G: G(q) at the last measurement.
-        t_meas: time of the last measurement (s).
-        times: the last ``delay + 1`` sample times; applied: the torques returned there.
-        h: the last sample period (s).
-        saturated_samples: samples clipped by the torque limits so far.
-        warned: whether the stiffness warning was given.
-        geometry: the momentum geometry at the last sample.
-        runaway: samples with jumps since the stiffness passed :data:`STIFFNESS_LIMIT`.
-        worst: the largest stiffness met since reset and the sample period it came with, so
-            that a runaway found later (the observer state a long period left behind) still
-            blames the period.
-    """
-
-    t: float
-    delay: int = 0
-    xp_free: Vector | None = None
-    G: Matrix | None = None
-    t_meas: float | None = None
-    times: deque = dataclasses.field(default_factory=deque)
-    applied: deque = dataclasses.field(default_factory=deque)
-    h: float = 0.0
-    saturated_samples: int = 0
-    warned: bool = False
-    geometry: MomentumGeometry | None = None
-    runaway: int = 0
-    worst: tuple[float, float] = (0.0, 0.0)
-
-
 def _safe_kappa(kappa: float, g: MomentumGeometry, h: float, z: float) -> float:
     """The κ that brings the stiffness z to the threshold (φ ∝ κ at a given state)."""
     lam_D = lambda_max_D(g)
@@ -308,117 +292,3 @@ def period_too_long(
         f"h·(φλ_max(T) + λ_max(D)) = {z:.3g} > {bound:g}). Raise the control rate "
         f"or lower κ (≤ {safe:.3g} keeps the stiffness under {STIFFNESS_THRESHOLD:g})"
     )
-
-
-def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike) -> Vector:
-    """The second-order sampled-data step of :meth:`ISSTrackingController.step` (see there)."""
-    mem = ctrl._loop
-    if mem is None:
-        raise ControllerError("call reset(t0, q0) before step()")
-    q = ctrl.model.check_configuration(q_measured, "q_measured")
-    t = float(t)
-    h = t - mem.t
-    if not np.isfinite(t) or h < 0:
-        raise ControllerError(f"step() needs increasing finite times: got t = {t} after {mem.t}")
-    kappa, obs = ctrl.gains.kappa, ctrl.observer
-    if h > 0.0:
-        mem.h = h
-    hp = mem.h
-    if mem.times.maxlen != mem.delay + 1:
-        mem.times, mem.applied = deque(maxlen=mem.delay + 1), deque(maxlen=mem.delay + 1)
-    mem.times.append(t)
-    t_m = mem.times[0]  # when q was measured (``delay`` samples ago; the first sample before)
-    h_m = 0.0 if mem.t_meas is None else t_m - mem.t_meas
-    g = ctrl.geometry(q)
-    x = ctrl.x_p
-    if h_m > 0.0 and mem.xp_free is not None and len(mem.applied) == mem.applied.maxlen:
-        # 1. Heun over the last measurement interval: q linear, u held (the torque returned
-        # at its start), u_o evaluated at each point
-        u_int = mem.applied[0]
-        f1 = mem.xp_free + mem.G @ u_int
-        x_pred = x + h_m * f1
-        out_pred = ctrl.output(t_m, q, x_pred)
-        f2 = out_pred.xp_dot + g.G @ (u_int - out_pred.u)
-        x = x + 0.5 * h_m * (f1 + f2)
-    # 2. jump rule (19) at the sample, repeated until strictly inside C
-    p_hat = x + ctrl.phi * q
-    margin = ctrl.flow_margin(t_m, q, x)
-    jumps = 0
-    if margin < 0.0 or not np.isfinite(margin):
-        try:
-            jumps = max(1, obs.jumps_to_flow_set(g, p_hat, ctrl.phi))
-        except ControllerError as exc:
-            z, h_z = max((sampled_stiffness(g, ctrl.phi, hp), hp), mem.worst)
-            if h_z > 0.0 and z > STIFFNESS_THRESHOLD:
-                raise period_too_long(ctrl, g, h_z, z, "φ ran away") from exc
-            raise
-        ctrl.phi += jumps * kappa
-        x = x - jumps * kappa * q
-        margin = ctrl.flow_margin(t_m, q, x)
-    ctrl.x_p = x
-    z = sampled_stiffness(g, ctrl.phi, hp)
-    mem.worst = max(mem.worst, (z, hp))
-    # 3. torque for the middle of the coming hold period, t + h/2, predicted from t_m
-    out = ctrl.output(t_m, q, x)
-    qdot_hat = g.T @ p_hat
-    tau = (t - t_m) + 0.5 * hp
-    if tau > 0.0:
-        dq = tau * qdot_hat
-        x_mid = x + tau * out.xp_dot
-        mode = ctrl.geometry_prediction
-        if mode == "expand":
-            dT = None
-            if mem.geometry is not None and h_m > 0.0:  # ∂T⁻¹/∂q extrapolated linearly
-                dT = g.dT_inv + (tau / h_m) * (g.dT_inv - mem.geometry.dT_inv)
-            g_mid = predicted_geometry(g, dq, potential_hessian(ctrl.model, q), dT)
-        elif mode == "exact":
-            g_mid = momentum_geometry(ctrl.model, q + dq)
-        else:
-            g_mid = g
-        u = ctrl.output(t_m + tau, q + dq, x_mid, geometry=g_mid).u
-    else:
-        u = out.u
-    if not np.all(np.isfinite(u)):
-        if z > STIFFNESS_THRESHOLD:
-            raise period_too_long(ctrl, g, hp, z, "the torque is not finite")
-        raise ControllerError(f"the control law returned a non-finite torque at t = {t:g} s")
-    saturated = False
-    lim = ctrl.torque_limits
-    if lim is not None:
-        saturated = bool(np.any(np.abs(u) > lim))
-        if saturated:
-            u = np.clip(u, -lim, lim)
-            mem.saturated_samples += 1
-    # runaway: z beyond Heun's limit while φ (which never decreases) keeps jumping
-    mem.runaway = mem.runaway + (jumps > 0) if z > STIFFNESS_LIMIT else 0
-    if mem.runaway >= _RUNAWAY_SAMPLES:
-        raise period_too_long(ctrl, g, hp, z, f"φ = {ctrl.phi:.4g} still jumping")
-    if z > STIFFNESS_THRESHOLD and not mem.warned:
-        mem.warned = True
-        lam_D = lambda_max_D(g)
-        safe = _safe_kappa(kappa, g, hp, z)
-        warnings.warn(
-            f"sample period h = {hp:g} s: the sampled-loop stiffness h·(φλ_max(T) + λ_max(D))"
-            f" = {z:.3g} exceeds {STIFFNESS_THRESHOLD:g} (φ = {ctrl.phi:.4g}, λ_max(T) = "
-            f"{lambda_max_T(g):.4g}, λ_max(D) = {lam_D:.4g}); the loop may diverge. Keep "
-            f"κ ≤ {safe:.3g} at this rate, or raise the rate",
-            SampledLoopStiffnessWarning,
-            stacklevel=3,
-        )
-    # (20) at this measurement without the torque: the held one is added over the interval
-    mem.xp_free, mem.G = out.xp_dot - g.G @ out.u, g.G
-    mem.applied.append(u)
-    mem.t, mem.t_meas, mem.geometry = t, t_m, g
-    ctrl.last = SampledStep(
-        t=t,
-        p_hat=p_hat,
-        qdot_hat=qdot_hat,
-        phi=ctrl.phi,
-        jumps=jumps,
-        flow_margin=margin,
-        stiffness=z,
-        u=u,
-        saturated=saturated,
-        saturated_samples=mem.saturated_samples,
-    )
-    return u.copy()

@@ -1,0 +1,257 @@
+"""One sample of the second-order sampled-data step, :meth:`ISSTrackingController.step`.
+
+:func:`advance_sample` carries out the scheme documented on
+:meth:`~isstrack_pin.controller.ISSTrackingController.step`: Heun's rule for the observer
+(19)–(20) over the last period, the jump rule at the sample, and the torque for the middle of
+the coming hold period. With the compiled kernels (the ``fast`` extra) the arithmetic of a
+sample is two kernel calls (:mod:`isstrack_pin._sampled_kernels_numba`); the numpy path below
+(:func:`_numpy_heun`, :func:`_numpy_torque`) is the reference they are tested against to 1e-12.
+What the step needs besides the law (predicted geometry, stiffness number, errors) is in
+:mod:`isstrack_pin.sampled_control`.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections import deque
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from . import _kernels
+from ._validation import Matrix, Vector
+from .exceptions import ControllerError
+from .geometry import MomentumGeometry, momentum_geometry
+from .sampled_control import (
+    STIFFNESS_LIMIT,
+    STIFFNESS_THRESHOLD,
+    SampledLoopStiffnessWarning,
+    SampledStep,
+    _safe_kappa,
+    lambda_max_D,
+    lambda_max_T,
+    period_too_long,
+    potential_hessian,
+    predicted_geometry,
+)
+
+if TYPE_CHECKING:
+    from .controller import ISSTrackingController
+
+__all__ = ["LoopMemory", "advance_sample"]
+
+#: Samples with jumps at a stiffness above :data:`STIFFNESS_LIMIT` that count as a runaway.
+_RUNAWAY_SAMPLES = 3
+
+
+@dataclass
+class LoopMemory:
+    """What :func:`advance_sample` keeps between samples.
+
+    Attributes:
+        t: time of the last sample (s).
+        delay: whole samples between a measurement and the step that receives it.
+        xp_free: ẋ_p − G u at the last measurement, i.e. (20) without the torque.
+        G: G(q) at the last measurement.
+        t_meas: time of the last measurement (s).
+        times: the last ``delay + 1`` sample times; applied: the torques returned there.
+        h: the last sample period (s).
+        saturated_samples: samples clipped by the torque limits so far.
+        warned: whether the stiffness warning was given.
+        geometry: the momentum geometry at the last sample.
+        dT: ∂T⁻¹/∂q at the last sample when the compiled step formed it, shape (n, n, n).
+        runaway: samples with jumps since the stiffness passed :data:`STIFFNESS_LIMIT`.
+        worst: the largest stiffness met since reset and the sample period it came with, so
+            that a runaway found later (the observer state a long period left behind) still
+            blames the period.
+    """
+
+    t: float
+    delay: int = 0
+    xp_free: Vector | None = None
+    G: Matrix | None = None
+    t_meas: float | None = None
+    times: deque = field(default_factory=deque)
+    applied: deque = field(default_factory=deque)
+    h: float = 0.0
+    saturated_samples: int = 0
+    warned: bool = False
+    geometry: MomentumGeometry | None = None
+    dT: np.ndarray | None = None
+    runaway: int = 0
+    worst: tuple[float, float] = (0.0, 0.0)
+
+
+def _numpy_heun(ctrl, mem, g, t_m, q, x, u_held, h_m) -> Vector:
+    """Heun over the last measurement interval: q linear, u held, u_o at each point."""
+    f1 = mem.xp_free + mem.G @ u_held
+    x_pred = x + h_m * f1
+    out_pred = ctrl.output(t_m, q, x_pred)
+    f2 = out_pred.xp_dot + g.G @ (u_held - out_pred.u)
+    return x + 0.5 * h_m * (f1 + f2)
+
+
+def _numpy_torque(ctrl, mem, g, t_m, q, x, tau, h_m) -> tuple:
+    """(u at t_m + τ, ẋ_p − G u at the sample, G, q̇̂) by the numpy path."""
+    out = ctrl.output(t_m, q, x)
+    qdot_hat = g.T @ out.p_hat
+    u = out.u
+    if tau > 0.0:
+        dq = tau * qdot_hat
+        x_mid = x + tau * out.xp_dot
+        mode = ctrl.geometry_prediction
+        if mode == "expand":
+            dT = None
+            if mem.geometry is not None and h_m > 0.0:  # ∂T⁻¹/∂q extrapolated linearly
+                dT = g.dT_inv + (tau / h_m) * (g.dT_inv - mem.geometry.dT_inv)
+            g_mid = predicted_geometry(g, dq, potential_hessian(ctrl.model, q), dT)
+        elif mode == "exact":
+            g_mid = momentum_geometry(ctrl.model, q + dq)
+        else:
+            g_mid = g
+        u = ctrl.output(t_m + tau, q + dq, x_mid, geometry=g_mid).u
+    return u, out.xp_dot - g.G @ out.u, g.G, qdot_hat
+
+
+def _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun) -> tuple:
+    """Heun, the flow margin and, when no jump is due, the torque in one kernel call; returns
+    (x_p, margin, the arguments of a later :func:`_kernels.torque_kernel` call, its outputs or
+    ``None``)."""
+    n = q.shape[0]
+    expand = ctrl.geometry_prediction == "expand"
+    dT_prev, extrapolate = _EMPTY_3D, 0.0
+    if expand and h_m > 0.0 and tau > 0.0:
+        dT_prev = mem.dT
+        if dT_prev is None and mem.geometry is not None:
+            dT_prev = mem.geometry.dT_inv
+        if dT_prev is None:
+            dT_prev = _EMPTY_3D
+        else:
+            extrapolate = tau / h_m
+    traj = ctrl.trajectory
+    ref = traj.evaluate(t_m)
+    ref_m = traj.evaluate(t_m + tau) if tau > 0.0 else ref
+    H = ctrl._grad_V_jac(q) if expand and tau > 0.0 else np.zeros((n, n))
+    tm = g.terms
+    C, a, phi = ctrl._constants(tm), ctrl.gains.alpha, ctrl.phi
+    flags = (ctrl._undamped, ctrl._unit_input)
+    r = _kernels.step_kernel(
+        g.X, g.factors, g.sqrt_eigenvalues, g.U, C, tm.G0, q, x, phi, ctrl.gains.kappa, a,
+        *flags, *ref, tm.grad_V, mem.xp_free if heun else x, mem.G if heun else g.T,
+        mem.applied[0] if heun else x, h_m, heun, *ref_m, H, dT_prev, extrapolate, tau,
+        0 if expand else 1,
+    )  # fmt: skip
+    later = (g.X, g.factors, g.U, C, tm.G0, q, None, None, a, *flags, *ref, tm.grad_V, *ref_m, H,
+             dT_prev, extrapolate, tau, 0 if expand else 1)  # fmt: skip
+    return r[0], r[1], later, r[3:] if r[2] else None
+
+
+_EMPTY_3D = np.empty((0, 0, 0))
+
+
+def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike) -> Vector:
+    """The second-order sampled-data step of :meth:`ISSTrackingController.step` (see there)."""
+    mem = ctrl._loop
+    if mem is None:
+        raise ControllerError("call reset(t0, q0) before step()")
+    q = ctrl.model.check_configuration(q_measured, "q_measured")
+    t = float(t)
+    h = t - mem.t
+    if not math.isfinite(t) or h < 0:
+        raise ControllerError(f"step() needs increasing finite times: got t = {t} after {mem.t}")
+    kappa, obs = ctrl.gains.kappa, ctrl.observer
+    if h > 0.0:
+        mem.h = h
+    hp = mem.h
+    if mem.times.maxlen != mem.delay + 1:
+        mem.times, mem.applied = deque(maxlen=mem.delay + 1), deque(maxlen=mem.delay + 1)
+    mem.times.append(t)
+    t_m = mem.times[0]  # when q was measured (``delay`` samples ago; the first sample before)
+    h_m = 0.0 if mem.t_meas is None else t_m - mem.t_meas
+    g = ctrl.geometry(q)
+    x = ctrl.x_p
+    heun = h_m > 0.0 and mem.xp_free is not None and len(mem.applied) == mem.applied.maxlen
+    compiled = g.X is not None and ctrl.geometry_prediction != "exact"
+    # 1. Heun over the last measurement interval, then the flow margin (20) at the sample
+    tau = (t - t_m) + 0.5 * hp  # the torque is for t + h/2, predicted from t_m (step 3)
+    torque = None
+    if compiled:
+        x, margin, later, torque = _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun)
+    else:
+        if heun:
+            x = _numpy_heun(ctrl, mem, g, t_m, q, x, mem.applied[0], h_m)
+        margin = ctrl.flow_margin(t_m, q, x)
+    # 2. jump rule (19) at the sample, repeated until strictly inside C
+    p_hat = x + ctrl.phi * q
+    jumps = 0
+    if margin < 0.0 or not math.isfinite(margin):
+        lam_D = lambda_max_D(g)
+        try:
+            jumps = max(1, obs.jumps_to_flow_set(g, p_hat, ctrl.phi))
+        except ControllerError as exc:
+            z, h_z = max((hp * (ctrl.phi * lambda_max_T(g) + lam_D), hp), mem.worst)
+            if h_z > 0.0 and z > STIFFNESS_THRESHOLD:
+                raise period_too_long(ctrl, g, h_z, z, "φ ran away") from exc
+            raise
+        ctrl.phi += jumps * kappa
+        x = x - jumps * kappa * q
+        margin = ctrl.flow_margin(t_m, q, x)
+    ctrl.x_p = x
+    # 3. torque for the middle of the coming hold period
+    if compiled:
+        if torque is None:  # after jumps: the law with the new (x_p, φ)
+            later = (*later[:6], x, ctrl.phi, *later[8:])
+            torque = _kernels.torque_kernel(*later)
+        u, xp_free, G, qdot_hat, dT, lam_D = torque
+        mem.dT = dT if dT.shape[0] else None
+    else:
+        u, xp_free, G, qdot_hat = _numpy_torque(ctrl, mem, g, t_m, q, x, tau, h_m)
+        lam_D = 0.0 if ctrl._undamped else lambda_max_D(g)
+        mem.dT = None
+    z = hp * (ctrl.phi / math.sqrt(g.eigenvalues[0]) + lam_D)  # the stiffness number
+    mem.worst = max(mem.worst, (z, hp))
+    if not (math.isfinite(u @ u) or np.all(np.isfinite(u))):
+        if z > STIFFNESS_THRESHOLD:
+            raise period_too_long(ctrl, g, hp, z, "the torque is not finite")
+        raise ControllerError(f"the control law returned a non-finite torque at t = {t:g} s")
+    saturated = False
+    lim = ctrl.torque_limits
+    if lim is not None:
+        saturated = bool(np.any(np.abs(u) > lim))
+        if saturated:
+            u = np.clip(u, -lim, lim)
+            mem.saturated_samples += 1
+    # runaway: z beyond Heun's limit while φ (which never decreases) keeps jumping
+    mem.runaway = mem.runaway + (jumps > 0) if z > STIFFNESS_LIMIT else 0
+    if mem.runaway >= _RUNAWAY_SAMPLES:
+        raise period_too_long(ctrl, g, hp, z, f"φ = {ctrl.phi:.4g} still jumping")
+    if z > STIFFNESS_THRESHOLD and not mem.warned:
+        mem.warned = True
+        warnings.warn(
+            f"sample period h = {hp:g} s: the sampled-loop stiffness h·(φλ_max(T) + λ_max(D))"
+            f" = {z:.3g} exceeds {STIFFNESS_THRESHOLD:g} (φ = {ctrl.phi:.4g}, λ_max(T) = "
+            f"{lambda_max_T(g):.4g}, λ_max(D) = {lam_D:.4g}); the loop may diverge. Keep "
+            f"κ ≤ {_safe_kappa(kappa, g, hp, z):.3g} at this rate, or raise the rate",
+            SampledLoopStiffnessWarning,
+            stacklevel=3,
+        )
+    # (20) at this measurement without the torque: the held one is added over the interval
+    mem.xp_free, mem.G = xp_free, G
+    mem.applied.append(u)
+    mem.t, mem.t_meas, mem.geometry = t, t_m, g
+    ctrl.last = SampledStep(
+        t=t,
+        p_hat=p_hat,
+        qdot_hat=qdot_hat,
+        phi=ctrl.phi,
+        jumps=jumps,
+        flow_margin=margin,
+        stiffness=z,
+        u=u,
+        saturated=saturated,
+        saturated_samples=mem.saturated_samples,
+    )
+    return u.copy()
