@@ -7,6 +7,15 @@ path gets the reference ``isstrack run`` tracks by default: per-joint sinusoids 
 0.25 Hz about the neutral configuration (phases spread over [0, π]), starting 0.1 rad off
 q_d(0) at rest (p0(0) = 0), p̂(0) = 0.
 
+The closed loop is the proposed ISS controller (``controller="iss"``, the default) or one of
+the comparison study's controllers (:data:`CONTROLLERS`, the names of
+:data:`isstrack_pin.comparison.CONTROLLER_NAMES`), built by
+:func:`isstrack_pin.comparison.build_controller` with the tuning that study gives them: on
+``"paper"`` the paper's baseline gains (section 5.4), on robots the baselines'
+inertia-scaled defaults. Only ``"iss"`` uses the gains κ, α, K_p, K_d it is given; every
+other controller runs with its tuning from the study (``"iss-tuning-1"``/``"iss-tuning-2"``
+the two tunings of section 5.4, the baselines theirs) and ignores them.
+
 Models are loaded once per process and thread (:func:`scenario_model`), so a worker pays
 the URDF parsing once, not once per run.
 """
@@ -22,15 +31,33 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .comparison import CONTROLLER_NAMES, SLIDING_MODE_STEP, build_controller
+from .comparison import Scenario as ComparisonScenario
 from .exceptions import ConfigurationError
 from .models.base import RobotModel
 from .result import SimulationResult
 from .trajectories import SinusoidTrajectory
 
-__all__ = ["GAIN_NAMES", "Scenario", "scenario_model", "sine_reference"]
+__all__ = [
+    "CONTROLLERS",
+    "DEFAULT_CONTROLLER",
+    "GAIN_NAMES",
+    "Scenario",
+    "check_controller",
+    "gains_used",
+    "scenario_model",
+    "sine_reference",
+]
 
 #: The gains a scenario is simulated for: κ (19), α, K_p = kp·I, K_d = kd·I (32).
 GAIN_NAMES: tuple[str, ...] = ("kappa", "alpha", "kp", "kd")
+
+#: The proposed controller with the given κ, α, K_p, K_d (what a scenario simulates unless
+#: told otherwise).
+DEFAULT_CONTROLLER = "iss"
+
+#: The controllers a scenario can close the loop with: ``"iss"`` and the comparison study's.
+CONTROLLERS: tuple[str, ...] = (DEFAULT_CONTROLLER, *CONTROLLER_NAMES)
 
 #: Gains used where a sweep does not vary them: the paper's tuning 1 (sections 5.2-5.3) and
 #: ``isstrack run``'s defaults (κ = 5) for other robots.
@@ -38,6 +65,21 @@ _PAPER_DEFAULTS = {"kappa": 1.0, "alpha": 0.1, "kp": 6.0, "kd": 10.0}
 _ROBOT_DEFAULTS = {"kappa": 5.0, "alpha": 0.1, "kp": 6.0, "kd": 10.0}
 
 _CACHE = threading.local()
+
+
+def check_controller(name: object) -> str:
+    """``name`` if it is one of :data:`CONTROLLERS`, else a ConfigurationError listing them."""
+    if not isinstance(name, str) or name not in CONTROLLERS:
+        raise ConfigurationError(
+            f"unknown controller {name!r}; choose from {', '.join(CONTROLLERS)}"
+        )
+    return name
+
+
+def gains_used(controller: str) -> tuple[str, ...]:
+    """The names of :data:`GAIN_NAMES` that ``controller`` uses: all for ``"iss"``, none for
+    the comparison's controllers (they run with the study's tuning)."""
+    return GAIN_NAMES if check_controller(controller) == DEFAULT_CONTROLLER else ()
 
 
 @dataclass(frozen=True)
@@ -114,9 +156,23 @@ class Scenario:
         return np.array(self.disturbance)
 
     def simulate(
-        self, kappa: float, alpha: float, kp: float, kd: float, *, progress: bool = False
+        self,
+        kappa: float,
+        alpha: float,
+        kp: float,
+        kd: float,
+        *,
+        progress: bool = False,
+        controller: str = DEFAULT_CONTROLLER,
     ) -> SimulationResult:
-        """Simulate the scenario with κ, α, K_p = kp·I, K_d = kd·I (eqs 19, 32)."""
+        """Simulate the scenario with κ, α, K_p = kp·I, K_d = kd·I (eqs 19, 32).
+
+        ``controller``: one of :data:`CONTROLLERS`. A comparison controller ignores the
+        gains (it runs with the study's tuning, :func:`gains_used`) and runs on the same
+        plant, reference, initial state, disturbance, solver and output grid as ``"iss"``,
+        except the sliding mode [19], integrated by fixed-step RK4 at
+        :data:`~isstrack_pin.comparison.SLIDING_MODE_STEP` as in the study.
+        """
         model = scenario_model(self)
         solver = {
             "rtol": self.rtol,
@@ -125,6 +181,8 @@ class Scenario:
             "sample_rate": self.sample_rate,
             "progress": progress,
         }
+        if check_controller(controller) != DEFAULT_CONTROLLER:
+            return self._simulate_comparison(controller, solver)
         if self.is_paper:
             from .paper import run_paper
 
@@ -150,6 +208,52 @@ class Scenario:
             disturbance=self.disturbance_vector(n),
             **solver,
         )
+
+    def comparison_scenario(self) -> ComparisonScenario:
+        """This scenario as a :class:`isstrack_pin.comparison.Scenario` (same model,
+        reference, initial state and span; the paper's baseline gains on ``"paper"``)."""
+        model = scenario_model(self)
+        if self.is_paper:
+            from .paper import PAPER_P0, PAPER_Q0
+            from .trajectories import PaperTrajectory
+
+            traj: Any = PaperTrajectory()
+            q0, p0 = np.array(PAPER_Q0, dtype=float), np.array(PAPER_P0, dtype=float)
+        else:
+            traj = sine_reference(model, self.amplitude, self.frequency)
+            q0, p0 = traj.evaluate(0.0)[0] + self.q0_offset, np.zeros(model.nv)
+        return ComparisonScenario(
+            name=self.robot,
+            model=model,
+            trajectory=traj,
+            q0=q0,
+            p0=p0,
+            t0=0.0,
+            t_end=self.t_end,
+            paper_gains=self.is_paper,
+        )
+
+    def _simulate_comparison(self, name: str, solver: dict[str, Any]) -> SimulationResult:
+        """One comparison controller, tuned by :func:`~isstrack_pin.comparison.build_controller`."""
+        cs = self.comparison_scenario()
+        ctrl, init = build_controller(name, cs)
+        common: dict[str, Any] = dict(
+            q0=cs.q0,
+            p0=cs.p0,
+            t_span=(cs.t0, cs.t_end),
+            disturbance=self.disturbance_vector(cs.model.nv),
+            controller_init=init,
+            oracle_velocity=bool(ctrl.uses_true_velocity),
+        )
+        if name == "sliding-mode-19":  # discontinuous: fixed-step RK4, as in the study
+            from .fixed_step import simulate_fixed_step
+
+            return simulate_fixed_step(
+                ctrl, step=SLIDING_MODE_STEP, sample_rate=self.sample_rate, **common
+            )
+        from .simulation import simulate
+
+        return simulate(ctrl, **common, **solver)
 
 
 def sine_reference(

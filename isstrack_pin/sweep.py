@@ -1,16 +1,29 @@
 """Parameter sweeps: many simulations of one :class:`~isstrack_pin.scenario.Scenario` in
 parallel, on all local cores or on a Dask cluster, resumable, one CSV row per run.
 
-Each run varies the gains κ, α, K_p = kp·I, K_d = kd·I (eqs 19, 32) and records
+Each run varies the gains κ, α, K_p = kp·I, K_d = kd·I (eqs 19, 32) and, optionally, the
+``controller`` closing the loop: ``"iss"`` (the proposed controller with those gains, the
+default) or a controller of the comparison study of section 5.4 (names of
+:data:`isstrack_pin.comparison.CONTROLLER_NAMES`, see :data:`~isstrack_pin.scenario.CONTROLLERS`).
+Those run with the study's tuning (:func:`isstrack_pin.comparison.build_controller`: the
+paper's gains on ``"paper"``, the inertia-scaled defaults on robots) and ignore κ, α, kp, kd,
+whose values the row still records. The ``controller`` column is written only when the
+sweep names a controller (in ``grid``, ``base`` or ``points``), so a sweep that does not is
+the same, file and all, as before the column existed. It records
+
 
 * ``final_qe_norm``: ‖q_e(t_end)‖ in rad (25);
-* ``final_W``: W(t_end) (40);
-* ``jumps``: the number of observer jumps;
+* ``final_W``: W(t_end) (40); NaN for the baselines (they have no observer, so no W: the
+  simulators record NaN);
+* ``jumps``: the number of observer jumps (0 for the baselines);
 * ``peak_u``: max over the output samples and joints of |u_i| (N·m);
 * ``wall_time_s``: the simulation's wall time in the worker;
 * ``error``: empty, or ``"ErrorType: message"`` when the run raised (the metrics are then
   empty in the CSV and NaN in Python) — the sweep goes on. ``"WorkerError: ..."`` when the
   worker itself was lost (killed, out of memory); such rows are simulated again on resume.
+
+Points that differ only in gains their controller ignores are simulated once and share the
+row's metrics and ``wall_time_s``.
 
 ``DIR/sweep.csv`` gains a row as soon as a run finishes; a sweep started again with the same
 ``out`` skips every parameter set already in the file (matched by its exact values, errors
@@ -38,8 +51,15 @@ import numpy as np
 
 from .exceptions import ConfigurationError, IsstrackError
 from .result import SimulationResult
-from .scenario import GAIN_NAMES, Scenario
-from .sweep_design import Point, check_gain, design_points, grid_points, random_points
+from .scenario import DEFAULT_CONTROLLER, GAIN_NAMES, Scenario, gains_used
+from .sweep_design import (
+    CONTROLLER,
+    Point,
+    complete_point,
+    design_points,
+    grid_points,
+    random_points,
+)
 from .sweep_store import WORKER_ERROR, Appender, as_float, open_store, point_key, rewrite
 
 __all__ = [
@@ -104,10 +124,11 @@ class SweepResult:
 # -- one run ---------------------------------------------------------------------------
 def _evaluate(scenario: Scenario, point: Point, metrics: tuple[str, ...]) -> dict[str, Any]:
     """Simulate one point and summarise it; an exception becomes the row's ``error``."""
-    row: dict[str, Any] = {k: point[k] for k in GAIN_NAMES}
+    row: dict[str, Any] = dict(point)
     wall = time.perf_counter()
     try:
-        result = scenario.simulate(*(point[k] for k in GAIN_NAMES))
+        controller = point.get(CONTROLLER, DEFAULT_CONTROLLER)
+        result = scenario.simulate(*(point[k] for k in GAIN_NAMES), controller=controller)
         row.update({m: METRICS[m](result) for m in metrics})
         row["error"] = ""
     except Exception as exc:
@@ -199,7 +220,7 @@ def _result_or_error(fut: Any, point: Point, metrics: tuple[str, ...]) -> dict[s
     try:
         return fut.result()
     except Exception as exc:
-        row = {k: point[k] for k in GAIN_NAMES}
+        row = dict(point)
         row.update(_failed(metrics, exc))
         row["error"] = f"{WORKER_ERROR}: {row['error']}"
         row["wall_time_s"] = math.nan
@@ -210,11 +231,11 @@ def _result_or_error(fut: Any, point: Point, metrics: tuple[str, ...]) -> dict[s
 def run_sweep(
     scenario: Scenario | str,
     *,
-    points: Sequence[Mapping[str, float]] | None = None,
-    grid: Mapping[str, Sequence[float]] | None = None,
+    points: Sequence[Mapping[str, Any]] | None = None,
+    grid: Mapping[str, Sequence[Any]] | None = None,
     random: int | None = None,
     ranges: Mapping[str, tuple[float, float]] | None = None,
-    base: Mapping[str, float] | None = None,
+    base: Mapping[str, Any] | None = None,
     seed: int = 0,
     t_end: float | None = None,
     workers: int | None = None,
@@ -229,10 +250,13 @@ def run_sweep(
         scenario: a :class:`Scenario`, or a robot name / ``"paper"`` for its defaults.
         points: explicit points (name → value; missing names from ``base``), instead of or
             in addition to (appended after) the grid × random design.
-        grid: name → values, a cartesian product (names from ``kappa, alpha, kp, kd``).
+        grid: name → values, a cartesian product (names from ``controller, kappa, alpha,
+            kp, kd``; ``controller`` values from :data:`~isstrack_pin.scenario.CONTROLLERS`).
         random, ranges, seed: ``random`` points drawn from ``ranges`` (name → (lo, hi)),
-            log-uniform where hi/lo ≥ 10, uniform otherwise.
-        base: the fixed gains (default the scenario's: tuning 1 for ``paper``).
+            log-uniform where hi/lo ≥ 10, uniform otherwise (gains only: a ``controller``
+            range is a ConfigurationError).
+        base: the fixed gains (default the scenario's: tuning 1 for ``paper``) and
+            optionally a fixed ``controller`` (default ``"iss"``).
         t_end: overrides the scenario's final time (s).
         workers: local processes (default all cores; 1 runs in this process).
         scheduler: a Dask scheduler address (``"tcp://host:8786"``) or a
@@ -255,13 +279,19 @@ def run_sweep(
         if m not in METRICS:
             raise ConfigurationError(f"unknown metric {m!r}; choose from {', '.join(METRICS)}")
     defaults = dict(scenario.default_gains(), **(base or {}))
+    named = CONTROLLER in (grid or {}) or CONTROLLER in defaults
+    named = named or any(CONTROLLER in p for p in points or ())
     design: list[Point] = []
     if grid or random or points is None:
-        design = design_points(defaults, grid, random, ranges, seed)
+        design = [
+            complete_point(p, defaults, named)
+            for p in design_points(defaults, grid, random, ranges, seed)
+        ]
     for p in points or ():
-        design.append({k: check_gain(k, p.get(k, defaults[k])) for k in GAIN_NAMES})
+        design.append(complete_point(p, defaults, named))
     n_workers = _workers(workers) if scheduler is None else 0
-    columns = (*GAIN_NAMES, *metrics, "wall_time_s", "error")
+    params = (CONTROLLER, *GAIN_NAMES) if named else GAIN_NAMES
+    columns = (*params, *metrics, "wall_time_s", "error")
     path = None if out is None else Path(out) / "sweep.csv"
     done = open_store(path, scenario, columns) if path is not None else {}
     if path is not None and path.exists():  # drop a line cut short by an interruption
@@ -269,15 +299,16 @@ def run_sweep(
 
     rows: dict[int, dict[str, Any]] = {}
     todo: list[tuple[int, Point]] = []
-    seen: dict[tuple[float, ...], int] = {}
+    seen: dict[tuple[Any, ...], int] = {}
     for i, p in enumerate(design):
-        key = point_key(p)
+        key, run = point_key(p), _run_key(p)
         if key in done:
             rows[i] = done[key]
-        elif key in seen:  # a duplicate point in the design: simulate it once
+            seen.setdefault(run, i)
+        elif run in seen:  # the same simulation as an earlier point: run it once
             continue
         else:
-            seen[key] = i
+            seen[run] = i
             todo.append((i, p))
     reused = len(rows)
     if scheduler is not None:
@@ -297,7 +328,7 @@ def run_sweep(
         bar.close()
     for i, p in enumerate(design):  # duplicates share their first occurrence's row
         if i not in rows:
-            rows[i] = rows[seen[point_key(p)]]
+            rows[i] = {**rows[seen[_run_key(p)]], **p}
     ordered = [{c: rows[i][c] for c in columns} for i in range(len(design))]
     if path is not None:
         keys = {point_key(r) for r in ordered}
@@ -317,8 +348,16 @@ def _workers(workers: int | None) -> int:
     return int(workers)
 
 
+def _run_key(point: Mapping[str, Any]) -> tuple[Any, ...]:
+    """What a point's simulation depends on: the controller and the gains it uses (a
+    comparison controller ignores them, so its points differing only in gains are one run)."""
+    controller = point.get(CONTROLLER, DEFAULT_CONTROLLER)
+    used = gains_used(controller)
+    return (controller, *(float(point[k]) if k in used else None for k in GAIN_NAMES))
+
+
 def _unique(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    seen: set[tuple[float, ...]] = set()
+    seen: set[tuple[Any, ...]] = set()
     out = []
     for r in rows:
         if point_key(r) not in seen:

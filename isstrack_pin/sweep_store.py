@@ -2,8 +2,10 @@
 ``sweep.json`` (the scenario and the columns, checked when a sweep resumes).
 
 Rows are matched by their exact gain values (floats are written with ``repr``, which reads
-back bit for bit). Metric cells of a failed run are empty; a line cut short by an
-interruption is dropped when the folder is opened again.
+back bit for bit) and, in a sweep with a ``controller`` column, their controller. A sweep
+that names no controller has no such column, so its files are those of the sweeps written
+before the column existed, and resume them. Metric cells of a failed run are empty; a line
+cut short by an interruption is dropped when the folder is opened again.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from .exceptions import ConfigurationError, IsstrackError
-from .scenario import GAIN_NAMES, Scenario
+from .scenario import DEFAULT_CONTROLLER, GAIN_NAMES, Scenario
 
 __all__ = ["WORKER_ERROR", "Appender", "as_float", "open_store", "point_key", "rewrite"]
 
@@ -28,9 +30,14 @@ __all__ = ["WORKER_ERROR", "Appender", "as_float", "open_store", "point_key", "r
 WORKER_ERROR = "WorkerError"
 
 
-def point_key(row: Mapping[str, Any]) -> tuple[float, ...]:
-    """The gains of a row or point as a hashable tuple (order of GAIN_NAMES)."""
-    return tuple(float(row[k]) for k in GAIN_NAMES)
+#: The column of the controller's name (present only in a sweep that names a controller).
+_CONTROLLER = "controller"
+
+
+def point_key(row: Mapping[str, Any]) -> tuple[Any, ...]:
+    """The controller (default ``"iss"``) and the gains of a row or point (order of
+    GAIN_NAMES) as a hashable tuple."""
+    return (str(row.get(_CONTROLLER, DEFAULT_CONTROLLER)), *(float(row[k]) for k in GAIN_NAMES))
 
 
 def as_float(x: Any) -> float:
@@ -44,7 +51,7 @@ def _plain(obj: Any) -> Any:
 
 def open_store(
     path: Path, scenario: Scenario, columns: tuple[str, ...]
-) -> dict[tuple[float, ...], dict[str, Any]]:
+) -> dict[tuple[Any, ...], dict[str, Any]]:
     """Check ``sweep.json`` against the scenario and return the rows already in the CSV."""
     path.parent.mkdir(parents=True, exist_ok=True)
     meta_path = path.with_suffix(".json")
@@ -62,7 +69,7 @@ def open_store(
     elif path.exists():
         raise ConfigurationError(f"{path} exists without {meta_path.name}; use another folder")
     meta_path.write_text(json.dumps(meta, indent=2) + "\n")
-    done: dict[tuple[float, ...], dict[str, Any]] = {}
+    done: dict[tuple[Any, ...], dict[str, Any]] = {}
     if not path.exists():
         return done
     try:
@@ -87,7 +94,7 @@ def _parse(rec: dict[str, str | None], columns: tuple[str, ...]) -> dict[str, An
             text = rec[c]
             if text is None:
                 return None
-            if c == "error":
+            if c in ("error", _CONTROLLER):
                 row[c] = text
             elif c == "jumps":
                 row[c] = int(text) if text else math.nan
@@ -103,7 +110,7 @@ def _format(row: Mapping[str, Any], columns: tuple[str, ...]) -> list[str]:
     out = []
     for c in columns:
         v = row[c]
-        if c == "error":
+        if c in ("error", _CONTROLLER):
             out.append(v)
         elif failed and c not in GAIN_NAMES and c != "wall_time_s":
             out.append("")

@@ -1,4 +1,6 @@
-"""Gain tuning on top of :func:`~isstrack_pin.sweep.run_sweep`.
+"""Gain tuning on top of :func:`~isstrack_pin.sweep.run_sweep`, of the proposed ISS
+controller only (a ``controller`` search bound is refused: compare controllers with a sweep's
+``controller`` grid).
 
 Objective (for a scenario: robot, reference, constant disturbance δ): the steady tracking
 error under δ,
@@ -153,6 +155,11 @@ def tune(
             raise ConfigurationError(f"{name} must be a positive integer, got {val!r}")
     if int(rounds) != rounds or rounds < 0:
         raise ConfigurationError(f"rounds must be a non-negative integer, got {rounds!r}")
+    if bounds and "controller" in bounds:
+        raise ConfigurationError(
+            "tune searches the gains of the ISS controller only (kappa, alpha, kp, kd); "
+            "compare controllers with a sweep: isstrack sweep --grid controller=..."
+        )
     box = dict(SEARCH_BOUNDS, **(bounds or {}))
     lo = np.log([box[k][0] for k in GAIN_NAMES])
     hi = np.log([box[k][1] for k in GAIN_NAMES])

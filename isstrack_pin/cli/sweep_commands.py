@@ -1,5 +1,8 @@
 """``isstrack sweep`` and ``isstrack tune``: many simulations of one scenario in parallel
-(local cores or a Dask cluster), and a gain search built on them."""
+(local cores or a Dask cluster), and a gain search built on them.
+
+``sweep`` can also vary the controller (``--grid controller=iss,filtered-17,...``, names of
+:data:`isstrack_pin.scenario.CONTROLLERS`); ``tune`` tunes the ISS controller only."""
 
 from __future__ import annotations
 
@@ -10,7 +13,8 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
-from ..scenario import GAIN_NAMES, Scenario
+from ..scenario import CONTROLLERS, GAIN_NAMES, Scenario
+from ..sweep_design import CONTROLLER, PARAMETERS
 from .checks import comma_items, positive_int
 from .options import CLIError, command, floats, positive, say
 
@@ -21,9 +25,9 @@ def _name_value(text: str, what: str) -> tuple[str, str]:
     name = name.strip()
     if not sep or not value.strip():
         raise argparse.ArgumentTypeError(f"expected NAME={what}, got {text!r}")
-    if name not in GAIN_NAMES:
+    if name not in PARAMETERS:
         raise argparse.ArgumentTypeError(
-            f"unknown parameter {name!r} in {text!r}; choose from {', '.join(GAIN_NAMES)}"
+            f"unknown parameter {name!r} in {text!r}; choose from {', '.join(PARAMETERS)}"
         )
     return name, value
 
@@ -38,18 +42,24 @@ def _gain(text: str, name: str) -> float:
     return val
 
 
-def grid_arg(text: str) -> tuple[str, list[float]]:
-    """``NAME=v1,v2,...`` (argparse type)."""
+def grid_arg(text: str) -> tuple[str, list]:
+    """``NAME=v1,v2,...`` (argparse type); controller names are checked by the library."""
     name, values = _name_value(text, "v1,v2,...")
-    vals = [_gain(v, name) for v in comma_items(values)]
+    if name == CONTROLLER:
+        vals: list = comma_items(values)
+    else:
+        vals = [_gain(v, name) for v in comma_items(values)]
     if not vals:
         raise argparse.ArgumentTypeError(f"{name}: no values in {text!r}")
     return name, vals
 
 
-def range_arg(text: str) -> tuple[str, tuple[float, float]]:
-    """``NAME=lo:hi`` (argparse type)."""
+def range_arg(text: str) -> tuple[str, tuple]:
+    """``NAME=lo:hi`` (argparse type). ``controller`` is passed on as given, for the
+    library to refuse (it is not numeric: a grid name only)."""
     name, values = _name_value(text, "lo:hi")
+    if name == CONTROLLER:
+        return name, (values,)
     lo, sep, hi = values.partition(":")
     if not sep:
         raise argparse.ArgumentTypeError(f"expected NAME=lo:hi, got {text!r}")
@@ -146,8 +156,13 @@ def _resumable(args: argparse.Namespace) -> Iterator[None]:
 def _setup_sweep(p: argparse.ArgumentParser) -> None:
     _add_scenario(p)
     d = p.add_argument_group(
-        "design (NAME is one of kappa, alpha, kp, kd; the gains not varied keep their "
-        "defaults: κ=1 (paper) or 5, α=0.1, kp=6, kd=10)"
+        "design (NAME is one of controller, kappa, alpha, kp, kd; the gains not varied keep "
+        "their defaults: κ=1 (paper) or 5, α=0.1, kp=6, kd=10; the controller defaults to "
+        "iss. controller is one of " + ", ".join(CONTROLLERS) + ": 'iss' is the proposed "
+        "controller with the row's gains, the others are the `isstrack compare` "
+        "controllers with that study's tuning, which ignore kappa, alpha, kp, kd (the row "
+        "still records them; final_W is nan and jumps 0 for the baselines). A controller "
+        "column is written only when --grid controller or --controller is given)"
     )
     d.add_argument(
         "--grid",
@@ -155,7 +170,7 @@ def _setup_sweep(p: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="NAME=v1,v2,...",
-        help="values of one gain (repeatable: cartesian product)",
+        help="values of one gain or controller names (repeatable: cartesian product)",
     )
     d.add_argument("--random", type=positive_int, default=None, metavar="N", help="N random points")
     d.add_argument(
@@ -165,10 +180,13 @@ def _setup_sweep(p: argparse.ArgumentParser) -> None:
         default=[],
         metavar="NAME=lo:hi",
         help="range of one gain for --random (repeatable): log-uniform if hi/lo ≥ 10, "
-        "uniform otherwise",
+        "uniform otherwise (gains only, not controller)",
     )
     for name in GAIN_NAMES:
         d.add_argument(f"--{name}", type=positive, default=None, help=f"fixed {name}")
+    d.add_argument(
+        "--controller", default=None, metavar="NAME", help="fixed controller (default iss)"
+    )
     p.add_argument("--out", type=Path, required=True, help="output folder (sweep.csv, .json)")
 
 
@@ -190,7 +208,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise CLIError("--random needs at least one --range NAME=lo:hi")
     if ranges and args.random is None:
         raise CLIError("--range needs --random N")
-    fixed = {k: getattr(args, k) for k in GAIN_NAMES if getattr(args, k) is not None}
+    fixed = {k: getattr(args, k) for k in PARAMETERS if getattr(args, k) is not None}
     for k in fixed:
         if k in grid or k in ranges:
             raise CLIError(f"--{k} is fixed but also varied by --grid/--range")
@@ -224,6 +242,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if ok:
         best = min(ok, key=lambda r: r["final_qe_norm"])
         gains = ", ".join(f"{k} = {best[k]:.4g}" for k in GAIN_NAMES)
+        if CONTROLLER in best:
+            gains = f"controller {best[CONTROLLER]}, {gains}"
         say(args, f"smallest final ‖q_e‖ = {best['final_qe_norm']:.3g} rad at {gains}")
     return 1 if res.lost else 0
 
@@ -232,8 +252,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def _setup_tune(p: argparse.ArgumentParser) -> None:
     _add_scenario(p)
     t = p.add_argument_group(
-        "search (objective: max ‖q_e‖ over the last 20%% of the run; runs with peak "
-        "|u_i| > cap are infeasible)"
+        "search (of the ISS controller's gains; objective: max ‖q_e‖ over the last 20% of "
+        "the run; runs with peak |u_i| > cap are infeasible)"
     )
     t.add_argument(
         "--cap-u",
