@@ -34,7 +34,10 @@ def read_rows(path: Path) -> tuple[list[str], list[dict[str, str]]]:
 
 
 def without_wall_time(rows):
-    return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
+    """The rows without the wall time, NaN (a baseline's W) as "nan" so that equal rows
+    compare equal."""
+    nan = lambda v: "nan" if isinstance(v, float) and math.isnan(v) else v  # noqa: E731
+    return [{k: nan(v) for k, v in r.items() if k != "wall_time_s"} for r in rows]
 
 
 # ---- designs: bad input -----------------------------------------------------------------
@@ -294,3 +297,136 @@ def test_rows_of_lost_workers_are_simulated_again(counted, tmp_path):
     res = run_sweep(FAST, grid={"kappa": [1.0, 4.0]}, workers=1, out=tmp_path, progress=False)
     assert (res.computed, res.reused) == (1, 1) and calls[-1][0] == 4.0
     assert res.lost == [] and read_rows(path)[1][1]["error"] == ""
+
+
+# ---- the controller as a sweep parameter ---------------------------------------------------
+CONTROLLER_COLUMNS = ["controller", *COLUMNS]
+#: 2 controllers × 2 kp values: the baseline ignores kp (it runs with the paper's gains)
+CGRID = {"controller": ["iss", "filtered-17"], "kp": [3.0, 6.0]}
+
+
+@pytest.fixture(scope="module")
+def controller_sweep(tmp_path_factory):
+    out = tmp_path_factory.mktemp("controllers")
+    return run_sweep(FAST, grid=CGRID, workers=1, out=out, progress=False)
+
+
+def direct_baseline(kind, gains):
+    """[17] or [11] on the 2-link arm of section 5, built and simulated without the sweep."""
+    from isstrack_pin.paper import PAPER_P0, PAPER_Q0, paper_model
+    from isstrack_pin.simulation import simulate
+    from isstrack_pin.trajectories import PaperTrajectory
+
+    ctrl = kind(paper_model("urdf"), PaperTrajectory(), **gains)
+    return simulate(
+        ctrl, q0=PAPER_Q0, p0=PAPER_P0, t_span=(0.0, 1.0), disturbance=[1.0, 1.0],
+        rtol=1e-4, atol=1e-7,
+    )  # fmt: skip
+
+
+def test_controller_grid_rows_match_direct_simulations(controller_sweep):
+    from isstrack_pin.baselines import PAPER_GAINS_17, FilteredQuantityController
+    from isstrack_pin.comparison import Scenario as Study
+    from isstrack_pin.comparison import run_controller
+    from isstrack_pin.paper import PAPER_P0, PAPER_Q0, paper_model
+    from isstrack_pin.trajectories import PaperTrajectory
+
+    res = controller_sweep
+    assert [(r["controller"], r["kp"]) for r in res.rows] == [
+        ("iss", 3.0), ("iss", 6.0), ("filtered-17", 3.0), ("filtered-17", 6.0)
+    ]  # fmt: skip
+    assert list(res.rows[0]) == CONTROLLER_COLUMNS and res.columns == tuple(CONTROLLER_COLUMNS)
+    for row in res.rows[:2]:  # the proposed controller with the row's gains
+        direct = run_paper(
+            1.0, [1.0, 1.0], t_end=1.0, gains={"alpha": 0.1, "K_p": row["kp"], "K_d": 10.0},
+            rtol=1e-4, atol=1e-7,
+        )  # fmt: skip
+        assert row["final_qe_norm"] == direct.qe_norm[-1] and row["final_W"] == direct.W[-1]
+        assert row["jumps"] == len(direct.jump_times)
+        assert row["peak_u"] == np.max(np.abs(direct.u))
+    assert res.rows[0]["final_qe_norm"] != res.rows[1]["final_qe_norm"]  # kp applies
+    direct = direct_baseline(FilteredQuantityController, PAPER_GAINS_17)
+    study = Study(
+        "paper", paper_model("urdf"), PaperTrajectory(), np.array(PAPER_Q0), np.array(PAPER_P0),
+        0.0, 1.0, paper_gains=True,
+    )  # fmt: skip
+    compared = run_controller("filtered-17", study, disturbance=[1.0, 1.0], rtol=1e-4, atol=1e-7)
+    for row in res.rows[2:]:  # the paper's gains K1 = 50, K2 = 10 whatever kp says
+        assert row["final_qe_norm"] == direct.qe_norm[-1]
+        assert row["final_qe_norm"] == pytest.approx(compared.qe_norm[-1], rel=1e-12)
+        assert row["peak_u"] == np.max(np.abs(direct.u))
+        assert math.isnan(row["final_W"]) and row["jumps"] == 0 and row["error"] == ""
+    # the two baseline rows differ only in a gain it ignores: one simulation
+    assert res.computed == 3 and res.rows[2]["wall_time_s"] == res.rows[3]["wall_time_s"]
+
+
+def test_controller_column_in_the_csv_reads_back_and_resumes(controller_sweep, counted):
+    calls, _ = counted
+    header, rows = read_rows(controller_sweep.path)
+    assert header == CONTROLLER_COLUMNS
+    assert [r["controller"] for r in rows] == ["iss", "iss", "filtered-17", "filtered-17"]
+    assert rows[2]["final_W"] == "nan" and rows[2]["jumps"] == "0"
+    grid = dict(CGRID, controller=["iss", "filtered-17", "dirty-derivative-11"])
+    res = run_sweep(FAST, grid=grid, workers=1, out=controller_sweep.path.parent, progress=False)
+    assert (res.computed, res.reused) == (1, 4) and len(calls) == 1  # [11] once, for both kp
+    assert without_wall_time(res.rows[:4]) == without_wall_time(controller_sweep.rows)
+    from isstrack_pin.baselines import PAPER_GAINS_11, DirtyDerivativeController
+
+    direct = direct_baseline(DirtyDerivativeController, PAPER_GAINS_11)
+    assert [r["final_qe_norm"] for r in res.rows[4:]] == [direct.qe_norm[-1]] * 2
+    assert len(read_rows(res.path)[1]) == 6
+
+
+def test_a_sweep_without_controller_keeps_its_columns_and_refuses_one(in_process):
+    """Sweeps naming no controller write the columns they always did; adding a controller
+    grid to such a folder is refused rather than mixing two layouts."""
+    assert in_process.columns == tuple(COLUMNS)
+    with pytest.raises(ConfigurationError, match="other columns"):
+        run_sweep(
+            FAST, grid={**GRID, "controller": ["iss"]}, out=in_process.path.parent, progress=False
+        )
+    fixed = run_sweep(FAST, base={"controller": "iss"}, workers=1, progress=False)
+    (plain,) = run_sweep(FAST, workers=1, progress=False).rows
+    assert fixed.columns == tuple(CONTROLLER_COLUMNS) and fixed.rows[0]["controller"] == "iss"
+    assert fixed.rows[0]["final_qe_norm"] == plain["final_qe_norm"]
+
+
+@pytest.mark.parametrize(
+    "kwargs, fragment",
+    [
+        ({"grid": {"controller": ["iss", "filtered_17"]}}, "unknown controller 'filtered_17'"),
+        ({"base": {"controller": "pid"}}, "choose from iss, iss-tuning-1"),
+        ({"points": [{"controller": 3}]}, "unknown controller 3"),
+        ({"random": 2, "ranges": {"controller": ("iss", "filtered-17")}}, "not numeric"),
+    ],
+)
+def test_bad_controllers_raise_configuration_errors(kwargs, fragment):
+    with pytest.raises(ConfigurationError, match=fragment) as excinfo:
+        run_sweep(FAST, workers=1, progress=False, **kwargs)
+    assert "oracle-velocity" in str(excinfo.value)  # the valid names are listed
+
+
+def test_a_failing_controller_row_records_its_error(monkeypatch, tmp_path):
+    from isstrack_pin.baselines import FilteredQuantityController
+
+    def broken(self, *args, **kwargs):
+        raise SimulationError("provoked baseline failure")
+
+    monkeypatch.setattr(FilteredQuantityController, "law", broken)
+    res = run_sweep(
+        FAST, grid={"controller": ["filtered-17", "iss"]}, workers=1, out=tmp_path, progress=False
+    )
+    assert res.rows[0]["error"] == "SimulationError: provoked baseline failure"
+    assert res.rows[1]["error"] == "" and math.isfinite(res.rows[1]["final_qe_norm"])
+    assert read_rows(res.path)[1][0]["controller"] == "filtered-17"
+
+
+def test_dask_cluster_matches_the_local_backend_on_a_controller_grid(
+    dask_cluster, controller_sweep, tmp_path
+):
+    res = run_sweep(
+        FAST, grid=CGRID, scheduler=dask_cluster.scheduler_address, out=tmp_path, progress=False
+    )
+    assert without_wall_time(res.rows) == without_wall_time(controller_sweep.rows)
+    pool = run_sweep(FAST, grid=CGRID, workers=2, progress=False)
+    assert without_wall_time(pool.rows) == without_wall_time(controller_sweep.rows)

@@ -78,12 +78,45 @@ def test_sweep_argument_errors(extra, fragment, tmp_path, capsys):
         (["--grid", "kp=1", "--grid", "kp=2"], "given twice"),
         (["--grid", "kp=1", "--kp", "3"], "fixed"),
         (["--disturbance", "1,2,3"], "disturbance"),
+        (["--grid", "controller=iss,filtered_17"], "choose from iss, iss-tuning-1"),
+        (["--controller", "pid"], "unknown controller 'pid'"),
+        (["--random", "2", "--range", "controller=iss:filtered-17"], "not numeric"),
+        (["--grid", "controller=iss", "--controller", "iss"], "fixed"),
     ],
 )
 def test_sweep_library_errors(extra, fragment, tmp_path, capsys):
     assert main(["sweep", "paper", *extra, *FAST, "--out", str(tmp_path)]) == 2
     assert fragment in assert_one_line_error(capsys.readouterr().err, "sweep")
     assert not (tmp_path / "sweep.csv").exists()
+
+
+def test_sweep_controller_grid(tmp_path, capsys):
+    from isstrack_pin.scenario import Scenario
+    from isstrack_pin.sweep import run_sweep
+
+    out = tmp_path / "c"
+    argv = ["sweep", "paper", "--grid", "controller=iss,dirty-derivative-11", "--grid", "kp=3,6"]
+    assert main([*argv, *FAST, "--workers", "1", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "4 runs (3 simulated" in text and "at controller " in text
+    with (out / "sweep.csv").open() as fh:
+        reader = csv.DictReader(fh)
+        rows = list(reader)
+    assert reader.fieldnames[:5] == ["controller", "kappa", "alpha", "kp", "kd"]
+    assert [(r["controller"], r["kp"]) for r in rows] == [
+        ("iss", "3.0"), ("iss", "6.0"), ("dirty-derivative-11", "3.0"),
+        ("dirty-derivative-11", "6.0"),
+    ]  # fmt: skip
+    sc = Scenario("paper", t_end=1.0, rtol=1e-4, atol=1e-7)
+    lib = run_sweep(sc, grid={"controller": ["dirty-derivative-11"]}, workers=1, progress=False)
+    assert float(rows[3]["final_qe_norm"]) == lib.rows[0]["final_qe_norm"]
+    assert rows[3]["final_W"] == "nan" and rows[3]["jumps"] == "0"
+
+
+def test_tune_refuses_a_controller_range(tmp_path, capsys):
+    argv = ["tune", "paper", "--range", "controller=iss:filtered-17", *FAST, "--random", "1"]
+    assert main([*argv, "-q", "--out", str(tmp_path)]) == 2
+    assert "ISS controller only" in assert_one_line_error(capsys.readouterr().err, "tune")
 
 
 def test_unknown_robot(tmp_path, capsys):

@@ -35,3 +35,16 @@ def test_random_design_log_uniform_over_decades_uniform_otherwise():
     again = random_points(10, {"kp": (0.1, 100.0), "alpha": (0.2, 0.5)}, seed=3)
     assert again == pts[:10]
     assert random_points(10, {"kp": (0.1, 100.0), "alpha": (0.2, 0.5)}, seed=4) != again
+
+
+def test_a_controller_grid_multiplies_and_only_a_named_controller_is_a_column():
+    base = {"kappa": 1, "alpha": 0.1, "kp": 6, "kd": 10}
+    pts = design_points(base, grid={"controller": ["iss", "oracle-velocity"], "kd": [1, 2]})
+    assert [(p["controller"], p["kd"]) for p in pts] == [
+        ("iss", 1.0), ("iss", 2.0), ("oracle-velocity", 1.0), ("oracle-velocity", 2.0)
+    ]  # fmt: skip
+    assert all("controller" not in p for p in design_points(base, grid={"kd": [1, 2]}))
+    fixed = design_points(dict(base, controller="finite-time-18"), grid={"kd": [1]})
+    assert fixed == [{"controller": "finite-time-18", "kappa": 1.0, "alpha": 0.1, "kp": 6.0,
+                      "kd": 1.0}]  # fmt: skip
+    assert grid_points({"controller": "iss"}) == [{"controller": "iss"}]  # one name, not letters
