@@ -11,7 +11,6 @@ whose values the row still records. The ``controller`` column is written only wh
 sweep names a controller (in ``grid``, ``base`` or ``points``), so a sweep that does not is
 the same, file and all, as before the column existed. It records
 
-
 * ``final_qe_norm``: ‖q_e(t_end)‖ in rad (25);
 * ``final_W``: W(t_end) (40); NaN for the baselines (they have no observer, so no W: the
   simulators record NaN);
