@@ -17,8 +17,10 @@ chains of 12, 24 and 48 DOF built here, it measures
 
 then the paper scenario (section 5, κ = 5, 20 s, rtol 1e-6, the whole ``run_paper``) and a
 Panda 10 s tracking run (the ``isstrack run panda`` defaults): wall times, recording time and
-the solver's evaluation counts. Timings interleave the measured functions in one process and
-take medians, so ratios stay meaningful on a loaded machine; the JSON records the load.
+the solver's evaluation counts. Timings call each measured function in blocks of 25 back-to-back
+calls (warm caches, as in a control loop), interleave the blocks of the different functions
+in one process and take medians, so ratios stay meaningful on a loaded machine; the JSON
+records the load.
 """
 
 from __future__ import annotations
@@ -81,16 +83,20 @@ def serial_chain(n: int, seed: int = 0) -> PinocchioModel:
     return PinocchioModel(model, np.zeros((n, n)), np.eye(n), LoadInfo(f"chain{n}", None))
 
 
-def timings(funcs: dict, repeat: int) -> dict[str, list[float]]:
-    """Interleaved single-call timings in µs: round r calls every function once."""
+def timings(funcs: dict, repeat: int, block: int = 25) -> dict[str, list[float]]:
+    """Single-call timings in µs, in blocks: each round calls every function ``block`` times
+    in a row (a control loop calls its step back to back, with warm caches), and the rounds
+    interleave the functions so that drift in the machine's load hits all of them alike."""
     out: dict[str, list[float]] = {k: [] for k in funcs}
     for f in funcs.values():
         f()
-    for _ in range(repeat):
+    for _ in range(max(1, repeat // block)):
         for k, f in funcs.items():
-            t = time.perf_counter()
-            f()
-            out[k].append((time.perf_counter() - t) * 1e6)
+            times = out[k]
+            for _ in range(block):
+                t = time.perf_counter()
+                f()
+                times.append((time.perf_counter() - t) * 1e6)
     return out
 
 

@@ -83,7 +83,7 @@ def _load() -> None:
 
 
 def geometry_kernel(M, dM):  # replaced by the compiled kernel on first use
-    """(λ, U, [Uᵀ, T, T⁻¹], X) with X[i] = Uᵀ(∂T⁻¹/∂qᵢ)U: (8) and (14) in M's eigenbasis."""
+    """(λ, U, [Uᵀ, T, T⁻¹], X, √λ) with X[i] = Uᵀ(∂T⁻¹/∂qᵢ)U: (8) and (14) in M's eigenbasis."""
     _load()
     return geometry_kernel(M, dM)
 

@@ -36,31 +36,41 @@ def _mm(A, B):
 
 @_jit
 def geometry_kernel(M, dM):
-    """(λ, U, F, X) from M (n, n) and ∂M/∂q (n, n, n): (8) and (14) in M's eigenbasis, with
-    the factors F = [Uᵀ, T, T⁻¹] stacked, shape (3, n, n), and X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U."""
+    """(λ, U, F, X, s) from M (n, n) and ∂M/∂q (n, n, n): (8) and (14) in M's eigenbasis,
+    with the factors F = [Uᵀ, T, T⁻¹] stacked, shape (3, n, n), X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U and
+    s = √λ. The rotation Uᵀ (∂M/∂qᵢ) U of all i is two matrix products (BLAS)."""
     n = M.shape[0]
-    lam, U = np.linalg.eigh(M)
-    U = np.ascontiguousarray(U)
-    F = np.empty((3, n, n))
+    lam, U0 = np.linalg.eigh(M)
+    U = np.ascontiguousarray(U0)
     Ut = np.ascontiguousarray(U.T)
-    F[0] = Ut
     s = np.sqrt(lam)
-    Us = np.empty((n, n))
-    Ui = np.empty((n, n))
-    for a in range(n):
-        for k in range(n):
-            Us[a, k] = U[a, k] * s[k]
-            Ui[a, k] = U[a, k] / s[k]
-    F[1] = _mm(Ui, Ut)
-    F[2] = _mm(Us, Ut)
+    F = np.empty((3, n, n))
+    F[0] = Ut
+    for a in range(n):  # T = U diag(1/s) Uᵀ and T⁻¹ = U diag(s) Uᵀ, symmetric
+        for b in range(a, n):
+            t1 = 0.0
+            t2 = 0.0
+            for k in range(n):
+                x = U[a, k] * U[b, k]
+                t1 += x / s[k]
+                t2 += x * s[k]
+            F[1, a, b] = t1
+            F[1, b, a] = t1
+            F[2, a, b] = t2
+            F[2, b, a] = t2
+    B = np.dot(dM.reshape(n * n, n), U)  # B[i n + a, c] = (∂M/∂qᵢ U)[a, c]
+    Bp = np.empty((n, n * n))
+    for i in range(n):
+        for a in range(n):
+            for c in range(n):
+                Bp[a, i * n + c] = B[i * n + a, c]
+    Xr = np.dot(Ut, Bp)  # Xr[d, i n + c] = (Uᵀ ∂M/∂qᵢ U)[d, c]
     X = np.empty((n, n, n))
     for i in range(n):
-        Xi = _mm(_mm(Ut, dM[i]), U)
-        for a in range(n):
-            for b in range(n):
-                Xi[a, b] /= s[a] + s[b]
-        X[i] = Xi
-    return lam, U, F, X
+        for d in range(n):
+            for c in range(n):
+                X[i, d, c] = Xr[d, i * n + c] / (s[d] + s[c])
+    return lam, U, F, X, s
 
 
 @_jit

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -15,6 +17,11 @@ def as_vector(
     x: ArrayLike, n: int, name: str = "q", error: type[Exception] = ConfigurationError
 ) -> Vector:
     """Return ``x`` as a finite float64 vector of length ``n`` or raise ``error``."""
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,):
+        # the common case of a control loop: x·x is finite iff x is (unless it overflows)
+        if math.isfinite(x @ x) or np.all(np.isfinite(x)):
+            return x
+        raise error(f"{name} contains NaN or inf: {x}")
     try:
         arr = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as exc:

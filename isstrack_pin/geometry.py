@@ -174,13 +174,13 @@ def geometry_from_terms(terms: ModelTerms) -> MomentumGeometry:
     """
     if _kernels.AVAILABLE and _kernels.usable():
         try:
-            lam, U, F, X = _kernels.geometry_kernel(terms.M, terms.dM)
+            lam, U, F, X, s = _kernels.geometry_kernel(terms.M, np.ascontiguousarray(terms.dM))
         except (np.linalg.LinAlgError, ZeroDivisionError):
             pass  # non-finite M: the numpy path below reports it
         else:
             if math.isfinite(lam[-1]) and lam[0] > 1e-12 * lam[-1]:
                 g = MomentumGeometry(terms, F[1], F[2], None, lam, U, X, F[0])
-                g.factors = F
+                g.factors, g.s = F, s
                 return g
     lam, U, info = dsyevd(terms.M)
     if info != 0 or not (math.isfinite(lam[-1]) and lam[0] > 1e-12 * lam[-1]):

@@ -23,8 +23,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -85,9 +84,11 @@ class SampledPeriodTooLongError(ControllerError):
     """The sampled loop diverged because the sample period is too long for κ on this model."""
 
 
-@dataclass(frozen=True)
-class SampledStep:
+class SampledStep(NamedTuple):
     """What :meth:`ISSTrackingController.step` logs at one sample (``ctrl.last``), no recomputation.
+
+    An immutable record, new at each sample (a named tuple: a frozen dataclass would cost a
+    robot loop over a microsecond per sample to build).
 
     Attributes:
         t: sample time in s.

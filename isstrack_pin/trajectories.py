@@ -89,12 +89,13 @@ class SinusoidTrajectory(Trajectory):
         )
         self.omega = 2 * np.pi * freq
         self.phase = as_vector(np.broadcast_to(phase, (self.n,)), self.n, "phase", TrajectoryError)
+        self._a_omega = self.amplitude * self.omega  # the products of q̇_d and q̈_d, formed once
+        self._a_omega2 = -self._a_omega * self.omega
 
     def evaluate(self, t: float) -> TrajectorySample:
         arg = self.omega * t + self.phase
-        s, c = np.sin(arg), np.cos(arg)
-        a = self.amplitude
-        return self.offset + a * s, a * self.omega * c, -a * self.omega**2 * s
+        s = np.sin(arg)
+        return self.offset + self.amplitude * s, self._a_omega * np.cos(arg), self._a_omega2 * s
 
 
 class QuinticTrajectory(Trajectory):
