@@ -146,6 +146,12 @@ class RobotModel(ABC):
             return self.terms(q)
         return self._generic_terms(q)
 
+    def _mass_terms(self, q: Vector) -> tuple[Matrix, np.ndarray, Vector]:
+        """(M, ∂M/∂q, ∇V) at a validated ``q`` (what a change of coordinates transforms);
+        from :meth:`_terms` unless a subclass computes them without the rest."""
+        t = self._terms(q)
+        return t.M, t.dM, t.grad_V
+
     def _generic_terms(self, q: Vector) -> ModelTerms:
         return ModelTerms(
             q=q,

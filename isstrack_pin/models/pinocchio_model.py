@@ -129,10 +129,14 @@ class PinocchioModel(RobotModel):
 
     def _terms(self, q: Vector) -> ModelTerms:
         """CRBA, generalised gravity and n Coriolis matrices: the calls the geometry needs."""
+        M, dM, grad_V = self._mass_terms(q)
+        return ModelTerms(q, M, dM, grad_V, self._G0, self._D0, self._G0_inv)
+
+    def _mass_terms(self, q: Vector) -> tuple[Matrix, np.ndarray, Vector]:
         model, data = self.model, self.data
         M = pin.crba(model, data, q).copy()
         grad_V = pin.computeGeneralizedGravity(model, data, q).copy()
-        return ModelTerms(q, M, self._dM(q), grad_V, self._G0, self._D0, self._G0_inv)
+        return M, self._dM(q), grad_V
 
     def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
         """Pinocchio's ABA (it applies gravity and Coriolis forces, not damping)."""

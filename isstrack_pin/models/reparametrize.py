@@ -91,6 +91,9 @@ class ReparametrizedModel(RobotModel):
         return self.P.T @ self.base.damping_matrix(self._r(q)) @ self.P
 
     def constant_input_and_damping(self) -> tuple[Matrix, Matrix] | None:
+        cached = self.__dict__.get("_constant_GD")
+        if cached is not None:
+            return cached
         base = self.base.constant_input_and_damping()
         if base is None:
             return None
@@ -101,13 +104,13 @@ class ReparametrizedModel(RobotModel):
         return self._constant_GD
 
     def _terms(self, q: Vector) -> ModelTerms:
-        t = self.base._terms(self.P @ q)
         P, PT = self.P, self._PT
         constant = self.constant_input_and_damping()
         if constant is not None and _kernels.AVAILABLE and _kernels.usable():
-            M, dM, grad_V = _kernels.congruence_kernel(P, t.M, t.dM, t.grad_V)
+            M, dM, grad_V = _kernels.congruence_kernel(P, *self.base._mass_terms(P @ q))
             G0_inv = self._constant_G0_inv
             return ModelTerms(q, M, dM, grad_V, constant[0], constant[1], G0_inv)
+        t = self.base._terms(P @ q)
         G0, D0 = constant if constant is not None else (PT @ t.G0, PT @ t.D0 @ P)
         return ModelTerms(
             q,
