@@ -100,10 +100,11 @@ def law_kernel(*args):
     return law_kernel(*args)
 
 
-def congruence_kernel(P, M, dM, grad_V):
-    """(PᵀMP, ∂M_θ/∂θ, Pᵀ∇V) of a change of coordinates r = Pθ."""
+def congruence_kernel(P, M, dM, grad_V, coriolis):
+    """(PᵀMP, ∂M_θ/∂θ, Pᵀ∇V) of a change of coordinates r = Pθ (``dM`` as Coriolis
+    matrices C(q, e_j) with ``coriolis``)."""
     _load()
-    return congruence_kernel(P, M, dM, grad_V)
+    return congruence_kernel(P, M, dM, grad_V, coriolis)
 
 
 def heun_kernel(*args):

@@ -38,7 +38,8 @@ def _mm(A, B):
 def geometry_kernel(M, dM):
     """(λ, U, F, X, s) from M (n, n) and ∂M/∂q (n, n, n): (8) and (14) in M's eigenbasis,
     with the factors F = [Uᵀ, T, T⁻¹] stacked, shape (3, n, n), X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U and
-    s = √λ. The rotation Uᵀ (∂M/∂qᵢ) U of all i is two matrix products (BLAS)."""
+    s = √λ. The rotation Uᵀ (∂M/∂qᵢ) U of all i is two matrix products (BLAS) for small n,
+    two per i above :data:`_SMALL` (where the stacked operands would leave the cache)."""
     n = M.shape[0]
     lam, U0 = np.linalg.eigh(M)
     U = np.ascontiguousarray(U0)
@@ -58,6 +59,14 @@ def geometry_kernel(M, dM):
             F[1, b, a] = t1
             F[2, a, b] = t2
             F[2, b, a] = t2
+    X = np.empty((n, n, n))
+    if n > _SMALL:  # per i, on operands that stay in cache
+        for i in range(n):
+            Xi = _mm(_mm(Ut, dM[i]), U)
+            for d in range(n):
+                for c in range(n):
+                    X[i, d, c] = Xi[d, c] / (s[d] + s[c])
+        return lam, U, F, X, s
     B = np.dot(dM.reshape(n * n, n), U)  # B[i n + a, c] = (∂M/∂qᵢ U)[a, c]
     Bp = np.empty((n, n * n))
     for i in range(n):
@@ -65,7 +74,6 @@ def geometry_kernel(M, dM):
             for c in range(n):
                 Bp[a, i * n + c] = B[i * n + a, c]
     Xr = np.dot(Ut, Bp)  # Xr[d, i n + c] = (Uᵀ ∂M/∂qᵢ U)[d, c]
-    X = np.empty((n, n, n))
     for i in range(n):
         for d in range(n):
             for c in range(n):
@@ -279,14 +287,21 @@ def law_kernel(X, F, C, q, x_p, qd, qd_dot, qd_ddot, grad_V, phi, alpha, undampe
 
 
 @_jit
-def congruence_kernel(P, M, dM, grad_V):
+def congruence_kernel(P, M, dM, grad_V, coriolis):
     """The terms in coordinates θ with r = Pθ: (PᵀMP, ∂M_θ/∂θ, Pᵀ∇V), where
-    ∂M_θ/∂θᵢ = Σⱼ Pⱼᵢ Pᵀ(∂M/∂rⱼ)P."""
+    ∂M_θ/∂θᵢ = Σⱼ Pⱼᵢ Pᵀ(∂M/∂rⱼ)P. With ``coriolis``, ``dM`` holds Pinocchio's Coriolis
+    matrices C(q, e_j) instead, and ∂M/∂rⱼ = C(q, e_j) + C(q, e_j)ᵀ is formed here."""
     n = M.shape[0]
     Pt = np.ascontiguousarray(P.T)
     congruent = np.empty((n, n, n))
     for j in range(n):
-        congruent[j] = _mm(_mm(Pt, dM[j]), P)
+        Y = _mm(_mm(Pt, dM[j]), P)
+        if coriolis:
+            for a in range(n):
+                for b in range(n):
+                    congruent[j, a, b] = Y[a, b] + Y[b, a]
+        else:
+            congruent[j] = Y
     dM_theta = np.zeros((n, n, n))
     for i in range(n):
         for j in range(n):

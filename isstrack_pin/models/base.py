@@ -146,11 +146,13 @@ class RobotModel(ABC):
             return self.terms(q)
         return self._generic_terms(q)
 
-    def _mass_terms(self, q: Vector) -> tuple[Matrix, np.ndarray, Vector]:
-        """(M, ∂M/∂q, ∇V) at a validated ``q`` (what a change of coordinates transforms);
-        from :meth:`_terms` unless a subclass computes them without the rest."""
+    def _mass_terms(self, q: Vector) -> tuple[Matrix, np.ndarray, Vector, bool]:
+        """(M, D, ∇V, coriolis) at a validated ``q``, what a change of coordinates
+        transforms: D is ∂M/∂q, or with ``coriolis`` the matrices C(q, e_k) with
+        ∂M/∂q_k = C(q, e_k) + C(q, e_k)ᵀ (Pinocchio's, symmetrised by the consumer). From
+        :meth:`_terms` unless a subclass computes them without the rest."""
         t = self._terms(q)
-        return t.M, t.dM, t.grad_V
+        return t.M, t.dM, t.grad_V, False
 
     def _generic_terms(self, q: Vector) -> ModelTerms:
         return ModelTerms(

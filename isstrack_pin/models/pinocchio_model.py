@@ -104,11 +104,17 @@ class PinocchioModel(RobotModel):
 
     def _dM(self, q: Vector) -> np.ndarray:
         """∂M/∂q_k = C(q, e_k) + C(q, e_k)ᵀ, shape (n, n, n): n Coriolis calls, one addition."""
+        C = self._coriolis_stack(q)
+        return C + C.transpose(0, 2, 1)
+
+    def _coriolis_stack(self, q: Vector) -> np.ndarray:
+        """C(q, e_k) for k = 1..n, shape (n, n, n): Pinocchio's Coriolis matrix at unit
+        velocities (Ṁ = C + Cᵀ)."""
         model, data, eye = self.model, self.data, self._eye
         C = np.empty((self.nv, self.nv, self.nv))
         for k in range(self.nv):
             C[k] = pin.computeCoriolisMatrix(model, data, q, eye[k])
-        return C + C.transpose(0, 2, 1)
+        return C
 
     def potential(self, q: ArrayLike) -> float:
         q = self.check_configuration(q)
@@ -129,14 +135,15 @@ class PinocchioModel(RobotModel):
 
     def _terms(self, q: Vector) -> ModelTerms:
         """CRBA, generalised gravity and n Coriolis matrices: the calls the geometry needs."""
-        M, dM, grad_V = self._mass_terms(q)
-        return ModelTerms(q, M, dM, grad_V, self._G0, self._D0, self._G0_inv)
+        M, C, grad_V, _ = self._mass_terms(q)
+        return ModelTerms(q, M, C + C.transpose(0, 2, 1), grad_V, self._G0, self._D0, self._G0_inv)
 
-    def _mass_terms(self, q: Vector) -> tuple[Matrix, np.ndarray, Vector]:
+    def _mass_terms(self, q: Vector) -> tuple[Matrix, np.ndarray, Vector, bool]:
+        """CRBA, generalised gravity and the n Coriolis matrices C(q, e_k) (not summed)."""
         model, data = self.model, self.data
         M = pin.crba(model, data, q).copy()
         grad_V = pin.computeGeneralizedGravity(model, data, q).copy()
-        return M, self._dM(q), grad_V
+        return M, self._coriolis_stack(q), grad_V, True
 
     def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
         """Pinocchio's ABA (it applies gravity and Coriolis forces, not damping)."""

@@ -108,6 +108,7 @@ class ReparametrizedModel(RobotModel):
         constant = self.constant_input_and_damping()
         if constant is not None and _kernels.AVAILABLE and _kernels.usable():
             M, dM, grad_V = _kernels.congruence_kernel(P, *self.base._mass_terms(P @ q))
+
             G0_inv = self._constant_G0_inv
             return ModelTerms(q, M, dM, grad_V, constant[0], constant[1], G0_inv)
         t = self.base._terms(P @ q)
