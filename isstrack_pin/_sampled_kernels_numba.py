@@ -70,7 +70,7 @@ def _heun(
     for a in range(n):
         p_hat[a] = x_new[a] + phi * q[a]
     margin = flow_margin_to(V, Ms, X, F, s, p_hat, phi, kappa)
-    return x_new, margin
+    return x_new, margin, p_hat.copy()
 
 
 @_jit
@@ -84,10 +84,11 @@ def heun_kernel(
     sample with the torque that was held; f2 = ẋ_p(q, x_pred) + G (u_held − u(q, x_pred));
     x⁺ = x + (h/2)(f1 + f2). Without, x⁺ = x."""
     L, V, Ms = _scratch(q.shape[0])
-    return _heun(
+    x_new, margin, _ = _heun(
         L, V, Ms, X, F, s, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, qd, qd_dot,
         qd_ddot, grad_V, xp_free, G_prev, u_held, h, heun,
     )  # fmt: skip
+    return x_new, margin
 
 
 @_jit
@@ -252,20 +253,20 @@ def step_kernel(
     extrapolate, tau, mode,
 ):  # fmt: skip
     """:func:`heun_kernel` then, if the state is strictly inside C (no jump), :func:`torque_kernel`
-    in the same call: (x_p, margin, inside, *torque_kernel's outputs); without ``inside`` the
+    in the same call: (x_p, margin, p̂, inside, *torque_kernel's outputs); without ``inside`` the
     torque outputs are empty and the caller jumps and calls :func:`torque_kernel`."""
     n = q.shape[0]
     L, V, Ms = _scratch(n)
-    x_new, margin = _heun(
+    x_new, margin, p_hat = _heun(
         L, V, Ms, X, F, s, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, qd, qd_dot,
         qd_ddot, grad_V, xp_free, G_prev, u_held, h, heun,
     )  # fmt: skip
     if not margin > 0.0:
         e1, e2 = np.empty(0), np.empty((0, 0))
-        return x_new, margin, False, e1, e1, e2, e1, np.empty((0, n, n)), 0.0
+        return x_new, margin, p_hat, False, e1, e1, e2, e1, np.empty((0, n, n)), 0.0
     u, xf, G, qdot_hat, dT, lam_D = _torque(
         L, V, Ms, X, F, U, C, G0, q, x_new, phi, alpha, undamped, unit_input, qd, qd_dot,
         qd_ddot, grad_V, qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, dT_prev, extrapolate, tau,
         mode,
     )  # fmt: skip
-    return x_new, margin, True, u, xf, G, qdot_hat, dT, lam_D
+    return x_new, margin, p_hat, True, u, xf, G, qdot_hat, dT, lam_D

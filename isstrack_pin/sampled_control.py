@@ -134,16 +134,17 @@ class _PotentialHessian:
     def __init__(self, model: RobotModel) -> None:
         self.model = model
         self.base = None
+        self.pinocchio = isinstance(model, PinocchioModel)
         if isinstance(model, ReparametrizedModel):
             self.base = _PotentialHessian(model.base)
 
     def __call__(self, q: Vector) -> Matrix:
         model = self.model
+        if self.pinocchio:
+            return np.array(pin.computeGeneralizedGravityDerivatives(model.model, model.data, q))
         if self.base is not None:
             P = model.P
-            return P.T @ self.base(P @ q) @ P
-        if isinstance(model, PinocchioModel):
-            return np.array(pin.computeGeneralizedGravityDerivatives(model.model, model.data, q))
+            return model._PT @ self.base(P @ q) @ P
         return _finite_difference_hessian(model, q)
 
 

@@ -116,11 +116,10 @@ def _numpy_torque(ctrl, mem, g, t_m, q, x, tau, h_m) -> tuple:
     return u, out.xp_dot - g.G @ out.u, g.G, qdot_hat
 
 
-def _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun) -> tuple:
-    """Heun, the flow margin and, when no jump is due, the torque in one kernel call; returns
-    (x_p, margin, the arguments of a later :func:`_kernels.torque_kernel` call, its outputs or
-    ``None``)."""
-    n = q.shape[0]
+def _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun, torque_only=False) -> tuple:
+    """Heun, the flow margin (20) and, when no jump is due, the torque in one kernel call:
+    (x_p, margin, p̂, torque outputs or ``None``). With ``torque_only`` (after jumps), the
+    torque outputs of :func:`_kernels.torque_kernel` at ``x``."""
     expand = ctrl.geometry_prediction == "expand"
     dT_prev, extrapolate = _EMPTY_3D, 0.0
     if expand and h_m > 0.0 and tau > 0.0:
@@ -132,21 +131,26 @@ def _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun) -> tuple:
         else:
             extrapolate = tau / h_m
     traj = ctrl.trajectory
-    ref = traj.evaluate(t_m)
-    ref_m = traj.evaluate(t_m + tau) if tau > 0.0 else ref
+    qd, qd_dot, qd_ddot = traj.evaluate(t_m)
+    qd_m, qd_dot_m, qd_ddot_m = traj.evaluate(t_m + tau) if tau > 0.0 else (qd, qd_dot, qd_ddot)
+    n = q.shape[0]
     H = ctrl._grad_V_jac(q) if expand and tau > 0.0 else np.zeros((n, n))
     tm = g.terms
-    C, a, phi = ctrl._constants(tm), ctrl.gains.alpha, ctrl.phi
-    flags = (ctrl._undamped, ctrl._unit_input)
+    C, alpha, phi = ctrl._constants(tm), ctrl.gains.alpha, ctrl.phi
+    mode = 0 if expand else 1
+    if torque_only:
+        return _kernels.torque_kernel(
+            g.X, g.factors, g.U, C, tm.G0, q, x, phi, alpha, ctrl._undamped, ctrl._unit_input,
+            qd, qd_dot, qd_ddot, tm.grad_V, qd_m, qd_dot_m, qd_ddot_m, H, dT_prev, extrapolate,
+            tau, mode,
+        )  # fmt: skip
     r = _kernels.step_kernel(
-        g.X, g.factors, g.sqrt_eigenvalues, g.U, C, tm.G0, q, x, phi, ctrl.gains.kappa, a,
-        *flags, *ref, tm.grad_V, mem.xp_free if heun else x, mem.G if heun else g.T,
-        mem.applied[0] if heun else x, h_m, heun, *ref_m, H, dT_prev, extrapolate, tau,
-        0 if expand else 1,
+        g.X, g.factors, g.s, g.U, C, tm.G0, q, x, phi, ctrl.gains.kappa, alpha, ctrl._undamped,
+        ctrl._unit_input, qd, qd_dot, qd_ddot, tm.grad_V, mem.xp_free if heun else x,
+        mem.G if heun else g.T, mem.applied[0] if heun else x, h_m, heun, qd_m, qd_dot_m,
+        qd_ddot_m, H, dT_prev, extrapolate, tau, mode,
     )  # fmt: skip
-    later = (g.X, g.factors, g.U, C, tm.G0, q, None, None, a, *flags, *ref, tm.grad_V, *ref_m, H,
-             dT_prev, extrapolate, tau, 0 if expand else 1)  # fmt: skip
-    return r[0], r[1], later, r[3:] if r[2] else None
+    return r[0], r[1], r[2], r[4:] if r[3] else None
 
 
 _EMPTY_3D = np.empty((0, 0, 0))
@@ -179,13 +183,13 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
     tau = (t - t_m) + 0.5 * hp  # the torque is for t + h/2, predicted from t_m (step 3)
     torque = None
     if compiled:
-        x, margin, later, torque = _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun)
+        x, margin, p_hat, torque = _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun)
     else:
         if heun:
             x = _numpy_heun(ctrl, mem, g, t_m, q, x, mem.applied[0], h_m)
         margin = ctrl.flow_margin(t_m, q, x)
+        p_hat = x + ctrl.phi * q
     # 2. jump rule (19) at the sample, repeated until strictly inside C
-    p_hat = x + ctrl.phi * q
     jumps = 0
     if margin < 0.0 or not math.isfinite(margin):
         lam_D = lambda_max_D(g)
@@ -203,8 +207,7 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
     # 3. torque for the middle of the coming hold period
     if compiled:
         if torque is None:  # after jumps: the law with the new (x_p, φ)
-            later = (*later[:6], x, ctrl.phi, *later[8:])
-            torque = _kernels.torque_kernel(*later)
+            torque = _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun, torque_only=True)
         u, xp_free, G, qdot_hat, dT, lam_D = torque
         mem.dT = dT if dT.shape[0] else None
     else:
