@@ -88,10 +88,10 @@ def geometry_kernel(M, dM):  # replaced by the compiled kernel on first use
     return geometry_kernel(M, dM)
 
 
-def flow_margin_kernel(X, F, s, p_hat, phi, kappa):
-    """λ_min(φT − symm S̄(q, p̂)) − κ (20)."""
+def flow_margin_kernel(X, F, s, x_p, q, phi, kappa):
+    """λ_min(φT − symm S̄(q, p̂)) − κ (20) at p̂ = x_p + φq."""
     _load()
-    return flow_margin_kernel(X, F, s, p_hat, phi, kappa)
+    return flow_margin_kernel(X, F, s, x_p, q, phi, kappa)
 
 
 def law_kernel(*args):

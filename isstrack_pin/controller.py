@@ -313,9 +313,7 @@ class ISSTrackingController(PositionFeedbackController):
         phi = self.phi
         g = self.geometry(q)
         if g.X is not None:  # the compiled kernels
-            return _kernels.flow_margin_kernel(
-                g.X, g.factors, g.sqrt_eigenvalues, x_c + phi * q, phi, self.gains.kappa
-            )
+            return _kernels.flow_margin_kernel(g.X, g.factors, g.s, x_c, q, phi, self.gains.kappa)
         damping2 = g.flow_damping(x_c + phi * q, phi)
         return 0.5 * float(symmetric_eigvalsh(damping2)[0]) - self.gains.kappa
 
