@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -18,8 +16,7 @@ def as_vector(
 ) -> Vector:
     """Return ``x`` as a finite float64 vector of length ``n`` or raise ``error``."""
     if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,):
-        # the common case of a control loop: x·x is finite iff x is (unless it overflows)
-        if math.isfinite(x @ x) or np.all(np.isfinite(x)):
+        if np.isfinite(x).all():  # the common case of a control loop: no conversion
             return x
         raise error(f"{name} contains NaN or inf: {x}")
     try:

@@ -216,7 +216,7 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
         mem.dT = None
     z = hp * (ctrl.phi / math.sqrt(g.eigenvalues[0]) + lam_D)  # the stiffness number
     mem.worst = max(mem.worst, (z, hp))
-    if not (math.isfinite(u @ u) or np.all(np.isfinite(u))):
+    if not np.isfinite(u).all():
         if z > STIFFNESS_THRESHOLD:
             raise period_too_long(ctrl, g, hp, z, "the torque is not finite")
         raise ControllerError(f"the control law returned a non-finite torque at t = {t:g} s")
