@@ -41,7 +41,7 @@ from .sampled_control import (
 if TYPE_CHECKING:
     from .controller import ISSTrackingController
 
-__all__ = ["LoopMemory", "advance_sample"]
+__all__ = ["LoopMemory", "advance_sample", "warm_up"]
 
 #: Samples with jumps at a stiffness above :data:`STIFFNESS_LIMIT` that count as a runaway.
 _RUNAWAY_SAMPLES = 3
@@ -258,3 +258,22 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
         saturated_samples=mem.saturated_samples,
     )
     return u.copy()
+
+
+def warm_up(ctrl: ISSTrackingController, t0: float, q0: Vector) -> None:
+    """Run the compiled step's kernels once on a scratch copy of the loop state (two samples
+    and a torque after a jump), so that numba has loaded them before a real-time loop's
+    first sample; the controller's observer state, loop memory and record are restored."""
+    saved = (ctrl.x_p.copy(), ctrl.phi, ctrl._loop, ctrl.last)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ctrl._loop = mem = LoopMemory(t0)
+            advance_sample(ctrl, t0, q0)
+            advance_sample(ctrl, t0 + 1e-3, q0)
+            g = ctrl.geometry(q0)
+            _compiled_step(ctrl, mem, g, t0, q0, ctrl.x_p, 5e-4, 1e-3, True, torque_only=True)
+    except Exception:  # a scratch run: the first real sample raises instead
+        pass
+    finally:
+        ctrl.x_p, ctrl.phi, ctrl._loop, ctrl.last = saved

@@ -74,3 +74,28 @@ def test_compiled_step_matches_the_numpy_step(name, mode, delay, get_model, monk
         for key, x, y in zip(what, a, b, strict=True):
             scale = max(1.0, float(np.max(np.abs(y))))
             np.testing.assert_allclose(x, y, rtol=0, atol=TOL * scale, err_msg=f"{key} at {k}")
+
+
+def test_reset_loads_the_step_kernels_and_leaves_the_state_alone(get_model):
+    """numba loads a kernel on its first call (tens of ms): reset() makes those calls on a
+    scratch copy, so a real-time loop's first sample does not pay them."""
+    from isstrack_pin import _sampled_kernels_numba as kernels
+
+    model = get_model("panda")
+    traj = SinusoidTrajectory(model.neutral(), 0.15, 0.3)
+    q0 = model.neutral() + 0.05
+    ctrl = ISSTrackingController(model, traj, kappa=2.0)
+    x0 = ctrl.reset(0.0, q0, p_hat0=np.full(model.nv, 0.1))
+    assert kernels.step_kernel.signatures and kernels.torque_kernel.signatures
+    assert ctrl.last is None and ctrl._loop.t == 0.0 and ctrl._loop.xp_free is None
+    # the same state as the numpy path's reset (which has nothing to load)
+    phi = ctrl.phi
+    ctrl_np = ISSTrackingController(model, traj, kappa=2.0)
+    _kernels.AVAILABLE = False
+    try:
+        x_np = ctrl_np.reset(0.0, q0, p_hat0=np.full(model.nv, 0.1))
+    finally:
+        _kernels.AVAILABLE = True
+    np.testing.assert_allclose(x0, x_np, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(ctrl.x_p, x_np, rtol=0, atol=1e-14)
+    assert phi == ctrl_np.phi
