@@ -3,6 +3,9 @@ numpy path, sample for sample, to 1e-12 (issue 11: the fast path matches the num
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -78,24 +81,34 @@ def test_compiled_step_matches_the_numpy_step(name, mode, delay, get_model, monk
 
 def test_reset_loads_the_step_kernels_and_leaves_the_state_alone(get_model):
     """numba loads a kernel on its first call (tens of ms): reset() makes those calls on a
-    scratch copy, so a real-time loop's first sample does not pay them."""
-    from isstrack_pin import _sampled_kernels_numba as kernels
-
+    scratch copy, so a real-time loop's first sample does not pay them (checked in a fresh
+    process, where nothing else has called them)."""
+    script = (
+        "from isstrack_pin import load_robot, _sampled_kernels_numba as k\n"
+        "from isstrack_pin.controller import ISSTrackingController\n"
+        "m = load_robot('panda')\n"
+        "c = ISSTrackingController(m, lambda t: m.neutral(), kappa=2.0)\n"
+        "before = len(k.step_kernel.signatures) + len(k.torque_kernel.signatures)\n"
+        "c.reset(0.0, m.neutral())\n"
+        "print(before, len(k.step_kernel.signatures), len(k.torque_kernel.signatures))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, check=True, timeout=300
+    ).stdout.split()
+    assert out == ["0", "1", "1"], out
+    # the state reset() returns is the numpy path's (which has nothing to load)
     model = get_model("panda")
     traj = SinusoidTrajectory(model.neutral(), 0.15, 0.3)
-    q0 = model.neutral() + 0.05
+    q0, p0 = model.neutral() + 0.05, np.full(model.nv, 0.1)
     ctrl = ISSTrackingController(model, traj, kappa=2.0)
-    x0 = ctrl.reset(0.0, q0, p_hat0=np.full(model.nv, 0.1))
-    assert kernels.step_kernel.signatures and kernels.torque_kernel.signatures
+    x0 = ctrl.reset(0.0, q0, p_hat0=p0)
     assert ctrl.last is None and ctrl._loop.t == 0.0 and ctrl._loop.xp_free is None
-    # the same state as the numpy path's reset (which has nothing to load)
-    phi = ctrl.phi
     ctrl_np = ISSTrackingController(model, traj, kappa=2.0)
     _kernels.AVAILABLE = False
     try:
-        x_np = ctrl_np.reset(0.0, q0, p_hat0=np.full(model.nv, 0.1))
+        x_np = ctrl_np.reset(0.0, q0, p_hat0=p0)
     finally:
         _kernels.AVAILABLE = True
     np.testing.assert_allclose(x0, x_np, rtol=0, atol=1e-14)
     np.testing.assert_allclose(ctrl.x_p, x_np, rtol=0, atol=1e-14)
-    assert phi == ctrl_np.phi
+    assert ctrl.phi == ctrl_np.phi
