@@ -233,7 +233,8 @@ class ISSTrackingController(PositionFeedbackController):
         :class:`~isstrack_pin.sampled_control.SampledPeriodTooLongError`.
 
         Cost: one model evaluation at the sample (plus ∂∇V/∂q), three law evaluations and
-        one flow-set test.
+        one flow-set test; with the compiled kernels, all but the model evaluation in one call
+        (:mod:`isstrack_pin.sampled_step`), about 76 µs on a Panda (docs/speed.md).
         """
         return advance_sample(self, t, q_measured)
 
