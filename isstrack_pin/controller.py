@@ -25,7 +25,7 @@ from .sampled_control import (
     controller_torque_limits,
     potential_hessian_function,
 )
-from .sampled_step import LoopMemory, advance_sample, warm_up
+from .sampled_step import LoopMemory, advance_sample, warm_up_step
 from .trajectories import Trajectory, as_trajectory
 
 __all__ = ["ControlOutput", "ISSTrackingController", "TrackingGains"]
@@ -179,13 +179,15 @@ class ISSTrackingController(PositionFeedbackController):
         *,
         p_hat0: ArrayLike | None = None,
         phi0: float | None = None,
+        warm_up: bool = True,
     ) -> Vector:
         """Initial observer state from p̂(0) (default 0): φ(0) the smallest multiple of κ in C
         (or ``phi0``), x_p(0) = p̂(0) − φ(0)q(0).
 
-        With the compiled kernels, this also loads the ones :meth:`step` uses (numba loads
-        each on its first call, tens of milliseconds), so that the first sample of a
-        real-time loop meets its deadline; the state it returns is not affected."""
+        With the compiled kernels and ``warm_up``, this also loads the ones :meth:`step` uses
+        (numba loads each on its first call, tens of milliseconds), so that the first sample
+        of a real-time loop meets its deadline; the state it returns is not affected. The
+        continuous-time simulators, which do not call :meth:`step`, pass ``warm_up=False``."""
         q0 = self.model.check_configuration(q0, "q0")
         p_hat0 = np.zeros(self.nv) if p_hat0 is None else as_vector(p_hat0, self.nv, "p_hat0")
         if phi0 is None:
@@ -196,8 +198,8 @@ class ISSTrackingController(PositionFeedbackController):
                 raise ControllerError(f"phi0 must be finite and non-negative, got {phi0!r}")
             self.x_p = p_hat0 - self.phi * q0
         self._loop, self.last = LoopMemory(float(t0), delay=self.measurement_delay), None
-        if self.geometry(q0).X is not None:  # compiled kernels: load step()'s now, not at t0
-            warm_up(self, float(t0), q0)
+        if warm_up and self.geometry(q0).X is not None:  # load step()'s kernels now, not at t0
+            warm_up_step(self, float(t0), q0)
         return self.x_p.copy()
 
     def step(self, t: float, q_measured: ArrayLike) -> Vector:

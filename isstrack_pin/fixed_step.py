@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike
 from ._validation import Vector, as_positive
 from .analysis import nominal_input
 from .exceptions import ConfigurationError, SimulationError
-from .interface import PositionFeedbackController
+from .interface import PositionFeedbackController, reset_for_simulation
 from .models.base import RobotModel
 from .result import SimulationResult
 from .simulation import _check_oracle, _check_run, _signal
@@ -70,7 +70,7 @@ def simulate_fixed_step(
         grid = np.union1d(grid, [t0, t1])
 
     v0 = np.linalg.solve(plant.mass_matrix(q0), p0)
-    x0 = controller.reset(t0, q0 + meas(t0), **(controller_init or {}))
+    x0 = reset_for_simulation(controller, t0, q0 + meas(t0), controller_init)
     y = np.concatenate([q0, v0, np.asarray(x0, dtype=np.float64)])
 
     def rhs(t: float, y: Vector) -> Vector:

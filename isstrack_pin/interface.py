@@ -15,6 +15,7 @@ Two ways to run a controller:
 
 from __future__ import annotations
 
+import inspect
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -25,7 +26,7 @@ from numpy.typing import ArrayLike
 from ._validation import Vector, as_vector
 from .exceptions import ConfigurationError, ControllerError
 
-__all__ = ["PositionFeedbackController", "SampledState"]
+__all__ = ["PositionFeedbackController", "SampledState", "reset_for_simulation"]
 
 
 @dataclass
@@ -144,3 +145,15 @@ class PositionFeedbackController(ABC):
         if st is None:
             raise ControllerError("call reset(t0, q0) before step()")
         return st.x_c.copy()
+
+
+def reset_for_simulation(
+    controller: PositionFeedbackController, t0: float, q0: Vector, init: dict | None
+) -> Vector:
+    """``controller.reset(t0, q0, **init)`` for a continuous-time simulator, which never
+    calls :meth:`~PositionFeedbackController.step`: ``warm_up=False`` where ``reset`` takes
+    it (the ISS controller's loading of its compiled step)."""
+    kw = dict(init or {})
+    if "warm_up" in inspect.signature(controller.reset).parameters:
+        kw.setdefault("warm_up", False)
+    return controller.reset(t0, q0, **kw)

@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike
 
 from . import _kernels
 from ._validation import Matrix, Vector
-from .exceptions import ControllerError
+from .exceptions import ControllerError, is_interrupt
 from .geometry import MomentumGeometry, momentum_geometry
 from .sampled_control import (
     STIFFNESS_LIMIT,
@@ -41,7 +41,7 @@ from .sampled_control import (
 if TYPE_CHECKING:
     from .controller import ISSTrackingController
 
-__all__ = ["LoopMemory", "advance_sample", "warm_up"]
+__all__ = ["LoopMemory", "advance_sample", "warm_up_step"]
 
 #: Samples with jumps at a stiffness above :data:`STIFFNESS_LIMIT` that count as a runaway.
 _RUNAWAY_SAMPLES = 3
@@ -260,7 +260,7 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
     return u.copy()
 
 
-def warm_up(ctrl: ISSTrackingController, t0: float, q0: Vector) -> None:
+def warm_up_step(ctrl: ISSTrackingController, t0: float, q0: Vector) -> None:
     """Run the compiled step's kernels once on a scratch copy of the loop state (two samples
     and a torque after a jump), so that numba has loaded them before a real-time loop's
     first sample; the controller's observer state, loop memory and record are restored."""
@@ -273,7 +273,8 @@ def warm_up(ctrl: ISSTrackingController, t0: float, q0: Vector) -> None:
             advance_sample(ctrl, t0 + 1e-3, q0)
             g = ctrl.geometry(q0)
             _compiled_step(ctrl, mem, g, t0, q0, ctrl.x_p, 5e-4, 1e-3, True, torque_only=True)
-    except Exception:  # a scratch run: the first real sample raises instead
-        pass
+    except Exception as exc:  # a scratch run: the first real sample raises instead
+        if is_interrupt(exc):  # Ctrl-C inside numba's loading arrives as a SystemError
+            raise
     finally:
         ctrl.x_p, ctrl.phi, ctrl._loop, ctrl.last = saved

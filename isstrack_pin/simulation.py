@@ -24,7 +24,7 @@ from scipy.interpolate import CubicSpline
 from ._validation import Vector, as_positive, as_vector
 from .exceptions import ConfigurationError, SimulationInterrupted, is_interrupt
 from .hybrid_integration import HybridSystem, Samples, integrate_hybrid, wall_clock_progress
-from .interface import PositionFeedbackController
+from .interface import PositionFeedbackController, reset_for_simulation
 from .models.base import RobotModel
 from .recording import record
 from .result import SimulationResult
@@ -300,7 +300,7 @@ def _initial_state(setup: _Setup, controller_init: dict | None) -> Vector:
     """[q0, q̇0, x_c(0)] with q̇0 = M(q0)⁻¹p0 and the controller reset at the measured q0."""
     c = setup.controller
     q0_meas = setup.q0 if setup.meas is None else setup.q0 + setup.meas(setup.t0)
-    x0 = c.reset(setup.t0, q0_meas, **(controller_init or {}))
+    x0 = reset_for_simulation(c, setup.t0, q0_meas, controller_init)
     known = getattr(c, "cached_terms", None)
     terms = known(setup.q0) if known is not None and setup.plant is c.model else None
     M0 = terms.M if terms is not None else setup.plant.mass_matrix(setup.q0)

@@ -82,19 +82,24 @@ def test_compiled_step_matches_the_numpy_step(name, mode, delay, get_model, monk
 def test_reset_loads_the_step_kernels_and_leaves_the_state_alone(get_model):
     """numba loads a kernel on its first call (tens of ms): reset() makes those calls on a
     scratch copy, so a real-time loop's first sample does not pay them (checked in a fresh
-    process, where nothing else has called them)."""
+    process, where nothing else has called them); simulate() does not (warm_up=False)."""
     script = (
+        "import numpy as np\n"
         "from isstrack_pin import load_robot, _sampled_kernels_numba as k\n"
+        "from isstrack_pin.simulation import simulate\n"
         "from isstrack_pin.controller import ISSTrackingController\n"
         "m = load_robot('panda')\n"
         "c = ISSTrackingController(m, lambda t: m.neutral(), kappa=2.0)\n"
-        "before = len(k.step_kernel.signatures) + len(k.torque_kernel.signatures)\n"
+        "simulate(c, q0=m.neutral(), p0=np.zeros(m.nv), t_span=(0.0, 0.01))\n"
+        "loaded = lambda: len(k.step_kernel.signatures) + len(k.torque_kernel.signatures)\n"
+        "after_simulate = loaded()\n"
         "c.reset(0.0, m.neutral())\n"
-        "print(before, len(k.step_kernel.signatures), len(k.torque_kernel.signatures))\n"
+        "print(after_simulate, len(k.step_kernel.signatures), len(k.torque_kernel.signatures))\n"
     )
     out = subprocess.run(
         [sys.executable, "-c", script], capture_output=True, text=True, check=True, timeout=300
     ).stdout.split()
+    # a continuous-time simulation does not load them (it never calls step()); reset() does
     assert out == ["0", "1", "1"], out
     # the state reset() returns is the numpy path's (which has nothing to load)
     model = get_model("panda")
