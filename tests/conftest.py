@@ -1,4 +1,5 @@
-"""Shared fixtures: a session-wide cache of loaded robots and seeded random configurations."""
+"""Shared fixtures: a session-wide cache of loaded robots, seeded random configurations and
+random serial chains."""
 
 from __future__ import annotations
 
@@ -6,9 +7,11 @@ import zlib
 from collections.abc import Callable
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from isstrack_pin import PAPER_P, PaperArm, RobotModel, load_robot, reparametrize
+from isstrack_pin.models.pinocchio_model import LoadInfo, PinocchioModel
 
 PAPER_G = 9.8  # m/s², Table 2
 
@@ -58,3 +61,33 @@ def sample_q() -> Callable[..., list]:
         return random_configurations(model, rng_for(name, salt), k)
 
     return sample
+
+
+def random_chain(seed: int, n: int) -> PinocchioModel:
+    """A fixed-base serial chain of n one-DOF joints with random everything."""
+    rng = np.random.default_rng(seed)
+    model = pin.Model()
+    parent = 0
+    for i in range(n):
+        axis = rng.standard_normal(3)
+        axis /= np.linalg.norm(axis)
+        joint = (
+            pin.JointModelRevoluteUnaligned(*axis)
+            if rng.random() < 0.6
+            else pin.JointModelPrismaticUnaligned(*axis)
+        )
+        placement = pin.SE3(
+            pin.exp3(rng.standard_normal(3)), rng.uniform(0.05, 0.6) * rng.standard_normal(3)
+        )
+        jid = model.addJoint(parent, joint, placement, f"j{i}")
+        mass = 10 ** rng.uniform(-1, 1)
+        A = rng.standard_normal((3, 3))
+        inertia = mass * (0.01 * np.eye(3) + 0.02 * A @ A.T)
+        model.appendBodyToJoint(
+            jid, pin.Inertia(mass, 0.3 * rng.standard_normal(3), inertia), pin.SE3.Identity()
+        )
+        parent = jid
+    model.lowerPositionLimit[:] = -np.inf
+    model.upperPositionLimit[:] = np.inf
+    D0 = np.diag(rng.uniform(0.0, 1.0, n))
+    return PinocchioModel(model, D0, np.eye(n), LoadInfo(source=f"chain-{seed}", urdf_path=None))

@@ -9,14 +9,13 @@ a rate where the stiffness number is small. Sized for CI (few examples, derandom
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
+from conftest import random_chain
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from isstrack_pin import momentum_geometry
 from isstrack_pin.analysis import dissipation_rate_along
 from isstrack_pin.controller import ISSTrackingController
-from isstrack_pin.models.pinocchio_model import LoadInfo, PinocchioModel
 from isstrack_pin.sampled_loop import simulate_sampled
 from isstrack_pin.simulation import simulate
 from isstrack_pin.trajectories import SinusoidTrajectory
@@ -27,36 +26,6 @@ CI = settings(
     derandomize=True,
     suppress_health_check=[HealthCheck.too_slow],
 )
-
-
-def random_chain(seed: int, n: int) -> PinocchioModel:
-    """A fixed-base serial chain of n one-DOF joints with random everything."""
-    rng = np.random.default_rng(seed)
-    model = pin.Model()
-    parent = 0
-    for i in range(n):
-        axis = rng.standard_normal(3)
-        axis /= np.linalg.norm(axis)
-        joint = (
-            pin.JointModelRevoluteUnaligned(*axis)
-            if rng.random() < 0.6
-            else pin.JointModelPrismaticUnaligned(*axis)
-        )
-        placement = pin.SE3(
-            pin.exp3(rng.standard_normal(3)), rng.uniform(0.05, 0.6) * rng.standard_normal(3)
-        )
-        jid = model.addJoint(parent, joint, placement, f"j{i}")
-        mass = 10 ** rng.uniform(-1, 1)
-        A = rng.standard_normal((3, 3))
-        inertia = mass * (0.01 * np.eye(3) + 0.02 * A @ A.T)
-        model.appendBodyToJoint(
-            jid, pin.Inertia(mass, 0.3 * rng.standard_normal(3), inertia), pin.SE3.Identity()
-        )
-        parent = jid
-    model.lowerPositionLimit[:] = -np.inf
-    model.upperPositionLimit[:] = np.inf
-    D0 = np.diag(rng.uniform(0.0, 1.0, n))
-    return PinocchioModel(model, D0, np.eye(n), LoadInfo(source=f"chain-{seed}", urdf_path=None))
 
 
 chains = st.tuples(st.integers(0, 10_000), st.integers(1, 8))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import random_chain
 
 from isstrack_pin import _kernels, load_robot, momentum_geometry
 from isstrack_pin.controller import ISSTrackingController
@@ -12,11 +13,14 @@ from isstrack_pin.models.robots import TESTED_ROBOTS
 from isstrack_pin.reference import reference_control, reference_flow_margin, reference_geometry
 from isstrack_pin.trajectories import SinusoidTrajectory
 
-MODELS = (*TESTED_ROBOTS, "two_link_vertical", "paper_arm", "urdf_arm", "damped_input")
+#: "chain20": a random 20-DOF chain, above the kernels' small-matrix size (BLAS products)
+MODELS = (*TESTED_ROBOTS, "two_link_vertical", "paper_arm", "urdf_arm", "damped_input", "chain20")
 TOL = 1e-12
 
 
 def _model(name, get_model):
+    if name == "chain20":
+        return random_chain(7, 20)
     if name == "damped_input":  # non-trivial constant D0 and G0 on a URDF robot
         n = 6
         rng = np.random.default_rng(3)
