@@ -4,8 +4,9 @@
 :meth:`~isstrack_pin.controller.ISSTrackingController.step`: Heun's rule for the observer
 (19)–(20) over the last period, the jump rule at the sample, and the torque for the middle of
 the coming hold period. With the compiled kernels (the ``fast`` extra) the arithmetic of a
-sample is two kernel calls (:mod:`isstrack_pin._sampled_kernels_numba`); the numpy path below
-(:func:`_numpy_heun`, :func:`_numpy_torque`) is the reference they are tested against to 1e-12.
+sample is one kernel call, two at a sample with jumps (:mod:`isstrack_pin._sampled_kernels_numba`);
+the numpy path below (:func:`_numpy_heun`, :func:`_numpy_torque`) is the reference they are
+tested against to 1e-12. :func:`warm_up_step` loads those kernels at ``reset``.
 What the step needs besides the law (predicted geometry, stiffness number, errors) is in
 :mod:`isstrack_pin.sampled_control`.
 """
