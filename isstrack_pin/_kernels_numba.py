@@ -146,8 +146,13 @@ def _mm_to(out, A, B):
 
 @_jit
 def _R_to(out, X, p_eig):
-    """out[i] = X[i] p̃: row i is Uᵀ (∂T⁻¹/∂qᵢ) p for p̃ = Uᵀ p."""
-    for i in range(p_eig.shape[0]):
+    """out[i] = X[i] p̃: row i is Uᵀ (∂T⁻¹/∂qᵢ) p for p̃ = Uᵀ p (one BLAS product above
+    :data:`_SMALL`)."""
+    n = p_eig.shape[0]
+    if n > _SMALL:
+        out[:, :] = np.dot(X.reshape(n * n, n), p_eig).reshape(n, n)
+        return
+    for i in range(n):
         _mv_to(out[i], X[i], p_eig)
 
 
@@ -167,12 +172,15 @@ def flow_margin_to(V, Ms, X, F, s, p_hat, phi, kappa):
     _mv_to(pe, Ut, w)
     _R_to(R, X, pe)
     _mm_to(B, Ut, R)
-    for i in range(n):  # − Ñ(w) = − Σᵢ wᵢ X[i]
-        wi = w[i]
-        Xi = X[i]
-        for a in range(n):
-            for b in range(n):
-                B[a, b] -= wi * Xi[a, b]
+    if n > _SMALL:  # − Ñ(w) = − Σᵢ wᵢ X[i], one BLAS product
+        B -= np.dot(w, X.reshape(n, n * n)).reshape(n, n)
+    else:
+        for i in range(n):
+            wi = w[i]
+            Xi = X[i]
+            for a in range(n):
+                for b in range(n):
+                    B[a, b] -= wi * Xi[a, b]
     damping = np.empty((n, n))
     for a in range(n):
         for b in range(n):
