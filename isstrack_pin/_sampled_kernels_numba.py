@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._kernels_numba import (
+    _SMALL,
     LAW_MATRICES,
     LAW_VECTORS,
     _jit,
@@ -111,9 +112,13 @@ def _law_u(u, V, Ms, dT, T, T_inv, C, q, x_p, qd, qd_dot, qd_ddot, grad_V, phi, 
     for a in range(n):
         grad_p[a] = p_e[a] + alpha * z[a]
     _mv_to(w, T, p_hat)
-    for i in range(n):  # row i: (∂T⁻¹/∂qᵢ) q̇_d and (∂T⁻¹/∂qᵢ) p̂
-        _mv_to(Ad_T[i], dT[i], qd_dot)
-        _mv_to(Ap_T[i], dT[i], p_hat)
+    if n > _SMALL:  # row i: (∂T⁻¹/∂qᵢ) q̇_d and (∂T⁻¹/∂qᵢ) p̂, one BLAS product each
+        Ad_T[:, :] = np.dot(dT.reshape(n * n, n), qd_dot).reshape(n, n)
+        Ap_T[:, :] = np.dot(dT.reshape(n * n, n), p_hat).reshape(n, n)
+    else:
+        for i in range(n):
+            _mv_to(Ad_T[i], dT[i], qd_dot)
+            _mv_to(Ap_T[i], dT[i], p_hat)
     for a in range(n):
         for b in range(n):
             SD[a, b] = Ap_T[a, b] - Ap_T[b, a]

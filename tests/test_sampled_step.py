@@ -8,16 +8,20 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import random_chain
 
 from isstrack_pin import _kernels, load_robot
 from isstrack_pin.controller import ISSTrackingController
 from isstrack_pin.trajectories import SinusoidTrajectory
 
 TOL = 1e-12
-MODELS = ("panda", "ur5", "two_link_vertical", "paper_arm", "urdf_arm", "damped_input")
+#: "chain20": a random 20-DOF chain, above the kernels' small-matrix size (BLAS products)
+MODELS = ("panda", "ur5", "two_link_vertical", "paper_arm", "urdf_arm", "damped_input", "chain20")
 
 
 def _model(name, get_model):
+    if name == "chain20":
+        return random_chain(7, 20)
     if name == "damped_input":  # constant D0 ≠ 0 and G0 ≠ I
         rng = np.random.default_rng(3)
         G0 = np.eye(6) + 0.2 * rng.standard_normal((6, 6))
