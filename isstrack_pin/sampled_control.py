@@ -47,6 +47,7 @@ __all__ = [
     "SampledPeriodTooLongError",
     "SampledStep",
     "controller_torque_limits",
+    "damping_rate",
     "lambda_max_D",
     "lambda_max_T",
     "max_stable_kappa",
@@ -55,6 +56,7 @@ __all__ = [
     "potential_hessian_function",
     "predicted_geometry",
     "sampled_stiffness",
+    "stiffness_advice",
 ]
 
 #: Warning threshold of the stiffness number z = h·(φλ_max(T) + λ_max(D)). The observer's
@@ -197,6 +199,20 @@ def sampled_stiffness(g: MomentumGeometry, phi: float, h: float) -> float:
     return h * (phi * lambda_max_T(g) + lambda_max_D(g))
 
 
+def _rest_configurations(
+    model: RobotModel, configurations: ArrayLike | None, samples: int, seed: int
+) -> list[Vector]:
+    """``configurations``, or the neutral one and ``samples`` random ones inside the joint
+    limits (±π where unbounded)."""
+    if configurations is not None:
+        return list(np.atleast_2d(np.asarray(configurations, dtype=np.float64)))
+    lo, hi = model.position_limits
+    lo = np.where(np.isfinite(lo), lo, -np.pi)
+    hi = np.where(np.isfinite(hi), hi, np.pi)
+    rng = np.random.default_rng(seed)
+    return [model.neutral()] + [rng.uniform(lo, hi) for _ in range(samples)]
+
+
 def max_stable_kappa(
     model: RobotModel,
     rate: float,
@@ -213,25 +229,35 @@ def max_stable_kappa(
     h·(jκλ_max(T) + λ_max(D)) ≤ threshold gives κ ≤ (threshold/h − λ_max(D)) / (jλ_max(T)),
     taken as the worst over ``configurations`` (default: the neutral one and ``samples``
     random ones inside the joint limits, ±π where unbounded). Motion raises φ (S̄ grows with
-    p̂), so keep a margin. Returns 0 when damping alone passes the threshold.
+    p̂), so keep a margin. Returns 0 when damping alone passes the threshold (see
+    :func:`damping_rate`).
     """
     if not (np.isfinite(rate) and rate > 0):
         raise ConfigurationError(f"the control rate must be positive, got {rate!r}")
     h = 1.0 / float(rate)
-    if configurations is None:
-        lo, hi = model.position_limits
-        lo = np.where(np.isfinite(lo), lo, -np.pi)
-        hi = np.where(np.isfinite(hi), hi, np.pi)
-        rng = np.random.default_rng(seed)
-        qs = [model.neutral()] + [rng.uniform(lo, hi) for _ in range(samples)]
-    else:
-        qs = list(np.atleast_2d(np.asarray(configurations, dtype=np.float64)))
     best = math.inf
-    for q in qs:
+    for q in _rest_configurations(model, configurations, samples, seed):
         g = momentum_geometry(model, q)
         j = math.floor(math.sqrt(float(g.eigenvalues[-1]))) + 1
         best = min(best, (threshold / h - lambda_max_D(g)) / (j * lambda_max_T(g)))
     return max(0.0, best)
+
+
+def damping_rate(
+    model: RobotModel,
+    *,
+    threshold: float = STIFFNESS_THRESHOLD,
+    configurations: ArrayLike | None = None,
+    samples: int = 8,
+    seed: int = 0,
+) -> float:
+    """The control rate in Hz below which the joint damping alone passes ``threshold``:
+    λ_max(D)/threshold (D = T D0 T, eq 12), the worst over the configurations of
+    :func:`max_stable_kappa`. Above it some κ > 0 is safe; 0 for an undamped model."""
+    return max(
+        lambda_max_D(momentum_geometry(model, q)) / threshold
+        for q in _rest_configurations(model, configurations, samples, seed)
+    )
 
 
 def controller_torque_limits(
@@ -279,18 +305,35 @@ def _safe_kappa(kappa: float, g: MomentumGeometry, h: float, z: float) -> float:
     return kappa * max(0.0, STIFFNESS_THRESHOLD - h * lam_D) / max(z - h * lam_D, 1e-300)
 
 
+def stiffness_advice(kappa: float, g: MomentumGeometry, h: float, z: float) -> str:
+    """What brings the stiffness z = h·(φλ_max(T) + λ_max(D)) under :data:`STIFFNESS_THRESHOLD`
+    (a sentence): the control rate that does at this φ and the largest κ that does at this
+    rate, or, when the joint damping alone passes the threshold (D0 large against a small
+    inertia, as in some third-party URDFs), the rate the damping needs or a smaller damping."""
+    lam_D = lambda_max_D(g)
+    if h * lam_D >= STIFFNESS_THRESHOLD:
+        return (
+            f"The joint damping alone gives h·λ_max(D) = {h * lam_D:.3g}, which no κ lowers: "
+            f"raise the control rate well above {lam_D / STIFFNESS_THRESHOLD:.3g} Hz, or load "
+            "the model with a smaller damping (load_robot(..., damping=...), or --damping)"
+        )
+    return (
+        f"Raise the control rate to at least {z / (h * STIFFNESS_THRESHOLD):.3g} Hz, or lower "
+        f"κ (≤ {_safe_kappa(kappa, g, h, z):.3g} keeps the stiffness under {STIFFNESS_THRESHOLD:g})"
+    )
+
+
 def period_too_long(
     ctrl: ISSTrackingController, g: MomentumGeometry, h: float, z: float, what: str
 ) -> SampledPeriodTooLongError:
     """The error for a loop that diverged at stiffness z > :data:`STIFFNESS_THRESHOLD`: it
-    names the sample period, κ, λ_max(T) and the κ that keeps the stiffness under the
-    threshold."""
+    names the sample period, κ, λ_max(T) and what brings the stiffness under the threshold
+    (:func:`stiffness_advice`)."""
     lam_T = lambda_max_T(g)
-    safe = _safe_kappa(ctrl.gains.kappa, g, h, z)
     bound = STIFFNESS_LIMIT if z > STIFFNESS_LIMIT else STIFFNESS_THRESHOLD
     return SampledPeriodTooLongError(
         f"the sampled loop diverged ({what}): the sample period h = {h:g} s is too long for "
         f"κ = {ctrl.gains.kappa:g} on this model (λ_max(T) = {lam_T:.4g}, stiffness "
-        f"h·(φλ_max(T) + λ_max(D)) = {z:.3g} > {bound:g}). Raise the control rate "
-        f"or lower κ (≤ {safe:.3g} keeps the stiffness under {STIFFNESS_THRESHOLD:g})"
+        f"h·(φλ_max(T) + λ_max(D)) = {z:.3g} > {bound:g}). "
+        + stiffness_advice(ctrl.gains.kappa, g, h, z)
     )

@@ -31,12 +31,12 @@ from .sampled_control import (
     STIFFNESS_THRESHOLD,
     SampledLoopStiffnessWarning,
     SampledStep,
-    _safe_kappa,
     lambda_max_D,
     lambda_max_T,
     period_too_long,
     potential_hessian,
     predicted_geometry,
+    stiffness_advice,
 )
 
 if TYPE_CHECKING:
@@ -237,8 +237,8 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
         warnings.warn(
             f"sample period h = {hp:g} s: the sampled-loop stiffness h·(φλ_max(T) + λ_max(D))"
             f" = {z:.3g} exceeds {STIFFNESS_THRESHOLD:g} (φ = {ctrl.phi:.4g}, λ_max(T) = "
-            f"{lambda_max_T(g):.4g}, λ_max(D) = {lam_D:.4g}); the loop may diverge. Keep "
-            f"κ ≤ {_safe_kappa(kappa, g, hp, z):.3g} at this rate, or raise the rate",
+            f"{lambda_max_T(g):.4g}, λ_max(D) = {lam_D:.4g}); the loop may diverge. "
+            + stiffness_advice(kappa, g, hp, z),
             SampledLoopStiffnessWarning,
             stacklevel=3,
         )

@@ -152,6 +152,27 @@ def test_inspect_kinova_json(capsys):
     assert info["gravity"] == pytest.approx(9.81)
 
 
+def test_damping_option_replaces_the_urdf_damping(capsys):
+    assert main(["inspect", "panda", "--json", "--samples", "5", "--damping", "0.25"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert [j["damping"] for j in info["joints"]] == [0.25] * 7
+    per_joint = ",".join(str(0.1 * (i + 1)) for i in range(7))
+    assert main(["inspect", "panda", "--json", "--samples", "5", "--damping", per_joint]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert [j["damping"] for j in info["joints"]] == pytest.approx(
+        [0.1 * (i + 1) for i in range(7)]
+    )
+    assert main(["inspect", "panda", "--samples", "5", "--damping", "1,2"]) == 2
+    assert "damping" in capsys.readouterr().err
+
+
+def test_inspect_names_a_damping_too_stiff_for_the_rate(capsys):
+    argv = ["inspect", "panda", "--samples", "5", "--damping", "40", "--control-rate", "1000"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "largest safe κ ≈ 0 " in out and "the joint damping alone needs more than" in out
+
+
 def test_inspect_json_is_strict_json(capsys):
     """``--json`` output must parse with a strict parser: unbounded (continuous) joints have
     infinite limits, and Python's json writes them as the non-standard ``Infinity``."""

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import warnings
 
 import numpy as np
@@ -22,6 +23,7 @@ from isstrack_pin.sampled_control import (
     STIFFNESS_THRESHOLD,
     SampledLoopStiffnessWarning,
     SampledPeriodTooLongError,
+    damping_rate,
     max_stable_kappa,
     potential_hessian,
     predicted_geometry,
@@ -115,6 +117,11 @@ def test_stiff_kuka_converges_at_kappa_20_and_1khz_with_a_semi_implicit_plant(ku
     # κ = 20 at 1 kHz is close to the limit: it warns, once
     stiff = [w for w in caught if issubclass(w.category, SampledLoopStiffnessWarning)]
     assert len(stiff) == 1
+    # here the damping alone is under the threshold (h·λ_max(D) ≈ 0.56): lower κ, or the rate
+    text = str(stiff[0].message)
+    z = float(re.search(r"λ_max\(D\)\) = ([0-9.e+-]+) exceeds", text).group(1))
+    assert "lower κ (≤ " in text and "joint damping alone" not in text
+    assert f"at least {z * 1000 / STIFFNESS_THRESHOLD:.3g} Hz" in text
 
 
 def test_too_slow_a_loop_warns_then_raises_naming_the_sample_period(kuka):
@@ -122,7 +129,9 @@ def test_too_slow_a_loop_warns_then_raises_naming_the_sample_period(kuka):
         with pytest.raises(SampledPeriodTooLongError) as err:
             kuka_run(kuka, 20.0, 100, 1.0)
     text = str(record[0].message)
-    assert "h = 0.01 s" in text and "λ_max(T)" in text and "κ ≤" in text
+    assert "h = 0.01 s" in text and "λ_max(T)" in text
+    # at 100 Hz this KUKA's damping alone passes the threshold (h·λ_max(D) ≈ 5.6): no κ helps
+    assert "joint damping alone" in text and "lower κ" not in text
     lam_T = 1.0 / math.sqrt(momentum_geometry(kuka, kuka.neutral()).eigenvalues[0])
     assert f"{lam_T:.2f}"[:3] in text  # λ_max(T) ≈ 33 of this model
     msg = str(err.value)
@@ -322,3 +331,41 @@ def test_a_runaway_after_one_long_period_still_blames_the_period():
         with pytest.raises(SampledPeriodTooLongError, match=r"h = 1\.8\d* s is too long"):
             for k in range(5000, 5100):
                 ctrl.step(1e-3 * (k + 1), c0 + 0.01 * np.sin(1e-3 * k))
+
+
+def _lambda_max_D(model, q):
+    """λ_max(T D0 T) with T = M^{-1/2} from numpy's eigh, independently of the library."""
+    lam, U = np.linalg.eigh(model.mass_matrix(q))
+    T = U @ np.diag(lam**-0.5) @ U.T
+    return float(np.linalg.eigvalsh(T @ model.damping_matrix(q) @ T)[-1])
+
+
+def test_damping_that_alone_is_too_stiff_is_named_and_no_kappa_is_advised():
+    """A URDF damping large against a small inertia (pybullet_data's xArm6: h·λ_max(D) ≈ 13
+    at 1 kHz) cannot be fixed by κ: the warning, the error and damping_rate say so."""
+    model = load_robot("panda", damping=40.0)
+    q0 = model.neutral()
+    lam_D = _lambda_max_D(model, q0)
+    rate = 1000.0
+    assert lam_D / rate > 1.0  # the damping alone passes the threshold at this rate
+    assert damping_rate(model, configurations=[q0]) == pytest.approx(lam_D, rel=1e-9)
+    assert max_stable_kappa(model, rate, configurations=[q0]) == 0.0
+    ctrl = ISSTrackingController(model, SinusoidTrajectory(q0, 0.1, 0.2), kappa=1.0)
+    ctrl.reset(0.0, q0)
+    with pytest.warns(SampledLoopStiffnessWarning) as record:
+        for k in range(3):
+            ctrl.step(k / rate, q0)
+    text = str(record[0].message)
+    assert "joint damping alone" in text and "no κ lowers" in text and "lower κ" not in text
+    assert f"{lam_D / STIFFNESS_THRESHOLD:.3g} Hz" in text and "damping=" in text
+    # above that rate some κ is safe again, and the advice names it
+    fast = 4.0 * lam_D
+    assert max_stable_kappa(model, fast, configurations=[q0]) > 0.0
+
+
+def test_damping_rate_is_the_worst_over_the_configurations():
+    model = load_robot("ur5", damping=np.linspace(0.5, 2.0, 6))
+    qs = [model.neutral(), model.neutral() + 0.4, model.neutral() - 0.7]
+    want = max(_lambda_max_D(model, q) for q in qs)
+    assert damping_rate(model, configurations=qs) == pytest.approx(want, rel=1e-9)
+    assert damping_rate(load_robot("ur5", damping=0.0), configurations=qs) == 0.0

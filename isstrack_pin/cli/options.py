@@ -243,17 +243,29 @@ def add_robot(p: argparse.ArgumentParser) -> None:
         help="a folder searched for package:// meshes (repeatable)",
     )
     p.add_argument("--gravity", type=float, default=None, help="gravity in m/s² (default 9.81)")
+    p.add_argument(
+        "--damping",
+        type=floats,
+        default=None,
+        metavar="D[,D...]",
+        help="joint damping D0 in N·m·s/rad (or N·s/m): one value for every joint or one per "
+        "joint, in place of the URDF's <dynamics damping> (default: the URDF's)",
+    )
 
 
 def load_model(args: argparse.Namespace):
     from ..models import load_robot
 
+    damping = getattr(args, "damping", None)
+    if damping is not None and len(damping) == 1:
+        damping = damping[0]
     return load_robot(
         args.robot,
         locked_joints=args.locked_joint,
         gravity=args.gravity,
         default_locks=not args.no_default_locks,
         package_dirs=args.package_dir,
+        damping=damping,
     )
 
 

@@ -86,10 +86,11 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     }
     info["mass_matrix_eigenvalues"]["condition"] = float(eig[:, 1].max() / eig[:, 0].min())
     if args.control_rate is not None:
-        from ..sampled_control import STIFFNESS_THRESHOLD, max_stable_kappa
+        from ..sampled_control import STIFFNESS_THRESHOLD, damping_rate, max_stable_kappa
 
         info["control_rate"] = args.control_rate
         info["max_stable_kappa"] = max_stable_kappa(model, args.control_rate, seed=args.seed)
+        info["damping_rate_hz"] = damping_rate(model, seed=args.seed)
         info["stiffness_threshold"] = STIFFNESS_THRESHOLD
     if args.json:
         print(json.dumps(info, indent=2))
@@ -131,6 +132,12 @@ def cmd_inspect(args: argparse.Namespace) -> int:
             f"  at {args.control_rate:g} Hz: largest safe κ ≈ {info['max_stable_kappa']:.3g} "
             f"(sampled-loop stiffness h·(φλ_max(T) + λ_max(D)) ≤ {STIFFNESS_THRESHOLD:g} at rest)"
         )
+        if info["damping_rate_hz"] >= args.control_rate:
+            print(
+                f"  the joint damping alone needs more than {info['damping_rate_hz']:.3g} Hz "
+                "(h·λ_max(D) ≤ 1): no κ is safe at this rate; raise it, or load the model "
+                "with a smaller damping (load_robot(..., damping=...), or --damping)"
+            )
     return 0
 
 
