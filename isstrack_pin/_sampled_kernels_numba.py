@@ -14,13 +14,13 @@ from __future__ import annotations
 import numpy as np
 
 from ._kernels_numba import (
-    _SMALL,
     LAW_MATRICES,
     LAW_VECTORS,
     _jit,
     _mm_to,
     _mtv_to,
     _mv_to,
+    _R_to,
     flow_margin_to,
     law_to,
 )
@@ -30,8 +30,8 @@ __all__ = ["heun_kernel", "step_kernel", "torque_kernel"]
 
 @_jit
 def _scratch(n):
-    """(law output (9, n), vectors (LAW_VECTORS + 4, n), matrices (LAW_MATRICES + 4, n, n))."""
-    return np.empty((9, n)), np.empty((LAW_VECTORS + 4, n)), np.empty((LAW_MATRICES + 4, n, n))
+    """(law output (9, n), vectors (LAW_VECTORS + 5, n), matrices (LAW_MATRICES + 6, n, n))."""
+    return np.empty((9, n)), np.empty((LAW_VECTORS + 5, n)), np.empty((LAW_MATRICES + 6, n, n))
 
 
 @_jit
@@ -93,15 +93,35 @@ def heun_kernel(
 
 
 @_jit
-def _law_u(u, V, Ms, dT, T, T_inv, C, q, x_p, qd, qd_dot, qd_ddot, grad_V, phi, alpha,
-           undamped, unit):  # fmt: skip
-    """u of the law (29), (32), (39) from T, T⁻¹ and ∂T⁻¹/∂q in the original coordinates
-    (the numpy path of :meth:`ISSTrackingController._law`, term for term), into ``u``."""
+def _rows_to(out, p, X, Ut, X_prev, U_prev_t, c, pe, R, R2):
+    """out[i] = ((1 + c) ∂T⁻¹/∂qᵢ − c ∂T⁻¹/∂qᵢ|prev) p from the two eigenbases, O(n³):
+    the rows of ∂T⁻¹/∂qᵢ p are R(X, Uᵀp) Uᵀ (``pe``, ``R`` and ``R2`` are scratch)."""
+    _mv_to(pe, Ut, p)
+    _R_to(R, X, pe)
+    _mm_to(out, R, Ut)
+    if c != 0.0:
+        _mv_to(pe, U_prev_t, p)
+        _R_to(R, X_prev, pe)
+        _mm_to(R2, R, U_prev_t)
+        n = p.shape[0]
+        for a in range(n):
+            for b in range(n):
+                out[a, b] = (1.0 + c) * out[a, b] - c * R2[a, b]
+
+
+@_jit
+def _law_u(u, V, Ms, X, Ut, X_prev, U_prev_t, c, T, T_inv, C, q, x_p, qd, qd_dot, qd_ddot,
+           grad_V, phi, alpha, undamped, unit):  # fmt: skip
+    """u of the law (29), (32), (39) from T, T⁻¹ and ∂T⁻¹/∂q = (1 + c) U X Uᵀ − c (the same
+    at the previous sample), the numpy path of :meth:`ISSTrackingController._law` term for
+    term, into ``u``; the rows (∂T⁻¹/∂qᵢ) q̇_d and (∂T⁻¹/∂qᵢ) p̂ come from the eigenbases
+    (:func:`_rows_to`), so ∂T⁻¹/∂q itself is never formed."""
     n = q.shape[0]
     D0, G0_inv, K_p, K_d = C[0], C[1], C[2], C[3]
     p_hat, p_d, p_e, s, z, grad_p, w = V[0], V[1], V[2], V[3], V[4], V[5], V[6]
-    tmp, tmp2, common = V[7], V[8], V[9]
+    tmp, tmp2, common, pe = V[7], V[8], V[9], V[LAW_VECTORS + 4]
     Ad_T, Ap_T, SD, tmpM = Ms[0], Ms[1], Ms[2], Ms[3]
+    R, R2 = Ms[LAW_MATRICES + 4], Ms[LAW_MATRICES + 5]
     for a in range(n):
         p_hat[a] = x_p[a] + phi * q[a]
     _mv_to(p_d, T_inv, qd_dot)
@@ -112,13 +132,8 @@ def _law_u(u, V, Ms, dT, T, T_inv, C, q, x_p, qd, qd_dot, qd_ddot, grad_V, phi, 
     for a in range(n):
         grad_p[a] = p_e[a] + alpha * z[a]
     _mv_to(w, T, p_hat)
-    if n > _SMALL:  # row i: (∂T⁻¹/∂qᵢ) q̇_d and (∂T⁻¹/∂qᵢ) p̂, one BLAS product each
-        Ad_T[:, :] = np.dot(dT.reshape(n * n, n), qd_dot).reshape(n, n)
-        Ap_T[:, :] = np.dot(dT.reshape(n * n, n), p_hat).reshape(n, n)
-    else:
-        for i in range(n):
-            _mv_to(Ad_T[i], dT[i], qd_dot)
-            _mv_to(Ap_T[i], dT[i], p_hat)
+    _rows_to(Ad_T, qd_dot, X, Ut, X_prev, U_prev_t, c, pe, R, R2)  # row i: (∂T⁻¹/∂qᵢ) q̇_d
+    _rows_to(Ap_T, p_hat, X, Ut, X_prev, U_prev_t, c, pe, R, R2)  # row i: (∂T⁻¹/∂qᵢ) p̂
     for a in range(n):
         for b in range(n):
             SD[a, b] = Ap_T[a, b] - Ap_T[b, a]
@@ -159,7 +174,7 @@ def _law_u(u, V, Ms, dT, T, T_inv, C, q, x_p, qd, qd_dot, qd_ddot, grad_V, phi, 
 @_jit
 def _torque(
     L, V, Ms, X, F, U, C, G0, q, x, phi, alpha, undamped, unit_input, qd, qd_dot, qd_ddot,
-    grad_V, qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, dT_prev, extrapolate, tau, mode,
+    grad_V, qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, X_prev, U_prev_t, extrapolate, tau, mode,
 ):  # fmt: skip
     n = q.shape[0]
     Ut, T, T_inv = F[0], F[1], F[2]
@@ -180,11 +195,10 @@ def _torque(
         _mm_to(Ms[LAW_MATRICES + 1], T, C[0])
         _mm_to(D, Ms[LAW_MATRICES + 1], T)
         lam_D = np.linalg.eigvalsh(D)[-1]
-    dT = np.empty((0, n, n))
     u = np.empty(n)
     if tau <= 0.0:
         u[:] = L[0]
-        return u, xp_free, G, qdot_hat, dT, lam_D
+        return u, xp_free, G, qdot_hat, lam_D
     dq, x_mid, q_mid = V[LAW_VECTORS], V[LAW_VECTORS + 1], V[LAW_VECTORS + 2]
     for a in range(n):
         dq[a] = tau * qdot_hat[a]
@@ -196,20 +210,18 @@ def _torque(
             undamped, unit_input,
         )  # fmt: skip
         u[:] = L[0]
-        return u, xp_free, G, qdot_hat, dT, lam_D
-    dT = np.empty((n, n, n))  # ∂T⁻¹/∂qᵢ = U X[i] Uᵀ
+        return u, xp_free, G, qdot_hat, lam_D
+    # N = Σ δqᵢ ∂T⁻¹/∂qᵢ = U Ñ(δq) Uᵀ, Ñ(δq) = Σ δqᵢ X[i]
     tmpM, N = Ms[LAW_MATRICES], Ms[LAW_MATRICES + 1]
     N[:, :] = 0.0
     for i in range(n):
-        _mm_to(tmpM, U, X[i])
-        _mm_to(dT[i], tmpM, Ut)
         dqi = dq[i]
+        Xi = X[i]
         for a in range(n):
             for b in range(n):
-                N[a, b] += dqi * dT[i, a, b]
-    dT_mid = dT
-    if extrapolate != 0.0:
-        dT_mid = dT + extrapolate * (dT - dT_prev)
+                N[a, b] += dqi * Xi[a, b]
+    _mm_to(tmpM, U, N)
+    _mm_to(N, tmpM, Ut)
     T_m, T_inv_m = Ms[LAW_MATRICES + 2], Ms[LAW_MATRICES + 3]
     _mm_to(tmpM, T, N)
     _mm_to(T_m, tmpM, T)
@@ -222,40 +234,40 @@ def _torque(
     for a in range(n):
         grad_V_m[a] += grad_V[a]
     _law_u(
-        u, V, Ms, dT_mid, T_m, T_inv_m, C, q_mid, x_mid, qd_m, qd_dot_m, qd_ddot_m, grad_V_m,
-        phi, alpha, undamped, unit_input,
+        u, V, Ms, X, Ut, X_prev, U_prev_t, extrapolate, T_m, T_inv_m, C, q_mid, x_mid, qd_m,
+        qd_dot_m, qd_ddot_m, grad_V_m, phi, alpha, undamped, unit_input,
     )  # fmt: skip
-    return u, xp_free, G, qdot_hat, dT, lam_D
+    return u, xp_free, G, qdot_hat, lam_D
 
 
 @_jit
 def torque_kernel(
     X, F, U, C, G0, q, x, phi, alpha, undamped, unit_input, qd, qd_dot, qd_ddot, grad_V,
-    qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, dT_prev, extrapolate, tau, mode,
+    qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, X_prev, U_prev_t, extrapolate, tau, mode,
 ):  # fmt: skip
     """The torque of the step and what the next sample needs.
 
     The law at the sample (q, x_p) gives ẋ_p; the torque is the law at t + τ from
     q + τ q̇̂ and x_p + τ ẋ_p (q̇̂ = T p̂; the reference ``*_m`` there), with the geometry
-    ``mode`` 0: expanded to first order (T⁻¹ + N, T − T N T, ∇V + (∂∇V/∂q) δq, N = Σ δqᵢ
-    ∂T⁻¹/∂qᵢ with ∂T⁻¹/∂q extrapolated by ``extrapolate`` × (∂T⁻¹/∂q − ``dT_prev``) when
-    ``extrapolate`` ≠ 0), or 1: the sample's. τ = 0 returns the law at the sample.
+    ``mode`` 0: expanded to first order (T⁻¹ + N, T − T N T, ∇V + (∂∇V/∂q) δq,
+    N = Σ δqᵢ ∂T⁻¹/∂qᵢ, and ∂T⁻¹/∂q extrapolated to (1 + c) ∂T⁻¹/∂q − c ∂T⁻¹/∂q|prev with
+    c = ``extrapolate``, the previous sample's given by its eigenbasis ``X_prev``,
+    ``U_prev_t`` = U_prevᵀ), or 1: the sample's. τ = 0 returns the law at the sample.
 
-    Returns (u, ẋ_p − G u, G, q̇̂, ∂T⁻¹/∂q at the sample (mode 0; else empty), λ_max(D))
-    with D = T D0 T (12)."""
+    Returns (u, ẋ_p − G u, G, q̇̂, λ_max(D)) with D = T D0 T (12)."""
     L, V, Ms = _scratch(q.shape[0])
     return _torque(
         L, V, Ms, X, F, U, C, G0, q, x, phi, alpha, undamped, unit_input, qd, qd_dot,
-        qd_ddot, grad_V, qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, dT_prev, extrapolate, tau,
-        mode,
+        qd_ddot, grad_V, qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, X_prev, U_prev_t, extrapolate,
+        tau, mode,
     )  # fmt: skip
 
 
 @_jit
 def step_kernel(
     X, F, s, U, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, qd, qd_dot, qd_ddot,
-    grad_V, xp_free, G_prev, u_held, h, heun, qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, dT_prev,
-    extrapolate, tau, mode,
+    grad_V, xp_free, G_prev, u_held, h, heun, qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, X_prev,
+    U_prev_t, extrapolate, tau, mode,
 ):  # fmt: skip
     """:func:`heun_kernel` then, if the state is strictly inside C (no jump), :func:`torque_kernel`
     in the same call: (x_p, margin, p̂, inside, *torque_kernel's outputs); without ``inside`` the
@@ -268,10 +280,10 @@ def step_kernel(
     )  # fmt: skip
     if not margin > 0.0:
         e1, e2 = np.empty(0), np.empty((0, 0))
-        return x_new, margin, p_hat, False, e1, e1, e2, e1, np.empty((0, n, n)), 0.0
-    u, xf, G, qdot_hat, dT, lam_D = _torque(
+        return x_new, margin, p_hat, False, e1, e1, e2, e1, 0.0
+    u, xf, G, qdot_hat, lam_D = _torque(
         L, V, Ms, X, F, U, C, G0, q, x_new, phi, alpha, undamped, unit_input, qd, qd_dot,
-        qd_ddot, grad_V, qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, dT_prev, extrapolate, tau,
-        mode,
+        qd_ddot, grad_V, qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, X_prev, U_prev_t, extrapolate,
+        tau, mode,
     )  # fmt: skip
-    return x_new, margin, p_hat, True, u, xf, G, qdot_hat, dT, lam_D
+    return x_new, margin, p_hat, True, u, xf, G, qdot_hat, lam_D

@@ -63,7 +63,6 @@ class LoopMemory:
         saturated_samples: samples clipped by the torque limits so far.
         warned: whether the stiffness warning was given.
         geometry: the momentum geometry at the last sample.
-        dT: ∂T⁻¹/∂q at the last sample when the compiled step formed it, shape (n, n, n).
         runaway: samples with jumps since the stiffness passed :data:`STIFFNESS_LIMIT`.
         worst: the largest stiffness met since reset and the sample period it came with, so
             that a runaway found later (the observer state a long period left behind) still
@@ -81,7 +80,6 @@ class LoopMemory:
     saturated_samples: int = 0
     warned: bool = False
     geometry: MomentumGeometry | None = None
-    dT: np.ndarray | None = None
     runaway: int = 0
     worst: tuple[float, float] = (0.0, 0.0)
 
@@ -122,15 +120,10 @@ def _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun, torque_only=False) -
     (x_p, margin, p̂, torque outputs or ``None``). With ``torque_only`` (after jumps), the
     torque outputs of :func:`_kernels.torque_kernel` at ``x``."""
     expand = ctrl.geometry_prediction == "expand"
-    dT_prev, extrapolate = _EMPTY_3D, 0.0
-    if expand and h_m > 0.0 and tau > 0.0:
-        dT_prev = mem.dT
-        if dT_prev is None and mem.geometry is not None:
-            dT_prev = mem.geometry.dT_inv
-        if dT_prev is None:
-            dT_prev = _EMPTY_3D
-        else:
-            extrapolate = tau / h_m
+    X_prev, U_prev_t, extrapolate = g.X, g.Ut, 0.0
+    if expand and h_m > 0.0 and tau > 0.0 and mem.geometry is not None:
+        X_prev, U_prev_t = _eigenbasis(mem.geometry)  # ∂T⁻¹/∂q extrapolated linearly
+        extrapolate = tau / h_m
     traj = ctrl.trajectory
     qd, qd_dot, qd_ddot = traj.evaluate(t_m)
     qd_m, qd_dot_m, qd_ddot_m = traj.evaluate(t_m + tau) if tau > 0.0 else (qd, qd_dot, qd_ddot)
@@ -142,19 +135,24 @@ def _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun, torque_only=False) -
     if torque_only:
         return _kernels.torque_kernel(
             g.X, g.factors, g.U, C, tm.G0, q, x, phi, alpha, ctrl._undamped, ctrl._unit_input,
-            qd, qd_dot, qd_ddot, tm.grad_V, qd_m, qd_dot_m, qd_ddot_m, H, dT_prev, extrapolate,
-            tau, mode,
+            qd, qd_dot, qd_ddot, tm.grad_V, qd_m, qd_dot_m, qd_ddot_m, H, X_prev, U_prev_t,
+            extrapolate, tau, mode,
         )  # fmt: skip
     r = _kernels.step_kernel(
         g.X, g.factors, g.s, g.U, C, tm.G0, q, x, phi, ctrl.gains.kappa, alpha, ctrl._undamped,
         ctrl._unit_input, qd, qd_dot, qd_ddot, tm.grad_V, mem.xp_free if heun else x,
         mem.G if heun else g.T, mem.applied[0] if heun else x, h_m, heun, qd_m, qd_dot_m,
-        qd_ddot_m, H, dT_prev, extrapolate, tau, mode,
+        qd_ddot_m, H, X_prev, U_prev_t, extrapolate, tau, mode,
     )  # fmt: skip
     return r[0], r[1], r[2], r[4:] if r[3] else None
 
 
-_EMPTY_3D = np.empty((0, 0, 0))
+def _eigenbasis(g: MomentumGeometry) -> tuple[np.ndarray, Matrix]:
+    """(X, Uᵀ) of a geometry: X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U, formed from ∂T⁻¹/∂q when the geometry
+    came from the numpy path (a sample where the compiled kernel declined M)."""
+    if g.X is not None:
+        return g.X, g.Ut
+    return np.ascontiguousarray(g.Ut @ g.dT_inv @ g.U), g.Ut
 
 
 def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike) -> Vector:
@@ -209,12 +207,10 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
     if compiled:
         if torque is None:  # after jumps: the law with the new (x_p, φ)
             torque = _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun, torque_only=True)
-        u, xp_free, G, qdot_hat, dT, lam_D = torque
-        mem.dT = dT if dT.shape[0] else None
+        u, xp_free, G, qdot_hat, lam_D = torque
     else:
         u, xp_free, G, qdot_hat = _numpy_torque(ctrl, mem, g, t_m, q, x, tau, h_m)
         lam_D = 0.0 if ctrl._undamped else lambda_max_D(g)
-        mem.dT = None
     z = hp * (ctrl.phi / math.sqrt(g.eigenvalues[0]) + lam_D)  # the stiffness number
     mem.worst = max(mem.worst, (z, hp))
     if not np.isfinite(u).all():
