@@ -20,7 +20,6 @@ __all__ = [
     "congruence_kernel",
     "flow_margin_kernel",
     "geometry_kernel",
-    "heun_kernel",
     "law_kernel",
     "step_kernel",
     "torque_kernel",
@@ -75,7 +74,6 @@ def _load() -> None:
         flow_margin_kernel=compiled.flow_margin_kernel,
         law_kernel=compiled.law_kernel,
         congruence_kernel=compiled.congruence_kernel,
-        heun_kernel=sampled.heun_kernel,
         step_kernel=sampled.step_kernel,
         torque_kernel=sampled.torque_kernel,
     )
@@ -105,12 +103,6 @@ def congruence_kernel(P, M, dM, grad_V, coriolis):
     matrices C(q, e_j) with ``coriolis``)."""
     _load()
     return congruence_kernel(P, M, dM, grad_V, coriolis)
-
-
-def heun_kernel(*args):
-    """The sampled step's Heun corrector and flow margin (:mod:`._sampled_kernels_numba`)."""
-    _load()
-    return heun_kernel(*args)
 
 
 def torque_kernel(*args):

@@ -1,12 +1,11 @@
-"""The numba kernels of the sampled-data step (:func:`isstrack_pin.sampled_control.advance_sample`).
+"""The numba kernels of the sampled-data step (:func:`isstrack_pin.sampled_step.advance_sample`).
 
 One call per sample (:func:`step_kernel`; two at a sample with jumps) replaces the dozens of
-numpy calls of the step's numpy path: :func:`heun_kernel` (the observer's Heun corrector over
-the last period and the flow margin (20) at the sample) and :func:`torque_kernel` (the law
-(29), (32), (39) at the sample and at the predicted middle of the coming hold period, with the
+numpy calls of the step's numpy path: :func:`_heun` (the observer's Heun corrector over the
+last period and the flow margin (20) at the sample) and :func:`torque_kernel` (the law (29),
+(32), (39) at the sample and at the predicted middle of the coming hold period, with the
 first-order geometry expansion of :func:`~isstrack_pin.sampled_control.predicted_geometry`).
-Both are tested against the numpy
-path of the step to 1e-12.
+Both are tested against the numpy path of the step to 1e-12.
 """
 
 from __future__ import annotations
@@ -25,7 +24,7 @@ from ._kernels_numba import (
     law_to,
 )
 
-__all__ = ["heun_kernel", "step_kernel", "torque_kernel"]
+__all__ = ["step_kernel", "torque_kernel"]
 
 
 @_jit
@@ -48,6 +47,11 @@ def _heun(
     L, V, Ms, X, F, s, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, qd, qd_dot,
     qd_ddot, grad_V, xp_free, G_prev, u_held, h, heun,
 ):  # fmt: skip
+    """(x_p after the period, flow margin (20) there, p̂ there).
+
+    With ``heun``: x_pred = x + h f1, f1 = ẋ_p^free + G_prev u_held (20) at the previous
+    sample with the torque that was held; f2 = ẋ_p(q, x_pred) + G (u_held − u(q, x_pred));
+    x⁺ = x + (h/2)(f1 + f2). Without, x⁺ = x."""
     n = q.shape[0]
     x_new = x.copy()
     if heun:
@@ -72,24 +76,6 @@ def _heun(
         p_hat[a] = x_new[a] + phi * q[a]
     margin = flow_margin_to(V, Ms, X, F, s, p_hat, phi, kappa)
     return x_new, margin, p_hat.copy()
-
-
-@_jit
-def heun_kernel(
-    X, F, s, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, qd, qd_dot, qd_ddot, grad_V,
-    xp_free, G_prev, u_held, h, heun,
-):  # fmt: skip
-    """(x_p after the period, flow margin (20) there).
-
-    With ``heun``: x_pred = x + h f1, f1 = ẋ_p^free + G_prev u_held (20) at the previous
-    sample with the torque that was held; f2 = ẋ_p(q, x_pred) + G (u_held − u(q, x_pred));
-    x⁺ = x + (h/2)(f1 + f2). Without, x⁺ = x."""
-    L, V, Ms = _scratch(q.shape[0])
-    x_new, margin, _ = _heun(
-        L, V, Ms, X, F, s, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, qd, qd_dot,
-        qd_ddot, grad_V, xp_free, G_prev, u_held, h, heun,
-    )  # fmt: skip
-    return x_new, margin
 
 
 @_jit
@@ -269,7 +255,7 @@ def step_kernel(
     grad_V, xp_free, G_prev, u_held, h, heun, qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, X_prev,
     U_prev_t, extrapolate, tau, mode,
 ):  # fmt: skip
-    """:func:`heun_kernel` then, if the state is strictly inside C (no jump), :func:`torque_kernel`
+    """:func:`_heun` then, if the state is strictly inside C (no jump), :func:`torque_kernel`
     in the same call: (x_p, margin, p̂, inside, *torque_kernel's outputs); without ``inside`` the
     torque outputs are empty and the caller jumps and calls :func:`torque_kernel`."""
     n = q.shape[0]

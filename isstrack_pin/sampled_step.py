@@ -191,11 +191,11 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
     # 2. jump rule (19) at the sample, repeated until strictly inside C
     jumps = 0
     if margin < 0.0 or not math.isfinite(margin):
-        lam_D = lambda_max_D(g)
         try:
             jumps = max(1, obs.jumps_to_flow_set(g, p_hat, ctrl.phi))
         except ControllerError as exc:
-            z, h_z = max((hp * (ctrl.phi * lambda_max_T(g) + lam_D), hp), mem.worst)
+            z = hp * (ctrl.phi * lambda_max_T(g) + lambda_max_D(g))
+            z, h_z = max((z, hp), mem.worst)
             if h_z > 0.0 and z > STIFFNESS_THRESHOLD:
                 raise period_too_long(ctrl, g, h_z, z, "φ ran away") from exc
             raise
