@@ -67,6 +67,7 @@ __all__ = [
     "record_times",
     "run_comparison",
     "run_controller",
+    "simulate_continuous",
     "summary_row",
     "write_study",
 ]
@@ -261,6 +262,27 @@ def record_times(t0: float, t1: float, rate: float = 100.0, dense_rate: float = 
     return np.union1d(coarse, dense)
 
 
+def simulate_continuous(
+    name: str,
+    ctrl: PositionFeedbackController,
+    *,
+    solver: dict[str, Any],
+    sliding_mode_step: float = SLIDING_MODE_STEP,
+    **options: Any,
+) -> SimulationResult:
+    """The continuous-time run of the study's controller ``name``: the sliding mode [19]
+    (discontinuous) by fixed-step RK4 at ``sliding_mode_step``, every other one by
+    :func:`~isstrack_pin.simulation.simulate` with ``solver`` (its rtol, atol, method, ...).
+    ``options`` (initial state, span, disturbance, noise, output times, ...) go to both."""
+    if name == "sliding-mode-19":
+        from .fixed_step import simulate_fixed_step
+
+        return simulate_fixed_step(ctrl, step=sliding_mode_step, **options)
+    from .simulation import simulate
+
+    return simulate(ctrl, **options, **solver)
+
+
 def run_controller(
     name: str,
     scenario: Scenario,
@@ -276,7 +298,7 @@ def run_controller(
 ) -> ControllerRun:
     """Simulate one controller of the study (see the module docstring for the solvers)."""
     from .sampled_loop import simulate_sampled
-    from .simulation import MeasurementNoise, simulate
+    from .simulation import MeasurementNoise
 
     ctrl, init = build_controller(name, scenario, kappa)
     n = scenario.model.nv
@@ -299,26 +321,21 @@ def run_controller(
         method = f"sampled loop at {control_rate:g} Hz, torque held, RK4 plant"
     else:
         noise = MeasurementNoise(noise_std, n, span, seed=seed) if noise_std else None
-        t_eval = record_times(*span)
-        if name == "sliding-mode-19":
-            from .fixed_step import simulate_fixed_step
-
-            result = simulate_fixed_step(
-                ctrl, step=sliding_mode_step, noise=noise, t_eval=t_eval, **common
-            )
-            method = f"RK4, fixed step {sliding_mode_step:g} s"
-        else:
-            result = simulate(
-                ctrl,
-                noise=noise,
-                t_eval=t_eval,
-                rtol=rtol,
-                atol=atol,
-                method="RK45",
-                oracle_velocity=oracle,
-                **common,
-            )
-            method = f"RK45, rtol {rtol:g}, atol {atol:g}"
+        result = simulate_continuous(
+            name,
+            ctrl,
+            solver={"rtol": rtol, "atol": atol, "method": "RK45"},
+            sliding_mode_step=sliding_mode_step,
+            noise=noise,
+            t_eval=record_times(*span),
+            oracle_velocity=oracle,
+            **common,
+        )
+        method = (
+            f"RK4, fixed step {sliding_mode_step:g} s"
+            if name == "sliding-mode-19"
+            else f"RK45, rtol {rtol:g}, atol {atol:g}"
+        )
     wall = time.perf_counter() - wall
     label = LABELS.get(name, f"proposed, tuning 1, κ = {kappa:g}" if kappa else name)
     return ControllerRun(

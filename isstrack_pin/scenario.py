@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .comparison import CONTROLLER_NAMES, SLIDING_MODE_STEP, build_controller
+from .comparison import CONTROLLER_NAMES, build_controller, simulate_continuous
 from .comparison import Scenario as ComparisonScenario
 from .exceptions import ConfigurationError
 from .models.base import RobotModel
@@ -245,15 +245,10 @@ class Scenario:
             controller_init=init,
             oracle_velocity=bool(ctrl.uses_true_velocity),
         )
-        if name == "sliding-mode-19":  # discontinuous: fixed-step RK4, as in the study
-            from .fixed_step import simulate_fixed_step
-
-            return simulate_fixed_step(
-                ctrl, step=SLIDING_MODE_STEP, sample_rate=self.sample_rate, **common
-            )
-        from .simulation import simulate
-
-        return simulate(ctrl, **common, **solver)
+        rest = {k: v for k, v in solver.items() if k != "sample_rate"}
+        return simulate_continuous(
+            name, ctrl, solver=rest, sample_rate=solver["sample_rate"], **common
+        )
 
 
 def sine_reference(

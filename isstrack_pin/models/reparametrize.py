@@ -91,13 +91,10 @@ class ReparametrizedModel(RobotModel):
         return self.P.T @ self.base.damping_matrix(self._r(q)) @ self.P
 
     def constant_input_and_damping(self) -> tuple[Matrix, Matrix] | None:
-        cached = self.__dict__.get("_constant_GD")
-        if cached is not None:
-            return cached
-        base = self.base.constant_input_and_damping()
-        if base is None:
-            return None
-        if not hasattr(self, "_constant_GD"):
+        if "_constant_GD" not in self.__dict__:  # formed once (the hot path asks every call)
+            base = self.base.constant_input_and_damping()
+            if base is None:
+                return None
             G0, D0 = base
             self._constant_GD = (self._PT @ G0, self._PT @ D0 @ self.P)
             self._constant_G0_inv = np.linalg.inv(self._constant_GD[0])
@@ -108,7 +105,6 @@ class ReparametrizedModel(RobotModel):
         constant = self.constant_input_and_damping()
         if constant is not None and _kernels.AVAILABLE and _kernels.usable():
             M, dM, grad_V = _kernels.congruence_kernel(P, *self.base._mass_terms(P @ q))
-
             G0_inv = self._constant_G0_inv
             return ModelTerms(q, M, dM, grad_V, constant[0], constant[1], G0_inv)
         t = self.base._terms(P @ q)
