@@ -18,9 +18,11 @@ import warnings
 __all__ = [
     "AVAILABLE",
     "congruence_kernel",
+    "congruent_kernel",
     "flow_margin_kernel",
     "geometry_kernel",
     "law_kernel",
+    "mass_derivatives_kernel",
     "step_kernel",
     "torque_kernel",
     "usable",
@@ -67,6 +69,7 @@ def _load() -> None:
             os.path.expanduser("~"), ".cache", "isstrack_pin", "numba"
         )
     from . import _kernels_numba as compiled
+    from . import _rigid_body_kernels_numba as rigid_body
     from . import _sampled_kernels_numba as sampled
 
     globals().update(
@@ -74,6 +77,8 @@ def _load() -> None:
         flow_margin_kernel=compiled.flow_margin_kernel,
         law_kernel=compiled.law_kernel,
         congruence_kernel=compiled.congruence_kernel,
+        congruent_kernel=compiled.congruent_kernel,
+        mass_derivatives_kernel=rigid_body.mass_derivatives_kernel,
         step_kernel=sampled.step_kernel,
         torque_kernel=sampled.torque_kernel,
     )
@@ -103,6 +108,19 @@ def congruence_kernel(P, M, dM, grad_V, coriolis):
     matrices C(q, e_j) with ``coriolis``)."""
     _load()
     return congruence_kernel(P, M, dM, grad_V, coriolis)
+
+
+def mass_derivatives_kernel(*args):
+    """(M, ∂M/∂q) of a kinematic tree from one pass of forward kinematics
+    (:mod:`isstrack_pin._rigid_body_kernels_numba`)."""
+    _load()
+    return mass_derivatives_kernel(*args)
+
+
+def congruent_kernel(P, A):
+    """PᵀAP (a Hessian in coordinates θ with r = Pθ)."""
+    _load()
+    return congruent_kernel(P, A)
 
 
 def torque_kernel(*args):

@@ -10,7 +10,13 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["congruence_kernel", "flow_margin_kernel", "geometry_kernel", "law_kernel"]
+__all__ = [
+    "congruence_kernel",
+    "congruent_kernel",
+    "flow_margin_kernel",
+    "geometry_kernel",
+    "law_kernel",
+]
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -299,23 +305,55 @@ def law_kernel(X, F, C, q, x_p, qd, qd_dot, qd_ddot, grad_V, phi, alpha, undampe
 
 
 @_jit
+def _congruent_to(out, P, A, transpose_sum):
+    """out = Pᵀ A P, or Pᵀ (A + Aᵀ) P with ``transpose_sum``, by loops (n is small here)."""
+    n = P.shape[0]
+    for a in range(n):
+        for b in range(n):
+            acc = 0.0
+            for c in range(n):
+                for d in range(n):
+                    x = A[c, d] + A[d, c] if transpose_sum else A[c, d]
+                    acc += P[c, a] * x * P[d, b]
+            out[a, b] = acc
+
+
+@_jit
+def congruent_kernel(P, A):
+    """PᵀAP, shape (n, n) (a Hessian in coordinates θ with r = Pθ)."""
+    n = P.shape[0]
+    if n > _SMALL:
+        return _mm(_mm(np.ascontiguousarray(P.T), A), P)
+    out = np.empty((n, n))
+    _congruent_to(out, P, A, False)
+    return out
+
+
+@_jit
 def congruence_kernel(P, M, dM, grad_V, coriolis):
     """The terms in coordinates θ with r = Pθ: (PᵀMP, ∂M_θ/∂θ, Pᵀ∇V), where
     ∂M_θ/∂θᵢ = Σⱼ Pⱼᵢ Pᵀ(∂M/∂rⱼ)P. With ``coriolis``, ``dM`` holds Pinocchio's Coriolis
     matrices C(q, e_j) instead, and ∂M/∂rⱼ = C(q, e_j) + C(q, e_j)ᵀ is formed here."""
     n = M.shape[0]
-    Pt = np.ascontiguousarray(P.T)
+    if n > _SMALL:
+        Pt = np.ascontiguousarray(P.T)
+        congruent = np.empty((n, n, n))
+        for j in range(n):
+            Y = _mm(_mm(Pt, dM[j]), P)
+            congruent[j] = Y + Y.T if coriolis else Y
+        dM_theta = (Pt @ congruent.reshape(n, n * n)).reshape(n, n, n)
+        return _mm(_mm(Pt, M), P), dM_theta, _mtv(P, grad_V)
     congruent = np.empty((n, n, n))
     for j in range(n):
-        Y = _mm(_mm(Pt, dM[j]), P)
-        if coriolis:
-            for a in range(n):
-                for b in range(n):
-                    congruent[j, a, b] = Y[a, b] + Y[b, a]
-        else:
-            congruent[j] = Y
+        _congruent_to(congruent[j], P, dM[j], coriolis)
     dM_theta = np.zeros((n, n, n))
     for i in range(n):
         for j in range(n):
-            dM_theta[i] += P[j, i] * congruent[j]
-    return _mm(_mm(Pt, M), P), dM_theta, _mtv(P, grad_V)
+            c = P[j, i]
+            if c != 0.0:
+                for a in range(n):
+                    for b in range(n):
+                        dM_theta[i, a, b] += c * congruent[j, a, b]
+    M_theta = np.empty((n, n))
+    _congruent_to(M_theta, P, M, False)
+    return M_theta, dM_theta, _mtv(P, grad_V)

@@ -124,9 +124,12 @@ def _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun, torque_only=False) -
     if expand and h_m > 0.0 and tau > 0.0 and mem.geometry is not None:
         X_prev, U_prev_t = _eigenbasis(mem.geometry)  # ∂T⁻¹/∂q extrapolated linearly
         extrapolate = tau / h_m
-    traj = ctrl.trajectory
-    qd, qd_dot, qd_ddot = traj.evaluate(t_m)
-    qd_m, qd_dot_m, qd_ddot_m = traj.evaluate(t_m + tau) if tau > 0.0 else (qd, qd_dot, qd_ddot)
+    if tau > 0.0:
+        qd, qd_dot, qd_ddot, qd_m, qd_dot_m, qd_ddot_m = ctrl.trajectory.evaluate_two(
+            t_m, t_m + tau
+        )
+    else:
+        qd, qd_dot, qd_ddot = qd_m, qd_dot_m, qd_ddot_m = ctrl.trajectory.evaluate(t_m)
     n = q.shape[0]
     H = ctrl._grad_V_jac(q) if expand and tau > 0.0 else np.zeros((n, n))
     tm = g.terms

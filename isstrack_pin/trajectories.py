@@ -46,6 +46,11 @@ class Trajectory(ABC):
     def __call__(self, t: float) -> TrajectorySample:
         return self.evaluate(t)
 
+    def evaluate_two(self, t1: float, t2: float) -> tuple[Vector, ...]:
+        """:meth:`evaluate` at t1 then at t2, six arrays of shape (n,) (the sampled step
+        needs both the sample and the middle of the hold period; subclasses may share work)."""
+        return (*self.evaluate(t1), *self.evaluate(t2))
+
     def positions(self, t: ArrayLike) -> np.ndarray:
         """q_d at each time of ``t``, shape (len(t), n)."""
         return np.array([self.evaluate(float(s))[0] for s in np.atleast_1d(t)])
@@ -91,11 +96,22 @@ class SinusoidTrajectory(Trajectory):
         self.phase = as_vector(np.broadcast_to(phase, (self.n,)), self.n, "phase", TrajectoryError)
         self._a_omega = self.amplitude * self.omega  # the products of q̇_d and q̈_d, formed once
         self._a_omega2 = -self._a_omega * self.omega
+        # ω, phase, offset, amplitude, aω, −aω², each as two rows (for evaluate_two)
+        rows = (self.omega, self.phase, self.offset, self.amplitude, self._a_omega)
+        self._twice = tuple(np.stack([x, x]) for x in (*rows, self._a_omega2))
 
     def evaluate(self, t: float) -> TrajectorySample:
         arg = self.omega * t + self.phase
         s = np.sin(arg)
         return self.offset + self.amplitude * s, self._a_omega * np.cos(arg), self._a_omega2 * s
+
+    def evaluate_two(self, t1: float, t2: float) -> tuple[Vector, ...]:
+        omega, phase, offset, amplitude, a_omega, a_omega2 = self._twice
+        arg = omega * np.array(((t1,), (t2,)))
+        arg += phase
+        s = np.sin(arg)
+        q, v, a = offset + amplitude * s, a_omega * np.cos(arg), a_omega2 * s
+        return q[0], v[0], a[0], q[1], v[1], a[1]
 
 
 class QuinticTrajectory(Trajectory):

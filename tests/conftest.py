@@ -63,6 +63,35 @@ def sample_q() -> Callable[..., list]:
     return sample
 
 
+def random_tree(seed: int, n: int) -> PinocchioModel:
+    """A fixed-base tree of n one-DOF joints (revolute and prismatic, unaligned and
+    axis-aligned) with random branching, in Pinocchio's depth-first joint order."""
+    rng = np.random.default_rng(seed)
+    model = pin.Model()
+    path = [0]  # the joints from the base to the last one added
+    for i in range(n):
+        parent = path[int(rng.integers(max(0, len(path) - 3), len(path)))]
+        path = path[: path.index(parent) + 1]
+        axis = rng.standard_normal(3)
+        axis /= np.linalg.norm(axis)
+        joint = [
+            pin.JointModelRevoluteUnaligned(*axis),
+            pin.JointModelPrismaticUnaligned(*axis),
+            pin.JointModelRY(),
+            pin.JointModelPZ(),
+        ][int(rng.integers(0, 4))]
+        placement = pin.SE3(pin.exp3(rng.standard_normal(3)), 0.3 * rng.standard_normal(3))
+        jid = model.addJoint(parent, joint, placement, f"j{i}")
+        path.append(jid)
+        mass = 10 ** rng.uniform(-1, 1)
+        A = rng.standard_normal((3, 3))
+        inertia = pin.Inertia(
+            mass, 0.3 * rng.standard_normal(3), mass * (0.01 * np.eye(3) + 0.02 * A @ A.T)
+        )
+        model.appendBodyToJoint(jid, inertia, pin.SE3.Identity())
+    return PinocchioModel(model, np.zeros((n, n)), np.eye(n), LoadInfo(f"tree-{seed}", None))
+
+
 def random_chain(seed: int, n: int) -> PinocchioModel:
     """A fixed-base serial chain of n one-DOF joints with random everything."""
     rng = np.random.default_rng(seed)

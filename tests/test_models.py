@@ -394,7 +394,10 @@ def test_pinocchio_terms_consistent(get_model, sample_q, name):
         np.testing.assert_array_equal(t.M, t.M.T)
         assert np.linalg.eigvalsh(t.M)[0] > 0
         np.testing.assert_allclose(t.M, robot.mass_matrix(q), rtol=0, atol=0)
-        np.testing.assert_allclose(t.dM, robot.mass_matrix_derivatives(q), rtol=0, atol=0)
+        # terms() takes ∂M/∂q from the kinematic tree's kernel, the public method from
+        # Pinocchio's Coriolis matrices (tests/test_kinematic_tree.py): equal to rounding
+        dM = robot.mass_matrix_derivatives(q)
+        np.testing.assert_allclose(t.dM, dM, rtol=0, atol=1e-12 * np.abs(dM).max())
         np.testing.assert_allclose(t.grad_V, robot.potential_gradient(q), rtol=0, atol=0)
         np.testing.assert_array_equal(t.G0, robot.input_matrix(q))
         np.testing.assert_array_equal(t.D0, robot.damping_matrix(q))

@@ -325,3 +325,23 @@ def test_check_joint_limits_small_motion_is_silent(get_model):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert check_joint_limits(traj, panda, 0.0, 5.0) == []
+
+
+@pytest.mark.parametrize(
+    "traj",
+    [
+        SinusoidTrajectory([0.1, -0.4, 0.7], [0.2, 0.5, 0.1], [0.3, 1.1, 0.05], [0.0, 1.0, -2.0]),
+        SinusoidTrajectory([0.0], 0.3),
+        PaperTrajectory(),
+        QuinticTrajectory([0.0, 1.0], [1.0, -1.0], 0.0, 2.0),
+    ],
+    ids=["sinusoid", "sinusoid-1dof", "paper", "quintic"],
+)
+def test_evaluate_two_is_evaluate_at_both_times(traj):
+    """The sampled step's evaluate_two (the sinusoid's shares its products) equals two calls."""
+    for t1, t2 in [(0.0, 0.0005), (1.3, 1.8), (-0.2, 7.0)]:
+        got = traj.evaluate_two(t1, t2)
+        want = (*traj.evaluate(t1), *traj.evaluate(t2))
+        assert len(got) == 6
+        for a, b in zip(got, want, strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-15, atol=1e-15)

@@ -1,0 +1,93 @@
+"""The constants of a Pinocchio model's kinematic tree, for the compiled ∂M/∂q.
+
+:func:`kinematic_tree` reads them once per model (joint placements, axes, kinds, body
+inertias, the ancestor relation); :meth:`KinematicTree.mass_terms` then gives M(q) and
+∂M/∂q from one pass of forward kinematics in compiled code
+(:mod:`isstrack_pin._rigid_body_kernels_numba`). Pinocchio's route, n Coriolis matrices
+C(q, e_k) with ∂M/∂q_k = C + Cᵀ, repeats the kinematics n times; it stays the reference the
+kernel is tested against, and the route used without numba or for joints the tree does not
+describe.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .. import _kernels
+from .._validation import Matrix, Vector
+
+__all__ = ["KinematicTree", "kinematic_tree"]
+
+
+@dataclass(frozen=True)
+class KinematicTree:
+    """A fixed-base tree of n one-DOF joints, joint i (0-based) moving coordinate i.
+
+    Attributes:
+        links: per joint, shape (n, 28): its placement in the parent's frame (rotation row
+            by row, 9; translation, 3, m), its unit axis in the joint frame (3) and its
+            body's inertia in the joint frame (mass, kg; com, 3, m; inertia about the com
+            row by row, 9, kg·m²).
+        parents: parent joint of each joint, −1 for the base, shape (n,); parents[i] < i.
+        prismatic: whether each joint is prismatic (else revolute), shape (n,).
+        ancestor: ``ancestor[i, j]``: joint i is j or one of j's ancestors, shape (n, n).
+    """
+
+    links: np.ndarray
+    parents: np.ndarray
+    prismatic: np.ndarray
+    ancestor: np.ndarray
+
+    def mass_terms(self, q: Vector) -> tuple[Matrix, np.ndarray]:
+        """(M(q), ∂M/∂q) for a validated q, shapes (n, n) and (n, n, n) (``[k]`` = ∂M/∂q_k)."""
+        return _kernels.mass_derivatives_kernel(
+            q, self.links, self.parents, self.prismatic, self.ancestor
+        )
+
+
+def kinematic_tree(model: pin.Model) -> KinematicTree | None:
+    """The tree of ``model``, or ``None`` when a joint is not a one-DOF revolute or
+    prismatic joint with a constant axis moving coordinate (joint index − 1)."""
+    n = int(model.nv)
+    if model.nq != n or model.njoints != n + 1:
+        return None
+    parents = np.empty(n, dtype=np.int64)
+    links = np.empty((n, 28))
+    prismatic = np.empty(n, dtype=np.bool_)
+    q0 = pin.neutral(model)
+    for i in range(1, n + 1):
+        joint = model.joints[i]
+        if joint.nv != 1 or joint.idx_v != i - 1 or joint.idx_q != i - 1:
+            return None
+        name = joint.shortname()
+        if not (name.startswith("JointModelR") or name.startswith("JointModelP")):
+            return None
+        if "Unbounded" in name or name.startswith("JointModelRUB"):
+            return None
+        data = joint.createData()
+        joint.calc(data, q0)
+        S = np.asarray(data.S, dtype=np.float64).reshape(6)
+        linear, angular = S[:3], S[3:]
+        is_prismatic = not np.any(angular)
+        axis = linear if is_prismatic else angular
+        if np.any(linear) == np.any(angular) or abs(np.linalg.norm(axis) - 1.0) > 1e-12:
+            return None  # not a pure rotation or translation about a unit axis
+        parents[i - 1] = int(model.parents[i]) - 1
+        placement, inertia = model.jointPlacements[i], model.inertias[i]
+        links[i - 1, :9] = np.asarray(placement.rotation).reshape(9)
+        links[i - 1, 9:12] = placement.translation
+        links[i - 1, 12:15] = axis
+        links[i - 1, 15] = inertia.mass
+        links[i - 1, 16:19] = inertia.lever
+        links[i - 1, 19:] = np.asarray(inertia.inertia).reshape(9)
+        prismatic[i - 1] = is_prismatic
+    ancestor = np.zeros((n, n), dtype=np.bool_)
+    for j in range(n):
+        i = j
+        while i >= 0:
+            ancestor[i, j] = True
+            i = parents[i]
+    return KinematicTree(links, parents, prismatic, ancestor)

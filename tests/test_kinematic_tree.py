@@ -1,0 +1,112 @@
+"""∂M/∂q from one pass of forward kinematics (models/kinematic_tree.py and its kernel)
+against Pinocchio: CRBA for M, C(q, e_k) + C(q, e_k)ᵀ for ∂M/∂q_k, and central differences
+of CRBA."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import random_chain, random_tree
+
+from isstrack_pin import _kernels
+from isstrack_pin.models.kinematic_tree import kinematic_tree
+from isstrack_pin.models.pinocchio_model import LoadInfo, PinocchioModel
+from isstrack_pin.models.robots import TESTED_ROBOTS
+
+TOL = 1e-12
+
+
+def _coriolis_dM(model: PinocchioModel, q: np.ndarray) -> np.ndarray:
+    """Pinocchio's route, written out here: ∂M/∂q_k = C(q, e_k) + C(q, e_k)ᵀ."""
+    out = []
+    for k in range(model.nv):
+        C = pin.computeCoriolisMatrix(model.model, model.data, q, np.eye(model.nv)[k]).copy()
+        out.append(C + C.T)
+    return np.array(out)
+
+
+def _check(model: PinocchioModel, configurations) -> None:
+    tree = model.tree
+    assert tree is not None
+    for q in configurations:
+        M, dM = tree.mass_terms(np.asarray(q, dtype=np.float64))
+        M_ref = pin.crba(model.model, model.data, q).copy()
+        dM_ref = _coriolis_dM(model, q)
+        np.testing.assert_allclose(M, M_ref, rtol=0, atol=TOL * np.abs(M_ref).max())
+        np.testing.assert_allclose(dM, dM_ref, rtol=0, atol=TOL * np.abs(dM_ref).max())
+        # what the hot path hands the geometry is this ∂M/∂q
+        np.testing.assert_array_equal(model._terms(q).dM, dM)
+
+
+@pytest.mark.parametrize("name", (*TESTED_ROBOTS, "two_link_vertical"))
+def test_example_robots_match_crba_and_the_coriolis_matrices(name, get_model, sample_q):
+    model = get_model(name)
+    _check(model, sample_q(model, name, k=3))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_random_trees_and_chains_match(seed):
+    """Branches, prismatic and revolute joints, unaligned and axis-aligned axes."""
+    rng = np.random.default_rng(seed)
+    for model in (random_tree(seed, 9), random_chain(seed, 7)):
+        _check(model, [rng.uniform(-2, 2, model.nv) for _ in range(2)])
+
+
+def test_branches_are_exercised():
+    """The random trees really branch (so the 'other branch' zeros of the kernel are tested)."""
+    parents = [list(random_tree(seed, 9).tree.parents) for seed in range(4)]
+    assert all(len(set(p)) < len(p) for p in parents), parents
+
+
+def test_central_differences_of_crba():
+    """Independently of the Coriolis matrices: ∂M/∂q_k ≈ (M(q + εe_k) − M(q − εe_k)) / 2ε."""
+    model = random_tree(11, 8)
+    q = np.random.default_rng(11).uniform(-1, 1, model.nv)
+    _, dM = model.tree.mass_terms(q)
+    eps = 1e-6
+    for k in range(model.nv):
+        e = np.zeros(model.nv)
+        e[k] = eps
+        fd = (model.mass_matrix(q + e) - model.mass_matrix(q - e)) / (2 * eps)
+        np.testing.assert_allclose(dM[k], fd, rtol=0, atol=1e-7 * np.abs(dM).max())
+
+
+def test_the_hot_path_makes_no_coriolis_call(get_model, monkeypatch):
+    """With the tree, _terms calls CRBA and gravity only; without the kernels (or without a
+    tree) it falls back to the n Coriolis matrices, with the same result."""
+    model = get_model("panda")
+    q = model.neutral() + 0.1
+    calls = []
+    real = pin.computeCoriolisMatrix
+
+    def counting(*args):
+        calls.append(1)
+        return real(*args)
+
+    monkeypatch.setattr(pin, "computeCoriolisMatrix", counting)
+    fast = model._terms(q).dM
+    assert calls == []
+    monkeypatch.setattr(_kernels, "AVAILABLE", False)
+    slow = model._terms(q).dM
+    assert len(calls) == model.nv
+    np.testing.assert_allclose(fast, slow, rtol=0, atol=TOL * np.abs(slow).max())
+
+
+def test_joints_the_tree_does_not_describe_fall_back_to_pinocchio():
+    """A spherical joint (nq = 4, nv = 3) or an unbounded revolute one (nq = 2): no tree, and
+    the model's terms still come from Pinocchio's Coriolis matrices."""
+    for joint in (pin.JointModelSpherical(), pin.JointModelRUBZ()):
+        model = pin.Model()
+        jid = model.addJoint(0, joint, pin.SE3.Identity(), "j")
+        model.appendBodyToJoint(jid, pin.Inertia.Random(), pin.SE3.Identity())
+        assert kinematic_tree(model) is None
+    model = pin.Model()  # a 1-DOF revolute joint after a fixed offset: supported
+    jid = model.addJoint(0, pin.JointModelRX(), pin.SE3.Random(), "j")
+    model.appendBodyToJoint(jid, pin.Inertia.Random(), pin.SE3.Identity())
+    robot = PinocchioModel(model, np.zeros((1, 1)), np.eye(1), LoadInfo("one", None))
+    assert robot.tree is not None
+    robot_without = PinocchioModel(model, np.zeros((1, 1)), np.eye(1), LoadInfo("one", None))
+    object.__setattr__(robot_without, "tree", None)
+    q = np.array([0.4])
+    np.testing.assert_allclose(robot_without._terms(q).dM, robot._terms(q).dM, atol=1e-15)
