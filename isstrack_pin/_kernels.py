@@ -103,11 +103,11 @@ def law_kernel(*args):
     return law_kernel(*args)
 
 
-def congruence_kernel(P, M, dM, grad_V, coriolis):
-    """(PᵀMP, ∂M_θ/∂θ, Pᵀ∇V) of a change of coordinates r = Pθ (``dM`` as Coriolis
-    matrices C(q, e_j) with ``coriolis``)."""
+def congruence_kernel(P, M, dM, grad_V, coriolis, H):
+    """(PᵀMP, ∂M_θ/∂θ, Pᵀ∇V, PᵀHP) of a change of coordinates r = Pθ (``dM`` as Coriolis
+    matrices C(q, e_j) with ``coriolis``; H = ∂∇V/∂r, or empty)."""
     _load()
-    return congruence_kernel(P, M, dM, grad_V, coriolis)
+    return congruence_kernel(P, M, dM, grad_V, coriolis, H)
 
 
 def mass_derivatives_kernel(*args):

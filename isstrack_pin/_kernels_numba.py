@@ -330,11 +330,13 @@ def congruent_kernel(P, A):
 
 
 @_jit
-def congruence_kernel(P, M, dM, grad_V, coriolis):
-    """The terms in coordinates θ with r = Pθ: (PᵀMP, ∂M_θ/∂θ, Pᵀ∇V), where
-    ∂M_θ/∂θᵢ = Σⱼ Pⱼᵢ Pᵀ(∂M/∂rⱼ)P. With ``coriolis``, ``dM`` holds Pinocchio's Coriolis
-    matrices C(q, e_j) instead, and ∂M/∂rⱼ = C(q, e_j) + C(q, e_j)ᵀ is formed here."""
+def congruence_kernel(P, M, dM, grad_V, coriolis, H):
+    """The terms in coordinates θ with r = Pθ: (PᵀMP, ∂M_θ/∂θ, Pᵀ∇V, PᵀHP), where
+    ∂M_θ/∂θᵢ = Σⱼ Pⱼᵢ Pᵀ(∂M/∂rⱼ)P and H = ∂∇V/∂r (an empty H gives an empty PᵀHP). With
+    ``coriolis``, ``dM`` holds Pinocchio's Coriolis matrices C(q, e_j) instead, and
+    ∂M/∂rⱼ = C(q, e_j) + C(q, e_j)ᵀ is formed here."""
     n = M.shape[0]
+    H_theta = congruent_kernel(P, H) if H.shape[0] == n else np.zeros((0, 0))
     if n > _SMALL:
         Pt = np.ascontiguousarray(P.T)
         congruent = np.empty((n, n, n))
@@ -342,7 +344,7 @@ def congruence_kernel(P, M, dM, grad_V, coriolis):
             Y = _mm(_mm(Pt, dM[j]), P)
             congruent[j] = Y + Y.T if coriolis else Y
         dM_theta = (Pt @ congruent.reshape(n, n * n)).reshape(n, n, n)
-        return _mm(_mm(Pt, M), P), dM_theta, _mtv(P, grad_V)
+        return _mm(_mm(Pt, M), P), dM_theta, _mtv(P, grad_V), H_theta
     congruent = np.empty((n, n, n))
     for j in range(n):
         _congruent_to(congruent[j], P, dM[j], coriolis)
@@ -356,4 +358,4 @@ def congruence_kernel(P, M, dM, grad_V, coriolis):
                         dM_theta[i, a, b] += c * congruent[j, a, b]
     M_theta = np.empty((n, n))
     _congruent_to(M_theta, P, M, False)
-    return M_theta, dM_theta, _mtv(P, grad_V)
+    return M_theta, dM_theta, _mtv(P, grad_V), H_theta

@@ -14,7 +14,11 @@ F_j = Y_j S_j and M_ij = S_i · F_j for i an ancestor of j (or i = j),
   Ẏ_k = S_k ×_f Y_k − Y_k (S_k ×ₘ) the rate of the subtree inertia Y_k;
 * 0 otherwise (k on another branch).
 
-It is tested against Pinocchio's C(q, e_k) + C(q, e_k)ᵀ to 1e-12 (tests/test_pinocchio_model.py).
+The same argument gives the Hessian of the potential, ∂∇V/∂q, from ∇V_i = S_i · Y_i a₀ with
+a₀ = (−g, 0) the base's fictitious acceleration: ∂/∂q_k is −F_i · (S_k ×ₘ a₀) when k is i or
+one of its ancestors, S_iᵀ Ẏ_k a₀ when k is a strict descendant of i, and 0 otherwise.
+
+It is tested against Pinocchio's C(q, e_k) + C(q, e_k)ᵀ to 1e-12 (tests/test_kinematic_tree.py).
 """
 
 from __future__ import annotations
@@ -141,8 +145,23 @@ def _kinematics(q, links, parents, prismatic, S, Y):
 
 
 @_jit
-def mass_derivatives_kernel(q, links, parents, prismatic, ancestor):
-    """(M, ∂M/∂q) of the tree at q, shapes (n, n) and (n, n, n), ``[k]`` = ∂M/∂q_k.
+def _rate_times(out, Yk, Sk, x0, x1, x2, x3, x4, x5, f, g):
+    """out = Ẏ_k x = S_k ×_f (Y_k x) − Y_k (S_k ×ₘ x) (``f``, ``g`` are scratch)."""
+    _inertia_times(f, Yk, x0, x1, x2, x3, x4, x5)
+    m0, m1, m2, m3, m4, m5 = _motion_cross(Sk, (x0, x1, x2, x3, x4, x5))
+    _inertia_times(g, Yk, m0, m1, m2, m3, m4, m5)
+    # S ×_f f = (ω × f_lin, ω × f_ang + v × f_lin) for S = (v, ω)
+    a0, a1, a2 = _cross(Sk[3], Sk[4], Sk[5], f[0], f[1], f[2])
+    b0, b1, b2 = _cross(Sk[3], Sk[4], Sk[5], f[3], f[4], f[5])
+    c0, c1, c2 = _cross(Sk[0], Sk[1], Sk[2], f[0], f[1], f[2])
+    out[0], out[1], out[2] = a0 - g[0], a1 - g[1], a2 - g[2]
+    out[3], out[4], out[5] = b0 + c0 - g[3], b1 + c1 - g[4], b2 + c2 - g[5]
+
+
+@_jit
+def mass_derivatives_kernel(q, links, parents, prismatic, ancestor, gravity):
+    """(M, ∂M/∂q, ∂∇V/∂q) of the tree at q, shapes (n, n), (n, n, n) (``[k]`` = ∂M/∂q_k)
+    and (n, n), with ``gravity`` the gravitational acceleration in the world frame (3,).
 
     ``links[i]`` holds joint i's placement in its parent (rotation row by row, 9, and
     translation, 3), its unit axis in the joint frame (3) and its body's inertia in the
@@ -181,20 +200,11 @@ def mass_derivatives_kernel(q, links, parents, prismatic, ancestor):
                     v = -(x0 * Fj[0] + x1 * Fj[1] + x2 * Fj[2] + x3 * Fj[3] + x4 * Fj[4]
                           + x5 * Fj[5])  # fmt: skip
                     dM[k, i, j] = dM[k, j, i] = v
-        # k a strict descendant of j: S_iᵀ Ẏ_k S_j, Ẏ_k S_j = S_k ×_f (Y_k S_j) − Y_k (S_k ×ₘ S_j)
+        # k a strict descendant of j: S_iᵀ Ẏ_k S_j
         for k in range(j + 1, n):
             if not ancestor[j, k]:
                 continue
-            Sk = S[k]
-            _inertia_times(f, Y[k], Sj[0], Sj[1], Sj[2], Sj[3], Sj[4], Sj[5])
-            m0, m1, m2, m3, m4, m5 = _motion_cross(Sk, Sj)
-            _inertia_times(g, Y[k], m0, m1, m2, m3, m4, m5)
-            # S ×_f f = (ω × f_lin, ω × f_ang + v × f_lin) for S = (v, ω)
-            a0, a1, a2 = _cross(Sk[3], Sk[4], Sk[5], f[0], f[1], f[2])
-            b0, b1, b2 = _cross(Sk[3], Sk[4], Sk[5], f[3], f[4], f[5])
-            c0, c1, c2 = _cross(Sk[0], Sk[1], Sk[2], f[0], f[1], f[2])
-            Z[0], Z[1], Z[2] = a0 - g[0], a1 - g[1], a2 - g[2]
-            Z[3], Z[4], Z[5] = b0 + c0 - g[3], b1 + c1 - g[4], b2 + c2 - g[5]
+            _rate_times(Z, Y[k], S[k], Sj[0], Sj[1], Sj[2], Sj[3], Sj[4], Sj[5], f, g)
             for i in range(j + 1):
                 if ancestor[i, j]:
                     Si = S[i]
@@ -202,4 +212,19 @@ def mass_derivatives_kernel(q, links, parents, prismatic, ancestor):
                     for r in range(6):
                         v += Si[r] * Z[r]
                     dM[k, i, j] = dM[k, j, i] = v
-    return M, dM
+    # ∂∇V/∂q with a₀ = (−g, 0): S_k ×ₘ a₀ = (ω_k × (−g), 0)
+    H = np.zeros((n, n))
+    g0, g1, g2 = -gravity[0], -gravity[1], -gravity[2]
+    for i in range(n):
+        Fi = F[i]
+        for k in range(n):
+            if ancestor[k, i]:
+                x0, x1, x2 = _cross(S[k, 3], S[k, 4], S[k, 5], g0, g1, g2)
+                H[i, k] = -(Fi[0] * x0 + Fi[1] * x1 + Fi[2] * x2)
+            elif ancestor[i, k]:
+                _rate_times(Z, Y[k], S[k], g0, g1, g2, 0.0, 0.0, 0.0, f, g)
+                v = 0.0
+                for r in range(6):
+                    v += S[i, r] * Z[r]
+                H[i, k] = v
+    return M, dM, H

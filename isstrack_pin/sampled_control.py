@@ -180,7 +180,9 @@ def predicted_geometry(
     N = g.N(dq)
     T_inv = g.T_inv + N
     T = g.T - g.T @ N @ g.T
-    terms = dataclasses.replace(g.terms, q=g.q + dq, grad_V=g.grad_V + grad_V_jac @ dq)
+    terms = dataclasses.replace(
+        g.terms, q=g.q + dq, grad_V=g.grad_V + grad_V_jac @ dq, grad_V_jac=None
+    )
     # no eigenbasis (U, X): the law takes its numpy path with these T, T⁻¹, ∂T⁻¹/∂q
     return MomentumGeometry(terms, T, T_inv, g.dT_inv if dT_inv is None else dT_inv, g.eigenvalues)
 

@@ -131,8 +131,11 @@ def _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun, torque_only=False) -
     else:
         qd, qd_dot, qd_ddot = qd_m, qd_dot_m, qd_ddot_m = ctrl.trajectory.evaluate(t_m)
     n = q.shape[0]
-    H = ctrl._grad_V_jac(q) if expand and tau > 0.0 else np.zeros((n, n))
     tm = g.terms
+    if expand and tau > 0.0:  # ∂∇V/∂q: from the model terms when the model gave it
+        H = ctrl._grad_V_jac(q) if tm.grad_V_jac is None else tm.grad_V_jac
+    else:
+        H = np.zeros((n, n))
     C, alpha, phi = ctrl._constants(tm), ctrl.gains.alpha, ctrl.phi
     mode = 0 if expand else 1
     if torque_only:

@@ -1,6 +1,7 @@
-"""∂M/∂q from one pass of forward kinematics (models/kinematic_tree.py and its kernel)
-against Pinocchio: CRBA for M, C(q, e_k) + C(q, e_k)ᵀ for ∂M/∂q_k, and central differences
-of CRBA."""
+"""∂M/∂q and ∂∇V/∂q from one pass of forward kinematics (models/kinematic_tree.py and its
+kernel) against Pinocchio: CRBA for M, C(q, e_k) + C(q, e_k)ᵀ for ∂M/∂q_k,
+computeGeneralizedGravityDerivatives for ∂∇V/∂q, and central differences of CRBA and of the
+generalised gravity."""
 
 from __future__ import annotations
 
@@ -30,13 +31,17 @@ def _check(model: PinocchioModel, configurations) -> None:
     tree = model.tree
     assert tree is not None
     for q in configurations:
-        M, dM = tree.mass_terms(np.asarray(q, dtype=np.float64))
+        M, dM, H = tree.mass_terms(np.asarray(q, dtype=np.float64))
         M_ref = pin.crba(model.model, model.data, q).copy()
         dM_ref = _coriolis_dM(model, q)
+        H_ref = pin.computeGeneralizedGravityDerivatives(model.model, model.data, q).copy()
         np.testing.assert_allclose(M, M_ref, rtol=0, atol=TOL * np.abs(M_ref).max())
         np.testing.assert_allclose(dM, dM_ref, rtol=0, atol=TOL * np.abs(dM_ref).max())
-        # what the hot path hands the geometry is this ∂M/∂q
-        np.testing.assert_array_equal(model._terms(q).dM, dM)
+        np.testing.assert_allclose(H, H_ref, rtol=0, atol=TOL * max(1.0, np.abs(H_ref).max()))
+        # what the hot path hands the geometry and the sampled step is this ∂M/∂q, ∂∇V/∂q
+        terms = model._terms(q)
+        np.testing.assert_array_equal(terms.dM, dM)
+        np.testing.assert_array_equal(terms.grad_V_jac, H)
 
 
 @pytest.mark.parametrize("name", (*TESTED_ROBOTS, "two_link_vertical"))
@@ -59,17 +64,21 @@ def test_branches_are_exercised():
     assert all(len(set(p)) < len(p) for p in parents), parents
 
 
-def test_central_differences_of_crba():
-    """Independently of the Coriolis matrices: ∂M/∂q_k ≈ (M(q + εe_k) − M(q − εe_k)) / 2ε."""
+def test_central_differences_of_crba_and_gravity():
+    """Independently of Pinocchio's derivatives: ∂M/∂q_k ≈ (M(q + εe_k) − M(q − εe_k)) / 2ε
+    and the same for ∇V; ∂∇V/∂q is symmetric (a Hessian)."""
     model = random_tree(11, 8)
     q = np.random.default_rng(11).uniform(-1, 1, model.nv)
-    _, dM = model.tree.mass_terms(q)
+    _, dM, H = model.tree.mass_terms(q)
     eps = 1e-6
     for k in range(model.nv):
         e = np.zeros(model.nv)
         e[k] = eps
         fd = (model.mass_matrix(q + e) - model.mass_matrix(q - e)) / (2 * eps)
         np.testing.assert_allclose(dM[k], fd, rtol=0, atol=1e-7 * np.abs(dM).max())
+        fd = (model.potential_gradient(q + e) - model.potential_gradient(q - e)) / (2 * eps)
+        np.testing.assert_allclose(H[:, k], fd, rtol=0, atol=1e-7 * np.abs(H).max())
+    np.testing.assert_allclose(H, H.T, rtol=0, atol=1e-13 * np.abs(H).max())
 
 
 def test_the_hot_path_makes_no_coriolis_call(get_model, monkeypatch):
@@ -110,3 +119,19 @@ def test_joints_the_tree_does_not_describe_fall_back_to_pinocchio():
     object.__setattr__(robot_without, "tree", None)
     q = np.array([0.4])
     np.testing.assert_allclose(robot_without._terms(q).dM, robot._terms(q).dM, atol=1e-15)
+
+
+def test_a_change_of_coordinates_carries_the_hessian(get_model):
+    """The paper's absolute angles (r = Pθ): the terms' ∂∇V/∂θ is Pᵀ(∂∇V/∂r)P, as
+    Pinocchio's gravity derivatives give it."""
+    from isstrack_pin.sampled_control import potential_hessian
+
+    model = get_model("urdf_arm")
+    for q in (np.array([0.3, -1.2]), np.array([2.0, 0.4])):
+        r = model.P @ q
+        base = model.base
+        H_r = pin.computeGeneralizedGravityDerivatives(base.model, base.data, r)
+        want = model.P.T @ H_r @ model.P
+        got = model._terms(q).grad_V_jac
+        np.testing.assert_allclose(got, want, rtol=0, atol=TOL * np.abs(want).max())
+        np.testing.assert_allclose(potential_hessian(model, q), want, atol=TOL * 50)

@@ -47,6 +47,9 @@ class ModelTerms:
         G0: input matrix G0(q), shape (n, n).
         D0: damping matrix D0(q), shape (n, n), symmetric positive semidefinite.
         G0_inv: G0(q)⁻¹, shape (n, n) (computed from G0 when not given).
+        grad_V_jac: ∂∇V/∂q, shape (n, n), when the model computes it with the rest (the
+            kinematic tree's kernel does; the sampled step's geometry expansion uses it),
+            else ``None``.
     """
 
     q: Vector
@@ -56,6 +59,7 @@ class ModelTerms:
     G0: Matrix
     D0: Matrix
     G0_inv: Matrix | None = None
+    grad_V_jac: Matrix | None = None
 
     def __post_init__(self) -> None:
         if self.G0_inv is None:
@@ -146,13 +150,13 @@ class RobotModel(ABC):
             return self.terms(q)
         return self._generic_terms(q)
 
-    def _mass_terms(self, q: Vector) -> tuple[Matrix, np.ndarray, Vector, bool]:
-        """(M, D, ∇V, coriolis) at a validated ``q``, what a change of coordinates
-        transforms: D is ∂M/∂q, or with ``coriolis`` the matrices C(q, e_k) with
+    def _mass_terms(self, q: Vector) -> tuple[Matrix, np.ndarray, Vector, bool, Matrix | None]:
+        """(M, D, ∇V, coriolis, ∂∇V/∂q or ``None``) at a validated ``q``, what a change of
+        coordinates transforms: D is ∂M/∂q, or with ``coriolis`` the matrices C(q, e_k) with
         ∂M/∂q_k = C(q, e_k) + C(q, e_k)ᵀ (Pinocchio's, symmetrised by the consumer). From
         :meth:`_terms` unless a subclass computes them without the rest."""
         t = self._terms(q)
-        return t.M, t.dM, t.grad_V, False
+        return t.M, t.dM, t.grad_V, False, t.grad_V_jac
 
     def _generic_terms(self, q: Vector) -> ModelTerms:
         return ModelTerms(

@@ -1,8 +1,8 @@
 """The constants of a Pinocchio model's kinematic tree, for the compiled ∂M/∂q.
 
 :func:`kinematic_tree` reads them once per model (joint placements, axes, kinds, body
-inertias, the ancestor relation); :meth:`KinematicTree.mass_terms` then gives M(q) and
-∂M/∂q from one pass of forward kinematics in compiled code
+inertias, the ancestor relation, gravity); :meth:`KinematicTree.mass_terms` then gives M(q),
+∂M/∂q and ∂∇V/∂q from one pass of forward kinematics in compiled code
 (:mod:`isstrack_pin._rigid_body_kernels_numba`). Pinocchio's route, n Coriolis matrices
 C(q, e_k) with ∂M/∂q_k = C + Cᵀ, repeats the kinematics n times; it stays the reference the
 kernel is tested against, and the route used without numba or for joints the tree does not
@@ -34,17 +34,20 @@ class KinematicTree:
         parents: parent joint of each joint, −1 for the base, shape (n,); parents[i] < i.
         prismatic: whether each joint is prismatic (else revolute), shape (n,).
         ancestor: ``ancestor[i, j]``: joint i is j or one of j's ancestors, shape (n, n).
+        gravity: the gravitational acceleration in the world frame, shape (3,), m/s².
     """
 
     links: np.ndarray
     parents: np.ndarray
     prismatic: np.ndarray
     ancestor: np.ndarray
+    gravity: np.ndarray
 
-    def mass_terms(self, q: Vector) -> tuple[Matrix, np.ndarray]:
-        """(M(q), ∂M/∂q) for a validated q, shapes (n, n) and (n, n, n) (``[k]`` = ∂M/∂q_k)."""
+    def mass_terms(self, q: Vector) -> tuple[Matrix, np.ndarray, Matrix]:
+        """(M(q), ∂M/∂q, ∂∇V/∂q) for a validated q, shapes (n, n), (n, n, n) (``[k]`` =
+        ∂M/∂q_k) and (n, n)."""
         return _kernels.mass_derivatives_kernel(
-            q, self.links, self.parents, self.prismatic, self.ancestor
+            q, self.links, self.parents, self.prismatic, self.ancestor, self.gravity
         )
 
 
@@ -90,4 +93,5 @@ def kinematic_tree(model: pin.Model) -> KinematicTree | None:
         while i >= 0:
             ancestor[i, j] = True
             i = parents[i]
-    return KinematicTree(links, parents, prismatic, ancestor)
+    gravity = np.array(model.gravity.linear, dtype=np.float64)
+    return KinematicTree(links, parents, prismatic, ancestor, gravity)

@@ -143,19 +143,21 @@ class PinocchioModel(RobotModel):
 
     def _terms(self, q: Vector) -> ModelTerms:
         """CRBA, generalised gravity and ∂M/∂q: the calls the geometry needs."""
-        M, D, grad_V, coriolis = self._mass_terms(q)
+        M, D, grad_V, coriolis, H = self._mass_terms(q)
         dM = D + D.transpose(0, 2, 1) if coriolis else D
-        return ModelTerms(q, M, dM, grad_V, self._G0, self._D0, self._G0_inv)
+        return ModelTerms(q, M, dM, grad_V, self._G0, self._D0, self._G0_inv, H)
 
-    def _mass_terms(self, q: Vector) -> tuple[Matrix, np.ndarray, Vector, bool]:
-        """CRBA, generalised gravity and ∂M/∂q from the kinematic tree's kernel, or without
-        it the n Coriolis matrices C(q, e_k) (not summed; the flag says which)."""
+    def _mass_terms(self, q: Vector) -> tuple[Matrix, np.ndarray, Vector, bool, Matrix | None]:
+        """CRBA, generalised gravity, and ∂M/∂q with ∂∇V/∂q from the kinematic tree's
+        kernel, or without it the n Coriolis matrices C(q, e_k) (not summed; the flag says
+        which) and no ∂∇V/∂q."""
         model, data = self.model, self.data
         M = pin.crba(model, data, q).copy()
         grad_V = pin.computeGeneralizedGravity(model, data, q).copy()
         if self.tree is not None and _kernels.AVAILABLE and _kernels.usable():
-            return M, self.tree.mass_terms(q)[1], grad_V, False
-        return M, self._coriolis_stack(q), grad_V, True
+            _, dM, H = self.tree.mass_terms(q)
+            return M, dM, grad_V, False, H
+        return M, self._coriolis_stack(q), grad_V, True, None
 
     def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
         """Pinocchio's ABA (it applies gravity and Coriolis forces, not damping)."""

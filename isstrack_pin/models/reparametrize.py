@@ -13,6 +13,9 @@ from .base import ModelTerms, RobotModel
 
 __all__ = ["ReparametrizedModel", "reparametrize"]
 
+#: What the congruence kernel gets for a base model that gives no ∂∇V/∂q.
+_NO_HESSIAN = np.zeros((0, 0))
+
 
 class ReparametrizedModel(RobotModel):
     """The system ``base`` (coordinates r) written in coordinates θ with r = Pθ.
@@ -104,9 +107,14 @@ class ReparametrizedModel(RobotModel):
         P, PT = self.P, self._PT
         constant = self.constant_input_and_damping()
         if constant is not None and _kernels.AVAILABLE and _kernels.usable():
-            M, dM, grad_V = _kernels.congruence_kernel(P, *self.base._mass_terms(P @ q))
+            M_r, D_r, grad_V_r, coriolis, H_r = self.base._mass_terms(P @ q)
+            M, dM, grad_V, H = _kernels.congruence_kernel(
+                P, M_r, D_r, grad_V_r, coriolis, _NO_HESSIAN if H_r is None else H_r
+            )
             G0_inv = self._constant_G0_inv
-            return ModelTerms(q, M, dM, grad_V, constant[0], constant[1], G0_inv)
+            return ModelTerms(
+                q, M, dM, grad_V, constant[0], constant[1], G0_inv, None if H_r is None else H
+            )
         t = self.base._terms(P @ q)
         G0, D0 = constant if constant is not None else (PT @ t.G0, PT @ t.D0 @ P)
         return ModelTerms(
@@ -117,6 +125,7 @@ class ReparametrizedModel(RobotModel):
             G0,
             D0,
             t.G0_inv @ self._PinvT,
+            None if t.grad_V_jac is None else PT @ t.grad_V_jac @ P,
         )
 
     def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
