@@ -23,6 +23,7 @@ __all__ = [
     "geometry_kernel",
     "law_kernel",
     "mass_derivatives_kernel",
+    "sinusoid_kernel",
     "step_kernel",
     "torque_kernel",
     "usable",
@@ -78,6 +79,7 @@ def _load() -> None:
         law_kernel=compiled.law_kernel,
         congruence_kernel=compiled.congruence_kernel,
         congruent_kernel=compiled.congruent_kernel,
+        sinusoid_kernel=compiled.sinusoid_kernel,
         mass_derivatives_kernel=rigid_body.mass_derivatives_kernel,
         step_kernel=sampled.step_kernel,
         torque_kernel=sampled.torque_kernel,
@@ -121,6 +123,12 @@ def congruent_kernel(P, A):
     """PᵀAP (a Hessian in coordinates θ with r = Pθ)."""
     _load()
     return congruent_kernel(P, A)
+
+
+def sinusoid_kernel(P, t1, t2):
+    """A sinusoid's q_d, q̇_d, q̈_d at t1 and t2 as rows, shape (6, n)."""
+    _load()
+    return sinusoid_kernel(P, t1, t2)
 
 
 def torque_kernel(*args):

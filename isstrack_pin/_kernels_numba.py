@@ -16,6 +16,7 @@ __all__ = [
     "flow_margin_kernel",
     "geometry_kernel",
     "law_kernel",
+    "sinusoid_kernel",
 ]
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -316,6 +317,23 @@ def _congruent_to(out, P, A, transpose_sum):
                     x = A[c, d] + A[d, c] if transpose_sum else A[c, d]
                     acc += P[c, a] * x * P[d, b]
             out[a, b] = acc
+
+
+@_jit
+def sinusoid_kernel(P, t1, t2):
+    """Rows q_d, q̇_d, q̈_d at t1 then at t2, shape (6, n), of q_d = offset + a sin(ωt + φ)
+    with P = [ω, φ, offset, a], shape (4, n)."""
+    n = P.shape[1]
+    out = np.empty((6, n))
+    for row, t in ((0, t1), (3, t2)):
+        for i in range(n):
+            w, a = P[0, i], P[3, i]
+            arg = w * t + P[1, i]
+            s, c = np.sin(arg), np.cos(arg)
+            out[row, i] = P[2, i] + a * s
+            out[row + 1, i] = a * w * c
+            out[row + 2, i] = -a * w * w * s
+    return out
 
 
 @_jit

@@ -228,8 +228,8 @@ def _torque(
 
 @_jit
 def torque_kernel(
-    X, F, U, C, G0, q, x, phi, alpha, undamped, unit_input, qd, qd_dot, qd_ddot, grad_V,
-    qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, X_prev, U_prev_t, extrapolate, tau, mode,
+    X, F, U, C, G0, q, x, phi, alpha, undamped, unit_input, Qd, grad_V, grad_V_jac, X_prev,
+    U_prev_t, extrapolate, tau, mode,
 ):  # fmt: skip
     """The torque of the step and what the next sample needs.
 
@@ -239,27 +239,28 @@ def torque_kernel(
     N = Σ δqᵢ ∂T⁻¹/∂qᵢ, and ∂T⁻¹/∂q extrapolated to (1 + c) ∂T⁻¹/∂q − c ∂T⁻¹/∂q|prev with
     c = ``extrapolate``, the previous sample's given by its eigenbasis ``X_prev``,
     ``U_prev_t`` = U_prevᵀ), or 1: the sample's. τ = 0 returns the law at the sample.
+    ``Qd`` holds the reference's q_d, q̇_d, q̈_d at the sample and at t + τ as rows (6, n).
 
     Returns (u, ẋ_p − G u, G, q̇̂, λ_max(D)) with D = T D0 T (12)."""
     L, V, Ms = _scratch(q.shape[0])
     return _torque(
-        L, V, Ms, X, F, U, C, G0, q, x, phi, alpha, undamped, unit_input, qd, qd_dot,
-        qd_ddot, grad_V, qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, X_prev, U_prev_t, extrapolate,
-        tau, mode,
+        L, V, Ms, X, F, U, C, G0, q, x, phi, alpha, undamped, unit_input, Qd[0], Qd[1],
+        Qd[2], grad_V, Qd[3], Qd[4], Qd[5], grad_V_jac, X_prev, U_prev_t, extrapolate, tau,
+        mode,
     )  # fmt: skip
 
 
 @_jit
 def step_kernel(
-    X, F, s, U, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, qd, qd_dot, qd_ddot,
-    grad_V, xp_free, G_prev, u_held, h, heun, qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, X_prev,
-    U_prev_t, extrapolate, tau, mode,
+    X, F, s, U, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, Qd, grad_V, xp_free,
+    G_prev, u_held, h, heun, grad_V_jac, X_prev, U_prev_t, extrapolate, tau, mode,
 ):  # fmt: skip
     """:func:`_heun` then, if the state is strictly inside C (no jump), :func:`torque_kernel`
     in the same call: (x_p, margin, p̂, inside, *torque_kernel's outputs); without ``inside`` the
     torque outputs are empty and the caller jumps and calls :func:`torque_kernel`."""
     n = q.shape[0]
     L, V, Ms = _scratch(n)
+    qd, qd_dot, qd_ddot = Qd[0], Qd[1], Qd[2]
     x_new, margin, p_hat = _heun(
         L, V, Ms, X, F, s, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, qd, qd_dot,
         qd_ddot, grad_V, xp_free, G_prev, u_held, h, heun,
@@ -269,7 +270,7 @@ def step_kernel(
         return x_new, margin, p_hat, False, e1, e1, e2, e1, 0.0
     u, xf, G, qdot_hat, lam_D = _torque(
         L, V, Ms, X, F, U, C, G0, q, x_new, phi, alpha, undamped, unit_input, qd, qd_dot,
-        qd_ddot, grad_V, qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, X_prev, U_prev_t, extrapolate,
-        tau, mode,
+        qd_ddot, grad_V, Qd[3], Qd[4], Qd[5], grad_V_jac, X_prev, U_prev_t, extrapolate, tau,
+        mode,
     )  # fmt: skip
     return x_new, margin, p_hat, True, u, xf, G, qdot_hat, lam_D

@@ -124,12 +124,7 @@ def _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun, torque_only=False) -
     if expand and h_m > 0.0 and tau > 0.0 and mem.geometry is not None:
         X_prev, U_prev_t = _eigenbasis(mem.geometry)  # ∂T⁻¹/∂q extrapolated linearly
         extrapolate = tau / h_m
-    if tau > 0.0:
-        qd, qd_dot, qd_ddot, qd_m, qd_dot_m, qd_ddot_m = ctrl.trajectory.evaluate_two(
-            t_m, t_m + tau
-        )
-    else:
-        qd, qd_dot, qd_ddot = qd_m, qd_dot_m, qd_ddot_m = ctrl.trajectory.evaluate(t_m)
+    Qd = ctrl.trajectory.evaluate_two(t_m, t_m + max(tau, 0.0))  # rows: q_d, q̇_d, q̈_d twice
     n = q.shape[0]
     tm = g.terms
     if expand and tau > 0.0:  # ∂∇V/∂q: from the model terms when the model gave it
@@ -141,14 +136,12 @@ def _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun, torque_only=False) -
     if torque_only:
         return _kernels.torque_kernel(
             g.X, g.factors, g.U, C, tm.G0, q, x, phi, alpha, ctrl._undamped, ctrl._unit_input,
-            qd, qd_dot, qd_ddot, tm.grad_V, qd_m, qd_dot_m, qd_ddot_m, H, X_prev, U_prev_t,
-            extrapolate, tau, mode,
+            Qd, tm.grad_V, H, X_prev, U_prev_t, extrapolate, tau, mode,
         )  # fmt: skip
     r = _kernels.step_kernel(
         g.X, g.factors, g.s, g.U, C, tm.G0, q, x, phi, ctrl.gains.kappa, alpha, ctrl._undamped,
-        ctrl._unit_input, qd, qd_dot, qd_ddot, tm.grad_V, mem.xp_free if heun else x,
-        mem.G if heun else g.T, mem.applied[0] if heun else x, h_m, heun, qd_m, qd_dot_m,
-        qd_ddot_m, H, X_prev, U_prev_t, extrapolate, tau, mode,
+        ctrl._unit_input, Qd, tm.grad_V, mem.xp_free if heun else x, mem.G if heun else g.T,
+        mem.applied[0] if heun else x, h_m, heun, H, X_prev, U_prev_t, extrapolate, tau, mode,
     )  # fmt: skip
     return r[0], r[1], r[2], r[4:] if r[3] else None
 

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.interpolate import make_interp_spline
 
+from . import _kernels
 from ._validation import Vector, as_positive, as_vector
 from .exceptions import TrajectoryError, TrajectoryLimitWarning
 from .models.base import RobotModel
@@ -46,10 +47,11 @@ class Trajectory(ABC):
     def __call__(self, t: float) -> TrajectorySample:
         return self.evaluate(t)
 
-    def evaluate_two(self, t1: float, t2: float) -> tuple[Vector, ...]:
-        """:meth:`evaluate` at t1 then at t2, six arrays of shape (n,) (the sampled step
-        needs both the sample and the middle of the hold period; subclasses may share work)."""
-        return (*self.evaluate(t1), *self.evaluate(t2))
+    def evaluate_two(self, t1: float, t2: float) -> np.ndarray:
+        """:meth:`evaluate` at t1 then at t2 as the rows of one array of shape (6, n):
+        q_d(t1), q̇_d(t1), q̈_d(t1), q_d(t2), q̇_d(t2), q̈_d(t2) (the sampled step needs both
+        the sample and the middle of the hold period; subclasses may share the work)."""
+        return np.array((*self.evaluate(t1), *self.evaluate(t2)), dtype=np.float64)
 
     def positions(self, t: ArrayLike) -> np.ndarray:
         """q_d at each time of ``t``, shape (len(t), n)."""
@@ -96,22 +98,26 @@ class SinusoidTrajectory(Trajectory):
         self.phase = as_vector(np.broadcast_to(phase, (self.n,)), self.n, "phase", TrajectoryError)
         self._a_omega = self.amplitude * self.omega  # the products of q̇_d and q̈_d, formed once
         self._a_omega2 = -self._a_omega * self.omega
-        # ω, phase, offset, amplitude, aω, −aω², each as two rows (for evaluate_two)
-        rows = (self.omega, self.phase, self.offset, self.amplitude, self._a_omega)
-        self._twice = tuple(np.stack([x, x]) for x in (*rows, self._a_omega2))
+        # for evaluate_two: ω and the phase as two rows each, and all four for the kernel
+        self._omega2, self._phase2 = np.stack([self.omega] * 2), np.stack([self.phase] * 2)
+        self._parameters = np.stack([self.omega, self.phase, self.offset, self.amplitude])
 
     def evaluate(self, t: float) -> TrajectorySample:
         arg = self.omega * t + self.phase
         s = np.sin(arg)
         return self.offset + self.amplitude * s, self._a_omega * np.cos(arg), self._a_omega2 * s
 
-    def evaluate_two(self, t1: float, t2: float) -> tuple[Vector, ...]:
-        omega, phase, offset, amplitude, a_omega, a_omega2 = self._twice
-        arg = omega * np.array(((t1,), (t2,)))
-        arg += phase
+    def evaluate_two(self, t1: float, t2: float) -> np.ndarray:
+        if _kernels.AVAILABLE and _kernels.usable():
+            return _kernels.sinusoid_kernel(self._parameters, t1, t2)
+        arg = self._omega2 * np.array(((t1,), (t2,)))
+        arg += self._phase2
         s = np.sin(arg)
-        q, v, a = offset + amplitude * s, a_omega * np.cos(arg), a_omega2 * s
-        return q[0], v[0], a[0], q[1], v[1], a[1]
+        out = np.empty((6, self.n))
+        out[0::3] = self.offset + self.amplitude * s
+        out[1::3] = self._a_omega * np.cos(arg)
+        out[2::3] = self._a_omega2 * s
+        return out
 
 
 class QuinticTrajectory(Trajectory):

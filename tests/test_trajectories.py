@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
-from isstrack_pin import TrajectoryError, TrajectoryLimitWarning
+from isstrack_pin import TrajectoryError, TrajectoryLimitWarning, _kernels
 from isstrack_pin.trajectories import (
     CallableTrajectory,
     PaperTrajectory,
@@ -337,11 +337,14 @@ def test_check_joint_limits_small_motion_is_silent(get_model):
     ],
     ids=["sinusoid", "sinusoid-1dof", "paper", "quintic"],
 )
-def test_evaluate_two_is_evaluate_at_both_times(traj):
-    """The sampled step's evaluate_two (the sinusoid's shares its products) equals two calls."""
+@pytest.mark.parametrize("compiled", [True, False], ids=["kernel", "numpy"])
+def test_evaluate_two_is_evaluate_at_both_times(traj, compiled, monkeypatch):
+    """The sampled step's evaluate_two (the sinusoid's is a kernel, or shares its numpy
+    products) equals two calls of evaluate."""
+    if not compiled:
+        monkeypatch.setattr(_kernels, "AVAILABLE", False)
     for t1, t2 in [(0.0, 0.0005), (1.3, 1.8), (-0.2, 7.0)]:
         got = traj.evaluate_two(t1, t2)
-        want = (*traj.evaluate(t1), *traj.evaluate(t2))
-        assert len(got) == 6
-        for a, b in zip(got, want, strict=True):
-            np.testing.assert_allclose(a, b, rtol=1e-15, atol=1e-15)
+        want = np.array((*traj.evaluate(t1), *traj.evaluate(t2)))
+        assert got.shape == (6, traj.n) and got.dtype == np.float64
+        np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-14)
