@@ -125,10 +125,10 @@ def congruent_kernel(P, A):
     return congruent_kernel(P, A)
 
 
-def sinusoid_kernel(P, t1, t2):
-    """A sinusoid's q_d, q̇_d, q̈_d at t1 and t2 as rows, shape (6, n)."""
+def sinusoid_kernel(P, times):
+    """A sinusoid's q_d, q̇_d, q̈_d at each of ``times`` as rows, shape (3k, n)."""
     _load()
-    return sinusoid_kernel(P, t1, t2)
+    return sinusoid_kernel(P, times)
 
 
 def torque_kernel(*args):

@@ -287,10 +287,11 @@ def law_to(
 
 
 @_jit
-def law_kernel(X, F, C, q, x_p, qd, qd_dot, qd_ddot, grad_V, phi, alpha, undamped, unit_input):
-    """The rearranged law of :meth:`ISSTrackingController._law`, with ``F`` = [Uᵀ, T, T⁻¹]
-    and ``C`` = [D0, G0⁻¹, K_p, K_d] stacked (D = T D0 T and G⁻¹ = G0⁻¹T⁻¹ (12) are formed
-    here). Returns rows (u, u_o, ẋ_p, p̂, p_d, q_e, p_e, ỹ_e, [H̃_e, 0, …]), shape (9, n).
+def law_kernel(X, F, C, q, x_p, Qd, grad_V, phi, alpha, undamped, unit_input):
+    """The rearranged law of :meth:`ISSTrackingController._law`, with ``F`` = [Uᵀ, T, T⁻¹],
+    ``C`` = [D0, G0⁻¹, K_p, K_d] and ``Qd`` = [q_d, q̇_d, q̈_d] stacked (D = T D0 T and
+    G⁻¹ = G0⁻¹T⁻¹ (12) are formed here). Returns rows (u, u_o, ẋ_p, p̂, p_d, q_e, p_e, ỹ_e,
+    [H̃_e, 0, …]), shape (9, n).
 
     A(q, p)ᵀ = R(p̃) Uᵀ, so S(q, p̂) = T (A(p̂)ᵀ − A(p̂)) T and the products with
     A(q, q̇_d) go through the eigenbasis without ∂T⁻¹/∂q itself."""
@@ -299,7 +300,7 @@ def law_kernel(X, F, C, q, x_p, qd, qd_dot, qd_ddot, grad_V, phi, alpha, undampe
     V = np.empty((LAW_VECTORS, n))
     Ms = np.empty((LAW_MATRICES, n, n))
     law_to(
-        out, V, Ms, X, F, C, q, x_p, qd, qd_dot, qd_ddot, grad_V, phi, alpha, undamped,
+        out, V, Ms, X, F, C, q, x_p, Qd[0], Qd[1], Qd[2], grad_V, phi, alpha, undamped,
         unit_input,
     )  # fmt: skip
     return out
@@ -320,12 +321,13 @@ def _congruent_to(out, P, A, transpose_sum):
 
 
 @_jit
-def sinusoid_kernel(P, t1, t2):
-    """Rows q_d, q̇_d, q̈_d at t1 then at t2, shape (6, n), of q_d = offset + a sin(ωt + φ)
+def sinusoid_kernel(P, times):
+    """Rows q_d, q̇_d, q̈_d at each time, shape (3k, n), of q_d = offset + a sin(ωt + φ)
     with P = [ω, φ, offset, a], shape (4, n)."""
     n = P.shape[1]
-    out = np.empty((6, n))
-    for row, t in ((0, t1), (3, t2)):
+    out = np.empty((3 * times.shape[0], n))
+    for j in range(times.shape[0]):
+        row, t = 3 * j, times[j]
         for i in range(n):
             w, a = P[0, i], P[3, i]
             arg = w * t + P[1, i]

@@ -262,18 +262,19 @@ class ISSTrackingController(PositionFeedbackController):
         """
         gains, phi = self.gains, self.phi
         a = gains.alpha
-        qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)
-        T, T_inv = g.T, g.T_inv
         if g.X is not None:  # the compiled kernels (geometry in M's eigenbasis)
             tm = g.terms
             C = self._constants(tm)
+            Qd = self.trajectory.evaluate_stacked(t)  # rows q_d, q̇_d, q̈_d
             r = _kernels.law_kernel(
-                g.X, g.factors, C, q, x_p, qd, qd_dot, qd_ddot, tm.grad_V, phi, a,
-                self._undamped, self._unit_input,
+                g.X, g.factors, C, q, x_p, Qd, tm.grad_V, phi, a, self._undamped,
+                self._unit_input,
             )  # fmt: skip
             if not full:
                 return r[0], r[2]
-            return r[0], r[1], r[2], r[3], r[4], qd, r[5], r[6], r[7], float(r[8, 0])
+            return r[0], r[1], r[2], r[3], r[4], Qd[0], r[5], r[6], r[7], float(r[8, 0])
+        qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)
+        T, T_inv = g.T, g.T_inv
         p_hat = x_p + phi * q  # (19)
         p_d = T_inv @ qd_dot  # (27)
         p_e = p_hat - p_d

@@ -124,7 +124,7 @@ def _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun, torque_only=False) -
     if expand and h_m > 0.0 and tau > 0.0 and mem.geometry is not None:
         X_prev, U_prev_t = _eigenbasis(mem.geometry)  # ∂T⁻¹/∂q extrapolated linearly
         extrapolate = tau / h_m
-    Qd = ctrl.trajectory.evaluate_two(t_m, t_m + max(tau, 0.0))  # rows: q_d, q̇_d, q̈_d twice
+    Qd = ctrl.trajectory.evaluate_stacked(t_m, t_m + max(tau, 0.0))  # q_d, q̇_d, q̈_d twice
     n = q.shape[0]
     tm = g.terms
     if expand and tau > 0.0:  # ∂∇V/∂q: from the model terms when the model gave it

@@ -47,11 +47,12 @@ class Trajectory(ABC):
     def __call__(self, t: float) -> TrajectorySample:
         return self.evaluate(t)
 
-    def evaluate_two(self, t1: float, t2: float) -> np.ndarray:
-        """:meth:`evaluate` at t1 then at t2 as the rows of one array of shape (6, n):
-        q_d(t1), q̇_d(t1), q̈_d(t1), q_d(t2), q̇_d(t2), q̈_d(t2) (the sampled step needs both
-        the sample and the middle of the hold period; subclasses may share the work)."""
-        return np.array((*self.evaluate(t1), *self.evaluate(t2)), dtype=np.float64)
+    def evaluate_stacked(self, *times: float) -> np.ndarray:
+        """:meth:`evaluate` at each time, stacked as the rows of one array of shape (3k, n)
+        for k times: q_d(t1), q̇_d(t1), q̈_d(t1), q_d(t2), … (what the compiled law and the
+        sampled step take, which needs the sample and the middle of the hold period;
+        subclasses may share the work)."""
+        return np.array([x for t in times for x in self.evaluate(t)], dtype=np.float64)
 
     def positions(self, t: ArrayLike) -> np.ndarray:
         """q_d at each time of ``t``, shape (len(t), n)."""
@@ -98,8 +99,7 @@ class SinusoidTrajectory(Trajectory):
         self.phase = as_vector(np.broadcast_to(phase, (self.n,)), self.n, "phase", TrajectoryError)
         self._a_omega = self.amplitude * self.omega  # the products of q̇_d and q̈_d, formed once
         self._a_omega2 = -self._a_omega * self.omega
-        # for evaluate_two: ω and the phase as two rows each, and all four for the kernel
-        self._omega2, self._phase2 = np.stack([self.omega] * 2), np.stack([self.phase] * 2)
+        # ω, φ, offset and amplitude stacked for evaluate_stacked's kernel
         self._parameters = np.stack([self.omega, self.phase, self.offset, self.amplitude])
 
     def evaluate(self, t: float) -> TrajectorySample:
@@ -107,13 +107,13 @@ class SinusoidTrajectory(Trajectory):
         s = np.sin(arg)
         return self.offset + self.amplitude * s, self._a_omega * np.cos(arg), self._a_omega2 * s
 
-    def evaluate_two(self, t1: float, t2: float) -> np.ndarray:
+    def evaluate_stacked(self, *times: float) -> np.ndarray:
         if _kernels.AVAILABLE and _kernels.usable():
-            return _kernels.sinusoid_kernel(self._parameters, t1, t2)
-        arg = self._omega2 * np.array(((t1,), (t2,)))
-        arg += self._phase2
+            return _kernels.sinusoid_kernel(self._parameters, np.array(times, dtype=np.float64))
+        arg = np.multiply.outer(np.array(times, dtype=np.float64), self.omega)
+        arg += self.phase
         s = np.sin(arg)
-        out = np.empty((6, self.n))
+        out = np.empty((3 * len(times), self.n))
         out[0::3] = self.offset + self.amplitude * s
         out[1::3] = self._a_omega * np.cos(arg)
         out[2::3] = self._a_omega2 * s

@@ -338,13 +338,13 @@ def test_check_joint_limits_small_motion_is_silent(get_model):
     ids=["sinusoid", "sinusoid-1dof", "paper", "quintic"],
 )
 @pytest.mark.parametrize("compiled", [True, False], ids=["kernel", "numpy"])
-def test_evaluate_two_is_evaluate_at_both_times(traj, compiled, monkeypatch):
-    """The sampled step's evaluate_two (the sinusoid's is a kernel, or shares its numpy
-    products) equals two calls of evaluate."""
+def test_evaluate_stacked_is_evaluate_at_each_time(traj, compiled, monkeypatch):
+    """evaluate_stacked (the sinusoid's is a kernel, or shares its numpy products), which the
+    compiled law and the sampled step take, equals evaluate at each time."""
     if not compiled:
         monkeypatch.setattr(_kernels, "AVAILABLE", False)
-    for t1, t2 in [(0.0, 0.0005), (1.3, 1.8), (-0.2, 7.0)]:
-        got = traj.evaluate_two(t1, t2)
-        want = np.array((*traj.evaluate(t1), *traj.evaluate(t2)))
-        assert got.shape == (6, traj.n) and got.dtype == np.float64
+    for times in [(0.0, 0.0005), (1.3, 1.8), (-0.2, 7.0), (0.7,), (0.1, 0.2, 3.0)]:
+        got = traj.evaluate_stacked(*times)
+        want = np.array([x for t in times for x in traj.evaluate(t)])
+        assert got.shape == (3 * len(times), traj.n) and got.dtype == np.float64
         np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-14)
