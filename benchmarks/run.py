@@ -8,8 +8,11 @@
 For the 2-link arm (the paper's model, absolute angles), UR5, Panda and synthetic serial
 chains of 12, 24 and 48 DOF built here, it measures
 
-* the floor: the calls an evaluation cannot avoid (one CRBA, one generalised gravity, n
-  Coriolis matrices at unit velocities, one ``numpy.linalg.eigh``);
+* the floor: the calls issue 11 counts as unavoidable (one CRBA, one generalised gravity, n
+  Coriolis matrices at unit velocities, one ``numpy.linalg.eigh``). With the kernels the
+  library no longer makes the n Coriolis calls: ∂M/∂q comes from one compiled pass of
+  forward kinematics (:mod:`isstrack_pin.models.kinematic_tree`), timed here too against
+  those calls;
 * the evaluation the simulator makes at a new configuration (``flow_margin`` + ``evaluate``,
   geometry included), median and 99th percentile, and its ratio to the floor;
 * the same evaluation by the plain numpy reference path (:mod:`isstrack_pin.reference`);
@@ -58,6 +61,7 @@ TARGETS = {
     "panda_eval_ratio": 1.5,
     "panda_eval_us": 50.0,
     "two_link_eval_us": 25.0,
+    "two_link_eval_ratio": 3.0,
     "chain48_ratio": 2.0,
     "chain48_us": 5000.0,
     "chain48_step_ratio": 2.0,
@@ -167,7 +171,19 @@ def step_case(name: str, model, repeat: int) -> dict:
         clock[0] += 1e-3
         ctrl_s.step(clock[0], q0 + 0.01 * np.sin(clock[0]))
 
+    tree = getattr(base, "tree", None)
+
+    def coriolis():
+        q = next_q()
+        for j in range(n):
+            pin.computeCoriolisMatrix(m, d, q, eye[j])
+
+    def kinematics():
+        tree.mass_terms(next_q())
+
     funcs = {"floor": floor, "evaluation": evaluation, "numpy_path": numpy_path, "step": step}
+    if tree is not None and compiled:
+        funcs.update(coriolis=coriolis, kinematics=kinematics)
     reps = max(200, repeat // max(1, n // 6) ** 2)
     rounds = [timings(funcs, max(100, reps // ROUNDS)) for _ in range(ROUNDS)]
     for r in rounds:
@@ -180,6 +196,8 @@ def step_case(name: str, model, repeat: int) -> dict:
         row[f"{key}_us"] = med[key]
         row[f"{key}_p99_us"] = p99([x for r in rounds for x in r[key]])
         row[f"{key}_ratio"] = med[key] / fl
+    if "kinematics" in med:  # ∂M/∂q: the n Coriolis calls of the floor, and the kernel
+        row["coriolis_us"], row["kinematics_us"] = med["coriolis"], med["kinematics"]
     return row
 
 
@@ -262,6 +280,14 @@ def print_table(rows: list[dict], paper: dict, panda: dict, env: dict) -> None:
         )
     kind = "numba kernels" if rows[0]["compiled"] else "numpy (numba not installed)"
     print(f"eval: the library's evaluation ({kind}); numpy: its numpy path; plain: the reference")
+    kin = [r for r in rows if "kinematics_us" in r]
+    if kin:
+        print(
+            "∂M/∂q, n Coriolis calls (in the floor) → the library's kinematics pass, µs: "
+            + ", ".join(
+                f"{r['robot']} {r['coriolis_us']:.1f} → {r['kinematics_us']:.1f}" for r in kin
+            )
+        )
     print(
         f"paper scenario (κ = 5, 20 s, rtol 1e-6): {paper['total_s']:.3f} s total, solve "
         f"{paper['solve_s']:.3f} s, recording {paper['record_s']:.3f} s "
@@ -334,6 +360,7 @@ def main() -> int:
         "panda_eval_ratio": by["panda"]["evaluation_ratio"],
         "panda_eval_us": by["panda"]["evaluation_us"],
         "two_link_eval_us": by["2-link"]["evaluation_us"],
+        "two_link_eval_ratio": by["2-link"]["evaluation_ratio"],
         "chain48_ratio": by["chain48"]["evaluation_ratio"],
         "chain48_us": by["chain48"]["evaluation_us"],
         "chain48_step_ratio": by["chain48"]["step_ratio"],

@@ -69,6 +69,7 @@ def _kinematics(q, links, parents, prismatic, S, Y):
     Rj = np.empty((3, 3))
     pl = np.empty(3)
     Ic = np.empty((3, 3))
+    c = np.empty(3)
     for i in range(n):
         L = links[i]  # rotation (9), translation (3), axis (3), inertia (13)
         a0, a1, a2 = L[12], L[13], L[14]
@@ -117,7 +118,6 @@ def _kinematics(q, links, parents, prismatic, S, Y):
             S[i, 3], S[i, 4], S[i, 5] = u0, u1, u2
         # the body at the world origin: m, h = m·c, I_c + m(|c|² − c cᵀ) with I_c = R I Rᵀ
         mass = L[15]
-        c = np.empty(3)
         for r in range(3):
             c[r] = p[i, r] + Ri[r, 0] * L[16] + Ri[r, 1] * L[17] + Ri[r, 2] * L[18]
         for r in range(3):

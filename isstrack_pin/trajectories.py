@@ -6,6 +6,7 @@ shape (n,) (rad, rad/s, rad/s² for revolute joints).
 
 from __future__ import annotations
 
+import math
 import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Callable
@@ -67,6 +68,13 @@ class PaperTrajectory(Trajectory):
     def evaluate(self, t: float) -> TrajectorySample:
         s, c, s2, c2 = np.sin(t), np.cos(t), np.sin(2 * t), np.cos(2 * t)
         return np.array([s, c2]), np.array([c, -2 * s2]), np.array([-s, -4 * c2])
+
+    def evaluate_stacked(self, *times: float) -> np.ndarray:
+        rows = []
+        for t in times:
+            s, c, s2, c2 = math.sin(t), math.cos(t), math.sin(2 * t), math.cos(2 * t)
+            rows += [(s, c2), (c, -2 * s2), (-s, -4 * c2)]
+        return np.array(rows)
 
 
 class SinusoidTrajectory(Trajectory):

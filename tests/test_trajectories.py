@@ -335,7 +335,7 @@ def test_check_joint_limits_small_motion_is_silent(get_model):
         PaperTrajectory(),
         QuinticTrajectory([0.0, 1.0], [1.0, -1.0], 0.0, 2.0),
     ],
-    ids=["sinusoid", "sinusoid-1dof", "paper", "quintic"],
+    ids=["sinusoid", "sinusoid-1dof", "paper", "quintic (the generic form)"],
 )
 @pytest.mark.parametrize("compiled", [True, False], ids=["kernel", "numpy"])
 def test_evaluate_stacked_is_evaluate_at_each_time(traj, compiled, monkeypatch):
