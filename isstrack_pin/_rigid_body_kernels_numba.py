@@ -69,7 +69,7 @@ def _kinematics(q, links, parents, prismatic, S, Y):
     Rj = np.empty((3, 3))
     pl = np.empty(3)
     Ic = np.empty((3, 3))
-    c = np.empty(3)
+    com = np.empty(3)
     for i in range(n):
         L = links[i]  # rotation (9), translation (3), axis (3), inertia (13)
         a0, a1, a2 = L[12], L[13], L[14]
@@ -119,21 +119,21 @@ def _kinematics(q, links, parents, prismatic, S, Y):
         # the body at the world origin: m, h = m·c, I_c + m(|c|² − c cᵀ) with I_c = R I Rᵀ
         mass = L[15]
         for r in range(3):
-            c[r] = p[i, r] + Ri[r, 0] * L[16] + Ri[r, 1] * L[17] + Ri[r, 2] * L[18]
+            com[r] = p[i, r] + Ri[r, 0] * L[16] + Ri[r, 1] * L[17] + Ri[r, 2] * L[18]
         for r in range(3):
             for col in range(3):
                 acc = 0.0
                 for k in range(3):
                     acc += L[19 + 3 * k + col] * Ri[r, k]
                 Ic[r, col] = acc  # (R I)ᵀ rows: I is symmetric
-        cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2]
+        cc = com[0] * com[0] + com[1] * com[1] + com[2] * com[2]
         Yi = Y[i]
         Yi[0] = mass
         for r in range(3):
-            Yi[1 + r] = mass * c[r]
+            Yi[1 + r] = mass * com[r]
             for col in range(3):
                 acc = Ic[r, 0] * Ri[col, 0] + Ic[r, 1] * Ri[col, 1] + Ic[r, 2] * Ri[col, 2]
-                acc -= mass * c[r] * c[col]
+                acc -= mass * com[r] * com[col]
                 if r == col:
                     acc += mass * cc
                 Yi[4 + 3 * r + col] = acc
