@@ -22,7 +22,7 @@ then the paper scenario (section 5, κ = 5, 20 s, rtol 1e-6, the whole ``run_pap
 Panda 10 s tracking run (the ``isstrack run panda`` defaults): wall times, recording time and
 the solver's evaluation counts. Timings call each measured function in blocks of 25 back-to-back
 calls (warm caches, as in a control loop) and interleave the blocks of the different
-functions in one process; each figure is the median of the best of three such rounds, and
+functions in one process; each figure is the median of the best of five such rounds, and
 wall times are the fastest of several runs (timeit's convention: on shared cores the slower
 rounds measure other processes). The JSON records the load.
 """
@@ -94,7 +94,7 @@ def serial_chain(n: int, seed: int = 0) -> PinocchioModel:
 
 
 #: Rounds of each timing; a figure is the best round's median (timeit's convention).
-ROUNDS = 3
+ROUNDS = 5
 
 
 def timings(funcs: dict, repeat: int, block: int = 25) -> dict[str, list[float]]:
@@ -165,11 +165,13 @@ def step_case(name: str, model, repeat: int) -> dict:
     compiled = _kernels.AVAILABLE
     ctrl_s = ISSTrackingController(model, traj, kappa=5.0)
     ctrl_s.reset(0.0, q0, p_hat0=np.zeros(n))
-    clock = [0.0]
+    # measured q(t) = q0 + 0.01 sin(2πt) at 1 kHz, formed before the timing (period 1000)
+    measured = [q0 + 0.01 * np.sin(2 * np.pi * j / 1000) for j in range(1000)]
+    clock = [0]
 
     def step():
-        clock[0] += 1e-3
-        ctrl_s.step(clock[0], q0 + 0.01 * np.sin(clock[0]))
+        clock[0] += 1
+        ctrl_s.step(1e-3 * clock[0], measured[clock[0] % 1000])
 
     tree = getattr(base, "tree", None)
 
@@ -348,6 +350,7 @@ def main() -> int:
         ("chain24", serial_chain(24)),
         ("chain48", serial_chain(48)),
     ]
+    step_case("warm-up", robots[0][1], repeat // 3)  # the first robot is not measured cold
     rows = [step_case(name, model, repeat) for name, model in robots]
     paper = paper_case(runs)
     panda = panda_case(max(1, runs - 2))

@@ -19,6 +19,7 @@ __all__ = [
     "AVAILABLE",
     "congruence_kernel",
     "congruent_kernel",
+    "congruent_terms_kernel",
     "flow_margin_kernel",
     "geometry_kernel",
     "law_kernel",
@@ -81,6 +82,7 @@ def _load() -> None:
         congruent_kernel=compiled.congruent_kernel,
         sinusoid_kernel=compiled.sinusoid_kernel,
         mass_derivatives_kernel=rigid_body.mass_derivatives_kernel,
+        congruent_terms_kernel=rigid_body.congruent_terms_kernel,
         step_kernel=sampled.step_kernel,
         torque_kernel=sampled.torque_kernel,
     )
@@ -123,6 +125,12 @@ def congruent_kernel(P, A):
     """PᵀAP (a Hessian in coordinates θ with r = Pθ)."""
     _load()
     return congruent_kernel(P, A)
+
+
+def congruent_terms_kernel(*args):
+    """A kinematic tree's terms in coordinates θ with r = Pθ, in one call."""
+    _load()
+    return congruent_terms_kernel(*args)
 
 
 def sinusoid_kernel(P, times):

@@ -26,7 +26,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["mass_derivatives_kernel"]
+from ._kernels_numba import congruence_kernel
+
+__all__ = ["congruent_terms_kernel", "mass_derivatives_kernel"]
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -228,3 +230,12 @@ def mass_derivatives_kernel(q, links, parents, prismatic, ancestor, gravity):
                     v += S[i, r] * Z[r]
                 H[i, k] = v
     return M, dM, H
+
+
+@_jit
+def congruent_terms_kernel(P, r, M_r, grad_V_r, links, parents, prismatic, ancestor, gravity):
+    """(PᵀM_rP, ∂M_θ/∂θ, Pᵀ∇V_r, Pᵀ(∂∇V/∂r)P): the terms in coordinates θ with r = Pθ
+    (:func:`~isstrack_pin._kernels_numba.congruence_kernel`), with ∂M/∂r and ∂∇V/∂r from
+    :func:`mass_derivatives_kernel` at r and the given M_r, ∇V_r, in one call."""
+    _, dM, H = mass_derivatives_kernel(r, links, parents, prismatic, ancestor, gravity)
+    return congruence_kernel(P, M_r, dM, grad_V_r, False, H)

@@ -50,6 +50,16 @@ class KinematicTree:
             q, self.links, self.parents, self.prismatic, self.ancestor, self.gravity
         )
 
+    def congruent_terms(
+        self, P: Matrix, r: Vector, M_r: Matrix, grad_V_r: Vector
+    ) -> tuple[Matrix, np.ndarray, Vector, Matrix]:
+        """(PᵀM_rP, ∂M_θ/∂θ, Pᵀ∇V_r, ∂∇V_θ/∂θ) in coordinates θ with r = Pθ, one kernel call:
+        the tree's ∂M/∂r and ∂∇V/∂r at r, with M_r and ∇V_r given (CRBA's, gravity's)."""
+        return _kernels.congruent_terms_kernel(
+            P, r, M_r, grad_V_r, self.links, self.parents, self.prismatic, self.ancestor,
+            self.gravity,
+        )  # fmt: skip
+
 
 def kinematic_tree(model: pin.Model) -> KinematicTree | None:
     """The tree of ``model``, or ``None`` when a joint is not a one-DOF revolute or

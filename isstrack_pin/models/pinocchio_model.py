@@ -159,6 +159,17 @@ class PinocchioModel(RobotModel):
             return M, dM, grad_V, False, H
         return M, self._coriolis_stack(q), grad_V, True, None
 
+    def _congruent_terms(self, r: Vector, P: Matrix) -> tuple | None:
+        """(M, ∂M/∂θ, ∇V, ∂∇V/∂θ) in coordinates θ with r = Pθ at a validated r (CRBA and
+        gravity, then one call of the tree's kernel), or ``None`` without a tree or kernels
+        (the caller then transforms :meth:`_mass_terms`)."""
+        if self.tree is None or not (_kernels.AVAILABLE and _kernels.usable()):
+            return None
+        model, data = self.model, self.data
+        M = pin.crba(model, data, r).copy()
+        grad_V = pin.computeGeneralizedGravity(model, data, r).copy()
+        return self.tree.congruent_terms(P, r, M, grad_V)
+
     def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
         """Pinocchio's ABA (it applies gravity and Coriolis forces, not damping)."""
         return self._forward_dynamics(

@@ -107,7 +107,12 @@ class ReparametrizedModel(RobotModel):
         P, PT = self.P, self._PT
         constant = self.constant_input_and_damping()
         if constant is not None and _kernels.AVAILABLE and _kernels.usable():
-            M_r, D_r, grad_V_r, coriolis, H_r = self.base._mass_terms(P @ q)
+            fused = getattr(self.base, "_congruent_terms", None)
+            r = P @ q
+            out = fused(r, P) if fused is not None else None
+            if out is not None:  # a Pinocchio base with a kinematic tree: one kernel call
+                return ModelTerms(q, *out[:3], *constant, self._constant_G0_inv, out[3])
+            M_r, D_r, grad_V_r, coriolis, H_r = self.base._mass_terms(r)
             M, dM, grad_V, H = _kernels.congruence_kernel(
                 P, M_r, D_r, grad_V_r, coriolis, _NO_HESSIAN if H_r is None else H_r
             )
