@@ -350,10 +350,13 @@ def main() -> int:
         ("chain24", serial_chain(24)),
         ("chain48", serial_chain(48)),
     ]
-    step_case("warm-up", robots[0][1], repeat // 3)  # the first robot is not measured cold
-    rows = [step_case(name, model, repeat) for name, model in robots]
+    # the whole runs first, as in a fresh process (after one unmeasured run of each), then
+    # the per-call timings, the first robot after an unmeasured warm-up round
+    run_paper(kappa=5.0)
     paper = paper_case(runs)
     panda = panda_case(max(1, runs - 2))
+    step_case("warm-up", robots[0][1], repeat // 3)
+    rows = [step_case(name, model, repeat) for name, model in robots]
     env = environment()
     slope = growth_plot(rows, Path(args.plot))
     print_table(rows, paper, panda, env)
