@@ -22,7 +22,8 @@ then the paper scenario (section 5, κ = 5, 20 s, rtol 1e-6, the whole ``run_pap
 Panda 10 s tracking run (the ``isstrack run panda`` defaults): wall times, recording time and
 the solver's evaluation counts. Timings call each measured function in blocks of 25 back-to-back
 calls (warm caches, as in a control loop) and interleave the blocks of the different
-functions in one process; each figure is the median of the best of five such rounds, and
+functions in one process; the rounds go over all robots in turn, so that each robot's rounds
+are spread over the whole run; each figure is the median of the best of five rounds, and
 wall times are the fastest of several runs (timeit's convention: on shared cores the slower
 rounds measure other processes). The JSON records the load.
 """
@@ -118,8 +119,9 @@ def p99(xs: list[float]) -> float:
     return float(np.percentile(xs, 99))
 
 
-def step_case(name: str, model, repeat: int) -> dict:
-    """Floor, fast evaluation, reference evaluation and step() of one robot, in µs."""
+def step_functions(model) -> tuple[dict, bool]:
+    """The timed functions of one robot (floor, fast evaluation, numpy path, step() and, with
+    a kinematic tree, the two routes to ∂M/∂q; the reference separately) and ``compiled``."""
     n = model.nv
     rng = np.random.default_rng(1)
     center = model.neutral()
@@ -186,21 +188,39 @@ def step_case(name: str, model, repeat: int) -> dict:
     funcs = {"floor": floor, "evaluation": evaluation, "numpy_path": numpy_path, "step": step}
     if tree is not None and compiled:
         funcs.update(coriolis=coriolis, kinematics=kinematics)
-    reps = max(200, repeat // max(1, n // 6) ** 2)
-    rounds = [timings(funcs, max(100, reps // ROUNDS)) for _ in range(ROUNDS)]
-    for r in rounds:
-        r.update(timings({"reference": reference}, max(10, reps // 10 // ROUNDS)))
-    # the best round's median: slower rounds are other processes on the shared cores
-    med = {k: min(statistics.median(r[k]) for r in rounds) for k in rounds[0]}
-    fl = med["floor"]
-    row = {"robot": name, "n": n, "repeat": reps, "floor_us": fl, "compiled": compiled}
-    for key in ("evaluation", "numpy_path", "reference", "step"):
-        row[f"{key}_us"] = med[key]
-        row[f"{key}_p99_us"] = p99([x for r in rounds for x in r[key]])
-        row[f"{key}_ratio"] = med[key] / fl
-    if "kinematics" in med:  # ∂M/∂q: the n Coriolis calls of the floor, and the kernel
-        row["coriolis_us"], row["kinematics_us"] = med["coriolis"], med["kinematics"]
-    return row
+    return {"calls": funcs, "reference": {"reference": reference}}, compiled
+
+
+def step_cases(robots: list, repeat: int) -> list[dict]:
+    """Floor, fast evaluation, reference evaluation and step() of each robot, in µs.
+
+    The rounds go over all robots in turn (round 1 of every robot, then round 2, …), so that
+    each robot's rounds are spread over the whole benchmark and a slow minute of the shared
+    machine hits one round, not a whole robot; a figure is the best round's median."""
+    cases = []
+    for name, model in robots:
+        funcs, compiled = step_functions(model)
+        reps = max(200, repeat // max(1, model.nv // 6) ** 2)
+        cases.append((name, model.nv, funcs, compiled, reps, []))
+        timings(funcs["calls"], 50)  # warm
+    for _ in range(ROUNDS):
+        for *_, funcs, _, reps, rounds in cases:
+            r = timings(funcs["calls"], max(100, reps // ROUNDS))
+            r.update(timings(funcs["reference"], max(10, reps // 10 // ROUNDS)))
+            rounds.append(r)
+    rows = []
+    for name, n, _, compiled, reps, rounds in cases:
+        med = {k: min(statistics.median(r[k]) for r in rounds) for k in rounds[0]}
+        fl = med["floor"]
+        row = {"robot": name, "n": n, "repeat": reps, "floor_us": fl, "compiled": compiled}
+        for key in ("evaluation", "numpy_path", "reference", "step"):
+            row[f"{key}_us"] = med[key]
+            row[f"{key}_p99_us"] = p99([x for r in rounds for x in r[key]])
+            row[f"{key}_ratio"] = med[key] / fl
+        if "kinematics" in med:  # ∂M/∂q: the n Coriolis calls of the floor, and the kernel
+            row["coriolis_us"], row["kinematics_us"] = med["coriolis"], med["kinematics"]
+        rows.append(row)
+    return rows
 
 
 def paper_case(runs: int) -> dict:
@@ -350,13 +370,11 @@ def main() -> int:
         ("chain24", serial_chain(24)),
         ("chain48", serial_chain(48)),
     ]
-    # the whole runs first, as in a fresh process (after one unmeasured run of each), then
-    # the per-call timings, the first robot after an unmeasured warm-up round
+    # the whole runs first, as in a fresh process (after one unmeasured run), then the calls
     run_paper(kappa=5.0)
     paper = paper_case(runs)
     panda = panda_case(max(1, runs - 2))
-    step_case("warm-up", robots[0][1], repeat // 3)
-    rows = [step_case(name, model, repeat) for name, model in robots]
+    rows = step_cases(robots, repeat)
     env = environment()
     slope = growth_plot(rows, Path(args.plot))
     print_table(rows, paper, panda, env)
