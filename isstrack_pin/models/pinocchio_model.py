@@ -59,7 +59,8 @@ class PinocchioModel(RobotModel):
 
     On the hot path (:meth:`_terms`, with the compiled kernels) ∂M/∂q comes instead from one
     pass of forward kinematics over the model's :class:`~.kinematic_tree.KinematicTree`,
-    about 6× cheaper than the n Coriolis matrices on a Panda; it equals them to rounding
+    3× cheaper than the n Coriolis matrices on a Panda and 4× at 48 DOF, with ∂∇V/∂q
+    besides; it equals them to rounding
     (tested to 1e-12), and :meth:`mass_matrix_derivatives` keeps Pinocchio's route.
 
     Build it with :func:`isstrack_pin.load_robot`.
