@@ -236,7 +236,7 @@ class ISSTrackingController(PositionFeedbackController):
 
         Cost: one model evaluation at the sample (plus ∂∇V/∂q), three law evaluations and
         one flow-set test; with the compiled kernels, all but the model evaluation in one call
-        (:mod:`isstrack_pin.sampled_step`), about 76 µs on a Panda (docs/speed.md).
+        (:mod:`isstrack_pin.sampled_step`), about 52 µs on a Panda (docs/speed.md).
         """
         return advance_sample(self, t, q_measured)
 
