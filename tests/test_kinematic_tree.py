@@ -135,3 +135,23 @@ def test_a_change_of_coordinates_carries_the_hessian(get_model):
         got = model._terms(q).grad_V_jac
         np.testing.assert_allclose(got, want, rtol=0, atol=TOL * np.abs(want).max())
         np.testing.assert_allclose(potential_hessian(model, q), want, atol=TOL * 50)
+
+
+@pytest.mark.parametrize(
+    "path", ["kuka_iiwa/model.urdf", "xarm/xarm6_with_gripper.urdf", "pendulum5.urdf"]
+)
+def test_third_party_urdfs_match(path, sample_q):
+    """Robot files nobody here wrote (pybullet_data: a stiff iiwa, an xArm with mimic
+    gripper joints locked by the loader, a 5-link pendulum)."""
+    import pybullet_data  # in the `test` extra
+
+    from isstrack_pin import load_robot
+    from isstrack_pin.exceptions import DefaultLockWarning
+
+    file = f"{pybullet_data.getDataPath()}/{path}"
+    if "gripper" in path:  # the loader locks the gripper's joints, and says so
+        with pytest.warns(DefaultLockWarning):
+            model = load_robot(file)
+    else:
+        model = load_robot(file)
+    _check(model, sample_q(model, path, k=2))
