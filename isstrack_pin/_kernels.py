@@ -18,7 +18,6 @@ import warnings
 __all__ = [
     "AVAILABLE",
     "congruence_kernel",
-    "congruent_kernel",
     "congruent_terms_kernel",
     "flow_margin_kernel",
     "geometry_kernel",
@@ -79,7 +78,6 @@ def _load() -> None:
         flow_margin_kernel=compiled.flow_margin_kernel,
         law_kernel=compiled.law_kernel,
         congruence_kernel=compiled.congruence_kernel,
-        congruent_kernel=compiled.congruent_kernel,
         sinusoid_kernel=compiled.sinusoid_kernel,
         mass_derivatives_kernel=rigid_body.mass_derivatives_kernel,
         congruent_terms_kernel=rigid_body.congruent_terms_kernel,
@@ -115,16 +113,10 @@ def congruence_kernel(P, M, dM, grad_V, coriolis, H):
 
 
 def mass_derivatives_kernel(*args):
-    """(M, ∂M/∂q) of a kinematic tree from one pass of forward kinematics
+    """(M, ∂M/∂q, ∂∇V/∂q) of a kinematic tree from one pass of forward kinematics
     (:mod:`isstrack_pin._rigid_body_kernels_numba`)."""
     _load()
     return mass_derivatives_kernel(*args)
-
-
-def congruent_kernel(P, A):
-    """PᵀAP (a Hessian in coordinates θ with r = Pθ)."""
-    _load()
-    return congruent_kernel(P, A)
 
 
 def congruent_terms_kernel(*args):

@@ -12,7 +12,6 @@ import numpy as np
 
 __all__ = [
     "congruence_kernel",
-    "congruent_kernel",
     "flow_margin_kernel",
     "geometry_kernel",
     "law_kernel",
@@ -339,7 +338,7 @@ def sinusoid_kernel(P, times):
 
 
 @_jit
-def congruent_kernel(P, A):
+def _congruent(P, A):
     """PᵀAP, shape (n, n) (a Hessian in coordinates θ with r = Pθ)."""
     n = P.shape[0]
     if n > _SMALL:
@@ -356,7 +355,7 @@ def congruence_kernel(P, M, dM, grad_V, coriolis, H):
     ``coriolis``, ``dM`` holds Pinocchio's Coriolis matrices C(q, e_j) instead, and
     ∂M/∂rⱼ = C(q, e_j) + C(q, e_j)ᵀ is formed here."""
     n = M.shape[0]
-    H_theta = congruent_kernel(P, H) if H.shape[0] == n else np.zeros((0, 0))
+    H_theta = _congruent(P, H) if H.shape[0] == n else np.zeros((0, 0))
     if n > _SMALL:
         Pt = np.ascontiguousarray(P.T)
         congruent = np.empty((n, n, n))

@@ -29,7 +29,6 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from . import _kernels
 from ._validation import Matrix, Vector
 from .exceptions import ConfigurationError, ControllerError, IsstrackWarning
 from .geometry import MomentumGeometry, momentum_geometry, symmetric_eigvalsh
@@ -147,8 +146,6 @@ class _PotentialHessian:
             return np.array(pin.computeGeneralizedGravityDerivatives(model.model, model.data, q))
         if self.base is not None:
             P = model.P
-            if _kernels.AVAILABLE and _kernels.usable():
-                return _kernels.congruent_kernel(P, self.base(P @ q))
             return model._PT @ self.base(P @ q) @ P
         return _finite_difference_hessian(model, q)
 

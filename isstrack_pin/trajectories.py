@@ -66,8 +66,8 @@ class PaperTrajectory(Trajectory):
     n = 2
 
     def evaluate(self, t: float) -> TrajectorySample:
-        s, c, s2, c2 = np.sin(t), np.cos(t), np.sin(2 * t), np.cos(2 * t)
-        return np.array([s, c2]), np.array([c, -2 * s2]), np.array([-s, -4 * c2])
+        q, qd, qdd = self.evaluate_stacked(t)
+        return q, qd, qdd
 
     def evaluate_stacked(self, *times: float) -> np.ndarray:
         rows = []
@@ -118,14 +118,7 @@ class SinusoidTrajectory(Trajectory):
     def evaluate_stacked(self, *times: float) -> np.ndarray:
         if _kernels.AVAILABLE and _kernels.usable():
             return _kernels.sinusoid_kernel(self._parameters, np.array(times, dtype=np.float64))
-        arg = np.multiply.outer(np.array(times, dtype=np.float64), self.omega)
-        arg += self.phase
-        s = np.sin(arg)
-        out = np.empty((3 * len(times), self.n))
-        out[0::3] = self.offset + self.amplitude * s
-        out[1::3] = self._a_omega * np.cos(arg)
-        out[2::3] = self._a_omega2 * s
-        return out
+        return super().evaluate_stacked(*times)
 
 
 class QuinticTrajectory(Trajectory):

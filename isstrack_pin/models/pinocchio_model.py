@@ -152,10 +152,8 @@ class PinocchioModel(RobotModel):
         """CRBA, generalised gravity, and ∂M/∂q with ∂∇V/∂q from the kinematic tree's
         kernel, or without it the n Coriolis matrices C(q, e_k) (not summed; the flag says
         which) and no ∂∇V/∂q."""
-        model, data = self.model, self.data
-        M = pin.crba(model, data, q).copy()
-        grad_V = pin.computeGeneralizedGravity(model, data, q).copy()
-        if self.tree is not None and _kernels.AVAILABLE and _kernels.usable():
+        M, grad_V = self._crba_and_gravity(q)
+        if self._tree_usable():
             _, dM, H = self.tree.mass_terms(q)
             return M, dM, grad_V, False, H
         return M, self._coriolis_stack(q), grad_V, True, None
@@ -164,12 +162,19 @@ class PinocchioModel(RobotModel):
         """(M, ∂M/∂θ, ∇V, ∂∇V/∂θ) in coordinates θ with r = Pθ at a validated r (CRBA and
         gravity, then one call of the tree's kernel), or ``None`` without a tree or kernels
         (the caller then transforms :meth:`_mass_terms`)."""
-        if self.tree is None or not (_kernels.AVAILABLE and _kernels.usable()):
+        if not self._tree_usable():
             return None
+        return self.tree.congruent_terms(P, r, *self._crba_and_gravity(r))
+
+    def _crba_and_gravity(self, q: Vector) -> tuple[Matrix, Vector]:
+        """M(q) by CRBA and ∇V(q) by the generalised gravity (copies of Pinocchio's data)."""
         model, data = self.model, self.data
-        M = pin.crba(model, data, r).copy()
-        grad_V = pin.computeGeneralizedGravity(model, data, r).copy()
-        return self.tree.congruent_terms(P, r, M, grad_V)
+        M = pin.crba(model, data, q).copy()
+        return M, pin.computeGeneralizedGravity(model, data, q).copy()
+
+    def _tree_usable(self) -> bool:
+        """Whether ∂M/∂q comes from the kinematic tree's kernel (a tree, and the kernels)."""
+        return self.tree is not None and _kernels.AVAILABLE and _kernels.usable()
 
     def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
         """Pinocchio's ABA (it applies gravity and Coriolis forces, not damping)."""

@@ -116,9 +116,8 @@ class ReparametrizedModel(RobotModel):
             M, dM, grad_V, H = _kernels.congruence_kernel(
                 P, M_r, D_r, grad_V_r, coriolis, _NO_HESSIAN if H_r is None else H_r
             )
-            G0_inv = self._constant_G0_inv
             return ModelTerms(
-                q, M, dM, grad_V, constant[0], constant[1], G0_inv, None if H_r is None else H
+                q, M, dM, grad_V, *constant, self._constant_G0_inv, H if H.size else None
             )
         t = self.base._terms(P @ q)
         G0, D0 = constant if constant is not None else (PT @ t.G0, PT @ t.D0 @ P)
