@@ -7,6 +7,7 @@ __all__ = [
     "ConfigurationError",
     "ControllerError",
     "DefaultLockWarning",
+    "InertialError",
     "IsstrackError",
     "IsstrackWarning",
     "ModelError",
@@ -34,6 +35,12 @@ class ModelError(IsstrackError):
 
 class URDFError(ModelError):
     """A URDF source is missing, unreadable or malformed."""
+
+
+class InertialError(URDFError):
+    """A URDF link's ``<inertial>`` is not finite numbers, or no rigid body has it (negative
+    mass, inertia not positive semi-definite or breaking the triangle inequality, inertia
+    without mass); see :mod:`isstrack_pin.models.inertials`."""
 
 
 class RobotNotFoundError(ModelError):

@@ -766,6 +766,37 @@ def small_urdf(tmp_path: Path, tip: str, name: str = "arm.urdf") -> Path:
     return path
 
 
+def _tip(ixx: str = "0.01", mass: str = "1") -> str:
+    """A third link c on joint j3 below b, with the given ixx and mass."""
+    return (
+        f'<link name="c"><inertial><mass value="{mass}"/><inertia ixx="{ixx}" ixy="0" '
+        'ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>'
+        '<joint name="j3" type="revolute"><parent link="b"/><child link="c"/>'
+        '<axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="10" velocity="10"/></joint>'
+    )
+
+
+def test_impossible_inertia_is_one_error_line_and_the_option_loads_it(tmp_path, capsys):
+    urdf = small_urdf(tmp_path, _tip(ixx="0.3"))
+    assert main(["inspect", str(urdf), "--json", "--samples", "5"]) == 2
+    line = assert_one_line_error(capsys.readouterr().err, "inspect")
+    assert "link 'c'" in line and "triangle inequality" in line and "0.1 + 0.1 < 0.3" in line
+    assert "pass --no-inertial-check" in line and "check_inertials" not in line
+    argv = ["inspect", str(urdf), "--json", "--samples", "5", "--no-inertial-check"]
+    assert main(argv) == 0
+    assert json.loads(capsys.readouterr().out)["dof"] == 3
+
+
+def test_nan_mass_is_refused_before_urdfdom_sees_it(tmp_path, capfd):
+    """One line from the library, not urdfdom's C++ errors and a robot without link c."""
+    urdf = small_urdf(tmp_path, _tip(mass="nan"))
+    argv = ["run", str(urdf), "--t-end", "0.1", "-q", "--no-html", "--no-plots"]
+    assert main([*argv, "--out", str(tmp_path / "o"), "--no-inertial-check"]) == 2
+    line = assert_one_line_error(capfd.readouterr().err, "run")
+    assert "link 'c'" in line and '<mass value="nan"> is not a finite number' in line
+    assert not (tmp_path / "o").exists()
+
+
 FINGER = (
     '<link name="pad"><inertial><mass value="0.05"/>'
     '<inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial></link>'

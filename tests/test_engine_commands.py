@@ -30,7 +30,8 @@ def test_check_model_passes_and_fails_on_the_threshold(capsys):
 def test_check_model_json_is_clean_even_when_pybullet_complains(capsys):
     """allegro_left_hand has inertias PyBullet zeroes (with b3Warning lines on stdout): the
     JSON stays parseable and the mismatch gives exit code 1."""
-    assert main(["check-model", "allegro_left_hand", "--engine", "pybullet", "--json"]) == 1
+    argv = ["check-model", "allegro_left_hand", "--no-inertial-check"]  # loaded as written
+    assert main([*argv, "--engine", "pybullet", "--json"]) == 1
     report = json.loads(capsys.readouterr().out)
     assert report["passed"] is False and report["errors"]["mass_matrix"] > 1e-2
     assert main(["check-model", str(TWO_LINK_MJCF), "--json", "--random", "2"]) == 0
@@ -41,7 +42,7 @@ def test_check_model_json_is_clean_even_when_pybullet_complains(capsys):
 def test_check_model_bad_input(capsys, monkeypatch):
     assert main(["check-model", "no_such_robot"]) == 2
     assert_one_line_error(capsys.readouterr().err, "check-model")
-    assert main(["check-model", "allegro_left_hand"]) == 2  # MuJoCo refuses the inertia
+    assert main(["check-model", "allegro_left_hand", "--no-inertial-check"]) == 2  # MuJoCo
     assert "inertia" in assert_one_line_error(capsys.readouterr().err, "check-model")
     monkeypatch.setitem(sys.modules, "mujoco", None)
     assert main(["check-model", "panda"]) == 2

@@ -150,8 +150,8 @@ def test_third_party_urdfs_match(path, sample_q):
 
     file = f"{pybullet_data.getDataPath()}/{path}"
     if "gripper" in path:  # the loader locks the gripper's joints, and says so
-        with pytest.warns(DefaultLockWarning):
-            model = load_robot(file)
+        with pytest.warns(DefaultLockWarning):  # its link3 breaks the triangle inequality
+            model = load_robot(file, check_inertials=False)  # by 7 %: load it as written
     else:
         model = load_robot(file)
     _check(model, sample_q(model, path, k=2))

@@ -66,7 +66,7 @@ def test_every_example_robot_agrees_with_both_engines():
 
 
 def test_pybullet_flags_what_mujoco_refuses():
-    allegro = load_robot("allegro_left_hand")
+    allegro = load_robot("allegro_left_hand", check_inertials=False)  # load_robot refuses it too
     assert check_model(allegro, "pybullet").errors["mass_matrix"] > 1e-2
 
 

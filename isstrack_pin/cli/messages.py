@@ -29,6 +29,7 @@ __all__ = [
 CLI_WORDS: tuple[tuple[str, str], ...] = (
     ("locked_joints=(...)", "--locked-joint NAME"),
     ("default_locks=False", "--no-default-locks"),
+    ("pass check_inertials=False", "pass --no-inertial-check"),
     ("package_dirs=[...] of load_robot", "--package-dir DIR"),
     ("raise max_jumps", "raise --max-jumps"),
     ("max_jumps =", "--max-jumps ="),

@@ -236,6 +236,13 @@ def add_robot(p: argparse.ArgumentParser) -> None:
         "are locked at zero",
     )
     p.add_argument(
+        "--no-inertial-check",
+        action="store_true",
+        help="load link masses and inertias no rigid body has (negative mass, inertia "
+        "breaking the triangle inequality, inertia without mass) as written; values that "
+        "are not finite numbers are refused either way",
+    )
+    p.add_argument(
         "--package-dir",
         action="append",
         default=None,
@@ -266,6 +273,7 @@ def load_model(args: argparse.Namespace):
         default_locks=not args.no_default_locks,
         package_dirs=args.package_dir,
         damping=damping,
+        check_inertials=not getattr(args, "no_inertial_check", False),
     )
 
 

@@ -197,6 +197,7 @@ def cmd_view(args: argparse.Namespace) -> int:
         gravity=summary.get("gravity"),
         default_locks=False,
         package_dirs=[*(args.package_dir or ()), *_existing(summary.get("package_dirs"))],
+        check_inertials=False,  # only drawn; the run that saved it checked it (or was told not to)
     )
     if summary.get("reparametrize"):
         model = reparametrize(model, summary["reparametrize"])

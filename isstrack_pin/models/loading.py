@@ -28,6 +28,7 @@ from ..exceptions import (
 )
 from .default_locks import DefaultLocks, find_default_locks
 from .dynamics_parameters import damping_and_input, set_gravity
+from .inertials import check_urdf_inertials
 from .mjcf import build_visual_model_mjcf, is_mjcf, load_mjcf
 from .pinocchio_model import LoadInfo, PinocchioModel, register_visual_builder
 from .robots import DEFAULT_LOCKED_JOINTS
@@ -62,9 +63,12 @@ def _unsupported(robot: yourdfpy.Robot, joint, origin: str) -> UnsupportedJointE
     )
 
 
-def _rewrite(xml: str, origin: str) -> tuple[str, tuple[str, ...], DefaultLocks]:
-    """Parse with yourdfpy, reject unsupported joints, turn continuous joints into revolute
-    ones; also returns the joints to lock by default."""
+def _rewrite(
+    xml: str, origin: str, check_inertials: bool = True
+) -> tuple[str, tuple[str, ...], DefaultLocks]:
+    """Check the links' inertials (models/inertials.py), parse with yourdfpy, reject
+    unsupported joints, turn continuous joints into revolute ones; also returns the joints
+    to lock by default."""
     try:  # yourdfpy silently recovers from broken XML: check well-formedness strictly first
         root = ElementTree.fromstring(xml)
     except ElementTree.ParseError as exc:
@@ -75,6 +79,7 @@ def _rewrite(xml: str, origin: str) -> tuple[str, tuple[str, ...], DefaultLocks]
         raise URDFError(
             f"not a URDF ({origin}): the root element is <{root.tag}>, expected <robot>"
         )
+    check_urdf_inertials(root, origin, physics=check_inertials)
     try:
         robot = yourdfpy.URDF.load(
             io.BytesIO(xml.encode("utf-8")),
@@ -202,6 +207,7 @@ def load_robot(
     input_matrix: ArrayLike | None = None,
     default_locks: bool = True,
     package_dirs: tuple[str | os.PathLike, ...] | list[str | os.PathLike] | None = None,
+    check_inertials: bool = True,
 ) -> PinocchioModel:
     """Load a fixed-base robot as a :class:`PinocchioModel`.
 
@@ -219,10 +225,16 @@ def load_robot(
         input_matrix: G0, an invertible (n, n) matrix; default identity.
         package_dirs: more folders searched for ``package://`` meshes (for the visual model),
             before the default ones.
+        check_inertials: refuse a URDF link whose mass and inertia no rigid body has
+            (negative mass, inertia not positive semi-definite or breaking the triangle
+            inequality, inertia without mass; see :mod:`~isstrack_pin.models.inertials`).
+            ``False`` loads such numbers as written; values that are not finite numbers are
+            refused either way (urdfdom would drop the link's inertial).
 
     Raises:
-        URDFError, RobotNotFoundError, UnsupportedJointError, SingularMassMatrixError,
-        ModelError, ConfigurationError: with a message saying what is wrong and what to do.
+        InertialError, URDFError, RobotNotFoundError, UnsupportedJointError,
+        SingularMassMatrixError, ModelError, ConfigurationError: with a message saying what
+        is wrong and what to do.
     """
     xml, path, source_dirs, name = resolve_source(source)
     origin = name or path or "<xml string>"
@@ -237,7 +249,7 @@ def load_robot(
             input_matrix=input_matrix,
         )
     search_dirs = [*check_package_dirs(package_dirs), *source_dirs]
-    xml, converted, defaults = _rewrite(xml, origin)
+    xml, converted, defaults = _rewrite(xml, origin, check_inertials)
     full = _build_full(xml, origin)
     if isinstance(locked_joints, str):
         raise ConfigurationError("locked_joints must be a sequence of joint names, not a string")
