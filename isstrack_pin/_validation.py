@@ -77,6 +77,27 @@ def as_spd_gain(
     return 0.5 * (mat + mat.T)
 
 
+#: Default bound on the samples of one run (rate × duration): about an hour of the sampled
+#: loop at the 0.3–0.4 ms per sample measured on a 7-DOF arm; a typo such as a control rate
+#: of 1e9 Hz asks for 10¹⁰ and would otherwise run for weeks or run out of memory.
+MAX_SAMPLES = 10_000_000
+
+
+def sample_count(
+    duration: float, rate: float, max_samples: float | None, what: str, rate_name: str
+) -> int:
+    """round(duration · rate), the samples a run computes; refused above ``max_samples``
+    (None: no bound) with a message naming both factors and the way past."""
+    n = round(duration * rate)
+    if max_samples is not None and n > max_samples:
+        raise ConfigurationError(
+            f"{rate_name} × duration = {rate:g} Hz × {duration:g} s = {n:.3g} {what}, more "
+            f"than max_samples = {max_samples:.3g}: lower the rate or the duration, or raise "
+            "max_samples (None: no bound)"
+        )
+    return n
+
+
 def as_positive(x: float, name: str, error: type[Exception] = ConfigurationError) -> float:
     """A finite, strictly positive scalar."""
     try:

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import as_vector
+from ._validation import MAX_SAMPLES, as_vector
 from .analysis import dissipation_map, dissipation_rate, iss_bound_along
 from .controller import ISSTrackingController, TrackingGains
 from .exceptions import ConfigurationError
@@ -77,6 +77,7 @@ def run_paper(
     progress: bool = False,
     callback: Callable[[float, np.ndarray, bool], None] | None = None,
     max_jumps: int = 10_000,
+    max_samples: int | None = MAX_SAMPLES,
 ) -> SimulationResult:
     """Simulate section 5.2 (δ = 0) or 5.3 (constant δ) for one κ.
 
@@ -101,6 +102,7 @@ def run_paper(
         progress=progress,
         callback=callback,
         max_jumps=max_jumps,
+        max_samples=max_samples,
     )
     bound, rate, m_min = iss_bound_along(result, robot, ctrl.gains, float(np.linalg.norm(delta)))
     title = f"2-link arm, κ = {kappa:g}, δ = {delta.tolist()}"

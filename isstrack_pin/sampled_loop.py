@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import Vector, as_positive
+from ._validation import MAX_SAMPLES, Vector, as_positive, sample_count
 from .encoder import Encoder
 from .exceptions import (
     ConfigurationError,
@@ -63,6 +63,7 @@ def simulate_sampled(
     oracle_velocity: bool = False,
     seed: int = 0,
     max_jumps: int = 10_000,
+    max_samples: int | None = MAX_SAMPLES,
     progress: bool = False,
     callback: Callable[[float, Vector, bool], None] | None = None,
 ) -> SimulationResult:
@@ -87,6 +88,8 @@ def simulate_sampled(
         oracle_velocity: explicit opt-in passing the true q̇ to a controller with
             ``uses_true_velocity`` (the comparison's oracle) before each step.
         max_jumps: raise :class:`TooManyJumpsError` beyond this many observer jumps.
+        max_samples: refuse a run of more control samples (rate × duration) than this, before
+            it starts (:class:`ConfigurationError`); None for no bound.
         progress: a tqdm progress bar over the samples.
         callback: ``callback(t, q, jumped)`` at every recorded sample.
 
@@ -104,7 +107,7 @@ def simulate_sampled(
     q0, p0, t0, t1 = _check_run(controller, plant.model, q0, p0, t_span)
     rate = as_positive(rate, "rate")
     h = 1.0 / rate
-    n_steps = round((t1 - t0) * rate)
+    n_steps = sample_count(t1 - t0, rate, max_samples, "control samples", "control rate")
     if n_steps < 1:
         raise ConfigurationError(f"t_span {t_span!r} is shorter than one period at {rate:g} Hz")
     if encoder is None:

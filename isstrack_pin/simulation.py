@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.interpolate import CubicSpline
 
-from ._validation import Vector, as_positive, as_vector
+from ._validation import MAX_SAMPLES, Vector, as_positive, as_vector, sample_count
 from .exceptions import ConfigurationError, SimulationInterrupted, is_interrupt
 from .hybrid_integration import HybridSystem, Samples, integrate_hybrid, wall_clock_progress
 from .interface import PositionFeedbackController, reset_for_simulation
@@ -98,6 +98,7 @@ def simulate(
     method: str = "RK45",
     max_step: float = np.inf,
     max_jumps: int = 10_000,
+    max_samples: int | None = MAX_SAMPLES,
     progress: bool = False,
     callback: Callable[[float, Vector, bool], None] | None = None,
     chunk: float | None = None,
@@ -122,6 +123,9 @@ def simulate(
         rtol, atol, method, max_step: of the scipy solver (``RK45``, ``RK23``, ``DOP853``,
             ``Radau``, ``BDF``, ``LSODA``), stepped directly from one jump to the next.
         max_jumps: raise :class:`TooManyJumpsError` beyond this many observer jumps.
+        max_samples: refuse a default grid of more output samples (``sample_rate`` ×
+            duration) than this, before it is allocated (:class:`ConfigurationError`); None
+            for no bound.
         progress: show a tqdm progress bar; it appears once the run has taken a second of
             wall time.
         callback: called as ``callback(t, q, jumped)`` with the plant's configuration at each
@@ -157,6 +161,7 @@ def simulate(
         noise,
         t_eval,
         sample_rate,
+        max_samples,
         max_jumps,
         chunk,
         oracle_velocity,
@@ -231,6 +236,7 @@ def _prepare(
     noise,
     t_eval,
     sample_rate,
+    max_samples,
     max_jumps,
     chunk,
     oracle_velocity,
@@ -248,7 +254,8 @@ def _prepare(
     oracle = _check_oracle(controller, oracle_velocity)
     if t_eval is None:
         rate = as_positive(sample_rate, "sample_rate")
-        grid = np.linspace(t0, t1, max(2, round((t1 - t0) * rate) + 1))
+        n_grid = sample_count(t1 - t0, rate, max_samples, "output samples", "sample_rate")
+        grid = np.linspace(t0, t1, max(2, n_grid + 1))
     else:
         grid = np.sort(np.asarray(t_eval, dtype=np.float64).reshape(-1))
         if not np.all(np.isfinite(grid)):

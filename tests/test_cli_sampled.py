@@ -53,3 +53,35 @@ def test_inspect_prints_the_largest_safe_kappa(capsys):
     assert main(["inspect", "panda", "--control-rate", "1000", "--samples", "5"]) == 0
     text = capsys.readouterr().out
     assert "largest safe κ" in text and "1000 Hz" in text and "cond(M)" in text
+
+
+def test_a_runaway_sample_count_is_refused_before_anything_runs(tmp_path, capsys):
+    """`--control-rate 1e9` asks for 10¹⁰ samples (weeks of computing): one line naming the
+    product and the way past, no output folder; `--max-samples` moves the bound."""
+    from cli_support import assert_one_line_error
+
+    out = tmp_path / "o"
+    base = ["run", "two_link_vertical", "--no-html", "--no-plots", "-q", "--out", str(out)]
+    assert main([*base, "--control-rate", "1e9"]) == 2
+    line = assert_one_line_error(capsys.readouterr().err, "run")
+    assert "--control-rate × --t-end = 1e+09 Hz × 10 s = 1e+10 control samples" in line
+    assert "--max-samples = 1e+07" in line and "raise --max-samples N" in line
+    assert "max_samples" not in line and not out.exists()
+    # the bound is on round(rate × duration) = 50 samples here: 49 refuses, 50 runs
+    short = [*base, "--control-rate", "1000", "--t-end", "0.05"]
+    assert main([*short, "--max-samples", "49"]) == 2
+    assert "= 50 control samples, more than --max-samples = 49" in capsys.readouterr().err
+    assert main([*short, "--max-samples", "50"]) == 0
+    assert json.loads((out / "summary.json").read_text())["t_span"] == [0.0, 0.05]
+
+
+def test_continuous_run_output_grid_is_bounded_too(tmp_path, capsys):
+    """`--t-end 1e9` used to end in numpy's 745 GiB MemoryError traceback."""
+    from cli_support import assert_one_line_error
+
+    argv = ["run", "two_link_vertical", "--t-end", "1e9", "-q", "--out", str(tmp_path / "o")]
+    assert main(argv) == 2
+    line = assert_one_line_error(capsys.readouterr().err, "run")
+    assert "--sample-rate × --t-end = 100 Hz × 1e+09 s = 1e+11 output samples" in line
+    assert main(["paper", "--sample-rate", "1e8", "-q", "--out", str(tmp_path / "p")]) == 2
+    assert "2e+09 output samples" in assert_one_line_error(capsys.readouterr().err, "paper")

@@ -289,3 +289,22 @@ def test_a_plant_blown_up_by_a_long_period_names_the_period():
         ),
     ):
         simulate_sampled(ctrl, q0=center + 0.2, p0=np.zeros(7), t_span=(0.0, 1.0), rate=10)
+
+
+def test_max_samples_bounds_rate_times_duration():
+    """A control rate of 1e9 Hz is refused before the loop starts; None lifts the bound."""
+    model = cached_model("two_link_vertical")
+    ctrl = ISSTrackingController(model, PaperTrajectory(), **GAINS)
+    run = {"q0": Q0, "p0": P0, "t_span": (0.0, 0.02)}
+    with pytest.raises(ConfigurationError, match=r"1e\+09 Hz × 0\.02 s = 2e\+07 control samples"):
+        simulate_sampled(ctrl, rate=1e9, **run)
+    with pytest.raises(ConfigurationError, match="more than max_samples = 19"):
+        simulate_sampled(ctrl, rate=1000.0, max_samples=19, **run)
+    assert len(simulate_sampled(ctrl, rate=1000.0, max_samples=20, **run).t) == 21
+    assert len(simulate_sampled(ctrl, rate=1000.0, max_samples=None, **run).t) == 21
+    with pytest.raises(ConfigurationError, match=r"2e\+07 output samples"):
+        simulate(ctrl, sample_rate=1e9, **run)
+    with pytest.raises(ConfigurationError, match="20 output samples, more than max_samples = 19"):
+        simulate(ctrl, sample_rate=1000.0, max_samples=19, **run)
+    assert len(simulate(ctrl, sample_rate=1000.0, max_samples=None, **run).t) >= 21
+    assert len(simulate(ctrl, t_eval=np.linspace(0, 0.02, 50), max_samples=1, **run).t) >= 50

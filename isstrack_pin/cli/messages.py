@@ -32,6 +32,10 @@ CLI_WORDS: tuple[tuple[str, str], ...] = (
     ("pass check_inertials=False", "pass --no-inertial-check"),
     ("package_dirs=[...] of load_robot", "--package-dir DIR"),
     ("raise max_jumps", "raise --max-jumps"),
+    ("raise max_samples (None: no bound)", "raise --max-samples N"),
+    ("max_samples =", "--max-samples ="),
+    ("control rate × duration", "--control-rate × --t-end"),
+    ("sample_rate × duration", "--sample-rate × --t-end"),
     ("max_jumps =", "--max-jumps ="),
 )
 

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._validation import MAX_SAMPLES
 from ..exceptions import IsstrackError, IsstrackWarning
 from .checks import NUMBER_LIST, CLIError, comma_items, in_range, non_negative_int, parsed
 
@@ -120,6 +121,14 @@ def add_solver(p: argparse.ArgumentParser, t_end: float) -> None:
         help="stop with an error after this many observer jumps (default %(default)s)",
     )
     g.add_argument(
+        "--max-samples",
+        type=positive,
+        metavar="N",
+        default=MAX_SAMPLES,
+        help="refuse a run of more samples than this (--t-end × --sample-rate, or × "
+        "--control-rate), before it starts (default %(default).0e)",
+    )
+    g.add_argument(
         "--method",
         choices=("RK45", "DOP853", "LSODA"),
         default="RK45",
@@ -149,6 +158,7 @@ def solver_options(args: argparse.Namespace) -> dict:
         "sample_rate": args.sample_rate,
         "progress": not getattr(args, "quiet", False),
         "max_jumps": args.max_jumps,
+        "max_samples": args.max_samples,
     }
 
 

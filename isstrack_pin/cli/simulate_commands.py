@@ -191,6 +191,7 @@ def _sampled_options(args: argparse.Namespace, ctrl, model) -> dict:
         "encoder_counts": args.encoder_counts,
         "delay": args.delay,
         "torque_limits": limits,
+        "max_samples": args.max_samples,
     }
 
 
