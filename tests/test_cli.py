@@ -731,8 +731,11 @@ def test_run_with_missing_meshes_still_succeeds(tmp_path, capsys):
     assert main(["run", str(urdf), "--t-end", "0.2", "-q", "--no-plots", "--out", str(out)]) == 0
     err = capsys.readouterr().err
     assert "Traceback" not in err
-    assert all(ln.startswith("isstrack: warning: ") for ln in err.strip().splitlines()), err
+    # said once: before simulating, not again when the animation is written
+    (line,) = err.strip().splitlines()
+    assert line.startswith("isstrack: warning: the visual meshes of") and "--no-html" in line
     assert (out / "trajectory.csv").is_file() and (out / "summary.json").is_file()
+    assert (out / "animation.html").is_file()
 
 
 def test_paper_closed_form_writes_its_animation(tmp_path, capsys):

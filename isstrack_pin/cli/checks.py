@@ -130,7 +130,8 @@ def check_out_dir(path: Path, option: str = "--out") -> None:
 
 
 def preflight_html(args: argparse.Namespace, display_model) -> None:
-    """Before simulating: warn (one line) if the HTML animation cannot find the robot's meshes.
+    """Before simulating: warn (one line) if the HTML animation cannot find the robot's meshes;
+    the same warning from the export after the run is then silenced (it is said once).
 
     The run goes on; the animation falls back to simpler geometry, ``--package-dir`` helps
     find ``package://`` meshes and ``--no-html`` skips the animation.
@@ -161,6 +162,11 @@ def preflight_html(args: argparse.Namespace, display_model) -> None:
         if issubclass(w.category, IsstrackWarning):
             warnings.warn(
                 f"{w.message}; --no-html skips the animation", IsstrackWarning, stacklevel=2
+            )
+            # this notice stands for the one the animation's export would repeat (the
+            # filter ends with the command: main() runs it inside catch_warnings)
+            warnings.filterwarnings(
+                "ignore", message=re.escape(str(w.message)) + r"\Z", category=w.category
             )
         else:
             warnings.showwarning(w.message, w.category, w.filename, w.lineno)
