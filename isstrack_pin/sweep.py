@@ -36,6 +36,7 @@ the folder is kept by :mod:`isstrack_pin.sweep_store`.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
@@ -186,31 +187,46 @@ def _local(
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _dask(
-    scenario: Scenario, todo: list[tuple[int, Point]], metrics: tuple[str, ...], scheduler: Any
-) -> Iterator[tuple[int, dict[str, Any]]]:
+#: Seconds to wait for a Dask scheduler given by address before the sweep gives up.
+CONNECT_TIMEOUT = 10.0
+
+
+@contextlib.contextmanager
+def _connection(scheduler: Any) -> Iterator[Any]:
+    """The ``distributed.Client`` of ``scheduler`` (None: no cluster). An address is
+    connected here, before the sweep touches its folder (a dead address leaves no files),
+    and closed on leaving; a client passed in is the caller's to close."""
+    if scheduler is None:
+        yield None
+        return
     try:
         from distributed import Client
-        from distributed import as_completed as dask_completed
     except ImportError as exc:
         raise IsstrackError(
             "a Dask scheduler needs dask.distributed: pip install 'isstrack_pin[dask]'"
         ) from exc
-    own = isinstance(scheduler, str)
+    if not isinstance(scheduler, str):
+        yield scheduler
+        return
     try:
-        client = Client(scheduler, timeout=10) if own else scheduler
+        client = Client(scheduler, timeout=CONNECT_TIMEOUT)
     except (OSError, TimeoutError, ValueError) as exc:
         raise IsstrackError(f"cannot connect to the Dask scheduler {scheduler!r}: {exc}") from exc
     try:
-        futures = {
-            client.submit(_evaluate, scenario, p, metrics, pure=False): (i, p) for i, p in todo
-        }
-        for fut in dask_completed(list(futures)):
-            i, p = futures[fut]
-            yield i, _result_or_error(fut, p, metrics)
+        yield client
     finally:
-        if own:
-            client.close()
+        client.close()
+
+
+def _dask(
+    scenario: Scenario, todo: list[tuple[int, Point]], metrics: tuple[str, ...], client: Any
+) -> Iterator[tuple[int, dict[str, Any]]]:
+    from distributed import as_completed as dask_completed
+
+    futures = {client.submit(_evaluate, scenario, p, metrics, pure=False): (i, p) for i, p in todo}
+    for fut in dask_completed(list(futures)):
+        i, p = futures[fut]
+        yield i, _result_or_error(fut, p, metrics)
 
 
 def _result_or_error(fut: Any, point: Point, metrics: tuple[str, ...]) -> dict[str, Any]:
@@ -292,6 +308,22 @@ def run_sweep(
     params = (CONTROLLER, *GAIN_NAMES) if named else GAIN_NAMES
     columns = (*params, *metrics, "wall_time_s", "error")
     path = None if out is None else Path(out) / "sweep.csv"
+    with _connection(scheduler) as client:  # first: a dead scheduler leaves no files
+        return _run_design(scenario, design, columns, metrics, path, client, n_workers, progress)
+
+
+def _run_design(
+    scenario: Scenario,
+    design: list[Point],
+    columns: tuple[str, ...],
+    metrics: tuple[str, ...],
+    path: Path | None,
+    client: Any,
+    n_workers: int,
+    progress: bool,
+) -> SweepResult:
+    """Simulate the points of ``design`` not yet in ``path`` (locally, or through the Dask
+    ``client``), appending rows as they finish; then rewrite the file in design order."""
     done = open_store(path, scenario, columns) if path is not None else {}
     if path is not None and path.exists():  # drop a line cut short by an interruption
         rewrite(path, columns, list(done.values()))
@@ -310,8 +342,8 @@ def run_sweep(
             seen[run] = i
             todo.append((i, p))
     reused = len(rows)
-    if scheduler is not None:
-        runs = _dask(scenario, todo, metrics, scheduler)
+    if client is not None:
+        runs = _dask(scenario, todo, metrics, client)
     else:
         runs = _local(scenario, todo, metrics, min(n_workers, max(1, len(todo))))
     from tqdm import tqdm

@@ -131,6 +131,28 @@ def test_scheduler_without_dask_names_the_extra(monkeypatch, tmp_path, capsys):
     assert "isstrack_pin[dask]" in assert_one_line_error(capsys.readouterr().err, "sweep")
 
 
+def test_dead_scheduler_leaves_no_files(monkeypatch, tmp_path, capsys):
+    """One error line, exit 2, and neither an empty sweep.csv nor a sweep.json: the
+    connection comes before the folder is touched; an earlier sweep's files stay as they
+    were (a resume still finds them)."""
+    pytest.importorskip("distributed")
+    import isstrack_pin.sweep as sweep
+
+    monkeypatch.setattr(sweep, "CONNECT_TIMEOUT", 0.5)  # a refused port retries until then
+    out = tmp_path / "s"
+    argv = ["sweep", "paper", "--grid", "kp=1", *FAST, "-q", "--out", str(out)]
+    dead = ["--scheduler", "tcp://127.0.0.1:1"]
+    assert main([*argv, *dead]) == 2
+    line = assert_one_line_error(capsys.readouterr().err, "sweep")
+    assert "cannot connect to the Dask scheduler 'tcp://127.0.0.1:1'" in line
+    assert not out.exists()
+    assert main([*argv, "--workers", "1"]) == 0  # a real sweep, then the dead scheduler again
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert main([*argv, *dead]) == 2
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    capsys.readouterr()
+
+
 def test_tune_writes_its_files(tmp_path, capsys):
     out = tmp_path / "t"
     argv = ["tune", "paper", "--disturbance", "1,1", "--cap-u", "300", *FAST]
