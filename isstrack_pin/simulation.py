@@ -199,8 +199,8 @@ def simulate(
             raise
         close_bar()
         partial = _result(setup, samples, time.perf_counter() - wall, rtol, atol, method)
-        partial.meta["partial"] = True
         t_last = samples.t[-1] if samples.t else setup.t0
+        partial.meta.update(partial=True, t_span=[setup.t0, t_last])  # where it stopped
         raise SimulationInterrupted(
             f"simulation interrupted at t = {t_last:.6g} s of {setup.t1:.6g} s", partial
         ) from None

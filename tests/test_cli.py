@@ -540,6 +540,41 @@ def test_ctrl_c_in_paper_saves_the_partial_run(tmp_path, capsys, monkeypatch):
     assert summary["gains"]["kappa"] == 1.0 and "two_link_vertical" in summary["robot"]
 
 
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["run", "two_link_vertical", "--t-end", "5"],
+        ["run", "two_link_vertical", "--t-end", "5", "--control-rate", "200"],
+        ["paper", "--t-end", "5"],
+    ],
+    ids=["run", "run-sampled", "paper"],
+)
+def test_partial_summary_records_where_the_run_stopped(argv, tmp_path, capsys, monkeypatch):
+    """A real Ctrl-C inside the simulators (from the per-sample callback at t ≥ 0.3 s): the
+    summary's t_span ends at the last sample written, not at the requested 5 s."""
+    import contextlib
+
+    import isstrack_pin.cli.simulate_commands as commands
+
+    @contextlib.contextmanager
+    def interrupting_stream(args, model, trajectory):
+        def stream(t, q, jumped):
+            if t >= 0.3:
+                raise KeyboardInterrupt
+
+        yield stream
+
+    monkeypatch.setattr(commands, "live_stream", interrupting_stream)
+    out = tmp_path / "o"
+    assert main([*argv, "--no-html", "--no-plots", "-q", "--out", str(out)]) == 130
+    assert "interrupted; the partial run is in" in assert_single_line(capsys.readouterr().err)
+    summary = json.loads((out / "summary.json").read_text())
+    header, body = read_csv(out / "trajectory.csv")
+    t_last = body[-1, header.index("t")]
+    assert summary["partial"] is True and 0.29 < t_last < 0.35
+    assert summary["t_span"] == [0.0, pytest.approx(t_last, abs=1e-12)]
+
+
 def test_ctrl_c_before_any_sample_saves_nothing(tmp_path, capsys, monkeypatch):
     from types import SimpleNamespace
 
