@@ -663,6 +663,31 @@ def test_trajectory_limit_warning_is_one_clean_line(tmp_path, capsys):
     ]
 
 
+class _ThirdPartyWarning(UserWarning):
+    """A warning class neither the library nor Python defines (like MJCF's or a parser's)."""
+
+
+@pytest.mark.parametrize("category", [UserWarning, _ThirdPartyWarning])
+def test_any_user_warning_is_one_clean_line(category, capsys, monkeypatch):
+    """Not only the library's IsstrackWarning: any UserWarning raised while a command runs
+    prints as one `isstrack: warning:` line, without a file path or source line."""
+    import warnings
+
+    import isstrack_pin.models as models
+
+    real = models.load_robot
+
+    def noisy(*args, **kwargs):
+        warnings.warn("a parser says:\n  something   odd", category, stacklevel=2)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(models, "load_robot", noisy)
+    assert main(["inspect", "two_link_vertical", "--samples", "3"]) == 0
+    assert capsys.readouterr().err.splitlines() == [
+        "isstrack: warning: a parser says: something odd"
+    ]
+
+
 # ---- issue 7: checks before the work ------------------------------------------------------------
 @pytest.fixture
 def no_simulation(monkeypatch):

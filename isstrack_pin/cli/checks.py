@@ -147,7 +147,7 @@ def preflight_html(args: argparse.Namespace, display_model) -> None:
     if not isinstance(base, PinocchioModel):
         return
     with warnings.catch_warnings(record=True) as caught:  # the fallback geometry's notice
-        warnings.simplefilter("always", IsstrackWarning)
+        warnings.simplefilter("always", UserWarning)
         try:
             build_visual_model(base)
         except URDFError as exc:
@@ -159,7 +159,7 @@ def preflight_html(args: argparse.Namespace, display_model) -> None:
                 stacklevel=2,
             )
     for w in caught:
-        if issubclass(w.category, IsstrackWarning):
+        if issubclass(w.category, UserWarning):
             warnings.warn(
                 f"{w.message}; --no-html skips the animation", IsstrackWarning, stacklevel=2
             )

@@ -11,7 +11,6 @@ from collections.abc import Iterator
 
 from ..exceptions import (
     IsstrackError,
-    IsstrackWarning,
     SimulationInterrupted,
     TooManyJumpsError,
 )
@@ -66,14 +65,16 @@ def interrupted_line(command: str, exc: BaseException) -> str:
 
 @contextlib.contextmanager
 def one_line_warnings() -> Iterator[None]:
-    """Inside: every :class:`~isstrack_pin.exceptions.IsstrackWarning` prints as
-    ``isstrack: warning: <message>`` on stderr (no file path, no source line); other
-    warnings go to the usual handler."""
+    """Inside: every :class:`UserWarning` (the library's
+    :class:`~isstrack_pin.exceptions.IsstrackWarning` and any other a library it uses
+    raises for its user) prints as ``isstrack: warning: <message>`` on stderr, on one line,
+    without file path or source line; other categories (deprecations, numpy's
+    RuntimeWarning) go to the usual handler."""
     with warnings.catch_warnings():
         original = warnings.showwarning
 
         def show(message, category, filename, lineno, file=None, line=None):
-            if issubclass(category, IsstrackWarning):
+            if issubclass(category, UserWarning):
                 print(f"isstrack: warning: {cli_words(str(message))}", file=sys.stderr)
             else:
                 original(message, category, filename, lineno, file, line)
