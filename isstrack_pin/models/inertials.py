@@ -11,10 +11,18 @@ the value:
   ``<origin xyz rpy>`` of ``<inertial>`` are present (where urdfdom needs them) and finite;
 * **physics** (links that move, see below): the mass is not negative; the inertia about the
   centre of mass is positive semi-definite and its principal moments obey the triangle
-  inequality I₁ + I₂ ≥ I₃ (each up to :data:`ROUNDING` of their sum, which is what rounding
-  every entry to three significant digits can cause); a link with zero mass has zero
-  inertia unless it is welded (fixed joints) to a link with mass, whose inertia then simply
-  carries it (pybullet_data's Panda gives its flange ``panda_link8`` inertia without mass).
+  inequality I₁ + I₂ ≥ I₃ (together: the pseudo-inertia ½tr(I)·1 − I is positive
+  semi-definite, the condition for a mass distribution to exist), each up to
+  :data:`ROUNDING` of their sum; a link with zero mass has zero inertia unless it is welded
+  (fixed joints) to a link with mass, whose body then simply carries it (pybullet_data's
+  Panda gives its flange ``panda_link8`` inertia without mass).
+
+The tolerance is for rounding: printing every entry of a plate's or a rod's inertia (which
+sit on the boundary I₁ + I₂ = I₃) with three significant digits moves the triangle
+inequality by up to 0.42 % of the trace (measured over random point clouds). The example
+robots and pybullet_data files that break it do so by at most 0.4 % (xArm6's link2,
+pybullet's TwoJointRobot: accepted) or by at least 2.1 % (the mini cheetah's thighs; up to
+100 %: refused).
 
 Links welded to the fixed base (the root and links joined to it by fixed joints only) get
 the number checks alone: nothing of theirs enters M(q) or V(q) (eq 1), and several real
@@ -42,7 +50,7 @@ __all__ = ["INERTIA_KEYS", "NOISE", "ROUNDING", "check_urdf_inertials"]
 
 #: The six entries of ``<inertia>``, all required by urdfdom.
 INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
-#: Relative tolerance of the positive semi-definiteness and triangle checks (of the trace).
+#: Tolerance of the positive semi-definiteness and triangle checks, relative to the trace.
 ROUNDING = 1e-2
 #: Inertia entries below NOISE × (the file's largest trace) are treated as zero.
 NOISE = 1e-9
