@@ -128,10 +128,10 @@ def _static_links(root: Element) -> set[str]:
     static = {link.get("name", "") for link in root.findall("link")} - child_links
     stack = list(static)
     while stack:
-        for child, kind in children.get(stack.pop(), ()):
-            if kind == "fixed" and child not in static:
-                static.add(child)
-                stack.append(child)
+        for name, kind in children.get(stack.pop(), ()):
+            if kind == "fixed" and name not in static:
+                static.add(name)
+                stack.append(name)
     return static
 
 
