@@ -688,6 +688,28 @@ def test_any_user_warning_is_one_clean_line(category, capsys, monkeypatch):
     ]
 
 
+def test_a_parser_warning_while_building_the_animation_is_said_once(tmp_path, capsys, monkeypatch):
+    """A plain UserWarning from the visual model (a mesh parser's, say) is announced by the
+    check before simulating and not repeated by the export after it."""
+    import warnings
+
+    import isstrack_pin.visualization.visual_model as visual_model
+
+    real = visual_model.build_visual_model
+
+    def noisy(robot):
+        warnings.warn("mesh parser: odd normals", UserWarning, stacklevel=2)
+        return real(robot)
+
+    monkeypatch.setattr(visual_model, "build_visual_model", noisy)
+    argv = ["run", "two_link_vertical", "--t-end", "0.1", "--no-plots", "-q"]
+    assert main([*argv, "--out", str(tmp_path)]) == 0
+    assert capsys.readouterr().err.splitlines() == [
+        "isstrack: warning: mesh parser: odd normals; --no-html skips the animation"
+    ]
+    assert (tmp_path / "animation.html").is_file()
+
+
 # ---- issue 7: checks before the work ------------------------------------------------------------
 @pytest.fixture
 def no_simulation(monkeypatch):
