@@ -3,7 +3,10 @@
 At the neutral configuration q = 0, the middle of the joint limits and ``n_random`` random
 configurations, the engine's mass matrix M(q),
 gravity torque ∇V(q) (the generalised gravity of eq (1)) and damping matrix D₀ are compared
-with the library's. The relative error of a quantity X at one configuration is
+with the library's; for a plant that reports it (MuJoCo's), so is the force it applies
+besides gravity and Coriolis at a random velocity v and input u, against eq (1)'s
+G0u − D0v: a file's active servos, gear ratio, gravity compensation, fluid or contact
+forces show there, not in M, ∇V or D₀. The relative error of a quantity X at one configuration is
 ‖X_engine − X_library‖ / max(‖X_library‖, ‖X_engine‖, atol) (Frobenius/2-norm); the report
 keeps the worst over configurations. An engine that recomputes inertias from collision shapes,
 fuses zero-mass links away or forgets the damping shows at once (errors of 1e-2 and more);
@@ -23,8 +26,9 @@ __all__ = ["ENGINES", "QUANTITIES", "ModelCheckReport", "check_model", "check_pl
 
 #: engines :func:`check_model` knows.
 ENGINES = ("mujoco", "pybullet")
-#: the compared quantities, in report order.
-QUANTITIES = ("mass_matrix", "gravity", "damping")
+#: the compared quantities, in report order (``applied_force`` only for plants with
+#: ``engine_applied_force``, e.g. MuJoCo's).
+QUANTITIES = ("mass_matrix", "gravity", "damping", "applied_force")
 
 _ATOL = 1e-9  # SI units: below this, a quantity counts as zero (no relative error)
 
@@ -95,16 +99,24 @@ def check_plant(
     model: PinocchioModel, plant, n_random: int = 5, seed: int = 0, engine: str = ""
 ) -> ModelCheckReport:
     """Compare ``model`` with an engine plant exposing ``engine_mass_matrix(q)``,
-    ``engine_gravity(q)`` and ``engine_damping(q)`` (library joint order)."""
-    errors = dict.fromkeys(QUANTITIES, 0.0)
-    worst_q: dict[str, list[float]] = {k: [] for k in QUANTITIES}
+    ``engine_gravity(q)``, ``engine_damping(q)`` and optionally
+    ``engine_applied_force(q, v, u)`` (library joint order)."""
+    forces = hasattr(plant, "engine_applied_force")
+    keys = QUANTITIES if forces else QUANTITIES[:3]
+    errors = dict.fromkeys(keys, 0.0)
+    worst_q: dict[str, list[float]] = {k: [] for k in keys}
     qs = configurations(model, n_random, seed)
+    rng = np.random.default_rng(seed + 1)
     for q in qs:
         pairs = {
             "mass_matrix": (plant.engine_mass_matrix(q), model.mass_matrix(q)),
             "gravity": (plant.engine_gravity(q), model.potential_gradient(q)),
             "damping": (plant.engine_damping(q), model.damping_matrix(q)),
         }
+        if forces:
+            v, u = rng.standard_normal(model.nv), rng.standard_normal(model.nv)
+            applied = model.input_matrix(q) @ u - model.damping_matrix(q) @ v
+            pairs["applied_force"] = (plant.engine_applied_force(q, v, u), applied)
         for key, (eng, lib) in pairs.items():
             err = _relative(np.asarray(eng), np.asarray(lib))
             if not np.isfinite(err):
@@ -119,7 +131,8 @@ def check_model(
     model: PinocchioModel, engine: str = "mujoco", n_random: int = 5, seed: int = 0
 ) -> ModelCheckReport:
     """Build ``engine``'s model of the robot exactly as its plant does and compare
-    M(q), ∇V(q) and D₀ with the library's (see the module docstring).
+    M(q), ∇V(q), D₀ and (MuJoCo) the applied force with the library's (see the module
+    docstring).
 
     Args:
         model: from :func:`~isstrack_pin.load_robot`.

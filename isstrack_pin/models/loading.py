@@ -226,15 +226,20 @@ def load_robot(
     """
     xml, path, source_dirs, name = resolve_source(source)
     origin = name or path or "<xml string>"
-    if is_mjcf(xml):  # MuJoCo XML: Pinocchio's MJCF parser (models/mjcf.py)
+    if is_mjcf(xml):  # MuJoCo XML: MuJoCo's compiler (models/mjcf.py)
         if path is None:
             raise URDFError("pass an MJCF robot as a file path (its assets are relative to it)")
+        if isinstance(locked_joints, str):
+            raise ConfigurationError(
+                "locked_joints must be a sequence of joint names, not a string"
+            )
         return load_mjcf(
             path,
             locked_joints=tuple(locked_joints or ()),
             gravity=gravity,
             damping=damping,
             input_matrix=input_matrix,
+            default_locks_on=default_locks,
         )
     search_dirs = [*check_package_dirs(package_dirs), *source_dirs]
     xml, converted, defaults = _rewrite(xml, origin)

@@ -1,49 +1,78 @@
-"""MJCF (MuJoCo XML) robots through Pinocchio's MJCF parser, with the URDF path's guarantees.
+"""MJCF (MuJoCo XML) robots through MuJoCo's own compiler, with the URDF path's guarantees.
 
 :func:`~isstrack_pin.load_robot` dispatches here when the file's root element is
-``<mujoco>``. The robot must have a fixed base (free and ball joints are rejected), every joint
-a hinge or slide; joint damping and armature are read from the file (defaults resolved by
-Pinocchio), gravity from ``<option gravity>`` (MuJoCo's default 0 0 −9.81 if absent).
+``<mujoco>``; it needs the ``mujoco`` extra (without it: ``MissingExtraError`` naming it).
+MuJoCo compiles the file (:mod:`.mjcf_spec`) and the library's Pinocchio model is built from
+the compiled ``MjModel`` (:mod:`.mjcf_pinocchio`), so that everything MuJoCo derives is
+MuJoCo's by construction, not re-parsed.
 
-Armature: Pinocchio stores it in ``model.armature`` and its CRBA and ABA add it to the diagonal
-of M(q), so the library's M(q), ∂M/∂q (unchanged: armature is constant) and the plant's
-accelerations all include it, as MuJoCo's ``mj_fullM`` does.
+**Supported**, as MuJoCo compiles it: ``<default>`` classes and ``childclass``, ``angle``
+units, ``fromto`` geoms, geom-derived masses and inertias (mesh-only geoms too), explicit
+``<inertial>``\\ s, ``settotalmass`` and the other compiler options; hinge and slide joints
+with their ``ref`` (q is MuJoCo's ``qpos``), ``range`` only where MuJoCo limits the joint
+(unlimited: ±inf), ``armature`` and ``damping`` (plus gear² × the rotor ``armature`` and
+``damping`` of an actuator on that joint), several joints in one body (one coordinate each),
+bodies without joints (welded to their parent), ``<option gravity>`` (zero when the file
+disables gravity); effort limits (``torque_limits="urdf"``) from a joint's
+``actuatorfrcrange``, else from its actuator's ``forcerange`` × gear.
 
-Pinocchio 4.1's parser gives no mass to geoms it classifies as visual (``contype`` and
-``conaffinity`` both 0), while MuJoCo derives inertia from every geom. The file is therefore
-parsed from a copy in which every geom is a collision geom, which changes nothing MuJoCo
-computes; ``isstrack check-model model.xml`` compares the result with MuJoCo's own model.
+**Locked by default** (:mod:`.default_locks`, a :class:`~isstrack_pin.exceptions.DefaultLockWarning`
+names them; ``default_locks=False`` keeps them): gripper-like joints (names, short-stroke end
+slides) and hand joints coupled by ``<equality>``, tendons or springs. A locked joint is fixed
+at ``qpos0``, the pose the file is written in (its ``ref``, 0 unless given): that is where
+MuJoCo welds a body whose joint is deleted, which the MuJoCo plant does.
 
-The robot is the first body tree of ``<worldbody>`` (what Pinocchio's parser reads); other
-bodies (objects, targets) are ignored with a warning.
+**Refused** with one line: a free or ball joint in the robot; a joint spring
+(``stiffness``) on a joint that is not locked (not part of V(q)); an active equality that
+couples joints that are not locked, closes a loop (``connect``/``weld``) through them or ties
+the robot to another body; a tendon with stiffness, damping or armature on such joints;
+nonlinear damping; rotor armature or damping on a multi-joint transmission; a file MuJoCo
+rejects; no joint at all.
 
-Not supported, with a clear error: free or ball joints in the robot, ``<equality>``
-constraints (closed chains, couplings), joint springs (``stiffness``), a nonzero joint
-``ref``. Ignored with a warning: ``frictionloss`` (the library's eq (1) has no dry friction).
-Actuators (gear, limits) are ignored: the input is the joint torque (G0 = I unless given).
+**Ignored** with one :class:`~.mjcf_checks.MJCFWarning` line each: other moving body trees
+(objects, targets: the robot is the first fixed-base tree with a joint), friction loss
+(named per joint), gravity compensation (``gravcomp``; the model has the full gravity),
+fluid forces, and the file's actuators: the input u is the generalised joint force with
+G0 = I unless ``input_matrix`` is given, whatever the file's gear, gains or servos. A file
+whose actuators do not drive every joint (acrobot, cartpole) says so in one line: the
+library's model is fully actuated (eq (1) needs G0 invertible). Inactive equalities,
+sensors, cameras, lights, contacts and joint limits' softness play no part.
 """
 
 from __future__ import annotations
 
 import os
-import tempfile
 import warnings
 from pathlib import Path
-from xml.etree import ElementTree
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from ..exceptions import ConfigurationError, ModelError, UnsupportedJointError, URDFError
+from ..exceptions import ConfigurationError, DefaultLockWarning, ModelError
+from .default_locks import DefaultLocks
 from .dynamics_parameters import damping_and_input, set_gravity
+from .mjcf_checks import (
+    MJCFWarning,
+    default_locks,
+    gravity_of,
+    joint_parameters,
+    refuse_unsupported,
+    warn_ignored,
+)
+from .mjcf_pinocchio import build_model
+from .mjcf_robot import MjcfRobot, couplings, find_robot
+from .mjcf_spec import MJCFError, compile_mjcf, mujoco_module
 from .pinocchio_model import LoadInfo, PinocchioModel
 
-__all__ = ["MJCFError", "is_mjcf", "load_mjcf"]
-
-
-class MJCFError(URDFError):
-    """A malformed or unsupported MJCF file (a :class:`URDFError`: the robot file is bad)."""
+__all__ = [
+    "MJCFError",
+    "MJCFWarning",
+    "build_visual_model_mjcf",
+    "is_mjcf",
+    "load_mjcf",
+    "robot_geometry",
+]
 
 
 def is_mjcf(xml: str) -> bool:
@@ -56,163 +85,128 @@ def is_mjcf(xml: str) -> bool:
     return head.startswith("<mujoco")
 
 
-def _number(text: str | None) -> float:
-    try:
-        return float(text) if text is not None else 0.0
-    except ValueError:
-        return float("nan")
-
-
-def _check_supported(root: ElementTree.Element, origin: str) -> np.ndarray:
-    """Reject what the library cannot represent; return the file's gravity vector (m/s²)."""
-    worldbody = root.find("worldbody")
-    bodies = worldbody.findall("body") if worldbody is not None else []
-    if not bodies:
-        raise MJCFError(f"MJCF ({origin}) has no <body> in <worldbody>: no robot")
-    robot = bodies[0]  # Pinocchio's parser takes the first body tree as the robot
-    if len(bodies) > 1:
-        others = ", ".join(b.get("name", "?") for b in bodies[1:])
-        warnings.warn(
-            f"MJCF ({origin}): the robot is the first body tree of <worldbody> "
-            f"({robot.get('name', '?')}); the other bodies ({others}) are ignored",
-            UserWarning,
-            stacklevel=4,
+def _announce(origin: str, defaults: DefaultLocks, lock_at: dict[str, float]) -> None:
+    """The one-line notice of the default locks."""
+    parts = []
+    if defaults.gripper:
+        parts.append(f"the gripper-like joint(s) {', '.join(defaults.gripper)}")
+    if defaults.coupled:
+        parts.append(
+            f"the hand joint(s) {', '.join(defaults.coupled)} (coupled by equalities, tendons "
+            "or springs)"
         )
-    joints = list(robot.iter("joint"))
-    for default in root.iter("default"):
-        joints.extend(default.findall("joint"))
-    if robot.find(".//freejoint") is not None or any(j.get("type") == "free" for j in joints):
-        raise UnsupportedJointError(
-            f"MJCF ({origin}) has a free joint: only fixed-base robots are supported (the "
-            "paper's q ∈ ℝⁿ). Remove the <freejoint/> of the root body to fix the base."
-        )
-    for joint in joints:
-        name = joint.get("name", "<default>")
-        if joint.get("type") == "ball":
-            raise UnsupportedJointError(
-                f"MJCF ({origin}) joint {name!r} is a ball joint: only hinge and slide joints "
-                "are supported"
-            )
-        if _number(joint.get("stiffness")) != 0.0:
-            raise MJCFError(
-                f"MJCF ({origin}) joint {name!r} has a spring (stiffness): joint springs are "
-                "not part of the library's potential V(q); remove them"
-            )
-        if _number(joint.get("ref")) != 0.0:
-            raise MJCFError(
-                f"MJCF ({origin}) joint {name!r} has ref != 0: only ref = 0 is supported"
-            )
-        if _number(joint.get("frictionloss")) != 0.0:
-            warnings.warn(
-                f"MJCF ({origin}) joint {name!r}: frictionloss is ignored (no dry friction in "
-                "eq (1))",
-                UserWarning,
-                stacklevel=4,
-            )
-    equality = root.find("equality")
-    if equality is not None and len(equality):
-        raise MJCFError(
-            f"MJCF ({origin}) has <equality> constraints (closed chains or joint couplings): "
-            "not supported; remove them or lock the coupled joints"
-        )
-    option = root.find("option")
-    gravity = option.get("gravity") if option is not None else None
-    g = np.array([0.0, 0.0, -9.81]) if gravity is None else np.array(gravity.split(), float)
-    if g.shape != (3,) or not np.all(np.isfinite(g)):
-        raise MJCFError(f"MJCF ({origin}): <option gravity={gravity!r}> is not three numbers")
-    return g
+    nonzero = any(lock_at[j] != 0.0 for j in defaults.all)
+    where = "at their pose in the file (qpos0)" if nonzero else "at zero"
+    warnings.warn(
+        f"{Path(origin).name}: locked {' and '.join(parts)} {where} (default_locks=False "
+        "keeps them)",
+        DefaultLockWarning,
+        stacklevel=4,
+    )
 
 
-def _parse_copy(root: ElementTree.Element, directory: Path) -> pin.Model:
-    """Parse with Pinocchio from a copy in which every geom has mass (see the module doc),
-    relative asset paths made absolute so that the copy resolves them as the original."""
-    for geom in root.iter("geom"):
-        geom.set("contype", "1")
-        geom.set("conaffinity", "1")
-    compiler = root.find("compiler")
-    if compiler is None:
-        compiler = ElementTree.SubElement(root, "compiler")
-    for key in ("meshdir", "texturedir", "assetdir"):
-        compiler.set(key, str((directory / compiler.get(key, "")).resolve()) + os.sep)
-    for include in root.iter("include"):
-        include.set("file", str((directory / include.get("file", "")).resolve()))
-    fd, tmp = tempfile.mkstemp(suffix=".xml")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(ElementTree.tostring(root, encoding="unicode"))
-        return pin.buildModelFromMJCF(tmp)
-    finally:
-        os.unlink(tmp)
+def robot_geometry(
+    path: str | os.PathLike, locked: tuple[str, ...]
+) -> tuple[pin.Model, pin.GeometryModel, MjcfRobot]:
+    """(the robot's full Pinocchio model, its visual geometry on it, the robot) as
+    :func:`load_mjcf` builds them, without its checks: for the visual model of a robot it
+    has loaded (:mod:`.mjcf_visual`)."""
+    from .mjcf_visual import geometry_model
+
+    mujoco = mujoco_module()
+    spec, m = compile_mjcf(path)
+    robot = find_robot(m, mujoco, str(path))
+    moving = {j for j in robot.joints if robot.joint_name(j) not in locked}
+    params = joint_parameters(robot, mujoco, moving, str(path))
+    full, where = build_model(
+        robot, mujoco, params.armature, params.damping, params.effort, gravity_of(robot, mujoco)
+    )
+    return full, geometry_model(spec, m, mujoco, robot.bodies, where), robot
+
+
+def _lock_configuration(robot: MjcfRobot) -> np.ndarray:
+    """qpos0 of the robot's joints (Pinocchio order = MuJoCo order)."""
+    m = robot.m
+    return np.array([m.qpos0[m.jnt_qposadr[j]] for j in robot.joints], dtype=np.float64)
+
+
+def _reduce(full: pin.Model, robot: MjcfRobot, locked: tuple[str, ...]) -> pin.Model:
+    from .loading import _lock_ids
+
+    ids = _lock_ids(full, locked)
+    return pin.buildReducedModel(full, ids, _lock_configuration(robot)) if ids else full
 
 
 def load_mjcf(
-    path: str,
+    path: str | os.PathLike,
     *,
     locked_joints: tuple[str, ...] = (),
     gravity: float | None = None,
     damping: ArrayLike | None = None,
     input_matrix: ArrayLike | None = None,
+    default_locks_on: bool = True,
 ) -> PinocchioModel:
     """A fixed-base :class:`PinocchioModel` from an MJCF file (see the module docstring).
 
     Args: as :func:`~isstrack_pin.load_robot`; ``gravity`` (m/s², along −z) overrides the
-    file's ``<option gravity>``.
+    file's ``<option gravity>``; ``default_locks_on`` is ``load_robot``'s ``default_locks``.
 
     Raises:
+        MissingExtraError: ``mujoco`` is not installed.
         MJCFError, UnsupportedJointError, ModelError, ConfigurationError.
     """
-    from .loading import _check_mass_matrix, _lock_ids
+    from .loading import _check_mass_matrix
 
     if isinstance(locked_joints, str):
         raise ConfigurationError("locked_joints must be a sequence of joint names, not a string")
+    mujoco = mujoco_module()
     file = Path(path).resolve()
     origin = str(file)
-    try:
-        root = ElementTree.parse(file).getroot()
-    except (ElementTree.ParseError, OSError) as exc:
-        raise MJCFError(f"malformed MJCF ({origin}): {exc}") from exc
-    g_file = _check_supported(root, origin)
-    try:
-        full = _parse_copy(root, file.parent)
-    except (RuntimeError, ValueError) as exc:
-        reason = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
-        raise MJCFError(f"Pinocchio cannot parse the MJCF ({origin}): {reason}") from exc
-    if full.nv == 0:
-        raise ModelError(f"the robot ({origin}) has no joint")
-    if full.nq != full.nv:
-        raise UnsupportedJointError(
-            f"the robot ({origin}) has joints with nq != nv; only hinge and slide joints"
-        )
-    ids = _lock_ids(full, tuple(locked_joints))
-    model = pin.buildReducedModel(full, ids, pin.neutral(full)) if ids else full
-    if model.nv == 0:
+    _, m = compile_mjcf(file)
+    robot = find_robot(m, mujoco, origin)
+    found = couplings(robot, mujoco, origin)
+    names = tuple(robot.joint_name(j) for j in robot.joints)
+    defaults = (
+        default_locks(robot, mujoco, found) if default_locks_on else DefaultLocks(movable=names)
+    )
+    auto = defaults.all
+    lock_at = dict(zip(names, _lock_configuration(robot), strict=True))
+    if auto:
+        _announce(origin, defaults, lock_at)
+    locked = auto + tuple(j for j in dict.fromkeys(locked_joints) if j not in auto)
+    for name in locked:
+        if name not in names:
+            raise ModelError(
+                f"cannot lock joint {name!r}: no such joint. Joints are: {', '.join(names)}"
+            )
+    moving = {j for j in robot.joints if robot.joint_name(j) not in locked}
+    refuse_unsupported(robot, mujoco, found, moving, origin)
+    params = joint_parameters(robot, mujoco, moving, origin)
+    full, _ = build_model(
+        robot, mujoco, params.armature, params.damping, params.effort, gravity_of(robot, mujoco)
+    )
+    if not moving:
         raise ModelError(f"the robot ({origin}) has no movable joint left")
-    if gravity is None:
-        model.gravity.linear = g_file
+    warn_ignored(robot, mujoco, found, moving, origin)
+    model = _reduce(full, robot, locked)
     set_gravity(model, gravity)
     D0, G0 = damping_and_input(model, damping, input_matrix)
     info = LoadInfo(
         source=origin,
         urdf_path=None,
-        locked_joints=tuple(locked_joints),
+        locked_joints=locked,
+        default_locked_joints=auto,
         package_dirs=(str(file.parent),),
         mjcf_path=origin,
     )
-    robot = PinocchioModel(model, D0, G0, info)
-    _check_mass_matrix(robot)
-    return robot
+    model_ = PinocchioModel(model, D0, G0, info)
+    _check_mass_matrix(model_)
+    return model_
 
 
 def build_visual_model_mjcf(robot: PinocchioModel) -> pin.GeometryModel:
-    """The visual geometry of an MJCF robot (its locked joints removed)."""
-    path = robot.info.mjcf_path
-    full = pin.buildModelFromMJCF(path)
-    try:
-        geom = pin.buildGeomFromMJCF(full, path, pin.GeometryType.VISUAL)
-    except (RuntimeError, ValueError) as exc:
-        raise MJCFError(f"cannot load the visual geometry of {path}: {exc}") from exc
-    ids = [full.getJointId(j) for j in robot.info.locked_joints]
-    if ids:
-        _, geoms = pin.buildReducedModel(full, [geom], ids, pin.neutral(full))
-        geom = geoms[0]
-    return geom
+    """The geometry of an MJCF robot as MuJoCo compiles it (its locked joints removed): see
+    :mod:`.mjcf_visual`."""
+    from .mjcf_visual import visual_model
+
+    return visual_model(robot)

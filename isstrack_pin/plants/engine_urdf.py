@@ -27,18 +27,19 @@ class MissingExtraError(IsstrackError, ImportError):
     """An optional engine package is not installed."""
 
 
-def require(module: str, extra: str) -> ModuleType:
-    """Import ``module`` or raise :class:`MissingExtraError` naming the pip extra to install."""
+def require(module: str, extra: str, purpose: str | None = None) -> ModuleType:
+    """Import ``module`` or raise :class:`MissingExtraError` naming the pip extra to install;
+    ``purpose`` says what needs it (default: the ``extra`` plant)."""
+    message = (
+        f"{purpose or f'the {extra} plant'} needs the {module!r} package: "
+        f'pip install "isstrack_pin[{extra}]"'
+    )
     try:
         mod = importlib.import_module(module)
     except ImportError as exc:
-        raise MissingExtraError(
-            f'the {extra} plant needs the {module!r} package: pip install "isstrack_pin[{extra}]"'
-        ) from exc
+        raise MissingExtraError(message) from exc
     if mod is None:  # sys.modules[name] = None also means "not installed"
-        raise MissingExtraError(
-            f'the {extra} plant needs the {module!r} package: pip install "isstrack_pin[{extra}]"'
-        )
+        raise MissingExtraError(message)
     return mod
 
 

@@ -143,11 +143,22 @@ class MujocoPlant(Plant):
         m.opt.gravity[:] = np.asarray(model.model.gravity.linear, dtype=np.float64)
         m.opt.integrator = int(getattr(mujoco.mjtIntegrator, MUJOCO_INTEGRATORS[integrator]))
         off = mujoco.mjtDisableBit
-        # no contacts, no limits; and no silent reset to qpos0 when the state blows up
-        # (MuJoCo's default), so that a diverging loop is an error, not a restart
+        # only our torque acts: the file's actuators off (servos, gear), their rotor
+        # armature and damping already in the joints' (the model's), no gravity
+        # compensation, no fluid forces, no equality constraints (the loader refused those
+        # that act on the robot); no contacts, no limits; and no silent reset to qpos0 when
+        # the state blows up (MuJoCo's default), so that a diverging loop is an error
+        m.actuator_armature[:] = 0.0
+        m.actuator_damping[:] = 0.0
+        m.body_gravcomp[:] = 0.0
+        m.opt.density = m.opt.viscosity = 0.0
+        m.opt.wind[:] = 0.0
         m.opt.disableflags |= (
             int(off.mjDSBL_CONTACT) | int(off.mjDSBL_LIMIT) | int(off.mjDSBL_AUTORESET)
-        )
+            | int(off.mjDSBL_ACTUATION) | int(off.mjDSBL_EQUALITY)
+        )  # fmt: skip
+        # gravity and damping are the model's (set above), whatever the file's flags say
+        m.opt.disableflags &= ~(int(off.mjDSBL_GRAVITY) | int(off.mjDSBL_DAMPER))
         self.mj_data = mujoco.MjData(m)
         self.tolerance = as_positive(tolerance, "tolerance")
         self.check_report = None
@@ -157,13 +168,11 @@ class MujocoPlant(Plant):
     def _compile_mjcf(self, path: str):
         """An MJCF robot: MuJoCo compiles the file itself; joints the library model does not
         have (locked ones, other free-standing bodies) are deleted, which welds their bodies
-        at their zero position, as Pinocchio's reduced model does."""
-        spec = self._mj.MjSpec.from_file(path)
-        keep = set(self.joint_names)
-        for joint in list(spec.joints):
-            if joint.name not in keep:
-                spec.delete(joint)
-        return spec.compile()
+        at qpos0, where the library locks them; tendons, equalities and actuators that used
+        them go too (:func:`~isstrack_pin.models.mjcf_spec.engine_model`)."""
+        from ..models.mjcf_spec import engine_model
+
+        return engine_model(path, self.joint_names)
 
     def _map_joints(self) -> tuple[np.ndarray, np.ndarray]:
         m, mujoco = self.mj_model, self._mj
@@ -202,12 +211,17 @@ class MujocoPlant(Plant):
     def v(self) -> Vector:
         return self.mj_data.qvel[self._dofadr].copy()
 
+    def _apply(self, d, force: Vector) -> None:
+        """The generalised force G0u − δ (library order) as MuJoCo's applied force: the one
+        path by which the plant drives MuJoCo (:meth:`step` and :meth:`engine_acceleration`)."""
+        d.qfrc_applied[:] = 0.0
+        d.qfrc_applied[self._dofadr] = force
+
     def step(self, u: ArrayLike, dt: float, disturbance: ArrayLike | None = None) -> None:
         dt, force = self._held_force(self.q, u, dt, disturbance)
         m, d = self.mj_model, self.mj_data
         m.opt.timestep = dt / self.substeps
-        d.qfrc_applied[:] = 0.0
-        d.qfrc_applied[self._dofadr] = force
+        self._apply(d, force)
         bad_qacc = d.warning[int(self._mj.mjtWarning.mjWARN_BADQACC)]
         before = bad_qacc.number
         messages: list[str] = []
@@ -229,14 +243,28 @@ class MujocoPlant(Plant):
             )
 
     # -- the engine's model terms (for the agreement check) ------------------------------
-    def _at(self, q: ArrayLike, v: ArrayLike | None = None):
+    def _at(self, q: ArrayLike, v: ArrayLike | None = None, force: ArrayLike | None = None):
         m = self.mj_model
         d = self._mj.MjData(m)
         d.qpos[self._qadr] = as_vector(q, self.nv, "q")
         if v is not None:
             d.qvel[self._dofadr] = as_vector(v, self.nv, "v")
+        if force is not None:
+            self._apply(d, as_vector(force, self.nv, "force"))
         self._mj.mj_forward(m, d)
         return d
+
+    def engine_applied_force(self, q: ArrayLike, v: ArrayLike, u: ArrayLike) -> Vector:
+        """The generalised force MuJoCo applies at (q, q̇ = v) with the input u applied as
+        :meth:`step` applies it (G0u through ``qfrc_applied``, ``ctrl`` = 0): everything but
+        the bias (gravity and Coriolis), ``qfrc_applied + qfrc_actuator + qfrc_passive +
+        qfrc_constraint``, library order, shape (n,). The library's plant applies G0u − D0v;
+        a file's servos or gear, gravity compensation, fluid or constraint forces show here.
+        """
+        force = self.model.input_matrix(q) @ as_vector(u, self.nv, "u")
+        d = self._at(q, v, force)
+        total = d.qfrc_applied + d.qfrc_actuator + d.qfrc_passive + d.qfrc_constraint
+        return total[self._dofadr].copy()
 
     def engine_mass_matrix(self, q: ArrayLike) -> Matrix:
         """MuJoCo's M(q) (``mj_fullM``, armature included), library joint order, (n, n)."""
