@@ -172,3 +172,161 @@ def test_divergence_is_an_error_not_a_silent_reset(panda, tmp_path, monkeypatch)
             plant.step(np.full(7, 1e300), 1e-3)
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
     assert plant._mj.get_mju_user_warning() is None  # MuJoCo's handler restored
+
+
+# -- MJCF robots: the file compiled by MuJoCo, only our torque acting -------------------------
+
+ARM_HAND = Path(__file__).parent / "data" / "mjcf_arm_hand.xml"
+
+
+def quiet_load(path, **kwargs):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return load_robot(path, **kwargs)
+
+
+@pytest.fixture(scope="module")
+def arm_hand():
+    return quiet_load(ARM_HAND)
+
+
+def test_mjcf_plant_is_the_file_with_the_hand_welded(arm_hand):
+    """The locked hand joints and the free target are deleted (welded at qpos0), with the
+    equality, the tendon and the claw actuator that used them; the arm's position servos
+    stay in the file but are switched off."""
+    import mujoco
+
+    with MujocoPlant(arm_hand) as plant:
+        m = plant.mj_model
+        assert m.njnt == m.nv == 3 and m.neq == 0 and m.ntendon == 0
+        assert [m.actuator(a).name for a in range(m.nu)] == ["yaw", "shoulder", "elbow"]
+        assert m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+        assert plant.check_report.passed(1e-12), plant.check_report.summary()
+
+
+def _undo(plant, what: str, value) -> None:
+    """Put back into the plant's MuJoCo model what the plant switches off."""
+    import mujoco
+
+    m = plant.mj_model
+    if what == "actuation":
+        m.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+    elif what == "gravcomp":
+        m.body_gravcomp[:] = value
+
+
+def test_the_check_catches_servos_and_gravity_compensation(arm_hand, tmp_path):
+    """The file's kp = 200, kv = 20 position servos, or a gravcomp body, acting in the plant
+    change neither M, nor ∇V, nor D0 — only the applied force, which the check compares: it
+    fails without the plant's fix and passes with it."""
+    from isstrack_pin.model_check import check_plant
+
+    with MujocoPlant(arm_hand, check=False) as plant:
+        assert check_plant(arm_hand, plant).passed(1e-12)
+        _undo(plant, "actuation", None)
+        report = check_plant(arm_hand, plant)
+    assert report.errors["applied_force"] > 0.1, report.summary()
+    assert max(report.errors[k] for k in ("mass_matrix", "gravity", "damping")) < 1e-12
+    text = ARM_HAND.read_text(encoding="utf-8").replace(
+        'meshdir="meshes"', f'meshdir="{ARM_HAND.parent / "meshes"}"'
+    )
+    path = tmp_path / "gravcomp.xml"
+    path.write_text(
+        text.replace(
+            '<body name="link3" pos="0.4 0 0"', '<body name="link3" pos="0.4 0 0" gravcomp="1"'
+        )
+    )
+    model = quiet_load(path)
+    with MujocoPlant(model, check=False) as plant:
+        assert check_plant(model, plant).passed(1e-12)
+        import mujoco
+
+        _undo(plant, "gravcomp", mujoco.MjModel.from_xml_path(str(path)).body_gravcomp)
+        assert plant.mj_model.body_gravcomp.sum() == 1.0
+        report = check_plant(model, plant)
+    assert report.errors["applied_force"] > 1e-2 and report.errors["gravity"] < 1e-12
+
+
+def test_the_check_catches_a_gear_ratio(tmp_path):
+    """A plant that sent u through the file's gear-2 motors (ctrl = u) instead of
+    qfrc_applied would apply 2u: the applied-force check sees it."""
+    from isstrack_pin.model_check import check_plant
+
+    text = (Path(__file__).parent / "data" / "two_link_vertical.xml").read_text()
+    motors = '<actuator><motor joint="joint1" gear="2"/><motor joint="joint2" gear="2"/></actuator>'
+    path = tmp_path / "geared.xml"
+    path.write_text(text.replace("</worldbody>", "</worldbody>" + motors))
+    model = load_robot(path)
+
+    class ThroughActuators(MujocoPlant):
+        def _apply(self, d, force):
+            d.qfrc_applied[:] = 0.0
+            d.ctrl[:] = force
+
+    with ThroughActuators(model, check=False) as plant:
+        _undo(plant, "actuation", None)
+        report = check_plant(model, plant)
+    assert report.errors["applied_force"] > 0.1, report.summary()
+    with MujocoPlant(model) as plant:
+        assert plant.check_report.passed(1e-12)
+
+
+def test_mjcf_locked_joint_with_ref_is_welded_where_the_library_locks_it():
+    """Locking the shoulder (ref = 20°): MuJoCo welds its body at qpos0 and the library's
+    reduced model locks it there too — the engine's tool is where the library's is."""
+    import mujoco
+
+    arm = quiet_load(ARM_HAND, locked_joints=("shoulder",))
+    q = np.array([0.4, -0.7])
+    with MujocoPlant(arm) as plant:
+        assert plant.check_report.passed(1e-12), plant.check_report.summary()
+        d = plant._at(q)
+        tool = mujoco.mj_name2id(plant.mj_model, mujoco.mjtObj.mjOBJ_BODY, "tool")
+        np.testing.assert_allclose(arm.frame_position(q, "tool"), d.xpos[tool], atol=1e-12)
+
+
+def _run(tmp_path, robot: Path, plant: str, out: str, *extra: str) -> np.ndarray:
+    from cli_support import read_csv
+
+    from isstrack_pin.cli import main
+
+    argv = ["run", str(robot), "--control-rate", "1000", "--plant", plant, "--t-end", "1",
+            "--no-plots", "--no-html", "-q", "--out", str(tmp_path / out), *extra]  # fmt: skip
+    assert main(argv) == 0
+    head, rows = read_csv(tmp_path / out / "trajectory.csv")
+    return rows[:, head.index("qe_norm")]
+
+
+def test_mjcf_arm_with_hand_closed_loop_mujoco_equals_pinocchio(tmp_path):
+    """The done-when item: the 1 kHz closed loop through --plant mujoco ends within 1e-3
+    (relative) of --plant pinocchio (measured: 3e-11; with the file's servos acting, as
+    before the fix, the MuJoCo run ended 0.43 rad off on a similar file)."""
+    mj = _run(tmp_path, ARM_HAND, "mujoco", "mj")
+    ref = _run(tmp_path, ARM_HAND, "pinocchio", "pin")
+    assert ref[-1] < 0.5 * ref[0]  # it tracks
+    assert abs(mj[-1] - ref[-1]) <= 1e-3 * ref[-1]
+    assert np.abs(mj - ref).max() <= 1e-3 * ref.max()
+
+
+def test_mjcf_closed_loop_with_the_servos_on_is_far_off(arm_hand):
+    """What the check prevents: the same loop with the file's servos acting next to our
+    torque (actuation switched back on) ends far from the library's plant."""
+    from isstrack_pin.sampled_loop import simulate_sampled
+
+    ref = SinusoidTrajectory(arm_hand.neutral() + 0.3, 0.3, 0.25)
+    q0 = ref.evaluate(0.0)[0] + 0.1
+
+    def run(plant):
+        ctrl = ISSTrackingController(arm_hand, ref, kappa=5.0)
+        res = simulate_sampled(ctrl, q0=q0, p0=np.zeros(3), t_span=(0.0, 0.5), rate=1000.0,
+                               plant=plant)  # fmt: skip
+        return res.qe_norm[-1]
+
+    base = run(ModelPlant(arm_hand, "rk4", 4))
+    with MujocoPlant(arm_hand) as plant:
+        assert abs(run(plant) - base) < 1e-6 * max(base, 1e-3)
+    with MujocoPlant(arm_hand, check=False) as plant:
+        _undo(plant, "actuation", None)
+        assert run(plant) > 10 * base

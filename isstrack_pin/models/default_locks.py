@@ -142,14 +142,17 @@ def _ancestors(nodes: Sequence[JointNode]) -> dict[str, list[str]]:
 def coupled_hand_joints(nodes: Sequence[JointNode], groups: Iterable[Iterable[str]]) -> set[str]:
     """The hand joints of a tree, given groups of coupled joints (an equality's or a
     tendon's): a group couples a hand when two of its joints lie on different branches
-    (fingers moved together), and its joints that have a joint outside every such group
-    above them (the arm) are hand joints, with every joint below them."""
+    (fingers moved together) and none of its joints is above all the others (above the
+    branching); its joints that have a joint outside every such group above them (the arm)
+    are hand joints, with every joint below them."""
     above = _ancestors(nodes)
     children = _children(nodes)
     by_name = {node.name: node for node in nodes}
 
     def branches(group: set[str]) -> bool:
-        return any(a != b and a not in above[b] and b not in above[a] for a in group for b in group)
+        split = any(a not in above[b] and b not in above[a] for a in group for b in group)
+        over_all = [a for a in group if all(b == a or a in above[b] for b in group)]
+        return split and not over_all
 
     hand_groups = [g for g in (set(g) & set(by_name) for g in groups) if branches(g)]
     coupled = set().union(*hand_groups) if hand_groups else set()

@@ -92,8 +92,9 @@ def build_model(
     taken = set(robot.names(robot.joints))
 
     def frame_name(name: str, kind: str) -> str:
-        """Frame names are unique (Pinocchio looks frames up by name): a body or site named
-        like a joint or another frame gets a ``_body``/``_site`` suffix."""
+        """Frame names are unique (Pinocchio looks frames up by name): joint frames have the
+        joints' names (as Pinocchio's parsers make them); a body or site named like a joint
+        or an earlier frame gets a ``_body``/``_site`` suffix."""
         unique, k = name, 1
         while unique in taken:
             unique, k = f"{name}_{kind}" + (f"{k}" if k > 1 else ""), k + 1

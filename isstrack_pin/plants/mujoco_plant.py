@@ -8,9 +8,16 @@ is the model's D₀ (diagonal), armature the model's (Pinocchio ``model.armature
 URDF), friction loss zero, gravity the model's, contacts and limits disabled. Torques
 G0 u − δ enter through ``qfrc_applied``, mapped to MuJoCo's dof order by joint name.
 
+An MJCF robot is compiled from its own file by MuJoCo, the joints the library model lacks
+(locked ones, other bodies') deleted with what used them
+(:func:`~isstrack_pin.models.mjcf_spec.engine_model`). In both cases only our torque acts:
+the file's actuators are disabled (their rotor armature and damping are in the joints'),
+gravity compensation, fluid forces and equality constraints are off.
+
 When built, the plant runs :func:`isstrack_pin.model_check.check_plant` and refuses an engine
-model whose M(q), gravity torque or damping differ from the library's by more than
-``tolerance`` (relative), unless ``check=False``.
+model whose M(q), gravity torque, damping or applied force (G0u − D0q̇, through the plant's
+own path) differ from the library's by more than ``tolerance`` (relative), unless
+``check=False``.
 """
 
 from __future__ import annotations
