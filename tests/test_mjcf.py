@@ -363,6 +363,10 @@ def test_actuator_rotor_armature_and_damping_are_the_joints(tmp_path):
     np.testing.assert_allclose(np.diag(arm.damping_matrix(np.zeros(2))), [1.0, 1.0 + 9 * 0.5])
     err_M, err_g = worst_errors(arm, path)
     assert err_M < 1e-10 and err_g < 1e-10
+    from isstrack_pin.model_check import check_model
+
+    # the plant keeps the motor (off) but not its rotor terms twice: the joint has them
+    assert check_model(arm, "mujoco").passed(1e-12)
 
 
 def test_degrees_locks_and_file_gravity(tmp_path):
@@ -497,6 +501,18 @@ def test_other_errors(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "mujoco", None)
     with pytest.raises(MissingExtraError, match=r"loading an MJCF robot needs.*\[mujoco\]"):
         load_robot(TWO_LINK)
+
+
+def test_the_robot_is_the_first_fixed_base_tree(tmp_path):
+    """A free ball written before the arm is an object, not the robot; it is named in the
+    one warning line."""
+    ball = '<body name="ball" pos="2 0 0"><freejoint/><geom size="0.1" mass="1"/></body>'
+    path = variant(tmp_path, "<worldbody>", "<worldbody>" + ball)
+    with pytest.warns(MJCFWarning, match=r"the other moving bodies \(ball\) are not part of it"):
+        model = load_robot(path)
+    assert model.joint_names == ("joint1", "joint2")
+    err_M, err_g = worst_errors(model, path)
+    assert err_M < 1e-10 and err_g < 1e-10
 
 
 def test_unnamed_joints_get_names(tmp_path):

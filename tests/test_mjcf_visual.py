@@ -53,7 +53,23 @@ def mujoco_geom(m, obj: pin.GeometryObject) -> int:
     return int(obj.name.rsplit("_", 1)[1])
 
 
-@pytest.mark.parametrize("robot", ["arm_hand", "manipulator", "acrobot"])
+def assert_size(shape, size: np.ndarray) -> None:
+    """A coal shape has MuJoCo's geom_size (radius, half-length, half-sides, radii)."""
+    import coal
+
+    if isinstance(shape, coal.Sphere):
+        assert shape.radius == size[0]
+    elif isinstance(shape, (coal.Capsule, coal.Cylinder)):
+        assert (shape.radius, shape.halfLength) == (size[0], size[1])
+    elif isinstance(shape, coal.Box):
+        np.testing.assert_array_equal(shape.halfSide, size)
+    elif isinstance(shape, coal.Ellipsoid):
+        np.testing.assert_array_equal(shape.radii, size)
+    else:
+        raise AssertionError(f"unexpected shape {type(shape).__name__}")
+
+
+@pytest.mark.parametrize("robot", ["arm_hand", "manipulator", "acrobot", "swimmer"])
 def test_primitives_sit_where_mujoco_puts_its_geoms(robot):
     path = ARM_HAND if robot == "arm_hand" else dm_control_file(robot)
     model = quiet_load(path)
@@ -68,6 +84,7 @@ def test_primitives_sit_where_mujoco_puts_its_geoms(robot):
                 continue
             np.testing.assert_allclose(pose.translation, d.geom_xpos[g], atol=1e-12)
             np.testing.assert_allclose(pose.rotation, d.geom_xmat[g].reshape(3, 3), atol=1e-12)
+            assert_size(obj.geometry, m.geom_size[g])
             drawn += 1
         assert drawn > 0
 
