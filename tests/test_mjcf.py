@@ -157,6 +157,22 @@ def pybullet_mjcf(name: str) -> Path:
     return Path(pybullet_data.getDataPath()) / "mjcf" / f"{name}.xml"
 
 
+def assert_tree_terms(model, q: np.ndarray) -> None:
+    """The compiled kinematic tree takes the model (aligned and unaligned joints, massless
+    intermediate bodies): its ∂M/∂q is Pinocchio's and its ∂∇V/∂q the central difference."""
+    from isstrack_pin import _kernels
+
+    assert model.tree is not None
+    if not _kernels.AVAILABLE:
+        return
+    _, dM, H = model.tree.mass_terms(q)
+    np.testing.assert_allclose(dM, model.mass_matrix_derivatives(q), atol=1e-12)
+    h, eye = 1e-6, np.eye(model.nv)
+    fd = [(model.potential_gradient(q + h * e) - model.potential_gradient(q - h * e)) / (2 * h)
+          for e in eye]  # fmt: skip
+    np.testing.assert_allclose(H, np.array(fd).T, atol=1e-6 * max(1.0, np.abs(H).max()))
+
+
 @pytest.mark.parametrize("name", sorted(DM_CONTROL))
 def test_dm_control_suite_equals_mujoco(name):
     path = dm_control_file(name)
@@ -164,6 +180,7 @@ def test_dm_control_suite_equals_mujoco(name):
     assert model.nv == DM_CONTROL[name]
     err_M, err_g = worst_errors(model, path)
     assert err_M < 1e-10 and err_g < 1e-10, (err_M, err_g)
+    assert_tree_terms(model, np.random.default_rng(5).uniform(-1, 1, model.nv) * 0.2)
 
 
 def test_pybullet_data_mjcf_files_load_equal_to_mujoco_or_are_refused():
@@ -275,11 +292,7 @@ def test_arm_with_hand_follows_mujoco_exactly():
     assert_bodies_where_mujoco_puts_them(arm, truth)
     # effort limits from the position actuators' forcerange (gear 1)
     np.testing.assert_array_equal(arm.effort_limits, [80.0, 80.0, 80.0])
-    # the compiled kinematic tree takes the unaligned joints: its ∂M/∂q is Pinocchio's
-    assert arm.tree is not None
-    q = np.array([0.3, -0.4, 0.9])
-    _, dM, _ = arm.tree.mass_terms(q)
-    np.testing.assert_allclose(dM, arm.mass_matrix_derivatives(q), atol=1e-12)
+    assert_tree_terms(arm, np.array([0.3, -0.4, 0.9]))
 
 
 def test_no_default_locks_keeps_the_hand_and_refuses_its_couplings():
@@ -404,6 +417,7 @@ def test_several_joints_in_one_body_are_one_coordinate_each(tmp_path):
     err_M, err_g = worst_errors(model, path)
     assert err_M < 1e-10 and err_g < 1e-10
     assert_bodies_where_mujoco_puts_them(model, MujocoTruth(path, model.joint_names))
+    assert_tree_terms(model, np.array([0.3, -0.2, 0.25, 1.1]))
 
 
 @pytest.mark.parametrize(

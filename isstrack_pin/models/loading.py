@@ -206,13 +206,17 @@ def load_robot(
     """Load a fixed-base robot as a :class:`PinocchioModel`.
 
     Args:
-        source: a URDF file path, a URDF XML string, or a robot name (``"two_link_vertical"``
-            or an example-robot-data robot such as ``"panda"``, ``"ur5"``, ``"kinova"``).
-        locked_joints: joints to lock at zero, in addition to the default locks.
+        source: a URDF file path, a URDF XML string, an MJCF file path (through MuJoCo's
+            compiler, extra ``mujoco``: :mod:`~isstrack_pin.models.mjcf`), or a robot name
+            (``"two_link_vertical"`` or an example-robot-data robot such as ``"panda"``,
+            ``"ur5"``, ``"kinova"``).
+        locked_joints: joints to lock at zero (an MJCF joint: at its ``qpos0``), in addition
+            to the default locks.
         default_locks: lock the gripper joints of known robots; for other URDFs the
-            gripper-like and ``<mimic>`` joints (see :mod:`~isstrack_pin.models.default_locks`),
-            with a :class:`~isstrack_pin.exceptions.DefaultLockWarning` naming them. Pass
-            ``False`` (and no ``locked_joints``) to keep every joint.
+            gripper-like and ``<mimic>`` joints, for MJCF files the gripper-like and coupled
+            hand joints (see :mod:`~isstrack_pin.models.default_locks`), with a
+            :class:`~isstrack_pin.exceptions.DefaultLockWarning` naming them. Pass ``False``
+            (and no ``locked_joints``) to keep every joint.
         gravity: gravitational acceleration in m/s², pointing along -z (default 9.81).
         damping: D0 as a scalar, a vector of joint coefficients or an (n, n) matrix in
             N·m·s/rad; default: the URDF's ``<dynamics damping>``.

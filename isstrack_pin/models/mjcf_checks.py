@@ -218,7 +218,7 @@ def joint_parameters(
 
 
 def _warn(message: str) -> None:
-    warnings.warn(message, MJCFWarning, stacklevel=4)
+    warnings.warn(message, MJCFWarning, stacklevel=5)  # the caller of load_robot
 
 
 def warn_ignored(
