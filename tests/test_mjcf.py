@@ -3,6 +3,7 @@ compile of the same, untouched file (mj_fullM, qfrc_bias at q̇ = 0, mj_kinemati
 
 from __future__ import annotations
 
+import importlib.util
 import sys
 import warnings
 from pathlib import Path
@@ -148,8 +149,11 @@ PYBULLET_REFUSED = {
 
 
 def dm_control_file(name: str) -> Path:
-    suite = pytest.importorskip("dm_control.suite")
-    return Path(suite.__file__).parent / f"{name}.xml"
+    """dm_control's suite file (found without importing dm_control, which starts GLFW)."""
+    spec = importlib.util.find_spec("dm_control")
+    if spec is None or spec.origin is None:
+        pytest.skip("dm-control is not installed (it is part of the test extra)")
+    return Path(spec.origin).parent / "suite" / f"{name}.xml"
 
 
 def pybullet_mjcf(name: str) -> Path:
@@ -441,6 +445,12 @@ def test_several_joints_in_one_body_are_one_coordinate_each(tmp_path):
          'coef="1"/></fixed></tendon>', MJCFError, "tendon 't' adds damping forces"),
         ('<joint damping="1.0"/>', '<joint damping="1.0 0.5"/>', MJCFError,
          "nonlinear damping"),
+        ("</worldbody>", '</worldbody><actuator><motor joint="joint1" damping="1 2"/>'
+         "</actuator>", MJCFError, "actuator 0 has nonlinear damping"),
+        ("</worldbody>", '</worldbody><tendon><fixed name="t"><joint joint="joint1" coef="1"/>'
+         '<joint joint="joint2" coef="1"/></fixed></tendon><actuator><motor tendon="t" '
+         'armature="0.1"/></actuator>', MJCFError, "rotor armature or damping on a "
+         "transmission of several joints"),
         ("</mujoco>", "", MJCFError, "MuJoCo cannot read"),
         ('gravity="0 0 -9.81"', 'gravity="0 -9.81"', MJCFError, "MuJoCo cannot read"),
         ('name="joint1" type="hinge"', 'name="joint1" type="free"', UnsupportedJointError,

@@ -3,6 +3,7 @@ geom (and every vertex of a mesh file), and the animation of a dm_control file."
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import warnings
 from pathlib import Path
@@ -27,8 +28,11 @@ def quiet_load(path, **kwargs):
 
 
 def dm_control_file(name: str) -> Path:
-    suite = pytest.importorskip("dm_control.suite")
-    return Path(suite.__file__).parent / f"{name}.xml"
+    """dm_control's suite file (found without importing dm_control, which starts GLFW)."""
+    spec = importlib.util.find_spec("dm_control")
+    if spec is None or spec.origin is None:
+        pytest.skip("dm-control is not installed (it is part of the test extra)")
+    return Path(spec.origin).parent / "suite" / f"{name}.xml"
 
 
 def mujoco_at(path: Path, model, q: np.ndarray):

@@ -181,7 +181,8 @@ def joint_parameters(
 
     Raises:
         MJCFError: an actuator that is not on one joint has rotor armature or damping on a
-            moving joint (a coupling of several joints, not part of eq (1)).
+            moving joint (a coupling of several joints, not part of eq (1)), or an actuator
+            on a moving joint has nonlinear damping.
     """
     m = robot.m
     index = {j: k for k, j in enumerate(robot.joints)}
@@ -198,6 +199,12 @@ def joint_parameters(
         joints = _actuated_joints(robot, mujoco, a) & set(index)
         if not joints:
             continue
+        if np.any(m.actuator_dampingpoly[a] != 0.0) and joints & moving:
+            raise MJCFError(
+                f"MJCF ({_short(origin)}): actuator {m.actuator(a).name or a!r} has nonlinear "
+                "damping (damping with more than one coefficient): eq (1) has a constant "
+                "damping D0; remove it"
+            )
         if not _joint_transmission(m, mujoco, a):
             if any(rotor) and joints & moving:
                 raise MJCFError(

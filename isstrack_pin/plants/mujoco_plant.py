@@ -157,6 +157,7 @@ class MujocoPlant(Plant):
         # the state blows up (MuJoCo's default), so that a diverging loop is an error
         m.actuator_armature[:] = 0.0
         m.actuator_damping[:] = 0.0
+        m.actuator_dampingpoly[:] = 0.0
         m.body_gravcomp[:] = 0.0
         m.opt.density = m.opt.viscosity = 0.0
         m.opt.wind[:] = 0.0
