@@ -301,8 +301,9 @@ def _run(tmp_path, robot: Path, plant: str, out: str, *extra: str) -> np.ndarray
 
 def test_mjcf_arm_with_hand_closed_loop_mujoco_equals_pinocchio(tmp_path):
     """The done-when item: the 1 kHz closed loop through --plant mujoco ends within 1e-3
-    (relative) of --plant pinocchio (measured: 3e-11; with the file's servos acting, as
-    before the fix, the MuJoCo run ended 0.43 rad off on a similar file)."""
+    (relative) of --plant pinocchio (measured: 1.4e-11 at the end, 1.4e-10 at most; with the
+    file's servos acting, as before the fix, the issue measured 0.43 rad against 5e-4 on a
+    similar file)."""
     mj = _run(tmp_path, ARM_HAND, "mujoco", "mj")
     ref = _run(tmp_path, ARM_HAND, "pinocchio", "pin")
     assert ref[-1] < 0.5 * ref[0]  # it tracks
