@@ -50,7 +50,7 @@ class MjcfRobot:
 
     def joints_above(self, body: int) -> set[int]:
         """Every joint that moves ``body`` relative to the world (its own included)."""
-        m, found = self.m, set()
+        m, found = self.m, set[int]()
         b = int(body)
         while b > 0:
             adr, num = int(m.body_jntadr[b]), int(m.body_jntnum[b])

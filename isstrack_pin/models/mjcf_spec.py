@@ -10,8 +10,8 @@ in the library's model and in the plant's, because both are matched by joint nam
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable
-from pathlib import Path
 from types import ModuleType
 from typing import Any
 
@@ -56,7 +56,7 @@ def _name_joints(spec: Any) -> None:
         taken.add(name)
 
 
-def _spec(path: str | Path) -> Any:
+def _spec(path: str | os.PathLike) -> Any:
     mujoco = mujoco_module()
     try:
         spec = mujoco.MjSpec.from_file(str(path))
@@ -66,14 +66,14 @@ def _spec(path: str | Path) -> Any:
     return spec
 
 
-def _compile(spec: Any, path: str | Path) -> Any:
+def _compile(spec: Any, path: str | os.PathLike) -> Any:
     try:
         return spec.compile()
     except (ValueError, RuntimeError) as exc:
         raise MJCFError(f"MuJoCo cannot compile the MJCF ({path}): {one_line(exc)}") from exc
 
 
-def compile_mjcf(path: str | Path) -> tuple[Any, Any]:
+def compile_mjcf(path: str | os.PathLike) -> tuple[Any, Any]:
     """(spec, compiled ``MjModel``) of the file, every joint named.
 
     Raises:
@@ -95,7 +95,7 @@ def _joint_tendons(m: Any, mujoco: ModuleType) -> list[set[int]]:
     return used
 
 
-def engine_model(path: str | Path, keep: Iterable[str]) -> Any:
+def engine_model(path: str | os.PathLike, keep: Iterable[str]) -> Any:
     """The MuJoCo model the plant of the library's robot runs: the file compiled by MuJoCo
     with every joint not in ``keep`` deleted, which welds its body where the file puts it
     (at ``qpos0``, where the library locks it), and with what referred to deleted joints

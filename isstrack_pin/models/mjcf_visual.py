@@ -137,6 +137,8 @@ def visual_model(robot: PinocchioModel) -> pin.GeometryModel:
     from .mjcf import _lock_configuration, robot_geometry
 
     path = robot.info.mjcf_path
+    if not path:
+        raise ModelError(f"{robot.info.source} is not an MJCF robot")
     full, geometry, tree = robot_geometry(path, robot.info.locked_joints)
     ids = [full.getJointId(j) for j in robot.info.locked_joints]
     if ids:
