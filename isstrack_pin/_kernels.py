@@ -4,9 +4,10 @@ Each kernel does, in one call, what :mod:`isstrack_pin.geometry` and
 :meth:`ISSTrackingController._law` do with a few dozen numpy calls, so that numpy's per-call
 overhead on the small matrices of a robot disappears. The results equal the numpy path to
 rounding (both are tested against :mod:`isstrack_pin.reference` to 1e-12). numba is imported
-on the first kernel call, not with the library, and its compilation is cached on disk
-(``cache=True``): the first run after installing compiles for a few seconds, later runs load
-the machine code. ``ISSTRACK_NO_NUMBA=1`` disables the kernels.
+on the first kernel call, not with the library, and its compilation is cached on disk in a
+directory keyed on the version and the kernel sources (:mod:`isstrack_pin._kernel_cache`):
+the first run after installing compiles for a few seconds, later runs load the machine code.
+``ISSTRACK_NO_NUMBA=1`` disables the kernels.
 """
 
 from __future__ import annotations
@@ -41,10 +42,10 @@ _LOADED = False
 def usable() -> bool:
     """Whether to use the kernels: numba is installed, not disabled, and the kernels load.
 
-    The first call imports them (numba caches the compiled code under
-    ``NUMBA_CACHE_DIR``, by default next to this package, or in ``~/.cache/isstrack_pin``
-    when that is not writable). If loading fails, a warning says why and the numpy path is
-    used from then on."""
+    The first call imports them (numba caches the compiled code in a directory keyed on the
+    package version and every kernel source file, under ``NUMBA_CACHE_DIR`` when set:
+    :mod:`isstrack_pin._kernel_cache`). If loading fails, a warning says why and the numpy
+    path is used from then on."""
     global AVAILABLE
     if AVAILABLE and not _LOADED:
         try:
@@ -64,11 +65,6 @@ def usable() -> bool:
 def _load() -> None:
     """Import the compiled kernels and put them in place of the stubs below."""
     global _LOADED
-    here = os.path.dirname(os.path.abspath(__file__))
-    if "NUMBA_CACHE_DIR" not in os.environ and not os.access(here, os.W_OK):
-        os.environ["NUMBA_CACHE_DIR"] = os.path.join(
-            os.path.expanduser("~"), ".cache", "isstrack_pin", "numba"
-        )
     from . import _kernels_numba as compiled
     from . import _rigid_body_kernels_numba as rigid_body
     from . import _sampled_kernels_numba as sampled

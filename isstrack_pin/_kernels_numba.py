@@ -7,8 +7,9 @@ rotates it back, so the only O(n⁴) work is the two products per i of that rota
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from ._kernel_cache import jit
 
 __all__ = [
     "congruence_kernel",
@@ -18,7 +19,8 @@ __all__ = [
     "sinusoid_kernel",
 ]
 
-_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+#: numba.njit with the cache keyed on the version and every kernel file (:mod:`._kernel_cache`)
+_jit = jit(nogil=True, error_model="numpy")
 
 #: Below this size, matrix products are loops (BLAS's per-call cost dominates there).
 _SMALL = 16

@@ -23,14 +23,15 @@ It is tested against Pinocchio's C(q, e_k) + C(q, e_k)ᵀ to 1e-12 (tests/test_k
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from ._kernel_cache import jit
 from ._kernels_numba import congruence_kernel
 
 __all__ = ["congruent_terms_kernel", "mass_derivatives_kernel"]
 
-_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+#: numba.njit with the cache keyed on the version and every kernel file (:mod:`._kernel_cache`)
+_jit = jit(nogil=True, error_model="numpy")
 
 
 @_jit

@@ -1,0 +1,106 @@
+"""The compiled kernels' disk cache is keyed on the package version and every kernel file
+(isstrack_pin._kernel_cache): a caller recompiles when only its callee's file changes."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import isstrack_pin
+from isstrack_pin import _kernel_cache
+
+pytest.importorskip("numba")
+
+# a kernel pair across the two files, as step_kernel (_sampled_kernels_numba.py) calling
+# flow_margin_to (_kernels_numba.py); small, so that each process compiles in a second
+CALLEE = "\n\n@_jit\ndef _probe_callee(x):\n    return x + {}\n"
+CALLER = (
+    "\n\nfrom ._kernels_numba import _probe_callee  # noqa: E402\n\n\n"
+    "@_jit\ndef probe_caller(x):\n    return _probe_callee(x)\n"
+)
+SCRIPT = """
+import json, isstrack_pin
+from isstrack_pin import _kernel_cache, _sampled_kernels_numba as k
+value = k.probe_caller(1.0)
+print(json.dumps({"file": isstrack_pin.__file__, "value": value,
+                  "hits": sum(k.probe_caller.stats.cache_hits.values()),
+                  "misses": sum(k.probe_caller.stats.cache_misses.values()),
+                  "dir": str(_kernel_cache.cache_directory())}))
+"""
+
+
+def _run(src: Path, cache: Path) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(src), NUMBA_CACHE_DIR=str(cache))
+    env["PYTHONDONTWRITEBYTECODE"] = "1"  # the edited module is read from its source
+    out = subprocess.run(
+        [sys.executable, "-c", SCRIPT],
+        cwd=src,  # not the worktree, whose package would come first on sys.path
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_a_caller_recompiles_when_only_its_callee_file_changes(tmp_path):
+    src, cache = tmp_path / "src", tmp_path / "cache"
+    pkg = src / "isstrack_pin"
+    here = Path(isstrack_pin.__file__).parent
+    shutil.copytree(here, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    callee, caller = pkg / "_kernels_numba.py", pkg / "_sampled_kernels_numba.py"
+    callee_source = callee.read_text()
+    callee.write_text(callee_source + CALLEE.format("1.0"))
+    caller.write_text(caller.read_text() + CALLER)
+
+    first = _run(src, cache)
+    assert first["file"] == str(pkg / "__init__.py")  # the copy, not the installed package
+    assert first["value"] == 2.0 and first["misses"] == 1 and first["hits"] == 0
+    again = _run(src, cache)  # nothing changed: loaded from the disk cache
+    assert again["value"] == 2.0 and again["hits"] == 1 and again["misses"] == 0
+    assert again["dir"] == first["dir"]
+
+    callee.write_text(callee_source + CALLEE.format("20.0"))  # only the callee's file
+    edited = _run(src, cache)
+    assert edited["value"] == 21.0, "the caller ran its stale compiled code"
+    assert edited["misses"] == 1 and edited["hits"] == 0
+    # the user's NUMBA_CACHE_DIR is the root; one directory per key under it
+    assert edited["dir"] != first["dir"]
+    for run in (first, edited):
+        assert Path(run["dir"]).parent == cache
+        assert Path(run["dir"]).name.startswith(f"isstrack_pin-{isstrack_pin.__version__}-")
+    assert sorted(p.name for p in cache.iterdir()) == sorted(
+        Path(r["dir"]).name for r in (first, edited)
+    )
+
+
+def test_the_key_covers_the_version_and_every_kernel_file(monkeypatch):
+    names = [p.name for p in _kernel_cache.kernel_source_files()]
+    assert names == [
+        "_kernels_numba.py",
+        "_rigid_body_kernels_numba.py",
+        "_sampled_kernels_numba.py",
+    ]
+    key = _kernel_cache.cache_key()
+    _kernel_cache.cache_key.cache_clear()
+    monkeypatch.setattr(isstrack_pin, "__version__", "9.9.9")
+    try:
+        other = _kernel_cache.cache_key()
+    finally:
+        _kernel_cache.cache_key.cache_clear()
+    assert other != key and other.startswith("isstrack_pin-9.9.9-")
+    assert other.split("-")[-1] == key.split("-")[-1]  # same sources, same hash
+
+
+def test_the_root_is_the_users_numba_cache_dir(monkeypatch, tmp_path):
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    assert _kernel_cache.cache_root() == tmp_path
+    monkeypatch.delenv("NUMBA_CACHE_DIR")
+    assert _kernel_cache.cache_root() != tmp_path
