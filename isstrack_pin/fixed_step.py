@@ -24,6 +24,7 @@ from ._validation import Vector, as_positive
 from .analysis import nominal_input
 from .exceptions import ConfigurationError, SimulationError
 from .interface import PositionFeedbackController, reset_for_simulation
+from .interrupts import check_interrupt, sticky_interrupts
 from .models.base import RobotModel
 from .result import SimulationResult
 from .simulation import _check_oracle, _check_run, _signal
@@ -69,38 +70,43 @@ def simulate_fixed_step(
         grid = np.unique(np.clip(np.asarray(t_eval, dtype=np.float64), t0, t1))
         grid = np.union1d(grid, [t0, t1])
 
-    v0 = np.linalg.solve(plant.mass_matrix(q0), p0)
-    x0 = reset_for_simulation(controller, t0, q0 + meas(t0), controller_init)
-    y = np.concatenate([q0, v0, np.asarray(x0, dtype=np.float64)])
+    with sticky_interrupts():  # a Ctrl-C swallowed while numba compiles still stops the run
+        v0 = np.linalg.solve(plant.mass_matrix(q0), p0)
+        x0 = reset_for_simulation(controller, t0, q0 + meas(t0), controller_init)
+        y = np.concatenate([q0, v0, np.asarray(x0, dtype=np.float64)])
 
-    def rhs(t: float, y: Vector) -> Vector:
-        q, v, x_c = y[:n], y[n : 2 * n], y[2 * n :]
-        if oracle:
-            controller.observe_true_velocity(v)
-        u, xc_dot = controller.evaluate(t, q + meas(t), x_c)
-        tau = plant.input_matrix(q) @ u - plant.damping_matrix(q) @ v - delta(t)
-        return np.concatenate([v, plant.forward_dynamics(q, v, tau), xc_dot])
+        def rhs(t: float, y: Vector) -> Vector:
+            q, v, x_c = y[:n], y[n : 2 * n], y[2 * n :]
+            if oracle:
+                controller.observe_true_velocity(v)
+            u, xc_dot = controller.evaluate(t, q + meas(t), x_c)
+            tau = plant.input_matrix(q) @ u - plant.damping_matrix(q) @ v - delta(t)
+            return np.concatenate([v, plant.forward_dynamics(q, v, tau), xc_dot])
 
-    rows_t, rows_y = [t0], [y.copy()]
-    t, n_steps, wall = t0, 0, time.perf_counter()
-    for t_next in grid[1:]:
-        while t < t_next:
-            hk = min(h, t_next - t)
-            if t_next - (t + hk) < 1e-12 * max(1.0, abs(t_next)):
-                hk = t_next - t
-            k1 = rhs(t, y)
-            k2 = rhs(t + 0.5 * hk, y + 0.5 * hk * k1)
-            k3 = rhs(t + 0.5 * hk, y + 0.5 * hk * k2)
-            k4 = rhs(t + hk, y + hk * k3)
-            y = y + hk / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-            t = t_next if hk == t_next - t else t + hk
-            n_steps += 1
-            if not np.all(np.isfinite(y)):
-                raise SimulationError(f"the state became non-finite near t = {t:.6g} s")
-            if controller.is_hybrid and controller.flow_margin(t, y[:n] + meas(t), y[2 * n :]) < 0:
-                y[2 * n :], _ = controller.jump(t, y[:n] + meas(t), y[2 * n :])
-        rows_t.append(t)
-        rows_y.append(y.copy())
+        rows_t, rows_y = [t0], [y.copy()]
+        t, n_steps, wall = t0, 0, time.perf_counter()
+        for t_next in grid[1:]:
+            while t < t_next:
+                check_interrupt()
+                hk = min(h, t_next - t)
+                if t_next - (t + hk) < 1e-12 * max(1.0, abs(t_next)):
+                    hk = t_next - t
+                k1 = rhs(t, y)
+                k2 = rhs(t + 0.5 * hk, y + 0.5 * hk * k1)
+                k3 = rhs(t + 0.5 * hk, y + 0.5 * hk * k2)
+                k4 = rhs(t + hk, y + hk * k3)
+                y = y + hk / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+                t = t_next if hk == t_next - t else t + hk
+                n_steps += 1
+                if not np.all(np.isfinite(y)):
+                    raise SimulationError(f"the state became non-finite near t = {t:.6g} s")
+                if (
+                    controller.is_hybrid
+                    and controller.flow_margin(t, y[:n] + meas(t), y[2 * n :]) < 0
+                ):
+                    y[2 * n :], _ = controller.jump(t, y[:n] + meas(t), y[2 * n :])
+            rows_t.append(t)
+            rows_y.append(y.copy())
     wall = time.perf_counter() - wall
     return _result(
         controller, plant, np.array(rows_t), np.array(rows_y), n, meas, oracle, wall, h, n_steps

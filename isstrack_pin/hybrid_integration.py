@@ -3,8 +3,10 @@ turns negative) by stepping one of scipy's ODE solvers directly.
 
 One solver object runs from one jump to the next; it is never restarted in between, so
 multistep methods (LSODA, BDF) keep their history, progress bars and streaming callbacks
-cost nothing extra, and a Ctrl-C leaves every sample computed so far. Events are located on
-the solver's dense output with Brent's method, as :func:`scipy.integrate.solve_ivp` does.
+cost nothing extra, and a Ctrl-C leaves every sample computed so far (one that a C callback
+swallowed is raised again before the next solver step: :mod:`isstrack_pin.interrupts`).
+Events are located on the solver's dense output with Brent's method, as
+:func:`scipy.integrate.solve_ivp` does.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from scipy.optimize import brentq
 
 from ._validation import Vector
 from .exceptions import ConfigurationError, SimulationError, TooManyJumpsError
+from .interrupts import check_interrupt
 
 __all__ = ["SOLVERS", "HybridSystem", "Samples", "integrate_hybrid", "wall_clock_progress"]
 
@@ -188,6 +191,7 @@ class _HybridRun:
         g_old = system.margin(t, y) if self.hybrid else 1.0  # before the first trial step
         solver = solver_cls(self.rhs, t, y, t1, **options)
         while True:
+            check_interrupt()  # a Ctrl-C swallowed inside a C callback (numba) stops here
             message = solver.step()
             if solver.status == "failed":
                 raise SimulationError(f"the solver failed at t = {solver.t:.6g} s: {message}")

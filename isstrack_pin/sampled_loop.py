@@ -28,6 +28,7 @@ from .exceptions import (
     is_interrupt,
 )
 from .interface import PositionFeedbackController
+from .interrupts import check_interrupt, sticky_interrupts
 from .models.base import RobotModel
 from .plants import ModelPlant, Plant
 from .recording import storage_functions
@@ -126,31 +127,33 @@ def simulate_sampled(
     if traj is not None:
         check_joint_limits(traj, plant.model, t0, t1)
 
-    plant.reset(q0, np.linalg.solve(plant.model.mass_matrix(q0), p0))
-    controller.reset(t0, encoder.read(plant.q), **(controller_init or {}))
-    rec = _Recorder(n)
-    bar = _progress(n_steps + 1) if progress else None
-    loop = _Loop(
-        controller, plant, encoder, rec, h, every, limits, delta, oracle, max_jumps, callback
-    )
-    wall = time.perf_counter()
-    try:
-        for k in range(n_steps + 1):
-            loop.sample(k, t0 + k * h, last=k == n_steps)
+    with sticky_interrupts():  # a Ctrl-C swallowed while numba compiles still stops the run
+        plant.reset(q0, np.linalg.solve(plant.model.mass_matrix(q0), p0))
+        controller.reset(t0, encoder.read(plant.q), **(controller_init or {}))
+        rec = _Recorder(n)
+        bar = _progress(n_steps + 1) if progress else None
+        loop = _Loop(
+            controller, plant, encoder, rec, h, every, limits, delta, oracle, max_jumps, callback
+        )
+        wall = time.perf_counter()
+        try:
+            for k in range(n_steps + 1):
+                check_interrupt()
+                loop.sample(k, t0 + k * h, last=k == n_steps)
+                if bar is not None:
+                    bar.update(1)
+        except (KeyboardInterrupt, SystemError) as exc:
+            if not is_interrupt(exc):
+                raise
+            partial = rec.result(controller, plant, traj) if rec.rows["t"] else None
+            if partial is not None:
+                partial.meta.update(partial=True, t_span=[t0, rec.rows["t"][-1]])
+            raise SimulationInterrupted(
+                f"interrupted at t = {rec.rows['t'][-1] if rec.rows['t'] else t0:.4g} s", partial
+            ) from None
+        finally:
             if bar is not None:
-                bar.update(1)
-    except (KeyboardInterrupt, SystemError) as exc:
-        if not is_interrupt(exc):
-            raise
-        partial = rec.result(controller, plant, traj) if rec.rows["t"] else None
-        if partial is not None:
-            partial.meta.update(partial=True, t_span=[t0, rec.rows["t"][-1]])
-        raise SimulationInterrupted(
-            f"interrupted at t = {rec.rows['t'][-1] if rec.rows['t'] else t0:.4g} s", partial
-        ) from None
-    finally:
-        if bar is not None:
-            bar.close()
+                bar.close()
     wall = time.perf_counter() - wall
     result = rec.result(controller, plant, traj)
     result.meta.update(

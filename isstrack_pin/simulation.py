@@ -25,6 +25,7 @@ from ._validation import Vector, as_positive, as_vector
 from .exceptions import ConfigurationError, SimulationInterrupted, is_interrupt
 from .hybrid_integration import HybridSystem, Samples, integrate_hybrid, wall_clock_progress
 from .interface import PositionFeedbackController, reset_for_simulation
+from .interrupts import sticky_interrupts
 from .models.base import RobotModel
 from .recording import record
 from .result import SimulationResult
@@ -161,46 +162,47 @@ def simulate(
         chunk,
         oracle_velocity,
     )
-    y0 = _initial_state(setup, controller_init)
-    loop = _ClosedLoop(setup)
-    warn_if_stiff(controller, setup.q0, setup.t1 - setup.t0, method)
-    samples = Samples()
-    on_progress, close_bar = wall_clock_progress(setup.t1 - setup.t0, setup.t0, progress)
-    on_sample = None
-    if callback is not None:
-        n = setup.n
+    with sticky_interrupts():  # a Ctrl-C swallowed while numba compiles still stops the run
+        y0 = _initial_state(setup, controller_init)
+        loop = _ClosedLoop(setup)
+        warn_if_stiff(controller, setup.q0, setup.t1 - setup.t0, method)
+        samples = Samples()
+        on_progress, close_bar = wall_clock_progress(setup.t1 - setup.t0, setup.t0, progress)
+        on_sample = None
+        if callback is not None:
+            n = setup.n
 
-        def on_sample(t: float, y: Vector, jumped: bool) -> None:
-            callback(t, y[:n].copy(), jumped)
+            def on_sample(t: float, y: Vector, jumped: bool) -> None:
+                callback(t, y[:n].copy(), jumped)
 
-    wall = time.perf_counter()
-    try:
-        integrate_hybrid(
-            loop.system(),
-            y0,
-            (setup.t0, setup.t1),
-            setup.grid,
-            method=method,
-            rtol=rtol,
-            atol=atol,
-            max_step=max_step,
-            max_jumps=setup.max_jumps,
-            on_sample=on_sample,
-            on_progress=on_progress,
-            samples=samples,
-        )
-    except (KeyboardInterrupt, SystemError) as exc:
-        if not is_interrupt(exc):
-            raise
+        wall = time.perf_counter()
+        try:
+            integrate_hybrid(
+                loop.system(),
+                y0,
+                (setup.t0, setup.t1),
+                setup.grid,
+                method=method,
+                rtol=rtol,
+                atol=atol,
+                max_step=max_step,
+                max_jumps=setup.max_jumps,
+                on_sample=on_sample,
+                on_progress=on_progress,
+                samples=samples,
+            )
+        except (KeyboardInterrupt, SystemError) as exc:
+            if not is_interrupt(exc):
+                raise
+            close_bar()
+            partial = _result(setup, samples, time.perf_counter() - wall, rtol, atol, method)
+            partial.meta["partial"] = True
+            t_last = samples.t[-1] if samples.t else setup.t0
+            raise SimulationInterrupted(
+                f"simulation interrupted at t = {t_last:.6g} s of {setup.t1:.6g} s", partial
+            ) from None
         close_bar()
-        partial = _result(setup, samples, time.perf_counter() - wall, rtol, atol, method)
-        partial.meta["partial"] = True
-        t_last = samples.t[-1] if samples.t else setup.t0
-        raise SimulationInterrupted(
-            f"simulation interrupted at t = {t_last:.6g} s of {setup.t1:.6g} s", partial
-        ) from None
-    close_bar()
-    return _result(setup, samples, time.perf_counter() - wall, rtol, atol, method)
+        return _result(setup, samples, time.perf_counter() - wall, rtol, atol, method)
 
 
 @dataclass

@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from .exceptions import ConfigurationError, IsstrackError
+from .exceptions import ConfigurationError, IsstrackError, is_interrupt
 from .result import SimulationResult
 from .scenario import DEFAULT_CONTROLLER, GAIN_NAMES, Scenario, gains_used
 from .sweep_design import (
@@ -131,6 +131,8 @@ def _evaluate(scenario: Scenario, point: Point, metrics: tuple[str, ...]) -> dic
         row.update({m: METRICS[m](result) for m in metrics})
         row["error"] = ""
     except Exception as exc:
+        if is_interrupt(exc):  # a Ctrl-C stops the sweep; it is not the point's result
+            raise KeyboardInterrupt from exc
         row.update(_failed(metrics, exc))
     row["wall_time_s"] = time.perf_counter() - wall
     return row

@@ -614,7 +614,12 @@ def test_sigint_stops_a_real_run_with_130_and_no_traceback(console_script, tmp_p
             proc.wait()
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err
-    assert err.strip().splitlines()[-1].startswith("isstrack run: interrupted")
+    assert "Exception ignored" not in err  # a Ctrl-C swallowed inside numba's callbacks
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("isstrack run: interrupted")
+    if "partial run is in" in last:  # samples existed when the Ctrl-C came: they are kept
+        summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+        assert summary["partial"] is True and (tmp_path / "out" / "trajectory.csv").exists()
 
 
 # ---- issue 7: warnings as one line ---------------------------------------------------------

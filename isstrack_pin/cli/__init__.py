@@ -14,6 +14,7 @@ import os
 import sys
 
 from ..exceptions import IsstrackError, SimulationInterrupted, is_interrupt
+from ..interrupts import sticky_interrupts
 from . import engine_commands as _engine_commands  # noqa: F401  (check-model)
 from . import robot_commands, simulate_commands, sweep_commands  # noqa: F401  (subcommands)
 from .messages import error_line, interrupted_line, one_line_warnings
@@ -45,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        with one_line_warnings():
+        with one_line_warnings(), sticky_interrupts():  # a Ctrl-C is never lost (numba)
             return int(args.func(args))
     except (KeyboardInterrupt, SimulationInterrupted) as exc:
         print(interrupted_line(args.command, exc), file=sys.stderr)

@@ -1,0 +1,93 @@
+"""A Ctrl-C that is never lost: SIGINT recorded as well as raised, and checked between steps.
+
+Python raises KeyboardInterrupt wherever the main thread happens to be when SIGINT arrives.
+Inside a C callback (numba's LLVM object-cache hooks and llvmlite's callbacks are ctypes
+functions, and they run while the kernels compile or load) the exception cannot propagate:
+ctypes prints ``Exception ignored on calling ctypes callback function ... KeyboardInterrupt``
+and the program goes on, so a long simulation would run to its end. Inside
+:func:`sticky_interrupts`:
+
+* the SIGINT handler records that it raised KeyboardInterrupt;
+* a KeyboardInterrupt that reaches :data:`sys.unraisablehook` (the ctypes case) is recorded
+  instead of printed;
+* :func:`check_interrupt`, called by the simulators between solver steps and samples, raises
+  KeyboardInterrupt again once one was recorded, so the run stops there with its partial
+  result (:class:`~isstrack_pin.exceptions.SimulationInterrupted`).
+
+The handler only wraps the one that is installed (Python's default, or e.g. a sweep worker's),
+and only records the KeyboardInterrupt that handler raised: a program that ignores SIGINT or
+handles it otherwise keeps its behaviour. Outside the main thread nothing is installed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import sys
+import threading
+from collections.abc import Iterator
+
+__all__ = ["check_interrupt", "interrupt_requested", "sticky_interrupts"]
+
+
+class _State:
+    depth = 0  # nesting of sticky_interrupts in the main thread
+    requested = False  # a KeyboardInterrupt was raised (and perhaps swallowed) inside
+
+
+def interrupt_requested() -> bool:
+    """Whether a Ctrl-C arrived inside the current :func:`sticky_interrupts`."""
+    return _State.requested
+
+
+def check_interrupt() -> None:
+    """Raise KeyboardInterrupt if a Ctrl-C arrived inside :func:`sticky_interrupts`, even one
+    that was swallowed where it landed (cheap: one attribute test)."""
+    if _State.requested:
+        raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def sticky_interrupts() -> Iterator[None]:
+    """Inside, a Ctrl-C is recorded, so that :func:`check_interrupt` raises it even if it
+    was swallowed where it arrived. Nests (the outermost one installs and restores the
+    SIGINT handler and :data:`sys.unraisablehook` and forgets the interrupt on exit)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    if _State.depth:
+        _State.depth += 1
+        try:
+            yield
+        finally:
+            _State.depth -= 1
+        return
+    previous = signal.getsignal(signal.SIGINT)
+    if not callable(previous):  # SIG_IGN, SIG_DFL or a handler set outside Python
+        yield
+        return
+
+    def on_sigint(signum, frame):
+        try:
+            previous(signum, frame)
+        except KeyboardInterrupt:
+            _State.requested = True
+            raise
+
+    previous_hook = sys.unraisablehook
+
+    def on_unraisable(info):
+        if isinstance(info.exc_value, KeyboardInterrupt):
+            _State.requested = True  # a Ctrl-C swallowed by a C callback: raised again later
+            return
+        previous_hook(info)
+
+    signal.signal(signal.SIGINT, on_sigint)
+    sys.unraisablehook = on_unraisable
+    _State.depth, _State.requested = 1, False
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        sys.unraisablehook = previous_hook
+        _State.depth, _State.requested = 0, False
