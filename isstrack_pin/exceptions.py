@@ -101,8 +101,15 @@ class SlowSimulationWarning(IsstrackWarning):
 
 
 def is_interrupt(exc: BaseException | None) -> bool:
-    """Whether ``exc`` is a Ctrl-C: a KeyboardInterrupt, or an error a C extension raised
-    because one arrived inside it (numba's dispatcher reports it as a SystemError)."""
+    """Whether ``exc`` is a Ctrl-C: a KeyboardInterrupt, an error a C extension raised
+    because one arrived inside it (numba's dispatcher reports it as a SystemError), or any
+    error raised after a Ctrl-C that a C callback swallowed inside
+    :func:`~isstrack_pin.interrupts.sticky_interrupts` (numba then fails with "no compiled
+    object yet")."""
+    from .interrupts import interrupt_requested
+
+    if exc is not None and interrupt_requested():
+        return True
     seen = set()
     while exc is not None and id(exc) not in seen:
         if isinstance(exc, KeyboardInterrupt):

@@ -9,7 +9,8 @@ and the program goes on, so a long simulation would run to its end. Inside
 
 * the SIGINT handler records that it raised KeyboardInterrupt;
 * a KeyboardInterrupt that reaches :data:`sys.unraisablehook` (the ctypes case) is recorded
-  instead of printed;
+  instead of printed, and so is any later unraisable error (what the interruption left
+  behind, e.g. llvmlite's ``__del__`` on an object it cut short);
 * :func:`check_interrupt`, called by the simulators between solver steps and samples, raises
   KeyboardInterrupt again once one was recorded, so the run stops there with its partial
   result (:class:`~isstrack_pin.exceptions.SimulationInterrupted`).
@@ -27,7 +28,7 @@ import sys
 import threading
 from collections.abc import Iterator
 
-__all__ = ["check_interrupt", "interrupt_requested", "sticky_interrupts"]
+__all__ = ["check_interrupt", "interrupt_requested", "quiet_after_interrupt", "sticky_interrupts"]
 
 
 class _State:
@@ -80,6 +81,8 @@ def sticky_interrupts() -> Iterator[None]:
         if isinstance(info.exc_value, KeyboardInterrupt):
             _State.requested = True  # a Ctrl-C swallowed by a C callback: raised again later
             return
+        if _State.requested:  # e.g. llvmlite's __del__ on an object the Ctrl-C left half-made
+            return
         previous_hook(info)
 
     signal.signal(signal.SIGINT, on_sigint)
@@ -91,3 +94,10 @@ def sticky_interrupts() -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
         sys.unraisablehook = previous_hook
         _State.depth, _State.requested = 0, False
+
+
+def quiet_after_interrupt() -> None:
+    """For a program about to exit on Ctrl-C: from now on, errors that cannot be raised (in
+    ``__del__`` methods and C callbacks, e.g. llvmlite's objects that the interruption cut
+    short, collected at exit) are not printed."""
+    sys.unraisablehook = lambda info: None

@@ -127,25 +127,30 @@ def simulate_sampled(
     if traj is not None:
         check_joint_limits(traj, plant.model, t0, t1)
 
+    rec = _Recorder(n)
+    bar = None
+    loop = _Loop(
+        controller, plant, encoder, rec, h, every, limits, delta, oracle, max_jumps, callback
+    )
     with sticky_interrupts():  # a Ctrl-C swallowed while numba compiles still stops the run
-        plant.reset(q0, np.linalg.solve(plant.model.mass_matrix(q0), p0))
-        controller.reset(t0, encoder.read(plant.q), **(controller_init or {}))
-        rec = _Recorder(n)
-        bar = _progress(n_steps + 1) if progress else None
-        loop = _Loop(
-            controller, plant, encoder, rec, h, every, limits, delta, oracle, max_jumps, callback
-        )
-        wall = time.perf_counter()
         try:
+            plant.reset(q0, np.linalg.solve(plant.model.mass_matrix(q0), p0))
+            # reset loads the step's kernels (numba compiles them on a first install)
+            controller.reset(t0, encoder.read(plant.q), **(controller_init or {}))
+            bar = _progress(n_steps + 1) if progress else None
+            wall = time.perf_counter()
             for k in range(n_steps + 1):
                 check_interrupt()
                 loop.sample(k, t0 + k * h, last=k == n_steps)
                 if bar is not None:
                     bar.update(1)
-        except (KeyboardInterrupt, SystemError) as exc:
+        except (KeyboardInterrupt, Exception) as exc:  # Exception: see is_interrupt
             if not is_interrupt(exc):
                 raise
-            partial = rec.result(controller, plant, traj) if rec.rows["t"] else None
+            try:  # the samples so far; none if recording them fails too (a compile cut short)
+                partial = rec.result(controller, plant, traj) if rec.rows["t"] else None
+            except Exception:
+                partial = None
             if partial is not None:
                 partial.meta.update(partial=True, t_span=[t0, rec.rows["t"][-1]])
             raise SimulationInterrupted(

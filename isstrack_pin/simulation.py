@@ -162,21 +162,23 @@ def simulate(
         chunk,
         oracle_velocity,
     )
+    loop = _ClosedLoop(setup)
+    samples = Samples()
+    on_sample = None
+    if callback is not None:
+        n = setup.n
+
+        def on_sample(t: float, y: Vector, jumped: bool) -> None:
+            callback(t, y[:n].copy(), jumped)
+
+    close_bar = _no_bar
+    wall = time.perf_counter()
     with sticky_interrupts():  # a Ctrl-C swallowed while numba compiles still stops the run
-        y0 = _initial_state(setup, controller_init)
-        loop = _ClosedLoop(setup)
-        warn_if_stiff(controller, setup.q0, setup.t1 - setup.t0, method)
-        samples = Samples()
-        on_progress, close_bar = wall_clock_progress(setup.t1 - setup.t0, setup.t0, progress)
-        on_sample = None
-        if callback is not None:
-            n = setup.n
-
-            def on_sample(t: float, y: Vector, jumped: bool) -> None:
-                callback(t, y[:n].copy(), jumped)
-
-        wall = time.perf_counter()
         try:
+            y0 = _initial_state(setup, controller_init)  # the first kernel calls (compile)
+            warn_if_stiff(controller, setup.q0, setup.t1 - setup.t0, method)
+            on_progress, close_bar = wall_clock_progress(setup.t1 - setup.t0, setup.t0, progress)
+            wall = time.perf_counter()
             integrate_hybrid(
                 loop.system(),
                 y0,
@@ -191,18 +193,28 @@ def simulate(
                 on_progress=on_progress,
                 samples=samples,
             )
-        except (KeyboardInterrupt, SystemError) as exc:
+        except (KeyboardInterrupt, Exception) as exc:  # Exception: see is_interrupt
             if not is_interrupt(exc):
                 raise
             close_bar()
-            partial = _result(setup, samples, time.perf_counter() - wall, rtol, atol, method)
-            partial.meta["partial"] = True
+            partial = None
+            try:  # the samples so far; none if recording them fails too (a compile cut short)
+                if samples.t:
+                    wall = time.perf_counter() - wall
+                    partial = _result(setup, samples, wall, rtol, atol, method)
+                    partial.meta["partial"] = True
+            except Exception:
+                partial = None
             t_last = samples.t[-1] if samples.t else setup.t0
             raise SimulationInterrupted(
                 f"simulation interrupted at t = {t_last:.6g} s of {setup.t1:.6g} s", partial
             ) from None
         close_bar()
         return _result(setup, samples, time.perf_counter() - wall, rtol, atol, method)
+
+
+def _no_bar() -> None:
+    """No progress bar to close."""
 
 
 @dataclass

@@ -622,6 +622,27 @@ def test_sigint_stops_a_real_run_with_130_and_no_traceback(console_script, tmp_p
         assert summary["partial"] is True and (tmp_path / "out" / "trajectory.csv").exists()
 
 
+def test_an_error_after_a_ctrl_c_swallowed_by_numba_is_the_interrupt(tmp_path, monkeypatch, capsys):
+    """numba fails with "no compiled object yet" after its callback swallowed the
+    KeyboardInterrupt: the command still ends as interrupted (130, one line)."""
+    import ctypes
+
+    from isstrack_pin import simulation
+
+    def raise_interrupt():
+        raise KeyboardInterrupt
+
+    def compile_cut_short(*args, **kwargs):
+        ctypes.CFUNCTYPE(ctypes.c_int)(raise_interrupt)()  # swallowed, as in numba's hooks
+        raise RuntimeError("no compiled object yet for <Library 'law_kernel'>")
+
+    monkeypatch.setattr(simulation, "simulate", compile_cut_short)
+    argv = ["run", "two_link_vertical", "-q", "--no-html", "--no-plots", "--out", str(tmp_path)]
+    assert main(argv) == 130
+    err = capsys.readouterr().err
+    assert err.strip().splitlines() == ["isstrack run: interrupted"], err
+
+
 # ---- issue 7: warnings as one line ---------------------------------------------------------
 def test_trajectory_limit_warning_is_one_clean_line(tmp_path, capsys):
     argv = ["run", "two_link_vertical", "--center", "3.1,3.1", "--t-end", "0.3", "-q"]

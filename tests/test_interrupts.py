@@ -56,6 +56,25 @@ def test_a_swallowed_interrupt_is_raised_at_the_next_check(swallow, capfd):
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
+def _raise_value_error():
+    raise ValueError("an error a C callback cannot raise")
+
+
+def test_other_unraisable_errors_pass_until_a_ctrl_c_then_are_dropped(monkeypatch):
+    """Before a Ctrl-C an unraisable error reaches the previous hook; after one, none does
+    (e.g. llvmlite's ``__del__`` on an object the interruption cut short)."""
+    seen = []
+    monkeypatch.setattr("sys.unraisablehook", lambda info: seen.append(info.exc_type))
+    with sticky_interrupts():
+        _CALLBACK(_raise_value_error)()
+        assert seen == [ValueError] and not interrupt_requested()
+        swallowed_by_a_c_callback()
+        _CALLBACK(_raise_value_error)()
+        assert seen == [ValueError] and interrupt_requested()
+    _CALLBACK(_raise_value_error)()  # the previous hook is back
+    assert seen == [ValueError, ValueError]
+
+
 def test_nested_contexts_keep_the_interrupt_until_the_outermost_ends():
     with sticky_interrupts():
         with sticky_interrupts():
@@ -110,3 +129,27 @@ def test_a_ctrl_c_swallowed_while_compiling_stops_the_simulators(simulator, capf
         assert 1 <= partial.t.size <= 3 and partial.t[-1] < 0.01
     assert ctrl.swallowed
     assert "Exception ignored" not in capfd.readouterr().err
+
+
+class _SwallowsThenFails(ISSTrackingController):
+    """A Ctrl-C swallowed inside numba's object-cache hook leaves numba without the compiled
+    object, and the compile then fails with a RuntimeError of its own."""
+
+    swallow = True
+
+    def _law(self, *args):
+        if self.swallow:
+            swallowed_by_a_c_callback()
+        raise RuntimeError("no compiled object yet for <Library '_kinematics'>")
+
+
+@pytest.mark.parametrize("simulator", [simulate, simulate_sampled])
+def test_an_error_after_a_swallowed_ctrl_c_is_the_interrupt(simulator):
+    arm = cached_model("urdf_arm")
+    kwargs = {"q0": np.zeros(2), "p0": np.array([-1.0, 2.0]), "t_span": (0.0, 1.0)}
+    with pytest.raises(SimulationInterrupted):
+        simulator(_SwallowsThenFails(arm, PaperTrajectory()), **kwargs)
+    ctrl = _SwallowsThenFails(arm, PaperTrajectory())
+    ctrl.swallow = False  # the same error without a Ctrl-C is the error
+    with pytest.raises(RuntimeError, match="no compiled object"):
+        simulator(ctrl, **kwargs)

@@ -14,7 +14,7 @@ import os
 import sys
 
 from ..exceptions import IsstrackError, SimulationInterrupted, is_interrupt
-from ..interrupts import sticky_interrupts
+from ..interrupts import quiet_after_interrupt, sticky_interrupts
 from . import engine_commands as _engine_commands  # noqa: F401  (check-model)
 from . import robot_commands, simulate_commands, sweep_commands  # noqa: F401  (subcommands)
 from .messages import error_line, interrupted_line, one_line_warnings
@@ -45,20 +45,28 @@ def main(argv: list[str] | None = None) -> int:
     Ctrl-C)."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        with one_line_warnings(), sticky_interrupts():  # a Ctrl-C is never lost (numba)
-            return int(args.func(args))
-    except (KeyboardInterrupt, SimulationInterrupted) as exc:
-        print(interrupted_line(args.command, exc), file=sys.stderr)
-        return 130
-    except SystemError as exc:  # Ctrl-C inside a C extension (numba) comes as a SystemError
-        if not is_interrupt(exc):
+    with sticky_interrupts():  # a Ctrl-C is never lost, even one numba's callbacks swallow
+        try:
+            with one_line_warnings():
+                return int(args.func(args))
+        except (KeyboardInterrupt, SimulationInterrupted) as exc:
+            return _interrupted(args.command, exc)
+        except BrokenPipeError:  # `isstrack inspect ... | head`: the reader left, not an error
+            sys.stdout = open(os.devnull, "w")  # silence the interpreter's flush at exit
+            return 0
+        except Exception as exc:
+            # Ctrl-C inside a C extension (numba's SystemError), or what broke after a Ctrl-C
+            # that a C callback swallowed (e.g. numba's "no compiled object yet")
+            if is_interrupt(exc):
+                return _interrupted(args.command, KeyboardInterrupt())
+            if isinstance(exc, (IsstrackError, OSError, ValueError)):
+                print(error_line(args.command, exc), file=sys.stderr)
+                return 2
             raise
-        print(interrupted_line(args.command, KeyboardInterrupt()), file=sys.stderr)
-        return 130
-    except BrokenPipeError:  # `isstrack inspect ... | head`: the reader left, not an error
-        sys.stdout = open(os.devnull, "w")  # silence the interpreter's flush at exit
-        return 0
-    except (IsstrackError, OSError, ValueError) as exc:
-        print(error_line(args.command, exc), file=sys.stderr)
-        return 2
+
+
+def _interrupted(command: str, exc: BaseException) -> int:
+    """The one line on Ctrl-C; exit code 130."""
+    print(interrupted_line(command, exc), file=sys.stderr)
+    quiet_after_interrupt()  # no "Exception ignored" at exit from what the Ctrl-C cut short
+    return 130
