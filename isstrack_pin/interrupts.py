@@ -11,9 +11,13 @@ and the program goes on, so a long simulation would run to its end. Inside
 * a KeyboardInterrupt that reaches :data:`sys.unraisablehook` (the ctypes case) is recorded
   instead of printed, and so is any later unraisable error (what the interruption left
   behind, e.g. llvmlite's ``__del__`` on an object it cut short);
+* a swallowed one is delivered again :data:`REDELIVERY_DELAY` seconds later (as if SIGINT
+  arrived once more), when the C code has most likely returned to Python (numba's compiler
+  is Python code), so that a long compile stops at once rather than at its end;
 * :func:`check_interrupt`, called by the simulators between solver steps and samples, raises
   KeyboardInterrupt again once one was recorded, so the run stops there with its partial
-  result (:class:`~isstrack_pin.exceptions.SimulationInterrupted`).
+  result (:class:`~isstrack_pin.exceptions.SimulationInterrupted`), and any error raised
+  after it counts as the interrupt (:func:`~isstrack_pin.exceptions.is_interrupt`).
 
 The handler only wraps the one that is installed (Python's default, or e.g. a sweep worker's),
 and only records the KeyboardInterrupt that handler raised: a program that ignores SIGINT or
@@ -22,6 +26,7 @@ handles it otherwise keeps its behaviour. Outside the main thread nothing is ins
 
 from __future__ import annotations
 
+import _thread
 import contextlib
 import signal
 import sys
@@ -31,9 +36,31 @@ from collections.abc import Iterator
 __all__ = ["check_interrupt", "interrupt_requested", "quiet_after_interrupt", "sticky_interrupts"]
 
 
+#: Seconds after a swallowed KeyboardInterrupt until it is delivered again.
+REDELIVERY_DELAY = 0.05
+
+
 class _State:
     depth = 0  # nesting of sticky_interrupts in the main thread
     requested = False  # a KeyboardInterrupt was raised (and perhaps swallowed) inside
+    closing = False  # the outermost context is restoring the handlers
+    timer: threading.Timer | None = None  # a pending redelivery
+    lock = threading.Lock()  # between a redelivery and the context's end
+
+
+def _redeliver() -> None:
+    """SIGINT once more, soon, unless one is pending or the context is ending by then."""
+    if _State.timer is not None and _State.timer.is_alive():
+        return
+
+    def again() -> None:
+        with _State.lock:
+            if _State.depth and not _State.closing:
+                _thread.interrupt_main(signal.SIGINT)
+
+    _State.timer = threading.Timer(REDELIVERY_DELAY, again)
+    _State.timer.daemon = True
+    _State.timer.start()
 
 
 def interrupt_requested() -> bool:
@@ -69,6 +96,8 @@ def sticky_interrupts() -> Iterator[None]:
         return
 
     def on_sigint(signum, frame):
+        if _State.closing:  # a redelivery met the context's end: the Ctrl-C is being handled
+            return
         try:
             previous(signum, frame)
         except KeyboardInterrupt:
@@ -79,7 +108,8 @@ def sticky_interrupts() -> Iterator[None]:
 
     def on_unraisable(info):
         if isinstance(info.exc_value, KeyboardInterrupt):
-            _State.requested = True  # a Ctrl-C swallowed by a C callback: raised again later
+            _State.requested = True  # a Ctrl-C swallowed by a C callback: raised again
+            _redeliver()
             return
         if _State.requested:  # e.g. llvmlite's __del__ on an object the Ctrl-C left half-made
             return
@@ -87,13 +117,19 @@ def sticky_interrupts() -> Iterator[None]:
 
     signal.signal(signal.SIGINT, on_sigint)
     sys.unraisablehook = on_unraisable
-    _State.depth, _State.requested = 1, False
+    _State.depth, _State.requested, _State.closing = 1, False, False
     try:
         yield
     finally:
+        with _State.lock:  # no redelivery from here on
+            _State.closing = True
+            if _State.timer is not None:
+                _State.timer.cancel()
+        # signal.signal handles a redelivery already made with on_sigint, which now ignores it
         signal.signal(signal.SIGINT, previous)
         sys.unraisablehook = previous_hook
-        _State.depth, _State.requested = 0, False
+        _State.depth, _State.requested, _State.timer = 0, False, None
+        _State.closing = False
 
 
 def quiet_after_interrupt() -> None:

@@ -153,3 +153,17 @@ def test_an_error_after_a_swallowed_ctrl_c_is_the_interrupt(simulator):
     ctrl.swallow = False  # the same error without a Ctrl-C is the error
     with pytest.raises(RuntimeError, match="no compiled object"):
         simulator(ctrl, **kwargs)
+
+
+def test_a_swallowed_ctrl_c_is_delivered_again_to_python_code_without_checks():
+    """numba's compiler is Python code that never calls check_interrupt: the swallowed Ctrl-C
+    is delivered again there, so a long compile stops at once rather than at its end."""
+    import time
+
+    with sticky_interrupts():
+        start = time.monotonic()
+        with pytest.raises(KeyboardInterrupt):
+            swallowed_by_a_c_callback()
+            while time.monotonic() - start < 5.0:  # stands for the rest of a compile
+                pass
+        assert time.monotonic() - start < 2.0
