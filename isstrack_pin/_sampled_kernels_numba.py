@@ -45,13 +45,15 @@ def _input_matrix(G, T, G0, unit_input):
 @_jit
 def _heun(
     L, V, Ms, X, F, s, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, qd, qd_dot,
-    qd_ddot, grad_V, xp_free, G_prev, u_held, h, heun,
+    qd_ddot, grad_V, xp_free, G_prev, u_held, h, heun, suspend,
 ):  # fmt: skip
     """(x_p after the period, flow margin (20) there, p̂ there).
 
     With ``heun``: x_pred = x + h f1, f1 = ẋ_p^free + G_prev u_held (20) at the previous
     sample with the torque that was held; f2 = ẋ_p(q, x_pred) + G (u_held − u(q, x_pred));
-    x⁺ = x + (h/2)(f1 + f2). Without, x⁺ = x."""
+    x⁺ = x + (h/2)(f1 + f2). Without, x⁺ = x. With ``suspend`` (the held torque was clipped)
+    u_o is 0 over the period: the caller's ẋ_p^free has G u_o = −ỹ_e taken out already, and
+    f2 gets + ỹ_e(q, x_pred)."""
     n = q.shape[0]
     x_new = x.copy()
     if heun:
@@ -69,6 +71,9 @@ def _heun(
         for a in range(n):
             x_pred[a] = u_held[a] - L[0, a]
         _mv_to(tmp, G, x_pred)  # f2 = ẋ_p(x_pred) + G (u_held − u(x_pred))
+        if suspend:  # without G u_o = −ỹ_e
+            for a in range(n):
+                tmp[a] += L[7, a]
         for a in range(n):
             x_new[a] = x[a] + (0.5 * h) * (f1[a] + L[2, a] + tmp[a])
     p_hat = V[LAW_VECTORS + 3]
@@ -169,6 +174,7 @@ def _torque(
     )  # fmt: skip
     G = np.empty((n, n))
     _input_matrix(G, T, G0, unit_input)
+    y_e = L[7].copy()  # ỹ_e (33) at the sample: G u_o = −ỹ_e
     xp_free = np.empty(n)
     _mv_to(xp_free, G, L[0])
     for a in range(n):
@@ -184,7 +190,7 @@ def _torque(
     u = np.empty(n)
     if tau <= 0.0:
         u[:] = L[0]
-        return u, xp_free, G, qdot_hat, lam_D
+        return u, xp_free, G, qdot_hat, lam_D, y_e
     dq, x_mid, q_mid = V[LAW_VECTORS], V[LAW_VECTORS + 1], V[LAW_VECTORS + 2]
     for a in range(n):
         dq[a] = tau * qdot_hat[a]
@@ -196,7 +202,7 @@ def _torque(
             undamped, unit_input,
         )  # fmt: skip
         u[:] = L[0]
-        return u, xp_free, G, qdot_hat, lam_D
+        return u, xp_free, G, qdot_hat, lam_D, y_e
     # N = Σ δqᵢ ∂T⁻¹/∂qᵢ = U Ñ(δq) Uᵀ, Ñ(δq) = Σ δqᵢ X[i]
     tmpM, N = Ms[LAW_MATRICES], Ms[LAW_MATRICES + 1]
     N[:, :] = 0.0
@@ -223,7 +229,7 @@ def _torque(
         u, V, Ms, X, Ut, X_prev, U_prev_t, extrapolate, T_m, T_inv_m, C, q_mid, x_mid, qd_m,
         qd_dot_m, qd_ddot_m, grad_V_m, phi, alpha, undamped, unit_input,
     )  # fmt: skip
-    return u, xp_free, G, qdot_hat, lam_D
+    return u, xp_free, G, qdot_hat, lam_D, y_e
 
 
 @_jit
@@ -241,7 +247,8 @@ def torque_kernel(
     ``U_prev_t`` = U_prevᵀ), or 1: the sample's. τ = 0 returns the law at the sample.
     ``Qd`` holds the reference's q_d, q̇_d, q̈_d at the sample and at t + τ as rows (6, n).
 
-    Returns (u, ẋ_p − G u, G, q̇̂, λ_max(D)) with D = T D0 T (12)."""
+    Returns (u, ẋ_p − G u, G, q̇̂, λ_max(D), ỹ_e) with D = T D0 T (12), all at the sample but
+    u; ỹ_e (33) gives G u_o = −ỹ_e for a period whose torque is clipped."""
     L, V, Ms = _scratch(q.shape[0])
     return _torque(
         L, V, Ms, X, F, U, C, G0, q, x, phi, alpha, undamped, unit_input, Qd[0], Qd[1],
@@ -253,7 +260,7 @@ def torque_kernel(
 @_jit
 def step_kernel(
     X, F, s, U, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, Qd, grad_V, xp_free,
-    G_prev, u_held, h, heun, grad_V_jac, X_prev, U_prev_t, extrapolate, tau, mode,
+    G_prev, u_held, h, heun, suspend, grad_V_jac, X_prev, U_prev_t, extrapolate, tau, mode,
 ):  # fmt: skip
     """:func:`_heun` then, if the state is strictly inside C (no jump), :func:`torque_kernel`
     in the same call: (x_p, margin, p̂, inside, *torque_kernel's outputs); without ``inside`` the
@@ -263,14 +270,14 @@ def step_kernel(
     qd, qd_dot, qd_ddot = Qd[0], Qd[1], Qd[2]
     x_new, margin, p_hat = _heun(
         L, V, Ms, X, F, s, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, qd, qd_dot,
-        qd_ddot, grad_V, xp_free, G_prev, u_held, h, heun,
+        qd_ddot, grad_V, xp_free, G_prev, u_held, h, heun, suspend,
     )  # fmt: skip
     if not margin > 0.0:
         e1, e2 = np.empty(0), np.empty((0, 0))
-        return x_new, margin, p_hat, False, e1, e1, e2, e1, 0.0
-    u, xf, G, qdot_hat, lam_D = _torque(
+        return x_new, margin, p_hat, False, e1, e1, e2, e1, 0.0, e1
+    u, xf, G, qdot_hat, lam_D, y_e = _torque(
         L, V, Ms, X, F, U, C, G0, q, x_new, phi, alpha, undamped, unit_input, qd, qd_dot,
         qd_ddot, grad_V, Qd[3], Qd[4], Qd[5], grad_V_jac, X_prev, U_prev_t, extrapolate, tau,
         mode,
     )  # fmt: skip
-    return x_new, margin, p_hat, True, u, xf, G, qdot_hat, lam_D
+    return x_new, margin, p_hat, True, u, xf, G, qdot_hat, lam_D, y_e

@@ -86,8 +86,18 @@ class ISSTrackingController(PositionFeedbackController):
         K_p, K_d: positive-definite gains (scalars, diagonals or matrices).
         kappa: observer gain κ > 0 (19).
         torque_limits: optional |u| limits of :meth:`step`'s output: None, ``"urdf"`` (the
-            URDF effort limits) or numbers (N·m or N). Saturated samples are counted in
-            :attr:`last`. The paper's guarantees (Proposition 4) assume no saturation.
+            URDF effort limits) or numbers (N·m or N), clipped element-wise. Saturated samples
+            are counted in :attr:`last`. Over a hold period whose torque was clipped the
+            observer integrates the clipped torque and **u_o (39) is suspended** (u_o = 0):
+            Proposition 4 assumes the commanded torque is applied, and with a clipped one the
+            interconnection input would pump the estimation error (on the 2-link arm with
+            limits [5, 2] N·m, ‖p̂ − p‖ reached 31 within 1 s with u_o kept). What remains
+            guaranteed is Proposition 1(c): the observer alone, with u_o = 0 and the applied
+            torque as its input, is ISS, so while saturated ‖p̃‖ decays at the rate κ/2, as in
+            (23), whatever the demand; once no joint saturates, (39) is back on and Proposition
+            4 holds from the state reached then. Tracking during saturation is not guaranteed
+            (the tracking error of (30) is then driven by the clipped part of u). Limits act in
+            :meth:`step` only: the continuous-time simulators refuse a controller with limits.
         geometry_prediction: how :meth:`step` gets the geometry at the predicted
             mid-period configuration: ``"expand"`` (first order about the sample, one
             model evaluation per step), ``"exact"`` (a second evaluation) or ``"sample"``
@@ -212,8 +222,9 @@ class ISSTrackingController(PositionFeedbackController):
 
         1. **Observer flow over the last period** (19)–(20) by Heun's rule, with the measured
            q taken as linear between the two samples, u at the value that was actually held
-           (after saturation) and u_o (39) evaluated at each point: ẋ_p at the previous
-           sample is kept from the last call, the predictor x_p + hẋ_p gives ẋ_p at (t, q).
+           (after saturation) and u_o (39) evaluated at each point (u_o = 0 over a period
+           whose torque was clipped, see ``torque_limits``): ẋ_p at the previous sample is
+           kept from the last call, the predictor x_p + hẋ_p gives ẋ_p at (t, q).
         2. **Jump rule at the sample**: if (x_p, φ, q) ∉ C, x_p⁺ = x_p − κq, φ⁺ = φ + κ,
            repeated until the state is strictly inside C (p̂ is unchanged). This also applies
            (19) at the first sample when the initial state is outside C (e.g. ``phi0=0``).

@@ -27,7 +27,7 @@ from .interface import PositionFeedbackController, reset_for_simulation
 from .interrupts import check_interrupt, sticky_interrupts
 from .models.base import RobotModel
 from .result import SimulationResult
-from .simulation import _check_oracle, _check_run, _signal
+from .simulation import _check_oracle, _check_run, _signal, check_continuous
 
 __all__ = ["simulate_fixed_step"]
 
@@ -59,6 +59,7 @@ def simulate_fixed_step(
         raise ConfigurationError("pass plant=... : the controller has no model to simulate")
     n = plant.nv
     q0, p0, t0, t1 = _check_run(controller, plant, q0, p0, t_span)
+    check_continuous(controller)
     h = as_positive(step, "step")
     oracle = _check_oracle(controller, oracle_velocity)
     zero = np.zeros(n)

@@ -57,8 +57,11 @@ class LoopMemory:
         delay: whole samples between a measurement and the step that receives it.
         xp_free: ẋ_p − G u at the last measurement, i.e. (20) without the torque.
         G: G(q) at the last measurement.
+        y_e: ỹ_e (33) at the last measurement (G u_o = −ỹ_e, taken out of ``xp_free`` over
+            a period whose torque was clipped).
         t_meas: time of the last measurement (s).
-        times: the last ``delay + 1`` sample times; applied: the torques returned there.
+        times: the last ``delay + 1`` sample times; applied: the torques returned there;
+            clipped: whether the torque limits clipped each of them (u_o suspended then).
         h: the last sample period (s).
         saturated_samples: samples clipped by the torque limits so far.
         warned: whether the stiffness warning was given.
@@ -73,9 +76,11 @@ class LoopMemory:
     delay: int = 0
     xp_free: Vector | None = None
     G: Matrix | None = None
+    y_e: Vector | None = None
     t_meas: float | None = None
     times: deque = field(default_factory=deque)
     applied: deque = field(default_factory=deque)
+    clipped: deque = field(default_factory=deque)
     h: float = 0.0
     saturated_samples: int = 0
     warned: bool = False
@@ -84,17 +89,22 @@ class LoopMemory:
     worst: tuple[float, float] = (0.0, 0.0)
 
 
-def _numpy_heun(ctrl, mem, g, t_m, q, x, u_held, h_m) -> Vector:
-    """Heun over the last measurement interval: q linear, u held, u_o at each point."""
+def _numpy_heun(ctrl, mem, g, t_m, q, x, u_held, h_m, suspend) -> Vector:
+    """Heun over the last measurement interval: q linear, u held, u_o at each point (or, with
+    ``suspend``, u_o = 0: G u_o = −ỹ_e is taken out of both slopes)."""
     f1 = mem.xp_free + mem.G @ u_held
+    if suspend:
+        f1 = f1 + mem.y_e
     x_pred = x + h_m * f1
     out_pred = ctrl.output(t_m, q, x_pred)
     f2 = out_pred.xp_dot + g.G @ (u_held - out_pred.u)
+    if suspend:
+        f2 = f2 + out_pred.y_e
     return x + 0.5 * h_m * (f1 + f2)
 
 
 def _numpy_torque(ctrl, mem, g, t_m, q, x, tau, h_m) -> tuple:
-    """(u at t_m + τ, ẋ_p − G u at the sample, G, q̇̂) by the numpy path."""
+    """(u at t_m + τ, ẋ_p − G u at the sample, G, q̇̂, ỹ_e at the sample) by the numpy path."""
     out = ctrl.output(t_m, q, x)
     qdot_hat = g.T @ out.p_hat
     u = out.u
@@ -112,10 +122,12 @@ def _numpy_torque(ctrl, mem, g, t_m, q, x, tau, h_m) -> tuple:
         else:
             g_mid = g
         u = ctrl.output(t_m + tau, q + dq, x_mid, geometry=g_mid).u
-    return u, out.xp_dot - g.G @ out.u, g.G, qdot_hat
+    return u, out.xp_dot - g.G @ out.u, g.G, qdot_hat, out.y_e
 
 
-def _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun, torque_only=False) -> tuple:
+def _compiled_step(
+    ctrl, mem, g, t_m, q, x, tau, h_m, heun, suspend=False, torque_only=False
+) -> tuple:
     """Heun, the flow margin (20) and, when no jump is due, the torque in one kernel call:
     (x_p, margin, p̂, torque outputs or ``None``). With ``torque_only`` (after jumps), the
     torque outputs of :func:`_kernels.torque_kernel` at ``x``."""
@@ -138,10 +150,14 @@ def _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun, torque_only=False) -
             g.X, g.factors, g.U, C, tm.G0, q, x, phi, alpha, ctrl._undamped, ctrl._unit_input,
             Qd, tm.grad_V, H, X_prev, U_prev_t, extrapolate, tau, mode,
         )  # fmt: skip
+    xp_free = x
+    if heun:  # (20) without the torque at the last measurement; without G u_o if suspended
+        xp_free = mem.xp_free + mem.y_e if suspend else mem.xp_free
     r = _kernels.step_kernel(
         g.X, g.factors, g.s, g.U, C, tm.G0, q, x, phi, ctrl.gains.kappa, alpha, ctrl._undamped,
-        ctrl._unit_input, Qd, tm.grad_V, mem.xp_free if heun else x, mem.G if heun else g.T,
-        mem.applied[0] if heun else x, h_m, heun, H, X_prev, U_prev_t, extrapolate, tau, mode,
+        ctrl._unit_input, Qd, tm.grad_V, xp_free, mem.G if heun else g.T,
+        mem.applied[0] if heun else x, h_m, heun, suspend, H, X_prev, U_prev_t, extrapolate,
+        tau, mode,
     )  # fmt: skip
     return r[0], r[1], r[2], r[4:] if r[3] else None
 
@@ -169,22 +185,24 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
         mem.h = h
     hp = mem.h
     if mem.times.maxlen != mem.delay + 1:
-        mem.times, mem.applied = deque(maxlen=mem.delay + 1), deque(maxlen=mem.delay + 1)
+        d = mem.delay + 1
+        mem.times, mem.applied, mem.clipped = deque(maxlen=d), deque(maxlen=d), deque(maxlen=d)
     mem.times.append(t)
     t_m = mem.times[0]  # when q was measured (``delay`` samples ago; the first sample before)
     h_m = 0.0 if mem.t_meas is None else t_m - mem.t_meas
     g = ctrl.geometry(q)
     x = ctrl.x_p
     heun = h_m > 0.0 and mem.xp_free is not None and len(mem.applied) == mem.applied.maxlen
+    suspend = heun and mem.clipped[0]  # the torque held over the interval was clipped: u_o = 0
     compiled = g.X is not None and ctrl.geometry_prediction != "exact"
     # 1. Heun over the last measurement interval, then the flow margin (20) at the sample
     tau = (t - t_m) + 0.5 * hp  # the torque is for t + h/2, predicted from t_m (step 3)
     torque = None
     if compiled:
-        x, margin, p_hat, torque = _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun)
+        x, margin, p_hat, torque = _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun, suspend)
     else:
         if heun:
-            x = _numpy_heun(ctrl, mem, g, t_m, q, x, mem.applied[0], h_m)
+            x = _numpy_heun(ctrl, mem, g, t_m, q, x, mem.applied[0], h_m, suspend)
         margin = ctrl.flow_margin(t_m, q, x)
         p_hat = x + ctrl.phi * q
     # 2. jump rule (19) at the sample, repeated until strictly inside C
@@ -206,9 +224,9 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
     if compiled:
         if torque is None:  # after jumps: the law with the new (x_p, φ)
             torque = _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun, torque_only=True)
-        u, xp_free, G, qdot_hat, lam_D = torque
+        u, xp_free, G, qdot_hat, lam_D, y_e = torque
     else:
-        u, xp_free, G, qdot_hat = _numpy_torque(ctrl, mem, g, t_m, q, x, tau, h_m)
+        u, xp_free, G, qdot_hat, y_e = _numpy_torque(ctrl, mem, g, t_m, q, x, tau, h_m)
         lam_D = 0.0 if ctrl._undamped else lambda_max_D(g)
     z = hp * (ctrl.phi / math.sqrt(g.eigenvalues[0]) + lam_D)  # the stiffness number
     mem.worst = max(mem.worst, (z, hp))
@@ -238,8 +256,9 @@ def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike)
             stacklevel=3,
         )
     # (20) at this measurement without the torque: the held one is added over the interval
-    mem.xp_free, mem.G = xp_free, G
+    mem.xp_free, mem.G, mem.y_e = xp_free, G, y_e
     mem.applied.append(u)
+    mem.clipped.append(saturated)
     mem.t, mem.t_meas, mem.geometry = t, t_m, g
     ctrl.last = SampledStep(
         t=t,

@@ -255,6 +255,7 @@ def _prepare(
         raise ConfigurationError("pass plant=... : the controller has no model to simulate")
     n = plant.nv
     q0, p0, t0, t1 = _check_run(controller, plant, q0, p0, t_span)
+    check_continuous(controller)
     if int(max_jumps) < 0:
         raise ConfigurationError("max_jumps must be non-negative")
     if chunk is not None:
@@ -285,6 +286,16 @@ def _prepare(
         int(max_jumps),
         oracle,
     )
+
+
+def check_continuous(controller: PositionFeedbackController) -> None:
+    """Refuse a controller whose torque limits act only in its sampled ``step()`` (the
+    continuous-time simulators call the law itself, which has none)."""
+    if getattr(controller, "torque_limits", None) is not None:
+        raise ConfigurationError(
+            "the controller's torque_limits act in its sampled step() only: simulate it with "
+            "simulate_sampled (isstrack run --control-rate HZ), or set torque_limits=None"
+        )
 
 
 def _check_run(

@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+from cli_support import assert_one_line_error
 
 from isstrack_pin import load_robot
 from isstrack_pin.cli import main
@@ -53,3 +54,15 @@ def test_inspect_prints_the_largest_safe_kappa(capsys):
     assert main(["inspect", "panda", "--control-rate", "1000", "--samples", "5"]) == 0
     text = capsys.readouterr().out
     assert "largest safe κ" in text and "1000 Hz" in text and "cond(M)" in text
+
+
+@pytest.mark.parametrize(
+    "option", [["--torque-limits", "5,2"], ["--delay", "1"], ["--encoder-counts", "4096"]]
+)
+def test_sampled_loop_options_need_a_control_rate(option, tmp_path, capsys):
+    """Without --control-rate the continuous loop would ignore them: one error line, exit 2."""
+    argv = ["run", "two_link_vertical", "--t-end", "0.1", "--no-html", "--no-plots", "-q"]
+    assert main([*argv, *option, "--out", str(tmp_path / "out")]) == 2
+    line = assert_one_line_error(capsys.readouterr().err, "run")
+    assert option[0] in line and "--control-rate" in line
+    assert not (tmp_path / "out").exists()

@@ -289,3 +289,29 @@ def test_a_plant_blown_up_by_a_long_period_names_the_period():
         ),
     ):
         simulate_sampled(ctrl, q0=center + 0.2, p0=np.zeros(7), t_span=(0.0, 1.0), rate=10)
+
+
+def test_the_plant_receives_the_clipped_torque():
+    """The plant's final state equals a ModelPlant stepped here with the clipped torque, to
+    1e-14: a demand of [5, −3] against limits [2, 1] is [2, −1] on both sides of the limits
+    (and the unclipped demand would leave the plant elsewhere)."""
+    model = cached_model("urdf_arm")
+    res = simulate_sampled(
+        _Constant(model, [5.0, -3.0]),
+        q0=Q0,
+        p0=P0,
+        t_span=(0.0, 0.2),
+        rate=100,
+        torque_limits=[2.0, 1.0],
+    )
+    q0 = np.array(Q0)
+    finals = {}
+    for label, u in (("clipped", [2.0, -1.0]), ("demand", [5.0, -3.0])):
+        plant = ModelPlant(model)
+        plant.reset(q0, np.linalg.solve(model.mass_matrix(q0), np.array(P0)))
+        for _ in range(20):
+            plant.step(np.array(u), 0.01)
+        finals[label] = (plant.q, plant.v)
+    np.testing.assert_allclose(res.q[-1], finals["clipped"][0], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(res.qdot[-1], finals["clipped"][1], rtol=0, atol=1e-14)
+    assert np.abs(finals["demand"][0] - finals["clipped"][0]).max() > 1e-3

@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 from conftest import random_chain
 
-from isstrack_pin import _kernels, load_robot
+from isstrack_pin import PAPER_P, _kernels, load_robot, momentum_geometry, reparametrize
 from isstrack_pin.controller import ISSTrackingController
-from isstrack_pin.trajectories import SinusoidTrajectory
+from isstrack_pin.plants import ModelPlant
+from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
 
 TOL = 1e-12
 #: "chain20": a random 20-DOF chain, above the kernels' small-matrix size (BLAS products)
@@ -44,11 +45,16 @@ def _measurements(model, n_samples, h, step):
     return times, qs
 
 
-def _run(model, times, qs, mode, delay, compiled, monkeypatch):
+def _run(model, times, qs, mode, delay, compiled, monkeypatch, torque_limits=None):
     monkeypatch.setattr(_kernels, "AVAILABLE", compiled)
     traj = SinusoidTrajectory(model.neutral(), 0.15, 0.3, phase=np.linspace(0, 1, model.nv))
     ctrl = ISSTrackingController(
-        model, traj, kappa=2.0, geometry_prediction=mode, measurement_delay=delay
+        model,
+        traj,
+        kappa=2.0,
+        geometry_prediction=mode,
+        measurement_delay=delay,
+        torque_limits=torque_limits,
     )
     ctrl.reset(times[0], qs[0], phi0=0.0)  # outside C: jumps at the first sample
     rows = []
@@ -121,3 +127,101 @@ def test_reset_loads_the_step_kernels_and_leaves_the_state_alone(get_model):
     np.testing.assert_allclose(x0, x_np, rtol=0, atol=1e-14)
     np.testing.assert_allclose(ctrl.x_p, x_np, rtol=0, atol=1e-14)
     assert ctrl.phi == ctrl_np.phi
+
+
+@pytest.mark.filterwarnings("ignore::isstrack_pin.sampled_control.SampledLoopStiffnessWarning")
+@pytest.mark.parametrize("name", ["urdf_arm", "damped_input", "panda"])
+@pytest.mark.parametrize("delay", [0, 1])
+def test_compiled_step_matches_the_numpy_step_under_saturation(name, delay, get_model, monkeypatch):
+    """One joint limited near the median of its demand: the held torque is clipped at about
+    half the samples, so both paths suspend u_o (39) over some periods and not over others.
+    The limit lies in the widest gap between demands near the median, not on one of them (a
+    demand equal to the limit to rounding is clipped by one path and not the other)."""
+    model = _model(name, get_model)
+    times, qs = _measurements(model, 120, 2e-3, 1.0)
+    free = _run(model, times, qs, "expand", delay, False, monkeypatch)
+    demand = np.abs([r[0] for r in free[1:]])
+    j = int(np.argmax(demand.max(axis=0)))
+    limits = 10.0 * demand.max(axis=0)
+    d = np.sort(demand[:, j])
+    i = len(d) // 3 + int(np.argmax(np.diff(d[len(d) // 3 : 2 * len(d) // 3])))
+    limits[j] = 0.5 * (d[i] + d[i + 1])
+    ref = _run(model, times, qs, "expand", delay, False, monkeypatch, limits)
+    fast = _run(model, times, qs, "expand", delay, True, monkeypatch, limits)
+    clipped = [bool(np.any(np.abs(r[0]) == limits)) for r in ref]
+    assert 10 < sum(clipped) < len(clipped) - 10, "clipped at some samples, not at others"
+    what = ("u", "x_p", "p_hat", "qdot_hat", "phi", "jumps", "flow_margin", "stiffness")
+    for k, (a, b) in enumerate(zip(fast, ref, strict=True)):
+        for key, x, y in zip(what, a, b, strict=True):
+            scale = max(1.0, float(np.max(np.abs(y))))
+            np.testing.assert_allclose(x, y, rtol=0, atol=TOL * scale, err_msg=f"{key} at {k}")
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+@pytest.mark.parametrize("limits", [(20.0, 5.0), (100.0, 100.0)])
+def test_one_heun_step_by_hand_with_the_clipped_torque(compiled, limits, monkeypatch):
+    """(19)–(20) by Heun's rule written out with the observer's own flow
+    (HybridMomentumObserver.derivative): the held torque is the demand clipped to the limits
+    (here [62.3, −13.5] N·m: one joint above +20, one below −5), and over a period whose
+    torque was clipped u_o = 0; without clipping the flow has G(u + u_o), u_o of (39)."""
+    monkeypatch.setattr(_kernels, "AVAILABLE", compiled)
+    arm = reparametrize(load_robot("two_link_vertical", gravity=9.8), PAPER_P)
+    limits = np.array(limits)
+    ctrl = ISSTrackingController(
+        arm, PaperTrajectory(), kappa=1.0, torque_limits=limits, geometry_prediction="sample"
+    )
+    q0, q1, h = np.array([-0.4, 2.0]), np.array([-0.4006, 2.0004]), 2e-3
+    ctrl.reset(0.0, q0, p_hat0=np.array([1.0, -2.0]))
+    u0 = ctrl.step(0.0, q0)  # the first sample: the torque of the law at the sample itself
+    x0, phi = ctrl.x_p.copy(), ctrl.phi
+    law0 = ctrl.output(0.0, q0, x0)
+    demand = law0.u
+    clipped = bool(np.any(np.abs(demand) > limits))
+    if clipped:
+        assert demand[0] > limits[0] and demand[1] < -limits[1]  # both sides of the limits
+    np.testing.assert_allclose(u0, np.clip(demand, -limits, limits), rtol=0, atol=1e-12)
+    assert ctrl.last.saturated == clipped and np.array_equal(ctrl.last.u, u0)
+
+    obs, g0, g1 = ctrl.observer, momentum_geometry(arm, q0), momentum_geometry(arm, q1)
+
+    def flow(g, x, law):  # ẋ_p of (20) with the held u0, and u_o only if u0 was not clipped
+        u_o = np.zeros(2) if clipped else law.u_o
+        return obs.derivative(g, x + phi * g.q, phi, g.G @ (u0 + u_o))
+
+    f1 = flow(g0, x0, law0)
+    x_pred = x0 + h * f1
+    f2 = flow(g1, x_pred, ctrl.output(h, q1, x_pred))
+    x1 = x0 + 0.5 * h * (f1 + f2)
+    ctrl.step(h, q1)
+    assert ctrl.last.jumps == 0
+    np.testing.assert_allclose(ctrl.x_p, x1, rtol=0, atol=1e-12 * max(1.0, np.abs(x1).max()))
+
+
+def test_the_estimate_survives_torque_saturation():
+    """Issue 17: torque_limits=[5, 2] on the 2-link arm of section 5 (gravity alone needs about
+    44 N·m at rest, so the held torque is clipped at 99 % of the samples). With u_o (39) kept,
+    ‖p̂ − p‖ reached 31 within 1 s (‖p‖ ≤ 9). With u_o suspended while clipped, the observer
+    is the one of Proposition 1(c): as long as every torque so far was clipped,
+    ‖p̃(t)‖ ≤ ‖p̃(0)‖ e^{−κt/2}, the bound (23) with δ = 0, and afterwards it never exceeds
+    ‖p̃(0)‖; the velocity estimate T p̂ stays usable."""
+    arm = reparametrize(load_robot("two_link_vertical", gravity=9.8), PAPER_P)
+    kappa, rate = 1.0, 1000.0
+    ctrl = ISSTrackingController(arm, PaperTrajectory(), kappa=kappa, torque_limits=[5.0, 2.0])
+    plant = ModelPlant(arm)  # Pinocchio's ABA with RK4, not the controller's formulas
+    plant.reset(np.zeros(2), np.linalg.solve(arm.mass_matrix(np.zeros(2)), np.array([-1.0, 2.0])))
+    ctrl.reset(0.0, plant.q, p_hat0=np.zeros(2))
+    rows = []
+    for k in range(2001):
+        t = k / rate
+        u = ctrl.step(t, plant.q)
+        p = momentum_geometry(arm, plant.q).T_inv @ plant.v  # p = T⁻¹q̇ (10)
+        rows.append((t, ctrl.last.saturated, np.linalg.norm(ctrl.last.p_hat - p),
+                     np.linalg.norm(ctrl.last.qdot_hat - plant.v)))  # fmt: skip
+        plant.step(u, 1.0 / rate)
+    t, sat, err, v_err = (np.array(c, dtype=float) for c in zip(*rows, strict=True))
+    first_free = t[sat == 0][0]
+    assert 0.99 * len(t) > sat.sum() > 0.9 * len(t) and first_free > 1.0
+    always = t < first_free  # every torque so far was clipped: u_o = 0 throughout
+    assert np.all(err[always] <= err[0] * np.exp(-0.5 * kappa * t[always]) + 1e-12)
+    assert err.max() <= err[0] and err[0] > 3.0  # p̃(0) = −p(0), ‖p(0)‖ = 3.6
+    assert err[t >= 1.0].max() < 0.35 and v_err[t >= 1.0].max() < 0.2

@@ -307,3 +307,15 @@ def test_velocity_oracle_needs_the_explicit_opt_in():
     ctrl = ISSTrackingController(model, PaperTrajectory(), **GAINS)
     with pytest.raises(ConfigurationError, match="takes no velocity"):
         simulate(ctrl, q0=Q0, p0=P0, t_span=(0.0, 1.0), oracle_velocity=True)
+
+
+def test_continuous_simulators_refuse_torque_limits_they_would_ignore():
+    """A controller's torque_limits act in its sampled step() only; the continuous-time
+    simulators call the law itself, so they refuse it instead of running unsaturated."""
+    from isstrack_pin.fixed_step import simulate_fixed_step
+
+    arm = cached_model("urdf_arm")
+    ctrl = ISSTrackingController(arm, PaperTrajectory(), torque_limits=[5.0, 2.0])
+    for run in (simulate, simulate_fixed_step):
+        with pytest.raises(ConfigurationError, match="simulate_sampled"):
+            run(ctrl, q0=np.zeros(2), p0=np.zeros(2), t_span=(0.0, 0.1))

@@ -172,6 +172,23 @@ def _add_sampled_loop(p: argparse.ArgumentParser) -> None:
     g.add_argument("--torque-limits", default=None, help="'urdf' or comma-separated |u| limits")
 
 
+def _check_sampled_only(args: argparse.Namespace) -> None:
+    """The options of :func:`_add_sampled_loop` act in the sampled loop only: an error
+    without ``--control-rate`` instead of a run that ignores them."""
+    given = [
+        option
+        for option, value in (
+            ("--torque-limits", args.torque_limits is not None),
+            ("--encoder-counts", args.encoder_counts is not None),
+            ("--delay", args.delay != 0),
+            ("--compensate-delay", args.compensate_delay),
+        )
+        if value
+    ]
+    if given and args.control_rate is None:
+        raise CLIError(f"{' and '.join(given)} need --control-rate (e.g. --control-rate 1000)")
+
+
 def _sampled_options(args: argparse.Namespace, ctrl, model) -> dict:
     """simulate_sampled keywords of :func:`_add_sampled_loop`; the controller gets the same
     torque limits (its observer integrates the clipped torque) and, with
@@ -227,6 +244,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     q0 = traj.evaluate(0.0)[0] + args.q0_offset
     disturbance = vector(args.disturbance, n, "disturbance")
+    _check_sampled_only(args)
     check_out_dir(args.out)
     preflight_html(args, model)
     say(
