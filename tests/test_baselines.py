@@ -249,3 +249,25 @@ def test_sampled_form_converges_to_continuous_time(cls, gains):
     assert errs[1] < 2e-2, errs
     assert 1.6 < errs[0] / errs[1] < 2.5, errs  # first order in the period
     assert np.abs(cont.q[-1] - cont.q[0]).max() > 0.1  # the arm moved: the comparison is not void
+
+
+# -- unequal gains: the paper's K₁ = K₂ and B = I would hide swapped gains or a dropped B ------
+@pytest.mark.parametrize("name", MODELS)
+def test_sliding_mode_19_law_with_unequal_gains(name):
+    ctrl = SlidingModeController(cached_model(name), PaperTrajectory(), K1=10.0, K2=3.0)
+    tau = FF - 10.0 * np.sign(QT) - 3.0 * QT  # K₁ on the relay, K₂ on q̃
+    check(ctrl, tau, np.zeros(0), x_c=np.zeros(0))
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_finite_time_18_law_with_b_not_the_identity(name):
+    gains = dict(PAPER_GAINS_18, B=2.0, A=5.0)
+    ctrl = FiniteTimeController(cached_model(name), PaperTrajectory(), **gains)
+    nu = X_C + 2.0 * QT  # ν = x + Bq̃
+    tau = (
+        FF
+        + D0 @ QD_DOT
+        - np.diag([7.0, 4.0]) @ spow(QT, 1 / 3)
+        - np.diag([4.0, 2.0]) @ spow(nu, 1 / 3)
+    )
+    check(ctrl, tau, -5.0 * spow(nu, 2 / 3))

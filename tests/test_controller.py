@@ -253,3 +253,16 @@ def test_controller_pickles_for_parallel_sweeps():
     assert clone.phi == ctrl.phi
     np.testing.assert_array_equal(clone.output(0.4, q, x_p).u, ctrl.output(0.4, q, x_p).u)
     assert clone.model.gravity == pytest.approx(9.81)
+
+
+def test_several_jumps_at_once_leave_p_hat_unchanged(get_model):
+    """(19): each jump maps (x_p, φ) to (x_p − κq, φ + κ), so k jumps at one instant subtract
+    kκq and p̂ = x_p + φq is unchanged, however many (Panda from φ = 0: several)."""
+    model = get_model("panda")
+    ctrl = ISSTrackingController(model, SinusoidTrajectory(model.neutral(), 0.1, 0.2), kappa=2.0)
+    q = model.neutral() + 0.2
+    p_hat = np.linspace(-1.0, 1.5, model.nv)
+    ctrl.reset(0.0, q, p_hat0=p_hat, phi0=0.0)
+    x_new, k = ctrl.jump(0.0, q, ctrl.x_p)
+    assert k >= 2 and ctrl.phi == k * 2.0
+    np.testing.assert_allclose(x_new + ctrl.phi * q, p_hat, rtol=0, atol=1e-12)

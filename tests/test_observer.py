@@ -134,3 +134,31 @@ def test_initial_state_smallest_multiple():
 def test_bad_kappa(kappa):
     with pytest.raises(ControllerError, match="kappa"):
         HybridMomentumObserver(kappa)
+
+
+# a slider of mass 1 along a horizontal axis: M = T = 1 exactly, S̄ = 0 (n = 1), ∇V = 0
+UNIT_MASS = """<robot name="slider"><link name="base"/><link name="cart"><inertial>
+<mass value="1"/><origin xyz="0 0 0"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/>
+</inertial></link><joint name="x" type="prismatic"><parent link="base"/><child link="cart"/>
+<axis xyz="1 0 0"/><limit lower="-10" upper="10" effort="100" velocity="10"/></joint></robot>"""
+
+
+def test_strictly_inside_the_flow_set_on_its_boundary():
+    """1-DOF unit mass: the margin λ_min(φT − symm S̄) − κ is φ − κ, exactly 0 at φ = κ. The
+    boundary belongs to C (20), but "strictly inside C" (the initial gain of section 5.1, the
+    state after a jump) needs φ(0) = 2κ at p̂ = 0."""
+    from isstrack_pin import load_robot
+
+    model = load_robot(UNIT_MASS)
+    q0 = np.array([0.3])
+    g = momentum_geometry(model, q0)
+    assert g.T[0, 0] == 1.0 and g.S_bar(np.array([2.0]))[0, 0] == 0.0
+    kappa = 0.75
+    obs = HybridMomentumObserver(kappa)
+    assert obs.flow_margin(g, np.zeros(1), kappa) == 0.0  # on the boundary
+    x_p, phi = obs.initial_state(g, np.zeros(1), q0)
+    assert phi == 2 * kappa
+    np.testing.assert_array_equal(x_p, -2 * kappa * q0)
+    assert obs.jumps_to_flow_set(g, np.zeros(1), kappa) == 1  # strictly: one more
+    assert obs.jumps_to_flow_set(g, np.zeros(1), kappa, strict=False) == 0
+    assert obs.jumps_to_flow_set(g, np.zeros(1), 0.0, strict=False) == 1

@@ -369,3 +369,36 @@ def test_damping_rate_is_the_worst_over_the_configurations():
     want = max(_lambda_max_D(model, q) for q in qs)
     assert damping_rate(model, configurations=qs) == pytest.approx(want, rel=1e-9)
     assert damping_rate(load_robot("ur5", damping=0.0), configurations=qs) == 0.0
+
+
+def test_finite_difference_hessian_of_the_closed_form_arm_against_eq_52():
+    """PaperArm (eqs 51–53) has neither Pinocchio's gravity derivatives nor a chain rule, so
+    ∂∇V/∂q comes from central differences: against the Hessian of (52) written out,
+    V = (m₂l₁ + ½m₁l₁) g sin θ₁ + ½m₂l₂ g sin θ₂, Table 2 (m = 3, l = 1, g = 9.8)."""
+    from isstrack_pin import PaperArm
+
+    arm = PaperArm()
+    for q in ([0.3, -0.4], [1.2, 2.5], [-2.0, 0.7]):
+        q = np.array(q)
+        exact = np.diag([-(3.0 + 1.5) * 9.8 * np.sin(q[0]), -1.5 * 9.8 * np.sin(q[1])])
+        np.testing.assert_allclose(potential_hessian(arm, q), exact, rtol=0, atol=1e-7)
+
+
+def test_the_advised_kappa_brings_the_stiffness_to_the_threshold(kuka):
+    """The warning's "lower κ (≤ κ')": φ ∝ κ at a given state, so with κ' the stiffness
+    h·(φκ'/κ·λ_max(T) + λ_max(D)) of that sample is the threshold, the damping's share
+    h·λ_max(D) (≈ 0.56 for this KUKA at 1 kHz) included."""
+    q, h, kappa = kuka.neutral(), 1e-3, 20.0
+    ctrl = ISSTrackingController(kuka, SinusoidTrajectory(q, 0.0, 1.0), kappa=kappa)
+    ctrl.reset(0.0, q)
+    with pytest.warns(SampledLoopStiffnessWarning) as record:
+        ctrl.step(0.0, q)
+        ctrl.step(h, q)
+    text = str(record[0].message)
+    advised = float(re.search(r"lower κ \(≤ ([0-9.e+-]+) keeps", text).group(1))
+    g = momentum_geometry(kuka, q)
+    lam_T = np.linalg.eigvalsh(g.T)[-1]
+    lam_D = np.linalg.eigvalsh(g.T @ kuka.damping_matrix(q) @ g.T)[-1]
+    assert 0.3 < h * lam_D < 0.9 and ctrl.last.stiffness > STIFFNESS_THRESHOLD
+    z = h * (ctrl.phi * advised / kappa * lam_T + lam_D)
+    assert z == pytest.approx(STIFFNESS_THRESHOLD, abs=5e-3)  # κ' is printed to 3 digits

@@ -225,3 +225,33 @@ def test_the_estimate_survives_torque_saturation():
     assert np.all(err[always] <= err[0] * np.exp(-0.5 * kappa * t[always]) + 1e-12)
     assert err.max() <= err[0] and err[0] > 3.0  # p̃(0) = −p(0), ‖p(0)‖ = 3.6
     assert err[t >= 1.0].max() < 0.35 and v_err[t >= 1.0].max() < 0.2
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_several_jumps_at_a_sample_leave_p_hat_unchanged(compiled, get_model, monkeypatch):
+    """(19) at a sample: k jumps subtract kκq from x_p (p̂ = x_p + φq unchanged), so after
+    the first sample of a Panda started at φ = 0 (several jumps) x_p + φq is p̂(0)."""
+    monkeypatch.setattr(_kernels, "AVAILABLE", compiled)
+    model = get_model("panda")
+    ctrl = ISSTrackingController(model, SinusoidTrajectory(model.neutral(), 0.1, 0.2), kappa=2.0)
+    q = model.neutral() + 0.2
+    p_hat = np.linspace(-1.0, 1.5, model.nv)
+    ctrl.reset(0.0, q, p_hat0=p_hat, phi0=0.0)
+    ctrl.step(0.0, q)
+    assert ctrl.last.jumps >= 2 and ctrl.phi == 2.0 * ctrl.last.jumps
+    np.testing.assert_allclose(ctrl.x_p + ctrl.phi * q, p_hat, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ctrl.last.p_hat, p_hat, rtol=0, atol=1e-12)
+    assert ctrl.last.flow_margin > 0.0  # strictly inside C
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_a_state_on_the_flow_sets_boundary_does_not_jump(compiled, monkeypatch):
+    """C (20) is closed: at margin exactly 0 (1-DOF unit mass, p̂ = 0, φ = κ) the step flows."""
+    from test_observer import UNIT_MASS
+
+    monkeypatch.setattr(_kernels, "AVAILABLE", compiled)
+    model = load_robot(UNIT_MASS)
+    ctrl = ISSTrackingController(model, SinusoidTrajectory([0.3], 0.0, 1.0), kappa=0.75)
+    ctrl.reset(0.0, np.array([0.3]), phi0=0.75)
+    ctrl.step(0.0, np.array([0.3]))
+    assert ctrl.last.flow_margin == 0.0 and ctrl.last.jumps == 0 and ctrl.phi == 0.75
