@@ -430,3 +430,20 @@ def test_dask_cluster_matches_the_local_backend_on_a_controller_grid(
     assert without_wall_time(res.rows) == without_wall_time(controller_sweep.rows)
     pool = run_sweep(FAST, grid=CGRID, workers=2, progress=False)
     assert without_wall_time(pool.rows) == without_wall_time(controller_sweep.rows)
+
+
+# ---- issue 17: resuming with a smaller design keeps the rows of the earlier points -----------
+def test_resuming_with_a_smaller_design_keeps_the_earlier_rows(counted, tmp_path):
+    calls, _ = counted
+    full = run_sweep(FAST, grid=GRID, workers=1, out=tmp_path, progress=False)
+    _, before = read_rows(tmp_path / "sweep.csv")
+    assert len(before) == 4 and len(calls) == 4
+    part = run_sweep(FAST, grid={"kappa": [4.0], "kd": [10.0]}, workers=1, out=tmp_path)
+    assert (part.computed, part.reused, len(part.rows)) == (0, 1, 1)
+    _, after = read_rows(tmp_path / "sweep.csv")
+    key = lambda r: (r["kappa"], r["kd"])  # noqa: E731
+    # every row of the first sweep is still in the file, cell for cell (wall time included)
+    assert sorted(after, key=key) == sorted(before, key=key)
+    again = run_sweep(FAST, grid=GRID, workers=1, out=tmp_path, progress=False)
+    assert (again.computed, again.reused) == (0, 4) and len(calls) == 4
+    assert without_wall_time(again.rows) == without_wall_time(full.rows)

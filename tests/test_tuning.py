@@ -4,6 +4,7 @@ tuning 1 on the 2-link arm under δ = [1, 1]."""
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import math
 
@@ -95,3 +96,44 @@ def test_default_cap_is_the_peak_input_of_the_default_gains():
     assert res.cap_u == np.max(np.abs(direct.u))
     assert res.baseline == TUNING_1 and math.isfinite(res.baseline_objective)
     assert res.best_objective <= res.baseline_objective
+
+
+# ---- issue 17: the incumbent moves with every round --------------------------------------------
+#: a known optimum inside the search box, far from the default gains
+OPTIMUM = {"kappa": 6.0, "alpha": 0.3, "kp": 40.0, "kd": 3.0}
+
+
+def _fake_sweep(calls):
+    """run_sweep with J = Σ (ln g − ln g*)² (a bowl in log-gains, minimum 0 at OPTIMUM) instead
+    of simulations; every point feasible."""
+    from isstrack_pin.sweep import SweepResult
+
+    def run(scenario, *, points, **kwargs):
+        calls.append([dict(p) for p in points])
+        rows = []
+        for p in points:
+            J = sum(math.log(float(p[k]) / v) ** 2 for k, v in OPTIMUM.items())
+            rows.append({**p, "steady_qe_norm": J, "peak_u": 1.0, "error": ""})
+        return SweepResult(rows, (), len(rows), 0, None)
+
+    return run
+
+
+def test_the_refinement_rounds_move_the_incumbent_to_a_known_optimum(monkeypatch):
+    """Each round is centred on the best point so far, so the incumbent walks to the bowl's
+    minimum (J = 1e-5 here); centred on the first stage's best for ever, it stays at 0.2."""
+    import isstrack_pin.tuning as tuning
+
+    calls = []
+    monkeypatch.setattr(tuning, "run_sweep", _fake_sweep(calls))
+    res = tune("paper", cap_u=10.0, n_random=8, rounds=10, batch=16, sigma=1.0, progress=False)
+    assert len(calls) == 11  # the first stage and ten rounds
+    stage0 = min(r["objective"] for r in res.rows if r["stage"] == 0)
+    assert stage0 > 0.5  # the first stage alone is far from the optimum
+    assert res.best_objective < 1e-3
+    for k, v in OPTIMUM.items():
+        assert res.best[k] == pytest.approx(v, rel=0.02), k
+    best_so_far = [
+        min(r["objective"] for r in res.rows if r["stage"] <= s) for s in range(len(calls))
+    ]
+    assert sum(b < a for a, b in itertools.pairwise(best_so_far)) >= 5  # it moved, often
