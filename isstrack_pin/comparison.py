@@ -16,11 +16,17 @@ inertia-scaled defaults).
 Integration (continuous time): scipy's RK45 with rtol = atol = 10⁻⁶, the tolerances of the
 authors' MATLAB ode45 runs (AbsTol left at its default 10⁻⁶), except the sliding mode [19],
 whose discontinuous law is integrated by fixed-step RK4 (:mod:`isstrack_pin.fixed_step`).
+
+Timing: each run is preceded by an untimed copy over its first :data:`WARM_UP_SPAN` s, so
+that the wall time of a run (``wall_time_s``) is its simulation alone; the warm-up's time is
+``compile_time_s`` (numba compiles the kernels once after an install, about 35 s in all, and
+loads them from the disk cache in later processes).
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import os
 import time
 from collections.abc import Sequence
@@ -111,7 +117,11 @@ SUMMARY_COLUMNS = (
     "chattering",
     "wall_time_s",
     "max_qe_norm_last_1s",
+    "compile_time_s",
 )
+
+#: Simulated span (s) of the untimed warm-up run before each timed one.
+WARM_UP_SPAN = 0.01
 
 #: Fixed RK4 step (s) for the sliding mode [19] in continuous time.
 SLIDING_MODE_STEP = 1e-3
@@ -215,6 +225,9 @@ class ControllerRun:
     wall_time: float
     method: str
     result: SimulationResult | None = field(default=None, repr=False)
+    #: wall time of the untimed warm-up run (s): numba's one-off compile of the kernels the
+    #: run calls after an install (tens of seconds), else loading them from the disk cache
+    compile_time: float = 0.0
 
 
 @dataclass
@@ -295,11 +308,29 @@ def run_controller(
     rtol: float = 1e-6,
     atol: float = 1e-6,
     sliding_mode_step: float = SLIDING_MODE_STEP,
+    warm_up: bool = True,
 ) -> ControllerRun:
-    """Simulate one controller of the study (see the module docstring for the solvers)."""
+    """Simulate one controller of the study (see the module docstring for the solvers).
+
+    With ``warm_up``, the same run over the first :data:`WARM_UP_SPAN` s goes first, untimed,
+    so that numba has compiled (or loaded) every kernel the run calls: ``wall_time`` is the
+    simulation's alone and ``compile_time`` the warm-up's (the 35 s one-off compile after an
+    install lands there, not in the comparison of wall times)."""
     from .sampled_loop import simulate_sampled
     from .simulation import MeasurementNoise
 
+    compile_time = 0.0
+    if warm_up:
+        span = scenario.t_end - scenario.t0
+        short = WARM_UP_SPAN if control_rate is None else max(WARM_UP_SPAN, 2.0 / control_rate)
+        warm = dataclasses.replace(scenario, t_end=scenario.t0 + min(span, short))
+        compile_time = time.perf_counter()
+        run_controller(
+            name, warm, disturbance=disturbance, noise_std=noise_std, control_rate=control_rate,
+            kappa=kappa, seed=seed, rtol=rtol, atol=atol, sliding_mode_step=sliding_mode_step,
+            warm_up=False,
+        )  # fmt: skip
+        compile_time = time.perf_counter() - compile_time
     ctrl, init = build_controller(name, scenario, kappa)
     n = scenario.model.nv
     delta = None if disturbance is None else as_vector(disturbance, n, "disturbance")
@@ -348,6 +379,7 @@ def run_controller(
         wall_time=wall,
         method=method,
         result=result,
+        compile_time=compile_time,
     )
 
 
@@ -358,6 +390,8 @@ def summary_row(run: ControllerRun, settle_level: float = 1e-2) -> dict[str, Any
     ``settle_level``; NaN if it never does. ``chattering``: total variation Σ‖u_{k+1} − u_k‖₁
     of the recorded u over the last second, per second (N·m/s; recorded at 1 kHz there, so
     a lower bound for a signal switching faster). ``rms_udiff``: RMS of ‖u − u_d‖ over the run.
+    ``wall_time_s``: the run's simulation; ``compile_time_s``: its untimed warm-up (numba's
+    one-off compile, or loading the compiled kernels), kept apart.
     """
     t, e, d = run.t, run.qe_norm, run.udiff_norm
     above = np.flatnonzero(e >= settle_level)
@@ -381,6 +415,7 @@ def summary_row(run: ControllerRun, settle_level: float = 1e-2) -> dict[str, Any
         "chattering": tv / span_last if span_last > 0 else float("nan"),
         "wall_time_s": float(run.wall_time),
         "max_qe_norm_last_1s": float(e[last].max()),
+        "compile_time_s": float(run.compile_time),
     }
 
 

@@ -98,3 +98,15 @@ def test_figure_7(tmp_path, capsys):
     assert main(["figure", "7", "--t-end", "0.3", "--out", str(tmp_path), "-q"]) == 0
     assert (tmp_path / "figure7.png").stat().st_size > 10_000
     assert (tmp_path / "summary.csv").is_file()
+
+
+def test_compare_reports_the_compile_time_apart_from_the_wall_time(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    argv = ["compare", "--t-end", "0.2", "--controllers", "iss-tuning-1", "--out", str(out)]
+    assert main([*argv, "-q"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[-1].startswith("compile/load of the compiled kernels before the timed runs")
+    assert "not in 'wall'" in lines[-1]
+    with (out / "summary.csv").open() as fh:
+        (row,) = list(csv.DictReader(fh))
+    assert float(row["compile_time_s"]) > 0.0 and float(row["wall_time_s"]) > 0.0

@@ -12,6 +12,7 @@ import pytest
 from isstrack_pin.comparison import (
     CONTROLLER_NAMES,
     SUMMARY_COLUMNS,
+    WARM_UP_SPAN,
     ControllerRun,
     arm_scenario,
     paper_scenario,
@@ -214,3 +215,34 @@ def test_sliding_mode_19_needs_joint_damping_on_panda(panda_study):
     sc.model = damped
     run = run_controller("sliding-mode-19", sc)
     assert run.qe_norm[-1] < 0.4 * run.qe_norm[0]
+
+
+@pytest.mark.parametrize("rate", [None, 1000.0])
+def test_each_run_is_warmed_up_untimed_and_its_compile_time_kept_apart(rate, monkeypatch):
+    """Issue 16: the first run's wall time included numba's one-off compile (35 s). Each run
+    now has an untimed warm-up over its first 0.01 s (same controller, same path), whose time
+    is ``compile_time_s``, apart from ``wall_time_s``."""
+    from isstrack_pin import comparison, sampled_loop
+
+    spans = []
+    real = {"continuous": comparison.simulate_continuous, "sampled": sampled_loop.simulate_sampled}
+
+    def spy(kind):
+        def run(*args, **kwargs):
+            spans.append(kwargs["t_span"])
+            return real[kind](*args, **kwargs)
+
+        return run
+
+    monkeypatch.setattr(comparison, "simulate_continuous", spy("continuous"))
+    monkeypatch.setattr(sampled_loop, "simulate_sampled", spy("sampled"))
+    scenario = paper_scenario(t_end=0.3)
+    run = run_controller("iss-tuning-1", scenario, control_rate=rate)
+    assert spans == [(0.01, 0.01 + WARM_UP_SPAN), (0.01, 0.3)]  # the warm-up, then the run
+    assert run.t[-1] == pytest.approx(0.3) and run.compile_time > 0.0
+    row = summary_row(run)
+    assert row["compile_time_s"] == run.compile_time and row["wall_time_s"] == run.wall_time
+    spans.clear()
+    cold = run_controller("iss-tuning-1", scenario, control_rate=rate, warm_up=False)
+    assert spans == [(0.01, 0.3)] and cold.compile_time == 0.0
+    np.testing.assert_array_equal(cold.qe_norm, run.qe_norm)  # the warm-up changes nothing

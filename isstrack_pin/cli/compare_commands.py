@@ -81,6 +81,19 @@ def _setup(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", "-q", action="store_true", help="print the summary table only")
 
 
+def _compile_line(rows: list[dict]) -> str:
+    """The warm-up time kept out of the wall column: numba's one-off compile after an install
+    (or loading the compiled kernels), per controller where it took 0.1 s or more."""
+    total = sum(r["compile_time_s"] for r in rows)
+    slow = [f"{r['controller']} {r['compile_time_s']:.3g} s" for r in rows]
+    slow = [s for s, r in zip(slow, rows, strict=True) if r["compile_time_s"] >= 0.1]
+    where = f" ({', '.join(slow)})" if slow else ""
+    return (
+        f"compile/load of the compiled kernels before the timed runs, not in 'wall': "
+        f"{total:.3g} s{where}"
+    )
+
+
 @command(
     "compare",
     "compare the proposed scheme with the baselines of section 5.4 (CSV, summary, Figure 7)",
@@ -121,5 +134,6 @@ def cmd_compare(args: argparse.Namespace) -> int:
         progress=None if args.quiet else (lambda name: print(f"  running {name} ...", flush=True)),
     )
     print(format_summary(study.summary))
+    print(_compile_line(study.summary))
     say(args, f"  files    {args.out}/ (summary.csv, figure7.png, <controller>.csv)")
     return 0
