@@ -95,11 +95,11 @@ def jit(**options) -> Callable:
         path = cache_directory()
         if path is None:
             return numba.njit(cache=False, **options)(func)
-        saved = config.CACHE_DIR
-        config.CACHE_DIR = str(path)
+        saved = getattr(config, "CACHE_DIR", "")  # set from the environment by numba
+        setattr(config, "CACHE_DIR", str(path))  # noqa: B010
         try:  # numba chooses the function's cache locator here, from config.CACHE_DIR
             return numba.njit(cache=True, **options)(func)
         finally:
-            config.CACHE_DIR = saved
+            setattr(config, "CACHE_DIR", saved)  # noqa: B010
 
     return decorate

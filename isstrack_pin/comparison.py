@@ -321,9 +321,9 @@ def run_controller(
 
     compile_time = 0.0
     if warm_up:
-        span = scenario.t_end - scenario.t0
+        length = scenario.t_end - scenario.t0
         short = WARM_UP_SPAN if control_rate is None else max(WARM_UP_SPAN, 2.0 / control_rate)
-        warm = dataclasses.replace(scenario, t_end=scenario.t0 + min(span, short))
+        warm = dataclasses.replace(scenario, t_end=scenario.t0 + min(length, short))
         compile_time = time.perf_counter()
         run_controller(
             name, warm, disturbance=disturbance, noise_std=noise_std, control_rate=control_rate,
