@@ -102,7 +102,8 @@ class SampledStep(NamedTuple):
         stiffness: h·(φλ_max(T) + λ_max(D)) with h the last sample period (0 at the first
             sample); compare with :data:`STIFFNESS_THRESHOLD`.
         u: the returned torque (after the optional saturation), shape (n,), N·m or N.
-        saturated: whether a torque limit clipped u at this sample.
+        saturated: whether a torque limit clipped u at this sample (u_o (39) is then
+            suspended over the period it is held: docs/saturation.md).
         saturated_samples: samples clipped since :meth:`reset`.
     """
 
