@@ -25,6 +25,7 @@ from ._validation import MAX_SAMPLES, Vector, as_positive, as_vector, sample_cou
 from .exceptions import ConfigurationError, SimulationInterrupted, is_interrupt
 from .hybrid_integration import HybridSystem, Samples, integrate_hybrid, wall_clock_progress
 from .interface import PositionFeedbackController, reset_for_simulation
+from .interrupts import sticky_interrupts
 from .models.base import RobotModel
 from .recording import record
 from .result import SimulationResult
@@ -166,11 +167,8 @@ def simulate(
         chunk,
         oracle_velocity,
     )
-    y0 = _initial_state(setup, controller_init)
     loop = _ClosedLoop(setup)
-    warn_if_stiff(controller, setup.q0, setup.t1 - setup.t0, method)
     samples = Samples()
-    on_progress, close_bar = wall_clock_progress(setup.t1 - setup.t0, setup.t0, progress)
     on_sample = None
     if callback is not None:
         n = setup.n
@@ -178,34 +176,50 @@ def simulate(
         def on_sample(t: float, y: Vector, jumped: bool) -> None:
             callback(t, y[:n].copy(), jumped)
 
+    close_bar = _no_bar
     wall = time.perf_counter()
-    try:
-        integrate_hybrid(
-            loop.system(),
-            y0,
-            (setup.t0, setup.t1),
-            setup.grid,
-            method=method,
-            rtol=rtol,
-            atol=atol,
-            max_step=max_step,
-            max_jumps=setup.max_jumps,
-            on_sample=on_sample,
-            on_progress=on_progress,
-            samples=samples,
-        )
-    except (KeyboardInterrupt, SystemError) as exc:
-        if not is_interrupt(exc):
-            raise
+    with sticky_interrupts():  # a Ctrl-C swallowed while numba compiles still stops the run
+        try:
+            y0 = _initial_state(setup, controller_init)  # the first kernel calls (compile)
+            warn_if_stiff(controller, setup.q0, setup.t1 - setup.t0, method)
+            on_progress, close_bar = wall_clock_progress(setup.t1 - setup.t0, setup.t0, progress)
+            wall = time.perf_counter()
+            integrate_hybrid(
+                loop.system(),
+                y0,
+                (setup.t0, setup.t1),
+                setup.grid,
+                method=method,
+                rtol=rtol,
+                atol=atol,
+                max_step=max_step,
+                max_jumps=setup.max_jumps,
+                on_sample=on_sample,
+                on_progress=on_progress,
+                samples=samples,
+            )
+        except (KeyboardInterrupt, Exception) as exc:  # Exception: see is_interrupt
+            if not is_interrupt(exc):
+                raise
+            close_bar()
+            partial = None
+            t_last = samples.t[-1] if samples.t else setup.t0
+            try:  # the samples so far; none if recording them fails too (a compile cut short)
+                if samples.t:
+                    wall = time.perf_counter() - wall
+                    partial = _result(setup, samples, wall, rtol, atol, method)
+                    partial.meta.update(partial=True, t_span=[setup.t0, t_last])  # where it stopped
+            except Exception:
+                partial = None
+            raise SimulationInterrupted(
+                f"simulation interrupted at t = {t_last:.6g} s of {setup.t1:.6g} s", partial
+            ) from None
         close_bar()
-        partial = _result(setup, samples, time.perf_counter() - wall, rtol, atol, method)
-        t_last = samples.t[-1] if samples.t else setup.t0
-        partial.meta.update(partial=True, t_span=[setup.t0, t_last])  # where it stopped
-        raise SimulationInterrupted(
-            f"simulation interrupted at t = {t_last:.6g} s of {setup.t1:.6g} s", partial
-        ) from None
-    close_bar()
-    return _result(setup, samples, time.perf_counter() - wall, rtol, atol, method)
+        return _result(setup, samples, time.perf_counter() - wall, rtol, atol, method)
+
+
+def _no_bar() -> None:
+    """No progress bar to close."""
 
 
 @dataclass
@@ -247,6 +261,7 @@ def _prepare(
         raise ConfigurationError("pass plant=... : the controller has no model to simulate")
     n = plant.nv
     q0, p0, t0, t1 = _check_run(controller, plant, q0, p0, t_span)
+    check_continuous(controller)
     if int(max_jumps) < 0:
         raise ConfigurationError("max_jumps must be non-negative")
     if chunk is not None:
@@ -278,6 +293,16 @@ def _prepare(
         int(max_jumps),
         oracle,
     )
+
+
+def check_continuous(controller: PositionFeedbackController) -> None:
+    """Refuse a controller whose torque limits act only in its sampled ``step()`` (the
+    continuous-time simulators call the law itself, which has none)."""
+    if getattr(controller, "torque_limits", None) is not None:
+        raise ConfigurationError(
+            "the controller's torque_limits act in its sampled step() only: simulate it with "
+            "simulate_sampled (isstrack run --control-rate HZ), or set torque_limits=None"
+        )
 
 
 def _check_run(

@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+from cli_support import assert_one_line_error
 
 from isstrack_pin import load_robot
 from isstrack_pin.cli import main
@@ -85,3 +86,15 @@ def test_continuous_run_output_grid_is_bounded_too(tmp_path, capsys):
     assert "--sample-rate × --t-end = 100 Hz × 1e+09 s = 1e+11 output samples" in line
     assert main(["paper", "--sample-rate", "1e8", "-q", "--out", str(tmp_path / "p")]) == 2
     assert "2e+09 output samples" in assert_one_line_error(capsys.readouterr().err, "paper")
+
+
+@pytest.mark.parametrize(
+    "option", [["--torque-limits", "5,2"], ["--delay", "1"], ["--encoder-counts", "4096"]]
+)
+def test_sampled_loop_options_need_a_control_rate(option, tmp_path, capsys):
+    """Without --control-rate the continuous loop would ignore them: one error line, exit 2."""
+    argv = ["run", "two_link_vertical", "--t-end", "0.1", "--no-html", "--no-plots", "-q"]
+    assert main([*argv, *option, "--out", str(tmp_path / "out")]) == 2
+    line = assert_one_line_error(capsys.readouterr().err, "run")
+    assert option[0] in line and "--control-rate" in line
+    assert not (tmp_path / "out").exists()
