@@ -11,8 +11,8 @@ import os
 import statistics
 import time
 
-from isstrack_pin.scenario import Scenario
-from isstrack_pin.sweep import run_sweep
+from isstrack_pin.studies.sweeps.scenario import Scenario
+from isstrack_pin.studies.sweeps.sweep import run_sweep
 
 GRID = {"kappa": [1.0, 2.0, 5.0, 10.0], "kp": [6.0, 12.0]}
 

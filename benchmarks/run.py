@@ -15,7 +15,7 @@ chains of 12, 24 and 48 DOF built here, it measures
   those calls;
 * the evaluation the simulator makes at a new configuration (``flow_margin`` + ``evaluate``,
   geometry included), median and 99th percentile, and its ratio to the floor;
-* the same evaluation by the plain numpy reference path (:mod:`isstrack_pin.reference`);
+* the same evaluation by the plain numpy reference path (:mod:`isstrack_pin.geometry.reference`);
 * the sampled-data ``step(t, q)`` a robot loop calls;
 
 then the paper scenario (section 5, κ = 5, 20 s, rtol 1e-6, the whole ``run_paper``) and a
@@ -50,13 +50,18 @@ import pinocchio as pin
 import scipy
 
 import isstrack_pin
-from isstrack_pin import _kernels, load_robot
-from isstrack_pin.controller import ISSTrackingController
+from isstrack_pin import kernels as _kernels
+from isstrack_pin import load_robot
+from isstrack_pin.control.iss_controller import ISSTrackingController
+from isstrack_pin.geometry.reference import (
+    reference_control,
+    reference_flow_margin,
+    reference_geometry,
+)
 from isstrack_pin.models.pinocchio_model import LoadInfo, PinocchioModel
-from isstrack_pin.paper import paper_model, run_paper
-from isstrack_pin.reference import reference_control, reference_flow_margin, reference_geometry
-from isstrack_pin.simulation import simulate
-from isstrack_pin.trajectories import SinusoidTrajectory
+from isstrack_pin.simulation.continuous import simulate
+from isstrack_pin.studies.paper import paper_model, run_paper
+from isstrack_pin.trajectories.base import SinusoidTrajectory
 
 TARGETS = {
     "panda_eval_ratio": 1.5,

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from isstrack_pin import RobotModel
-from isstrack_pin.controller import ISSTrackingController
-from isstrack_pin.simulation import simulate
-from isstrack_pin.trajectories import SinusoidTrajectory
+from isstrack_pin.control.iss_controller import ISSTrackingController
+from isstrack_pin.simulation.continuous import simulate
+from isstrack_pin.trajectories.base import SinusoidTrajectory
 
 
 def track(
@@ -34,7 +34,7 @@ def track(
     out.mkdir(parents=True, exist_ok=True)
     res.to_csv(out / "trajectory.csv")
     try:
-        from isstrack_pin.plots import plot_tracking, save_figure
+        from isstrack_pin.plots.figures import plot_tracking, save_figure
 
         save_figure(plot_tracking(res), out / "tracking.png")
     except ImportError:

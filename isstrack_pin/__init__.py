@@ -24,7 +24,7 @@ from .exceptions import (
     UnsupportedJointError,
     URDFError,
 )
-from .geometry import MomentumGeometry, momentum_geometry
+from .geometry.momentum import MomentumGeometry, momentum_geometry
 from .models import (
     PAPER_P,
     ModelTerms,

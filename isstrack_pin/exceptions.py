@@ -79,7 +79,8 @@ class SimulationInterrupted(SimulationError):  # noqa: N818 (name agreed with si
     """The simulation was stopped (Ctrl-C); ``partial`` holds what was computed so far.
 
     Attributes:
-        partial: a :class:`~isstrack_pin.result.SimulationResult` of the samples up to the
+        partial: a :class:`~isstrack_pin.simulation.result.SimulationResult` of the samples up to
+        the
             interruption, with ``meta["partial"] = True``, or ``None`` if nothing was kept.
     """
 
@@ -111,9 +112,10 @@ def is_interrupt(exc: BaseException | None) -> bool:
     """Whether ``exc`` is a Ctrl-C: a KeyboardInterrupt, an error a C extension raised
     because one arrived inside it (numba's dispatcher reports it as a SystemError), or any
     error raised after a Ctrl-C that a C callback swallowed inside
-    :func:`~isstrack_pin.interrupts.sticky_interrupts` (numba then fails with "no compiled
+    :func:`~isstrack_pin.simulation.interrupts.sticky_interrupts` (numba then fails with "no
+    compiled
     object yet")."""
-    from .interrupts import interrupt_requested
+    from .simulation.interrupts import interrupt_requested
 
     if exc is not None and interrupt_requested():
         return True

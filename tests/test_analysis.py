@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from isstrack_pin import momentum_geometry
-from isstrack_pin.analysis import (
+from isstrack_pin.control.iss_controller import TrackingGains
+from isstrack_pin.studies.analysis import (
     decay_rate,
     dissipation_map,
     dissipation_rate,
@@ -14,8 +15,7 @@ from isstrack_pin.analysis import (
     iss_bound,
     nominal_input,
 )
-from isstrack_pin.controller import TrackingGains
-from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
+from isstrack_pin.trajectories.base import PaperTrajectory, SinusoidTrajectory
 
 # Table 2
 M1 = M2 = 3.0

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from conftest import cached_model
 
-from isstrack_pin.baselines import (
+from isstrack_pin.control.baselines import (
     PAPER_GAINS_11,
     PAPER_GAINS_17,
     PAPER_GAINS_18,
@@ -21,9 +21,9 @@ from isstrack_pin.baselines import (
 )
 from isstrack_pin.exceptions import ConfigurationError, ControllerError
 from isstrack_pin.plants import ModelPlant
-from isstrack_pin.sampled_loop import simulate_sampled
-from isstrack_pin.simulation import simulate
-from isstrack_pin.trajectories import PaperTrajectory
+from isstrack_pin.simulation.continuous import simulate
+from isstrack_pin.simulation.sampled import simulate_sampled
+from isstrack_pin.trajectories.base import PaperTrajectory
 
 # -- the 2-link arm of section 5.1 written out by hand (Table 2, g = 9.8) ----------------------
 T_STATE = 0.7

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from cli_support import assert_one_line_error, read_csv
 
-import isstrack_pin.paper  # noqa: F401  (bound to the real simulate before any test patches it)
+import isstrack_pin.studies.paper  # noqa: F401  (bound to the real simulate before any test patches it)
 from isstrack_pin import __version__
 from isstrack_pin.cli import build_parser, main
 
@@ -468,7 +468,7 @@ def test_live_streams_while_running_then_replays(command, tmp_path, capsys, monk
 
 
 def test_saved_run_reloads_with_its_joint_names(tmp_path):
-    from isstrack_pin.result import SimulationResult
+    from isstrack_pin.simulation.result import SimulationResult
 
     assert (
         main(
@@ -496,7 +496,7 @@ def fake_interrupted_simulate(t_stop: float = 0.2):
     """A ``simulate`` that runs the real one up to ``t_stop`` and then raises
     SimulationInterrupted with that run as ``partial`` (what simulate does on Ctrl-C)."""
     from isstrack_pin import SimulationInterrupted
-    from isstrack_pin import simulation as sim
+    from isstrack_pin.simulation import continuous as sim
 
     real = sim.simulate
 
@@ -511,7 +511,7 @@ def fake_interrupted_simulate(t_stop: float = 0.2):
 
 
 def test_ctrl_c_in_run_saves_the_partial_run_and_exits_130(tmp_path, capsys, monkeypatch):
-    from isstrack_pin import simulation as sim
+    from isstrack_pin.simulation import continuous as sim
 
     monkeypatch.setattr(sim, "simulate", fake_interrupted_simulate(0.2))
     out = tmp_path / "run"
@@ -529,7 +529,7 @@ def test_ctrl_c_in_run_saves_the_partial_run_and_exits_130(tmp_path, capsys, mon
 
 
 def test_ctrl_c_in_paper_saves_the_partial_run(tmp_path, capsys, monkeypatch):
-    import isstrack_pin.paper as paper
+    import isstrack_pin.studies.paper as paper
 
     monkeypatch.setattr(paper, "simulate", fake_interrupted_simulate(0.1))
     argv = ["paper", "--no-html", "--no-plots", "-q", "--out", str(tmp_path)]
@@ -579,7 +579,7 @@ def test_ctrl_c_before_any_sample_saves_nothing(tmp_path, capsys, monkeypatch):
     from types import SimpleNamespace
 
     from isstrack_pin import SimulationInterrupted
-    from isstrack_pin import simulation as sim
+    from isstrack_pin.simulation import continuous as sim
 
     def interrupted(*args, **kwargs):
         empty = SimpleNamespace(t=np.zeros(0), meta={"partial": True})
@@ -603,7 +603,7 @@ def assert_single_line(err: str) -> str:
 def test_bare_keyboard_interrupt_is_one_line_and_130(where, tmp_path, capsys, monkeypatch):
     """Ctrl-C outside simulate's own handling (or before it gives a partial run), also when a
     C extension reports it as a SystemError (numba's dispatcher, seen while kernels load)."""
-    import isstrack_pin.paper as paper
+    import isstrack_pin.studies.paper as paper
     from isstrack_pin import SimulationInterrupted
 
     def interrupt(*args, **kwargs):
@@ -662,7 +662,7 @@ def test_an_error_after_a_ctrl_c_swallowed_by_numba_is_the_interrupt(tmp_path, m
     KeyboardInterrupt: the command still ends as interrupted (130, one line)."""
     import ctypes
 
-    from isstrack_pin import simulation
+    from isstrack_pin.simulation import continuous as simulation
 
     def raise_interrupt():
         raise KeyboardInterrupt
@@ -740,8 +740,8 @@ def test_a_parser_warning_while_building_the_animation_is_said_once(tmp_path, ca
 @pytest.fixture
 def no_simulation(monkeypatch):
     """Fail the test if a simulation starts."""
-    import isstrack_pin.paper as paper
-    from isstrack_pin import simulation as sim
+    import isstrack_pin.studies.paper as paper
+    from isstrack_pin.simulation import continuous as sim
 
     def forbidden(*args, **kwargs):
         raise AssertionError("simulated although the arguments were bad")
@@ -767,7 +767,7 @@ def test_bad_out_fails_before_simulating(command, where, tmp_path, capsys, no_si
 
 def test_out_check_leaves_nothing_behind(tmp_path, monkeypatch):
     from isstrack_pin import SimulationError
-    from isstrack_pin import simulation as sim
+    from isstrack_pin.simulation import continuous as sim
 
     def fail(*args, **kwargs):
         raise SimulationError("solver failed")
@@ -794,7 +794,7 @@ TRIANGLE_STL = "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 0.
 
 def test_missing_meshes_are_reported_before_simulating(tmp_path, capsys, monkeypatch):
     from isstrack_pin import IsstrackError
-    from isstrack_pin import simulation as sim
+    from isstrack_pin.simulation import continuous as sim
 
     urdf = tmp_path / "meshy.urdf"
     urdf.write_text(MISSING_MESH_URDF)
@@ -973,7 +973,7 @@ def test_prismatic_joints_are_shown_in_m_and_n(tmp_path, capsys):
 
 
 def test_run_records_joint_kinds_for_the_plots(tmp_path, capsys, monkeypatch):
-    import isstrack_pin.paper as paper
+    import isstrack_pin.studies.paper as paper
 
     written = {}
     real = paper.write_outputs
@@ -1026,7 +1026,7 @@ def test_directory_as_robot(tmp_path, capsys):
 
 def test_too_many_jumps_names_the_cli_option(tmp_path, capsys, monkeypatch):
     from isstrack_pin import TooManyJumpsError
-    from isstrack_pin import simulation as sim
+    from isstrack_pin.simulation import continuous as sim
 
     seen = {}
 
@@ -1046,7 +1046,7 @@ def test_too_many_jumps_names_the_cli_option(tmp_path, capsys, monkeypatch):
 
 
 def test_paper_passes_max_jumps(monkeypatch, tmp_path):
-    import isstrack_pin.paper as paper
+    import isstrack_pin.studies.paper as paper
 
     seen = {}
 

@@ -9,7 +9,9 @@ import warnings
 import numpy as np
 import pytest
 
-from isstrack_pin.comparison import (
+from isstrack_pin.exceptions import ConfigurationError
+from isstrack_pin.models import load_robot
+from isstrack_pin.studies.comparison import (
     CONTROLLER_NAMES,
     SUMMARY_COLUMNS,
     WARM_UP_SPAN,
@@ -20,8 +22,6 @@ from isstrack_pin.comparison import (
     run_controller,
     summary_row,
 )
-from isstrack_pin.exceptions import ConfigurationError
-from isstrack_pin.models import load_robot
 
 _CACHE: dict = {}
 
@@ -222,7 +222,8 @@ def test_each_run_is_warmed_up_untimed_and_its_compile_time_kept_apart(rate, mon
     """Issue 16: the first run's wall time included numba's one-off compile (35 s). Each run
     now has an untimed warm-up over its first 0.01 s (same controller, same path), whose time
     is ``compile_time_s``, apart from ``wall_time_s``."""
-    from isstrack_pin import comparison, sampled_loop
+    from isstrack_pin.simulation import sampled as sampled_loop
+    from isstrack_pin.studies import comparison
 
     spans = []
     real = {"continuous": comparison.simulate_continuous, "sampled": sampled_loop.simulate_sampled}

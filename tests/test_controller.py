@@ -13,9 +13,9 @@ import pytest
 from conftest import cached_model, rng_for
 
 from isstrack_pin import ControllerError
-from isstrack_pin.analysis import dissipation_rate
-from isstrack_pin.controller import ISSTrackingController, TrackingGains
-from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
+from isstrack_pin.control.iss_controller import ISSTrackingController, TrackingGains
+from isstrack_pin.studies.analysis import dissipation_rate
+from isstrack_pin.trajectories.base import PaperTrajectory, SinusoidTrajectory
 
 
 def _true_pdot(model, q, qdot, tau):
@@ -190,7 +190,7 @@ def _rk4(f, y, h):
 def test_sampled_data_step_at_1khz_matches_the_continuous_loop():
     """step(t, q) in a 1 kHz loop (ZOH torque, plant integrated by RK4 in between)
     tracks like the continuous-time closed loop."""
-    from isstrack_pin.simulation import simulate
+    from isstrack_pin.simulation.continuous import simulate
 
     model = cached_model("paper_arm")
     q0, p0 = np.zeros(2), np.array([-1.0, 2.0])

@@ -91,7 +91,7 @@ def test_everything_else_works_without_the_engines(tmp_path):
 import sys
 sys.modules["mujoco"] = None
 sys.modules["pybullet"] = None
-import isstrack_pin, isstrack_pin.model_check, isstrack_pin.plants.mujoco_plant
+import isstrack_pin, isstrack_pin.plants.model_check, isstrack_pin.plants.mujoco_plant
 from isstrack_pin.cli import main
 out = {str(tmp_path)!r}
 assert main(["run", "ur5", "--t-end", "0.05", "-q", "--no-plots", "--no-html", "--out", out]) == 0

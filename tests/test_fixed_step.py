@@ -7,15 +7,15 @@ import numpy as np
 import pytest
 from conftest import cached_model
 
-from isstrack_pin.baselines import (
+from isstrack_pin.control.baselines import (
     PAPER_GAINS_17,
     FilteredQuantityController,
     VelocityOracleController,
 )
 from isstrack_pin.exceptions import ConfigurationError
-from isstrack_pin.fixed_step import simulate_fixed_step
-from isstrack_pin.simulation import simulate
-from isstrack_pin.trajectories import PaperTrajectory
+from isstrack_pin.simulation.continuous import simulate
+from isstrack_pin.simulation.fixed_step import simulate_fixed_step
+from isstrack_pin.trajectories.base import PaperTrajectory
 
 SPAN = (0.01, 0.41)
 

@@ -11,10 +11,10 @@ import pytest
 from conftest import cached_model
 
 from isstrack_pin import IsstrackError, IsstrackWarning, SimulationInterrupted
-from isstrack_pin.controller import ISSTrackingController
+from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.exceptions import SlowSimulationWarning
-from isstrack_pin.simulation import SLOW_STEPS, observer_stiffness, simulate
-from isstrack_pin.trajectories import PaperTrajectory
+from isstrack_pin.simulation.continuous import SLOW_STEPS, observer_stiffness, simulate
+from isstrack_pin.trajectories.base import PaperTrajectory
 
 Q0, P0 = [0.0, 0.0], [-1.0, 2.0]
 GAINS = {"alpha": 0.1, "K_p": 6.0, "K_d": 10.0}
@@ -137,7 +137,7 @@ def test_one_crba_per_configuration_and_none_repeated(monkeypatch):
 def test_progress_follows_wall_time_step_by_step(monkeypatch):
     """The bar is fed after every solver step (at most every 0.1 s of wall time), not per
     chunk of simulated time: a stiff run shows progress from its first steps on."""
-    import isstrack_pin.hybrid_integration as hi
+    import isstrack_pin.simulation.hybrid_integration as hi
 
     updates: list[float] = []
 

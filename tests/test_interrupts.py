@@ -1,4 +1,5 @@
-"""A Ctrl-C that is never lost (isstrack_pin.interrupts): one swallowed by a C callback, as
+"""A Ctrl-C that is never lost (isstrack_pin.simulation.interrupts): one swallowed by a C callback,
+as
 numba's LLVM callbacks swallow it while the kernels compile, still stops the simulators."""
 
 from __future__ import annotations
@@ -10,13 +11,17 @@ import numpy as np
 import pytest
 from conftest import cached_model
 
-from isstrack_pin.controller import ISSTrackingController
+from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.exceptions import SimulationInterrupted
-from isstrack_pin.fixed_step import simulate_fixed_step
-from isstrack_pin.interrupts import check_interrupt, interrupt_requested, sticky_interrupts
-from isstrack_pin.sampled_loop import simulate_sampled
-from isstrack_pin.simulation import simulate
-from isstrack_pin.trajectories import PaperTrajectory
+from isstrack_pin.simulation.continuous import simulate
+from isstrack_pin.simulation.fixed_step import simulate_fixed_step
+from isstrack_pin.simulation.interrupts import (
+    check_interrupt,
+    interrupt_requested,
+    sticky_interrupts,
+)
+from isstrack_pin.simulation.sampled import simulate_sampled
+from isstrack_pin.trajectories.base import PaperTrajectory
 
 _CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int)
 

@@ -1,5 +1,5 @@
 """The compiled kernels' disk cache is keyed on the package version and every kernel file
-(isstrack_pin._kernel_cache): a caller recompiles when only its callee's file changes."""
+(isstrack_pin.kernels.cache): a caller recompiles when only its callee's file changes."""
 
 from __future__ import annotations
 
@@ -13,20 +13,21 @@ from pathlib import Path
 import pytest
 
 import isstrack_pin
-from isstrack_pin import _kernel_cache
+from isstrack_pin.kernels import cache as _kernel_cache
 
 pytest.importorskip("numba")
 
-# a kernel pair across the two files, as step_kernel (_sampled_kernels_numba.py) calling
-# flow_margin_to (_kernels_numba.py); small, so that each process compiles in a second
+# a kernel pair across two files, as step_kernel (kernels/sampled_step.py) calling
+# flow_margin_to (kernels/core.py); small, so that each process compiles in a second
 CALLEE = "\n\n@_jit\ndef _probe_callee(x):\n    return x + {}\n"
 CALLER = (
-    "\n\nfrom ._kernels_numba import _probe_callee  # noqa: E402\n\n\n"
+    "\n\nfrom .core import _probe_callee  # noqa: E402\n\n\n"
     "@_jit\ndef probe_caller(x):\n    return _probe_callee(x)\n"
 )
 SCRIPT = """
 import json, isstrack_pin
-from isstrack_pin import _kernel_cache, _sampled_kernels_numba as k
+from isstrack_pin.kernels import cache as _kernel_cache
+from isstrack_pin.kernels import sampled_step as k
 value = k.probe_caller(1.0)
 print(json.dumps({"file": isstrack_pin.__file__, "value": value,
                   "hits": sum(k.probe_caller.stats.cache_hits.values()),
@@ -55,7 +56,7 @@ def test_a_caller_recompiles_when_only_its_callee_file_changes(tmp_path):
     pkg = src / "isstrack_pin"
     here = Path(isstrack_pin.__file__).parent
     shutil.copytree(here, pkg, ignore=shutil.ignore_patterns("__pycache__"))
-    callee, caller = pkg / "_kernels_numba.py", pkg / "_sampled_kernels_numba.py"
+    callee, caller = pkg / "kernels" / "core.py", pkg / "kernels" / "sampled_step.py"
     callee_source = callee.read_text()
     callee.write_text(callee_source + CALLEE.format("1.0"))
     caller.write_text(caller.read_text() + CALLER)
@@ -84,9 +85,9 @@ def test_a_caller_recompiles_when_only_its_callee_file_changes(tmp_path):
 def test_the_key_covers_the_version_and_every_kernel_file(monkeypatch):
     names = [p.name for p in _kernel_cache.kernel_source_files()]
     assert names == [
-        "_kernels_numba.py",
-        "_rigid_body_kernels_numba.py",
-        "_sampled_kernels_numba.py",
+        "core.py",
+        "kinematic_tree.py",
+        "sampled_step.py",
     ]
     key = _kernel_cache.cache_key()
     _kernel_cache.cache_key.cache_clear()

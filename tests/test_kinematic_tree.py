@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 from conftest import random_chain, random_tree
 
-from isstrack_pin import _kernels
+from isstrack_pin import kernels as _kernels
 from isstrack_pin.models.kinematic_tree import kinematic_tree
 from isstrack_pin.models.pinocchio_model import LoadInfo, PinocchioModel
 from isstrack_pin.models.robots import TESTED_ROBOTS
@@ -124,7 +124,7 @@ def test_joints_the_tree_does_not_describe_fall_back_to_pinocchio():
 def test_a_change_of_coordinates_carries_the_hessian(get_model):
     """The paper's absolute angles (r = Pθ): the terms' ∂∇V/∂θ is Pᵀ(∂∇V/∂r)P, as
     Pinocchio's gravity derivatives give it."""
-    from isstrack_pin.sampled_control import potential_hessian
+    from isstrack_pin.control.sampled_support import potential_hessian
 
     model = get_model("urdf_arm")
     for q in (np.array([0.3, -1.2]), np.array([2.0, 0.4])):

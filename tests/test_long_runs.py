@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from isstrack_pin import PAPER_P, load_robot, reparametrize
-from isstrack_pin.analysis import dissipation_rate_along
-from isstrack_pin.controller import ISSTrackingController
+from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.plants import ModelPlant
-from isstrack_pin.sampled_loop import simulate_sampled
-from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
+from isstrack_pin.simulation.sampled import simulate_sampled
+from isstrack_pin.studies.analysis import dissipation_rate_along
+from isstrack_pin.trajectories.base import PaperTrajectory, SinusoidTrajectory
 
 
 def _long_run(model, ref, kappa, q0, p0, delta, t_end, rate):

@@ -164,7 +164,7 @@ def pybullet_mjcf(name: str) -> Path:
 def assert_tree_terms(model, q: np.ndarray) -> None:
     """The compiled kinematic tree takes the model (aligned and unaligned joints, massless
     intermediate bodies): its ∂M/∂q is Pinocchio's and its ∂∇V/∂q the central difference."""
-    from isstrack_pin import _kernels
+    from isstrack_pin import kernels as _kernels
 
     assert model.tree is not None
     if not _kernels.AVAILABLE:
@@ -365,7 +365,7 @@ def test_armature_is_on_the_diagonal_of_M_in_the_model_and_its_plant(tmp_path, g
     np.testing.assert_allclose(
         qdd, np.linalg.solve(arm.mass_matrix(q), tau - arm.potential_gradient(q)), atol=1e-12
     )
-    from isstrack_pin.model_check import check_model
+    from isstrack_pin.plants.model_check import check_model
 
     assert check_model(arm, "mujoco").passed(1e-12)
 
@@ -380,7 +380,7 @@ def test_actuator_rotor_armature_and_damping_are_the_joints(tmp_path):
     np.testing.assert_allclose(np.diag(arm.damping_matrix(np.zeros(2))), [1.0, 1.0 + 9 * 0.5])
     err_M, err_g = worst_errors(arm, path)
     assert err_M < 1e-10 and err_g < 1e-10
-    from isstrack_pin.model_check import check_model
+    from isstrack_pin.plants.model_check import check_model
 
     # the plant keeps the motor (off) but not its rotor terms twice: the joint has them
     assert check_model(arm, "mujoco").passed(1e-12)
@@ -549,7 +549,7 @@ def test_unnamed_joints_get_names(tmp_path):
     )
     model = load_robot(path)
     assert model.joint_names == ("a_joint0", "b_joint0", "b_joint1")
-    from isstrack_pin.model_check import check_model
+    from isstrack_pin.plants.model_check import check_model
 
     assert check_model(model, "mujoco").passed(1e-12)
 

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from isstrack_pin import ConfigurationError, ModelError, load_robot
-from isstrack_pin.controller import ISSTrackingController
+from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.exceptions import DefaultLockWarning
 from isstrack_pin.plants import ModelPlant
 from isstrack_pin.plants.engine_urdf import MissingExtraError, dynamics_urdf
 from isstrack_pin.plants.mujoco_plant import MujocoPlant, mujoco_urdf
-from isstrack_pin.trajectories import SinusoidTrajectory
+from isstrack_pin.trajectories.base import SinusoidTrajectory
 
 pytest.importorskip("mujoco")  # part of the test extra; absent only outside CI
 
@@ -134,7 +134,7 @@ def test_bad_input(panda, get_model, monkeypatch):
 def test_simulate_sampled_through_mujoco(get_model):
     """The README scenario for 1 s through simulate_sampled: RK4 agrees with the Pinocchio
     plant to 1e-8 in ‖q_e‖, MuJoCo's Euler within the issue's 5 % (first order, 1 ms)."""
-    from isstrack_pin.sampled_loop import simulate_sampled
+    from isstrack_pin.simulation.sampled import simulate_sampled
 
     model = get_model("panda")
     centre = model.neutral()
@@ -221,7 +221,7 @@ def test_the_check_catches_servos_and_gravity_compensation(arm_hand, tmp_path):
     """The file's kp = 200, kv = 20 position servos, or a gravcomp body, acting in the plant
     change neither M, nor ∇V, nor D0 — only the applied force, which the check compares: it
     fails without the plant's fix and passes with it."""
-    from isstrack_pin.model_check import check_plant
+    from isstrack_pin.plants.model_check import check_plant
 
     with MujocoPlant(arm_hand, check=False) as plant:
         assert check_plant(arm_hand, plant).passed(1e-12)
@@ -252,7 +252,7 @@ def test_the_check_catches_servos_and_gravity_compensation(arm_hand, tmp_path):
 def test_the_check_catches_a_gear_ratio(tmp_path):
     """A plant that sent u through the file's gear-2 motors (ctrl = u) instead of
     qfrc_applied would apply 2u: the applied-force check sees it."""
-    from isstrack_pin.model_check import check_plant
+    from isstrack_pin.plants.model_check import check_plant
 
     text = (Path(__file__).parent / "data" / "two_link_vertical.xml").read_text()
     motors = '<actuator><motor joint="joint1" gear="2"/><motor joint="joint2" gear="2"/></actuator>'
@@ -314,7 +314,7 @@ def test_mjcf_arm_with_hand_closed_loop_mujoco_equals_pinocchio(tmp_path):
 def test_mjcf_closed_loop_with_the_servos_on_is_far_off(arm_hand):
     """What the check prevents: the same loop with the file's servos acting next to our
     torque (actuation switched back on) ends far from the library's plant."""
-    from isstrack_pin.sampled_loop import simulate_sampled
+    from isstrack_pin.simulation.sampled import simulate_sampled
 
     ref = SinusoidTrajectory(arm_hand.neutral() + 0.3, 0.3, 0.25)
     q0 = ref.evaluate(0.0)[0] + 0.1

@@ -8,9 +8,9 @@ import pytest
 from conftest import cached_model
 
 from isstrack_pin import ControllerError, momentum_geometry
-from isstrack_pin.interface import PositionFeedbackController
-from isstrack_pin.observer import HybridMomentumObserver
-from isstrack_pin.simulation import simulate
+from isstrack_pin.control.interface import PositionFeedbackController
+from isstrack_pin.control.observer import HybridMomentumObserver
+from isstrack_pin.simulation.continuous import simulate
 
 
 class ObserverPD(PositionFeedbackController):

@@ -9,9 +9,15 @@ import numpy as np
 import pytest
 
 from isstrack_pin import ConfigurationError, PaperArm, ReparametrizedModel, momentum_geometry
-from isstrack_pin.analysis import dissipation_rate, dissipation_rate_along, iss_bound, nominal_input
-from isstrack_pin.controller import TrackingGains
-from isstrack_pin.paper import (
+from isstrack_pin.control.iss_controller import TrackingGains
+from isstrack_pin.simulation.result import SimulationResult
+from isstrack_pin.studies.analysis import (
+    dissipation_rate,
+    dissipation_rate_along,
+    iss_bound,
+    nominal_input,
+)
+from isstrack_pin.studies.paper import (
     PAPER_GAINS,
     PAPER_P0,
     PAPER_Q0,
@@ -22,8 +28,7 @@ from isstrack_pin.paper import (
     summarize,
     write_outputs,
 )
-from isstrack_pin.result import SimulationResult
-from isstrack_pin.trajectories import PaperTrajectory
+from isstrack_pin.trajectories.base import PaperTrajectory
 
 LEADING_COLUMNS = [
     "t",

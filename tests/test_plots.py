@@ -1,4 +1,4 @@
-"""Figures of isstrack_pin.plots, checked on synthetic results (no simulation needed)."""
+"""Figures of isstrack_pin.plots.figures, checked on synthetic results (no simulation needed)."""
 
 from __future__ import annotations
 
@@ -14,13 +14,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.contour import ContourSet  # noqa: E402
 
 from isstrack_pin.exceptions import ConfigurationError, IsstrackError  # noqa: E402
-from isstrack_pin.plots import (  # noqa: E402
+from isstrack_pin.plots.figures import (  # noqa: E402
     plot_dissipation_map,
     plot_kappa_study,
     plot_tracking,
     save_figure,
 )
-from isstrack_pin.result import SimulationResult  # noqa: E402
+from isstrack_pin.simulation.result import SimulationResult  # noqa: E402
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

@@ -14,11 +14,11 @@ from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from isstrack_pin import momentum_geometry
-from isstrack_pin.analysis import dissipation_rate_along
-from isstrack_pin.controller import ISSTrackingController
-from isstrack_pin.sampled_loop import simulate_sampled
-from isstrack_pin.simulation import simulate
-from isstrack_pin.trajectories import SinusoidTrajectory
+from isstrack_pin.control.iss_controller import ISSTrackingController
+from isstrack_pin.simulation.continuous import simulate
+from isstrack_pin.simulation.sampled import simulate_sampled
+from isstrack_pin.studies.analysis import dissipation_rate_along
+from isstrack_pin.trajectories.base import SinusoidTrajectory
 
 CI = settings(
     max_examples=25,

@@ -7,11 +7,16 @@ import numpy as np
 import pytest
 from conftest import random_chain
 
-from isstrack_pin import _kernels, load_robot, momentum_geometry
-from isstrack_pin.controller import ISSTrackingController
+from isstrack_pin import kernels as _kernels
+from isstrack_pin import load_robot, momentum_geometry
+from isstrack_pin.control.iss_controller import ISSTrackingController
+from isstrack_pin.geometry.reference import (
+    reference_control,
+    reference_flow_margin,
+    reference_geometry,
+)
 from isstrack_pin.models.robots import TESTED_ROBOTS
-from isstrack_pin.reference import reference_control, reference_flow_margin, reference_geometry
-from isstrack_pin.trajectories import SinusoidTrajectory
+from isstrack_pin.trajectories.base import SinusoidTrajectory
 
 #: "chain20": a random 20-DOF chain, above the kernels' small-matrix size (BLAS products)
 MODELS = (*TESTED_ROBOTS, "two_link_vertical", "paper_arm", "urdf_arm", "damped_input", "chain20")

@@ -1,4 +1,4 @@
-"""The second-order sampled-data step of the ISS controller (isstrack_pin.sampled_control).
+"""The second-order sampled-data step of the ISS controller (isstrack_pin.control.sampled_support).
 
 Plants are integrated outside the controller's formulas (ModelPlant: Pinocchio's ABA with RK4
 or semi-implicit Euler, the scheme of MuJoCo and PyBullet)."""
@@ -14,11 +14,8 @@ import numpy as np
 import pytest
 
 from isstrack_pin import PAPER_P, load_robot, reparametrize
-from isstrack_pin.controller import ISSTrackingController
-from isstrack_pin.exceptions import ControllerError, IsstrackWarning
-from isstrack_pin.geometry import momentum_geometry
-from isstrack_pin.plants import ModelPlant
-from isstrack_pin.sampled_control import (
+from isstrack_pin.control.iss_controller import ISSTrackingController
+from isstrack_pin.control.sampled_support import (
     STIFFNESS_LIMIT,
     STIFFNESS_THRESHOLD,
     SampledLoopStiffnessWarning,
@@ -29,7 +26,10 @@ from isstrack_pin.sampled_control import (
     predicted_geometry,
     sampled_stiffness,
 )
-from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
+from isstrack_pin.exceptions import ControllerError, IsstrackWarning
+from isstrack_pin.geometry.momentum import momentum_geometry
+from isstrack_pin.plants import ModelPlant
+from isstrack_pin.trajectories.base import PaperTrajectory, SinusoidTrajectory
 
 P0 = np.array([-1.0, 2.0])
 
@@ -293,7 +293,7 @@ def test_known_measurement_delay_is_compensated(arm):
     """A one-sample encoder delay costs 5e-3 rad uncompensated at 500 Hz (README table); with
     ``measurement_delay=1`` the observer runs on the measurement times and the torque is
     predicted over 1.5 periods, and the error is back at the undelayed level."""
-    from isstrack_pin.sampled_loop import simulate_sampled
+    from isstrack_pin.simulation.sampled import simulate_sampled
 
     ctrl = ISSTrackingController(arm, PaperTrajectory(), kappa=1.0, measurement_delay=1)
     res = simulate_sampled(
@@ -317,8 +317,8 @@ def test_a_runaway_after_one_long_period_still_blames_the_period():
     import warnings
 
     from isstrack_pin import load_robot
-    from isstrack_pin.sampled_control import SampledPeriodTooLongError
-    from isstrack_pin.trajectories import SinusoidTrajectory
+    from isstrack_pin.control.sampled_support import SampledPeriodTooLongError
+    from isstrack_pin.trajectories.base import SinusoidTrajectory
 
     panda = load_robot("panda")
     c0 = panda.neutral()

@@ -9,15 +9,15 @@ import pytest
 from conftest import cached_model
 
 from isstrack_pin import ConfigurationError, ControllerError, load_robot
-from isstrack_pin.controller import ISSTrackingController
-from isstrack_pin.encoder import Encoder
+from isstrack_pin.control.interface import PositionFeedbackController
+from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.exceptions import SimulationInterrupted
-from isstrack_pin.interface import PositionFeedbackController
 from isstrack_pin.plants import ModelPlant
-from isstrack_pin.result import SimulationResult
-from isstrack_pin.sampled_loop import actuator_limits, simulate_sampled
-from isstrack_pin.simulation import simulate
-from isstrack_pin.trajectories import PaperTrajectory
+from isstrack_pin.simulation.continuous import simulate
+from isstrack_pin.simulation.encoder import Encoder
+from isstrack_pin.simulation.result import SimulationResult
+from isstrack_pin.simulation.sampled import actuator_limits, simulate_sampled
+from isstrack_pin.trajectories.base import PaperTrajectory
 
 DATA = Path(__file__).resolve().parents[1] / "urdf"
 Q0, P0 = [0.0, 0.0], [-1.0, 2.0]
@@ -276,8 +276,11 @@ def test_ctrl_c_inside_a_c_extension_is_still_an_interrupt():
 def test_a_plant_blown_up_by_a_long_period_names_the_period():
     """At 10 Hz Panda's loop diverges in the plant before the controller sees a runaway: the
     error still says that the sample period is too long for κ, not just 'non-finite'."""
-    from isstrack_pin.sampled_control import SampledLoopStiffnessWarning, SampledPeriodTooLongError
-    from isstrack_pin.trajectories import SinusoidTrajectory
+    from isstrack_pin.control.sampled_support import (
+        SampledLoopStiffnessWarning,
+        SampledPeriodTooLongError,
+    )
+    from isstrack_pin.trajectories.base import SinusoidTrajectory
 
     panda = cached_model("panda")
     center = panda.neutral()

@@ -1,4 +1,4 @@
-"""The compiled sampled step (isstrack_pin.sampled_step with the numba kernels) against its
+"""The compiled sampled step (isstrack_pin.control.sampled_step with the numba kernels) against its
 numpy path, sample for sample, to 1e-12 (issue 11: the fast path matches the numpy path)."""
 
 from __future__ import annotations
@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 from conftest import random_chain
 
-from isstrack_pin import PAPER_P, _kernels, load_robot, momentum_geometry, reparametrize
-from isstrack_pin.controller import ISSTrackingController
+from isstrack_pin import PAPER_P, load_robot, momentum_geometry, reparametrize
+from isstrack_pin import kernels as _kernels
+from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.plants import ModelPlant
-from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
+from isstrack_pin.trajectories.base import PaperTrajectory, SinusoidTrajectory
 
 TOL = 1e-12
 #: "chain20": a random 20-DOF chain, above the kernels' small-matrix size (BLAS products)
@@ -69,7 +70,9 @@ def _run(model, times, qs, mode, delay, compiled, monkeypatch, torque_limits=Non
     return rows
 
 
-@pytest.mark.filterwarnings("ignore::isstrack_pin.sampled_control.SampledLoopStiffnessWarning")
+@pytest.mark.filterwarnings(
+    "ignore::isstrack_pin.control.sampled_support.SampledLoopStiffnessWarning"
+)
 @pytest.mark.parametrize("name", MODELS)
 @pytest.mark.parametrize(("mode", "delay"), [("expand", 0), ("expand", 1), ("sample", 0)])
 def test_compiled_step_matches_the_numpy_step(name, mode, delay, get_model, monkeypatch):
@@ -95,9 +98,9 @@ def test_reset_loads_the_step_kernels_and_leaves_the_state_alone(get_model):
     process, where nothing else has called them); simulate() does not (warm_up=False)."""
     script = (
         "import numpy as np\n"
-        "from isstrack_pin import load_robot, _sampled_kernels_numba as k\n"
-        "from isstrack_pin.simulation import simulate\n"
-        "from isstrack_pin.controller import ISSTrackingController\n"
+        "from isstrack_pin import load_robot\nfrom isstrack_pin.kernels import sampled_step as k\n"
+        "from isstrack_pin.simulation.continuous import simulate\n"
+        "from isstrack_pin.control.iss_controller import ISSTrackingController\n"
         "m = load_robot('panda')\n"
         "c = ISSTrackingController(m, lambda t: m.neutral(), kappa=2.0)\n"
         "simulate(c, q0=m.neutral(), p0=np.zeros(m.nv), t_span=(0.0, 0.01))\n"
@@ -129,7 +132,9 @@ def test_reset_loads_the_step_kernels_and_leaves_the_state_alone(get_model):
     assert ctrl.phi == ctrl_np.phi
 
 
-@pytest.mark.filterwarnings("ignore::isstrack_pin.sampled_control.SampledLoopStiffnessWarning")
+@pytest.mark.filterwarnings(
+    "ignore::isstrack_pin.control.sampled_support.SampledLoopStiffnessWarning"
+)
 @pytest.mark.parametrize("name", ["urdf_arm", "damped_input", "panda"])
 @pytest.mark.parametrize("delay", [0, 1])
 def test_compiled_step_matches_the_numpy_step_under_saturation(name, delay, get_model, monkeypatch):

@@ -7,11 +7,11 @@ import pytest
 from conftest import cached_model
 
 from isstrack_pin import ConfigurationError, TooManyJumpsError
-from isstrack_pin.analysis import dissipation_rate_along, iss_bound_along
-from isstrack_pin.controller import ISSTrackingController
+from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.models import PaperArm
-from isstrack_pin.simulation import MeasurementNoise, simulate
-from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
+from isstrack_pin.simulation.continuous import MeasurementNoise, simulate
+from isstrack_pin.studies.analysis import dissipation_rate_along, iss_bound_along
+from isstrack_pin.trajectories.base import PaperTrajectory, SinusoidTrajectory
 
 Q0, P0 = [0.0, 0.0], [-1.0, 2.0]
 GAINS = {"alpha": 0.1, "K_p": 6.0, "K_d": 10.0}
@@ -185,7 +185,7 @@ def test_measurement_noise_reaches_the_controller_only():
 
 
 def test_csv_round_trip(tmp_path):
-    from isstrack_pin.result import SimulationResult
+    from isstrack_pin.simulation.result import SimulationResult
 
     res, _ = paper_run("urdf_arm", 1.0)
     back = SimulationResult.from_csv(res.to_csv(tmp_path / "r.csv"))
@@ -274,7 +274,7 @@ def test_random_positive_gains_keep_W_under_its_exponential_bound(seed):
 class _VelocityPD:
     """A minimal oracle controller: G0u = ∇V(q) − K(q − q_ref) − B q̇, given the true q̇."""
 
-    from isstrack_pin.interface import PositionFeedbackController as _Base
+    from isstrack_pin.control.interface import PositionFeedbackController as _Base
 
     class Ctrl(_Base):
         uses_true_velocity = True
@@ -312,7 +312,7 @@ def test_velocity_oracle_needs_the_explicit_opt_in():
 def test_continuous_simulators_refuse_torque_limits_they_would_ignore():
     """A controller's torque_limits act in its sampled step() only; the continuous-time
     simulators call the law itself, so they refuse it instead of running unsaturated."""
-    from isstrack_pin.fixed_step import simulate_fixed_step
+    from isstrack_pin.simulation.fixed_step import simulate_fixed_step
 
     arm = cached_model("urdf_arm")
     ctrl = ISSTrackingController(arm, PaperTrajectory(), torque_limits=[5.0, 2.0])

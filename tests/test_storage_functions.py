@@ -8,11 +8,11 @@ import pytest
 from scipy.linalg import sqrtm
 
 from isstrack_pin import PAPER_P, load_robot, reparametrize
-from isstrack_pin.controller import ISSTrackingController
-from isstrack_pin.paper import run_paper
-from isstrack_pin.sampled_loop import simulate_sampled
-from isstrack_pin.simulation import simulate
-from isstrack_pin.trajectories import PaperTrajectory
+from isstrack_pin.control.iss_controller import ISSTrackingController
+from isstrack_pin.simulation.continuous import simulate
+from isstrack_pin.simulation.sampled import simulate_sampled
+from isstrack_pin.studies.paper import run_paper
+from isstrack_pin.trajectories.base import PaperTrajectory
 
 ALPHA = 0.3
 K_P = np.array([[6.0, 1.5], [1.5, 4.0]])  # not a multiple of I: catches a factor on K_p

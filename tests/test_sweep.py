@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from isstrack_pin.exceptions import ConfigurationError, IsstrackError, SimulationError
-from isstrack_pin.paper import run_paper
-from isstrack_pin.scenario import Scenario
-from isstrack_pin.sweep import (
+from isstrack_pin.studies.paper import run_paper
+from isstrack_pin.studies.sweeps.scenario import Scenario
+from isstrack_pin.studies.sweeps.sweep import (
     DEFAULT_METRICS,
     METRICS,
     run_sweep,
@@ -313,9 +313,9 @@ def controller_sweep(tmp_path_factory):
 
 def direct_baseline(kind, gains):
     """[17] or [11] on the 2-link arm of section 5, built and simulated without the sweep."""
-    from isstrack_pin.paper import PAPER_P0, PAPER_Q0, paper_model
-    from isstrack_pin.simulation import simulate
-    from isstrack_pin.trajectories import PaperTrajectory
+    from isstrack_pin.simulation.continuous import simulate
+    from isstrack_pin.studies.paper import PAPER_P0, PAPER_Q0, paper_model
+    from isstrack_pin.trajectories.base import PaperTrajectory
 
     ctrl = kind(paper_model("urdf"), PaperTrajectory(), **gains)
     return simulate(
@@ -325,11 +325,11 @@ def direct_baseline(kind, gains):
 
 
 def test_controller_grid_rows_match_direct_simulations(controller_sweep):
-    from isstrack_pin.baselines import PAPER_GAINS_17, FilteredQuantityController
-    from isstrack_pin.comparison import Scenario as Study
-    from isstrack_pin.comparison import run_controller
-    from isstrack_pin.paper import PAPER_P0, PAPER_Q0, paper_model
-    from isstrack_pin.trajectories import PaperTrajectory
+    from isstrack_pin.control.baselines import PAPER_GAINS_17, FilteredQuantityController
+    from isstrack_pin.studies.comparison import Scenario as Study
+    from isstrack_pin.studies.comparison import run_controller
+    from isstrack_pin.studies.paper import PAPER_P0, PAPER_Q0, paper_model
+    from isstrack_pin.trajectories.base import PaperTrajectory
 
     res = controller_sweep
     assert [(r["controller"], r["kp"]) for r in res.rows] == [
@@ -370,7 +370,7 @@ def test_controller_column_in_the_csv_reads_back_and_resumes(controller_sweep, c
     res = run_sweep(FAST, grid=grid, workers=1, out=controller_sweep.path.parent, progress=False)
     assert (res.computed, res.reused) == (1, 4) and len(calls) == 1  # [11] once, for both kp
     assert without_wall_time(res.rows[:4]) == without_wall_time(controller_sweep.rows)
-    from isstrack_pin.baselines import PAPER_GAINS_11, DirtyDerivativeController
+    from isstrack_pin.control.baselines import PAPER_GAINS_11, DirtyDerivativeController
 
     direct = direct_baseline(DirtyDerivativeController, PAPER_GAINS_11)
     assert [r["final_qe_norm"] for r in res.rows[4:]] == [direct.qe_norm[-1]] * 2
@@ -407,7 +407,7 @@ def test_bad_controllers_raise_configuration_errors(kwargs, fragment):
 
 
 def test_a_failing_controller_row_records_its_error(monkeypatch, tmp_path):
-    from isstrack_pin.baselines import FilteredQuantityController
+    from isstrack_pin.control.baselines import FilteredQuantityController
 
     def broken(self, *args, **kwargs):
         raise SimulationError("provoked baseline failure")

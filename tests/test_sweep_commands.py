@@ -91,8 +91,8 @@ def test_sweep_library_errors(extra, fragment, tmp_path, capsys):
 
 
 def test_sweep_controller_grid(tmp_path, capsys):
-    from isstrack_pin.scenario import Scenario
-    from isstrack_pin.sweep import run_sweep
+    from isstrack_pin.studies.sweeps.scenario import Scenario
+    from isstrack_pin.studies.sweeps.sweep import run_sweep
 
     out = tmp_path / "c"
     argv = ["sweep", "paper", "--grid", "controller=iss,dirty-derivative-11", "--grid", "kp=3,6"]
@@ -136,7 +136,7 @@ def test_dead_scheduler_leaves_no_files(monkeypatch, tmp_path, capsys):
     connection comes before the folder is touched; an earlier sweep's files stay as they
     were (a resume still finds them)."""
     pytest.importorskip("distributed")
-    import isstrack_pin.sweep as sweep
+    import isstrack_pin.studies.sweeps.sweep as sweep
 
     monkeypatch.setattr(sweep, "CONNECT_TIMEOUT", 0.5)  # a refused port retries until then
     out = tmp_path / "s"
@@ -188,7 +188,7 @@ def test_help_documents_every_option(name, capsys):
 
 
 def test_ctrl_c_keeps_the_finished_runs(monkeypatch, tmp_path, capsys):
-    from isstrack_pin.scenario import Scenario
+    from isstrack_pin.studies.sweeps.scenario import Scenario
 
     real, calls = Scenario.simulate, []
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from isstrack_pin.sweep_design import design_points, grid_points, random_points
+from isstrack_pin.studies.sweeps.design import design_points, grid_points, random_points
 
 
 def test_grid_is_the_cartesian_product():

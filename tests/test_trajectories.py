@@ -8,8 +8,9 @@ import warnings
 import numpy as np
 import pytest
 
-from isstrack_pin import TrajectoryError, TrajectoryLimitWarning, _kernels
-from isstrack_pin.trajectories import (
+from isstrack_pin import TrajectoryError, TrajectoryLimitWarning
+from isstrack_pin import kernels as _kernels
+from isstrack_pin.trajectories.base import (
     CallableTrajectory,
     PaperTrajectory,
     QuinticTrajectory,

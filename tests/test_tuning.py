@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from isstrack_pin.exceptions import ConfigurationError
-from isstrack_pin.scenario import Scenario
-from isstrack_pin.tuning import TuneResult, evaluate_objective, influence, objective, tune
+from isstrack_pin.studies.sweeps.scenario import Scenario
+from isstrack_pin.studies.tuning import TuneResult, evaluate_objective, influence, objective, tune
 
 TUNING_1 = {"kappa": 1.0, "alpha": 0.1, "kp": 6.0, "kd": 10.0}  # sections 5.2-5.3
 CAP_U = 200.0  # tuning 1 peaks at about 141 N·m (the initial momentum error), so it is feasible
@@ -88,7 +88,7 @@ def test_tune_beats_tuning_1_on_the_paper_arm(tmp_path):
 
 
 def test_default_cap_is_the_peak_input_of_the_default_gains():
-    from isstrack_pin.paper import run_paper
+    from isstrack_pin.studies.paper import run_paper
 
     sc = Scenario("paper", disturbance=(1.0, 1.0), t_end=1.0, rtol=1e-4, atol=1e-7)
     res = tune(sc, n_random=1, rounds=0, workers=1, progress=False)
@@ -106,7 +106,7 @@ OPTIMUM = {"kappa": 6.0, "alpha": 0.3, "kp": 40.0, "kd": 3.0}
 def _fake_sweep(calls):
     """run_sweep with J = Σ (ln g − ln g*)² (a bowl in log-gains, minimum 0 at OPTIMUM) instead
     of simulations; every point feasible."""
-    from isstrack_pin.sweep import SweepResult
+    from isstrack_pin.studies.sweeps.sweep import SweepResult
 
     def run(scenario, *, points, **kwargs):
         calls.append([dict(p) for p in points])
@@ -122,7 +122,7 @@ def _fake_sweep(calls):
 def test_the_refinement_rounds_move_the_incumbent_to_a_known_optimum(monkeypatch):
     """Each round is centred on the best point so far, so the incumbent walks to the bowl's
     minimum (J = 1e-5 here); centred on the first stage's best for ever, it stays at 0.2."""
-    import isstrack_pin.tuning as tuning
+    import isstrack_pin.studies.tuning as tuning
 
     calls = []
     monkeypatch.setattr(tuning, "run_sweep", _fake_sweep(calls))

@@ -7,7 +7,7 @@ import pytest
 
 from isstrack_pin import load_robot, momentum_geometry
 from isstrack_pin.exceptions import SingularMassMatrixError
-from isstrack_pin.geometry import geometry_from_terms
+from isstrack_pin.geometry.momentum import geometry_from_terms
 from isstrack_pin.models.base import ModelTerms
 
 

@@ -21,7 +21,7 @@ import umsgpack
 import isstrack_pin as ip
 import isstrack_pin.visualization.visual_model
 from isstrack_pin import visualization as viz
-from isstrack_pin.result import SimulationResult
+from isstrack_pin.simulation.result import SimulationResult
 
 try:  # tests/ as a package or as a plain directory on sys.path
     from . import browser

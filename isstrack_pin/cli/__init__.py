@@ -14,7 +14,7 @@ import os
 import sys
 
 from ..exceptions import IsstrackError, SimulationInterrupted, is_interrupt
-from ..interrupts import quiet_after_interrupt, sticky_interrupts
+from ..simulation.interrupts import quiet_after_interrupt, sticky_interrupts
 from . import engine_commands as _engine_commands  # noqa: F401  (check-model)
 from . import robot_commands, simulate_commands, sweep_commands  # noqa: F401  (subcommands)
 from .messages import error_line, interrupted_line, one_line_warnings

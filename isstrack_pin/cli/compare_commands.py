@@ -10,7 +10,7 @@ from .options import CLIError, command, floats, positive, say, vector
 
 
 def _names(text: str) -> list[str]:
-    from ..comparison import CONTROLLER_NAMES
+    from ..studies.comparison import CONTROLLER_NAMES
 
     names = comma_items(text)
     bad = [n for n in names if n not in CONTROLLER_NAMES]
@@ -100,7 +100,7 @@ def _compile_line(rows: list[dict]) -> str:
     _setup,
 )
 def cmd_compare(args: argparse.Namespace) -> int:
-    from ..comparison import arm_scenario, format_summary, paper_scenario, run_comparison
+    from ..studies.comparison import arm_scenario, format_summary, paper_scenario, run_comparison
 
     if args.robot is None:
         scenario = paper_scenario(args.model, t_end=args.t_end)

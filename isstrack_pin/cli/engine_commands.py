@@ -82,7 +82,7 @@ def make_plant(args: argparse.Namespace, model):
 
 def run_sampled(args: argparse.Namespace, controller, plant, **kwargs):
     """``simulate_sampled`` at ``--control-rate`` through ``plant``; its name in the meta."""
-    from ..sampled_loop import simulate_sampled
+    from ..simulation.sampled import simulate_sampled
 
     try:
         result = simulate_sampled(controller, rate=args.control_rate, plant=plant, **kwargs)
@@ -125,7 +125,7 @@ def _setup_check_model(p: argparse.ArgumentParser) -> None:
     _setup_check_model,
 )
 def cmd_check_model(args: argparse.Namespace) -> int:
-    from ..model_check import check_model
+    from ..plants.model_check import check_model
 
     model = load_model(args)
     report = check_model(model, args.engine, n_random=args.random, seed=args.seed)

@@ -9,11 +9,7 @@ import sys
 import warnings
 from collections.abc import Iterator
 
-from ..exceptions import (
-    IsstrackError,
-    SimulationInterrupted,
-    TooManyJumpsError,
-)
+from ..exceptions import IsstrackError, SimulationInterrupted, TooManyJumpsError
 
 __all__ = [
     "CLI_WORDS",
@@ -89,7 +85,7 @@ def save_partial(args: argparse.Namespace, exc: SimulationInterrupted, meta: dic
     partial = exc.partial
     if partial is None or len(getattr(partial, "t", ())) == 0:
         return  # nothing computed yet
-    from ..paper import write_outputs
+    from ..studies.paper import write_outputs
 
     partial.meta.update(meta, partial=True)
     partial.meta.setdefault("joint_kinds", list(model.joint_kinds))

@@ -149,7 +149,7 @@ def add_solver(p: argparse.ArgumentParser, t_end: float) -> None:
 
 
 def solver_options(args: argparse.Namespace) -> dict:
-    """The keyword arguments of :func:`~isstrack_pin.simulation.simulate` that
+    """The keyword arguments of :func:`~isstrack_pin.simulation.continuous.simulate` that
     :func:`add_solver` and ``--quiet`` set."""
     return {
         "rtol": args.rtol,
@@ -318,12 +318,12 @@ def vector(values: list[float] | None, n: int, name: str) -> np.ndarray:
 def write_all(args: argparse.Namespace, result, model) -> dict[str, Path]:
     """CSV, JSON, PNG and HTML of ``result``; ``model`` is the one displayed. An animation
     that cannot be made is a warning: the run's data are written already."""
-    from ..paper import write_outputs
+    from ..studies.paper import write_outputs
 
     result.meta.setdefault("joint_kinds", list(model.joint_kinds))
     files = write_outputs(result, args.out)
     if not args.no_plots:
-        from ..plots import plot_tracking, save_figure
+        from ..plots.figures import plot_tracking, save_figure
 
         files["plot"] = save_figure(plot_tracking(result), args.out / "tracking.png")
     if not args.no_html:

@@ -86,7 +86,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     }
     info["mass_matrix_eigenvalues"]["condition"] = float(eig[:, 1].max() / eig[:, 0].min())
     if args.control_rate is not None:
-        from ..sampled_control import STIFFNESS_THRESHOLD, damping_rate, max_stable_kappa
+        from ..control.sampled_support import STIFFNESS_THRESHOLD, damping_rate, max_stable_kappa
 
         info["control_rate"] = args.control_rate
         info["max_stable_kappa"] = max_stable_kappa(model, args.control_rate, seed=args.seed)
@@ -175,7 +175,7 @@ def _existing(folders) -> list[str]:
 @command("view", "replay a saved result live in the browser (meshcat on 127.0.0.1)", _setup_view)
 def cmd_view(args: argparse.Namespace) -> int:
     from ..models import RobotModel, load_robot, reparametrize
-    from ..result import SimulationResult
+    from ..simulation.result import SimulationResult
     from ..visualization import LiveViewer
 
     summary_path, csv_path = args.folder / "summary.json", args.folder / "trajectory.csv"

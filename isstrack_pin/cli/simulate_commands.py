@@ -60,8 +60,8 @@ def _setup_paper(p: argparse.ArgumentParser) -> None:
 )
 def cmd_paper(args: argparse.Namespace) -> int:
     from ..models import PAPER_P
-    from ..paper import paper_model, run_paper
-    from ..trajectories import PaperTrajectory
+    from ..studies.paper import paper_model, run_paper
+    from ..trajectories.base import PaperTrajectory
 
     model = paper_model(args.model)
     display = model if args.model == "urdf" else paper_model("urdf")  # same system, θ coords
@@ -193,7 +193,7 @@ def _sampled_options(args: argparse.Namespace, ctrl, model) -> dict:
     """simulate_sampled keywords of :func:`_add_sampled_loop`; the controller gets the same
     torque limits (its observer integrates the clipped torque) and, with
     ``--compensate-delay``, the delay."""
-    from ..sampled_control import controller_torque_limits
+    from ..control.sampled_support import controller_torque_limits
 
     limits = args.torque_limits
     if limits is not None and limits != "urdf":
@@ -214,9 +214,9 @@ def _sampled_options(args: argparse.Namespace, ctrl, model) -> dict:
 
 @command("run", "track a reference on any robot name or URDF (CSV, JSON, PNG, HTML)", _setup_run)
 def cmd_run(args: argparse.Namespace) -> int:
-    from ..controller import ISSTrackingController
-    from ..simulation import MeasurementNoise, simulate
-    from ..trajectories import QuinticTrajectory, SinusoidTrajectory, Trajectory
+    from ..control.iss_controller import ISSTrackingController
+    from ..simulation.continuous import MeasurementNoise, simulate
+    from ..trajectories.base import QuinticTrajectory, SinusoidTrajectory, Trajectory
 
     model = load_model(args)
     n = model.nv
@@ -338,8 +338,8 @@ def _setup_figure(p: argparse.ArgumentParser) -> None:
 
 @command("figure", "reproduce the paper's Figure 1, 5, 6 or 7 as a PNG", _setup_figure)
 def cmd_figure(args: argparse.Namespace) -> int:
-    from ..paper import FIGURE1_POINT, figure1_data, figure1_rate, run_paper
-    from ..plots import plot_dissipation_map, plot_kappa_study, save_figure
+    from ..plots.figures import plot_dissipation_map, plot_kappa_study, save_figure
+    from ..studies.paper import FIGURE1_POINT, figure1_data, figure1_rate, run_paper
 
     check_out_dir(args.out)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -355,7 +355,7 @@ def cmd_figure(args: argparse.Namespace) -> int:
         path = save_figure(fig, args.out / "figure1.png")
         say(args, f"rate at α = 0.1, K_p = 6, K_d = 10: {figure1_rate():.4f}")
     elif args.number == 7:
-        from ..comparison import paper_scenario, run_comparison
+        from ..studies.comparison import paper_scenario, run_comparison
 
         study = run_comparison(paper_scenario(t_end=args.t_end or 10.0), out_dir=args.out)
         path = study.files["figure7"]

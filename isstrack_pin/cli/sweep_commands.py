@@ -2,7 +2,8 @@
 (local cores or a Dask cluster), and a gain search built on them.
 
 ``sweep`` can also vary the controller (``--grid controller=iss,filtered-17,...``, names of
-:data:`isstrack_pin.scenario.CONTROLLERS`); ``tune`` tunes the ISS controller only."""
+:data:`isstrack_pin.studies.sweeps.scenario.CONTROLLERS`); ``tune`` tunes the ISS controller
+only."""
 
 from __future__ import annotations
 
@@ -13,8 +14,8 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
-from ..scenario import CONTROLLERS, GAIN_NAMES, Scenario
-from ..sweep_design import CONTROLLER, PARAMETERS
+from ..studies.sweeps.design import CONTROLLER, PARAMETERS
+from ..studies.sweeps.scenario import CONTROLLERS, GAIN_NAMES, Scenario
 from .checks import comma_items, positive_int
 from .options import CLIError, command, floats, positive, say
 
@@ -132,7 +133,7 @@ def _scenario(args: argparse.Namespace) -> Scenario:
 def _check_scenario(scenario: Scenario) -> None:
     """Fail fast (one line) on a robot that does not load or a disturbance of the wrong
     size, instead of one error row per run."""
-    from ..scenario import scenario_model
+    from ..studies.sweeps.scenario import scenario_model
 
     model = scenario_model(scenario)
     scenario.disturbance_vector(model.nv)
@@ -201,7 +202,7 @@ def _pairs(items: list, option: str) -> dict:
 
 @command("sweep", "simulate a grid or random sample of gains in parallel (sweep.csv)", _setup_sweep)
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from ..sweep import run_sweep
+    from ..studies.sweeps.sweep import run_sweep
 
     grid, ranges = _pairs(args.grid, "--grid"), _pairs(args.range, "--range")
     if args.random is not None and not ranges:
@@ -281,7 +282,7 @@ def _setup_tune(p: argparse.ArgumentParser) -> None:
 
 @command("tune", "search gains minimising the steady ‖q_e‖ under a disturbance", _setup_tune)
 def cmd_tune(args: argparse.Namespace) -> int:
-    from ..tuning import tune
+    from ..studies.tuning import tune
 
     if args.rounds < 0:
         raise CLIError("--rounds must be a non-negative integer")

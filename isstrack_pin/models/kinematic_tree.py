@@ -3,7 +3,7 @@
 :func:`kinematic_tree` reads them once per model (joint placements, axes, kinds, body
 inertias, the ancestor relation, gravity); :meth:`KinematicTree.mass_terms` then gives M(q),
 ∂M/∂q and ∂∇V/∂q from one pass of forward kinematics in compiled code
-(:mod:`isstrack_pin._rigid_body_kernels_numba`). Pinocchio's route, n Coriolis matrices
+(:mod:`isstrack_pin.kernels.kinematic_tree`). Pinocchio's route, n Coriolis matrices
 C(q, e_k) with ∂M/∂q_k = C + Cᵀ, repeats the kinematics n times; it stays the reference the
 kernel is tested against, and the route used without numba or for joints the tree does not
 describe.
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .. import _kernels
+from .. import kernels as _kernels
 from .._validation import Matrix, Vector
 
 __all__ = ["KinematicTree", "kinematic_tree"]

@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .. import _kernels
+from .. import kernels as _kernels
 from .._validation import Matrix, Vector, as_vector
 from ..exceptions import ModelError
 from .base import ModelTerms, RobotModel

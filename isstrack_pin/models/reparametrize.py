@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .. import _kernels
+from .. import kernels as _kernels
 from .._validation import Matrix, Vector, as_matrix, as_vector
 from ..exceptions import ConfigurationError
 from .base import ModelTerms, RobotModel

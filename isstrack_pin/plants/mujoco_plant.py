@@ -10,11 +10,11 @@ G0 u − δ enter through ``qfrc_applied``, mapped to MuJoCo's dof order by join
 
 An MJCF robot is compiled from its own file by MuJoCo, the joints the library model lacks
 (locked ones, other bodies') deleted with what used them
-(:func:`~isstrack_pin.models.mjcf_spec.engine_model`). In both cases only our torque acts:
+(:func:`~isstrack_pin.models.mjcf.spec.engine_model`). In both cases only our torque acts:
 the file's actuators are disabled (their rotor armature and damping are in the joints'),
 gravity compensation, fluid forces and equality constraints are off.
 
-When built, the plant runs :func:`isstrack_pin.model_check.check_plant` and refuses an engine
+When built, the plant runs :func:`isstrack_pin.plants.model_check.check_plant` and refuses an engine
 model whose M(q), gravity torque, damping or applied force (G0u − D0q̇, through the plant's
 own path) differ from the library's by more than ``tolerance`` (relative), unless
 ``check=False``.
@@ -83,7 +83,7 @@ class MujocoPlant(Plant):
 
     Attributes:
         mj_model, mj_data: MuJoCo's ``MjModel`` and ``MjData`` (inspect, do not re-time).
-        check_report: the :class:`~isstrack_pin.model_check.ModelCheckReport` of the
+        check_report: the :class:`~isstrack_pin.plants.model_check.ModelCheckReport` of the
             construction check (None with ``check=False``).
 
     Raises:
@@ -177,8 +177,8 @@ class MujocoPlant(Plant):
         """An MJCF robot: MuJoCo compiles the file itself; joints the library model does not
         have (locked ones, other free-standing bodies) are deleted, which welds their bodies
         at qpos0, where the library locks them; tendons, equalities and actuators that used
-        them go too (:func:`~isstrack_pin.models.mjcf_spec.engine_model`)."""
-        from ..models.mjcf_spec import engine_model
+        them go too (:func:`~isstrack_pin.models.mjcf.spec.engine_model`)."""
+        from ..models.mjcf.spec import engine_model
 
         return engine_model(path, self.joint_names)
 

@@ -8,7 +8,7 @@ motors are switched off, linear and angular link damping set to 0, and the input
 G0 u − δ applied with ``TORQUE_CONTROL``, mapped to PyBullet's joint indices by name.
 PyBullet integrates with semi-implicit Euler (time step dt / substeps).
 
-When built, the plant runs :func:`isstrack_pin.model_check.check_plant` (mass matrix from
+When built, the plant runs :func:`isstrack_pin.plants.model_check.check_plant` (mass matrix from
 ``calculateMassMatrix``, gravity torque from ``calculateInverseDynamics`` at zero velocity
 and acceleration, damping as PyBullet stores it) and refuses a mismatch above ``tolerance``
 unless ``check=False``.
@@ -62,7 +62,7 @@ class PyBulletPlant(Plant):
             name; its inertias and damping are then the file's).
 
     Attributes:
-        check_report: the :class:`~isstrack_pin.model_check.ModelCheckReport` of the
+        check_report: the :class:`~isstrack_pin.plants.model_check.ModelCheckReport` of the
             construction check (None with ``check=False``).
 
     Raises:

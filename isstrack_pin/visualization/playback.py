@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike
 
 from ..exceptions import IsstrackError
 from ..models import RobotModel
-from ..result import SimulationResult
+from ..simulation.result import SimulationResult
 from .page import page_extra
 from .scene import TrackingScene, frame_times, resample
 from .server import local_meshcat

@@ -19,7 +19,7 @@ from pinocchio.visualize import MeshcatVisualizer
 
 from ..exceptions import ConfigurationError, ModelError
 from ..models import PaperArm, PinocchioModel, ReparametrizedModel, RobotModel
-from ..result import SimulationResult
+from ..simulation.result import SimulationResult
 from .meshes import compact_mesh
 from .page import JUMP_COLOR, ROBOT_PATH_COLOR, page_extra
 

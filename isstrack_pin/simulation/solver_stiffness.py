@@ -1,0 +1,67 @@
+"""How stiff the observer makes the closed loop, and a warning before a run that an explicit
+solver would take very long (issue 7: a large κ used to run for minutes without a word).
+
+The observer flow (20) has the rate φλ_max(T) + λ_max(D) at most; an explicit Runge–Kutta
+method is stable only for steps below about c / rate (c ≈ 3.3 for RK45), so the run needs
+about rate · span / c steps whatever the tolerance.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from .._validation import Vector
+from ..control.interface import PositionFeedbackController
+from ..exceptions import SlowSimulationWarning
+from ..geometry.momentum import symmetric_eigvalsh
+
+__all__ = ["SLOW_STEPS", "observer_stiffness", "warn_if_stiff"]
+
+#: An explicit method needs about ``stiffness · span / _STABILITY[method]`` steps.
+_STABILITY = {"RK45": 3.3, "RK23": 2.5, "DOP853": 6.0}
+#: Warn above this many predicted steps (a few seconds of wall time on a 2-link arm).
+SLOW_STEPS = 50_000
+
+
+def observer_stiffness(controller: PositionFeedbackController, q: Vector) -> float | None:
+    """φλ_max(T(q)) + λ_max(D(q)) in 1/s: the fastest rate of the observer flow (20), or
+    ``None`` for a controller without the observer."""
+    phi = getattr(controller, "phi", None)
+    geometry = getattr(controller, "geometry", None)
+    if phi is None or geometry is None:
+        return None
+    g = geometry(q)
+    lam_T = 1.0 / float(np.sqrt(g.eigenvalues[0]))  # λ_max(T) = 1/√λ_min(M)
+    lam_D = float(symmetric_eigvalsh(g.D)[-1])
+    return float(phi) * lam_T + lam_D
+
+
+def warn_if_stiff(
+    controller: PositionFeedbackController, q0: Vector, span: float, method: str
+) -> None:
+    """Warn (:class:`SlowSimulationWarning`) when an explicit method will need more than
+    :data:`SLOW_STEPS` steps for the observer's stiffness, naming a κ that would be fast."""
+    c = _STABILITY.get(method)
+    sigma = observer_stiffness(controller, q0) if c is not None else None
+    if sigma is None or sigma * span / c <= SLOW_STEPS:
+        return
+    kappa = float(controller.gains.kappa)
+    g = controller.geometry(q0)
+    lam_T = 1.0 / float(np.sqrt(g.eigenvalues[0]))
+    lam_D = sigma - float(controller.phi) * lam_T
+    phi_per_kappa = max(float(controller.phi) / kappa, 1.0)
+    fast = (SLOW_STEPS * c / span - lam_D) / (phi_per_kappa * lam_T)
+    advice = (
+        f"κ ≤ {fast:.3g} would be fast"
+        if fast > 0
+        else "the damping D = T D0 T alone makes it stiff, whatever κ"
+    )
+    warnings.warn(
+        f"the observer stiffness φλ_max(T) + λ_max(D) ≈ {sigma:.3g} 1/s at κ = {kappa:g} makes "
+        f"{method} take about {sigma * span / c:.2g} steps for {span:g} s: {advice}, "
+        "or use method='LSODA' (a stiff solver)",
+        SlowSimulationWarning,
+        stacklevel=3,
+    )
