@@ -5,6 +5,7 @@ controller of "Input-To-State Stable Tracking Control Design for Fully Actuated 
 Systems Using Position Measurements Only" on top of Pinocchio.
 """
 
+from ._version import __version__
 from .exceptions import (
     ConfigurationError,
     ControllerError,
@@ -36,8 +37,6 @@ from .models import (
     load_robot,
     reparametrize,
 )
-
-__version__ = "0.1.0"
 
 __all__ = [
     "PAPER_P",

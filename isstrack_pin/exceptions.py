@@ -10,6 +10,7 @@ __all__ = [
     "InertialError",
     "IsstrackError",
     "IsstrackWarning",
+    "MissingExtraError",
     "ModelError",
     "RobotNotFoundError",
     "SimulationError",
@@ -21,12 +22,16 @@ __all__ = [
     "TrajectoryLimitWarning",
     "URDFError",
     "UnsupportedJointError",
-    "is_interrupt",
 ]
 
 
 class IsstrackError(Exception):
     """Base class of every error raised by isstrack_pin."""
+
+
+class MissingExtraError(IsstrackError, ImportError):
+    """An optional package (an extra: ``mujoco``, ``pybullet``, ``plot``, ...) is not installed;
+    the message names the ``pip install "isstrack_pin[extra]"`` that brings it."""
 
 
 class ModelError(IsstrackError):
@@ -106,23 +111,3 @@ class DefaultLockWarning(IsstrackWarning):
 
 class SlowSimulationWarning(IsstrackWarning):
     """The observer's stiffness (φλ_max(T)) will make an explicit solver take very many steps."""
-
-
-def is_interrupt(exc: BaseException | None) -> bool:
-    """Whether ``exc`` is a Ctrl-C: a KeyboardInterrupt, an error a C extension raised
-    because one arrived inside it (numba's dispatcher reports it as a SystemError), or any
-    error raised after a Ctrl-C that a C callback swallowed inside
-    :func:`~isstrack_pin.simulation.interrupts.sticky_interrupts` (numba then fails with "no
-    compiled
-    object yet")."""
-    from .simulation.interrupts import interrupt_requested
-
-    if exc is not None and interrupt_requested():
-        return True
-    seen = set()
-    while exc is not None and id(exc) not in seen:
-        if isinstance(exc, KeyboardInterrupt):
-            return True
-        seen.add(id(exc))
-        exc = exc.__cause__ or exc.__context__
-    return False

@@ -11,6 +11,7 @@ import pytest
 
 from isstrack_pin.exceptions import ConfigurationError
 from isstrack_pin.models import load_robot
+from isstrack_pin.plots.comparison import plot_figure7
 from isstrack_pin.studies.comparison import (
     CONTROLLER_NAMES,
     SUMMARY_COLUMNS,
@@ -118,7 +119,7 @@ def test_files_written(study):
         summary = list(csv.DictReader(fh))
     assert tuple(summary[0]) == SUMMARY_COLUMNS
     assert [r["controller"] for r in summary] == list(CONTROLLER_NAMES)
-    assert (out / "figure7.png").stat().st_size > 20_000
+    assert plot_figure7(res, out / "figure7.png").stat().st_size > 20_000
 
 
 def test_summary_row_by_hand():

@@ -1,4 +1,4 @@
-"""A Ctrl-C that is never lost (isstrack_pin.simulation.interrupts): one swallowed by a C callback,
+"""A Ctrl-C that is never lost (isstrack_pin.interrupts): one swallowed by a C callback,
 as
 numba's LLVM callbacks swallow it while the kernels compile, still stops the simulators."""
 
@@ -13,13 +13,13 @@ from conftest import cached_model
 
 from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.exceptions import SimulationInterrupted
-from isstrack_pin.simulation.continuous import simulate
-from isstrack_pin.simulation.fixed_step import simulate_fixed_step
-from isstrack_pin.simulation.interrupts import (
+from isstrack_pin.interrupts import (
     check_interrupt,
     interrupt_requested,
     sticky_interrupts,
 )
+from isstrack_pin.simulation.continuous import simulate
+from isstrack_pin.simulation.fixed_step import simulate_fixed_step
 from isstrack_pin.simulation.sampled import simulate_sampled
 from isstrack_pin.trajectories.base import PaperTrajectory
 

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 import isstrack_pin
+import isstrack_pin._version
 from isstrack_pin.kernels import cache as _kernel_cache
 
 pytest.importorskip("numba")
@@ -91,7 +92,7 @@ def test_the_key_covers_the_version_and_every_kernel_file(monkeypatch):
     ]
     key = _kernel_cache.cache_key()
     _kernel_cache.cache_key.cache_clear()
-    monkeypatch.setattr(isstrack_pin, "__version__", "9.9.9")
+    monkeypatch.setattr(isstrack_pin._version, "__version__", "9.9.9")
     try:
         other = _kernel_cache.cache_key()
     finally:

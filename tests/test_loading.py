@@ -583,7 +583,7 @@ endsolid t
 
 
 def test_package_dirs_find_package_meshes(tmp_path):
-    from isstrack_pin.models.loading import build_visual_model
+    from isstrack_pin.visualization.visual_model import build_visual_model
 
     (tmp_path / "pkgs" / "mypkg" / "meshes").mkdir(parents=True)
     (tmp_path / "pkgs" / "mypkg" / "meshes" / "tri.stl").write_text(ASCII_STL)

@@ -520,7 +520,7 @@ def test_other_errors(tmp_path, monkeypatch):
                          "</worldbody></mujoco>"))  # fmt: skip
     assert is_mjcf('<?xml version="1.0"?>\n<!-- c -->\n<mujoco model="x"/>')
     assert not is_mjcf("<robot name='x'/>")
-    from isstrack_pin.plants.engine_urdf import MissingExtraError
+    from isstrack_pin.exceptions import MissingExtraError
 
     monkeypatch.setitem(sys.modules, "mujoco", None)
     with pytest.raises(MissingExtraError, match=r"loading an MJCF robot needs.*\[mujoco\]"):

@@ -14,6 +14,7 @@ import pinocchio as pin
 import pytest
 
 from isstrack_pin import load_robot
+from isstrack_pin.visualization.visual_model import build_visual_model
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -77,7 +78,7 @@ def assert_size(shape, size: np.ndarray) -> None:
 def test_primitives_sit_where_mujoco_puts_its_geoms(robot):
     path = ARM_HAND if robot == "arm_hand" else dm_control_file(robot)
     model = quiet_load(path)
-    geometry = model.build_visual_model()
+    geometry = build_visual_model(model)
     rng = np.random.default_rng(3)
     for q in [np.zeros(model.nv), rng.uniform(-1, 1, model.nv)]:
         m, d = mujoco_at(path, model, q)
@@ -97,11 +98,11 @@ def test_shown_geoms_are_those_mujocos_viewer_shows():
     """Groups 0–2 and not transparent: the arm's collision mesh (group 3) is not drawn, its
     visual mesh (group 2) is; colours are the geoms'."""
     model = quiet_load(ARM_HAND)
-    names = [o.name.rsplit("_", 1)[0] for o in model.build_visual_model().geometryObjects]
+    names = [o.name.rsplit("_", 1)[0] for o in build_visual_model(model).geometryObjects]
     assert "link1_visual" in names and "link1_collision" not in names
     assert len(names) == 1 + 1 + 2 + 1 + 4  # base, link1, link2-3, tool, 4 claw boxes
     swimmer = quiet_load(dm_control_file("swimmer"))  # its inertial box is rgba 0 0 0 0
-    assert all(o.meshColor[3] > 0 for o in swimmer.build_visual_model().geometryObjects)
+    assert all(o.meshColor[3] > 0 for o in build_visual_model(swimmer).geometryObjects)
 
 
 def test_mesh_file_vertices_land_on_mujocos_mesh():
@@ -110,7 +111,7 @@ def test_mesh_file_vertices_land_on_mujocos_mesh():
     import trimesh
 
     model = quiet_load(ARM_HAND)
-    geometry = model.build_visual_model()
+    geometry = build_visual_model(model)
     (index,) = [i for i, o in enumerate(geometry.geometryObjects) if o.meshPath]
     obj = geometry.geometryObjects[index]
     assert Path(obj.meshPath) == DATA / "meshes" / "link1.obj"
@@ -131,7 +132,7 @@ def test_mesh_file_vertices_land_on_mujocos_mesh():
 def test_locked_hand_is_drawn_welded():
     """The claws (locked) move with the tool: their geoms are on the elbow joint."""
     model = quiet_load(ARM_HAND)
-    geometry = model.build_visual_model()
+    geometry = build_visual_model(model)
     q = np.array([0.2, 0.5, -0.6])
     m, d = mujoco_at(ARM_HAND, model, q)
     for obj, pose in zip(geometry.geometryObjects, geom_poses(model, geometry, q), strict=True):

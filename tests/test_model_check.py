@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from isstrack_pin import ConfigurationError, IsstrackError, ModelError, known_robots, load_robot
-from isstrack_pin.plants.model_check import QUANTITIES, check_model, check_plant, configurations
+from isstrack_pin.plants.agreement import QUANTITIES, check_plant, configurations
+from isstrack_pin.plants.model_check import check_model
 from isstrack_pin.plants.mujoco_plant import MujocoPlant, mujoco_urdf
 from isstrack_pin.plants.pybullet_plant import PyBulletPlant
 

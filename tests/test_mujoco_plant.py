@@ -10,9 +10,9 @@ import pytest
 
 from isstrack_pin import ConfigurationError, ModelError, load_robot
 from isstrack_pin.control.iss_controller import ISSTrackingController
-from isstrack_pin.exceptions import DefaultLockWarning
+from isstrack_pin.exceptions import DefaultLockWarning, MissingExtraError
 from isstrack_pin.plants import ModelPlant
-from isstrack_pin.plants.engine_urdf import MissingExtraError, dynamics_urdf
+from isstrack_pin.plants.engine_urdf import dynamics_urdf
 from isstrack_pin.plants.mujoco_plant import MujocoPlant, mujoco_urdf
 from isstrack_pin.trajectories.base import SinusoidTrajectory
 
@@ -221,7 +221,7 @@ def test_the_check_catches_servos_and_gravity_compensation(arm_hand, tmp_path):
     """The file's kp = 200, kv = 20 position servos, or a gravcomp body, acting in the plant
     change neither M, nor ∇V, nor D0 — only the applied force, which the check compares: it
     fails without the plant's fix and passes with it."""
-    from isstrack_pin.plants.model_check import check_plant
+    from isstrack_pin.plants.agreement import check_plant
 
     with MujocoPlant(arm_hand, check=False) as plant:
         assert check_plant(arm_hand, plant).passed(1e-12)
@@ -252,7 +252,7 @@ def test_the_check_catches_servos_and_gravity_compensation(arm_hand, tmp_path):
 def test_the_check_catches_a_gear_ratio(tmp_path):
     """A plant that sent u through the file's gear-2 motors (ctrl = u) instead of
     qfrc_applied would apply 2u: the applied-force check sees it."""
-    from isstrack_pin.plants.model_check import check_plant
+    from isstrack_pin.plants.agreement import check_plant
 
     text = (Path(__file__).parent / "data" / "two_link_vertical.xml").read_text()
     motors = '<actuator><motor joint="joint1" gear="2"/><motor joint="joint2" gear="2"/></actuator>'

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from isstrack_pin import ConfigurationError, PaperArm, ReparametrizedModel, momentum_geometry
+from isstrack_pin.control.feedforward import nominal_input
 from isstrack_pin.control.iss_controller import TrackingGains
 from isstrack_pin.simulation.result import SimulationResult
 from isstrack_pin.studies.analysis import (
     dissipation_rate,
     dissipation_rate_along,
     iss_bound,
-    nominal_input,
 )
 from isstrack_pin.studies.paper import (
     PAPER_GAINS,

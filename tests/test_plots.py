@@ -297,7 +297,7 @@ def test_save_figure_closes_on_failure(tmp_path):
 
 def test_missing_matplotlib_gives_install_hint(monkeypatch):
     monkeypatch.setitem(sys.modules, "matplotlib", None)
-    with pytest.raises(IsstrackError, match=r"install isstrack_pin\[plot\]"):
+    with pytest.raises(IsstrackError, match=r"pip install \"isstrack_pin\[plot\]\""):
         plot_tracking(make_result(2))
 
 

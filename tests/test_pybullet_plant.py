@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from isstrack_pin import ConfigurationError, load_robot
+from isstrack_pin.exceptions import MissingExtraError
 from isstrack_pin.plants import ModelPlant
-from isstrack_pin.plants.engine_urdf import MissingExtraError
 from isstrack_pin.plants.pybullet_plant import PyBulletPlant
 
 pytest.importorskip("pybullet")

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from isstrack_pin.exceptions import ConfigurationError
+from isstrack_pin.plots.tuning import plot_tuning
 from isstrack_pin.studies.sweeps.scenario import Scenario
 from isstrack_pin.studies.tuning import TuneResult, evaluate_objective, influence, objective, tune
 
@@ -84,7 +85,8 @@ def test_tune_beats_tuning_1_on_the_paper_arm(tmp_path):
     summary = json.loads(res.files["summary"].read_text())
     assert summary["best"] == res.best and summary["baseline_objective"] == J1
     assert summary["most_influential"] == list(res.most_influential)
-    assert res.files["plot"].read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
+    png = plot_tuning(res, tmp_path / "tune.png")
+    assert png.read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
 
 
 def test_default_cap_is_the_peak_input_of_the_default_gains():

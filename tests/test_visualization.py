@@ -22,6 +22,7 @@ import isstrack_pin as ip
 import isstrack_pin.visualization.visual_model
 from isstrack_pin import visualization as viz
 from isstrack_pin.simulation.result import SimulationResult
+from isstrack_pin.visualization.visual_model import build_visual_model
 
 try:  # tests/ as a package or as a plain directory on sys.path
     from . import browser
@@ -369,7 +370,7 @@ def test_live_page_matches_the_export_for_a_late_browser(name: str, tmp_path: Pa
     model = ip.load_robot(name)
     result = make_result(model.nv)
     exported = viz.export_html(result, model, tmp_path / "export.html")
-    ngeoms = model.build_visual_model().ngeoms
+    ngeoms = build_visual_model(model).ngeoms
     ready = READY_JS % {"n": ngeoms}
     with browser.DevTools() as page:
         with viz.LiveViewer(model, verbose=False) as live:
@@ -513,7 +514,7 @@ def test_compact_mesh_matches_the_assimp_loader() -> None:
 
     from isstrack_pin.visualization.meshes import compact_mesh
 
-    geometry = ip.load_robot("panda").build_visual_model()
+    geometry = build_visual_model(ip.load_robot("panda"))
     text = packed = 0
     colours = set()
     for g in geometry.geometryObjects:

@@ -13,8 +13,8 @@ import argparse
 import os
 import sys
 
-from ..exceptions import IsstrackError, SimulationInterrupted, is_interrupt
-from ..simulation.interrupts import quiet_after_interrupt, sticky_interrupts
+from ..exceptions import IsstrackError, SimulationInterrupted
+from ..interrupts import is_interrupt, quiet_after_interrupt, sticky_interrupts
 from . import engine_commands as _engine_commands  # noqa: F401  (check-model)
 from . import robot_commands, simulate_commands, sweep_commands  # noqa: F401  (subcommands)
 from .messages import error_line, interrupted_line, one_line_warnings
@@ -29,7 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="isstrack", description="Position-only ISS trajectory tracking for URDF robots."
     )
-    from .. import __version__
+    from .._version import __version__
 
     parser.add_argument("--version", action="version", version=f"isstrack {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")

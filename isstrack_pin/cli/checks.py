@@ -11,6 +11,8 @@ import warnings
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+
 from ..exceptions import IsstrackError, IsstrackWarning, URDFError
 
 __all__ = [
@@ -76,6 +78,22 @@ def non_negative_int(text: str) -> int:
     return parsed(text, int, lambda v: v >= 0, "a whole number ≥ 0")
 
 
+def floats(text: str) -> list[float]:
+    """Parse ``"1,2.5,-3"`` (argparse type)."""
+    try:
+        vals = [float(x) for x in comma_items(text)]
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
+    if not vals or not all(np.isfinite(vals)):
+        raise argparse.ArgumentTypeError(f"expected finite comma-separated numbers, got {text!r}")
+    return vals
+
+
+def positive(text: str) -> float:
+    """argparse type: a number > 0."""
+    return parsed(text, float, lambda v: v > 0, "a positive number")
+
+
 def positive_int(text: str) -> int:
     """argparse type: an integer ≥ 1."""
     return parsed(text, int, lambda v: v >= 1, "a positive integer")
@@ -85,8 +103,6 @@ def positive_floats(symbol: str) -> Callable[[str], list[float]]:
     """argparse type: comma-separated positive numbers, e.g. ``positive_floats("κ")``."""
 
     def parse(text: str) -> list[float]:
-        from .options import floats
-
         vals = floats(text)
         bad = [v for v in vals if v <= 0]
         if bad:
@@ -139,7 +155,7 @@ def preflight_html(args: argparse.Namespace, display_model) -> None:
     if getattr(args, "no_html", True) or display_model is None:
         return
     from ..models import PinocchioModel, ReparametrizedModel
-    from ..models.loading import build_visual_model
+    from ..visualization import visual_model
 
     base = display_model
     while isinstance(base, ReparametrizedModel):
@@ -149,7 +165,7 @@ def preflight_html(args: argparse.Namespace, display_model) -> None:
     with warnings.catch_warnings(record=True) as caught:  # the fallback geometry's notice
         warnings.simplefilter("always", UserWarning)
         try:
-            build_visual_model(base)
+            visual_model.build_visual_model(base)
         except URDFError as exc:
             reason = str(exc).splitlines()[0].split(" (package_dirs=")[0].rstrip(".")
             warnings.warn(

@@ -130,9 +130,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
         iss_kappas=args.kappas,
         seed=args.seed,
         out_dir=args.out,
-        figure=figure,
         progress=None if args.quiet else (lambda name: print(f"  running {name} ...", flush=True)),
     )
+    if figure:
+        from ..plots.comparison import plot_figure7
+
+        study.files["figure7"] = plot_figure7(study, args.out / "figure7.png")
     print(format_summary(study.summary))
     print(_compile_line(study.summary))
     say(args, f"  files    {args.out}/ (summary.csv, figure7.png, <controller>.csv)")

@@ -17,7 +17,14 @@ import numpy as np
 
 from .._validation import MAX_SAMPLES
 from ..exceptions import IsstrackError, IsstrackWarning
-from .checks import NUMBER_LIST, CLIError, comma_items, in_range, non_negative_int, parsed
+from .checks import (
+    NUMBER_LIST,
+    CLIError,
+    floats,
+    in_range,
+    non_negative_int,
+    positive,
+)
 
 __all__ = [
     "CLIError",
@@ -67,22 +74,6 @@ def command(name: str, help: str, setup: Callable[[argparse.ArgumentParser], Non
 
 
 # -- shared option groups --------------------------------------------------------------
-def floats(text: str) -> list[float]:
-    """Parse ``"1,2.5,-3"`` (argparse type)."""
-    try:
-        vals = [float(x) for x in comma_items(text)]
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
-    if not vals or not all(np.isfinite(vals)):
-        raise argparse.ArgumentTypeError(f"expected finite comma-separated numbers, got {text!r}")
-    return vals
-
-
-def positive(text: str) -> float:
-    """argparse type: a number > 0."""
-    return parsed(text, float, lambda v: v > 0, "a positive number")
-
-
 def add_gains(p: argparse.ArgumentParser, kappa: float = 1.0, kappa_note: str = "") -> None:
     g = p.add_argument_group("controller gains (eqs 19, 32; all must be positive)")
     g.add_argument(

@@ -355,10 +355,11 @@ def cmd_figure(args: argparse.Namespace) -> int:
         path = save_figure(fig, args.out / "figure1.png")
         say(args, f"rate at α = 0.1, K_p = 6, K_d = 10: {figure1_rate():.4f}")
     elif args.number == 7:
+        from ..plots.comparison import plot_figure7
         from ..studies.comparison import paper_scenario, run_comparison
 
         study = run_comparison(paper_scenario(t_end=args.t_end or 10.0), out_dir=args.out)
-        path = study.files["figure7"]
+        path = plot_figure7(study, args.out / "figure7.png")
     else:
         delta = (0.0, 0.0) if args.number == 5 else (1.0, 1.0)
         results = {}

@@ -302,6 +302,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
             out=args.out,
             progress=not args.quiet,
         )
+    if args.out is not None:
+        from ..plots.tuning import plot_tuning
+
+        res.files["plot"] = plot_tuning(res, args.out / "tune.png")
     fmt = ", ".join(f"{k} = {res.best[k]:.4g}" for k in GAIN_NAMES)
     say(args, f"best: {fmt}")
     say(

@@ -25,8 +25,9 @@ from numpy.typing import ArrayLike
 
 from .. import kernels as _kernels
 from .._validation import Matrix, Vector
-from ..exceptions import ControllerError, is_interrupt
+from ..exceptions import ControllerError
 from ..geometry.momentum import MomentumGeometry, momentum_geometry
+from ..interrupts import is_interrupt
 from .sampled_support import (
     STIFFNESS_LIMIT,
     STIFFNESS_THRESHOLD,

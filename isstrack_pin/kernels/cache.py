@@ -47,7 +47,7 @@ def kernel_source_files() -> list[Path]:
 def cache_key() -> str:
     """``isstrack_pin-<version>-<hash>``: the version and a SHA-256 over the name and bytes
     of every kernel source file (first 16 hex digits)."""
-    from .. import __version__
+    from .._version import __version__
 
     digest = hashlib.sha256()
     for path in kernel_source_files():

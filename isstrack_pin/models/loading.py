@@ -22,19 +22,20 @@ from ..exceptions import (
     ConfigurationError,
     DefaultLockWarning,
     ModelError,
-    SingularMassMatrixError,
     UnsupportedJointError,
     URDFError,
 )
 from .default_locks import DefaultLocks, find_default_locks
 from .dynamics_parameters import damping_and_input, set_gravity
 from .inertials import check_urdf_inertials
-from .mjcf import build_visual_model_mjcf, is_mjcf, load_mjcf
-from .pinocchio_model import LoadInfo, PinocchioModel, register_visual_builder
+from .joint_locks import lock_ids
+from .mass_matrix_check import check_mass_matrix
+from .mjcf import is_mjcf, load_mjcf
+from .pinocchio_model import LoadInfo, PinocchioModel
 from .robots import DEFAULT_LOCKED_JOINTS
 from .sources import check_package_dirs, resolve_source
 
-__all__ = ["build_visual_model", "load_robot"]
+__all__ = ["load_robot"]
 
 _CONTINUOUS_LIMIT = (
     1.0e4  # placeholder |limit| written for converted joints; reset to ±inf in Pinocchio
@@ -142,39 +143,6 @@ def _build_full(xml: str, origin: str) -> pin.Model:
         raise URDFError(f"Pinocchio cannot parse the URDF ({origin}): {exc}") from exc
 
 
-def _lock_ids(model: pin.Model, locked: tuple[str, ...]) -> list[int]:
-    ids = []
-    for name in locked:
-        if not model.existJointName(name):
-            names = [model.names[i] for i in range(1, model.njoints)]
-            raise ModelError(
-                f"cannot lock joint {name!r}: no such joint. Joints are: {', '.join(names)}"
-            )
-        ids.append(model.getJointId(name))
-    return ids
-
-
-def _check_mass_matrix(model: PinocchioModel) -> None:
-    """Reject models whose M(q) is singular (eq 2), e.g. a joint moving only massless links."""
-    rng = np.random.default_rng(0)
-    lo, hi = model.position_limits
-    lo = np.where(np.isfinite(lo), lo, -np.pi)
-    hi = np.where(np.isfinite(hi), hi, np.pi)
-    samples = [np.zeros(model.nv)] + [rng.uniform(lo, hi) for _ in range(4)]
-    for q in samples:
-        M = model.mass_matrix(q)
-        w, U = np.linalg.eigh(M)
-        if not np.all(np.isfinite(w)) or w[0] <= 1e-10 * w[-1]:
-            weak = [model.joint_names[i] for i in np.flatnonzero(np.abs(U[:, 0]) > 0.3)]
-            raise SingularMassMatrixError(
-                f"the mass matrix is singular (smallest eigenvalue {w[0]:.3g}, "
-                f"condition number {w[-1] / max(w[0], 1e-300):.3g} > 1e10) "
-                f"at q = {np.round(q, 3).tolist()}: joint(s) {', '.join(weak)} move no mass or "
-                "inertia. Give their child links an <inertial> or lock them with "
-                "locked_joints=(...)."
-            )
-
-
 def _default_locks(name: str, defaults: DefaultLocks, origin: str) -> tuple[str, ...]:
     """The table's joints for known robots; else the gripper-like and mimic joints, with a
     one-line notice."""
@@ -272,7 +240,7 @@ def load_robot(
             DefaultLockWarning,
             stacklevel=2,
         )
-    ids = _lock_ids(full, locked)
+    ids = lock_ids(full, locked)
     model = pin.buildReducedModel(full, ids, pin.neutral(full)) if ids else full
     if model.nv == 0:
         raise ModelError(f"the robot ({origin}) has no movable joint left")
@@ -297,19 +265,5 @@ def load_robot(
         package_dirs=tuple(dict.fromkeys(search_dirs)),
     )
     robot = PinocchioModel(model, D0, G0, info)
-    _check_mass_matrix(robot)
+    check_mass_matrix(robot)
     return robot
-
-
-def build_visual_model(robot: PinocchioModel) -> pin.GeometryModel:
-    """The geometry ``robot`` is drawn with; see
-    :func:`isstrack_pin.visualization.visual_model.build_visual_model` (visual meshes, else the
-    collision geometry, else link frames, with a warning)."""
-    if robot.info.mjcf_path:  # an MJCF robot (models/mjcf.py)
-        return build_visual_model_mjcf(robot)
-    from ..visualization.visual_model import build_visual_model as build
-
-    return build(robot)
-
-
-register_visual_builder(build_visual_model)  # pinocchio_model.py does not import this module

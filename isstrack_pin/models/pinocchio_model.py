@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -15,7 +14,7 @@ from ..exceptions import ModelError
 from .base import ModelTerms, RobotModel
 from .kinematic_tree import kinematic_tree
 
-__all__ = ["LoadInfo", "PinocchioModel", "register_visual_builder"]
+__all__ = ["LoadInfo", "PinocchioModel"]
 
 
 @dataclass(frozen=True)
@@ -215,20 +214,3 @@ class PinocchioModel(RobotModel):
     def end_effector_frame(self) -> str:
         """Name of the last frame of the kinematic chain (the tool, by convention)."""
         return self.model.frames[len(self.model.frames) - 1].name
-
-    def build_visual_model(self) -> pin.GeometryModel:
-        """The visual geometry (meshes resolved through ``package_dirs``) of the reduced model,
-        built by the function :mod:`.loading` registers (:func:`register_visual_builder`)."""
-        if _VISUAL_BUILDER[0] is None:
-            raise ModelError("no visual-model builder: import isstrack_pin.models first")
-        return _VISUAL_BUILDER[0](self)
-
-
-#: The function that builds a model's visual geometry from its URDF (set by ``loading``, so
-#: that this module does not import the loader that imports it).
-_VISUAL_BUILDER: list[Callable[[PinocchioModel], pin.GeometryModel] | None] = [None]
-
-
-def register_visual_builder(builder: Callable[[PinocchioModel], pin.GeometryModel]) -> None:
-    """Set the function :meth:`PinocchioModel.build_visual_model` calls."""
-    _VISUAL_BUILDER[0] = builder

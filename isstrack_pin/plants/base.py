@@ -81,10 +81,10 @@ class Plant(ABC):
         return dt, force
 
     def _check_agreement(self, engine: str, label: str, tolerance: float) -> None:
-        """Run :func:`~isstrack_pin.plants.model_check.check_plant` into :attr:`check_report`; close
+        """Run :func:`~isstrack_pin.plants.agreement.check_plant` into :attr:`check_report`; close
         the plant and raise :class:`ModelError` when M, gravity or damping differ by more than
         ``tolerance`` (relative)."""
-        from .model_check import check_plant
+        from .agreement import check_plant
 
         report = check_plant(self.model, self, engine=engine)
         self.check_report = report

@@ -11,36 +11,14 @@ equations (1) have no joint-limit forces.
 
 from __future__ import annotations
 
-import importlib
-from types import ModuleType
 from xml.etree import ElementTree
 
 import numpy as np
 
-from ..exceptions import ConfigurationError, IsstrackError, ModelError
+from ..exceptions import ConfigurationError, ModelError
 from ..models.pinocchio_model import PinocchioModel
 
-__all__ = ["MissingExtraError", "dynamics_urdf", "require", "require_urdf", "validated_damping"]
-
-
-class MissingExtraError(IsstrackError, ImportError):
-    """An optional engine package is not installed."""
-
-
-def require(module: str, extra: str, purpose: str | None = None) -> ModuleType:
-    """Import ``module`` or raise :class:`MissingExtraError` naming the pip extra to install;
-    ``purpose`` says what needs it (default: the ``extra`` plant)."""
-    message = (
-        f"{purpose or f'the {extra} plant'} needs the {module!r} package: "
-        f'pip install "isstrack_pin[{extra}]"'
-    )
-    try:
-        mod = importlib.import_module(module)
-    except ImportError as exc:
-        raise MissingExtraError(message) from exc
-    if mod is None:  # sys.modules[name] = None also means "not installed"
-        raise MissingExtraError(message)
-    return mod
+__all__ = ["dynamics_urdf", "require_urdf", "validated_damping"]
 
 
 def validated_damping(model: PinocchioModel) -> np.ndarray:

@@ -14,7 +14,7 @@ An MJCF robot is compiled from its own file by MuJoCo, the joints the library mo
 the file's actuators are disabled (their rotor armature and damping are in the joints'),
 gravity compensation, fluid forces and equality constraints are off.
 
-When built, the plant runs :func:`isstrack_pin.plants.model_check.check_plant` and refuses an engine
+When built, the plant runs :func:`isstrack_pin.plants.agreement.check_plant` and refuses an engine
 model whose M(q), gravity torque, damping or applied force (G0u − D0q̇, through the plant's
 own path) differ from the library's by more than ``tolerance`` (relative), unless
 ``check=False``.
@@ -25,11 +25,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._extras import require
 from .._validation import Matrix, Vector, as_positive, as_vector
 from ..exceptions import ConfigurationError, ModelError, SimulationError
 from ..models.pinocchio_model import PinocchioModel
 from .base import Plant
-from .engine_urdf import dynamics_urdf, require, require_urdf, validated_damping
+from .engine_urdf import dynamics_urdf, require_urdf, validated_damping
 
 __all__ = ["MUJOCO_COMPILER", "MUJOCO_INTEGRATORS", "MujocoPlant", "mujoco_urdf"]
 
@@ -83,7 +84,7 @@ class MujocoPlant(Plant):
 
     Attributes:
         mj_model, mj_data: MuJoCo's ``MjModel`` and ``MjData`` (inspect, do not re-time).
-        check_report: the :class:`~isstrack_pin.plants.model_check.ModelCheckReport` of the
+        check_report: the :class:`~isstrack_pin.plants.agreement.ModelCheckReport` of the
             construction check (None with ``check=False``).
 
     Raises:

@@ -8,7 +8,7 @@ motors are switched off, linear and angular link damping set to 0, and the input
 G0 u − δ applied with ``TORQUE_CONTROL``, mapped to PyBullet's joint indices by name.
 PyBullet integrates with semi-implicit Euler (time step dt / substeps).
 
-When built, the plant runs :func:`isstrack_pin.plants.model_check.check_plant` (mass matrix from
+When built, the plant runs :func:`isstrack_pin.plants.agreement.check_plant` (mass matrix from
 ``calculateMassMatrix``, gravity torque from ``calculateInverseDynamics`` at zero velocity
 and acceleration, damping as PyBullet stores it) and refuses a mismatch above ``tolerance``
 unless ``check=False``.
@@ -25,11 +25,12 @@ from collections.abc import Iterator
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._extras import require
 from .._validation import Matrix, Vector, as_positive, as_vector
 from ..exceptions import ModelError, SimulationError
 from ..models.pinocchio_model import PinocchioModel
 from .base import Plant
-from .engine_urdf import dynamics_urdf, require, require_urdf, validated_damping
+from .engine_urdf import dynamics_urdf, require_urdf, validated_damping
 
 __all__ = ["PyBulletPlant"]
 
@@ -62,7 +63,7 @@ class PyBulletPlant(Plant):
             name; its inertias and damping are then the file's).
 
     Attributes:
-        check_report: the :class:`~isstrack_pin.plants.model_check.ModelCheckReport` of the
+        check_report: the :class:`~isstrack_pin.plants.agreement.ModelCheckReport` of the
             construction check (None with ``check=False``).
 
     Raises:

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._extras import require
 from ..exceptions import ConfigurationError, IsstrackError
 from ..simulation.result import SimulationResult
 
@@ -36,13 +37,7 @@ _RATE_LABEL = r"$2\,\lambda_{\min}(QR_{cl}Q)\,/\,\lambda_{\max}(Q)$"
 
 def _pyplot() -> Any:
     """Import ``matplotlib.pyplot`` (on Agg unless pyplot is already loaded) or explain how."""
-    try:
-        import matplotlib
-    except ImportError as exc:
-        raise IsstrackError(
-            "plotting needs matplotlib, which is not installed: install isstrack_pin[plot] "
-            "(pip install 'isstrack_pin[plot]')"
-        ) from exc
+    matplotlib = require("matplotlib", "plot", "plotting")
     if "matplotlib.pyplot" not in sys.modules:
         matplotlib.use("Agg")
     import matplotlib.pyplot as plt

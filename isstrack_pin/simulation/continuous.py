@@ -23,11 +23,11 @@ from scipy.interpolate import CubicSpline
 
 from .._validation import MAX_SAMPLES, Vector, as_positive, as_vector, sample_count
 from ..control.interface import PositionFeedbackController, reset_for_simulation
-from ..exceptions import ConfigurationError, SimulationInterrupted, is_interrupt
+from ..exceptions import ConfigurationError, SimulationInterrupted
+from ..interrupts import is_interrupt, sticky_interrupts
 from ..models.base import RobotModel
 from ..trajectories.base import check_joint_limits
 from .hybrid_integration import HybridSystem, Samples, integrate_hybrid, wall_clock_progress
-from .interrupts import sticky_interrupts
 from .recording import record
 from .result import SimulationResult
 from .solver_stiffness import SLOW_STEPS, observer_stiffness, warn_if_stiff

@@ -21,12 +21,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import Vector, as_positive
+from ..control.feedforward import nominal_input
 from ..control.interface import PositionFeedbackController, reset_for_simulation
 from ..exceptions import ConfigurationError, SimulationError
+from ..interrupts import check_interrupt, sticky_interrupts
 from ..models.base import RobotModel
-from ..studies.analysis import nominal_input
 from .continuous import _check_oracle, _check_run, _signal, check_continuous
-from .interrupts import check_interrupt, sticky_interrupts
 from .result import SimulationResult
 
 __all__ = ["simulate_fixed_step"]

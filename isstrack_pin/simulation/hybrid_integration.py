@@ -4,7 +4,7 @@ turns negative) by stepping one of scipy's ODE solvers directly.
 One solver object runs from one jump to the next; it is never restarted in between, so
 multistep methods (LSODA, BDF) keep their history, progress bars and streaming callbacks
 cost nothing extra, and a Ctrl-C leaves every sample computed so far (one that a C callback
-swallowed is raised again before the next solver step: :mod:`isstrack_pin.simulation.interrupts`).
+swallowed is raised again before the next solver step: :mod:`isstrack_pin.interrupts`).
 Events are located on the solver's dense output with Brent's method, as
 :func:`scipy.integrate.solve_ivp` does.
 """
@@ -21,7 +21,7 @@ from scipy.optimize import brentq
 
 from .._validation import Vector
 from ..exceptions import ConfigurationError, SimulationError, TooManyJumpsError
-from .interrupts import check_interrupt
+from ..interrupts import check_interrupt
 
 __all__ = ["SOLVERS", "HybridSystem", "Samples", "integrate_hybrid", "wall_clock_progress"]
 

@@ -15,9 +15,9 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from .._validation import Vector
+from ..control.feedforward import nominal_input
 from ..control.interface import PositionFeedbackController
 from ..models.base import ModelTerms, RobotModel
-from ..studies.analysis import nominal_input
 from .result import SimulationResult
 
 __all__ = [

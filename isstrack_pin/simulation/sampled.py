@@ -27,13 +27,12 @@ from ..exceptions import (
     SimulationError,
     SimulationInterrupted,
     TooManyJumpsError,
-    is_interrupt,
 )
+from ..interrupts import check_interrupt, is_interrupt, sticky_interrupts
 from ..models.base import RobotModel
 from ..plants import ModelPlant, Plant
 from ..trajectories.base import check_joint_limits
 from .encoder import Encoder
-from .interrupts import check_interrupt, sticky_interrupts
 from .recording import storage_functions
 from .result import SimulationResult
 

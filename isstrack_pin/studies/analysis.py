@@ -13,7 +13,6 @@ from .._validation import Matrix, Vector
 from ..control.iss_controller import TrackingGains
 from ..geometry.momentum import momentum_geometry
 from ..models.base import RobotModel
-from ..trajectories.base import Trajectory
 
 __all__ = [
     "decay_rate",
@@ -22,7 +21,6 @@ __all__ = [
     "dissipation_rate_along",
     "iss_bound",
     "iss_bound_along",
-    "nominal_input",
 ]
 
 
@@ -120,22 +118,6 @@ def iss_bound(
     phi = decay_rate(kappa, rate)
     t = np.asarray(t, dtype=np.float64)
     return W0 * np.exp(-phi * t) + gamma**2 / (2.0 * m_min * kappa * phi)
-
-
-def nominal_input(model: RobotModel, trajectory: Trajectory, t: ArrayLike) -> np.ndarray:
-    """u_d of eq (57) along q_d: G0⁻¹(q_d)[M q̈_d + C q̇_d + D0 q̇_d + ∇V(q_d)], shape (N, n)."""
-    constant = model.constant_input_and_damping()
-    times = np.atleast_1d(np.asarray(t, dtype=np.float64))
-    rows = []
-    for s in times:
-        qd, qd_dot, qd_ddot = (np.asarray(x, dtype=np.float64) for x in trajectory.evaluate(s))
-        if constant is None:
-            tau = model.inverse_dynamics(qd, qd_dot, qd_ddot) + model.damping_matrix(qd) @ qd_dot
-            rows.append(np.linalg.solve(model.input_matrix(qd), tau))
-        else:  # validated once by the trajectory; the unchecked inverse dynamics
-            rows.append(model._inverse_dynamics(qd, qd_dot, qd_ddot) + constant[1] @ qd_dot)
-    out = np.array(rows).reshape(times.size, model.nv)
-    return out if constant is None else np.linalg.solve(constant[0], out.T).T
 
 
 def iss_bound_along(

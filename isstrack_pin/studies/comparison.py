@@ -431,11 +431,10 @@ def run_comparison(
     iss_kappas: Sequence[float] = (),
     seed: int = 0,
     out_dir: str | os.PathLike | None = None,
-    figure: bool = True,
     progress: Any = None,
 ) -> ComparisonStudy:
-    """Run the study and (with ``out_dir``) write ``<name>.csv``, ``summary.csv`` and
-    ``figure7.png``.
+    """Run the study and (with ``out_dir``) write ``<name>.csv`` and ``summary.csv``
+    (Figure 7: :func:`isstrack_pin.plots.comparison.plot_figure7`).
 
     Args:
         scenario: default :func:`paper_scenario` (section 5.4).
@@ -484,15 +483,13 @@ def run_comparison(
         ),
     )
     if out_dir is not None:
-        study.files = write_study(study, out_dir, figure=figure)
+        study.files = write_study(study, out_dir)
     return study
 
 
-def write_study(
-    study: ComparisonStudy, out_dir: str | os.PathLike, figure: bool = True
-) -> dict[str, Path]:
-    """``<name>.csv`` (t, qe_norm, udiff_norm, u_1…u_n) per run, ``summary.csv`` and
-    ``figure7.png`` in ``out_dir`` (created)."""
+def write_study(study: ComparisonStudy, out_dir: str | os.PathLike) -> dict[str, Path]:
+    """``<name>.csv`` (t, qe_norm, udiff_norm, u_1…u_n) per run and ``summary.csv`` in
+    ``out_dir`` (created)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files: dict[str, Path] = {}
@@ -515,10 +512,6 @@ def write_study(
         for row in study.summary:
             w.writerow({k: (v if isinstance(v, str) else repr(float(v))) for k, v in row.items()})
     files["summary"] = path
-    if figure:
-        from ..plots.comparison import plot_figure7
-
-        files["figure7"] = plot_figure7(study, out / "figure7.png")
     return files
 
 

@@ -50,7 +50,6 @@ __all__ = [
     "evaluate_objective",
     "influence",
     "objective",
-    "plot_tuning",
     "tune",
 ]
 
@@ -235,8 +234,7 @@ def _write(result: TuneResult, out: Path, scenario: Scenario, res: SweepResult) 
     }
     json_path = out / "tune.json"
     json_path.write_text(json.dumps(_finite(summary), indent=2) + "\n")
-    png = plot_tuning(result, out / "tune.png")
-    return {"csv": csv_path, "summary": json_path, "plot": png}
+    return {"csv": csv_path, "summary": json_path}
 
 
 def _finite(obj: Any) -> Any:
@@ -245,41 +243,3 @@ def _finite(obj: Any) -> Any:
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
     return obj
-
-
-def plot_tuning(result: TuneResult, path: str | os.PathLike) -> Path:
-    """Scatter of every evaluated point over the two most influential gains (log axes),
-    coloured by J (log scale); infeasible points grey, best ★, the default gains ◆."""
-    from ..plots.figures import _pyplot, save_figure
-
-    plt = _pyplot()  # a clear IsstrackError naming the [plot] extra if matplotlib is missing
-    from matplotlib.colors import LogNorm
-
-    gx, gy = result.most_influential
-    x = np.array([r[gx] for r in result.rows])
-    y = np.array([r[gy] for r in result.rows])
-    J = np.array([r["objective"] for r in result.rows])
-    ok = np.isfinite(J)
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
-    ax.scatter(x[~ok], y[~ok], c="0.7", marker="x", label="infeasible")
-    if ok.any():
-        sc = ax.scatter(x[ok], y[ok], c=J[ok], cmap="viridis", norm=LogNorm(), s=28)
-        fig.colorbar(sc, ax=ax, label="J = max ‖q_e‖ over the last 20 % (rad)")
-    ax.scatter([result.best[gx]], [result.best[gy]], marker="*", s=220, c="red", label="best")
-    ax.scatter(
-        [result.baseline[gx]], [result.baseline[gy]], marker="D", s=60, c="k", label="defaults"
-    )
-    from matplotlib.ticker import NullFormatter
-
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    for axis in (ax.xaxis, ax.yaxis):
-        axis.set_minor_formatter(NullFormatter())
-    ax.set_xlabel(f"{gx} (|ρ| = {result.influence[gx]:.2f})")
-    ax.set_ylabel(f"{gy} (|ρ| = {result.influence[gy]:.2f})")
-    ax.set_title(
-        f"tuning: J = {result.best_objective:.3g} (defaults {result.baseline_objective:.3g})"
-        f", peak |u| ≤ {result.cap_u:g}"
-    )
-    ax.legend(loc="best", fontsize="small")
-    return save_figure(fig, Path(path))

@@ -9,11 +9,13 @@ end-effector paths and markers at the observer's jump instants.
 from .playback import LiveViewer, animation, export_html
 from .scene import TrackingScene, frame_times, robot_model_of
 from .server import local_meshcat
+from .visual_model import build_visual_model
 
 __all__ = [
     "LiveViewer",
     "TrackingScene",
     "animation",
+    "build_visual_model",
     "export_html",
     "frame_times",
     "local_meshcat",

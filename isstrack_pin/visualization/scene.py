@@ -20,6 +20,7 @@ from pinocchio.visualize import MeshcatVisualizer
 from ..exceptions import ConfigurationError, ModelError
 from ..models import PaperArm, PinocchioModel, ReparametrizedModel, RobotModel
 from ..simulation.result import SimulationResult
+from . import visual_model
 from .meshes import compact_mesh
 from .page import JUMP_COLOR, ROBOT_PATH_COLOR, page_extra
 
@@ -145,7 +146,7 @@ class TrackingScene:
             raise ModelError(f"no frame {self.frame!r} in {self.robot.info.source}")
         self.ghost_color = tuple(float(c) for c in ghost_color)
         self.ghost_opacity = float(ghost_opacity)
-        self.geometry = self.robot.build_visual_model()
+        self.geometry = visual_model.build_visual_model(self.robot)
         self._gdata = self.geometry.createData()
         self._data = self.robot.model.createData()
         self._moving = [g.parentJoint != 0 for g in self.geometry.geometryObjects]

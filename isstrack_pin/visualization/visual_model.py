@@ -1,4 +1,5 @@
-"""The geometry a robot is drawn with: its URDF visual meshes, else its collision geometry, else
+"""The geometry a robot is drawn with: an MJCF robot's geoms as MuJoCo compiles them; a URDF
+robot's visual meshes, else its collision geometry, else
 plain link frames (a sphere at every joint, a cylinder along every link), with a warning."""
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import IsstrackWarning
+from ..models.mjcf.visual import visual_model as mjcf_visual_model
 from ..models.pinocchio_model import PinocchioModel
 
 __all__ = ["build_visual_model", "link_frame_model"]
@@ -82,10 +84,14 @@ def link_frame_model(robot: PinocchioModel) -> pin.GeometryModel:
 def build_visual_model(robot: PinocchioModel) -> pin.GeometryModel:
     """The geometry ``robot`` is drawn with (its locked joints removed).
 
-    The URDF's visual meshes, found through the robot's package dirs. If they cannot be found or
-    read: its collision geometry, else :func:`link_frame_model`, with an
+    An MJCF robot: its geoms as MuJoCo compiles them
+    (:func:`isstrack_pin.models.mjcf.visual.visual_model`). A URDF robot: its visual meshes,
+    found through the robot's package dirs; if they cannot be found or read, its collision
+    geometry, else :func:`link_frame_model`, with an
     :class:`~isstrack_pin.exceptions.IsstrackWarning` saying which and why.
     """
+    if robot.info.mjcf_path:
+        return mjcf_visual_model(robot)
     try:
         return _urdf_geometry(robot, pin.GeometryType.VISUAL)
     except (RuntimeError, ValueError) as exc:

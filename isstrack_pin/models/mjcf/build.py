@@ -77,7 +77,7 @@ def build_model(
     each robot body sits in it.
 
     Args:
-        robot: from :func:`~.mjcf_robot.find_robot`.
+        robot: from :func:`~.robot.find_robot`.
         mujoco: the ``mujoco`` module.
         armature, damping, effort: per robot joint (MuJoCo order), shape (n,): rotor inertia
             (kg·m² or kg), viscous damping (N·m·s/rad or N·s/m), effort limit (0: none).

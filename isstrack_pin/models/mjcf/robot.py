@@ -228,3 +228,9 @@ def couplings(robot: MjcfRobot, mujoco: ModuleType, origin: str) -> list[Couplin
         if m.jnt_stiffness[j] != 0.0 or np.any(m.jnt_stiffnesspoly[j] != 0.0):
             found.append(Coupling("spring", f"joint {robot.joint_name(j)!r}", frozenset({j})))
     return found
+
+
+def lock_configuration(robot: MjcfRobot) -> np.ndarray:
+    """qpos0 of the robot's joints (Pinocchio order = MuJoCo order)."""
+    m = robot.m
+    return np.array([m.qpos0[m.jnt_qposadr[j]] for j in robot.joints], dtype=np.float64)

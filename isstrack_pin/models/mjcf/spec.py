@@ -25,9 +25,9 @@ class MJCFError(URDFError):
 
 
 def mujoco_module() -> ModuleType:
-    """``mujoco``, or :class:`~isstrack_pin.plants.engine_urdf.MissingExtraError` naming the
+    """``mujoco``, or :class:`~isstrack_pin.exceptions.MissingExtraError` naming the
     ``mujoco`` extra (an MJCF robot is read by MuJoCo's compiler)."""
-    from ...plants.engine_urdf import require
+    from ..._extras import require
 
     return require("mujoco", "mujoco", "loading an MJCF robot")
 

@@ -2,7 +2,7 @@
 
 Each geom of the robot's bodies that MuJoCo's viewer shows by default (``group`` 0–2, not
 fully transparent; all of them when none is) becomes a Pinocchio geometry object on the
-same joint and frame as the body in the library's model (:mod:`.mjcf_pinocchio`): spheres,
+same joint and frame as the body in the library's model (:mod:`.build`): spheres,
 capsules, cylinders, boxes and ellipsoids from ``geom_size``; meshes from their file, placed
 by ``geom_pos``/``geom_quat`` composed with the inverse of the centring MuJoCo applied to the
 file's vertices (``mesh_pos``/``mesh_quat``, scale ``mesh_scale``), or from MuJoCo's compiled
@@ -13,6 +13,7 @@ joints are then removed as in :func:`~.mjcf.load_mjcf`.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -23,7 +24,10 @@ import pinocchio as pin
 
 from ...exceptions import ModelError
 from ..pinocchio_model import PinocchioModel
-from .build import BodyPlacement, quaternion_se3
+from .build import BodyPlacement, build_model, quaternion_se3
+from .checks import gravity_of, joint_parameters
+from .robot import MjcfRobot, find_robot, lock_configuration
+from .spec import compile_mjcf, mujoco_module
 
 __all__ = ["geometry_model", "visual_model"]
 
@@ -127,6 +131,23 @@ def _rgba(m: Any, g: int) -> np.ndarray:
     return np.asarray(rgba, dtype=np.float64).copy()
 
 
+def robot_geometry(
+    path: str | os.PathLike, locked: tuple[str, ...]
+) -> tuple[pin.Model, pin.GeometryModel, MjcfRobot]:
+    """(the robot's full Pinocchio model, its visual geometry on it, the robot) as
+    :func:`load_mjcf` builds them, without its checks: for the visual model of a robot it
+    has loaded (:func:`visual_model`)."""
+    mujoco = mujoco_module()
+    spec, m = compile_mjcf(path)
+    robot = find_robot(m, mujoco, str(path))
+    moving = {j for j in robot.joints if robot.joint_name(j) not in locked}
+    params = joint_parameters(robot, mujoco, moving, str(path))
+    full, where = build_model(
+        robot, mujoco, params.armature, params.damping, params.effort, gravity_of(robot, mujoco)
+    )
+    return full, geometry_model(spec, m, mujoco, robot.bodies, where), robot
+
+
 def visual_model(robot: PinocchioModel) -> pin.GeometryModel:
     """The geometry an MJCF robot loaded by :func:`~.mjcf.load_mjcf` is drawn with, on its
     (reduced) Pinocchio model.
@@ -134,15 +155,13 @@ def visual_model(robot: PinocchioModel) -> pin.GeometryModel:
     Raises:
         ModelError: the file no longer gives the robot the library loaded.
     """
-    from . import _lock_configuration, robot_geometry
-
     path = robot.info.mjcf_path
     if not path:
         raise ModelError(f"{robot.info.source} is not an MJCF robot")
     full, geometry, tree = robot_geometry(path, robot.info.locked_joints)
     ids = [full.getJointId(j) for j in robot.info.locked_joints]
     if ids:
-        _, reduced = pin.buildReducedModel(full, [geometry], ids, _lock_configuration(tree))
+        _, reduced = pin.buildReducedModel(full, [geometry], ids, lock_configuration(tree))
         geometry = reduced[0]
     kept = tuple(full.names[i] for i in range(1, full.njoints) if full.names[i] not in
                  robot.info.locked_joints)  # fmt: skip

@@ -51,7 +51,9 @@ from typing import Any
 
 import numpy as np
 
-from ...exceptions import ConfigurationError, IsstrackError, is_interrupt
+from ..._extras import require
+from ...exceptions import ConfigurationError, IsstrackError
+from ...interrupts import is_interrupt
 from ...simulation.result import SimulationResult
 from .design import CONTROLLER, Point, complete_point, design_points, grid_points, random_points
 from .scenario import DEFAULT_CONTROLLER, GAIN_NAMES, Scenario, gains_used
@@ -196,12 +198,7 @@ def _connection(scheduler: Any) -> Iterator[Any]:
     if scheduler is None:
         yield None
         return
-    try:
-        from distributed import Client
-    except ImportError as exc:
-        raise IsstrackError(
-            "a Dask scheduler needs dask.distributed: pip install 'isstrack_pin[dask]'"
-        ) from exc
+    Client = require("distributed", "dask", "a Dask scheduler").Client
     if not isinstance(scheduler, str):
         yield scheduler
         return

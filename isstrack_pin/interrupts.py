@@ -17,7 +17,7 @@ and the program goes on, so a long simulation would run to its end. Inside
 * :func:`check_interrupt`, called by the simulators between solver steps and samples, raises
   KeyboardInterrupt again once one was recorded, so the run stops there with its partial
   result (:class:`~isstrack_pin.exceptions.SimulationInterrupted`), and any error raised
-  after it counts as the interrupt (:func:`~isstrack_pin.exceptions.is_interrupt`).
+  after it counts as the interrupt (:func:`is_interrupt`).
 
 The handler only wraps the one that is installed (Python's default, or e.g. a sweep worker's),
 and only records the KeyboardInterrupt that handler raised: a program that ignores SIGINT or
@@ -33,7 +33,13 @@ import sys
 import threading
 from collections.abc import Iterator
 
-__all__ = ["check_interrupt", "interrupt_requested", "quiet_after_interrupt", "sticky_interrupts"]
+__all__ = [
+    "check_interrupt",
+    "interrupt_requested",
+    "is_interrupt",
+    "quiet_after_interrupt",
+    "sticky_interrupts",
+]
 
 
 #: Seconds after a swallowed KeyboardInterrupt until it is delivered again.
@@ -137,3 +143,19 @@ def quiet_after_interrupt() -> None:
     ``__del__`` methods and C callbacks, e.g. llvmlite's objects that the interruption cut
     short, collected at exit) are not printed."""
     sys.unraisablehook = lambda info: None
+
+
+def is_interrupt(exc: BaseException | None) -> bool:
+    """Whether ``exc`` is a Ctrl-C: a KeyboardInterrupt, an error a C extension raised
+    because one arrived inside it (numba's dispatcher reports it as a SystemError), or any
+    error raised after a Ctrl-C that a C callback swallowed inside
+    :func:`sticky_interrupts` (numba then fails with "no compiled object yet")."""
+    if exc is not None and interrupt_requested():
+        return True
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
