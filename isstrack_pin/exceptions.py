@@ -4,15 +4,20 @@
 from __future__ import annotations
 
 __all__ = [
+    "CLIError",
     "ConfigurationError",
     "ControllerError",
     "DefaultLockWarning",
     "InertialError",
     "IsstrackError",
     "IsstrackWarning",
+    "MJCFError",
+    "MJCFWarning",
     "MissingExtraError",
     "ModelError",
     "RobotNotFoundError",
+    "SampledLoopStiffnessWarning",
+    "SampledPeriodTooLongError",
     "SimulationError",
     "SimulationInterrupted",
     "SingularMassMatrixError",
@@ -48,6 +53,10 @@ class InertialError(URDFError):
     without mass); see :mod:`isstrack_pin.models.inertials`."""
 
 
+class MJCFError(URDFError):
+    """A malformed or unsupported MJCF file (a :class:`URDFError`: the robot file is bad)."""
+
+
 class RobotNotFoundError(ModelError):
     """A robot name is neither a file nor a known example-robot-data robot."""
 
@@ -64,12 +73,20 @@ class ConfigurationError(IsstrackError, ValueError):
     """A configuration, vector or matrix argument has the wrong shape or non-finite entries."""
 
 
+class CLIError(IsstrackError):
+    """A bad command-line value (printed as one ``isstrack CMD: error:`` line, exit code 2)."""
+
+
 class TrajectoryError(IsstrackError, ValueError):
     """A reference trajectory is malformed (shape, non-finite values, bad waypoints)."""
 
 
 class ControllerError(IsstrackError, ValueError):
     """Controller or observer parameters are invalid (non-positive gains, wrong shapes)."""
+
+
+class SampledPeriodTooLongError(ControllerError):
+    """The sampled loop diverged because the sample period is too long for κ on this model."""
 
 
 class SimulationError(IsstrackError):
@@ -109,5 +126,16 @@ class DefaultLockWarning(IsstrackWarning):
     joints as independent coordinates because default locks were turned off."""
 
 
+class MJCFWarning(IsstrackWarning):
+    """Part of an MJCF file that eq (1) does not represent is ignored (the CLI prints one
+    ``isstrack: warning:`` line)."""
+
+
 class SlowSimulationWarning(IsstrackWarning):
     """The observer's stiffness (φλ_max(T)) will make an explicit solver take very many steps."""
+
+
+class SampledLoopStiffnessWarning(IsstrackWarning):
+    """The sampled-loop stiffness h·(φλ_max(T) + λ_max(D)) of :meth:`ISSTrackingController.step
+    <isstrack_pin.control.iss_controller.ISSTrackingController.step>` passed its threshold: the
+    sample period is long for κ on this model."""

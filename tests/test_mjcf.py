@@ -19,7 +19,8 @@ from isstrack_pin import (
     URDFError,
     load_robot,
 )
-from isstrack_pin.models.mjcf import MJCFError, MJCFWarning, is_mjcf
+from isstrack_pin.exceptions import MJCFError, MJCFWarning
+from isstrack_pin.models.mjcf import is_mjcf
 
 mujoco = pytest.importorskip("mujoco")  # the [mujoco] extra, part of the test extra
 
@@ -308,7 +309,7 @@ def test_no_default_locks_keeps_the_hand_and_refuses_its_couplings():
         quiet_load(ARM_HAND, default_locks=False, locked_joints=("left_tip", "right_tip"))
 
 
-@pytest.mark.filterwarnings("ignore::isstrack_pin.models.mjcf.MJCFWarning")
+@pytest.mark.filterwarnings("ignore::isstrack_pin.exceptions.MJCFWarning")
 def test_a_locked_joint_with_ref_is_fixed_at_qpos0():
     """Locking the shoulder (ref = 20°) fixes it at qpos0, the file's pose: the model equals
     MuJoCo's with the shoulder there (and the notice says where)."""
@@ -319,7 +320,7 @@ def test_a_locked_joint_with_ref_is_fixed_at_qpos0():
     assert err_M < 1e-10 and err_g < 1e-10
 
 
-@pytest.mark.filterwarnings("ignore::isstrack_pin.models.mjcf.MJCFWarning")
+@pytest.mark.filterwarnings("ignore::isstrack_pin.exceptions.MJCFWarning")
 def test_a_default_locked_joint_with_ref_is_announced_at_qpos0(tmp_path):
     path = variant(tmp_path, 'name="left_knuckle" axis="1 0 0"',
                    'name="left_knuckle" axis="1 0 0" ref="10"', source=ARM_HAND)  # fmt: skip

@@ -18,15 +18,18 @@ from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.control.sampled_support import (
     STIFFNESS_LIMIT,
     STIFFNESS_THRESHOLD,
-    SampledLoopStiffnessWarning,
-    SampledPeriodTooLongError,
     damping_rate,
     max_stable_kappa,
     potential_hessian,
     predicted_geometry,
     sampled_stiffness,
 )
-from isstrack_pin.exceptions import ControllerError, IsstrackWarning
+from isstrack_pin.exceptions import (
+    ControllerError,
+    IsstrackWarning,
+    SampledLoopStiffnessWarning,
+    SampledPeriodTooLongError,
+)
 from isstrack_pin.geometry.momentum import momentum_geometry
 from isstrack_pin.plants import ModelPlant
 from isstrack_pin.trajectories.base import PaperTrajectory, SinusoidTrajectory
@@ -317,7 +320,7 @@ def test_a_runaway_after_one_long_period_still_blames_the_period():
     import warnings
 
     from isstrack_pin import load_robot
-    from isstrack_pin.control.sampled_support import SampledPeriodTooLongError
+    from isstrack_pin.exceptions import SampledPeriodTooLongError
     from isstrack_pin.trajectories.base import SinusoidTrajectory
 
     panda = load_robot("panda")

@@ -11,7 +11,11 @@ from conftest import cached_model
 from isstrack_pin import ConfigurationError, ControllerError, load_robot
 from isstrack_pin.control.interface import PositionFeedbackController
 from isstrack_pin.control.iss_controller import ISSTrackingController
-from isstrack_pin.exceptions import SimulationInterrupted
+from isstrack_pin.exceptions import (
+    SampledLoopStiffnessWarning,
+    SampledPeriodTooLongError,
+    SimulationInterrupted,
+)
 from isstrack_pin.plants import ModelPlant
 from isstrack_pin.simulation.continuous import simulate
 from isstrack_pin.simulation.encoder import Encoder
@@ -276,10 +280,6 @@ def test_ctrl_c_inside_a_c_extension_is_still_an_interrupt():
 def test_a_plant_blown_up_by_a_long_period_names_the_period():
     """At 10 Hz Panda's loop diverges in the plant before the controller sees a runaway: the
     error still says that the sample period is too long for κ, not just 'non-finite'."""
-    from isstrack_pin.control.sampled_support import (
-        SampledLoopStiffnessWarning,
-        SampledPeriodTooLongError,
-    )
     from isstrack_pin.trajectories.base import SinusoidTrajectory
 
     panda = cached_model("panda")

@@ -70,9 +70,7 @@ def _run(model, times, qs, mode, delay, compiled, monkeypatch, torque_limits=Non
     return rows
 
 
-@pytest.mark.filterwarnings(
-    "ignore::isstrack_pin.control.sampled_support.SampledLoopStiffnessWarning"
-)
+@pytest.mark.filterwarnings("ignore::isstrack_pin.exceptions.SampledLoopStiffnessWarning")
 @pytest.mark.parametrize("name", MODELS)
 @pytest.mark.parametrize(("mode", "delay"), [("expand", 0), ("expand", 1), ("sample", 0)])
 def test_compiled_step_matches_the_numpy_step(name, mode, delay, get_model, monkeypatch):
@@ -132,9 +130,7 @@ def test_reset_loads_the_step_kernels_and_leaves_the_state_alone(get_model):
     assert ctrl.phi == ctrl_np.phi
 
 
-@pytest.mark.filterwarnings(
-    "ignore::isstrack_pin.control.sampled_support.SampledLoopStiffnessWarning"
-)
+@pytest.mark.filterwarnings("ignore::isstrack_pin.exceptions.SampledLoopStiffnessWarning")
 @pytest.mark.parametrize("name", ["urdf_arm", "damped_input", "panda"])
 @pytest.mark.parametrize("delay", [0, 1])
 def test_compiled_step_matches_the_numpy_step_under_saturation(name, delay, get_model, monkeypatch):

@@ -13,11 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import IsstrackError, IsstrackWarning, URDFError
+from ..exceptions import CLIError, IsstrackWarning, URDFError
 
 __all__ = [
     "NUMBER_LIST",
-    "CLIError",
     "check_out_dir",
     "comma_items",
     "in_range",
@@ -34,10 +33,6 @@ __all__ = [
 NUMBER_LIST = re.compile(
     r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?(,\s*-?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?)*,?$"
 )
-
-
-class CLIError(IsstrackError):
-    """A bad command-line value."""
 
 
 def comma_items(text: str) -> list[str]:

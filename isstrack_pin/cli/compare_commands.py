@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .checks import comma_items, non_negative
-from .options import CLIError, command, floats, positive, say, vector
+from ..exceptions import CLIError
+from .checks import comma_items, floats, non_negative, positive
+from .options import command, say, vector
 
 
 def _names(text: str) -> list[str]:

@@ -11,7 +11,9 @@ from __future__ import annotations
 import argparse
 import json
 
-from .options import CLIError, add_robot, command, load_model, positive
+from ..exceptions import CLIError
+from .checks import positive
+from .options import add_robot, command, load_model
 
 #: --plant choices: the library's own model (RK4 by default) or a physics engine.
 PLANTS = ("pinocchio", "mujoco", "pybullet")

@@ -16,10 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from .._validation import MAX_SAMPLES
-from ..exceptions import IsstrackError, IsstrackWarning
+from ..exceptions import CLIError, IsstrackError, IsstrackWarning
 from .checks import (
     NUMBER_LIST,
-    CLIError,
     floats,
     in_range,
     non_negative_int,
@@ -27,16 +26,13 @@ from .checks import (
 )
 
 __all__ = [
-    "CLIError",
     "add_gains",
     "add_outputs",
     "add_robot",
     "add_solver",
     "command",
-    "floats",
     "live_stream",
     "load_model",
-    "positive",
     "replay_and_serve",
     "report",
     "say",

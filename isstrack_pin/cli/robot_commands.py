@@ -8,8 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..exceptions import CLIError
 from ..models import joint_units
-from .options import CLIError, add_robot, command, load_model, positive, serve
+from .checks import positive
+from .options import add_robot, command, load_model, serve
 
 
 # -- inspect -----------------------------------------------------------------------------

@@ -14,10 +14,11 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
+from ..exceptions import CLIError
 from ..studies.sweeps.design import CONTROLLER, PARAMETERS
 from ..studies.sweeps.scenario import CONTROLLERS, GAIN_NAMES, Scenario
-from .checks import comma_items, positive_int
-from .options import CLIError, command, floats, positive, say
+from .checks import comma_items, floats, positive, positive_int
+from .options import command, say
 
 
 # -- argument types ----------------------------------------------------------------------

@@ -243,7 +243,7 @@ class ISSTrackingController(PositionFeedbackController):
         h·(φλ_max(T) + λ_max(D)) (:attr:`last` ``.stiffness``) small: above
         :data:`~isstrack_pin.control.sampled_support.STIFFNESS_THRESHOLD` the call warns once with
         the largest κ that would keep it under; a loop that diverges because of it raises
-        :class:`~isstrack_pin.control.sampled_support.SampledPeriodTooLongError`.
+        :class:`~isstrack_pin.exceptions.SampledPeriodTooLongError`.
 
         Cost: one model evaluation at the sample (plus ∂∇V/∂q), three law evaluations and
         one flow-set test; with the compiled kernels, all but the model evaluation in one call

@@ -25,13 +25,12 @@ from numpy.typing import ArrayLike
 
 from .. import kernels as _kernels
 from .._validation import Matrix, Vector
-from ..exceptions import ControllerError
+from ..exceptions import ControllerError, SampledLoopStiffnessWarning
 from ..geometry.momentum import MomentumGeometry, momentum_geometry
 from ..interrupts import is_interrupt
 from .sampled_support import (
     STIFFNESS_LIMIT,
     STIFFNESS_THRESHOLD,
-    SampledLoopStiffnessWarning,
     SampledStep,
     lambda_max_D,
     lambda_max_T,

@@ -31,7 +31,11 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from .._validation import Matrix, Vector
-from ..exceptions import ConfigurationError, ControllerError, IsstrackWarning
+from ..exceptions import (
+    ConfigurationError,
+    ControllerError,
+    SampledPeriodTooLongError,
+)
 from ..geometry.momentum import MomentumGeometry, momentum_geometry, symmetric_eigvalsh
 from ..models.base import RobotModel
 from ..models.pinocchio_model import PinocchioModel
@@ -44,8 +48,6 @@ __all__ = [
     "GEOMETRY_PREDICTIONS",
     "STIFFNESS_LIMIT",
     "STIFFNESS_THRESHOLD",
-    "SampledLoopStiffnessWarning",
-    "SampledPeriodTooLongError",
     "SampledStep",
     "controller_torque_limits",
     "damping_rate",
@@ -77,14 +79,6 @@ STIFFNESS_LIMIT = 2.0
 #: evaluation per step), the model evaluated at the predicted configuration (two), or the
 #: sample's geometry reused (no prediction of the geometry).
 GEOMETRY_PREDICTIONS = ("expand", "exact", "sample")
-
-
-class SampledLoopStiffnessWarning(IsstrackWarning):
-    """The sampled-loop stiffness h·(φλ_max(T) + λ_max(D)) passed :data:`STIFFNESS_THRESHOLD`."""
-
-
-class SampledPeriodTooLongError(ControllerError):
-    """The sampled loop diverged because the sample period is too long for κ on this model."""
 
 
 class SampledStep(NamedTuple):

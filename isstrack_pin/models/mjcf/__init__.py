@@ -29,7 +29,8 @@ the robot to another body; a tendon with stiffness, damping or armature on such 
 nonlinear damping; rotor armature or damping on a multi-joint transmission; a file MuJoCo
 rejects; no joint at all.
 
-**Ignored** with one :class:`~.checks.MJCFWarning` line each: other moving body trees
+**Ignored** with one :class:`~isstrack_pin.exceptions.MJCFWarning` line each: other moving body
+trees
 (objects, targets: the robot is the first fixed-base tree with a joint), friction loss
 (named per joint), gravity compensation (``gravcomp``; the model has the full gravity),
 fluid forces, and the file's actuators: the input u is the generalised joint force with
@@ -39,9 +40,7 @@ library's model is fully actuated (eq (1) needs G0 invertible). Inactive equalit
 sensors, cameras, lights, contacts and joint limits' softness play no part.
 """
 
-from .checks import MJCFWarning
 from .loader import is_mjcf, load_mjcf
-from .spec import MJCFError
 from .visual import visual_model
 
-__all__ = ["MJCFError", "MJCFWarning", "is_mjcf", "load_mjcf", "visual_model"]
+__all__ = ["is_mjcf", "load_mjcf", "visual_model"]

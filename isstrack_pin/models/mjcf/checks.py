@@ -18,25 +18,18 @@ from types import ModuleType
 
 import numpy as np
 
-from ...exceptions import IsstrackWarning
+from ...exceptions import MJCFError, MJCFWarning
 from ..default_locks import DefaultLocks, coupled_hand_joints, gripper_like_joints
 from .robot import Coupling, MjcfRobot, joint_nodes, tendon_joints
-from .spec import MJCFError
 
 __all__ = [
     "JointParameters",
-    "MJCFWarning",
     "default_locks",
     "gravity_of",
     "joint_parameters",
     "refuse_unsupported",
     "warn_ignored",
 ]
-
-
-class MJCFWarning(IsstrackWarning):
-    """Part of an MJCF file that eq (1) does not represent is ignored (the CLI prints one
-    ``isstrack: warning:`` line)."""
 
 
 def _short(origin: str) -> str:

@@ -15,9 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from ...exceptions import UnsupportedJointError
+from ...exceptions import MJCFError, UnsupportedJointError
 from ..default_locks import JointNode
-from .spec import MJCFError
 
 __all__ = ["Coupling", "MjcfRobot", "couplings", "find_robot", "joint_nodes", "tendon_joints"]
 

@@ -15,13 +15,9 @@ from collections.abc import Iterable
 from types import ModuleType
 from typing import Any
 
-from ...exceptions import URDFError
+from ...exceptions import MJCFError
 
-__all__ = ["MJCFError", "compile_mjcf", "engine_model", "mujoco_module", "one_line"]
-
-
-class MJCFError(URDFError):
-    """A malformed or unsupported MJCF file (a :class:`URDFError`: the robot file is bad)."""
+__all__ = ["compile_mjcf", "engine_model", "mujoco_module", "one_line"]
 
 
 def mujoco_module() -> ModuleType:
