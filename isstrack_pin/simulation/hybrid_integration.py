@@ -107,12 +107,24 @@ def integrate_hybrid(
     return run.out
 
 
+def _always_inside(t: float, y: Vector) -> float:
+    return np.inf
+
+
+def _no_jump(t: float, y: Vector) -> tuple[Vector, int]:
+    return y, 0
+
+
 class _HybridRun:
     """The pieces of :func:`integrate_hybrid`: sampling, jumping, one flow segment."""
 
     def __init__(self, system: HybridSystem, grid: np.ndarray, out: Samples, max_jumps: int):
         self.system, self.grid, self.out, self.max_jumps = system, grid, out, max_jumps
         self.hybrid = system.margin is not None
+        # a system without jumps never leaves its flow set (the calls below are guarded by
+        # ``hybrid``; these defaults only give them a type)
+        self.margin = system.margin if system.margin is not None else _always_inside
+        self.jump = system.jump if system.jump is not None else _no_jump
         self.i_grid = 0
         self.on_sample: Callable[[float, Vector, bool], None] | None = None
         self.on_progress: Callable[[float], None] | None = None
@@ -141,9 +153,9 @@ class _HybridRun:
 
     def jump_into_flow_set(self, t: float, y: Vector) -> Vector:
         """The jump rule (19) at a (re)start: jump until strictly inside the flow set."""
-        system = self.system
-        if self.hybrid and system.jumps_needed is not None and system.jumps_needed(t, y) > 0:
-            y, k = system.jump(t, y)
+        needed = self.system.jumps_needed
+        if self.hybrid and needed is not None and needed(t, y) > 0:
+            y, k = self.jump(t, y)
             self.count_jumps(t, k)
         return y
 
@@ -165,7 +177,7 @@ class _HybridRun:
         known = {t_old: g_old, t_new: g_new}  # brentq starts at the bracket's ends
 
         def g(s: float) -> float:
-            return known[s] if s in known else self.system.margin(s, dense(s))
+            return known[s] if s in known else self.margin(s, dense(s))
 
         return brentq(g, t_old, t_new, xtol=4 * _EPS, rtol=4 * _EPS)
 
@@ -187,8 +199,7 @@ class _HybridRun:
 
     def segment(self, solver_cls, t: float, y: Vector, t1: float, options: dict):
         """Flow from (t, y) with one solver until a jump (applied) or t1: the new (t, y)."""
-        system = self.system
-        g_old = system.margin(t, y) if self.hybrid else 1.0  # before the first trial step
+        g_old = self.margin(t, y) if self.hybrid else 1.0  # before the first trial step
         solver = solver_cls(self.rhs, t, y, t1, **options)
         while True:
             check_interrupt()  # a Ctrl-C swallowed inside a C callback (numba) stops here
@@ -199,15 +210,15 @@ class _HybridRun:
             t_old, t_new, y_new = solver.t_old, solver.t, solver.y
             if not np.all(np.isfinite(y_new)):
                 raise SimulationError(f"the state became non-finite near t = {t_new:.6g} s")
-            g_new = system.margin(t_new, y_new) if self.hybrid else 1.0
+            g_new = self.margin(t_new, y_new) if self.hybrid else 1.0
             event = g_new < 0.0 or (g_new == 0.0 and g_old > 0.0)
             dense = solver.dense_output() if event else None
             t_stop = self.locate_event(dense, t_old, t_new, g_old, g_new) if event else t_new
             self.emit_grid(solver, dense, t_stop, before=event)
             if self.on_progress is not None:
                 self.on_progress(t_stop)
-            if event:
-                y_ev, k = system.jump(t_stop, np.asarray(dense(t_stop), dtype=np.float64))
+            if dense is not None:  # an event
+                y_ev, k = self.jump(t_stop, np.asarray(dense(t_stop), dtype=np.float64))
                 self.count_jumps(t_stop, k)
                 y_ev = self.jump_into_flow_set(t_stop, y_ev)
                 self.emit(t_stop, y_ev.copy(), True)
