@@ -21,7 +21,7 @@ from isstrack_pin import load_robot, momentum_geometry
 from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.geometry.momentum import symmetric_eigh
 from isstrack_pin.plants import ModelPlant
-from isstrack_pin.trajectories.base import SinusoidTrajectory
+from isstrack_pin.trajectories import SinusoidTrajectory
 
 
 def main() -> None:

@@ -61,7 +61,7 @@ from isstrack_pin.geometry.reference import (
 from isstrack_pin.models.pinocchio_model import LoadInfo, PinocchioModel
 from isstrack_pin.simulation.continuous import simulate
 from isstrack_pin.studies.paper import paper_model, run_paper
-from isstrack_pin.trajectories.base import SinusoidTrajectory
+from isstrack_pin.trajectories import SinusoidTrajectory
 
 TARGETS = {
     "panda_eval_ratio": 1.5,

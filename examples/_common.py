@@ -9,7 +9,7 @@ import numpy as np
 from isstrack_pin import RobotModel
 from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.simulation.continuous import simulate
-from isstrack_pin.trajectories.base import SinusoidTrajectory
+from isstrack_pin.trajectories import SinusoidTrajectory
 
 
 def track(

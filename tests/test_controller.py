@@ -15,7 +15,7 @@ from conftest import cached_model, rng_for
 from isstrack_pin import ControllerError
 from isstrack_pin.control.iss_controller import ISSTrackingController, TrackingGains
 from isstrack_pin.studies.analysis import dissipation_rate
-from isstrack_pin.trajectories.base import PaperTrajectory, SinusoidTrajectory
+from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
 
 
 def _true_pdot(model, q, qdot, tau):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from isstrack_pin.control.feedforward import nominal_input
-from isstrack_pin.trajectories.base import PaperTrajectory, SinusoidTrajectory
+from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
 
 # Table 2
 M1 = M2 = 3.0

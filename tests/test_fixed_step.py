@@ -15,7 +15,7 @@ from isstrack_pin.control.baselines import (
 from isstrack_pin.exceptions import ConfigurationError
 from isstrack_pin.simulation.continuous import simulate
 from isstrack_pin.simulation.fixed_step import simulate_fixed_step
-from isstrack_pin.trajectories.base import PaperTrajectory
+from isstrack_pin.trajectories import PaperTrajectory
 
 SPAN = (0.01, 0.41)
 

@@ -14,7 +14,7 @@ from isstrack_pin import IsstrackError, IsstrackWarning, SimulationInterrupted
 from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.exceptions import SlowSimulationWarning
 from isstrack_pin.simulation.continuous import SLOW_STEPS, observer_stiffness, simulate
-from isstrack_pin.trajectories.base import PaperTrajectory
+from isstrack_pin.trajectories import PaperTrajectory
 
 Q0, P0 = [0.0, 0.0], [-1.0, 2.0]
 GAINS = {"alpha": 0.1, "K_p": 6.0, "K_d": 10.0}

@@ -13,7 +13,7 @@ from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.plants import ModelPlant
 from isstrack_pin.simulation.sampled import simulate_sampled
 from isstrack_pin.studies.analysis import dissipation_rate_along
-from isstrack_pin.trajectories.base import PaperTrajectory, SinusoidTrajectory
+from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
 
 
 def _long_run(model, ref, kappa, q0, p0, delta, t_end, rate):

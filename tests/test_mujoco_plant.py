@@ -14,7 +14,7 @@ from isstrack_pin.exceptions import DefaultLockWarning, MissingExtraError
 from isstrack_pin.plants import ModelPlant
 from isstrack_pin.plants.engine_urdf import dynamics_urdf
 from isstrack_pin.plants.mujoco_plant import MujocoPlant, mujoco_urdf
-from isstrack_pin.trajectories.base import SinusoidTrajectory
+from isstrack_pin.trajectories import SinusoidTrajectory
 
 pytest.importorskip("mujoco")  # part of the test extra; absent only outside CI
 

@@ -9,7 +9,7 @@ import pytest
 from isstrack_pin import PAPER_P, load_robot, reparametrize
 from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.simulation.continuous import simulate
-from isstrack_pin.trajectories.base import PaperTrajectory
+from isstrack_pin.trajectories import PaperTrajectory
 
 OFFSET = np.array([0.05, -0.03])  # a smooth, known "noise": a constant encoder offset
 

@@ -28,7 +28,7 @@ from isstrack_pin.studies.paper import (
     summarize,
     write_outputs,
 )
-from isstrack_pin.trajectories.base import PaperTrajectory
+from isstrack_pin.trajectories import PaperTrajectory
 
 LEADING_COLUMNS = [
     "t",

@@ -18,7 +18,7 @@ from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.simulation.continuous import simulate
 from isstrack_pin.simulation.sampled import simulate_sampled
 from isstrack_pin.studies.analysis import dissipation_rate_along
-from isstrack_pin.trajectories.base import SinusoidTrajectory
+from isstrack_pin.trajectories import SinusoidTrajectory
 
 CI = settings(
     max_examples=25,

@@ -32,7 +32,7 @@ from isstrack_pin.exceptions import (
 )
 from isstrack_pin.geometry.momentum import momentum_geometry
 from isstrack_pin.plants import ModelPlant
-from isstrack_pin.trajectories.base import PaperTrajectory, SinusoidTrajectory
+from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
 
 P0 = np.array([-1.0, 2.0])
 
@@ -321,7 +321,7 @@ def test_a_runaway_after_one_long_period_still_blames_the_period():
 
     from isstrack_pin import load_robot
     from isstrack_pin.exceptions import SampledPeriodTooLongError
-    from isstrack_pin.trajectories.base import SinusoidTrajectory
+    from isstrack_pin.trajectories import SinusoidTrajectory
 
     panda = load_robot("panda")
     c0 = panda.neutral()

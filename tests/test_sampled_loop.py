@@ -21,7 +21,7 @@ from isstrack_pin.simulation.continuous import simulate
 from isstrack_pin.simulation.encoder import Encoder
 from isstrack_pin.simulation.result import SimulationResult
 from isstrack_pin.simulation.sampled import actuator_limits, simulate_sampled
-from isstrack_pin.trajectories.base import PaperTrajectory
+from isstrack_pin.trajectories import PaperTrajectory
 
 DATA = Path(__file__).resolve().parents[1] / "urdf"
 Q0, P0 = [0.0, 0.0], [-1.0, 2.0]
@@ -280,7 +280,7 @@ def test_ctrl_c_inside_a_c_extension_is_still_an_interrupt():
 def test_a_plant_blown_up_by_a_long_period_names_the_period():
     """At 10 Hz Panda's loop diverges in the plant before the controller sees a runaway: the
     error still says that the sample period is too long for κ, not just 'non-finite'."""
-    from isstrack_pin.trajectories.base import SinusoidTrajectory
+    from isstrack_pin.trajectories import SinusoidTrajectory
 
     panda = cached_model("panda")
     center = panda.neutral()

@@ -14,7 +14,7 @@ from isstrack_pin import PAPER_P, load_robot, momentum_geometry, reparametrize
 from isstrack_pin import kernels as _kernels
 from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.plants import ModelPlant
-from isstrack_pin.trajectories.base import PaperTrajectory, SinusoidTrajectory
+from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
 
 TOL = 1e-12
 #: "chain20": a random 20-DOF chain, above the kernels' small-matrix size (BLAS products)

@@ -11,7 +11,7 @@ from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.models import PaperArm
 from isstrack_pin.simulation.continuous import MeasurementNoise, simulate
 from isstrack_pin.studies.analysis import dissipation_rate_along, iss_bound_along
-from isstrack_pin.trajectories.base import PaperTrajectory, SinusoidTrajectory
+from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
 
 Q0, P0 = [0.0, 0.0], [-1.0, 2.0]
 GAINS = {"alpha": 0.1, "K_p": 6.0, "K_d": 10.0}

@@ -12,7 +12,7 @@ from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.simulation.continuous import simulate
 from isstrack_pin.simulation.sampled import simulate_sampled
 from isstrack_pin.studies.paper import run_paper
-from isstrack_pin.trajectories.base import PaperTrajectory
+from isstrack_pin.trajectories import PaperTrajectory
 
 ALPHA = 0.3
 K_P = np.array([[6.0, 1.5], [1.5, 4.0]])  # not a multiple of I: catches a factor on K_p

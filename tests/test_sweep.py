@@ -315,7 +315,7 @@ def direct_baseline(kind, gains):
     """[17] or [11] on the 2-link arm of section 5, built and simulated without the sweep."""
     from isstrack_pin.simulation.continuous import simulate
     from isstrack_pin.studies.paper import PAPER_P0, PAPER_Q0, paper_model
-    from isstrack_pin.trajectories.base import PaperTrajectory
+    from isstrack_pin.trajectories import PaperTrajectory
 
     ctrl = kind(paper_model("urdf"), PaperTrajectory(), **gains)
     return simulate(
@@ -329,7 +329,7 @@ def test_controller_grid_rows_match_direct_simulations(controller_sweep):
     from isstrack_pin.studies.comparison import Scenario as Study
     from isstrack_pin.studies.comparison import run_controller
     from isstrack_pin.studies.paper import PAPER_P0, PAPER_Q0, paper_model
-    from isstrack_pin.trajectories.base import PaperTrajectory
+    from isstrack_pin.trajectories import PaperTrajectory
 
     res = controller_sweep
     assert [(r["controller"], r["kp"]) for r in res.rows] == [

@@ -10,7 +10,7 @@ import pytest
 
 from isstrack_pin import TrajectoryError, TrajectoryLimitWarning
 from isstrack_pin import kernels as _kernels
-from isstrack_pin.trajectories.base import (
+from isstrack_pin.trajectories import (
     CallableTrajectory,
     PaperTrajectory,
     QuinticTrajectory,

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import SimulationInterrupted
+from ..trajectories.registry import TrajectoryOptions, trajectory_kind, trajectory_kinds
 from .checks import check_out_dir, positive_floats, preflight_html
 from .engine_commands import add_plant_options, make_plant, run_sampled
 from .messages import save_partial
@@ -61,7 +62,7 @@ def _setup_paper(p: argparse.ArgumentParser) -> None:
 def cmd_paper(args: argparse.Namespace) -> int:
     from ..models import PAPER_P
     from ..studies.paper import paper_model, run_paper
-    from ..trajectories.base import PaperTrajectory
+    from ..trajectories import PaperTrajectory
 
     model = paper_model(args.model)
     display = model if args.model == "urdf" else paper_model("urdf")  # same system, θ coords
@@ -112,12 +113,12 @@ def cmd_paper(args: argparse.Namespace) -> int:
 def _setup_run(p: argparse.ArgumentParser) -> None:
     add_robot(p)
     t = p.add_argument_group("reference trajectory")
+    kinds = trajectory_kinds()  # the registry of isstrack_pin.trajectories.registry
     t.add_argument(
         "--trajectory",
-        choices=("sine", "quintic", "hold"),
-        default="sine",
-        help="sine: per-joint sinusoids; quintic: rest-to-rest move; "
-        "hold: constant (default %(default)s)",
+        choices=[k.name for k in kinds],
+        default=kinds[0].name,
+        help="; ".join(f"{k.name}: {k.help}" for k in kinds) + " (default %(default)s)",
     )
     t.add_argument(
         "--center",
@@ -216,23 +217,18 @@ def _sampled_options(args: argparse.Namespace, ctrl, model) -> dict:
 def cmd_run(args: argparse.Namespace) -> int:
     from ..control.iss_controller import ISSTrackingController
     from ..simulation.continuous import MeasurementNoise, simulate
-    from ..trajectories.base import QuinticTrajectory, SinusoidTrajectory, Trajectory
 
     model = load_model(args)
     n = model.nv
     center = model.neutral() if args.center is None else vector(args.center, n, "center")
-    traj: Trajectory
-    if args.trajectory == "sine":
-        traj = SinusoidTrajectory(
-            center,
-            amplitude=args.amplitude,
-            frequency=args.frequency,
-            phase=np.linspace(0, np.pi, n),
-        )
-    elif args.trajectory == "quintic":
-        traj = QuinticTrajectory(center, center + args.goal_offset, 0.0, max(args.t_end / 2, 0.5))
-    else:
-        traj = SinusoidTrajectory(center, amplitude=0.0)
+    options = TrajectoryOptions(
+        center=center,
+        amplitude=args.amplitude,
+        frequency=args.frequency,
+        goal_offset=args.goal_offset,
+        t_end=args.t_end,
+    )
+    traj = trajectory_kind(args.trajectory).build(options)
     if args.noise < 0 or not np.isfinite(args.noise):
         raise CLIError("--noise must be a non-negative number")
     ctrl = ISSTrackingController(

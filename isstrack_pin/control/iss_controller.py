@@ -17,7 +17,7 @@ from .._validation import Matrix, Vector, as_positive, as_spd_gain, as_vector
 from ..exceptions import ControllerError
 from ..geometry.momentum import MomentumGeometry, geometry_at, symmetric_eigvalsh
 from ..models.base import ModelTerms, RobotModel
-from ..trajectories.base import Trajectory, as_trajectory
+from ..trajectories import Trajectory, as_trajectory
 from .interface import PositionFeedbackController
 from .observer import HybridMomentumObserver
 from .sampled_step import LoopMemory, advance_sample, warm_up_step

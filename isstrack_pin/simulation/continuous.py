@@ -26,7 +26,7 @@ from ..control.interface import PositionFeedbackController, reset_for_simulation
 from ..exceptions import ConfigurationError, SimulationInterrupted
 from ..interrupts import is_interrupt, sticky_interrupts
 from ..models.base import RobotModel
-from ..trajectories.base import check_joint_limits
+from ..trajectories import check_joint_limits
 from .hybrid_integration import HybridSystem, Samples, integrate_hybrid, wall_clock_progress
 from .recording import record
 from .result import SimulationResult

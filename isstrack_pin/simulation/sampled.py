@@ -31,7 +31,7 @@ from ..exceptions import (
 from ..interrupts import check_interrupt, is_interrupt, sticky_interrupts
 from ..models.base import RobotModel
 from ..plants import ModelPlant, Plant
-from ..trajectories.base import check_joint_limits
+from ..trajectories import check_joint_limits
 from .encoder import Encoder
 from .recording import storage_functions
 from .result import SimulationResult

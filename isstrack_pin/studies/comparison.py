@@ -55,7 +55,7 @@ from ..control.iss_controller import ISSTrackingController
 from ..exceptions import ConfigurationError
 from ..models.base import RobotModel
 from ..simulation.result import SimulationResult
-from ..trajectories.base import PaperTrajectory, SinusoidTrajectory, Trajectory
+from ..trajectories import PaperTrajectory, SinusoidTrajectory, Trajectory
 
 __all__ = [
     "BENT_CONFIGURATIONS",

@@ -26,7 +26,7 @@ from ..models import (
 )
 from ..simulation.continuous import simulate
 from ..simulation.result import SimulationResult
-from ..trajectories.base import PaperTrajectory
+from ..trajectories import PaperTrajectory
 from .analysis import dissipation_map, dissipation_rate, iss_bound_along
 
 __all__ = [

@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike
 from ..._validation import Matrix, Vector, as_spd_gain, as_vector
 from ...exceptions import ControllerError
 from ...models.base import RobotModel
-from ...trajectories.base import Trajectory, as_trajectory
+from ...trajectories import Trajectory, as_trajectory
 from ..interface import PositionFeedbackController
 
 __all__ = ["BaselineController", "gain", "inertia_scale"]

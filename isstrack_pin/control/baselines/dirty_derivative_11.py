@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike
 
 from ..._validation import Vector
 from ...models.base import RobotModel
-from ...trajectories.base import Trajectory
+from ...trajectories import Trajectory
 from .base import BaselineController
 
 __all__ = ["PAPER_GAINS_11", "DirtyDerivativeController"]

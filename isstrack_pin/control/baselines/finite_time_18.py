@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike
 from ..._validation import Vector, as_positive
 from ...exceptions import ControllerError
 from ...models.base import RobotModel
-from ...trajectories.base import Trajectory
+from ...trajectories import Trajectory
 from .base import BaselineController
 
 __all__ = ["PAPER_GAINS_18", "FiniteTimeController", "signed_power"]

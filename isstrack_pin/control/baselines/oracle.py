@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike
 from ..._validation import Vector, as_vector
 from ...exceptions import ControllerError
 from ...models.base import RobotModel
-from ...trajectories.base import Trajectory
+from ...trajectories import Trajectory
 from .base import BaselineController
 
 __all__ = ["VelocityOracleController"]

@@ -34,7 +34,7 @@ from numpy.typing import ArrayLike
 from ...exceptions import ConfigurationError
 from ...models.base import RobotModel
 from ...simulation.result import SimulationResult
-from ...trajectories.base import SinusoidTrajectory
+from ...trajectories import SinusoidTrajectory
 from ..comparison import CONTROLLER_NAMES, build_controller, simulate_continuous
 from ..comparison import Scenario as ComparisonScenario
 
@@ -214,7 +214,7 @@ class Scenario:
         reference, initial state and span; the paper's baseline gains on ``"paper"``)."""
         model = scenario_model(self)
         if self.is_paper:
-            from ...trajectories.base import PaperTrajectory
+            from ...trajectories import PaperTrajectory
             from ..paper import PAPER_P0, PAPER_Q0
 
             traj: Any = PaperTrajectory()
