@@ -9,11 +9,11 @@ import warnings
 import numpy as np
 import pytest
 
+from isstrack_pin.control.registry import controller_names
 from isstrack_pin.exceptions import ConfigurationError
 from isstrack_pin.models import load_robot
 from isstrack_pin.plots.comparison import plot_figure7
 from isstrack_pin.studies.comparison import (
-    CONTROLLER_NAMES,
     SUMMARY_COLUMNS,
     WARM_UP_SPAN,
     ControllerRun,
@@ -78,7 +78,7 @@ def test_initial_input_deviation_matches_the_paper(study):
     runs = study[0].runs
     assert runs["iss-tuning-1"].udiff_norm[0] == pytest.approx(102.0, rel=0.02)
     assert runs["iss-tuning-2"].udiff_norm[0] == pytest.approx(15.0, rel=0.02)
-    position_only = [n for n in CONTROLLER_NAMES if n != "oracle-velocity"]
+    position_only = [n for n in controller_names() if n != "oracle-velocity"]
     first = {n: runs[n].udiff_norm[0] for n in position_only}
     assert max(first, key=first.get) == "iss-tuning-1"
 
@@ -104,7 +104,7 @@ def test_oracle_converges(study):
 
 def test_files_written(study):
     res, out = study
-    for name in CONTROLLER_NAMES:
+    for name in controller_names():
         with (out / f"{name}.csv").open() as fh:
             rows = list(csv.reader(fh))
         assert rows[0] == ["t", "qe_norm", "udiff_norm", "u_1", "u_2"]
@@ -118,7 +118,7 @@ def test_files_written(study):
     with (out / "summary.csv").open() as fh:
         summary = list(csv.DictReader(fh))
     assert tuple(summary[0]) == SUMMARY_COLUMNS
-    assert [r["controller"] for r in summary] == list(CONTROLLER_NAMES)
+    assert [r["controller"] for r in summary] == list(controller_names())
     assert plot_figure7(res, out / "figure7.png").stat().st_size > 20_000
 
 

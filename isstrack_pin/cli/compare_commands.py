@@ -11,16 +11,24 @@ from .options import command, say, vector
 
 
 def _names(text: str) -> list[str]:
-    from ..studies.comparison import CONTROLLER_NAMES
+    from ..control.registry import controller_names
 
     names = comma_items(text)
-    bad = [n for n in names if n not in CONTROLLER_NAMES]
+    known = controller_names()
+    bad = [n for n in names if n not in known]
     if not names or bad:
         raise argparse.ArgumentTypeError(
-            f"unknown controller {', '.join(bad) or repr(text)}; "
-            f"choose from {', '.join(CONTROLLER_NAMES)}"
+            f"unknown controller {', '.join(bad) or repr(text)}; choose from {', '.join(known)}"
         )
     return names
+
+
+def _controllers_help() -> str:
+    """The ``--controllers`` help: every registered controller with its label."""
+    from ..control.registry import controller_entries
+
+    listed = ", ".join(f"{e.name} ({e.label})" for e in controller_entries())
+    return f"comma-separated subset of {listed} (default all, in this order)"
 
 
 def _setup(p: argparse.ArgumentParser) -> None:
@@ -57,8 +65,7 @@ def _setup(p: argparse.ArgumentParser) -> None:
         "--controllers",
         type=_names,
         default=None,
-        help="comma-separated subset of iss-tuning-1, iss-tuning-2, filtered-17, "
-        "finite-time-18, sliding-mode-19, dirty-derivative-11, oracle-velocity (default all)",
+        help=_controllers_help(),
     )
     p.add_argument(
         "--kappas",

@@ -2,7 +2,7 @@
 (local cores or a Dask cluster), and a gain search built on them.
 
 ``sweep`` can also vary the controller (``--grid controller=iss,filtered-17,...``, names of
-:data:`isstrack_pin.studies.sweeps.scenario.CONTROLLERS`); ``tune`` tunes the ISS controller
+:func:`isstrack_pin.studies.sweeps.scenario.sweep_controllers`); ``tune`` tunes the ISS controller
 only."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ..exceptions import CLIError
 from ..studies.sweeps.design import CONTROLLER, PARAMETERS
-from ..studies.sweeps.scenario import CONTROLLERS, GAIN_NAMES, Scenario
+from ..studies.sweeps.scenario import GAIN_NAMES, Scenario, sweep_controllers
 from .checks import comma_items, floats, positive, positive_int
 from .options import command, say
 
@@ -160,7 +160,7 @@ def _setup_sweep(p: argparse.ArgumentParser) -> None:
     d = p.add_argument_group(
         "design (NAME is one of controller, kappa, alpha, kp, kd; the gains not varied keep "
         "their defaults: κ=1 (paper) or 5, α=0.1, kp=6, kd=10; the controller defaults to "
-        "iss. controller is one of " + ", ".join(CONTROLLERS) + ": 'iss' is the proposed "
+        "iss. controller is one of " + ", ".join(sweep_controllers()) + ": 'iss' is the proposed "
         "controller with the row's gains, the others are the `isstrack compare` "
         "controllers with that study's tuning, which ignore kappa, alpha, kp, kd (the row "
         "still records them; final_W is nan and jumps 0 for the baselines). A controller "

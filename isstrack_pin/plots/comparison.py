@@ -2,7 +2,8 @@
 
 Two log-scale panels over the whole run and, below each, the first 0.5 s (the paper's
 exploded view, as a second panel rather than an inset so no curve is hidden), one
-colour per controller and a legend with the paper's reference numbers. Needs matplotlib
+colour per controller and a legend of the controllers' labels (with their citations, from
+:mod:`isstrack_pin.control.registry`); the velocity oracle dashed. Needs matplotlib
 (``pip install isstrack_pin[plot]``).
 """
 
@@ -23,7 +24,8 @@ if TYPE_CHECKING:
 
 __all__ = ["COLORS", "figure7", "plot_figure7"]
 
-#: One colour per controller (the paper's: proposed blue and red, [19] green, [17] purple).
+#: One colour per controller (the paper's: proposed blue and red, [19] green, [17] purple);
+#: a controller not listed gets the next of the extra colours.
 COLORS = {
     "iss-tuning-1": "tab:blue",
     "iss-tuning-2": "tab:red",
@@ -55,7 +57,7 @@ def figure7(study: ComparisonStudy, inset_end: float = 0.5) -> Figure:
         for name, run in study.runs.items():
             y = np.maximum(getattr(run, attr), _FLOOR)
             style = {"color": colors[name], "lw": 1.3}
-            if name == "oracle-velocity":
+            if run.uses_true_velocity:
                 style["ls"] = "--"
             ax.semilogy(run.t, y, label=run.label, **style)
             early = run.t <= t0 + inset_end

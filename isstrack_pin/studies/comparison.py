@@ -14,9 +14,14 @@ at a given rate with the torque held (each controller's ``step``, via
 a sinusoid about a bent configuration, every joint 0.2 rad off at the start, the baselines'
 inertia-scaled defaults).
 
+The controllers, their labels, citations and study tunings are the entries of
+:mod:`isstrack_pin.control.registry` (a registered controller joins the study), plus runs of
+the proposed scheme with tuning 1's α, K_p, K_d and another κ (``iss-kappa-<κ>``).
+
 Integration (continuous time): scipy's RK45 with rtol = atol = 10⁻⁶, the tolerances of the
-authors' MATLAB ode45 runs (AbsTol left at its default 10⁻⁶), except the sliding mode [19],
-whose discontinuous law is integrated by fixed-step RK4 (:mod:`isstrack_pin.simulation.fixed_step`).
+authors' MATLAB ode45 runs (AbsTol left at its default 10⁻⁶), except a controller whose entry
+asks for a fixed step (the sliding mode [19], whose law is discontinuous): fixed-step RK4
+(:mod:`isstrack_pin.simulation.fixed_step`).
 
 Timing: each run is preceded by an untimed copy over its first :data:`WARM_UP_SPAN` s, so
 that the wall time of a run (``wall_time_s``) is its simulation alone; the warm-up's time is
@@ -39,19 +44,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import Vector, as_vector
-from ..control.baselines import (
-    PAPER_GAINS_11,
-    PAPER_GAINS_17,
-    PAPER_GAINS_18,
-    PAPER_GAINS_19,
-    DirtyDerivativeController,
-    FilteredQuantityController,
-    FiniteTimeController,
-    SlidingModeController,
-    VelocityOracleController,
-)
 from ..control.interface import PositionFeedbackController
-from ..control.iss_controller import ISSTrackingController
+from ..control.registry import ControllerEntry, controller_entry, controller_names
 from ..exceptions import ConfigurationError
 from ..models.base import RobotModel
 from ..simulation.result import SimulationResult
@@ -59,53 +53,29 @@ from ..trajectories import PaperTrajectory, SinusoidTrajectory, Trajectory
 
 __all__ = [
     "BENT_CONFIGURATIONS",
-    "CONTROLLER_NAMES",
-    "ISS_TUNINGS",
-    "LABELS",
-    "SLIDING_MODE_STEP",
+    "KAPPA_RUN_PREFIX",
+    "KAPPA_RUN_TUNING",
     "SUMMARY_COLUMNS",
     "ComparisonStudy",
     "ControllerRun",
     "Scenario",
     "arm_scenario",
     "build_controller",
+    "fixed_step_of",
     "format_summary",
     "paper_scenario",
     "record_times",
     "run_comparison",
     "run_controller",
     "simulate_continuous",
+    "study_entry",
     "summary_row",
     "write_study",
 ]
 
-#: The study's controllers, in the order of the summary table.
-CONTROLLER_NAMES = (
-    "iss-tuning-1",
-    "iss-tuning-2",
-    "filtered-17",
-    "finite-time-18",
-    "sliding-mode-19",
-    "dirty-derivative-11",
-    "oracle-velocity",
-)
-
-#: Legend labels with the paper's reference numbers.
-LABELS = {
-    "iss-tuning-1": "proposed, tuning 1",
-    "iss-tuning-2": "proposed, tuning 2",
-    "filtered-17": "filtered quantity [17]",
-    "finite-time-18": "finite time [18]",
-    "sliding-mode-19": "sliding mode [19]",
-    "dirty-derivative-11": "dirty derivative [11]",
-    "oracle-velocity": "oracle (uses true velocity)",
-}
-
-#: The two tunings of section 5.4 (κ, α, K_d, K_p).
-ISS_TUNINGS: dict[str, dict[str, float]] = {
-    "iss-tuning-1": {"kappa": 1.0, "alpha": 0.1, "K_d": 10.0, "K_p": 6.0},
-    "iss-tuning-2": {"kappa": 0.3, "alpha": 0.18, "K_d": 0.3, "K_p": 1.4},
-}
+#: The runs ``iss-kappa-<κ>`` of the proposed scheme: this tuning with another κ.
+KAPPA_RUN_TUNING = "iss-tuning-1"
+KAPPA_RUN_PREFIX = "iss-kappa-"
 
 #: Columns of ``summary.csv``.
 SUMMARY_COLUMNS = (
@@ -123,9 +93,6 @@ SUMMARY_COLUMNS = (
 
 #: Simulated span (s) of the untimed warm-up run before each timed one.
 WARM_UP_SPAN = 0.01
-
-#: Fixed RK4 step (s) for the sliding mode [19] in continuous time.
-SLIDING_MODE_STEP = 1e-3
 
 
 @dataclass
@@ -229,6 +196,8 @@ class ControllerRun:
     #: wall time of the untimed warm-up run (s): numba's one-off compile of the kernels the
     #: run calls after an install (tens of seconds), else loading them from the disk cache
     compile_time: float = 0.0
+    #: the controller was given the plant's true velocity (the oracle)
+    uses_true_velocity: bool = False
 
 
 @dataclass
@@ -242,29 +211,39 @@ class ComparisonStudy:
     files: dict[str, Path] = field(default_factory=dict)
 
 
+def study_entry(name: str) -> ControllerEntry:
+    """The registry entry behind the study's name ``name``: a registered controller, or
+    :data:`KAPPA_RUN_TUNING`'s for ``iss-kappa-<κ>``.
+
+    Raises:
+        ConfigurationError: an unknown name (the message lists the registered ones).
+    """
+    if isinstance(name, str) and name.startswith(KAPPA_RUN_PREFIX):
+        return controller_entry(KAPPA_RUN_TUNING)
+    return controller_entry(name)
+
+
+def _kappa_of(name: str, kappa: float | None) -> float | None:
+    """κ of a run: ``kappa``, else the one an ``iss-kappa-<κ>`` name gives, else None."""
+    if kappa is not None or not name.startswith(KAPPA_RUN_PREFIX):
+        return None if kappa is None else float(kappa)
+    try:
+        return float(name[len(KAPPA_RUN_PREFIX) :])
+    except ValueError:
+        raise ConfigurationError(f"{name!r}: expected {KAPPA_RUN_PREFIX}<κ>") from None
+
+
 def build_controller(
     name: str, scenario: Scenario, kappa: float | None = None
-) -> tuple[PositionFeedbackController, dict]:
-    """The controller ``name`` for ``scenario`` and its ``reset`` keyword arguments."""
-    model, traj, paper = scenario.model, scenario.trajectory, scenario.paper_gains
-    if name in ISS_TUNINGS or name.startswith("iss-kappa-"):
-        gains = dict(ISS_TUNINGS.get(name, ISS_TUNINGS["iss-tuning-1"]))
-        if kappa is not None:
-            gains["kappa"] = float(kappa)
-        return ISSTrackingController(model, traj, **gains), {"p_hat0": np.zeros(model.nv)}
-    classes = {
-        "filtered-17": (FilteredQuantityController, PAPER_GAINS_17),
-        "finite-time-18": (FiniteTimeController, PAPER_GAINS_18),
-        "sliding-mode-19": (SlidingModeController, PAPER_GAINS_19),
-        "dirty-derivative-11": (DirtyDerivativeController, PAPER_GAINS_11),
-        "oracle-velocity": (VelocityOracleController, {}),
-    }
-    if name not in classes:
-        raise ConfigurationError(
-            f"unknown controller {name!r}; choose from {', '.join(CONTROLLER_NAMES)}"
-        )
-    cls, paper_gains = classes[name]
-    return cls(model, traj, **(paper_gains if paper else {})), {}
+) -> PositionFeedbackController:
+    """The controller ``name`` for ``scenario`` with the study's tuning (its entry's paper
+    gains on the paper's arm, its arm gains elsewhere), κ replaced by ``kappa`` if given
+    (or by the κ of an ``iss-kappa-<κ>`` name)."""
+    kappa = _kappa_of(name, kappa)
+    overrides = {} if kappa is None else {"kappa": kappa}
+    return study_entry(name).build(
+        scenario.model, scenario.trajectory, paper_gains=scenario.paper_gains, **overrides
+    )
 
 
 def record_times(t0: float, t1: float, rate: float = 100.0, dense_rate: float = 1000.0) -> Vector:
@@ -276,23 +255,32 @@ def record_times(t0: float, t1: float, rate: float = 100.0, dense_rate: float = 
     return np.union1d(coarse, dense)
 
 
+def fixed_step_of(name: str, fixed_step: float | None = None) -> float | None:
+    """The RK4 step (s) the study integrates ``name`` with in continuous time: its entry's
+    (``fixed_step`` instead, if given), or None for the adaptive solver."""
+    step = study_entry(name).fixed_step
+    return None if step is None else (step if fixed_step is None else float(fixed_step))
+
+
 def simulate_continuous(
     name: str,
     ctrl: PositionFeedbackController,
     *,
     solver: dict[str, Any],
-    sliding_mode_step: float = SLIDING_MODE_STEP,
+    fixed_step: float | None = None,
     **options: Any,
 ) -> SimulationResult:
-    """The continuous-time run of the study's controller ``name``: the sliding mode [19]
-    (discontinuous) by fixed-step RK4 at ``sliding_mode_step``, every other one by
-    :func:`~isstrack_pin.simulation.continuous.simulate` with ``solver`` (its rtol, atol, method,
-    ...).
-    ``options`` (initial state, span, disturbance, noise, output times, ...) go to both."""
-    if name == "sliding-mode-19":
+    """The continuous-time run of the study's controller ``name``: a controller whose entry
+    asks for a fixed step (the sliding mode [19], discontinuous) by fixed-step RK4 at that
+    step (or ``fixed_step``), every other one by
+    :func:`~isstrack_pin.simulation.continuous.simulate` with ``solver`` (its rtol, atol,
+    method, ...). ``options`` (initial state, span, disturbance, noise, output times, ...) go
+    to both."""
+    step = fixed_step_of(name, fixed_step)
+    if step is not None:
         from ..simulation.fixed_step import simulate_fixed_step
 
-        return simulate_fixed_step(ctrl, step=sliding_mode_step, **options)
+        return simulate_fixed_step(ctrl, step=step, **options)
     from ..simulation.continuous import simulate
 
     return simulate(ctrl, **options, **solver)
@@ -309,10 +297,11 @@ def run_controller(
     seed: int = 0,
     rtol: float = 1e-6,
     atol: float = 1e-6,
-    sliding_mode_step: float = SLIDING_MODE_STEP,
+    fixed_step: float | None = None,
     warm_up: bool = True,
 ) -> ControllerRun:
-    """Simulate one controller of the study (see the module docstring for the solvers).
+    """Simulate one controller of the study (see the module docstring for the solvers;
+    ``fixed_step`` replaces the step of a controller integrated by fixed-step RK4).
 
     With ``warm_up``, the same run over the first :data:`WARM_UP_SPAN` s goes first, untimed,
     so that numba has compiled (or loaded) every kernel the run calls: ``wall_time`` is the
@@ -329,18 +318,17 @@ def run_controller(
         compile_time = time.perf_counter()
         run_controller(
             name, warm, disturbance=disturbance, noise_std=noise_std, control_rate=control_rate,
-            kappa=kappa, seed=seed, rtol=rtol, atol=atol, sliding_mode_step=sliding_mode_step,
+            kappa=kappa, seed=seed, rtol=rtol, atol=atol, fixed_step=fixed_step,
             warm_up=False,
         )  # fmt: skip
         compile_time = time.perf_counter() - compile_time
-    ctrl, init = build_controller(name, scenario, kappa)
+    entry = study_entry(name)
+    ctrl = build_controller(name, scenario, kappa)
     n = scenario.model.nv
     delta = None if disturbance is None else as_vector(disturbance, n, "disturbance")
     oracle = bool(ctrl.uses_true_velocity)
     span = (scenario.t0, scenario.t_end)
-    common: dict[str, Any] = dict(
-        q0=scenario.q0, p0=scenario.p0, t_span=span, disturbance=delta, controller_init=init
-    )
+    common: dict[str, Any] = dict(q0=scenario.q0, p0=scenario.p0, t_span=span, disturbance=delta)
     wall = time.perf_counter()
     if control_rate is not None:
         result = simulate_sampled(
@@ -358,19 +346,21 @@ def run_controller(
             name,
             ctrl,
             solver={"rtol": rtol, "atol": atol, "method": "RK45"},
-            sliding_mode_step=sliding_mode_step,
+            fixed_step=fixed_step,
             noise=noise,
             t_eval=record_times(*span),
             oracle_velocity=oracle,
             **common,
         )
+        step = fixed_step_of(name, fixed_step)
         method = (
-            f"RK4, fixed step {sliding_mode_step:g} s"
-            if name == "sliding-mode-19"
+            f"RK4, fixed step {step:g} s"
+            if step is not None
             else f"RK45, rtol {rtol:g}, atol {atol:g}"
         )
     wall = time.perf_counter() - wall
-    label = LABELS.get(name, f"proposed, tuning 1, κ = {kappa:g}" if kappa else name)
+    run_kappa = _kappa_of(name, kappa)
+    label = entry.label if run_kappa is None else f"{entry.label}, κ = {run_kappa:g}"
     return ControllerRun(
         name=name,
         label=label,
@@ -382,6 +372,7 @@ def run_controller(
         method=method,
         result=result,
         compile_time=compile_time,
+        uses_true_velocity=oracle,
     )
 
 
@@ -438,7 +429,8 @@ def run_comparison(
 
     Args:
         scenario: default :func:`paper_scenario` (section 5.4).
-        controllers: names from :data:`CONTROLLER_NAMES` (default all).
+        controllers: names of :mod:`isstrack_pin.control.registry` (default all, in its
+            order).
         disturbance: constant δ_{p0} (shape (n,)), entering the plant as −δ.
         noise_std: std (rad) of Gaussian noise on the measured q (continuous time: a smooth
             spline through samples at 1 kHz; sampled loop: white per sample).
@@ -448,12 +440,9 @@ def run_comparison(
         progress: called as ``progress(name)`` before each run (e.g. ``print``).
     """
     scenario = scenario if scenario is not None else paper_scenario()
-    names = list(CONTROLLER_NAMES if controllers is None else controllers)
+    names = list(controller_names() if controllers is None else controllers)
     for name in names:
-        if name not in CONTROLLER_NAMES:
-            raise ConfigurationError(
-                f"unknown controller {name!r}; choose from {', '.join(CONTROLLER_NAMES)}"
-            )
+        controller_entry(name)  # an unknown name: the error lists the registered ones
     if noise_std is not None and (not np.isfinite(noise_std) or noise_std < 0):
         raise ConfigurationError(f"noise std must be finite and ≥ 0, got {noise_std!r}")
     jobs: list[tuple[str, float | None]] = [(name, None) for name in names]

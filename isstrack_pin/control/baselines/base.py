@@ -41,8 +41,9 @@ def inertia_scale(model: RobotModel, q_ref: ArrayLike) -> Matrix:
 class BaselineController(PositionFeedbackController):
     """A position-feedback tracking law τ(t, q, x_c) with a filter state x_c (subclasses).
 
-    Subclasses set :attr:`name` (the study's name), :attr:`reference` (the paper's reference
-    number, e.g. ``"[17]"``), :attr:`n_states` and implement :meth:`law`.
+    Subclasses set :attr:`name` (the study's name), :attr:`citation` (the paper's reference
+    number, e.g. ``"[17]"``), :attr:`label` (the legend's), :attr:`n_states` and implement
+    :meth:`law`; :mod:`isstrack_pin.control.registry` enters them in the study.
 
     Args:
         model: the controller's model (M, C, D0, ∇V, G0 of eq 55).
@@ -52,7 +53,7 @@ class BaselineController(PositionFeedbackController):
     """
 
     name: ClassVar[str] = ""
-    reference: ClassVar[str] = ""
+    citation: ClassVar[str] = ""
     label: ClassVar[str] = ""
 
     def __init__(

@@ -40,7 +40,7 @@ class DirtyDerivativeController(BaselineController):
     """
 
     name = "dirty-derivative-11"
-    reference = "[11]"
+    citation = "[11]"
     label = "dirty derivative [11]"
 
     def __init__(

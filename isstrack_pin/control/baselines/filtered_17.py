@@ -39,7 +39,7 @@ class FilteredQuantityController(BaselineController):
     """
 
     name = "filtered-17"
-    reference = "[17]"
+    citation = "[17]"
     label = "filtered quantity [17]"
 
     def __init__(

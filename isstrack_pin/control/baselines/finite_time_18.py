@@ -61,7 +61,7 @@ class FiniteTimeController(BaselineController):
     """
 
     name = "finite-time-18"
-    reference = "[18]"
+    citation = "[18]"
     label = "finite time [18]"
 
     def __init__(

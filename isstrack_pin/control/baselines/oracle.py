@@ -1,5 +1,5 @@
 """The velocity oracle: computed-torque PD *given the plant's true velocity* (not a
-position-only controller; the comparison's reference for what measuring only q costs).
+position-only controller; the comparison's yardstick for what measuring only q costs).
 
     τ = M(q)(q̈_d − K_v(q̇ − q̇_d) − K_p q̃) + C(q, q̇)q̇ + D0(q)q̇ + ∇V(q)
 
@@ -38,7 +38,7 @@ class VelocityOracleController(BaselineController):
     """
 
     name = "oracle-velocity"
-    reference = "oracle, uses q̇"
+    citation = ""
     label = "oracle (uses true velocity)"
     uses_true_velocity = True
 

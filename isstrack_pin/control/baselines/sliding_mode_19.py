@@ -42,7 +42,7 @@ class SlidingModeController(BaselineController):
     """
 
     name = "sliding-mode-19"
-    reference = "[19]"
+    citation = "[19]"
     label = "sliding mode [19]"
 
     def __init__(

@@ -1,8 +1,7 @@
 """Designs of a sweep: grids (cartesian products) and seeded random samples of the gains
 κ, α, kp, kd (:data:`~isstrack_pin.studies.sweeps.scenario.GAIN_NAMES`), and grids of the
-``controller``
-(names from :data:`~isstrack_pin.studies.sweeps.scenario.CONTROLLERS`; not numeric, so never
-sampled).
+``controller`` (names from :func:`~isstrack_pin.studies.sweeps.scenario.sweep_controllers`;
+not numeric, so never sampled).
 
 Random designs draw each gain log-uniformly when its range spans at least a decade
 (hi/lo ≥ 10), uniformly otherwise, from ``numpy.random.default_rng(seed)`` row by row, so the
@@ -19,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from ...exceptions import ConfigurationError
-from .scenario import CONTROLLERS, DEFAULT_CONTROLLER, GAIN_NAMES, check_controller
+from .scenario import DEFAULT_CONTROLLER, GAIN_NAMES, check_controller, sweep_controllers
 
 __all__ = [
     "CONTROLLER",
@@ -89,7 +88,7 @@ def random_points(n: int, ranges: Mapping[str, tuple[float, float]], seed: int =
     if CONTROLLER in names:
         raise ConfigurationError(
             "controller is not numeric and cannot be sampled: give it as a grid "
-            f"(--grid controller=NAME,...; NAME from {', '.join(CONTROLLERS)})"
+            f"(--grid controller=NAME,...; NAME from {', '.join(sweep_controllers())})"
         )
     lo = np.array([check_gain(k, ranges[k][0]) for k in names])
     hi = np.array([check_gain(k, ranges[k][1]) for k in names])

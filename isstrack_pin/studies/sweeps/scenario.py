@@ -8,8 +8,8 @@ path gets the reference ``isstrack run`` tracks by default: per-joint sinusoids 
 q_d(0) at rest (p0(0) = 0), p̂(0) = 0.
 
 The closed loop is the proposed ISS controller (``controller="iss"``, the default) or one of
-the comparison study's controllers (:data:`CONTROLLERS`, the names of
-:data:`isstrack_pin.studies.comparison.CONTROLLER_NAMES`), built by
+the comparison study's controllers (:func:`sweep_controllers`: ``"iss"`` and the names of
+:mod:`isstrack_pin.control.registry`), built by
 :func:`isstrack_pin.studies.comparison.build_controller` with the tuning that study gives them: on
 ``"paper"`` the paper's baseline gains (section 5.4), on robots the baselines'
 inertia-scaled defaults. Only ``"iss"`` uses the gains κ, α, K_p, K_d it is given; every
@@ -31,15 +31,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ...control.registry import controller_names
 from ...exceptions import ConfigurationError
 from ...models.base import RobotModel
 from ...simulation.result import SimulationResult
 from ...trajectories import SinusoidTrajectory
-from ..comparison import CONTROLLER_NAMES, build_controller, simulate_continuous
 from ..comparison import Scenario as ComparisonScenario
+from ..comparison import build_controller, simulate_continuous
 
 __all__ = [
-    "CONTROLLERS",
     "DEFAULT_CONTROLLER",
     "GAIN_NAMES",
     "Scenario",
@@ -47,6 +47,7 @@ __all__ = [
     "gains_used",
     "scenario_model",
     "sine_reference",
+    "sweep_controllers",
 ]
 
 #: The gains a scenario is simulated for: κ (19), α, K_p = kp·I, K_d = kd·I (32).
@@ -56,8 +57,12 @@ GAIN_NAMES: tuple[str, ...] = ("kappa", "alpha", "kp", "kd")
 #: told otherwise).
 DEFAULT_CONTROLLER = "iss"
 
-#: The controllers a scenario can close the loop with: ``"iss"`` and the comparison study's.
-CONTROLLERS: tuple[str, ...] = (DEFAULT_CONTROLLER, *CONTROLLER_NAMES)
+
+def sweep_controllers() -> tuple[str, ...]:
+    """The controllers a scenario can close the loop with: ``"iss"`` and the comparison
+    study's (the registry's, in its order)."""
+    return (DEFAULT_CONTROLLER, *controller_names())
+
 
 #: Gains used where a sweep does not vary them: the paper's tuning 1 (sections 5.2-5.3) and
 #: ``isstrack run``'s defaults (κ = 5) for other robots.
@@ -68,11 +73,11 @@ _CACHE = threading.local()
 
 
 def check_controller(name: object) -> str:
-    """``name`` if it is one of :data:`CONTROLLERS`, else a ConfigurationError listing them."""
-    if not isinstance(name, str) or name not in CONTROLLERS:
-        raise ConfigurationError(
-            f"unknown controller {name!r}; choose from {', '.join(CONTROLLERS)}"
-        )
+    """``name`` if it is one of :func:`sweep_controllers`, else a ConfigurationError listing
+    them."""
+    choices = sweep_controllers()
+    if not isinstance(name, str) or name not in choices:
+        raise ConfigurationError(f"unknown controller {name!r}; choose from {', '.join(choices)}")
     return name
 
 
@@ -167,11 +172,11 @@ class Scenario:
     ) -> SimulationResult:
         """Simulate the scenario with κ, α, K_p = kp·I, K_d = kd·I (eqs 19, 32).
 
-        ``controller``: one of :data:`CONTROLLERS`. A comparison controller ignores the
-        gains (it runs with the study's tuning, :func:`gains_used`) and runs on the same
+        ``controller``: one of :func:`sweep_controllers`. A comparison controller ignores
+        the gains (it runs with the study's tuning, :func:`gains_used`) and runs on the same
         plant, reference, initial state, disturbance, solver and output grid as ``"iss"``,
-        except the sliding mode [19], integrated by fixed-step RK4 at
-        :data:`~isstrack_pin.studies.comparison.SLIDING_MODE_STEP` as in the study.
+        except one whose registry entry asks for a fixed step (the sliding mode [19]),
+        integrated by fixed-step RK4 at that step as in the study.
         """
         model = scenario_model(self)
         solver = {
@@ -237,13 +242,12 @@ class Scenario:
         """One comparison controller, tuned by
         :func:`~isstrack_pin.studies.comparison.build_controller`."""
         cs = self.comparison_scenario()
-        ctrl, init = build_controller(name, cs)
+        ctrl = build_controller(name, cs)
         common: dict[str, Any] = dict(
             q0=cs.q0,
             p0=cs.p0,
             t_span=(cs.t0, cs.t_end),
             disturbance=self.disturbance_vector(cs.model.nv),
-            controller_init=init,
             oracle_velocity=bool(ctrl.uses_true_velocity),
         )
         rest = {k: v for k, v in solver.items() if k != "sample_rate"}

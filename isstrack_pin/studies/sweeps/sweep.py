@@ -4,9 +4,9 @@ parallel, on all local cores or on a Dask cluster, resumable, one CSV row per ru
 
 Each run varies the gains κ, α, K_p = kp·I, K_d = kd·I (eqs 19, 32) and, optionally, the
 ``controller`` closing the loop: ``"iss"`` (the proposed controller with those gains, the
-default) or a controller of the comparison study of section 5.4 (names of
-:data:`isstrack_pin.studies.comparison.CONTROLLER_NAMES`, see
-:data:`~isstrack_pin.studies.sweeps.scenario.CONTROLLERS`).
+default) or a controller of the comparison study of section 5.4 (the names of
+:mod:`isstrack_pin.control.registry`, see
+:func:`~isstrack_pin.studies.sweeps.scenario.sweep_controllers`).
 Those run with the study's tuning (:func:`isstrack_pin.studies.comparison.build_controller`: the
 paper's gains on ``"paper"``, the inertia-scaled defaults on robots) and ignore κ, α, kp, kd,
 whose values the row still records. The ``controller`` column is written only when the
@@ -261,7 +261,7 @@ def run_sweep(
             in addition to (appended after) the grid × random design.
         grid: name → values, a cartesian product (names from ``controller, kappa, alpha,
             kp, kd``; ``controller`` values from
-            :data:`~isstrack_pin.studies.sweeps.scenario.CONTROLLERS`).
+            :func:`~isstrack_pin.studies.sweeps.scenario.sweep_controllers`).
         random, ranges, seed: ``random`` points drawn from ``ranges`` (name → (lo, hi)),
             log-uniform where hi/lo ≥ 10, uniform otherwise (gains only: a ``controller``
             range is a ConfigurationError).
