@@ -12,11 +12,29 @@ import argparse
 import json
 
 from ..exceptions import CLIError
+from ..plants.registry import engine_entries, engine_entry
 from .checks import positive
 from .options import add_robot, command, load_model
 
-#: --plant choices: the library's own model (RK4 by default) or a physics engine.
-PLANTS = ("pinocchio", "mujoco", "pybullet")
+
+def _plant_help() -> str:
+    """``--plant``'s help: every registered engine with its summary and extra."""
+    listed = [
+        f"{e.name} ({e.summary}{f', [{e.extra}] extra' if e.extra else ''})"
+        for e in engine_entries()
+    ]
+    return "what the loop closes through: " + ", ".join(listed) + "; default %(default)s"
+
+
+def _integrator_help() -> str:
+    """``--plant-integrator``'s help: each engine's integrators, its default first."""
+    parts = [
+        f"{e.name}: {e.integrators[0]} (default)" + "".join(f", {i}" for i in e.integrators[1:])
+        if e.integrators
+        else f"{e.name} has its own"
+        for e in engine_entries()
+    ]
+    return "; ".join(parts)
 
 
 def add_plant_options(p: argparse.ArgumentParser) -> None:
@@ -31,19 +49,14 @@ def add_plant_options(p: argparse.ArgumentParser) -> None:
             metavar="HZ",
             help="run the sampled loop at this rate (torque held over each period)",
         )
+    engines = engine_entries()  # the registry of isstrack_pin.plants.registry
     g.add_argument(
         "--plant",
-        choices=PLANTS,
-        default="pinocchio",
-        help="what the loop closes through: the library's model, MuJoCo ([mujoco] extra) or "
-        "PyBullet ([pybullet] extra); default %(default)s",
+        choices=[e.name for e in engines],
+        default=engines[0].name,
+        help=_plant_help(),
     )
-    g.add_argument(
-        "--plant-integrator",
-        default=None,
-        help="MuJoCo: RK4 (default), implicit, implicitfast, Euler; pinocchio: rk4 (default), "
-        "dop853, semi-implicit-euler, euler; PyBullet has its own",
-    )
+    g.add_argument("--plant-integrator", default=None, help=_integrator_help())
     g.add_argument(
         "--substeps",
         type=int,
@@ -53,33 +66,26 @@ def add_plant_options(p: argparse.ArgumentParser) -> None:
 
 
 def make_plant(args: argparse.Namespace, model):
-    """The plant ``--plant`` asks for (None: the default ModelPlant of simulate_sampled).
+    """The plant ``--plant`` asks for (None: the default ModelPlant of simulate_sampled),
+    built by its :mod:`~isstrack_pin.plants.registry` entry.
 
     Raises:
-        CLIError: an engine plant without ``--control-rate``; MissingExtraError: the engine's
-        extra is not installed (the message names it).
+        CLIError: a plant other than the default (the first engine) or plant options
+        without ``--control-rate``; an integrator for an engine that has its own.
+        MissingExtraError: the engine's extra is not installed (the message names it).
     """
-    name = getattr(args, "plant", "pinocchio")
+    default = engine_entries()[0].name
+    name = getattr(args, "plant", default)
     rate = getattr(args, "control_rate", None)
     integrator, substeps = args.plant_integrator, args.substeps
     if rate is None:
-        if name != "pinocchio" or integrator is not None or substeps is not None:
+        if name != default or integrator is not None or substeps is not None:
             raise CLIError(f"--plant {name} needs --control-rate (e.g. --control-rate 1000)")
         return None
-    kwargs = {} if substeps is None else {"substeps": substeps}
-    if name == "mujoco":
-        from ..plants.mujoco_plant import MujocoPlant
-
-        return MujocoPlant(model, integrator or "RK4", **kwargs)
-    if name == "pybullet":
-        if integrator is not None:
-            raise CLIError("PyBullet has one integrator: drop --plant-integrator")
-        from ..plants.pybullet_plant import PyBulletPlant
-
-        return PyBulletPlant(model, **kwargs)
-    from ..plants import ModelPlant
-
-    return ModelPlant(model, integrator or "rk4", **kwargs)
+    entry = engine_entry(name)
+    if integrator is not None and not entry.integrators:
+        raise CLIError(f"{entry.label} has one integrator: drop --plant-integrator")
+    return entry.build(model, integrator=integrator, substeps=substeps)
 
 
 def run_sampled(args: argparse.Namespace, controller, plant, **kwargs):
@@ -98,11 +104,13 @@ def run_sampled(args: argparse.Namespace, controller, plant, **kwargs):
 
 def _setup_check_model(p: argparse.ArgumentParser) -> None:
     add_robot(p)
+    engines = engine_entries(checks_model=True)  # those with a model of their own
+    extras = ", ".join(f"[{e.extra}]" for e in engines if e.extra)
     p.add_argument(
         "--engine",
-        choices=("mujoco", "pybullet"),
-        default="mujoco",
-        help="physics engine to compare with (extras [mujoco], [pybullet]; default %(default)s)",
+        choices=[e.name for e in engines],
+        default=engines[0].name,
+        help=f"physics engine to compare with (extras {extras}; default %(default)s)",
     )
     p.add_argument(
         "--threshold",
@@ -123,7 +131,8 @@ def _setup_check_model(p: argparse.ArgumentParser) -> None:
 
 @command(
     "check-model",
-    "compare M(q), gravity torque and damping with a physics engine's model (MuJoCo, PyBullet)",
+    "compare M(q), gravity torque and damping with a physics engine's model (MuJoCo, PyBullet, "
+    "...)",
     _setup_check_model,
 )
 def cmd_check_model(args: argparse.Namespace) -> int:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import ClassVar
 
 from numpy.typing import ArrayLike
 
@@ -27,11 +28,14 @@ class Plant(ABC):
             the run: p = T⁻¹(q)q̇, W, u_d).
         nv: number of degrees of freedom n.
         joint_names: one name per coordinate.
+        integrators: the integrators the class's ``integrator`` argument takes, its default
+            first (class attribute; empty for an engine with one of its own).
     """
 
     model: RobotModel
     nv: int
     joint_names: tuple[str, ...]
+    integrators: ClassVar[tuple[str, ...]] = ()
 
     @abstractmethod
     def reset(self, q: ArrayLike, v: ArrayLike) -> None:

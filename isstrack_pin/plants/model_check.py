@@ -6,11 +6,9 @@ from __future__ import annotations
 from ..exceptions import ConfigurationError
 from ..models.pinocchio_model import PinocchioModel
 from .agreement import ModelCheckReport, check_plant
+from .registry import engine_entry, engine_names
 
-__all__ = ["ENGINES", "check_model"]
-
-#: engines :func:`check_model` knows.
-ENGINES = ("mujoco", "pybullet")
+__all__ = ["check_model"]
 
 
 def check_model(
@@ -22,22 +20,20 @@ def check_model(
 
     Args:
         model: from :func:`~isstrack_pin.load_robot`.
-        engine: ``"mujoco"`` or ``"pybullet"`` (extras ``[mujoco]``, ``[pybullet]``).
+        engine: an engine of :mod:`isstrack_pin.plants.registry` with a model of its own
+            (``"mujoco"``, ``"pybullet"``: extras ``[mujoco]``, ``[pybullet]``).
         n_random: random configurations besides the neutral one.
         seed: of the random configurations.
 
     Raises:
-        ConfigurationError: unknown engine. MissingExtraError: the engine is not installed.
+        ConfigurationError: unknown engine, or one without a model of its own (the
+        library's). MissingExtraError: the engine is not installed.
     """
-    if engine == "mujoco":
-        from .mujoco_plant import MujocoPlant
-
-        plant = MujocoPlant(model, check=False)
-    elif engine == "pybullet":
-        from .pybullet_plant import PyBulletPlant
-
-        plant = PyBulletPlant(model, check=False)
-    else:
-        raise ConfigurationError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
-    with plant:
+    entry = engine_entry(engine)
+    if not entry.checks_model:
+        raise ConfigurationError(
+            f"engine {engine!r} has no model of its own to check; choose one of "
+            f"{', '.join(engine_names(checks_model=True))}"
+        )
+    with entry.build(model, check=False) as plant:
         return check_plant(model, plant, n_random, seed, engine)

@@ -35,6 +35,8 @@ class ModelPlant(Plant):
         rtol, atol: tolerances of ``"dop853"``.
     """
 
+    integrators = INTEGRATORS
+
     def __init__(
         self,
         model: RobotModel,

@@ -92,6 +92,8 @@ class MujocoPlant(Plant):
         ModelError: the engine's joints do not match, D₀ is not diagonal, or the check fails.
     """
 
+    integrators = tuple(MUJOCO_INTEGRATORS)
+
     def __init__(
         self,
         model: PinocchioModel,
