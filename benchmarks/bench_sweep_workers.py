@@ -11,8 +11,8 @@ import os
 import statistics
 import time
 
-from isstrack_pin.studies.sweeps.scenario import Scenario
-from isstrack_pin.studies.sweeps.sweep import run_sweep
+from isstrack_pin.studies.sweeps.run import run_sweep
+from isstrack_pin.studies.sweeps.scenario import SweepScenario
 
 GRID = {"kappa": [1.0, 2.0, 5.0, 10.0], "kp": [6.0, 12.0]}
 
@@ -23,7 +23,7 @@ def main() -> None:
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--t-end", type=float, default=5.0)
     args = p.parse_args()
-    sc = Scenario("paper", disturbance=(1.0, 1.0), t_end=args.t_end)
+    sc = SweepScenario("paper", disturbance=(1.0, 1.0), t_end=args.t_end)
     run_sweep(sc, grid={"kappa": [1.0]}, workers=1, progress=False)  # load the model once
     load = os.getloadavg()[0]
     times: dict[int, list[float]] = {1: [], args.workers: []}

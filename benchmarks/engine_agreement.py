@@ -22,7 +22,7 @@ import numpy as np
 from isstrack_pin import load_robot
 from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.plants import ModelPlant
-from isstrack_pin.simulation.sampled import simulate_sampled
+from isstrack_pin.simulation.sample_and_hold import simulate_sampled
 from isstrack_pin.trajectories import SinusoidTrajectory
 
 #: bent centre configurations (away from singularities and joint limits)

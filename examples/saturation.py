@@ -21,7 +21,7 @@ import numpy as np
 
 from isstrack_pin import PAPER_P, load_robot, momentum_geometry, reparametrize
 from isstrack_pin.control.iss_controller import ISSTrackingController
-from isstrack_pin.simulation.sampled import simulate_sampled
+from isstrack_pin.simulation.sample_and_hold import simulate_sampled
 from isstrack_pin.trajectories import PaperTrajectory
 
 LIMITS = (5.0, 2.0)

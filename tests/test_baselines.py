@@ -22,7 +22,7 @@ from isstrack_pin.control.baselines import (
 from isstrack_pin.exceptions import ConfigurationError, ControllerError
 from isstrack_pin.plants import ModelPlant
 from isstrack_pin.simulation.continuous import simulate
-from isstrack_pin.simulation.sampled import simulate_sampled
+from isstrack_pin.simulation.sample_and_hold import simulate_sampled
 from isstrack_pin.trajectories import PaperTrajectory
 
 # -- the 2-link arm of section 5.1 written out by hand (Table 2, g = 9.8) ----------------------

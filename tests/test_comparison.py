@@ -223,7 +223,7 @@ def test_each_run_is_warmed_up_untimed_and_its_compile_time_kept_apart(rate, mon
     """Issue 16: the first run's wall time included numba's one-off compile (35 s). Each run
     now has an untimed warm-up over its first 0.01 s (same controller, same path), whose time
     is ``compile_time_s``, apart from ``wall_time_s``."""
-    from isstrack_pin.simulation import sampled as sampled_loop
+    from isstrack_pin.simulation import sample_and_hold as sampled_loop
     from isstrack_pin.studies import comparison
 
     spans = []

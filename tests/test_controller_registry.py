@@ -36,7 +36,7 @@ from isstrack_pin.studies.comparison import (
     run_comparison,
     run_controller,
 )
-from isstrack_pin.studies.sweeps.scenario import Scenario, sweep_controllers
+from isstrack_pin.studies.sweeps.scenario import SweepScenario, sweep_controllers
 
 STUDY = (
     "iss-tuning-1",
@@ -198,7 +198,7 @@ def test_a_registered_baseline_runs_from_the_cli_and_is_in_figure7(toy, tmp_path
 
 def test_a_registered_baseline_is_a_sweep_controller(toy, capsys):
     assert sweep_controllers() == ("iss", *STUDY, toy.name)
-    scenario = Scenario("paper", t_end=0.2)
+    scenario = SweepScenario("paper", t_end=0.2)
     res = scenario.simulate(1.0, 0.1, 6.0, 10.0, controller=toy.name)
     setting = scenario.comparison_scenario()  # the paper's arm: the toy's paper K_p = 40
     for k in (0, res.t.size // 2, res.t.size - 1):

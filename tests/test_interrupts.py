@@ -20,7 +20,7 @@ from isstrack_pin.interrupts import (
 )
 from isstrack_pin.simulation.continuous import simulate
 from isstrack_pin.simulation.fixed_step import simulate_fixed_step
-from isstrack_pin.simulation.sampled import simulate_sampled
+from isstrack_pin.simulation.sample_and_hold import simulate_sampled
 from isstrack_pin.trajectories import PaperTrajectory
 
 _CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int)

@@ -11,7 +11,7 @@ import pytest
 from isstrack_pin import PAPER_P, load_robot, reparametrize
 from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.plants import ModelPlant
-from isstrack_pin.simulation.sampled import simulate_sampled
+from isstrack_pin.simulation.sample_and_hold import simulate_sampled
 from isstrack_pin.studies.analysis import dissipation_rate_along
 from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
 

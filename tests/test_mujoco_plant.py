@@ -134,7 +134,7 @@ def test_bad_input(panda, get_model, monkeypatch):
 def test_simulate_sampled_through_mujoco(get_model):
     """The README scenario for 1 s through simulate_sampled: RK4 agrees with the Pinocchio
     plant to 1e-8 in ‖q_e‖, MuJoCo's Euler within the issue's 5 % (first order, 1 ms)."""
-    from isstrack_pin.simulation.sampled import simulate_sampled
+    from isstrack_pin.simulation.sample_and_hold import simulate_sampled
 
     model = get_model("panda")
     centre = model.neutral()
@@ -314,7 +314,7 @@ def test_mjcf_arm_with_hand_closed_loop_mujoco_equals_pinocchio(tmp_path):
 def test_mjcf_closed_loop_with_the_servos_on_is_far_off(arm_hand):
     """What the check prevents: the same loop with the file's servos acting next to our
     torque (actuation switched back on) ends far from the library's plant."""
-    from isstrack_pin.simulation.sampled import simulate_sampled
+    from isstrack_pin.simulation.sample_and_hold import simulate_sampled
 
     ref = SinusoidTrajectory(arm_hand.neutral() + 0.3, 0.3, 0.25)
     q0 = ref.evaluate(0.0)[0] + 0.1

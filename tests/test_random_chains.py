@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from isstrack_pin import momentum_geometry
 from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.simulation.continuous import simulate
-from isstrack_pin.simulation.sampled import simulate_sampled
+from isstrack_pin.simulation.sample_and_hold import simulate_sampled
 from isstrack_pin.studies.analysis import dissipation_rate_along
 from isstrack_pin.trajectories import SinusoidTrajectory
 

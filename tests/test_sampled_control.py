@@ -296,7 +296,7 @@ def test_known_measurement_delay_is_compensated(arm):
     """A one-sample encoder delay costs 5e-3 rad uncompensated at 500 Hz (README table); with
     ``measurement_delay=1`` the observer runs on the measurement times and the torque is
     predicted over 1.5 periods, and the error is back at the undelayed level."""
-    from isstrack_pin.simulation.sampled import simulate_sampled
+    from isstrack_pin.simulation.sample_and_hold import simulate_sampled
 
     ctrl = ISSTrackingController(arm, PaperTrajectory(), kappa=1.0, measurement_delay=1)
     res = simulate_sampled(

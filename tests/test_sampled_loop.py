@@ -20,7 +20,7 @@ from isstrack_pin.plants import ModelPlant
 from isstrack_pin.simulation.continuous import simulate
 from isstrack_pin.simulation.encoder import Encoder
 from isstrack_pin.simulation.result import SimulationResult
-from isstrack_pin.simulation.sampled import actuator_limits, simulate_sampled
+from isstrack_pin.simulation.sample_and_hold import actuator_limits, simulate_sampled
 from isstrack_pin.trajectories import PaperTrajectory
 
 DATA = Path(__file__).resolve().parents[1] / "urdf"

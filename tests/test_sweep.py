@@ -14,17 +14,17 @@ import pytest
 
 from isstrack_pin.exceptions import ConfigurationError, IsstrackError, SimulationError
 from isstrack_pin.studies.paper import run_paper
-from isstrack_pin.studies.sweeps.scenario import Scenario
-from isstrack_pin.studies.sweeps.sweep import (
+from isstrack_pin.studies.sweeps.run import (
     DEFAULT_METRICS,
     METRICS,
     run_sweep,
     steady_qe_norm,
 )
+from isstrack_pin.studies.sweeps.scenario import SweepScenario
 
 COLUMNS = ["kappa", "alpha", "kp", "kd", *DEFAULT_METRICS, "wall_time_s", "error"]
 #: short, loose-but-honest runs: the backends are compared with each other, not with the paper
-FAST = Scenario("paper", disturbance=(1.0, 1.0), t_end=1.0, rtol=1e-4, atol=1e-7)
+FAST = SweepScenario("paper", disturbance=(1.0, 1.0), t_end=1.0, rtol=1e-4, atol=1e-7)
 
 
 def read_rows(path: Path) -> tuple[list[str], list[dict[str, str]]]:
@@ -108,7 +108,7 @@ def test_robot_scenario_is_the_one_isstrack_run_simulates(tmp_path):
         samples = list(csv.DictReader(fh))
     last = samples[-1]
     u = np.array([[float(r["u_1"]), float(r["u_2"])] for r in samples])
-    sc = Scenario("two_link_vertical", disturbance=(0.5,), t_end=1.0, rtol=1e-4, atol=1e-7)
+    sc = SweepScenario("two_link_vertical", disturbance=(0.5,), t_end=1.0, rtol=1e-4, atol=1e-7)
     (row,) = run_sweep(sc, workers=1, progress=False).rows
     assert row["kappa"] == 5.0  # `isstrack run`'s default κ
     assert row["final_qe_norm"] == pytest.approx(float(last["qe_norm"]), rel=1e-12)
@@ -201,7 +201,7 @@ def test_missing_dask_names_the_extra(monkeypatch):
 def counted(monkeypatch):
     """Count (and optionally fail) simulations run in this process."""
     calls: list[tuple[float, ...]] = []
-    real = Scenario.simulate
+    real = SweepScenario.simulate
     fail: dict[str, object] = {}
 
     def simulate(self, kappa, alpha, kp, kd, **kw):
@@ -212,7 +212,7 @@ def counted(monkeypatch):
             raise KeyboardInterrupt
         return real(self, kappa, alpha, kp, kd, **kw)
 
-    monkeypatch.setattr(Scenario, "simulate", simulate)
+    monkeypatch.setattr(SweepScenario, "simulate", simulate)
     return calls, fail
 
 
@@ -271,14 +271,14 @@ def test_a_failing_run_records_its_error_and_the_sweep_goes_on(counted, tmp_path
 
 def test_errors_raised_in_pool_workers_become_rows(tmp_path):
     """A library error inside the worker process (δ of the wrong size for the 2-link arm)."""
-    sc = Scenario("paper", disturbance=(1.0, 1.0, 1.0), t_end=1.0, rtol=1e-4)
+    sc = SweepScenario("paper", disturbance=(1.0, 1.0, 1.0), t_end=1.0, rtol=1e-4)
     res = run_sweep(sc, grid={"kappa": [1.0, 2.0]}, workers=2, out=tmp_path, progress=False)
     assert [r["error"].split(":")[0] for r in res.rows] == ["ConfigurationError"] * 2
     assert all("disturbance" in r["error"] for r in res.rows)
 
 
 def test_resuming_another_scenario_is_refused(in_process):
-    other = Scenario("paper", disturbance=(0.0, 0.0), t_end=1.0, rtol=1e-4, atol=1e-7)
+    other = SweepScenario("paper", disturbance=(0.0, 0.0), t_end=1.0, rtol=1e-4, atol=1e-7)
     with pytest.raises(ConfigurationError, match="another scenario"):
         run_sweep(other, grid=GRID, workers=1, out=in_process.path.parent, progress=False)
 
@@ -326,7 +326,7 @@ def direct_baseline(kind, gains):
 
 def test_controller_grid_rows_match_direct_simulations(controller_sweep):
     from isstrack_pin.control.baselines import PAPER_GAINS_17, FilteredQuantityController
-    from isstrack_pin.studies.comparison import Scenario as Study
+    from isstrack_pin.studies.comparison import ComparisonScenario as Study
     from isstrack_pin.studies.comparison import run_controller
     from isstrack_pin.studies.paper import PAPER_P0, PAPER_Q0, paper_model
     from isstrack_pin.trajectories import PaperTrajectory

@@ -91,8 +91,8 @@ def test_sweep_library_errors(extra, fragment, tmp_path, capsys):
 
 
 def test_sweep_controller_grid(tmp_path, capsys):
-    from isstrack_pin.studies.sweeps.scenario import Scenario
-    from isstrack_pin.studies.sweeps.sweep import run_sweep
+    from isstrack_pin.studies.sweeps.run import run_sweep
+    from isstrack_pin.studies.sweeps.scenario import SweepScenario
 
     out = tmp_path / "c"
     argv = ["sweep", "paper", "--grid", "controller=iss,dirty-derivative-11", "--grid", "kp=3,6"]
@@ -107,7 +107,7 @@ def test_sweep_controller_grid(tmp_path, capsys):
         ("iss", "3.0"), ("iss", "6.0"), ("dirty-derivative-11", "3.0"),
         ("dirty-derivative-11", "6.0"),
     ]  # fmt: skip
-    sc = Scenario("paper", t_end=1.0, rtol=1e-4, atol=1e-7)
+    sc = SweepScenario("paper", t_end=1.0, rtol=1e-4, atol=1e-7)
     lib = run_sweep(sc, grid={"controller": ["dirty-derivative-11"]}, workers=1, progress=False)
     assert float(rows[3]["final_qe_norm"]) == lib.rows[0]["final_qe_norm"]
     assert rows[3]["final_W"] == "nan" and rows[3]["jumps"] == "0"
@@ -136,7 +136,7 @@ def test_dead_scheduler_leaves_no_files(monkeypatch, tmp_path, capsys):
     connection comes before the folder is touched; an earlier sweep's files stay as they
     were (a resume still finds them)."""
     pytest.importorskip("distributed")
-    import isstrack_pin.studies.sweeps.sweep as sweep
+    import isstrack_pin.studies.sweeps.run as sweep
 
     monkeypatch.setattr(sweep, "CONNECT_TIMEOUT", 0.5)  # a refused port retries until then
     out = tmp_path / "s"
@@ -188,9 +188,9 @@ def test_help_documents_every_option(name, capsys):
 
 
 def test_ctrl_c_keeps_the_finished_runs(monkeypatch, tmp_path, capsys):
-    from isstrack_pin.studies.sweeps.scenario import Scenario
+    from isstrack_pin.studies.sweeps.scenario import SweepScenario
 
-    real, calls = Scenario.simulate, []
+    real, calls = SweepScenario.simulate, []
 
     def simulate(self, *gains, **kw):
         calls.append(gains)
@@ -198,7 +198,7 @@ def test_ctrl_c_keeps_the_finished_runs(monkeypatch, tmp_path, capsys):
             raise KeyboardInterrupt
         return real(self, *gains, **kw)
 
-    monkeypatch.setattr(Scenario, "simulate", simulate)
+    monkeypatch.setattr(SweepScenario, "simulate", simulate)
     argv = ["sweep", "paper", "--grid", "kappa=1,2,3", *FAST, "--workers", "1", "-q"]
     with pytest.raises(SystemExit) as excinfo:
         main([*argv, "--out", str(tmp_path)])

@@ -13,12 +13,12 @@ import pytest
 
 from isstrack_pin.exceptions import ConfigurationError
 from isstrack_pin.plots.tuning import plot_tuning
-from isstrack_pin.studies.sweeps.scenario import Scenario
+from isstrack_pin.studies.sweeps.scenario import SweepScenario
 from isstrack_pin.studies.tuning import TuneResult, evaluate_objective, influence, objective, tune
 
 TUNING_1 = {"kappa": 1.0, "alpha": 0.1, "kp": 6.0, "kd": 10.0}  # sections 5.2-5.3
 CAP_U = 200.0  # tuning 1 peaks at about 141 N·m (the initial momentum error), so it is feasible
-PAPER_DISTURBED = Scenario("paper", disturbance=(1.0, 1.0), t_end=5.0, rtol=1e-5, atol=1e-8)
+PAPER_DISTURBED = SweepScenario("paper", disturbance=(1.0, 1.0), t_end=5.0, rtol=1e-5, atol=1e-8)
 
 
 def row(steady=0.1, peak=10.0, error="", **gains):
@@ -92,7 +92,7 @@ def test_tune_beats_tuning_1_on_the_paper_arm(tmp_path):
 def test_default_cap_is_the_peak_input_of_the_default_gains():
     from isstrack_pin.studies.paper import run_paper
 
-    sc = Scenario("paper", disturbance=(1.0, 1.0), t_end=1.0, rtol=1e-4, atol=1e-7)
+    sc = SweepScenario("paper", disturbance=(1.0, 1.0), t_end=1.0, rtol=1e-4, atol=1e-7)
     res = tune(sc, n_random=1, rounds=0, workers=1, progress=False)
     direct = run_paper(1.0, [1.0, 1.0], t_end=1.0, rtol=1e-4, atol=1e-7)  # tuning 1
     assert res.cap_u == np.max(np.abs(direct.u))
@@ -108,7 +108,7 @@ OPTIMUM = {"kappa": 6.0, "alpha": 0.3, "kp": 40.0, "kd": 3.0}
 def _fake_sweep(calls):
     """run_sweep with J = Σ (ln g − ln g*)² (a bowl in log-gains, minimum 0 at OPTIMUM) instead
     of simulations; every point feasible."""
-    from isstrack_pin.studies.sweeps.sweep import SweepResult
+    from isstrack_pin.studies.sweeps.run import SweepResult
 
     def run(scenario, *, points, **kwargs):
         calls.append([dict(p) for p in points])

@@ -90,7 +90,7 @@ def make_plant(args: argparse.Namespace, model):
 
 def run_sampled(args: argparse.Namespace, controller, plant, **kwargs):
     """``simulate_sampled`` at ``--control-rate`` through ``plant``; its name in the meta."""
-    from ..simulation.sampled import simulate_sampled
+    from ..simulation.sample_and_hold import simulate_sampled
 
     try:
         result = simulate_sampled(controller, rate=args.control_rate, plant=plant, **kwargs)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ..exceptions import CLIError
 from ..studies.sweeps.design import CONTROLLER, PARAMETERS
-from ..studies.sweeps.scenario import GAIN_NAMES, Scenario, sweep_controllers
+from ..studies.sweeps.scenario import GAIN_NAMES, SweepScenario, sweep_controllers
 from .checks import comma_items, floats, positive, positive_int
 from .options import command, say
 
@@ -117,9 +117,9 @@ def _add_scenario(p: argparse.ArgumentParser) -> None:
     r.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no messages")
 
 
-def _scenario(args: argparse.Namespace) -> Scenario:
+def _scenario(args: argparse.Namespace) -> SweepScenario:
     t_end = args.t_end if args.t_end is not None else (20.0 if args.scenario == "paper" else 10.0)
-    return Scenario(
+    return SweepScenario(
         args.scenario,
         disturbance=tuple(args.disturbance) if args.disturbance is not None else None,
         t_end=t_end,
@@ -131,7 +131,7 @@ def _scenario(args: argparse.Namespace) -> Scenario:
     )
 
 
-def _check_scenario(scenario: Scenario) -> None:
+def _check_scenario(scenario: SweepScenario) -> None:
     """Fail fast (one line) on a robot that does not load or a disturbance of the wrong
     size, instead of one error row per run."""
     from ..studies.sweeps.scenario import scenario_model
@@ -203,7 +203,7 @@ def _pairs(items: list, option: str) -> dict:
 
 @command("sweep", "simulate a grid or random sample of gains in parallel (sweep.csv)", _setup_sweep)
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from ..studies.sweeps.sweep import run_sweep
+    from ..studies.sweeps.run import run_sweep
 
     grid, ranges = _pairs(args.grid, "--grid"), _pairs(args.range, "--range")
     if args.random is not None and not ranges:

@@ -7,12 +7,11 @@ Default scenario (:func:`paper_scenario`): section 5.4 exactly as its authors ra
 setup of 5.1 (q(t₀) = (0, 0), p₀(t₀) = (−1, 2), p̂(t₀) = 0, trajectory (54)), t from
 t₀ = 0.01 s to 10 s, δ = 0, the paper's gains for every baseline and the two tunings of the
 proposed scheme. Options: a constant disturbance δ (entering as −δ, as in
-:func:`~isstrack_pin.simulation.continuous.simulate`), Gaussian noise on the measured q, a sampled
-loop
-at a given rate with the torque held (each controller's ``step``, via
-:func:`~isstrack_pin.simulation.sampled.simulate_sampled`), and any arm (:func:`arm_scenario`:
-a sinusoid about a bent configuration, every joint 0.2 rad off at the start, the baselines'
-inertia-scaled defaults).
+:func:`~isstrack_pin.simulation.continuous.simulate`), Gaussian noise on the measured q, a
+sampled loop at a given rate with the torque held (each controller's ``step``, via
+:func:`~isstrack_pin.simulation.sample_and_hold.simulate_sampled`), and any arm
+(:func:`arm_scenario`: a sinusoid about a bent configuration, every joint 0.2 rad off at the
+start, the baselines' inertia-scaled defaults).
 
 The controllers, their labels, citations and study tunings are the entries of
 :mod:`isstrack_pin.control.registry` (a registered controller joins the study), plus runs of
@@ -56,9 +55,9 @@ __all__ = [
     "KAPPA_RUN_PREFIX",
     "KAPPA_RUN_TUNING",
     "SUMMARY_COLUMNS",
+    "ComparisonScenario",
     "ComparisonStudy",
     "ControllerRun",
-    "Scenario",
     "arm_scenario",
     "build_controller",
     "fixed_step_of",
@@ -96,7 +95,7 @@ WARM_UP_SPAN = 0.01
 
 
 @dataclass
-class Scenario:
+class ComparisonScenario:
     """One comparison setting: model (controller and plant), reference, initial state, span.
 
     ``paper_gains``: use the paper's baseline gains (the 2-link arm) instead of the
@@ -114,7 +113,7 @@ class Scenario:
     description: str = ""
 
 
-def paper_scenario(model: str | RobotModel = "urdf", t_end: float = 10.0) -> Scenario:
+def paper_scenario(model: str | RobotModel = "urdf", t_end: float = 10.0) -> ComparisonScenario:
     """Section 5.4: the 2-link arm of 5.1 in absolute angles, t ∈ [0.01, t_end] s.
 
     ``model``: ``"urdf"`` (Pinocchio through r = Pθ), ``"closed_form"`` (:class:`PaperArm`)
@@ -123,7 +122,7 @@ def paper_scenario(model: str | RobotModel = "urdf", t_end: float = 10.0) -> Sce
     from .paper import PAPER_P0, PAPER_Q0, paper_model
 
     robot = paper_model(model) if isinstance(model, str) else model
-    return Scenario(
+    return ComparisonScenario(
         name="two-link (section 5.4)",
         model=robot,
         trajectory=PaperTrajectory(),
@@ -150,7 +149,7 @@ def arm_scenario(
     amplitude: float = 0.2,
     frequency: float = 0.2,
     offset: float = 0.2,
-) -> Scenario:
+) -> ComparisonScenario:
     """An arm tracking q_d,i = c_i + A sin(2πf t + φ_i) about a bent configuration c.
 
     Phases spread over [0, π]; the arm starts at rest at q_d(0) + ``offset`` on every joint.
@@ -166,7 +165,7 @@ def arm_scenario(
         center, amplitude=amplitude, frequency=frequency, phase=np.linspace(0.0, np.pi, n)
     )
     q0 = traj.evaluate(0.0)[0] + offset
-    return Scenario(
+    return ComparisonScenario(
         name=str(name),
         model=model,
         trajectory=traj,
@@ -204,7 +203,7 @@ class ControllerRun:
 class ComparisonStudy:
     """What :func:`run_comparison` returns: the runs (by name), the summary rows, the setting."""
 
-    scenario: Scenario
+    scenario: ComparisonScenario
     runs: dict[str, ControllerRun]
     summary: list[dict[str, Any]]
     options: dict[str, Any]
@@ -234,7 +233,7 @@ def _kappa_of(name: str, kappa: float | None) -> float | None:
 
 
 def build_controller(
-    name: str, scenario: Scenario, kappa: float | None = None
+    name: str, scenario: ComparisonScenario, kappa: float | None = None
 ) -> PositionFeedbackController:
     """The controller ``name`` for ``scenario`` with the study's tuning (its entry's paper
     gains on the paper's arm, its arm gains elsewhere), κ replaced by ``kappa`` if given
@@ -288,7 +287,7 @@ def simulate_continuous(
 
 def run_controller(
     name: str,
-    scenario: Scenario,
+    scenario: ComparisonScenario,
     *,
     disturbance: ArrayLike | None = None,
     noise_std: float | None = None,
@@ -308,7 +307,7 @@ def run_controller(
     simulation's alone and ``compile_time`` the warm-up's (the 35 s one-off compile after an
     install lands there, not in the comparison of wall times)."""
     from ..simulation.continuous import MeasurementNoise
-    from ..simulation.sampled import simulate_sampled
+    from ..simulation.sample_and_hold import simulate_sampled
 
     compile_time = 0.0
     if warm_up:
@@ -413,7 +412,7 @@ def summary_row(run: ControllerRun, settle_level: float = 1e-2) -> dict[str, Any
 
 
 def run_comparison(
-    scenario: Scenario | None = None,
+    scenario: ComparisonScenario | None = None,
     *,
     controllers: Sequence[str] | None = None,
     disturbance: ArrayLike | None = None,

@@ -1,4 +1,4 @@
-"""Gain tuning on top of :func:`~isstrack_pin.studies.sweeps.sweep.run_sweep`, of the proposed ISS
+"""Gain tuning on top of :func:`~isstrack_pin.studies.sweeps.run.run_sweep`, of the proposed ISS
 controller only (a ``controller`` search bound is refused: compare controllers with a sweep's
 ``controller`` grid).
 
@@ -41,8 +41,8 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import ConfigurationError
-from .sweeps.scenario import GAIN_NAMES, Scenario
-from .sweeps.sweep import DEFAULT_METRICS, SweepResult, random_points, run_sweep
+from .sweeps.run import DEFAULT_METRICS, SweepResult, random_points, run_sweep
+from .sweeps.scenario import GAIN_NAMES, SweepScenario
 
 __all__ = [
     "SEARCH_BOUNDS",
@@ -73,7 +73,7 @@ def objective(row: Mapping[str, Any], cap_u: float) -> float:
     return steady
 
 
-def evaluate_objective(scenario: Scenario, gains: Mapping[str, float], cap_u: float) -> float:
+def evaluate_objective(scenario: SweepScenario, gains: Mapping[str, float], cap_u: float) -> float:
     """Simulate one gain set (in this process) and return its J."""
     rows = run_sweep(scenario, points=[gains], workers=1, metrics=_METRICS, progress=False)
     return objective(rows.rows[0], cap_u)
@@ -118,7 +118,7 @@ class TuneResult:
 
 
 def tune(
-    scenario: Scenario | str,
+    scenario: SweepScenario | str,
     *,
     cap_u: float | None = None,
     bounds: Mapping[str, tuple[float, float]] | None = None,
@@ -142,7 +142,7 @@ def tune(
     influential gains).
     """
     if isinstance(scenario, str):
-        scenario = Scenario(scenario)
+        scenario = SweepScenario(scenario)
     if t_end is not None:
         scenario = replace(scenario, t_end=t_end)
     if cap_u is not None:
@@ -208,7 +208,7 @@ def tune(
     return result
 
 
-def _write(result: TuneResult, out: Path, scenario: Scenario, res: SweepResult) -> dict:
+def _write(result: TuneResult, out: Path, scenario: SweepScenario, res: SweepResult) -> dict:
     import csv
 
     cols = [*res.columns[:-2], "objective", "stage", "wall_time_s", "error"]

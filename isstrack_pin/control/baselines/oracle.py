@@ -9,7 +9,7 @@ are acceleration-level and need no scaling: K_p = 100 s⁻², K_v = 20 s⁻¹ (a
 
 The simulators pass q̇ only on the explicit opt-in ``oracle_velocity=True``
 (:func:`~isstrack_pin.simulation.continuous.simulate`,
-:func:`~isstrack_pin.simulation.sampled.simulate_sampled`),
+:func:`~isstrack_pin.simulation.sample_and_hold.simulate_sampled`),
 which calls :meth:`observe_true_velocity` before every evaluation.
 """
 

@@ -1,6 +1,6 @@
 """A picklable description of one closed-loop scenario, simulated for given gains.
 
-A :class:`Scenario` is what a sweep or a tuning run sends to its workers: the robot, the
+A :class:`SweepScenario` is what a sweep or a tuning run sends to its workers: the robot, the
 reference, the disturbance and the solver settings, but not the gains. ``"paper"`` is the
 2-link arm of section 5 (:func:`isstrack_pin.studies.paper.run_paper`); any other robot name or URDF
 path gets the reference ``isstrack run`` tracks by default: per-joint sinusoids of 0.3 rad at
@@ -36,13 +36,12 @@ from ...exceptions import ConfigurationError
 from ...models.base import RobotModel
 from ...simulation.result import SimulationResult
 from ...trajectories import SinusoidTrajectory
-from ..comparison import Scenario as ComparisonScenario
-from ..comparison import build_controller, simulate_continuous
+from ..comparison import ComparisonScenario, build_controller, simulate_continuous
 
 __all__ = [
     "DEFAULT_CONTROLLER",
     "GAIN_NAMES",
-    "Scenario",
+    "SweepScenario",
     "check_controller",
     "gains_used",
     "scenario_model",
@@ -88,7 +87,7 @@ def gains_used(controller: str) -> tuple[str, ...]:
 
 
 @dataclass(frozen=True)
-class Scenario:
+class SweepScenario:
     """Robot, reference, disturbance and solver settings of a run (everything but the gains).
 
     Args:
@@ -215,8 +214,9 @@ class Scenario:
         )
 
     def comparison_scenario(self) -> ComparisonScenario:
-        """This scenario as a :class:`isstrack_pin.studies.comparison.Scenario` (same model,
-        reference, initial state and span; the paper's baseline gains on ``"paper"``)."""
+        """This scenario as a :class:`~isstrack_pin.studies.comparison.ComparisonScenario`
+        (same model, reference, initial state and span; the paper's baseline gains on
+        ``"paper"``)."""
         model = scenario_model(self)
         if self.is_paper:
             from ...trajectories import PaperTrajectory
@@ -270,7 +270,7 @@ def sine_reference(
     )
 
 
-def scenario_model(scenario: Scenario) -> RobotModel:
+def scenario_model(scenario: SweepScenario) -> RobotModel:
     """The scenario's robot model, loaded once per process and thread (models hold
     Pinocchio data buffers, so threads of one worker must not share them)."""
     cache = getattr(_CACHE, "models", None)

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ...exceptions import ConfigurationError, IsstrackError
-from .scenario import DEFAULT_CONTROLLER, GAIN_NAMES, Scenario
+from .scenario import DEFAULT_CONTROLLER, GAIN_NAMES, SweepScenario
 
 __all__ = ["WORKER_ERROR", "Appender", "as_float", "open_store", "point_key", "rewrite"]
 
@@ -50,7 +50,7 @@ def _plain(obj: Any) -> Any:
 
 
 def open_store(
-    path: Path, scenario: Scenario, columns: tuple[str, ...]
+    path: Path, scenario: SweepScenario, columns: tuple[str, ...]
 ) -> dict[tuple[Any, ...], dict[str, Any]]:
     """Check ``sweep.json`` against the scenario and return the rows already in the CSV."""
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -1,5 +1,5 @@
 """Parameter sweeps: many simulations of one
-:class:`~isstrack_pin.studies.sweeps.scenario.Scenario` in
+:class:`~isstrack_pin.studies.sweeps.scenario.SweepScenario` in
 parallel, on all local cores or on a Dask cluster, resumable, one CSV row per run.
 
 Each run varies the gains κ, α, K_p = kp·I, K_d = kd·I (eqs 19, 32) and, optionally, the
@@ -56,7 +56,7 @@ from ...exceptions import ConfigurationError, IsstrackError
 from ...interrupts import is_interrupt
 from ...simulation.result import SimulationResult
 from .design import CONTROLLER, Point, complete_point, design_points, grid_points, random_points
-from .scenario import DEFAULT_CONTROLLER, GAIN_NAMES, Scenario, gains_used
+from .scenario import DEFAULT_CONTROLLER, GAIN_NAMES, SweepScenario, gains_used
 from .store import WORKER_ERROR, Appender, as_float, open_store, point_key, rewrite
 
 __all__ = [
@@ -119,7 +119,7 @@ class SweepResult:
 
 
 # -- one run ---------------------------------------------------------------------------
-def _evaluate(scenario: Scenario, point: Point, metrics: tuple[str, ...]) -> dict[str, Any]:
+def _evaluate(scenario: SweepScenario, point: Point, metrics: tuple[str, ...]) -> dict[str, Any]:
     """Simulate one point and summarise it; an exception becomes the row's ``error``."""
     row: dict[str, Any] = dict(point)
     wall = time.perf_counter()
@@ -158,7 +158,7 @@ def _on_sigint(signum: int, frame: Any) -> None:
         raise KeyboardInterrupt
 
 
-def _pool_evaluate(scenario: Scenario, point: Point, metrics: tuple[str, ...]) -> dict:
+def _pool_evaluate(scenario: SweepScenario, point: Point, metrics: tuple[str, ...]) -> dict:
     if _WORKER["interrupted"]:
         raise KeyboardInterrupt
     _WORKER["busy"] = True
@@ -170,7 +170,7 @@ def _pool_evaluate(scenario: Scenario, point: Point, metrics: tuple[str, ...]) -
 
 # -- backends: each yields (index, row) as runs finish -----------------------------------
 def _local(
-    scenario: Scenario, todo: list[tuple[int, Point]], metrics: tuple[str, ...], workers: int
+    scenario: SweepScenario, todo: list[tuple[int, Point]], metrics: tuple[str, ...], workers: int
 ) -> Iterator[tuple[int, dict[str, Any]]]:
     if workers == 1:
         for i, p in todo:
@@ -213,7 +213,7 @@ def _connection(scheduler: Any) -> Iterator[Any]:
 
 
 def _dask(
-    scenario: Scenario, todo: list[tuple[int, Point]], metrics: tuple[str, ...], client: Any
+    scenario: SweepScenario, todo: list[tuple[int, Point]], metrics: tuple[str, ...], client: Any
 ) -> Iterator[tuple[int, dict[str, Any]]]:
     from distributed import as_completed as dask_completed
 
@@ -238,7 +238,7 @@ def _result_or_error(fut: Any, point: Point, metrics: tuple[str, ...]) -> dict[s
 
 # -- the sweep -------------------------------------------------------------------------
 def run_sweep(
-    scenario: Scenario | str,
+    scenario: SweepScenario | str,
     *,
     points: Sequence[Mapping[str, Any]] | None = None,
     grid: Mapping[str, Sequence[Any]] | None = None,
@@ -256,7 +256,7 @@ def run_sweep(
     """Simulate ``scenario`` for every point of a grid and/or random design, in parallel.
 
     Args:
-        scenario: a :class:`Scenario`, or a robot name / ``"paper"`` for its defaults.
+        scenario: a :class:`SweepScenario`, or a robot name / ``"paper"`` for its defaults.
         points: explicit points (name → value; missing names from ``base``), instead of or
             in addition to (appended after) the grid × random design.
         grid: name → values, a cartesian product (names from ``controller, kappa, alpha,
@@ -279,7 +279,7 @@ def run_sweep(
         A :class:`SweepResult` with one row per point, in design order.
     """
     if isinstance(scenario, str):
-        scenario = Scenario(scenario)
+        scenario = SweepScenario(scenario)
     if t_end is not None:
         from dataclasses import replace
 
@@ -308,7 +308,7 @@ def run_sweep(
 
 
 def _run_design(
-    scenario: Scenario,
+    scenario: SweepScenario,
     design: list[Point],
     columns: tuple[str, ...],
     metrics: tuple[str, ...],
