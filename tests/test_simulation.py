@@ -9,7 +9,8 @@ from conftest import cached_model
 from isstrack_pin import ConfigurationError, TooManyJumpsError
 from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.models import PaperArm
-from isstrack_pin.simulation.continuous import MeasurementNoise, simulate
+from isstrack_pin.simulation.continuous import simulate
+from isstrack_pin.simulation.noise import MeasurementNoise
 from isstrack_pin.studies.analysis import dissipation_rate_along, iss_bound_along
 from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
 

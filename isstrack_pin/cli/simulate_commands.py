@@ -216,7 +216,8 @@ def _sampled_options(args: argparse.Namespace, ctrl, model) -> dict:
 @command("run", "track a reference on any robot name or URDF (CSV, JSON, PNG, HTML)", _setup_run)
 def cmd_run(args: argparse.Namespace) -> int:
     from ..control.iss_controller import ISSTrackingController
-    from ..simulation.continuous import MeasurementNoise, simulate
+    from ..simulation.continuous import simulate
+    from ..simulation.noise import MeasurementNoise
 
     model = load_model(args)
     n = model.nv

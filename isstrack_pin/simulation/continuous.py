@@ -15,71 +15,22 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.interpolate import CubicSpline
 
-from .._validation import MAX_SAMPLES, Vector, as_positive, as_vector, sample_count
+from .._validation import MAX_SAMPLES, Vector, as_positive, sample_count
 from ..control.interface import PositionFeedbackController, reset_for_simulation
 from ..exceptions import ConfigurationError, SimulationInterrupted
 from ..interrupts import is_interrupt, sticky_interrupts
 from ..models.base import RobotModel
-from ..trajectories import check_joint_limits
 from .hybrid_integration import HybridSystem, Samples, integrate_hybrid, wall_clock_progress
 from .recording import record
 from .result import SimulationResult
+from .setup import RunSetup, Signal, default_plant
 from .solver_stiffness import SLOW_STEPS, observer_stiffness, warn_if_stiff
 
-__all__ = ["SLOW_STEPS", "MeasurementNoise", "observer_stiffness", "simulate", "warn_if_stiff"]
-
-Signal = Callable[[float], ArrayLike]
-
-
-@dataclass
-class MeasurementNoise:
-    """Smooth Gaussian noise on q: a cubic spline through i.i.d. samples at ``rate`` Hz.
-
-    Args:
-        std: standard deviation in rad (scalar or per joint).
-        n: number of joints.
-        t_span: (t0, t1) the noise must cover.
-        rate: sample rate of the underlying white sequence in Hz.
-        seed: random seed (runs are reproducible).
-    """
-
-    std: ArrayLike
-    n: int
-    t_span: tuple[float, float]
-    rate: float = 1000.0
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        std = np.broadcast_to(np.asarray(self.std, dtype=np.float64), (self.n,))
-        if not np.all(np.isfinite(std)) or np.any(std < 0):
-            raise ConfigurationError(f"noise std must be finite and non-negative, got {self.std!r}")
-        rate = as_positive(self.rate, "noise rate")
-        t0, t1 = self.t_span
-        times = np.arange(t0, t1 + 2.0 / rate, 1.0 / rate)
-        samples = np.random.default_rng(self.seed).standard_normal((times.size, self.n)) * std
-        self._spline = CubicSpline(times, samples, axis=0)
-
-    def __call__(self, t: float) -> Vector:
-        return self._spline(t)
-
-
-def _signal(
-    value: Signal | ArrayLike | None, n: int, name: str, t0: float
-) -> Callable[[float], Vector] | None:
-    """A function of t for a constant, a callable (its value checked once, at t0) or None."""
-    if value is None:
-        return None
-    if callable(value):
-        as_vector(value(t0), n, f"{name}(t)")  # the boundary check; the hot loop trusts it
-        return lambda t: np.asarray(value(t), dtype=np.float64)
-    const = as_vector(value, n, name)
-    return (lambda t: const) if np.any(const) else None
+__all__ = ["SLOW_STEPS", "observer_stiffness", "simulate", "warn_if_stiff"]
 
 
 def simulate(
@@ -117,7 +68,7 @@ def simulate(
         disturbance: δ_{p0}(t) of eq (1), entering the plant as −δ: a constant vector or a
             function of t. Pass −f for an external generalised force +f.
         noise: measurement noise n(t) added to q before the controller sees it (e.g.
-            :class:`MeasurementNoise`).
+            :class:`~isstrack_pin.simulation.noise.MeasurementNoise`).
         controller_init: keyword arguments for ``controller.reset`` (e.g. ``p_hat0``).
         t_eval: output times; default a uniform grid at ``sample_rate`` Hz. Jump times are
             always added.
@@ -152,21 +103,23 @@ def simulate(
     Before integrating, and after each jump, the jump rule (19) is applied until the observer
     state is strictly inside the flow set C (e.g. for ``controller_init={"phi0": 0.0}``).
     """
-    setup = _prepare(
+    setup = RunSetup.validate(
         controller,
-        plant,
-        q0,
-        p0,
-        t_span,
-        disturbance,
-        noise,
-        t_eval,
-        sample_rate,
-        max_samples,
-        max_jumps,
-        chunk,
-        oracle_velocity,
+        default_plant(controller, plant),
+        q0=q0,
+        p0=p0,
+        t_span=t_span,
+        disturbance=disturbance,
+        noise=noise,
+        controller_init=controller_init,
+        oracle_velocity=oracle_velocity,
+        max_jumps=max_jumps,
+        continuous=True,
     )
+    if chunk is not None:
+        as_positive(chunk, "chunk")
+    grid = _output_grid(setup, t_eval, sample_rate, max_samples)
+    setup.warn_about_reference()  # names the joint and the time
     loop = _ClosedLoop(setup)
     samples = Samples()
     on_sample = None
@@ -180,7 +133,7 @@ def simulate(
     wall = time.perf_counter()
     with sticky_interrupts():  # a Ctrl-C swallowed while numba compiles still stops the run
         try:
-            y0 = _initial_state(setup, controller_init)  # the first kernel calls (compile)
+            y0 = _initial_state(setup)  # the first kernel calls (compile)
             warn_if_stiff(controller, setup.q0, setup.t1 - setup.t0, method)
             on_progress, close_bar = wall_clock_progress(setup.t1 - setup.t0, setup.t0, progress)
             wall = time.perf_counter()
@@ -188,7 +141,7 @@ def simulate(
                 loop.system(),
                 y0,
                 (setup.t0, setup.t1),
-                setup.grid,
+                grid,
                 method=method,
                 rtol=rtol,
                 atol=atol,
@@ -222,120 +175,30 @@ def _no_bar() -> None:
     """No progress bar to close."""
 
 
-@dataclass
-class _Setup:
-    """Everything :func:`simulate` validated at its boundary."""
-
-    controller: PositionFeedbackController
-    plant: RobotModel
-    n: int
-    q0: Vector
-    p0: Vector
-    t0: float
-    t1: float
-    grid: np.ndarray
-    delta: Callable[[float], Vector] | None
-    meas: Callable[[float], Vector] | None
-    max_jumps: int
-    oracle: bool
-
-
-def _prepare(
-    controller,
-    plant,
-    q0,
-    p0,
-    t_span,
-    disturbance,
-    noise,
-    t_eval,
-    sample_rate,
-    max_samples,
-    max_jumps,
-    chunk,
-    oracle_velocity,
-) -> _Setup:
-    """Validate every argument (the only checks of the run) and warn about the reference."""
-    plant = plant if plant is not None else getattr(controller, "model", None)
-    if plant is None:
-        raise ConfigurationError("pass plant=... : the controller has no model to simulate")
-    n = plant.nv
-    q0, p0, t0, t1 = _check_run(controller, plant, q0, p0, t_span)
-    check_continuous(controller)
-    if int(max_jumps) < 0:
-        raise ConfigurationError("max_jumps must be non-negative")
-    if chunk is not None:
-        as_positive(chunk, "chunk")
-    oracle = _check_oracle(controller, oracle_velocity)
+def _output_grid(
+    setup: RunSetup, t_eval: ArrayLike | None, sample_rate: float, max_samples: int | None
+) -> np.ndarray:
+    """The output times: ``t_eval`` sorted and cut to [t0, t1], or a uniform grid at
+    ``sample_rate`` Hz (t0 and t1 included) of at most ``max_samples`` samples."""
+    t0, t1 = setup.t0, setup.t1
     if t_eval is None:
         rate = as_positive(sample_rate, "sample_rate")
         n_grid = sample_count(t1 - t0, rate, max_samples, "output samples", "sample_rate")
-        grid = np.linspace(t0, t1, max(2, n_grid + 1))
-    else:
-        grid = np.sort(np.asarray(t_eval, dtype=np.float64).reshape(-1))
-        if not np.all(np.isfinite(grid)):
-            raise ConfigurationError("t_eval must be finite")
-        grid = grid[(grid >= t0) & (grid <= t1)]
-    traj = getattr(controller, "trajectory", None)
-    if traj is not None:
-        check_joint_limits(traj, plant, t0, t1)  # warns, naming the joint and the time
-    return _Setup(
-        controller,
-        plant,
-        n,
-        q0,
-        p0,
-        t0,
-        t1,
-        grid,
-        _signal(disturbance, n, "disturbance", t0),
-        _signal(noise, n, "noise", t0),
-        int(max_jumps),
-        oracle,
-    )
+        return np.linspace(t0, t1, max(2, n_grid + 1))
+    grid = np.sort(np.asarray(t_eval, dtype=np.float64).reshape(-1))
+    if not np.all(np.isfinite(grid)):
+        raise ConfigurationError("t_eval must be finite")
+    return grid[(grid >= t0) & (grid <= t1)]
 
 
-def check_continuous(controller: PositionFeedbackController) -> None:
-    """Refuse a controller whose torque limits act only in its sampled ``step()`` (the
-    continuous-time simulators call the law itself, which has none)."""
-    if getattr(controller, "torque_limits", None) is not None:
-        raise ConfigurationError(
-            "the controller's torque_limits act in its sampled step() only: simulate it with "
-            "simulate_sampled (isstrack run --control-rate HZ), or set torque_limits=None"
-        )
-
-
-def _check_run(
-    controller: PositionFeedbackController,
-    plant: RobotModel,
-    q0: ArrayLike,
-    p0: ArrayLike,
-    t_span: tuple[float, float],
-) -> tuple[Vector, Vector, float, float]:
-    """The arguments every closed-loop simulator checks at its boundary: the controller has
-    the plant's n joints, q0 is a configuration of ``plant`` (shape (n,)), p0 a finite vector
-    of shape (n,) and t_span = (t0, t_end) finite with t_end > t0 (s).
-
-    Returns (q0, p0, t0, t_end); raises :class:`ConfigurationError`."""
-    n = plant.nv
-    if controller.nv != n:
-        raise ConfigurationError(f"the controller has {controller.nv} joints, the plant {n}")
-    q0 = plant.check_configuration(q0, "q0")
-    p0 = as_vector(p0, n, "p0")
-    t0, t1 = float(t_span[0]), float(t_span[1])
-    if not (np.isfinite(t0) and np.isfinite(t1) and t1 > t0):
-        raise ConfigurationError(f"t_span must be finite with t_end > t0, got {t_span!r}")
-    return q0, p0, t0, t1
-
-
-def _initial_state(setup: _Setup, controller_init: dict | None) -> Vector:
+def _initial_state(setup: RunSetup) -> Vector:
     """[q0, q̇0, x_c(0)] with q̇0 = M(q0)⁻¹p0 and the controller reset at the measured q0."""
-    c = setup.controller
-    q0_meas = setup.q0 if setup.meas is None else setup.q0 + setup.meas(setup.t0)
-    x0 = reset_for_simulation(c, setup.t0, q0_meas, controller_init)
+    c, plant = setup.controller, setup.plant_model
+    q0_meas = setup.q0 if setup.noise is None else setup.q0 + setup.noise(setup.t0)
+    x0 = reset_for_simulation(c, setup.t0, q0_meas, dict(setup.controller_init))
     known = getattr(c, "cached_terms", None)
-    terms = known(setup.q0) if known is not None and setup.plant is c.model else None
-    M0 = terms.M if terms is not None else setup.plant.mass_matrix(setup.q0)
+    terms = known(setup.q0) if known is not None and plant is c.model else None
+    M0 = terms.M if terms is not None else plant.mass_matrix(setup.q0)
     v0 = np.linalg.solve(M0, setup.p0)
     return np.concatenate([setup.q0, v0, np.asarray(x0, dtype=np.float64)])
 
@@ -348,18 +211,18 @@ class _ClosedLoop:
     controller's model and there is no noise, lent to the plant's forward dynamics.
     """
 
-    def __init__(self, setup: _Setup) -> None:
+    def __init__(self, setup: RunSetup) -> None:
         self.s = setup
-        c, plant = setup.controller, setup.plant
+        c, plant = setup.controller, setup.plant_model
         constant = plant.constant_input_and_damping()
         self.G0, self.D0 = constant if constant is not None else (None, None)
         self.unit_input = self.G0 is not None and np.array_equal(self.G0, np.eye(setup.n))
         self.undamped = self.D0 is not None and not np.any(self.D0)
-        shares = setup.meas is None and plant is getattr(c, "model", None)
+        shares = setup.noise is None and plant is getattr(c, "model", None)
         self.shared_terms = getattr(c, "cached_terms", None) if shares else None
 
     def measured(self, t: float, q: Vector) -> Vector:
-        return q if self.s.meas is None else q + self.s.meas(t)
+        return q if self.s.noise is None else q + self.s.noise(t)
 
     def rhs(self, t: float, y: Vector) -> Vector:
         n, s = self.s.n, self.s
@@ -367,15 +230,15 @@ class _ClosedLoop:
         if s.oracle:
             s.controller.observe_true_velocity(v)
         u, xc_dot = s.controller.evaluate(t, self.measured(t, q), x_c)
-        plant = s.plant
+        plant = s.plant_model
         if self.G0 is None:
             tau = plant.input_matrix(q) @ u - plant.damping_matrix(q) @ v
         else:
             tau = u if self.unit_input else self.G0 @ u
             if not self.undamped:
                 tau = tau - self.D0 @ v
-        if s.delta is not None:
-            tau = tau - s.delta(t)
+        if s.disturbance is not None:
+            tau = tau - s.disturbance(t)
         terms = self.shared_terms(q) if self.shared_terms is not None else None
         return np.concatenate((v, plant._forward_dynamics(q, v, tau, terms), xc_dot))
 
@@ -412,19 +275,19 @@ class _ClosedLoop:
 
 
 def _result(
-    setup: _Setup, samples: Samples, wall: float, rtol: float, atol: float, method: str
+    setup: RunSetup, samples: Samples, wall: float, rtol: float, atol: float, method: str
 ) -> SimulationResult:
     """Record the samples (outputs, storage functions) into a :class:`SimulationResult`."""
     t, Y = samples.arrays(2 * setup.n + setup.controller.n_states)
     rec = time.perf_counter()
     result = record(
         setup.controller,
-        setup.plant,
+        setup.plant_model,
         t,
         Y,
         samples.state,
         np.array(samples.jump_times, dtype=np.float64),
-        setup.meas,
+        setup.noise,
         setup.oracle,
         samples.terms,
     )
@@ -439,19 +302,3 @@ def _result(
         n_steps=samples.n_steps,
     )
     return result
-
-
-def _check_oracle(controller: PositionFeedbackController, oracle_velocity: bool) -> bool:
-    """Whether to pass the true velocity: only to an oracle controller, only when asked."""
-    wants = bool(getattr(controller, "uses_true_velocity", False))
-    if wants and not oracle_velocity:
-        raise ConfigurationError(
-            f"{type(controller).__name__} uses the plant's true velocity: pass "
-            "oracle_velocity=True to simulate it (as a reference, not a position-only controller)"
-        )
-    if oracle_velocity and not wants:
-        raise ConfigurationError(
-            f"oracle_velocity=True, but {type(controller).__name__} is a position-feedback "
-            "controller and takes no velocity"
-        )
-    return wants

@@ -23,11 +23,11 @@ from numpy.typing import ArrayLike
 from .._validation import Vector, as_positive
 from ..control.feedforward import nominal_input
 from ..control.interface import PositionFeedbackController, reset_for_simulation
-from ..exceptions import ConfigurationError, SimulationError
+from ..exceptions import SimulationError
 from ..interrupts import check_interrupt, sticky_interrupts
 from ..models.base import RobotModel
-from .continuous import _check_oracle, _check_run, _signal, check_continuous
 from .result import SimulationResult
+from .setup import RunSetup, default_plant
 
 __all__ = ["simulate_fixed_step"]
 
@@ -55,17 +55,24 @@ def simulate_fixed_step(
     (eq 57)
     filled (observer fields are NaN) and ``meta["n_steps"]``.
     """
-    plant = plant if plant is not None else getattr(controller, "model", None)
-    if plant is None:
-        raise ConfigurationError("pass plant=... : the controller has no model to simulate")
-    n = plant.nv
-    q0, p0, t0, t1 = _check_run(controller, plant, q0, p0, t_span)
-    check_continuous(controller)
+    setup = RunSetup.validate(
+        controller,
+        default_plant(controller, plant),
+        q0=q0,
+        p0=p0,
+        t_span=t_span,
+        disturbance=disturbance,
+        noise=noise,
+        controller_init=controller_init,
+        oracle_velocity=oracle_velocity,
+        continuous=True,
+    )
     h = as_positive(step, "step")
-    oracle = _check_oracle(controller, oracle_velocity)
+    n, plant, oracle = setup.n, setup.plant_model, setup.oracle
+    q0, p0, t0, t1 = setup.q0, setup.p0, setup.t0, setup.t1
     zero = np.zeros(n)
-    delta = _signal(disturbance, n, "disturbance", t0) or (lambda t: zero)
-    meas = _signal(noise, n, "noise", t0) or (lambda t: zero)
+    delta = setup.disturbance or (lambda t: zero)
+    meas = setup.noise or (lambda t: zero)
     if t_eval is None:
         grid = np.linspace(t0, t1, max(2, round((t1 - t0) * sample_rate) + 1))
     else:
@@ -74,7 +81,7 @@ def simulate_fixed_step(
 
     with sticky_interrupts():  # a Ctrl-C swallowed while numba compiles still stops the run
         v0 = np.linalg.solve(plant.mass_matrix(q0), p0)
-        x0 = reset_for_simulation(controller, t0, q0 + meas(t0), controller_init)
+        x0 = reset_for_simulation(controller, t0, q0 + meas(t0), dict(setup.controller_init))
         y = np.concatenate([q0, v0, np.asarray(x0, dtype=np.float64)])
 
         def rhs(t: float, y: Vector) -> Vector:
@@ -110,12 +117,21 @@ def simulate_fixed_step(
             rows_t.append(t)
             rows_y.append(y.copy())
     wall = time.perf_counter() - wall
-    return _result(
-        controller, plant, np.array(rows_t), np.array(rows_y), n, meas, oracle, wall, h, n_steps
-    )
+    return _result(setup, meas, np.array(rows_t), np.array(rows_y), wall, h, n_steps)
 
 
-def _result(controller, plant, ts, ys, n, meas, oracle, wall, h, n_steps) -> SimulationResult:
+def _result(
+    setup: RunSetup,
+    meas: Callable[[float], Vector],
+    ts: np.ndarray,
+    ys: np.ndarray,
+    wall: float,
+    h: float,
+    n_steps: int,
+) -> SimulationResult:
+    """The run at the output times ``ts`` (states ``ys``, rows [q, q̇, x_c]): u and q_d from
+    the controller's diagnostics at the measured q, u_d (57) along the reference."""
+    controller, plant, n, oracle = setup.controller, setup.plant_model, setup.n, setup.oracle
     traj = getattr(controller, "trajectory", None)
     us, qds = [], []
     for t, y in zip(ts, ys, strict=True):

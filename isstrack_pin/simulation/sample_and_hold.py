@@ -31,10 +31,10 @@ from ..exceptions import (
 from ..interrupts import check_interrupt, is_interrupt, sticky_interrupts
 from ..models.base import RobotModel
 from ..plants import ModelPlant, Plant
-from ..trajectories import check_joint_limits
 from .encoder import Encoder
 from .recording import storage_functions
 from .result import SimulationResult
+from .setup import RunSetup, default_plant
 
 __all__ = ["actuator_limits", "simulate_sampled"]
 
@@ -99,13 +99,19 @@ def simulate_sampled(
         torque held on the plant (after the limits); ``meta["saturated_samples"]`` counts the
         samples where a limit was active.
     """
-    # the continuous simulator's boundary rules and disturbance signal
-    from .continuous import _check_oracle, _check_run, _signal
-
-    model = getattr(controller, "model", None)
-    plant = _as_plant(plant if plant is not None else model)
-    n = plant.nv
-    q0, p0, t0, t1 = _check_run(controller, plant.model, q0, p0, t_span)
+    plant = _as_plant(default_plant(controller, plant))
+    setup = RunSetup.validate(
+        controller,
+        plant.model,
+        q0=q0,
+        p0=p0,
+        t_span=t_span,
+        disturbance=disturbance,  # checked at t0; the plant's step checks each held value
+        controller_init=controller_init,
+        oracle_velocity=oracle_velocity,
+        max_jumps=max_jumps,
+    )
+    n, t0, t1 = setup.n, setup.t0, setup.t1
     rate = as_positive(rate, "rate")
     h = 1.0 / rate
     n_steps = sample_count(t1 - t0, rate, max_samples, "control samples", "control rate")
@@ -120,26 +126,20 @@ def simulate_sampled(
     elif noise_std is not None or encoder_counts is not None or delay:
         raise ConfigurationError("pass either encoder= or noise_std/encoder_counts/delay")
     limits = actuator_limits(plant.model, torque_limits)
-    oracle = _check_oracle(controller, oracle_velocity)
-    # checked at t0 here; the plant's step checks every held value (Plant._held_force)
-    delta = _signal(disturbance, n, "disturbance", t0) or (lambda t: None)
     every = (
         1 if record_rate is None else max(1, round(rate / as_positive(record_rate, "record_rate")))
     )
+    setup.warn_about_reference()
     traj = getattr(controller, "trajectory", None)
-    if traj is not None:
-        check_joint_limits(traj, plant.model, t0, t1)
 
     rec = _Recorder(n)
     bar = None
-    loop = _Loop(
-        controller, plant, encoder, rec, h, every, limits, delta, oracle, max_jumps, callback
-    )
+    loop = _Loop(setup, plant, encoder, rec, h, every, limits, callback)
     with sticky_interrupts():  # a Ctrl-C swallowed while numba compiles still stops the run
         try:
-            plant.reset(q0, np.linalg.solve(plant.model.mass_matrix(q0), p0))
+            plant.reset(setup.q0, np.linalg.solve(plant.model.mass_matrix(setup.q0), setup.p0))
             # reset loads the step's kernels (numba compiles them on a first install)
-            controller.reset(t0, encoder.read(plant.q), **(controller_init or {}))
+            controller.reset(t0, encoder.read(plant.q), **setup.controller_init)
             bar = _progress(n_steps + 1) if progress else None
             wall = time.perf_counter()
             for k in range(n_steps + 1):
@@ -181,27 +181,26 @@ def simulate_sampled(
 
 @dataclass
 class _Loop:
-    """The fixed pieces of one sampled run and its counters."""
+    """The fixed pieces of one sampled run (the validated setup, the plant, the encoder, the
+    recorder, the period h, every how many samples to record, the actuator limits, the
+    callback) and its counters."""
 
-    controller: PositionFeedbackController
+    setup: RunSetup
     plant: Plant
     encoder: Encoder
     rec: _Recorder
     h: float
     every: int
     limits: Vector | None
-    delta: Callable[[float], Vector | None]
-    oracle: bool
-    max_jumps: int
     callback: Callable[[float, Vector, bool], None] | None
     jumps: int = 0
     saturated: int = 0
 
     def sample(self, k: int, t: float, last: bool) -> None:
         """Sample k at t: measure, step the controller, clip, record, hold u over the period."""
-        ctrl, plant = self.controller, self.plant
+        ctrl, plant = self.setup.controller, self.plant
         q = plant.q
-        if self.oracle:
+        if self.setup.oracle:
             ctrl.observe_true_velocity(plant.v)
         q_m = self.encoder.read(q)
         phi_before = ctrl.discrete_state().get("phi")
@@ -213,9 +212,9 @@ class _Loop:
             )
         jumps = _jumps(ctrl, phi_before)
         self.jumps += jumps
-        if self.jumps > self.max_jumps:
+        if self.jumps > self.setup.max_jumps:
             raise TooManyJumpsError(
-                f"more than max_jumps = {self.max_jumps} observer jumps by t = {t:.6g} s"
+                f"more than max_jumps = {self.setup.max_jumps} observer jumps by t = {t:.6g} s"
             )
         u_applied = u if self.limits is None else np.clip(u, -self.limits, self.limits)
         self.saturated += int(self.limits is not None and np.any(np.abs(u) > self.limits))
@@ -224,8 +223,9 @@ class _Loop:
             if self.callback is not None:
                 self.callback(t, q.copy(), jumps > 0)
         if not last:
+            delta = self.setup.disturbance
             try:
-                plant.step(u_applied, self.h, self.delta(t))
+                plant.step(u_applied, self.h, None if delta is None else delta(t))
             except SimulationError as exc:  # the plant blew up: say why if the period is
                 z = getattr(getattr(ctrl, "last", None), "stiffness", 0.0)
                 if z > STIFFNESS_THRESHOLD:
@@ -234,9 +234,8 @@ class _Loop:
                 raise
 
 
-def _as_plant(plant: Plant | RobotModel | None) -> Plant:
-    if plant is None:
-        raise ConfigurationError("pass plant=... : the controller has no model to simulate")
+def _as_plant(plant: Plant | RobotModel) -> Plant:
+    """A :class:`Plant` as it is, a model as an RK4 :class:`ModelPlant`."""
     if isinstance(plant, Plant):
         return plant
     if isinstance(plant, RobotModel):

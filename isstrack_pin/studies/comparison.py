@@ -306,7 +306,7 @@ def run_controller(
     so that numba has compiled (or loaded) every kernel the run calls: ``wall_time`` is the
     simulation's alone and ``compile_time`` the warm-up's (the 35 s one-off compile after an
     install lands there, not in the comparison of wall times)."""
-    from ..simulation.continuous import MeasurementNoise
+    from ..simulation.noise import MeasurementNoise
     from ..simulation.sample_and_hold import simulate_sampled
 
     compile_time = 0.0
