@@ -18,7 +18,7 @@ call; ``isstrack compare`` (its ``--controllers`` choices and help), ``isstrack 
 from __future__ import annotations
 
 import inspect
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
@@ -108,7 +108,8 @@ class ControllerEntry:
             )
         gains = dict(self.paper_gains if paper_gains else self.arm_gains)
         gains.update(overrides)
-        return self.cls(model, trajectory, **gains)
+        make: Callable[..., PositionFeedbackController] = self.cls  # a concrete subclass
+        return make(model, trajectory, **gains)
 
 
 _ENTRIES: dict[str, ControllerEntry] = {}

@@ -19,6 +19,7 @@ A new engine is one module (a :class:`Plant` subclass) and one :func:`register_e
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -99,7 +100,8 @@ class EngineEntry:
             kwargs["substeps"] = substeps
         if check is not None:
             kwargs["check"] = check
-        return self.cls(model, **kwargs)
+        make: Callable[..., Plant] = self.cls  # a concrete subclass
+        return make(model, **kwargs)
 
 
 _ENTRIES: dict[str, EngineEntry] = {}
