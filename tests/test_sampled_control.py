@@ -32,7 +32,7 @@ from isstrack_pin.exceptions import (
 )
 from isstrack_pin.geometry.momentum import momentum_geometry
 from isstrack_pin.plants import ModelPlant
-from isstrack_pin.trajectories.base import PaperTrajectory, SinusoidTrajectory
+from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
 
 P0 = np.array([-1.0, 2.0])
 
@@ -296,7 +296,7 @@ def test_known_measurement_delay_is_compensated(arm):
     """A one-sample encoder delay costs 5e-3 rad uncompensated at 500 Hz (README table); with
     ``measurement_delay=1`` the observer runs on the measurement times and the torque is
     predicted over 1.5 periods, and the error is back at the undelayed level."""
-    from isstrack_pin.simulation.sampled import simulate_sampled
+    from isstrack_pin.simulation.sample_and_hold import simulate_sampled
 
     ctrl = ISSTrackingController(arm, PaperTrajectory(), kappa=1.0, measurement_delay=1)
     res = simulate_sampled(
@@ -321,7 +321,7 @@ def test_a_runaway_after_one_long_period_still_blames_the_period():
 
     from isstrack_pin import load_robot
     from isstrack_pin.exceptions import SampledPeriodTooLongError
-    from isstrack_pin.trajectories.base import SinusoidTrajectory
+    from isstrack_pin.trajectories import SinusoidTrajectory
 
     panda = load_robot("panda")
     c0 = panda.neutral()

@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike
 
 from ..._validation import Vector
 from ...models.base import RobotModel
-from ...trajectories.base import Trajectory
+from ...trajectories import Trajectory
 from .base import BaselineController
 
 __all__ = ["PAPER_GAINS_11", "DirtyDerivativeController"]
@@ -40,7 +40,7 @@ class DirtyDerivativeController(BaselineController):
     """
 
     name = "dirty-derivative-11"
-    reference = "[11]"
+    citation = "[11]"
     label = "dirty derivative [11]"
 
     def __init__(

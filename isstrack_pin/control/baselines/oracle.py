@@ -1,5 +1,5 @@
 """The velocity oracle: computed-torque PD *given the plant's true velocity* (not a
-position-only controller; the comparison's reference for what measuring only q costs).
+position-only controller; the comparison's yardstick for what measuring only q costs).
 
     τ = M(q)(q̈_d − K_v(q̇ − q̇_d) − K_p q̃) + C(q, q̇)q̇ + D0(q)q̇ + ∇V(q)
 
@@ -9,7 +9,7 @@ are acceleration-level and need no scaling: K_p = 100 s⁻², K_v = 20 s⁻¹ (a
 
 The simulators pass q̇ only on the explicit opt-in ``oracle_velocity=True``
 (:func:`~isstrack_pin.simulation.continuous.simulate`,
-:func:`~isstrack_pin.simulation.sampled.simulate_sampled`),
+:func:`~isstrack_pin.simulation.sample_and_hold.simulate_sampled`),
 which calls :meth:`observe_true_velocity` before every evaluation.
 """
 
@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike
 from ..._validation import Vector, as_vector
 from ...exceptions import ControllerError
 from ...models.base import RobotModel
-from ...trajectories.base import Trajectory
+from ...trajectories import Trajectory
 from .base import BaselineController
 
 __all__ = ["VelocityOracleController"]
@@ -38,7 +38,7 @@ class VelocityOracleController(BaselineController):
     """
 
     name = "oracle-velocity"
-    reference = "oracle, uses q̇"
+    citation = ""
     label = "oracle (uses true velocity)"
     uses_true_velocity = True
 

@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike
 
 from ..._validation import Vector
 from ...models.base import RobotModel
-from ...trajectories.base import Trajectory
+from ...trajectories import Trajectory
 from .base import BaselineController
 
 __all__ = ["PAPER_GAINS_19", "SlidingModeController"]
@@ -42,7 +42,7 @@ class SlidingModeController(BaselineController):
     """
 
     name = "sliding-mode-19"
-    reference = "[19]"
+    citation = "[19]"
     label = "sliding mode [19]"
 
     def __init__(
