@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 __all__ = [
     "CLIError",
     "ConfigurationError",
@@ -101,14 +103,12 @@ class SimulationInterrupted(SimulationError):  # noqa: N818 (name agreed with si
     """The simulation was stopped (Ctrl-C); ``partial`` holds what was computed so far.
 
     Attributes:
-        partial: a :class:`~isstrack_pin.simulation.result.SimulationResult` of the samples up to
-        the
-            interruption, with ``meta["partial"] = True``, or ``None`` if nothing was kept.
+        partial: a :class:`~isstrack_pin.simulation.result.SimulationResult` of the samples
+            up to the interruption, with ``meta["partial"] = True``, or ``None`` if nothing was
+            kept (typed ``Any``: this module sits below the simulation layer).
     """
 
-    def __init__(
-        self, message: str = "simulation interrupted", partial: object | None = None
-    ) -> None:
+    def __init__(self, message: str = "simulation interrupted", partial: Any = None) -> None:
         super().__init__(message)
         self.partial = partial
 

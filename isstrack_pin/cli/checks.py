@@ -10,6 +10,7 @@ import tempfile
 import warnings
 from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 
@@ -40,16 +41,18 @@ def comma_items(text: str) -> list[str]:
     return [x.strip() for x in text.split(",") if x.strip()]
 
 
-def parsed(
-    text: str, convert: Callable[[str], float], ok: Callable[[float], bool], expected: str
-) -> float:
+#: The numbers :func:`parsed` converts to.
+N = TypeVar("N", int, float)
+
+
+def parsed(text: str, convert: Callable[[str], N], ok: Callable[[N], bool], expected: str) -> N:
     """``convert(text)`` if it converts, is finite and satisfies ``ok``; else argparse's error
     "expected {expected}, got {text!r}" (the core of the number types below)."""
     try:
         val = convert(text)
     except ValueError:
-        val = None
-    if val is None or (isinstance(val, float) and not math.isfinite(val)) or not ok(val):
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+    if (isinstance(val, float) and not math.isfinite(val)) or not ok(val):
         raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
     return val
 

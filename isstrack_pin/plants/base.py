@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 from numpy.typing import ArrayLike
 
 from .._validation import Vector, as_positive, as_vector
 from ..exceptions import ConfigurationError, ModelError
 from ..models.base import RobotModel
+from ..models.pinocchio_model import PinocchioModel
 
-__all__ = ["Plant"]
+if TYPE_CHECKING:
+    from .agreement import ModelCheckReport
+
+__all__ = ["EnginePlant", "Plant"]
 
 
 class Plant(ABC):
@@ -84,6 +88,28 @@ class Plant(ABC):
             force = force - as_vector(disturbance, self.nv, "disturbance")
         return dt, force
 
+    def close(self) -> None:  # noqa: B027 - nothing to release by default
+        """Release engine resources."""
+
+    def __enter__(self) -> Plant:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class EnginePlant(Plant):
+    """A plant another physics engine integrates (MuJoCo, PyBullet), built from a
+    :class:`~isstrack_pin.models.pinocchio_model.PinocchioModel` and checked against it.
+
+    Attributes:
+        check_report: the :class:`~isstrack_pin.plants.agreement.ModelCheckReport` of the
+            construction check (``None`` with ``check=False``).
+    """
+
+    model: PinocchioModel
+    check_report: ModelCheckReport | None = None
+
     def _check_agreement(self, engine: str, label: str, tolerance: float) -> None:
         """Run :func:`~isstrack_pin.plants.agreement.check_plant` into :attr:`check_report`; close
         the plant and raise :class:`ModelError` when M, gravity or damping differ by more than
@@ -99,12 +125,3 @@ class Plant(ABC):
                 f"model: {report.summary()} (tolerance {tolerance:g}). Pass check=False to "
                 "simulate it anyway."
             )
-
-    def close(self) -> None:  # noqa: B027 - nothing to release by default
-        """Release engine resources."""
-
-    def __enter__(self) -> Plant:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

@@ -45,9 +45,9 @@ def require_urdf(model: PinocchioModel) -> str:
     """
     info = getattr(model, "info", None)
     xml = getattr(info, "urdf_xml", "") if info is not None else ""
-    if isinstance(model, PinocchioModel) and not xml and info.mjcf_path:
+    if isinstance(model, PinocchioModel) and not xml and model.info.mjcf_path:
         raise ConfigurationError(
-            f"{info.source} is an MJCF robot: this engine plant needs a URDF robot "
+            f"{model.info.source} is an MJCF robot: this engine plant needs a URDF robot "
             "(MujocoPlant takes MJCF robots)"
         )
     if not isinstance(model, PinocchioModel) or not xml:

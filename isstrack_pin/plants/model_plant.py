@@ -67,7 +67,8 @@ class ModelPlant(Plant):
             return None
         import pinocchio as pin
 
-        pmodel, data, D0 = model.model, model.model.createData(), model.damping_matrix(None)
+        pmodel, data = model.model, model.model.createData()
+        D0 = model.damping_matrix(np.zeros(model.nv))
         return lambda q, v, f: pin.aba(pmodel, data, q, v, f - D0 @ v)
 
     def reset(self, q: ArrayLike, v: ArrayLike) -> None:
@@ -90,6 +91,7 @@ class ModelPlant(Plant):
 
     def step(self, u: ArrayLike, dt: float, disturbance: ArrayLike | None = None) -> None:
         dt, force = self._held_force(self._q, u, dt, disturbance)
+        cause: ConfigurationError | None = None
         try:
             if self.integrator == "dop853":
                 self._q, self._v = self._dop853(force, dt)
@@ -104,8 +106,6 @@ class ModelPlant(Plant):
         except ConfigurationError as exc:  # a non-finite intermediate stage
             self._q = np.full(self.nv, np.nan)
             cause = exc
-        else:
-            cause = None
         if not (np.all(np.isfinite(self._q)) and np.all(np.isfinite(self._v))):
             raise SimulationError(
                 f"the plant state became non-finite ({self.integrator}, dt = {dt:g} s): "

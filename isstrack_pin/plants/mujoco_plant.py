@@ -29,7 +29,7 @@ from .._extras import require
 from .._validation import Matrix, Vector, as_positive, as_vector
 from ..exceptions import ConfigurationError, ModelError, SimulationError
 from ..models.pinocchio_model import PinocchioModel
-from .base import Plant
+from .base import EnginePlant
 from .engine_urdf import dynamics_urdf, require_urdf, validated_damping
 
 __all__ = ["MUJOCO_COMPILER", "MUJOCO_INTEGRATORS", "MujocoPlant", "mujoco_urdf"]
@@ -59,7 +59,7 @@ def mujoco_urdf(model: PinocchioModel) -> str:
     return dynamics_urdf(model, validated_damping(model), MUJOCO_COMPILER)
 
 
-class MujocoPlant(Plant):
+class MujocoPlant(EnginePlant):
     """A MuJoCo model of the same robot, advanced by MuJoCo's own integrator.
 
     A URDF robot is compiled from :func:`mujoco_urdf`; an MJCF robot (loaded from a

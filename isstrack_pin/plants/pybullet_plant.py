@@ -29,7 +29,7 @@ from .._extras import require
 from .._validation import Matrix, Vector, as_positive, as_vector
 from ..exceptions import ModelError, SimulationError
 from ..models.pinocchio_model import PinocchioModel
-from .base import Plant
+from .base import EnginePlant
 from .engine_urdf import dynamics_urdf, require_urdf, validated_damping
 
 __all__ = ["PyBulletPlant"]
@@ -51,7 +51,7 @@ def _silenced() -> Iterator[None]:
         os.close(devnull)
 
 
-class PyBulletPlant(Plant):
+class PyBulletPlant(EnginePlant):
     """A PyBullet multibody of the same robot, advanced by PyBullet's integrator.
 
     Args:

@@ -362,20 +362,17 @@ def plot_kappa_study(
         ax.tick_params(labelbottom=False)
     left[-1].set_xlabel("t [s]")
 
-    bounds = [(c, kappa, res, _iss_bound(res)) for c, (kappa, res) in enumerate(items)]
-    bounds = [b for b in bounds if b[3] is not None]
-    ref_t, ref = (bounds[0][2].t, bounds[0][3]) if bounds else (None, None)
+    bounds = [(kappa, res, b) for kappa, res in items if (b := _iss_bound(res)) is not None]
     # the bounds (42) coincide when they differ only through the rate (34) met along each run
-    spread = (
-        max(
+    spread = np.inf
+    if len(bounds) > 1:
+        ref_t, ref = bounds[0][1].t, bounds[0][2]
+        spread = max(
             float(
                 np.max(np.abs(np.interp(ref_t, res.t, b) - ref) / np.maximum(np.abs(ref), 1e-300))
             )
-            for _, _, res, b in bounds
+            for _, res, b in bounds
         )
-        if len(bounds) > 1
-        else np.inf
-    )
     same = spread < 0.02  # closer than a line width on the log axis
     dashes = [(0, (6, 3)), (0, (2, 2)), (0, (8, 2, 2, 2)), (0, (4, 4)), (0, (1, 3))]
     for c, (kappa, res) in enumerate(items):
@@ -390,7 +387,7 @@ def plot_kappa_study(
                 label=f"ISS bound κ = {kappa:g}",
             )
     if same:  # one line instead of coinciding ones, and the legend says so
-        kappas = ", ".join(f"{b[1]:g}" for b in bounds)
+        kappas = ", ".join(f"{kappa:g}" for kappa, _, _ in bounds)
         how = "the same" if spread < 1e-9 else f"the same within {100 * spread:.2g} %"
         label = f"ISS bound (42), {how} for κ = {kappas}"
         ax_w.plot(ref_t, ref, color="k", ls="--", label=label)

@@ -19,7 +19,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import MAX_SAMPLES, Vector, as_positive, sample_count
+from .._validation import MAX_SAMPLES, Matrix, Vector, as_positive, sample_count
 from ..control.interface import PositionFeedbackController, reset_for_simulation
 from ..exceptions import ConfigurationError, SimulationInterrupted
 from ..interrupts import is_interrupt, sticky_interrupts
@@ -197,7 +197,8 @@ def _initial_state(setup: RunSetup) -> Vector:
     q0_meas = setup.q0 if setup.noise is None else setup.q0 + setup.noise(setup.t0)
     x0 = reset_for_simulation(c, setup.t0, q0_meas, dict(setup.controller_init))
     known = getattr(c, "cached_terms", None)
-    terms = known(setup.q0) if known is not None and plant is c.model else None
+    shares = plant is getattr(c, "model", None)
+    terms = known(setup.q0) if known is not None and shares else None
     M0 = terms.M if terms is not None else plant.mass_matrix(setup.q0)
     v0 = np.linalg.solve(M0, setup.p0)
     return np.concatenate([setup.q0, v0, np.asarray(x0, dtype=np.float64)])
@@ -215,7 +216,8 @@ class _ClosedLoop:
         self.s = setup
         c, plant = setup.controller, setup.plant_model
         constant = plant.constant_input_and_damping()
-        self.G0, self.D0 = constant if constant is not None else (None, None)
+        self.G0: Matrix | None = None if constant is None else constant[0]
+        self.D0: Matrix | None = None if constant is None else constant[1]
         self.unit_input = self.G0 is not None and np.array_equal(self.G0, np.eye(setup.n))
         self.undamped = self.D0 is not None and not np.any(self.D0)
         shares = setup.noise is None and plant is getattr(c, "model", None)
@@ -231,7 +233,7 @@ class _ClosedLoop:
             s.controller.observe_true_velocity(v)
         u, xc_dot = s.controller.evaluate(t, self.measured(t, q), x_c)
         plant = s.plant_model
-        if self.G0 is None:
+        if self.G0 is None or self.D0 is None:  # not constant: from the plant model at q
             tau = plant.input_matrix(q) @ u - plant.damping_matrix(q) @ v
         else:
             tau = u if self.unit_input else self.G0 @ u

@@ -67,6 +67,6 @@ class Encoder:
         if self._res is not None:
             m = np.round(m / self._res) * self._res
         if not self._fifo:  # before the first sample arrives, the delayed reading is the first
-            self._fifo.extend([m] * self._fifo.maxlen)
+            self._fifo.extend([m] * int(self.delay + 1))
         self._fifo.append(m)
         return self._fifo[0].copy()

@@ -14,6 +14,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, Radau
@@ -58,7 +59,7 @@ class Samples:
     t: list[float] = field(default_factory=list)
     y: list[Vector] = field(default_factory=list)
     state: list[dict] = field(default_factory=list)
-    terms: list[object] = field(default_factory=list)
+    terms: list[Any] = field(default_factory=list)  # model terms, or None, per sample
     jump_times: list[float] = field(default_factory=list)
     n_rhs: int = 0
     n_steps: int = 0

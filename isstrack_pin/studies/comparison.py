@@ -495,10 +495,12 @@ def write_study(study: ComparisonStudy, out_dir: str | os.PathLike) -> dict[str,
         files[name] = path
     path = out / "summary.csv"
     with path.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(SUMMARY_COLUMNS))
-        w.writeheader()
+        table = csv.DictWriter(fh, fieldnames=list(SUMMARY_COLUMNS))
+        table.writeheader()
         for row in study.summary:
-            w.writerow({k: (v if isinstance(v, str) else repr(float(v))) for k, v in row.items()})
+            table.writerow(
+                {k: (v if isinstance(v, str) else repr(float(v))) for k, v in row.items()}
+            )
     files["summary"] = path
     return files
 

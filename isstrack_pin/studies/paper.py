@@ -85,7 +85,7 @@ def run_paper(
     m̲ and the ISS bound (42) at every sample (``meta["iss_bound"]``).
     """
     robot = paper_model(model) if isinstance(model, str) else model
-    g = dict(PAPER_GAINS, **(gains or {}))
+    g: dict[str, Any] = dict(PAPER_GAINS, **(gains or {}))
     delta = as_vector(disturbance, 2, "disturbance")
     ctrl = ISSTrackingController(robot, PaperTrajectory(), kappa=kappa, **g)
     result = simulate(

@@ -160,7 +160,7 @@ def load_mesh_arrays(
     gets one colour (its material's, or its texture's mean). Cached per file version."""
     import trimesh
 
-    scene = trimesh.load(path, force="scene", process=False)
+    scene = trimesh.load_scene(path, process=False)
     parts = [m for m in scene.dump(concatenate=False) if isinstance(m, trimesh.Trimesh)]
     parts = [m for m in parts if len(m.faces)]
     if not parts:

@@ -106,7 +106,7 @@ def complete_point(point: Mapping[str, Any], base: Mapping[str, Any], controller
     also the controller (missing: ``base``'s, else :data:`DEFAULT_CONTROLLER`)."""
     for k in point:
         _check_name(k)
-    full = {k: check_gain(k, point.get(k, base[k])) for k in GAIN_NAMES}
+    full: dict[str, Any] = {k: check_gain(k, point.get(k, base[k])) for k in GAIN_NAMES}
     if controller:
         name = point.get(CONTROLLER, base.get(CONTROLLER, DEFAULT_CONTROLLER))
         full = {CONTROLLER: check_controller(name), **full}

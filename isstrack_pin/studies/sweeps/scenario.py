@@ -178,7 +178,7 @@ class SweepScenario:
         integrated by fixed-step RK4 at that step as in the study.
         """
         model = scenario_model(self)
-        solver = {
+        solver: dict[str, Any] = {
             "rtol": self.rtol,
             "atol": self.atol,
             "method": self.method,

@@ -16,7 +16,7 @@ import math
 import os
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import numpy as np
 
@@ -125,7 +125,8 @@ class Appender:
     """Append rows to the CSV as they come (header first if the file is new)."""
 
     def __init__(self, path: Path | None, columns: tuple[str, ...]) -> None:
-        self.path, self.columns, self.fh = path, columns, None
+        self.path, self.columns = path, columns
+        self.fh: TextIO | None = None
 
     def __enter__(self) -> Callable[[Mapping[str, Any]], None]:
         if self.path is not None:
