@@ -19,10 +19,10 @@ from isstrack_pin.kernels import cache as _kernel_cache
 pytest.importorskip("numba")
 
 # a kernel pair across two files, as step_kernel (kernels/sampled_step.py) calling
-# flow_margin_to (kernels/core.py); small, so that each process compiles in a second
+# flow_margin_to (kernels/observer.py); small, so that each process compiles in a second
 CALLEE = "\n\n@_jit\ndef _probe_callee(x):\n    return x + {}\n"
 CALLER = (
-    "\n\nfrom .core import _probe_callee  # noqa: E402\n\n\n"
+    "\n\nfrom .observer import _probe_callee  # noqa: E402\n\n\n"
     "@_jit\ndef probe_caller(x):\n    return _probe_callee(x)\n"
 )
 SCRIPT = """
@@ -57,7 +57,7 @@ def test_a_caller_recompiles_when_only_its_callee_file_changes(tmp_path):
     pkg = src / "isstrack_pin"
     here = Path(isstrack_pin.__file__).parent
     shutil.copytree(here, pkg, ignore=shutil.ignore_patterns("__pycache__"))
-    callee, caller = pkg / "kernels" / "core.py", pkg / "kernels" / "sampled_step.py"
+    callee, caller = pkg / "kernels" / "observer.py", pkg / "kernels" / "sampled_step.py"
     callee_source = callee.read_text()
     callee.write_text(callee_source + CALLEE.format("1.0"))
     caller.write_text(caller.read_text() + CALLER)
@@ -86,9 +86,14 @@ def test_a_caller_recompiles_when_only_its_callee_file_changes(tmp_path):
 def test_the_key_covers_the_version_and_every_kernel_file(monkeypatch):
     names = [p.name for p in _kernel_cache.kernel_source_files()]
     assert names == [
-        "core.py",
+        "_linalg.py",
         "kinematic_tree.py",
+        "law.py",
+        "momentum.py",
+        "observer.py",
+        "reparametrize.py",
         "sampled_step.py",
+        "trajectories.py",
     ]
     key = _kernel_cache.cache_key()
     _kernel_cache.cache_key.cache_clear()

@@ -172,7 +172,7 @@ def geometry_from_terms(terms: ModelTerms) -> MomentumGeometry:
     diagonal in the eigenbasis, so ∂T⁻¹/∂qᵢ = U [(Uᵀ ∂M/∂qᵢ U) / (s_a + s_b)] Uᵀ: four
     batched products on C-contiguous operands (``dsyevd`` returns Fortran-ordered U).
     """
-    if _kernels.AVAILABLE and _kernels.usable():
+    if _kernels.compiled():
         try:
             lam, U, F, X, s = _kernels.geometry_kernel(terms.M, np.ascontiguousarray(terms.dM))
         except (np.linalg.LinAlgError, ZeroDivisionError):

@@ -1,14 +1,28 @@
-"""Compiled kernels of the fast path (optional: ``pip install "isstrack_pin[fast]"``, numba).
+"""Compiled twins of the plain formulas (optional: ``pip install "isstrack_pin[fast]"``, numba).
 
-Each kernel does, in one call, what :mod:`isstrack_pin.geometry.momentum` and
-:meth:`ISSTrackingController._law` do with a few dozen numpy calls, so that numpy's per-call
-overhead on the small matrices of a robot disappears. The results equal the numpy path to
-rounding (both are tested against :mod:`isstrack_pin.geometry.reference` to 1e-12). numba is
-imported
-on the first kernel call, not with the library, and its compilation is cached on disk in a
-directory keyed on the version and the kernel sources (:mod:`isstrack_pin.kernels.cache`):
-the first run after installing compiles for a few seconds, later runs load the machine code.
-``ISSTRACK_NO_NUMBA=1`` disables the kernels.
+Each formula has one plain numpy home and at most one compiled twin here, in a module named
+after the plain one (tests/test_twins.py holds the table and checks each pair to 1e-12):
+
+=====================================  ==========================================
+plain form                             compiled twin
+=====================================  ==========================================
+:mod:`isstrack_pin.geometry.momentum`  :mod:`.momentum` (``geometry_kernel``)
+:mod:`isstrack_pin.control.observer`   :mod:`.observer` (``flow_margin_kernel``)
+:mod:`isstrack_pin.control.law`        :mod:`.law` (``law_kernel``)
+:mod:`isstrack_pin.control.sampled_step`  :mod:`.sampled_step` (``step_kernel``, ``torque_kernel``)
+:mod:`isstrack_pin.models.kinematic_tree`  :mod:`.kinematic_tree`
+:mod:`isstrack_pin.models.reparametrize`  :mod:`.reparametrize` (``congruence_kernel``)
+:mod:`isstrack_pin.trajectories`       :mod:`.trajectories` (``sinusoid_kernel``)
+=====================================  ==========================================
+
+A kernel does in one call what its plain form does with a few dozen numpy calls, so that
+numpy's per-call overhead on the small matrices of a robot disappears; the shared loop
+helpers are in :mod:`._linalg`. **One switch** says which backend runs: :func:`compiled`
+(numba installed, not disabled by ``ISSTRACK_NO_NUMBA=1`` or by setting :data:`AVAILABLE` to
+``False``, and the kernels loaded). numba is imported on the first kernel call, not with the
+library, and its compilation is cached on disk in a directory keyed on the version and the
+kernel sources (:mod:`isstrack_pin.kernels.cache`): the first run after installing compiles
+for a few seconds, later runs load the machine code.
 """
 
 from __future__ import annotations
@@ -19,6 +33,7 @@ import warnings
 
 __all__ = [
     "AVAILABLE",
+    "compiled",
     "congruence_kernel",
     "congruent_terms_kernel",
     "flow_margin_kernel",
@@ -31,7 +46,8 @@ __all__ = [
     "usable",
 ]
 
-#: Whether the kernels are used (numba installed and not disabled).
+#: Whether the kernels may be used (numba installed and not disabled); the setting behind
+#: :func:`compiled` (set it to ``False`` to run the plain numpy forms).
 AVAILABLE = importlib.util.find_spec("numba") is not None and not os.environ.get(
     "ISSTRACK_NO_NUMBA"
 )
@@ -63,23 +79,29 @@ def usable() -> bool:
     return AVAILABLE
 
 
+def compiled() -> bool:
+    """The one switch: whether the compiled twins run (else the plain numpy forms).
+
+    True when numba is installed, :data:`AVAILABLE` is set (``ISSTRACK_NO_NUMBA=1`` clears it)
+    and the kernels load (:func:`usable`)."""
+    return AVAILABLE and usable()
+
+
 def _load() -> None:
     """Import the compiled kernels and put them in place of the stubs below."""
     global _LOADED
-    from . import core as compiled
-    from . import kinematic_tree as rigid_body
-    from . import sampled_step as sampled
+    from . import kinematic_tree, law, momentum, observer, reparametrize, sampled_step, trajectories
 
     globals().update(
-        geometry_kernel=compiled.geometry_kernel,
-        flow_margin_kernel=compiled.flow_margin_kernel,
-        law_kernel=compiled.law_kernel,
-        congruence_kernel=compiled.congruence_kernel,
-        sinusoid_kernel=compiled.sinusoid_kernel,
-        mass_derivatives_kernel=rigid_body.mass_derivatives_kernel,
-        congruent_terms_kernel=rigid_body.congruent_terms_kernel,
-        step_kernel=sampled.step_kernel,
-        torque_kernel=sampled.torque_kernel,
+        geometry_kernel=momentum.geometry_kernel,
+        flow_margin_kernel=observer.flow_margin_kernel,
+        law_kernel=law.law_kernel,
+        congruence_kernel=reparametrize.congruence_kernel,
+        sinusoid_kernel=trajectories.sinusoid_kernel,
+        mass_derivatives_kernel=kinematic_tree.mass_derivatives_kernel,
+        congruent_terms_kernel=kinematic_tree.congruent_terms_kernel,
+        step_kernel=sampled_step.step_kernel,
+        torque_kernel=sampled_step.torque_kernel,
     )
     _LOADED = True
 

@@ -2,7 +2,7 @@
 
 numba's disk cache (``cache=True``) keys a kernel's machine code on a hash of the one file that
 defines it. A kernel calling into another file (``step_kernel`` in
-``sampled_step.py`` calls ``flow_margin_to`` and ``law_to`` of ``core.py``;
+``sampled_step.py`` calls ``flow_margin_to`` of ``observer.py`` and ``law_to`` of ``law.py``;
 ``congruent_terms_kernel`` calls ``congruence_kernel``) would keep loading code compiled
 against the old callee after an upgrade or edit that changed only the callee. So every kernel
 is cached in a directory of its own key::

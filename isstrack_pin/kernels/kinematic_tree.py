@@ -25,13 +25,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .cache import jit
-from .core import congruence_kernel
+from ._linalg import jit_kernel as _jit
+from .reparametrize import congruence_kernel
 
 __all__ = ["congruent_terms_kernel", "mass_derivatives_kernel"]
-
-#: numba.njit with the cache keyed on the version and every kernel file (:mod:`._kernel_cache`)
-_jit = jit(nogil=True, error_model="numpy")
 
 
 @_jit
@@ -236,7 +233,7 @@ def mass_derivatives_kernel(q, links, parents, prismatic, ancestor, gravity):
 @_jit
 def congruent_terms_kernel(P, r, M_r, grad_V_r, links, parents, prismatic, ancestor, gravity):
     """(PᵀM_rP, ∂M_θ/∂θ, Pᵀ∇V_r, Pᵀ(∂∇V/∂r)P): the terms in coordinates θ with r = Pθ
-    (:func:`~isstrack_pin.kernels.core.congruence_kernel`), with ∂M/∂r and ∂∇V/∂r from
+    (:func:`~isstrack_pin.kernels.reparametrize.congruence_kernel`), with ∂M/∂r and ∂∇V/∂r from
     :func:`mass_derivatives_kernel` at r and the given M_r, ∇V_r, in one call."""
     _, dM, H = mass_derivatives_kernel(r, links, parents, prismatic, ancestor, gravity)
     return congruence_kernel(P, M_r, dM, grad_V_r, False, H)

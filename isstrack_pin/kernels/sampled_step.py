@@ -13,17 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .core import (
-    LAW_MATRICES,
-    LAW_VECTORS,
-    _jit,
-    _mm_to,
-    _mtv_to,
-    _mv_to,
-    _R_to,
-    flow_margin_to,
-    law_to,
-)
+from ._linalg import eig_rows_to, mm_to, mtv_to, mv_to
+from ._linalg import jit_kernel as _jit
+from .law import LAW_MATRICES, LAW_VECTORS, law_to
+from .observer import flow_margin_to
 
 __all__ = ["step_kernel", "torque_kernel"]
 
@@ -40,7 +33,7 @@ def _input_matrix(G, T, G0, unit_input):
     if unit_input:
         G[:, :] = T
     else:
-        _mm_to(G, T, G0)
+        mm_to(G, T, G0)
 
 
 @_jit
@@ -59,7 +52,7 @@ def _heun(
     x_new = x.copy()
     if heun:
         f1, x_pred, tmp = V[LAW_VECTORS], V[LAW_VECTORS + 1], V[LAW_VECTORS + 2]
-        _mv_to(f1, G_prev, u_held)
+        mv_to(f1, G_prev, u_held)
         for a in range(n):
             f1[a] += xp_free[a]
             x_pred[a] = x[a] + h * f1[a]
@@ -71,7 +64,7 @@ def _heun(
         _input_matrix(G, F[1], G0, unit_input)
         for a in range(n):
             x_pred[a] = u_held[a] - L[0, a]
-        _mv_to(tmp, G, x_pred)  # f2 = ẋ_p(x_pred) + G (u_held − u(x_pred))
+        mv_to(tmp, G, x_pred)  # f2 = ẋ_p(x_pred) + G (u_held − u(x_pred))
         if suspend:  # without G u_o = −ỹ_e
             for a in range(n):
                 tmp[a] += L[7, a]
@@ -88,13 +81,13 @@ def _heun(
 def _rows_to(out, p, X, Ut, X_prev, U_prev_t, c, pe, R, R2):
     """out[i] = ((1 + c) ∂T⁻¹/∂qᵢ − c ∂T⁻¹/∂qᵢ|prev) p from the two eigenbases, O(n³):
     the rows of ∂T⁻¹/∂qᵢ p are R(X, Uᵀp) Uᵀ (``pe``, ``R`` and ``R2`` are scratch)."""
-    _mv_to(pe, Ut, p)
-    _R_to(R, X, pe)
-    _mm_to(out, R, Ut)
+    mv_to(pe, Ut, p)
+    eig_rows_to(R, X, pe)
+    mm_to(out, R, Ut)
     if c != 0.0:
-        _mv_to(pe, U_prev_t, p)
-        _R_to(R, X_prev, pe)
-        _mm_to(R2, R, U_prev_t)
+        mv_to(pe, U_prev_t, p)
+        eig_rows_to(R, X_prev, pe)
+        mm_to(R2, R, U_prev_t)
         n = p.shape[0]
         for a in range(n):
             for b in range(n):
@@ -116,51 +109,51 @@ def _law_u(u, V, Ms, X, Ut, X_prev, U_prev_t, c, T, T_inv, C, q, x_p, qd, qd_dot
     R, R2 = Ms[LAW_MATRICES + 4], Ms[LAW_MATRICES + 5]
     for a in range(n):
         p_hat[a] = x_p[a] + phi * q[a]
-    _mv_to(p_d, T_inv, qd_dot)
+    mv_to(p_d, T_inv, qd_dot)
     for a in range(n):
         p_e[a] = p_hat[a] - p_d[a]
         s[a] = (q[a] - qd[a]) + alpha * p_e[a]
-    _mv_to(z, K_p, s)
+    mv_to(z, K_p, s)
     for a in range(n):
         grad_p[a] = p_e[a] + alpha * z[a]
-    _mv_to(w, T, p_hat)
+    mv_to(w, T, p_hat)
     _rows_to(Ad_T, qd_dot, X, Ut, X_prev, U_prev_t, c, pe, R, R2)  # row i: (∂T⁻¹/∂qᵢ) q̇_d
     _rows_to(Ap_T, p_hat, X, Ut, X_prev, U_prev_t, c, pe, R, R2)  # row i: (∂T⁻¹/∂qᵢ) p̂
     for a in range(n):
         for b in range(n):
             SD[a, b] = Ap_T[a, b] - Ap_T[b, a]
-    _mm_to(tmpM, T, SD)
-    _mm_to(SD, tmpM, T)
+    mm_to(tmpM, T, SD)
+    mm_to(SD, tmpM, T)
     if not undamped:
-        _mm_to(tmpM, T, D0)
-        _mm_to(Ap_T, tmpM, T)
+        mm_to(tmpM, T, D0)
+        mm_to(Ap_T, tmpM, T)
         for a in range(n):
             for b in range(n):
                 SD[a, b] -= Ap_T[a, b]
-    _mv_to(common, SD, grad_p)
-    _mv_to(tmp, T, z)
-    _mv_to(tmp2, K_d, grad_p)
+    mv_to(common, SD, grad_p)
+    mv_to(tmp, T, z)
+    mv_to(tmp2, K_d, grad_p)
     for a in range(n):
         common[a] -= tmp[a] + tmp2[a]
-    _mtv_to(tmp, Ad_T, w)
-    _mv_to(tmp2, T_inv, qd_ddot)
+    mtv_to(tmp, Ad_T, w)
+    mv_to(tmp2, T_inv, qd_ddot)
     for a in range(n):
         common[a] += tmp[a] + tmp2[a]
-    _mv_to(tmp, SD, p_hat)
-    _mv_to(tmp2, T, grad_V)
+    mv_to(tmp, SD, p_hat)
+    mv_to(tmp2, T, grad_V)
     for a in range(n):
         common[a] += tmp2[a] - tmp[a]  # now the force G(u + u_o)
-    _mv_to(tmp, Ad_T, grad_p)
+    mv_to(tmp, Ad_T, grad_p)
     for a in range(n):
         tmp[a] -= z[a] + phi * grad_p[a]
-    _mv_to(tmp2, T, tmp)  # ỹ_e (33)
+    mv_to(tmp2, T, tmp)  # ỹ_e (33)
     for a in range(n):
         tmp2[a] += common[a]
     if unit:
-        _mv_to(u, T_inv, tmp2)
+        mv_to(u, T_inv, tmp2)
     else:
-        _mv_to(tmp, T_inv, tmp2)
-        _mv_to(u, G0_inv, tmp)
+        mv_to(tmp, T_inv, tmp2)
+        mv_to(u, G0_inv, tmp)
 
 
 @_jit
@@ -177,16 +170,16 @@ def _torque(
     _input_matrix(G, T, G0, unit_input)
     y_e = L[7].copy()  # ỹ_e (33) at the sample: G u_o = −ỹ_e
     xp_free = np.empty(n)
-    _mv_to(xp_free, G, L[0])
+    mv_to(xp_free, G, L[0])
     for a in range(n):
         xp_free[a] = L[2, a] - xp_free[a]
     qdot_hat = np.empty(n)
-    _mv_to(qdot_hat, T, L[3])
+    mv_to(qdot_hat, T, L[3])
     lam_D = 0.0
     if not undamped:
         D = Ms[LAW_MATRICES]
-        _mm_to(Ms[LAW_MATRICES + 1], T, C[0])
-        _mm_to(D, Ms[LAW_MATRICES + 1], T)
+        mm_to(Ms[LAW_MATRICES + 1], T, C[0])
+        mm_to(D, Ms[LAW_MATRICES + 1], T)
         lam_D = np.linalg.eigvalsh(D)[-1]
     u = np.empty(n)
     if tau <= 0.0:
@@ -213,17 +206,17 @@ def _torque(
         for a in range(n):
             for b in range(n):
                 N[a, b] += dqi * Xi[a, b]
-    _mm_to(tmpM, U, N)
-    _mm_to(N, tmpM, Ut)
+    mm_to(tmpM, U, N)
+    mm_to(N, tmpM, Ut)
     T_m, T_inv_m = Ms[LAW_MATRICES + 2], Ms[LAW_MATRICES + 3]
-    _mm_to(tmpM, T, N)
-    _mm_to(T_m, tmpM, T)
+    mm_to(tmpM, T, N)
+    mm_to(T_m, tmpM, T)
     for a in range(n):
         for b in range(n):
             T_m[a, b] = T[a, b] - T_m[a, b]
             T_inv_m[a, b] = T_inv[a, b] + N[a, b]
     grad_V_m = V[LAW_VECTORS + 3]
-    _mv_to(grad_V_m, grad_V_jac, dq)
+    mv_to(grad_V_m, grad_V_jac, dq)
     for a in range(n):
         grad_V_m[a] += grad_V[a]
     _law_u(

@@ -173,7 +173,7 @@ class PinocchioModel(RobotModel):
 
     def _tree_usable(self) -> bool:
         """Whether ∂M/∂q comes from the kinematic tree's kernel (a tree, and the kernels)."""
-        return self.tree is not None and _kernels.AVAILABLE and _kernels.usable()
+        return self.tree is not None and _kernels.compiled()
 
     def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
         """Pinocchio's ABA (it applies gravity and Coriolis forces, not damping)."""

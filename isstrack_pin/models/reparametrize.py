@@ -106,7 +106,7 @@ class ReparametrizedModel(RobotModel):
     def _terms(self, q: Vector) -> ModelTerms:
         P, PT = self.P, self._PT
         constant = self.constant_input_and_damping()
-        if constant is not None and _kernels.AVAILABLE and _kernels.usable():
+        if constant is not None and _kernels.compiled():
             fused = getattr(self.base, "_congruent_terms", None)
             r = P @ q
             out = fused(r, P) if fused is not None else None

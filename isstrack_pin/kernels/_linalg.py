@@ -1,0 +1,149 @@
+"""Loop helpers shared by the numba kernels: small matrix products without BLAS's per-call
+cost (BLAS above :data:`SMALL`), in-place forms writing into scratch, and congruences.
+
+Not a twin of any plain module: these are the kernels' own arithmetic, tested through the
+kernels that use them (tests/test_twins.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .cache import jit
+
+__all__ = [
+    "SMALL",
+    "congruence",
+    "congruent_to",
+    "eig_rows_to",
+    "jit_kernel",
+    "mm",
+    "mm_to",
+    "mtv",
+    "mtv_to",
+    "mv",
+    "mv_to",
+]
+
+#: numba.njit with the cache keyed on the version and every kernel file (:mod:`.cache`)
+jit_kernel = jit(nogil=True, error_model="numpy")
+_jit = jit_kernel
+
+#: Below this size, matrix products are loops (BLAS's per-call cost dominates there).
+SMALL = 16
+
+
+@_jit
+def mm(A, B):
+    """A @ B: loops for small matrices, BLAS above ``SMALL``."""
+    n, k = A.shape
+    m = B.shape[1]
+    if n > SMALL or m > SMALL:
+        return A @ B
+    out = np.zeros((n, m))
+    for a in range(n):
+        for c in range(k):
+            x = A[a, c]
+            for b in range(m):
+                out[a, b] += x * B[c, b]
+    return out
+
+
+@_jit
+def mv(A, x):
+    """A x by loops (no BLAS call overhead on the small matrices of a robot)."""
+    n, m = A.shape
+    out = np.zeros(n)
+    for a in range(n):
+        acc = 0.0
+        for b in range(m):
+            acc += A[a, b] * x[b]
+        out[a] = acc
+    return out
+
+
+@_jit
+def mtv(A, x):
+    """Aᵀ x by loops."""
+    n, m = A.shape
+    out = np.zeros(m)
+    for a in range(n):
+        xa = x[a]
+        for b in range(m):
+            out[b] += A[a, b] * xa
+    return out
+
+
+@_jit
+def mv_to(out, A, x):
+    """out = A x, in place."""
+    n, m = A.shape
+    for a in range(n):
+        acc = 0.0
+        for b in range(m):
+            acc += A[a, b] * x[b]
+        out[a] = acc
+
+
+@_jit
+def mtv_to(out, A, x):
+    """out = Aᵀ x, in place."""
+    n, m = A.shape
+    out[:] = 0.0
+    for a in range(n):
+        xa = x[a]
+        for b in range(m):
+            out[b] += A[a, b] * xa
+
+
+@_jit
+def mm_to(out, A, B):
+    """out = A B, in place (loops for small matrices, BLAS above ``SMALL``)."""
+    n, k = A.shape
+    m = B.shape[1]
+    if n > SMALL or m > SMALL:
+        out[:, :] = A @ B
+        return
+    out[:, :] = 0.0
+    for a in range(n):
+        for c in range(k):
+            x = A[a, c]
+            for b in range(m):
+                out[a, b] += x * B[c, b]
+
+
+@_jit
+def eig_rows_to(out, X, p_eig):
+    """out[i] = X[i] p̃: row i is Uᵀ (∂T⁻¹/∂qᵢ) p for p̃ = Uᵀ p (one BLAS product above
+    ``SMALL``)."""
+    n = p_eig.shape[0]
+    if n > SMALL:
+        out[:, :] = np.dot(X.reshape(n * n, n), p_eig).reshape(n, n)
+        return
+    for i in range(n):
+        mv_to(out[i], X[i], p_eig)
+
+
+@_jit
+def congruent_to(out, P, A, transpose_sum):
+    """out = Pᵀ A P, or Pᵀ (A + Aᵀ) P with ``transpose_sum``, by loops (n is small here)."""
+    n = P.shape[0]
+    for a in range(n):
+        for b in range(n):
+            acc = 0.0
+            for c in range(n):
+                for d in range(n):
+                    x = A[c, d] + A[d, c] if transpose_sum else A[c, d]
+                    acc += P[c, a] * x * P[d, b]
+            out[a, b] = acc
+
+
+@_jit
+def congruence(P, A):
+    """PᵀAP, shape (n, n) (a Hessian in coordinates θ with r = Pθ)."""
+    n = P.shape[0]
+    if n > SMALL:
+        return mm(mm(np.ascontiguousarray(P.T), A), P)
+    out = np.empty((n, n))
+    congruent_to(out, P, A, False)
+    return out

@@ -1,0 +1,114 @@
+"""The compiled twin of :mod:`isstrack_pin.control.law`: the control law (29), (32), (33),
+(39) and the observer flow (20) in one call, from the geometry's eigenbasis.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._linalg import eig_rows_to, mm_to, mtv_to, mv_to
+from ._linalg import jit_kernel as _jit
+
+__all__ = ["LAW_MATRICES", "LAW_VECTORS", "law_kernel", "law_to"]
+
+#: Scratch sizes of :func:`law_to` (vectors, matrices).
+LAW_VECTORS, LAW_MATRICES = 9, 4
+
+
+@_jit
+def law_to(
+    out, V, Ms, X, F, C, q, x_p, qd, qd_dot, qd_ddot, grad_V, phi, alpha, undamped, unit_input
+):  # fmt: skip
+    """:func:`law_kernel` into ``out`` (9, n), with scratch ``V`` (:data:`LAW_VECTORS`, n)
+    and ``Ms`` (:data:`LAW_MATRICES`, n, n): no allocation for n ≤ ``SMALL``."""
+    n = q.shape[0]
+    Ut, T, T_inv = F[0], F[1], F[2]
+    D0, G0_inv, K_p, K_d = C[0], C[1], C[2], C[3]
+    p_hat, p_d, p_e, q_e, s, z, grad_p = out[3], out[4], out[6], out[5], V[0], V[1], V[2]
+    w, ue, tmp, tmp2, common, force, y_e = V[3], V[4], V[5], V[6], V[7], V[8], out[7]
+    Rd, Rp, SD, tmpM = Ms[0], Ms[1], Ms[2], Ms[3]
+    for a in range(n):
+        p_hat[a] = x_p[a] + phi * q[a]  # (19)
+        q_e[a] = q[a] - qd[a]
+    mv_to(p_d, T_inv, qd_dot)  # (27)
+    for a in range(n):
+        p_e[a] = p_hat[a] - p_d[a]
+        s[a] = q_e[a] + alpha * p_e[a]
+    mv_to(z, K_p, s)
+    for a in range(n):
+        grad_p[a] = p_e[a] + alpha * z[a]
+    mv_to(w, T, p_hat)
+    mv_to(ue, Ut, qd_dot)
+    eig_rows_to(Rd, X, ue)  # A(q̇_d)ᵀ = Rd Uᵀ
+    mv_to(ue, Ut, p_hat)
+    eig_rows_to(Rp, X, ue)
+    mm_to(tmpM, Rp, Ut)  # A(p̂)ᵀ
+    for a in range(n):
+        for b in range(n):
+            Rp[a, b] = tmpM[a, b] - tmpM[b, a]
+    mm_to(tmpM, T, Rp)
+    mm_to(SD, tmpM, T)  # S(q, p̂) (16)
+    if not undamped:
+        mm_to(tmpM, T, D0)
+        mm_to(Rp, tmpM, T)
+        for a in range(n):
+            for b in range(n):
+                SD[a, b] -= Rp[a, b]  # − D (12)
+    # common = SD∇p − T z − K_d ∇p + A(q̇_d) w + T⁻¹ q̈_d, with A(q̇_d) w = U Rdᵀ w
+    mtv_to(tmp, Rd, w)
+    mtv_to(common, Ut, tmp)
+    mv_to(tmp, SD, grad_p)
+    mv_to(tmp2, T, z)
+    for a in range(n):
+        common[a] += tmp[a] - tmp2[a]
+    mv_to(tmp, K_d, grad_p)
+    mv_to(tmp2, T_inv, qd_ddot)
+    for a in range(n):
+        common[a] += tmp2[a] - tmp[a]
+    mv_to(tmp, SD, p_hat)
+    mv_to(tmp2, T, grad_V)
+    for a in range(n):
+        force[a] = common[a] - tmp[a] + tmp2[a]
+    # ỹ_e = T (A(q̇_d)ᵀ ∇p − z − φ ∇p) (33)
+    mv_to(tmp, Ut, grad_p)
+    mv_to(tmp2, Rd, tmp)
+    for a in range(n):
+        tmp2[a] -= z[a] + phi * grad_p[a]
+    mv_to(y_e, T, tmp2)
+    for a in range(n):
+        tmp2[a] = force[a] + y_e[a]
+    if unit_input:
+        mv_to(out[1], T_inv, y_e)
+        mv_to(out[0], T_inv, tmp2)
+    else:
+        mv_to(tmp, T_inv, y_e)
+        mv_to(out[1], G0_inv, tmp)
+        mv_to(tmp, T_inv, tmp2)
+        mv_to(out[0], G0_inv, tmp)
+    hs = 0.0
+    for a in range(n):
+        out[1, a] = -out[1, a]
+        out[2, a] = common[a] - phi * w[a]
+        hs += p_e[a] * p_e[a] + s[a] * z[a]
+    out[8, :] = 0.0
+    out[8, 0] = 0.5 * hs
+
+
+@_jit
+def law_kernel(X, F, C, q, x_p, Qd, grad_V, phi, alpha, undamped, unit_input):
+    """The rearranged law of :meth:`ISSTrackingController._law`, with ``F`` = [Uᵀ, T, T⁻¹],
+    ``C`` = [D0, G0⁻¹, K_p, K_d] and ``Qd`` = [q_d, q̇_d, q̈_d] stacked (D = T D0 T and
+    G⁻¹ = G0⁻¹T⁻¹ (12) are formed here). Returns rows (u, u_o, ẋ_p, p̂, p_d, q_e, p_e, ỹ_e,
+    [H̃_e, 0, …]), shape (9, n).
+
+    A(q, p)ᵀ = R(p̃) Uᵀ, so S(q, p̂) = T (A(p̂)ᵀ − A(p̂)) T and the products with
+    A(q, q̇_d) go through the eigenbasis without ∂T⁻¹/∂q itself."""
+    n = q.shape[0]
+    out = np.empty((9, n))
+    V = np.empty((LAW_VECTORS, n))
+    Ms = np.empty((LAW_MATRICES, n, n))
+    law_to(
+        out, V, Ms, X, F, C, q, x_p, Qd[0], Qd[1], Qd[2], grad_V, phi, alpha, undamped,
+        unit_input,
+    )  # fmt: skip
+    return out

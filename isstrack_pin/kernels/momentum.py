@@ -1,0 +1,63 @@
+"""The compiled twin of :mod:`isstrack_pin.geometry.momentum`: T = M^{-1/2}, T⁻¹ and ∂T⁻¹/∂q
+(8), (14) in M's eigenbasis.
+
+With M = U diag(s²) Uᵀ the kernel keeps X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U = (Uᵀ ∂M/∂qᵢ U) / (s_a + s_b)
+(eq 14 is diagonal there) and never rotates it back, so the only O(n⁴) work is the two
+products per i of that rotation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._linalg import SMALL, mm
+from ._linalg import jit_kernel as _jit
+
+__all__ = ["geometry_kernel"]
+
+
+@_jit
+def geometry_kernel(M, dM):
+    """(λ, U, F, X, s) from M (n, n) and ∂M/∂q (n, n, n): (8) and (14) in M's eigenbasis,
+    with the factors F = [Uᵀ, T, T⁻¹] stacked, shape (3, n, n), X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U and
+    s = √λ. The rotation Uᵀ (∂M/∂qᵢ) U of all i is two matrix products (BLAS) for small n,
+    two per i above ``SMALL`` (where the stacked operands would leave the cache)."""
+    n = M.shape[0]
+    lam, U0 = np.linalg.eigh(M)
+    U = np.ascontiguousarray(U0)
+    Ut = np.ascontiguousarray(U.T)
+    s = np.sqrt(lam)
+    F = np.empty((3, n, n))
+    F[0] = Ut
+    for a in range(n):  # T = U diag(1/s) Uᵀ and T⁻¹ = U diag(s) Uᵀ, symmetric
+        for b in range(a, n):
+            t1 = 0.0
+            t2 = 0.0
+            for k in range(n):
+                x = U[a, k] * U[b, k]
+                t1 += x / s[k]
+                t2 += x * s[k]
+            F[1, a, b] = t1
+            F[1, b, a] = t1
+            F[2, a, b] = t2
+            F[2, b, a] = t2
+    X = np.empty((n, n, n))
+    if n > SMALL:  # per i, on operands that stay in cache
+        for i in range(n):
+            Xi = mm(mm(Ut, dM[i]), U)
+            for d in range(n):
+                for c in range(n):
+                    X[i, d, c] = Xi[d, c] / (s[d] + s[c])
+        return lam, U, F, X, s
+    B = np.dot(dM.reshape(n * n, n), U)  # B[i n + a, c] = (∂M/∂qᵢ U)[a, c]
+    Bp = np.empty((n, n * n))
+    for i in range(n):
+        for a in range(n):
+            for c in range(n):
+                Bp[a, i * n + c] = B[i * n + a, c]
+    Xr = np.dot(Ut, Bp)  # Xr[d, i n + c] = (Uᵀ ∂M/∂qᵢ U)[d, c]
+    for i in range(n):
+        for d in range(n):
+            for c in range(n):
+                X[i, d, c] = Xr[d, i * n + c] / (s[d] + s[c])
+    return lam, U, F, X, s

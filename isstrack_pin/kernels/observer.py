@@ -1,0 +1,52 @@
+"""The compiled twin of the flow margin of :mod:`isstrack_pin.control.observer`:
+λ_min(φT − symm S̄(q, p̂)) − κ (20), from the geometry's eigenbasis.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._linalg import SMALL, eig_rows_to, mm_to, mv_to
+from ._linalg import jit_kernel as _jit
+
+__all__ = ["flow_margin_kernel", "flow_margin_to"]
+
+
+@_jit
+def flow_margin_to(V, Ms, X, F, s, p_hat, phi, kappa):
+    """λ_min(φT − symm S̄(q, p̂)) − κ (20) from its rotation by U, which has the same
+    eigenvalues: Uᵀ(φT)U = φ diag(1/s), Uᵀ S̄ U = diag(1/s)[Uᵀ R(w) − Ñ(w)], w = Tp̂ (18).
+    ``F`` = [Uᵀ, T, T⁻¹]; ``V`` (≥ 2, n) and ``Ms`` (≥ 2, n, n) are scratch."""
+    n = p_hat.shape[0]
+    Ut, T = F[0], F[1]
+    w, pe, R, B = V[0], V[1], Ms[0], Ms[1]
+    mv_to(w, T, p_hat)
+    mv_to(pe, Ut, w)
+    eig_rows_to(R, X, pe)
+    mm_to(B, Ut, R)
+    if n > SMALL:  # − Ñ(w) = − Σᵢ wᵢ X[i], one BLAS product
+        B -= np.dot(w, X.reshape(n, n * n)).reshape(n, n)
+    else:
+        for i in range(n):
+            wi = w[i]
+            Xi = X[i]
+            for a in range(n):
+                for b in range(n):
+                    B[a, b] -= wi * Xi[a, b]
+    damping = np.empty((n, n))
+    for a in range(n):
+        for b in range(n):
+            damping[a, b] = -0.5 * (B[a, b] / s[a] + B[b, a] / s[b])
+        damping[a, a] += phi / s[a]
+    return np.linalg.eigvalsh(damping)[0] - kappa
+
+
+@_jit
+def flow_margin_kernel(X, F, s, x_p, q, phi, kappa):
+    """:func:`flow_margin_to` at p̂ = x_p + φq (19), with its own scratch."""
+    n = q.shape[0]
+    V = np.empty((3, n))
+    p_hat = V[2]
+    for a in range(n):
+        p_hat[a] = x_p[a] + phi * q[a]
+    return flow_margin_to(V, np.empty((2, n, n)), X, F, s, p_hat, phi, kappa)
