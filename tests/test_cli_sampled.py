@@ -11,7 +11,7 @@ from cli_support import assert_one_line_error
 
 from isstrack_pin import load_robot
 from isstrack_pin.cli import main
-from isstrack_pin.control.sampled_support import max_stable_kappa
+from isstrack_pin.control.stiffness import max_stable_kappa
 
 
 def test_run_with_control_rate_uses_the_sampled_loop(tmp_path):

@@ -12,6 +12,7 @@ import pytest
 from conftest import cached_model
 
 from isstrack_pin.control.iss_controller import ISSTrackingController
+from isstrack_pin.control.law import TrackingLaw
 from isstrack_pin.exceptions import SimulationInterrupted
 from isstrack_pin.interrupts import (
     check_interrupt,
@@ -103,17 +104,37 @@ def test_a_program_that_handles_sigint_itself_keeps_its_behaviour():
         signal.signal(signal.SIGINT, previous)
 
 
+class _HookedLaw(TrackingLaw):
+    """The controller's law with a hook before each evaluation (what the simulators, the
+    sampled step and the recording all go through)."""
+
+    def __init__(self, law, hook):
+        self.__dict__.update(law.__dict__)
+        self.hook = hook
+
+    def output(self, *args):
+        self.hook()
+        return super().output(*args)
+
+    def evaluate(self, *args):
+        self.hook()
+        return super().evaluate(*args)
+
+
 class _SwallowsOnce(ISSTrackingController):
     """The ISS controller whose first law evaluation meets a Ctrl-C inside a C callback (what
     happens when SIGINT arrives while numba compiles the law kernel)."""
 
     swallowed = False
 
-    def _law(self, *args):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.law = self.sampled.law = _HookedLaw(self.law, self._hook)
+
+    def _hook(self):
         if not self.swallowed:
             self.swallowed = True
             swallowed_by_a_c_callback()
-        return super()._law(*args)
 
 
 @pytest.mark.parametrize("simulator", ["simulate", "simulate_sampled", "simulate_fixed_step"])
@@ -142,7 +163,11 @@ class _SwallowsThenFails(ISSTrackingController):
 
     swallow = True
 
-    def _law(self, *args):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.law = self.sampled.law = _HookedLaw(self.law, self._hook)
+
+    def _hook(self):
         if self.swallow:
             swallowed_by_a_c_callback()
         raise RuntimeError("no compiled object yet for <Library '_kinematics'>")

@@ -91,6 +91,7 @@ def test_the_key_covers_the_version_and_every_kernel_file(monkeypatch):
         "law.py",
         "momentum.py",
         "observer.py",
+        "prediction.py",
         "reparametrize.py",
         "sampled_step.py",
         "trajectories.py",

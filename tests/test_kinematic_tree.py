@@ -124,8 +124,6 @@ def test_joints_the_tree_does_not_describe_fall_back_to_pinocchio():
 def test_a_change_of_coordinates_carries_the_hessian(get_model):
     """The paper's absolute angles (r = Pθ): the terms' ∂∇V/∂θ is Pᵀ(∂∇V/∂r)P, as
     Pinocchio's gravity derivatives give it."""
-    from isstrack_pin.control.sampled_support import potential_hessian
-
     model = get_model("urdf_arm")
     for q in (np.array([0.3, -1.2]), np.array([2.0, 0.4])):
         r = model.P @ q
@@ -134,7 +132,7 @@ def test_a_change_of_coordinates_carries_the_hessian(get_model):
         want = model.P.T @ H_r @ model.P
         got = model._terms(q).grad_V_jac
         np.testing.assert_allclose(got, want, rtol=0, atol=TOL * np.abs(want).max())
-        np.testing.assert_allclose(potential_hessian(model, q), want, atol=TOL * 50)
+        np.testing.assert_allclose(model.potential_hessian(q), want, atol=TOL * 50)
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,5 @@
-"""The second-order sampled-data step of the ISS controller (isstrack_pin.control.sampled_support).
+"""The second-order sampled-data step of the ISS controller (isstrack_pin.control.sampled_step,
+its stiffness number in isstrack_pin.control.stiffness).
 
 Plants are integrated outside the controller's formulas (ModelPlant: Pinocchio's ABA with RK4
 or semi-implicit Euler, the scheme of MuJoCo and PyBullet)."""
@@ -15,13 +16,11 @@ import pytest
 
 from isstrack_pin import PAPER_P, load_robot, reparametrize
 from isstrack_pin.control.iss_controller import ISSTrackingController
-from isstrack_pin.control.sampled_support import (
+from isstrack_pin.control.stiffness import (
     STIFFNESS_LIMIT,
     STIFFNESS_THRESHOLD,
     damping_rate,
     max_stable_kappa,
-    potential_hessian,
-    predicted_geometry,
     sampled_stiffness,
 )
 from isstrack_pin.exceptions import (
@@ -31,6 +30,7 @@ from isstrack_pin.exceptions import (
     SampledPeriodTooLongError,
 )
 from isstrack_pin.geometry.momentum import momentum_geometry
+from isstrack_pin.geometry.prediction import predicted_geometry
 from isstrack_pin.plants import ModelPlant
 from isstrack_pin.trajectories.base import PaperTrajectory, SinusoidTrajectory
 
@@ -192,7 +192,7 @@ def test_initial_state_outside_the_flow_set_jumps_at_the_first_sample(arm):
 def test_predicted_geometry_is_second_order_accurate(kuka):
     q = kuka.neutral() + 0.2
     g = momentum_geometry(kuka, q)
-    H = potential_hessian(kuka, q)
+    H = kuka.potential_hessian(q)
     d = np.random.default_rng(1).standard_normal(kuka.nv)
     errs = []
     for eps in (1e-2, 5e-3):
@@ -220,7 +220,7 @@ def test_potential_hessian_against_finite_differences(arm, kuka):
                 for e in np.eye(model.nv)
             ]
         )
-        np.testing.assert_allclose(potential_hessian(model, q), fd, atol=1e-6 * np.abs(fd).max())
+        np.testing.assert_allclose(model.potential_hessian(q), fd, atol=1e-6 * np.abs(fd).max())
 
 
 def test_max_stable_kappa_keeps_the_stiffness_at_rest_under_the_threshold(kuka):
@@ -384,7 +384,7 @@ def test_finite_difference_hessian_of_the_closed_form_arm_against_eq_52():
     for q in ([0.3, -0.4], [1.2, 2.5], [-2.0, 0.7]):
         q = np.array(q)
         exact = np.diag([-(3.0 + 1.5) * 9.8 * np.sin(q[0]), -1.5 * 9.8 * np.sin(q[1])])
-        np.testing.assert_allclose(potential_hessian(arm, q), exact, rtol=0, atol=1e-7)
+        np.testing.assert_allclose(arm.potential_hessian(q), exact, rtol=0, atol=1e-7)
 
 
 def test_the_advised_kappa_brings_the_stiffness_to_the_threshold(kuka):

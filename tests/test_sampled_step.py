@@ -1,5 +1,6 @@
-"""The compiled sampled step (isstrack_pin.control.sampled_step with the numba kernels) against its
-numpy path, sample for sample, to 1e-12 (issue 11: the fast path matches the numpy path)."""
+"""The compiled sampled step (isstrack_pin.kernels.sampled_step, the twin of
+isstrack_pin.control.sampled_step) against its plain path, sample for sample, to 1e-12 (issue
+11: the fast path matches the numpy path; a short run of it is a row of tests/test_twins.py)."""
 
 from __future__ import annotations
 
@@ -48,6 +49,10 @@ def _measurements(model, n_samples, h, step):
 
 def _run(model, times, qs, mode, delay, compiled, monkeypatch, torque_limits=None):
     monkeypatch.setattr(_kernels, "AVAILABLE", compiled)
+    _kernels.usable()  # the compiled kernels in place of their stubs
+    calls = []
+    kernel = _kernels.step_kernel
+    monkeypatch.setattr(_kernels, "step_kernel", lambda *a: calls.append(1) or kernel(*a))
     traj = SinusoidTrajectory(model.neutral(), 0.15, 0.3, phase=np.linspace(0, 1, model.nv))
     ctrl = ISSTrackingController(
         model,
@@ -66,7 +71,8 @@ def _run(model, times, qs, mode, delay, compiled, monkeypatch, torque_limits=Non
             (u, ctrl.x_p.copy(), last.p_hat, last.qdot_hat, last.phi, last.jumps,
              last.flow_margin, last.stiffness)
         )  # fmt: skip
-        assert (ctrl._cache_geom.X is not None) == compiled  # the path under test ran
+    assert bool(calls) == compiled  # the path under test ran
+    monkeypatch.setattr(_kernels, "step_kernel", kernel)
     return rows
 
 
@@ -118,7 +124,8 @@ def test_reset_loads_the_step_kernels_and_leaves_the_state_alone(get_model):
     q0, p0 = model.neutral() + 0.05, np.full(model.nv, 0.1)
     ctrl = ISSTrackingController(model, traj, kappa=2.0)
     x0 = ctrl.reset(0.0, q0, p_hat0=p0)
-    assert ctrl.last is None and ctrl._loop.t == 0.0 and ctrl._loop.xp_free is None
+    assert ctrl.last is None and ctrl.sampled.memory.t == 0.0
+    assert ctrl.sampled.memory.xp_free is None
     ctrl_np = ISSTrackingController(model, traj, kappa=2.0)
     _kernels.AVAILABLE = False
     try:

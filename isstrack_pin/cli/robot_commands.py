@@ -88,7 +88,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     }
     info["mass_matrix_eigenvalues"]["condition"] = float(eig[:, 1].max() / eig[:, 0].min())
     if args.control_rate is not None:
-        from ..control.sampled_support import STIFFNESS_THRESHOLD, damping_rate, max_stable_kappa
+        from ..control.stiffness import STIFFNESS_THRESHOLD, damping_rate, max_stable_kappa
 
         info["control_rate"] = args.control_rate
         info["max_stable_kappa"] = max_stable_kappa(model, args.control_rate, seed=args.seed)

@@ -193,7 +193,7 @@ def _sampled_options(args: argparse.Namespace, ctrl, model) -> dict:
     """simulate_sampled keywords of :func:`_add_sampled_loop`; the controller gets the same
     torque limits (its observer integrates the clipped torque) and, with
     ``--compensate-delay``, the delay."""
-    from ..control.sampled_support import controller_torque_limits
+    from ..control.torque_limits import controller_torque_limits
 
     limits = args.torque_limits
     if limits is not None and limits != "urdf":

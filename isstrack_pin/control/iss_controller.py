@@ -1,79 +1,32 @@
 """The ISS tracking controller of section 4: feed-forward (29), KPES (32), interconnection (39).
 
 The controller's inputs are the time t and the measured configuration q; its internal state
-is the observer's (x_p, φ). It never receives the plant's velocity or momentum.
+is the observer's (x_p, φ). It never receives the plant's velocity or momentum. It puts
+together the law (:mod:`isstrack_pin.control.law`), the observer
+(:mod:`isstrack_pin.control.observer`), their gains (:mod:`isstrack_pin.control.gains`) and,
+for a real control loop, the sampled step (:mod:`isstrack_pin.control.sampled_step`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .. import kernels as _kernels
-from .._validation import Matrix, Vector, as_positive, as_spd_gain, as_vector
-from ..exceptions import ControllerError
-from ..geometry.momentum import MomentumGeometry, geometry_at, symmetric_eigvalsh
+from .._validation import Vector, as_vector
+from ..geometry.momentum import MomentumGeometry, geometry_at
 from ..models.base import ModelTerms, RobotModel
 from ..trajectories.base import Trajectory, as_trajectory
+from .gains import TrackingGains
 from .interface import PositionFeedbackController
+from .law import ControlOutput, TrackingLaw
 from .observer import HybridMomentumObserver
-from .sampled_step import LoopMemory, advance_sample, warm_up_step
-from .sampled_support import (
-    GEOMETRY_PREDICTIONS,
-    SampledStep,
-    controller_torque_limits,
-    potential_hessian_function,
-)
+from .sampled_step import SampledDataStep, SampledStep
+from .torque_limits import controller_torque_limits
 
 __all__ = ["ControlOutput", "ISSTrackingController", "TrackingGains"]
-
-
-@dataclass(frozen=True)
-class TrackingGains:
-    """Gains of the KPES law (32) and the observer (19): α > 0, K_p, K_d > 0 (n, n), κ > 0."""
-
-    alpha: float
-    K_p: Matrix
-    K_d: Matrix
-    kappa: float
-
-    @classmethod
-    def create(
-        cls, n: int, alpha: float, K_p: ArrayLike, K_d: ArrayLike, kappa: float
-    ) -> TrackingGains:
-        """Validate gains given as scalars, diagonals or symmetric positive-definite matrices."""
-        return cls(
-            alpha=as_positive(alpha, "alpha", ControllerError),
-            K_p=as_spd_gain(K_p, n, "K_p", ControllerError),
-            K_d=as_spd_gain(K_d, n, "K_d", ControllerError),
-            kappa=as_positive(kappa, "kappa", ControllerError),
-        )
-
-    def Q(self) -> Matrix:
-        """Q of eq (35), shape (2n, 2n): H̃_e = ½ [q_e; p_e]ᵀ Q [q_e; p_e]."""
-        n = self.K_p.shape[0]
-        a, Kp = self.alpha, self.K_p
-        return np.block([[Kp, a * Kp], [a * Kp, np.eye(n) + a * a * Kp]])
-
-
-@dataclass(frozen=True)
-class ControlOutput:
-    """Everything the control law computes at one instant (shapes (n,) unless noted)."""
-
-    u: Vector  # applied input, (29) with v from (32)
-    u_o: Vector  # observer input −G⁻¹ỹ_e (39)
-    xp_dot: Vector  # observer flow (20)
-    p_hat: Vector  # momentum estimate (19)
-    p_d: Vector  # target momentum T⁻¹q̇_d (27)
-    q_d: Vector  # reference q_d(t) (7)
-    q_e: Vector  # q − q_d (25)
-    p_e: Vector  # p̂ − p_d (28)
-    y_e: Vector  # passive output ỹ_e (33)
-    H_e: float  # H̃_e (33)
-    geometry: MomentumGeometry
 
 
 class ISSTrackingController(PositionFeedbackController):
@@ -124,36 +77,73 @@ class ISSTrackingController(PositionFeedbackController):
         self.nv = model.nv
         self.n_states = model.nv
         self.trajectory = as_trajectory(trajectory, model.nv)
-        self.gains = TrackingGains.create(model.nv, alpha, K_p, K_d, kappa)
-        self.observer = HybridMomentumObserver(self.gains.kappa)
-        self.phi = 0.0
-        self.x_p = np.zeros(self.nv)
+        gains = TrackingGains.create(model.nv, alpha, K_p, K_d, kappa)
+        self.law = TrackingLaw(model, self.trajectory, gains)
+        self.observer = HybridMomentumObserver(gains)  # κ read from the gains: stored once
+        self.observer.set_state(np.zeros(self.nv), 0.0)
         self._cache_key: bytes | None = None
         self._cache_geom: MomentumGeometry | None = None
         self._cache_key2: bytes | None = None
         self._cache_geom2: MomentumGeometry | None = None
-        constant = model.constant_input_and_damping()
-        # constant D0 = 0 and G0 = I (most URDF robots) skip their products in the law
-        self._undamped = constant is not None and not np.any(constant[1])
-        self._unit_input = constant is not None and np.array_equal(constant[0], np.eye(self.nv))
-        # D0 and G0⁻¹ when constant, stacked with the gains for the compiled law (_constants)
-        self._DG = None if constant is None else (constant[1], np.linalg.inv(constant[0]))
-        self._stacked: tuple[TrackingGains, np.ndarray] | None = None
-        self.torque_limits = controller_torque_limits(model, torque_limits)
-        if geometry_prediction not in GEOMETRY_PREDICTIONS:
-            raise ControllerError(
-                f"geometry_prediction must be one of {GEOMETRY_PREDICTIONS}, "
-                f"got {geometry_prediction!r}"
-            )
-        self.geometry_prediction = geometry_prediction
-        self._grad_V_jac = potential_hessian_function(model)  # ∂∇V/∂q, for step()
-        if int(measurement_delay) != measurement_delay or measurement_delay < 0:
-            raise ControllerError(
-                f"measurement_delay must be a whole number ≥ 0, got {measurement_delay!r}"
-            )
-        self.measurement_delay = int(measurement_delay)
-        self.last: SampledStep | None = None  # what step() logs at the last sample
-        self._loop: LoopMemory | None = None
+        self.sampled = SampledDataStep(
+            model,
+            self.law,
+            self.observer,
+            self.geometry,
+            prediction=geometry_prediction,
+            delay=measurement_delay,
+            torque_limits=controller_torque_limits(model, torque_limits),
+        )
+
+    # -- the parts' state, seen from the controller ------------------------------------------
+    @property
+    def gains(self) -> TrackingGains:
+        """α, K_p, K_d of the law (32) and κ of the observer (19)."""
+        return self.law.gains
+
+    @property
+    def phi(self) -> float:
+        """The observer's jump state φ."""
+        return self.observer.phi
+
+    @phi.setter
+    def phi(self, value: float) -> None:
+        self.observer.set_state(phi=value)
+
+    @property
+    def x_p(self) -> Vector:
+        """The observer's flow state x_p after the last :meth:`step` (or :meth:`reset`)."""
+        return self.observer.x_p
+
+    @property
+    def last(self) -> SampledStep | None:
+        """The record of the last :meth:`step` (``None`` before the first)."""
+        return self.sampled.last
+
+    @property
+    def torque_limits(self) -> Vector | None:
+        """|u| limits of :meth:`step`'s output, shape (n,), or None (validated numbers; set
+        it with :func:`~isstrack_pin.control.torque_limits.controller_torque_limits`)."""
+        return self.sampled.torque_limits
+
+    @torque_limits.setter
+    def torque_limits(self, limits: Vector | None) -> None:
+        self.sampled.torque_limits = limits
+
+    @property
+    def geometry_prediction(self) -> str:
+        """How :meth:`step` gets the geometry at the predicted mid-period configuration."""
+        return self.sampled.prediction
+
+    @property
+    def measurement_delay(self) -> int:
+        """Whole samples between a measurement and the :meth:`step` call that receives it
+        (takes effect at :meth:`reset`)."""
+        return self.sampled.delay
+
+    @measurement_delay.setter
+    def measurement_delay(self, delay: int) -> None:
+        self.sampled.delay = int(delay)
 
     # -- geometry, computed once per configuration ---------------------------------------
     def geometry(self, q: Vector) -> MomentumGeometry:
@@ -200,23 +190,17 @@ class ISSTrackingController(PositionFeedbackController):
         continuous-time simulators, which do not call :meth:`step`, pass ``warm_up=False``."""
         q0 = self.model.check_configuration(q0, "q0")
         p_hat0 = np.zeros(self.nv) if p_hat0 is None else as_vector(p_hat0, self.nv, "p_hat0")
-        if phi0 is None:
-            self.x_p, self.phi = self.observer.initial_state(self.geometry(q0), p_hat0, q0)
-        else:
-            self.phi = float(phi0)
-            if not np.isfinite(self.phi) or self.phi < 0:
-                raise ControllerError(f"phi0 must be finite and non-negative, got {phi0!r}")
-            self.x_p = p_hat0 - self.phi * q0
-        self._loop, self.last = LoopMemory(float(t0), delay=self.measurement_delay), None
-        if warm_up and self.geometry(q0).X is not None:  # load step()'s kernels now, not at t0
-            warm_up_step(self, float(t0), q0)
-        return self.x_p.copy()
+        x_p = self.observer.reset(self.geometry(q0), q0, p_hat0, phi0)
+        self.sampled.reset(float(t0))
+        if warm_up and _kernels.compiled():  # load step()'s kernels now, not at t0
+            self.sampled.warm_up(float(t0), q0)
+        return x_p.copy()
 
     def step(self, t: float, q_measured: ArrayLike) -> Vector:
         """Sampled-data form for a real control loop: the torque to hold from sample (t, q).
 
         Call :meth:`reset` first, then once per sample with increasing t; the record of the
-        sample is :attr:`last` (a :class:`~isstrack_pin.control.sampled_support.SampledStep`).
+        sample is :attr:`last` (a :class:`~isstrack_pin.control.sampled_step.SampledStep`).
 
         Second-order scheme (period h = t − t_prev):
 
@@ -241,15 +225,15 @@ class ISSTrackingController(PositionFeedbackController):
         checked on the same (q, p̂) the law uses, and they leave p̂ (hence the law) unchanged,
         as in continuous time. The sample period must keep the stiffness
         h·(φλ_max(T) + λ_max(D)) (:attr:`last` ``.stiffness``) small: above
-        :data:`~isstrack_pin.control.sampled_support.STIFFNESS_THRESHOLD` the call warns once with
+        :data:`~isstrack_pin.control.stiffness.STIFFNESS_THRESHOLD` the call warns once with
         the largest κ that would keep it under; a loop that diverges because of it raises
         :class:`~isstrack_pin.exceptions.SampledPeriodTooLongError`.
 
         Cost: one model evaluation at the sample (plus ∂∇V/∂q), three law evaluations and
         one flow-set test; with the compiled kernels, all but the model evaluation in one call
-        (:mod:`isstrack_pin.control.sampled_step`), about 52 µs on a Panda (docs/speed.md).
+        (:mod:`isstrack_pin.kernels.sampled_step`), about 52 µs on a Panda (docs/speed.md).
         """
-        return advance_sample(self, t, q_measured)
+        return self.sampled(t, q_measured)
 
     def output(
         self, t: float, q: Vector, x_p: Vector, geometry: MomentumGeometry | None = None
@@ -258,97 +242,32 @@ class ISSTrackingController(PositionFeedbackController):
 
         ``q`` and ``x_p`` are finite float64 vectors of shape (n,) (the simulator and
         :meth:`step` validate at their boundary). ``geometry`` is the momentum geometry at q
-        if the caller already has it (e.g. the sampled-data scheme evaluating at a predicted
-        configuration); default: computed here (once per configuration, cached).
+        if the caller already has it (e.g. evaluating at a predicted configuration); default:
+        computed here (once per configuration, cached).
         """
         g = self.geometry(q) if geometry is None else geometry
-        return ControlOutput(*self._law(t, q, x_p, g, True), g)
-
-    def _law(self, t: float, q: Vector, x_p: Vector, g: MomentumGeometry, full: bool) -> tuple:
-        """(u, xp_dot) or, with ``full``, every field of :class:`ControlOutput` but the geometry.
-
-        (29), (32), (33), (39) and (20) rearranged so that the shared products are formed
-        once: with ∇_{p_e}H̃_e = p_e + αz, the terms T∇V cancel in ẋ_p and
-        α z − p_d = ∇_{p_e}H̃_e − p̂ (tested against :mod:`isstrack_pin.geometry.reference` to 1e-12).
-        """
-        gains, phi = self.gains, self.phi
-        a = gains.alpha
-        if g.X is not None:  # the compiled kernels (geometry in M's eigenbasis)
-            tm = g.terms
-            C = self._constants(tm)
-            Qd = self.trajectory.evaluate_stacked(t)  # rows q_d, q̇_d, q̈_d
-            r = _kernels.law_kernel(
-                g.X, g.factors, C, q, x_p, Qd, tm.grad_V, phi, a, self._undamped,
-                self._unit_input,
-            )  # fmt: skip
-            if not full:
-                return r[0], r[2]
-            return r[0], r[1], r[2], r[3], r[4], Qd[0], r[5], r[6], r[7], float(r[8, 0])
-        qd, qd_dot, qd_ddot = self.trajectory.evaluate(t)
-        T, T_inv = g.T, g.T_inv
-        p_hat = x_p + phi * q  # (19)
-        p_d = T_inv @ qd_dot  # (27)
-        p_e = p_hat - p_d
-        q_e = q - qd
-        s = q_e + a * p_e
-        z = gains.K_p @ s  # ∇_{q_e} V_d (36)
-        grad_p = p_e + a * z  # ∇_{p_e} H̃_e
-        w = T @ p_hat  # q̇̂
-        Ad_T = g.A_T(qd_dot)  # (∂p_d/∂q)ᵀ = A(q, q̇_d)ᵀ (27), (15)
-        Ap_T = g.A_T(p_hat)
-        SD = T @ (Ap_T - Ap_T.T) @ T  # S(q, p̂) (16) ...
-        if not self._undamped:
-            SD -= g.D  # ... − D
-        SD_g = SD @ grad_p
-        # the part shared by ẋ_p (20) and G(u + u_o) (29) with the KPES v of (32)
-        common = SD_g - T @ z - gains.K_d @ grad_p + Ad_T.T @ w + T_inv @ qd_ddot
-        xp_dot = common - phi * w
-        force = common - SD @ p_hat + g.T_grad_V  # G(u + u_o)
-        y_e = T @ (Ad_T @ grad_p - z - phi * grad_p)  # (33)
-        if self._unit_input:
-            u_o, u = -(T_inv @ y_e), T_inv @ (force + y_e)  # (39), (29) with G⁻¹ = T⁻¹
-        else:
-            G_inv = g.G_inv()
-            u_o, u = -(G_inv @ y_e), G_inv @ (force + y_e)
-        if not full:
-            return u, xp_dot
-        H_e = 0.5 * float(p_e @ p_e + s @ z)  # (33)
-        return u, u_o, xp_dot, p_hat, p_d, qd, q_e, p_e, y_e, H_e
-
-    def _constants(self, terms: ModelTerms) -> np.ndarray:
-        """[D0, G0⁻¹, K_p, K_d], shape (4, n, n): kept while the model's D0, G0 are constant
-        and the gains object is the same."""
-        gains = self.gains
-        if self._DG is None:
-            return np.stack([terms.D0, terms.G0_inv, gains.K_p, gains.K_d])
-        if self._stacked is None or self._stacked[0] is not gains:
-            self._stacked = (gains, np.stack([*self._DG, gains.K_p, gains.K_d]))
-        return self._stacked[1]
+        return self.law.output(t, q, x_p, self.observer.phi, g)
 
     def evaluate(self, t: float, q: Vector, x_c: Vector) -> tuple[Vector, Vector]:
         """(u, ẋ_p) at (t, q, x_p) without the rest of :class:`ControlOutput`."""
-        return self._law(t, q, x_c, self.geometry(q), False)
+        return self.law.evaluate(t, q, x_c, self.observer.phi, self.geometry(q))
 
     def flow_margin(self, t: float, q: Vector, x_c: Vector) -> float:
-        """λ_min(φT − symm S̄(q, p̂)) − κ (20) at the measured q."""
-        phi = self.phi
-        g = self.geometry(q)
-        if g.X is not None:  # the compiled kernels
-            return _kernels.flow_margin_kernel(g.X, g.factors, g.s, x_c, q, phi, self.gains.kappa)
-        damping2 = g.flow_damping(x_c + phi * q, phi)
-        return 0.5 * float(symmetric_eigvalsh(damping2)[0]) - self.gains.kappa
+        """λ_min(φT − symm S̄(q, p̂)) − κ (20) at the measured q (the observer's)."""
+        obs = self.observer
+        return obs.flow_margin(self.geometry(q), obs.estimate(x_c, obs.phi, q), obs.phi)
 
     def jump(self, t: float, q: Vector, x_c: Vector) -> tuple[Vector, int]:
         """Jump (19) k ≥ 1 times, until the state is strictly inside C again (p̂ is
         unchanged): returns (x_p⁺, k)."""
-        g = self.geometry(q)
-        k = max(1, self.observer.jumps_to_flow_set(g, x_c + self.phi * q, self.phi))
-        self.phi += k * self.gains.kappa
-        return x_c - k * self.gains.kappa * q, k
+        obs = self.observer
+        k = max(1, self.jumps_needed(t, q, x_c))
+        return obs.apply_jumps(x_c, q, k), k
 
     def jumps_needed(self, t: float, q: Vector, x_c: Vector) -> int:
         """How many jumps (19) put the state strictly inside C (0 if it is already)."""
-        return self.observer.jumps_to_flow_set(self.geometry(q), x_c + self.phi * q, self.phi)
+        obs = self.observer
+        return obs.jumps_to_flow_set(self.geometry(q), obs.estimate(x_c, obs.phi, q), obs.phi)
 
     @property
     def is_hybrid(self) -> bool:
@@ -359,18 +278,18 @@ class ISSTrackingController(PositionFeedbackController):
         return {"u": out.u, "p_hat": out.p_hat, "u_o": out.u_o, "H_e": out.H_e, "q_d": out.q_d}
 
     def discrete_state(self) -> dict[str, Any]:
-        return {"phi": self.phi}
+        return {"phi": self.observer.phi}
 
     def set_discrete_state(self, state: dict[str, Any]) -> None:
-        self.phi = float(state["phi"])
+        self.observer.set_state(phi=float(state["phi"]))
 
     # -- analysis helpers (storage functions need the true momentum, so they live outside) -
     @property
     def sampled_state(self) -> Vector:
         """x_p after the last :meth:`step` (a copy, for logging)."""
-        return self.x_p.copy()
+        return self.observer.x_p.copy()
 
     def velocity_estimate(self, q: Vector, x_p: Vector) -> Vector:
         """q̇̂ = T(q)p̂ (the observer used as a velocity estimator)."""
-        g = self.geometry(q)
-        return self.observer.velocity_estimate(g, x_p + self.phi * q)
+        obs = self.observer
+        return obs.velocity_estimate(self.geometry(q), obs.estimate(x_p, obs.phi, q))

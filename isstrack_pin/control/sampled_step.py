@@ -1,15 +1,20 @@
-"""One sample of the second-order sampled-data step, :meth:`ISSTrackingController.step`.
+"""The second-order sampled-data step of the ISS controller, one sample at a time.
 
-:func:`advance_sample` carries out the scheme documented on
+:class:`SampledDataStep` carries out the scheme documented on
 :meth:`~isstrack_pin.control.iss_controller.ISSTrackingController.step`: Heun's rule for the
-observer
-(19)–(20) over the last period, the jump rule at the sample, and the torque for the middle of
-the coming hold period. With the compiled kernels (the ``fast`` extra) the arithmetic of a
-sample is one kernel call, two at a sample with jumps (:mod:`isstrack_pin.kernels.sampled_step`);
-the numpy path below (:func:`_numpy_heun`, :func:`_numpy_torque`) is the reference they are
-tested against to 1e-12. :func:`warm_up_step` loads those kernels at ``reset``.
-What the step needs besides the law (predicted geometry, stiffness number, errors) is in
-:mod:`isstrack_pin.control.sampled_support`.
+observer (19)–(20) over the last period, the jump rule at the sample, and the torque for the
+middle of the coming hold period. Each sample runs the named steps :meth:`~SampledDataStep.
+observer_update`, :meth:`~SampledDataStep.jumps`, :meth:`~SampledDataStep.torque`,
+:meth:`~SampledDataStep.saturate`, :meth:`~SampledDataStep.check_stiffness` and
+:meth:`~SampledDataStep.record` (a :class:`SampledStep`).
+
+The step reaches the law through :class:`StepLaw` (what
+:class:`~isstrack_pin.control.law.TrackingLaw` offers) and the observer through its own
+methods; x_p and φ change only through the observer. With the compiled kernels the arithmetic
+of a sample is one kernel call, two at a sample with jumps (the twin
+:mod:`isstrack_pin.kernels.sampled_step`); the plain path (:meth:`~SampledDataStep.
+_plain_heun`, :meth:`~SampledDataStep._plain_torque`) is the form they are tested against to
+1e-12.
 """
 
 from __future__ import annotations
@@ -17,8 +22,9 @@ from __future__ import annotations
 import math
 import warnings
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -27,31 +33,79 @@ from .. import kernels as _kernels
 from .._validation import Matrix, Vector
 from ..exceptions import ControllerError, SampledLoopStiffnessWarning
 from ..geometry.momentum import MomentumGeometry, momentum_geometry
+from ..geometry.prediction import GEOMETRY_PREDICTIONS, predicted_geometry
 from ..interrupts import is_interrupt
-from .sampled_support import (
+from ..models.base import ModelTerms, RobotModel
+from ..trajectories.base import Trajectory
+from .gains import TrackingGains
+from .law import ControlOutput
+from .observer import HybridMomentumObserver
+from .stiffness import (
     STIFFNESS_LIMIT,
     STIFFNESS_THRESHOLD,
-    SampledStep,
-    lambda_max_D,
-    lambda_max_T,
     period_too_long,
-    potential_hessian,
-    predicted_geometry,
+    sampled_stiffness,
     stiffness_advice,
 )
 
-if TYPE_CHECKING:
-    from .iss_controller import ISSTrackingController
-
-__all__ = ["LoopMemory", "advance_sample", "warm_up_step"]
+__all__ = ["LoopMemory", "SampledDataStep", "SampledStep", "StepLaw"]
 
 #: Samples with jumps at a stiffness above :data:`STIFFNESS_LIMIT` that count as a runaway.
 _RUNAWAY_SAMPLES = 3
 
 
+class SampledStep(NamedTuple):
+    """What :meth:`ISSTrackingController.step` logs at one sample (``ctrl.last``), no recomputation.
+
+    An immutable record, new at each sample (a named tuple: a frozen dataclass would cost a
+    robot loop over a microsecond per sample to build).
+
+    Attributes:
+        t: sample time in s.
+        p_hat: momentum estimate p̂ = x_p + φq (19) at the sample, after any jump, shape (n,).
+        qdot_hat: velocity estimate q̇̂ = T(q)p̂ (rad/s or m/s), shape (n,).
+        phi: observer gain φ after the jumps of this sample.
+        jumps: number of jumps (19) applied at this sample.
+        flow_margin: λ_min(φT − symm S̄(q, p̂)) − κ after the jumps (> 0 inside C).
+        stiffness: h·(φλ_max(T) + λ_max(D)) with h the last sample period (0 at the first
+            sample); compare with :data:`~isstrack_pin.control.stiffness.STIFFNESS_THRESHOLD`.
+        u: the returned torque (after the optional saturation), shape (n,), N·m or N.
+        saturated: whether a torque limit clipped u at this sample (u_o (39) is then
+            suspended over the period it is held: docs/saturation.md).
+        saturated_samples: samples clipped since :meth:`reset`.
+    """
+
+    t: float
+    p_hat: Vector
+    qdot_hat: Vector
+    phi: float
+    jumps: int
+    flow_margin: float
+    stiffness: float
+    u: Vector
+    saturated: bool
+    saturated_samples: int
+
+
+class StepLaw(Protocol):
+    """What the sampled step needs of the control law (:class:`~isstrack_pin.control.law.
+    TrackingLaw` has it): the reference, the gains, the model flags and the law itself."""
+
+    trajectory: Trajectory
+    gains: TrackingGains
+    undamped: bool
+    unit_input: bool
+
+    def output(
+        self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry
+    ) -> ControlOutput: ...
+
+    def constants(self, terms: ModelTerms) -> np.ndarray: ...
+
+
 @dataclass
 class LoopMemory:
-    """What :func:`advance_sample` keeps between samples.
+    """What the step keeps between samples.
 
     Attributes:
         t: time of the last sample (s).
@@ -90,207 +144,314 @@ class LoopMemory:
     worst: tuple[float, float] = (0.0, 0.0)
 
 
-def _numpy_heun(ctrl, mem, g, t_m, q, x, u_held, h_m, suspend) -> Vector:
-    """Heun over the last measurement interval: q linear, u held, u_o at each point (or, with
-    ``suspend``, u_o = 0: G u_o = −ỹ_e is taken out of both slopes)."""
-    f1 = mem.xp_free + mem.G @ u_held
-    if suspend:
-        f1 = f1 + mem.y_e
-    x_pred = x + h_m * f1
-    out_pred = ctrl.output(t_m, q, x_pred)
-    f2 = out_pred.xp_dot + g.G @ (u_held - out_pred.u)
-    if suspend:
-        f2 = f2 + out_pred.y_e
-    return x + 0.5 * h_m * (f1 + f2)
+@dataclass
+class _Sample:
+    """One sample in the making: its times, measured q, geometry and what the steps found."""
+
+    t: float
+    t_m: float  # when q was measured (``delay`` samples ago)
+    h: float  # the sample period (the last positive one)
+    h_m: float  # the interval since the previous measurement
+    tau: float  # from t_m to the middle of the coming hold period
+    q: Vector
+    g: MomentumGeometry
+    heun: bool  # the observer flows over [t_m − h_m, t_m]
+    suspend: bool  # u_o = 0 over that interval (its torque was clipped)
+    compiled: bool
 
 
-def _numpy_torque(ctrl, mem, g, t_m, q, x, tau, h_m) -> tuple:
-    """(u at t_m + τ, ẋ_p − G u at the sample, G, q̇̂, ỹ_e at the sample) by the numpy path."""
-    out = ctrl.output(t_m, q, x)
-    qdot_hat = g.T @ out.p_hat
-    u = out.u
-    if tau > 0.0:
-        dq = tau * qdot_hat
-        x_mid = x + tau * out.xp_dot
-        mode = ctrl.geometry_prediction
-        if mode == "expand":
-            dT = None
-            if mem.geometry is not None and h_m > 0.0:  # ∂T⁻¹/∂q extrapolated linearly
-                dT = g.dT_inv + (tau / h_m) * (g.dT_inv - mem.geometry.dT_inv)
-            g_mid = predicted_geometry(g, dq, potential_hessian(ctrl.model, q), dT)
-        elif mode == "exact":
-            g_mid = momentum_geometry(ctrl.model, q + dq)
-        else:
-            g_mid = g
-        u = ctrl.output(t_m + tau, q + dq, x_mid, geometry=g_mid).u
-    return u, out.xp_dot - g.G @ out.u, g.G, qdot_hat, out.y_e
+class SampledDataStep:
+    """The second-order sampled-data step (the one an :class:`ISSTrackingController` owns).
 
+    Args:
+        model: the controller's model (∂∇V/∂q, and the geometry for ``"exact"``).
+        law: the control law (:class:`StepLaw`).
+        observer: the observer whose state (x_p, φ) the step advances.
+        geometry: q ↦ the momentum geometry at q (the controller's cached one).
+        prediction: ``geometry_prediction`` (one of
+            :data:`~isstrack_pin.geometry.prediction.GEOMETRY_PREDICTIONS`).
+        delay: whole samples between a measurement and its step call.
+        torque_limits: |u| limits, shape (n,), or None.
+    """
 
-def _compiled_step(
-    ctrl, mem, g, t_m, q, x, tau, h_m, heun, suspend=False, torque_only=False
-) -> tuple:
-    """Heun, the flow margin (20) and, when no jump is due, the torque in one kernel call:
-    (x_p, margin, p̂, torque outputs or ``None``). With ``torque_only`` (after jumps), the
-    torque outputs of :func:`_kernels.torque_kernel` at ``x``."""
-    expand = ctrl.geometry_prediction == "expand"
-    X_prev, U_prev_t, extrapolate = g.X, g.Ut, 0.0
-    if expand and h_m > 0.0 and tau > 0.0 and mem.geometry is not None:
-        X_prev, U_prev_t = _eigenbasis(mem.geometry)  # ∂T⁻¹/∂q extrapolated linearly
-        extrapolate = tau / h_m
-    Qd = ctrl.trajectory.evaluate_stacked(t_m, t_m + max(tau, 0.0))  # q_d, q̇_d, q̈_d twice
-    n = q.shape[0]
-    tm = g.terms
-    if expand and tau > 0.0:  # ∂∇V/∂q: from the model terms when the model gave it
-        H = ctrl._grad_V_jac(q) if tm.grad_V_jac is None else tm.grad_V_jac
-    else:
-        H = np.zeros((n, n))
-    C, alpha, phi = ctrl._constants(tm), ctrl.gains.alpha, ctrl.phi
-    mode = 0 if expand else 1
-    if torque_only:
-        return _kernels.torque_kernel(
-            g.X, g.factors, g.U, C, tm.G0, q, x, phi, alpha, ctrl._undamped, ctrl._unit_input,
-            Qd, tm.grad_V, H, X_prev, U_prev_t, extrapolate, tau, mode,
-        )  # fmt: skip
-    xp_free = x
-    if heun:  # (20) without the torque at the last measurement; without G u_o if suspended
-        xp_free = mem.xp_free + mem.y_e if suspend else mem.xp_free
-    r = _kernels.step_kernel(
-        g.X, g.factors, g.s, g.U, C, tm.G0, q, x, phi, ctrl.gains.kappa, alpha, ctrl._undamped,
-        ctrl._unit_input, Qd, tm.grad_V, xp_free, mem.G if heun else g.T,
-        mem.applied[0] if heun else x, h_m, heun, suspend, H, X_prev, U_prev_t, extrapolate,
-        tau, mode,
-    )  # fmt: skip
-    return r[0], r[1], r[2], r[4:] if r[3] else None
+    def __init__(
+        self,
+        model: RobotModel,
+        law: StepLaw,
+        observer: HybridMomentumObserver,
+        geometry: Callable[[Vector], MomentumGeometry],
+        *,
+        prediction: str = "expand",
+        delay: int = 0,
+        torque_limits: Vector | None = None,
+    ) -> None:
+        if prediction not in GEOMETRY_PREDICTIONS:
+            raise ControllerError(
+                f"geometry_prediction must be one of {GEOMETRY_PREDICTIONS}, got {prediction!r}"
+            )
+        if int(delay) != delay or delay < 0:
+            raise ControllerError(f"measurement_delay must be a whole number ≥ 0, got {delay!r}")
+        self.model, self.law, self.observer, self.geometry = model, law, observer, geometry
+        self.prediction = prediction
+        self.delay = int(delay)
+        self.torque_limits = torque_limits
+        self.memory: LoopMemory | None = None
+        self.last: SampledStep | None = None  # the record of the last sample
 
+    def reset(self, t0: float) -> None:
+        """Forget the loop: the next call is the first sample after ``t0``."""
+        self.memory, self.last = LoopMemory(float(t0), delay=self.delay), None
 
-def _eigenbasis(g: MomentumGeometry) -> tuple[np.ndarray, Matrix]:
-    """(X, Uᵀ) of a geometry: X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U, formed from ∂T⁻¹/∂q when the geometry
-    came from the numpy path (a sample where the compiled kernel declined M)."""
-    if g.X is not None:
-        return g.X, g.Ut
-    return np.ascontiguousarray(g.Ut @ g.dT_inv @ g.U), g.Ut
+    # -- one sample ------------------------------------------------------------------------
+    def __call__(self, t: float, q_measured: ArrayLike) -> Vector:
+        """The torque to hold from sample (t, q) (see :meth:`ISSTrackingController.step`)."""
+        mem = self.memory
+        if mem is None:
+            raise ControllerError("call reset(t0, q0) before step()")
+        smp = self._begin(mem, t, q_measured)
+        x, margin, p_hat, torque = self.observer_update(mem, smp)
+        jumps, margin = self.jumps(mem, smp, x, margin, p_hat)
+        u, xp_free, G, qdot_hat, lam_D, y_e = self.torque(mem, smp, torque)
+        z = self.check_stiffness(mem, smp, u, jumps, lam_D)
+        u, saturated = self.saturate(mem, u)
+        self.record(mem, smp, u, saturated, xp_free, G, y_e, p_hat, qdot_hat, jumps, margin, z)
+        return u.copy()
 
-
-def advance_sample(ctrl: ISSTrackingController, t: float, q_measured: ArrayLike) -> Vector:
-    """The second-order sampled-data step of :meth:`ISSTrackingController.step` (see there)."""
-    mem = ctrl._loop
-    if mem is None:
-        raise ControllerError("call reset(t0, q0) before step()")
-    q = ctrl.model.check_configuration(q_measured, "q_measured")
-    t = float(t)
-    h = t - mem.t
-    if not math.isfinite(t) or h < 0:
-        raise ControllerError(f"step() needs increasing finite times: got t = {t} after {mem.t}")
-    kappa, obs = ctrl.gains.kappa, ctrl.observer
-    if h > 0.0:
-        mem.h = h
-    hp = mem.h
-    if mem.times.maxlen != mem.delay + 1:
-        d = mem.delay + 1
-        mem.times, mem.applied, mem.clipped = deque(maxlen=d), deque(maxlen=d), deque(maxlen=d)
-    mem.times.append(t)
-    t_m = mem.times[0]  # when q was measured (``delay`` samples ago; the first sample before)
-    h_m = 0.0 if mem.t_meas is None else t_m - mem.t_meas
-    g = ctrl.geometry(q)
-    x = ctrl.x_p
-    heun = h_m > 0.0 and mem.xp_free is not None and len(mem.applied) == mem.applied.maxlen
-    suspend = heun and mem.clipped[0]  # the torque held over the interval was clipped: u_o = 0
-    compiled = g.X is not None and ctrl.geometry_prediction != "exact"
-    # 1. Heun over the last measurement interval, then the flow margin (20) at the sample
-    tau = (t - t_m) + 0.5 * hp  # the torque is for t + h/2, predicted from t_m (step 3)
-    torque = None
-    if compiled:
-        x, margin, p_hat, torque = _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun, suspend)
-    else:
-        if heun:
-            x = _numpy_heun(ctrl, mem, g, t_m, q, x, mem.applied[0], h_m, suspend)
-        margin = ctrl.flow_margin(t_m, q, x)
-        p_hat = x + ctrl.phi * q
-    # 2. jump rule (19) at the sample, repeated until strictly inside C
-    jumps = 0
-    if margin < 0.0 or not math.isfinite(margin):
-        try:
-            jumps = max(1, obs.jumps_to_flow_set(g, p_hat, ctrl.phi))
-        except ControllerError as exc:
-            z = hp * (ctrl.phi * lambda_max_T(g) + lambda_max_D(g))
-            z, h_z = max((z, hp), mem.worst)
-            if h_z > 0.0 and z > STIFFNESS_THRESHOLD:
-                raise period_too_long(ctrl, g, h_z, z, "φ ran away") from exc
-            raise
-        ctrl.phi += jumps * kappa
-        x = x - jumps * kappa * q
-        margin = ctrl.flow_margin(t_m, q, x)
-    ctrl.x_p = x
-    # 3. torque for the middle of the coming hold period
-    if compiled:
-        if torque is None:  # after jumps: the law with the new (x_p, φ)
-            torque = _compiled_step(ctrl, mem, g, t_m, q, x, tau, h_m, heun, torque_only=True)
-        u, xp_free, G, qdot_hat, lam_D, y_e = torque
-    else:
-        u, xp_free, G, qdot_hat, y_e = _numpy_torque(ctrl, mem, g, t_m, q, x, tau, h_m)
-        lam_D = 0.0 if ctrl._undamped else lambda_max_D(g)
-    z = hp * (ctrl.phi / math.sqrt(g.eigenvalues[0]) + lam_D)  # the stiffness number
-    mem.worst = max(mem.worst, (z, hp))
-    if not np.isfinite(u).all():
-        if z > STIFFNESS_THRESHOLD:
-            raise period_too_long(ctrl, g, hp, z, "the torque is not finite")
-        raise ControllerError(f"the control law returned a non-finite torque at t = {t:g} s")
-    saturated = False
-    lim = ctrl.torque_limits
-    if lim is not None:
-        saturated = bool(np.any(np.abs(u) > lim))
-        if saturated:
-            u = np.clip(u, -lim, lim)
-            mem.saturated_samples += 1
-    # runaway: z beyond Heun's limit while φ (which never decreases) keeps jumping
-    mem.runaway = mem.runaway + (jumps > 0) if z > STIFFNESS_LIMIT else 0
-    if mem.runaway >= _RUNAWAY_SAMPLES:
-        raise period_too_long(ctrl, g, hp, z, f"φ = {ctrl.phi:.4g} still jumping")
-    if z > STIFFNESS_THRESHOLD and not mem.warned:
-        mem.warned = True
-        warnings.warn(
-            f"sample period h = {hp:g} s: the sampled-loop stiffness h·(φλ_max(T) + λ_max(D))"
-            f" = {z:.3g} exceeds {STIFFNESS_THRESHOLD:g} (φ = {ctrl.phi:.4g}, λ_max(T) = "
-            f"{lambda_max_T(g):.4g}, λ_max(D) = {lam_D:.4g}); the loop may diverge. "
-            + stiffness_advice(kappa, g, hp, z),
-            SampledLoopStiffnessWarning,
-            stacklevel=3,
+    def _begin(self, mem: LoopMemory, t: float, q_measured: ArrayLike) -> _Sample:
+        """Validate (t, q) and fix the sample's times: the measurement's t_m (``delay``
+        samples ago), the interval h_m since the last one and τ to the middle of the coming
+        hold period."""
+        q = self.model.check_configuration(q_measured, "q_measured")
+        t = float(t)
+        h = t - mem.t
+        if not math.isfinite(t) or h < 0:
+            raise ControllerError(
+                f"step() needs increasing finite times: got t = {t} after {mem.t}"
+            )
+        if h > 0.0:
+            mem.h = h
+        if mem.times.maxlen != mem.delay + 1:
+            d = mem.delay + 1
+            mem.times, mem.applied, mem.clipped = deque(maxlen=d), deque(maxlen=d), deque(maxlen=d)
+        mem.times.append(t)
+        t_m = mem.times[0]  # when q was measured (``delay`` samples ago; the first sample before)
+        h_m = 0.0 if mem.t_meas is None else t_m - mem.t_meas
+        heun = h_m > 0.0 and mem.xp_free is not None and len(mem.applied) == mem.applied.maxlen
+        return _Sample(
+            t=t,
+            t_m=t_m,
+            h=mem.h,
+            h_m=h_m,
+            tau=(t - t_m) + 0.5 * mem.h,  # the torque is for t + h/2, predicted from t_m
+            q=q,
+            g=self.geometry(q),
+            heun=heun,
+            suspend=heun and mem.clipped[0],  # the held torque was clipped: u_o = 0
+            compiled=_kernels.compiled() and self.prediction != "exact",
         )
-    # (20) at this measurement without the torque: the held one is added over the interval
-    mem.xp_free, mem.G, mem.y_e = xp_free, G, y_e
-    mem.applied.append(u)
-    mem.clipped.append(saturated)
-    mem.t, mem.t_meas, mem.geometry = t, t_m, g
-    ctrl.last = SampledStep(
-        t=t,
-        p_hat=p_hat,
-        qdot_hat=qdot_hat,
-        phi=ctrl.phi,
-        jumps=jumps,
-        flow_margin=margin,
-        stiffness=z,
-        u=u,
-        saturated=saturated,
-        saturated_samples=mem.saturated_samples,
-    )
-    return u.copy()
 
+    def observer_update(self, mem: LoopMemory, smp: _Sample) -> tuple:
+        """1. Heun's rule for (19)–(20) over the last measurement interval, then the flow
+        margin at the sample: (x_p, margin, p̂, torque outputs or ``None``); the compiled
+        kernel also returns the torque when no jump is due."""
+        obs, x = self.observer, self.observer.x_p
+        if smp.compiled:
+            return self._compiled(mem, smp, x)
+        if smp.heun:
+            x = self._plain_heun(mem, smp, x)
+        p_hat = obs.estimate(x, obs.phi, smp.q)
+        return x, obs.flow_margin(smp.g, p_hat, obs.phi), p_hat, None
 
-def warm_up_step(ctrl: ISSTrackingController, t0: float, q0: Vector) -> None:
-    """Run the compiled step's kernels once on a scratch copy of the loop state (two samples
-    and a torque after a jump), so that numba has loaded them before a real-time loop's
-    first sample; the controller's observer state, loop memory and record are restored."""
-    saved = (ctrl.x_p.copy(), ctrl.phi, ctrl._loop, ctrl.last)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            ctrl._loop = mem = LoopMemory(t0)
-            advance_sample(ctrl, t0, q0)
-            advance_sample(ctrl, t0 + 1e-3, q0)
-            g = ctrl.geometry(q0)
-            _compiled_step(ctrl, mem, g, t0, q0, ctrl.x_p, 5e-4, 1e-3, True, torque_only=True)
-    except Exception as exc:  # a scratch run: the first real sample raises instead
-        if is_interrupt(exc):  # Ctrl-C inside numba's loading arrives as a SystemError
-            raise
-    finally:
-        ctrl.x_p, ctrl.phi, ctrl._loop, ctrl.last = saved
+    def jumps(
+        self, mem: LoopMemory, smp: _Sample, x: Vector, margin: float, p_hat: Vector
+    ) -> tuple[int, float]:
+        """2. The jump rule (19) at the sample, repeated until strictly inside C (p̂ is
+        unchanged); sets the observer's state: (jumps, the flow margin after them)."""
+        obs, g = self.observer, smp.g
+        jumps = 0
+        if margin < 0.0 or not math.isfinite(margin):
+            try:
+                jumps = max(1, obs.jumps_to_flow_set(g, p_hat, obs.phi))
+            except ControllerError as exc:
+                z, h_z = max((sampled_stiffness(g, obs.phi, smp.h), smp.h), mem.worst)
+                if h_z > 0.0 and z > STIFFNESS_THRESHOLD:
+                    raise period_too_long(obs.kappa, g, h_z, z, "φ ran away") from exc
+                raise
+            x = obs.apply_jumps(x, smp.q, jumps)
+            margin = obs.flow_margin(g, obs.estimate(x, obs.phi, smp.q), obs.phi)
+        obs.set_state(x_p=x)
+        return jumps, margin
+
+    def torque(self, mem: LoopMemory, smp: _Sample, torque: tuple | None) -> tuple:
+        """3. The torque for the middle of the coming hold period and what the next sample
+        needs: (u, ẋ_p − G u, G, q̇̂, λ_max(D), ỹ_e), all at the sample but u."""
+        if smp.compiled:
+            if torque is None:  # after jumps: the law with the new (x_p, φ)
+                torque = self._compiled(mem, smp, self.observer.x_p, torque_only=True)
+            return torque
+        u, xp_free, G, qdot_hat, y_e = self._plain_torque(mem, smp)
+        lam_D = 0.0 if self.law.undamped else smp.g.lambda_max_D
+        return u, xp_free, G, qdot_hat, lam_D, y_e
+
+    def check_stiffness(
+        self, mem: LoopMemory, smp: _Sample, u: Vector, jumps: int, lam_D: float
+    ) -> float:
+        """4. The stiffness number z = h·(φλ_max(T) + λ_max(D)): a non-finite torque or φ
+        still jumping at z beyond :data:`STIFFNESS_LIMIT` raises
+        :class:`~isstrack_pin.exceptions.SampledPeriodTooLongError`, z above
+        :data:`STIFFNESS_THRESHOLD` warns once. Returns z."""
+        obs, g, hp = self.observer, smp.g, smp.h
+        z = hp * (obs.phi * g.lambda_max_T + lam_D)
+        mem.worst = max(mem.worst, (z, hp))
+        if not np.isfinite(u).all():
+            if z > STIFFNESS_THRESHOLD:
+                raise period_too_long(obs.kappa, g, hp, z, "the torque is not finite")
+            raise ControllerError(
+                f"the control law returned a non-finite torque at t = {smp.t:g} s"
+            )
+        # runaway: z beyond Heun's limit while φ (which never decreases) keeps jumping
+        mem.runaway = mem.runaway + (jumps > 0) if z > STIFFNESS_LIMIT else 0
+        if mem.runaway >= _RUNAWAY_SAMPLES:
+            raise period_too_long(obs.kappa, g, hp, z, f"φ = {obs.phi:.4g} still jumping")
+        if z > STIFFNESS_THRESHOLD and not mem.warned:
+            mem.warned = True
+            warnings.warn(
+                f"sample period h = {hp:g} s: the sampled-loop stiffness h·(φλ_max(T) + "
+                f"λ_max(D)) = {z:.3g} exceeds {STIFFNESS_THRESHOLD:g} (φ = {obs.phi:.4g}, "
+                f"λ_max(T) = {g.lambda_max_T:.4g}, λ_max(D) = {lam_D:.4g}); the loop may "
+                "diverge. " + stiffness_advice(obs.kappa, g, hp, z),
+                SampledLoopStiffnessWarning,
+                stacklevel=4,
+            )
+        return z
+
+    def saturate(self, mem: LoopMemory, u: Vector) -> tuple[Vector, bool]:
+        """5. The torque limits: (u clipped to ±limits, whether it was)."""
+        lim = self.torque_limits
+        if lim is None or not np.any(np.abs(u) > lim):
+            return u, False
+        mem.saturated_samples += 1
+        return np.clip(u, -lim, lim), True
+
+    def record(
+        self, mem: LoopMemory, smp: _Sample, u: Vector, saturated: bool, xp_free: Vector,
+        G: Matrix, y_e: Vector, p_hat: Vector, qdot_hat: Vector, jumps: int, margin: float,
+        z: float,
+    ) -> None:  # fmt: skip
+        """6. Keep what the next sample needs ((20) at this measurement without the torque:
+        the held one is added over the interval) and the record :attr:`last`."""
+        mem.xp_free, mem.G, mem.y_e = xp_free, G, y_e
+        mem.applied.append(u)
+        mem.clipped.append(saturated)
+        mem.t, mem.t_meas, mem.geometry = smp.t, smp.t_m, smp.g
+        self.last = SampledStep(
+            t=smp.t,
+            p_hat=p_hat,
+            qdot_hat=qdot_hat,
+            phi=self.observer.phi,
+            jumps=jumps,
+            flow_margin=margin,
+            stiffness=z,
+            u=u,
+            saturated=saturated,
+            saturated_samples=mem.saturated_samples,
+        )
+
+    # -- the plain path --------------------------------------------------------------------
+    def _plain_heun(self, mem: LoopMemory, smp: _Sample, x: Vector) -> Vector:
+        """Heun over the last measurement interval: q linear, u held, u_o at each point (or,
+        with ``suspend``, u_o = 0: G u_o = −ỹ_e is taken out of both slopes)."""
+        u_held, h_m, g = mem.applied[0], smp.h_m, smp.g
+        f1 = mem.xp_free + mem.G @ u_held
+        if smp.suspend:
+            f1 = f1 + mem.y_e
+        x_pred = x + h_m * f1
+        out_pred = self.law.output(smp.t_m, smp.q, x_pred, self.observer.phi, g)
+        f2 = out_pred.xp_dot + g.G @ (u_held - out_pred.u)
+        if smp.suspend:
+            f2 = f2 + out_pred.y_e
+        return x + 0.5 * h_m * (f1 + f2)
+
+    def _plain_torque(self, mem: LoopMemory, smp: _Sample) -> tuple:
+        """(u at t_m + τ, ẋ_p − G u at the sample, G, q̇̂, ỹ_e at the sample), plain."""
+        g, q, x, tau, phi = smp.g, smp.q, self.observer.x_p, smp.tau, self.observer.phi
+        out = self.law.output(smp.t_m, q, x, phi, g)
+        qdot_hat = g.T @ out.p_hat
+        u = out.u
+        if tau > 0.0:
+            dq = tau * qdot_hat
+            x_mid = x + tau * out.xp_dot
+            if self.prediction == "expand":
+                dT = None
+                if mem.geometry is not None and smp.h_m > 0.0:  # ∂T⁻¹/∂q extrapolated
+                    dT = g.dT_inv + (tau / smp.h_m) * (g.dT_inv - mem.geometry.dT_inv)
+                g_mid = predicted_geometry(g, dq, self._potential_hessian(g.terms), dT)
+            elif self.prediction == "exact":
+                g_mid = momentum_geometry(self.model, q + dq)
+            else:
+                g_mid = g
+            u = self.law.output(smp.t_m + tau, q + dq, x_mid, phi, g_mid).u
+        return u, out.xp_dot - g.G @ out.u, g.G, qdot_hat, out.y_e
+
+    def _potential_hessian(self, terms: ModelTerms) -> Matrix:
+        """∂∇V/∂q at the sample: from the model terms when the model gave it (the kinematic
+        tree's kernel), else the model's :meth:`~RobotModel.potential_hessian`."""
+        if terms.grad_V_jac is not None:
+            return terms.grad_V_jac
+        return self.model._potential_hessian(terms.q)
+
+    # -- the compiled path -----------------------------------------------------------------
+    def _compiled(self, mem: LoopMemory, smp: _Sample, x: Vector, torque_only: bool = False):
+        """Heun, the flow margin (20) and, when no jump is due, the torque in one kernel call:
+        (x_p, margin, p̂, torque outputs or ``None``). With ``torque_only`` (after jumps), the
+        torque outputs of :func:`~isstrack_pin.kernels.sampled_step.torque_kernel` at ``x``."""
+        law, obs, g, q, tau, h_m = self.law, self.observer, smp.g, smp.q, smp.tau, smp.h_m
+        expand = self.prediction == "expand"
+        X_prev, U_prev_t, extrapolate = g.X, g.Ut, 0.0
+        if expand and h_m > 0.0 and tau > 0.0 and mem.geometry is not None:
+            X_prev, U_prev_t = mem.geometry.X, mem.geometry.Ut  # ∂T⁻¹/∂q extrapolated
+            extrapolate = tau / h_m
+        Qd = law.trajectory.evaluate_stacked(smp.t_m, smp.t_m + max(tau, 0.0))  # q_d, q̇_d, q̈_d
+        tm = g.terms
+        if expand and tau > 0.0:
+            H = self._potential_hessian(tm)
+        else:
+            H = np.zeros((q.shape[0], q.shape[0]))
+        C, alpha, phi = law.constants(tm), law.gains.alpha, obs.phi
+        mode = 0 if expand else 1
+        if torque_only:
+            return _kernels.torque_kernel(
+                g.X, g.factors, g.U, C, tm.G0, q, x, phi, alpha, law.undamped, law.unit_input,
+                Qd, tm.grad_V, H, X_prev, U_prev_t, extrapolate, tau, mode,
+            )  # fmt: skip
+        heun, xp_free = smp.heun, x
+        if heun:  # (20) without the torque at the last measurement; without G u_o if suspended
+            xp_free = mem.xp_free + mem.y_e if smp.suspend else mem.xp_free
+        r = _kernels.step_kernel(
+            g.X, g.factors, g.s, g.U, C, tm.G0, q, x, phi, obs.kappa, alpha, law.undamped,
+            law.unit_input, Qd, tm.grad_V, xp_free, mem.G if heun else g.T,
+            mem.applied[0] if heun else x, h_m, heun, smp.suspend, H, X_prev, U_prev_t,
+            extrapolate, tau, mode,
+        )  # fmt: skip
+        return r[0], r[1], r[2], r[4:] if r[3] else None
+
+    def warm_up(self, t0: float, q0: Vector) -> None:
+        """Run the compiled step's kernels once on a scratch copy of the loop state (two
+        samples and a torque after a jump), so that numba has loaded them before a real-time
+        loop's first sample; the observer state, the loop memory and the record are restored."""
+        obs = self.observer
+        saved = (obs.x_p.copy(), obs.phi, self.memory, self.last)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                self.memory = mem = LoopMemory(t0)
+                self(t0, q0)
+                self(t0 + 1e-3, q0)
+                smp = self._begin(mem, t0 + 2e-3, q0)
+                self._compiled(mem, smp, obs.x_p, torque_only=True)
+        except Exception as exc:  # a scratch run: the first real sample raises instead
+            if is_interrupt(exc):  # Ctrl-C inside numba's loading arrives as a SystemError
+                raise
+        finally:
+            x_p, phi, self.memory, self.last = saved
+            obs.set_state(x_p, phi)

@@ -3,26 +3,44 @@
 One symmetric eigendecomposition M = U diag(λ) Uᵀ gives T = M^{-1/2}, T⁻¹ = M^{1/2} and
 every ∂T⁻¹/∂qᵢ: in the eigenbasis the Lyapunov equation (14),
 ∂M/∂qᵢ = X T⁻¹ + T⁻¹ X, is diagonal, X̃_ab = (Uᵀ ∂M/∂qᵢ U)_ab / (√λ_a + √λ_b).
+
+:func:`momentum_factors` is the plain form (one configuration or a batch); its compiled twin
+is :func:`isstrack_pin.kernels.momentum.geometry_kernel`, which keeps ∂T⁻¹/∂q in the
+eigenbasis. :class:`MomentumGeometry` holds the result for one configuration or, with a
+leading axis N, for a batch (the recorder's), and forms A, S, S̄, D, G on request.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.linalg.lapack import dsyevd
 
 from .. import kernels as _kernels
 from .._validation import Matrix, Vector
 from ..exceptions import SingularMassMatrixError
 from ..models.base import ModelTerms, RobotModel
+from .linalg import matvec, symmetric_eigh, symmetric_eigvalsh, transpose, weighted_sum
 
-__all__ = ["MomentumGeometry", "geometry_at", "geometry_from_terms", "momentum_geometry"]
+__all__ = [
+    "MomentumGeometry",
+    "geometry_at",
+    "geometry_from_terms",
+    "momentum_factors",
+    "momentum_geometry",
+    "stacked_geometry",
+]
+
+#: M(q) counts as singular below this ratio of its smallest to its largest eigenvalue.
+_SINGULAR_RATIO = 1e-12
 
 
 class MomentumGeometry:
-    """T, T⁻¹, ∂T⁻¹/∂q and the model terms at one configuration q (read-only).
+    """T, T⁻¹, ∂T⁻¹/∂q and the model terms at one configuration q, or at N of them (read-only).
+
+    Shapes are given for one configuration; a batch has a leading axis N on every array.
 
     Attributes:
         terms: the model terms (M, ∂M/∂q, ∇V, G0, D0) at q.
@@ -31,15 +49,18 @@ class MomentumGeometry:
         dT_inv: shape (n, n, n), C-contiguous; ``dT_inv[i]`` = ∂T⁻¹/∂qᵢ, the solution of (14)
             (formed on first use when the geometry came from the compiled kernel).
         eigenvalues: eigenvalues of M(q), ascending, shape (n,).
-        U: orthonormal eigenvectors of M(q) (columns), C-contiguous, shape (n, n).
-        X: ``X[i]`` = Uᵀ (∂T⁻¹/∂qᵢ) U, shape (n, n, n), or ``None`` (numpy path).
+        U: orthonormal eigenvectors of M(q) (columns), C-contiguous, shape (n, n); ``Ut`` = Uᵀ.
+        X: ``X[i]`` = Uᵀ (∂T⁻¹/∂qᵢ) U, shape (n, n, n): ∂T⁻¹/∂q in the form the compiled
+            kernels take (the kernel's own output, else formed on first use).
+        factors: [Uᵀ, T, T⁻¹] stacked, shape (3, n, n) (the compiled kernels' input).
+        s: √λ(M), ascending, shape (n,).
         D: T D0 T, shape (n, n) (eq 12), computed on first use.
         G: T G0, shape (n, n) (eq 12), computed on first use.
     """
 
     __slots__ = (
-        "T", "T_inv", "U", "Ut", "X", "_D", "_G", "_G_inv", "_TgV", "_dT_inv", "eigenvalues",
-        "factors", "s", "terms",
+        "T", "T_inv", "U", "Ut", "_D", "_F", "_G", "_G_inv", "_TgV", "_X", "_dT_inv", "_lam_D",
+        "_s", "eigenvalues", "terms",
     )  # fmt: skip
 
     def __init__(
@@ -54,24 +75,37 @@ class MomentumGeometry:
         Ut: Matrix | None = None,
     ) -> None:
         self.terms, self.T, self.T_inv, self._dT_inv = terms, T, T_inv, dT_inv
-        self.eigenvalues, self.U, self.X, self.Ut = eigenvalues, U, X, Ut
-        self._D = self._G = self._G_inv = self._TgV = None
-        self.factors: np.ndarray | None = None  # [Uᵀ, T, T⁻¹] stacked (compiled kernels)
-        self.s: Vector | None = None  # √λ, on first use
+        self.eigenvalues, self.U, self._X, self.Ut = eigenvalues, U, X, Ut
+        self._D = self._G = self._G_inv = self._TgV = self._F = self._s = self._lam_D = None
 
+    # -- ∂T⁻¹/∂q in both forms -------------------------------------------------------------
     @property
     def dT_inv(self) -> np.ndarray:
         """∂T⁻¹/∂q, shape (n, n, n); ``[i]`` = ∂T⁻¹/∂qᵢ, the solution of (14)."""
         if self._dT_inv is None:
-            self._dT_inv = self.U @ self.X @ self.Ut
+            self._dT_inv = self.U @ self._X @ self.Ut
         return self._dT_inv
 
     @property
-    def sqrt_eigenvalues(self) -> Vector:
+    def X(self) -> np.ndarray:
+        """Uᵀ (∂T⁻¹/∂qᵢ) U stacked, shape (n, n, n): what the compiled kernels take."""
+        if self._X is None:
+            self._X = np.ascontiguousarray(self.Ut @ self._dT_inv @ self.U)
+        return self._X
+
+    @property
+    def factors(self) -> np.ndarray:
+        """[Uᵀ, T, T⁻¹] stacked, shape (3, n, n), C-contiguous (the compiled kernels' input)."""
+        if self._F is None:
+            self._F = np.ascontiguousarray(np.stack([self.Ut, self.T, self.T_inv]))
+        return self._F
+
+    @property
+    def s(self) -> Vector:
         """s = √λ(M), ascending, shape (n,)."""
-        if self.s is None:
-            self.s = np.sqrt(self.eigenvalues)
-        return self.s
+        if self._s is None:
+            self._s = np.sqrt(self.eigenvalues)
+        return self._s
 
     @property
     def q(self) -> Vector:
@@ -79,7 +113,7 @@ class MomentumGeometry:
 
     @property
     def n(self) -> int:
-        return self.T.shape[0]
+        return self.T.shape[-1]
 
     @property
     def grad_V(self) -> Vector:
@@ -109,27 +143,39 @@ class MomentumGeometry:
     def T_grad_V(self) -> Vector:
         """T(q)∇V(q), shape (n,): the gravity term of (11), (20) and (29), computed once."""
         if self._TgV is None:
-            self._TgV = self.T @ self.terms.grad_V
+            self._TgV = matvec(self.T, self.terms.grad_V)
         return self._TgV
 
+    @property
+    def lambda_max_T(self) -> float:
+        """λ_max(T) = λ_min(M)^{-1/2} (eq 9), from the eigenvalues of M (one configuration)."""
+        return 1.0 / math.sqrt(float(self.eigenvalues[0]))
+
+    @property
+    def lambda_max_D(self) -> float:
+        """λ_max(D), D = T D0 T (eq 12) (one configuration); 0 without damping."""
+        if self._lam_D is None:
+            D0 = self.terms.D0
+            self._lam_D = float(symmetric_eigvalsh(self.D)[-1]) if np.any(D0) else 0.0
+        return self._lam_D
+
+    # -- A, S, S̄ of (15)–(18) ---------------------------------------------------------------
     def N(self, w: ArrayLike) -> Matrix:
         """Σᵢ wᵢ ∂T⁻¹/∂qᵢ, symmetric, shape (n, n)."""
-        n = self.T.shape[0]
-        return (np.asarray(w, dtype=np.float64) @ self.dT_inv.reshape(n, n * n)).reshape(n, n)
+        return weighted_sum(np.asarray(w, dtype=np.float64), self.dT_inv)
 
     def A_T(self, p: Vector) -> Matrix:
         """A(q, p)ᵀ (row i is (∂T⁻¹/∂qᵢ) p), shape (n, n): one matrix-vector product."""
-        n = self.T.shape[0]
-        return (self.dT_inv.reshape(n * n, n) @ p).reshape(n, n)
+        return matvec(self.dT_inv, p if p.ndim == 1 else p[..., None, :])
 
     def A(self, p: ArrayLike) -> Matrix:
         """A(q, p) of eq (15): column i is (∂T⁻¹/∂qᵢ) p, shape (n, n)."""
-        return self.A_T(np.asarray(p, dtype=np.float64)).T
+        return transpose(self.A_T(np.asarray(p, dtype=np.float64)))
 
     def S(self, p: ArrayLike) -> Matrix:
         """S(q, p) = T [Aᵀ - A] T of eq (16), skew-symmetric and linear in p, shape (n, n)."""
         At = self.A_T(np.asarray(p, dtype=np.float64))
-        return self.T @ (At - At.T) @ self.T
+        return self.T @ (At - transpose(At)) @ self.T
 
     def S_bar(self, p: ArrayLike) -> Matrix:
         """S̄(q, p) of eq (18), defined by S̄(q, a) b = S(q, b) a, shape (n, n).
@@ -137,67 +183,77 @@ class MomentumGeometry:
         Column j is S(q, e_j) p = T [A(e_j)ᵀ - A(e_j)] T p, which with w = T p equals
         T [A(w)ᵀ - N(w)] e_j, so S̄(q, p) = T [A(T p)ᵀ - N(T p)].
         """
-        w = self.T @ np.asarray(p, dtype=np.float64)
+        w = matvec(self.T, np.asarray(p, dtype=np.float64))
         return self.T @ (self.A_T(w) - self.N(w))
 
-    def flow_damping(self, p_hat: Vector, phi: float) -> Matrix:
+    def flow_damping(self, p_hat: Vector, phi: float | np.ndarray) -> Matrix:
         """2(φT − symm S̄(q, p̂)), shape (n, n): twice the matrix of the flow condition (20)."""
-        w = self.T @ p_hat
-        B = self.T @ (self.A_T(w) - self.N(w))
-        return (2.0 * phi) * self.T - (B + B.T)
+        B = self.S_bar(p_hat)
+        phi = np.asarray(phi, dtype=np.float64)
+        return (2.0 * (phi if phi.ndim == 0 else phi[..., None, None])) * self.T - (
+            B + transpose(B)
+        )
 
 
-def symmetric_eigh(A: Matrix) -> tuple[Vector, Matrix]:
-    """Eigenvalues (ascending) and eigenvectors of a symmetric matrix.
+def momentum_factors(
+    M: np.ndarray, dM: np.ndarray | None = None, q: ArrayLike | None = None
+) -> tuple:
+    """(λ, U, Uᵀ, T, T⁻¹, ∂T⁻¹/∂q) from M (..., n, n) and ∂M/∂q (..., n, n, n): (8), (14)
+    (∂T⁻¹/∂q is ``None`` without ∂M/∂q).
 
-    LAPACK's divide-and-conquer ``dsyevd`` called directly: the same result as
-    ``numpy.linalg.eigh`` at half its per-call overhead on the small matrices of a control loop.
+    The plain form, for one configuration or a batch (leading axes). With M = U diag(λ) Uᵀ
+    and s = √λ: T = U diag(1/s) Uᵀ, T⁻¹ = U diag(s) Uᵀ, and (14) is diagonal in the
+    eigenbasis, so ∂T⁻¹/∂qᵢ = U [(Uᵀ ∂M/∂qᵢ U) / (s_a + s_b)] Uᵀ: four batched products on
+    C-contiguous operands (``dsyevd`` returns Fortran-ordered U). ``q`` only names the
+    configuration in the error.
+
+    Raises:
+        SingularMassMatrixError: M is not positive definite (λ_min ≤ 1e-12 λ_max) or not finite.
     """
-    lam, U, info = dsyevd(A)
-    if info != 0:
-        return np.linalg.eigh(A)  # raises LinAlgError or handles the corner case itself
-    return lam, U
-
-
-def symmetric_eigvalsh(A: Matrix) -> Vector:
-    """Eigenvalues (ascending) of a symmetric matrix (``dsyevd`` without vectors)."""
-    lam, _, info = dsyevd(A, compute_v=0)
-    return lam if info == 0 else np.linalg.eigvalsh(A)
+    lam, U = symmetric_eigh(M)
+    regular = np.isfinite(lam).all(axis=-1) & (lam[..., 0] > _SINGULAR_RATIO * lam[..., -1])
+    if not np.all(regular):
+        k = np.unravel_index(int(np.argmin(regular)), regular.shape) if lam.ndim > 1 else ()
+        where = "" if q is None else f" at q = {np.round(np.asarray(q)[k], 4).tolist()}"
+        raise SingularMassMatrixError(
+            f"M(q) is not positive definite{where} (eigenvalues {lam[k].tolist()}); "
+            "the mass matrix must satisfy eq (2)"
+        )
+    U = np.ascontiguousarray(U)
+    Ut = np.ascontiguousarray(transpose(U))
+    s = np.sqrt(lam)
+    T = (U / s[..., None, :]) @ Ut
+    T_inv = (U * s[..., None, :]) @ Ut
+    if dM is None:
+        return lam, U, Ut, T, T_inv, None
+    Ui, Uti = U[..., None, :, :], Ut[..., None, :, :]
+    denominator = (s[..., :, None] + s[..., None, :])[..., None, :, :]
+    dT_inv = Ui @ ((Uti @ dM @ Ui) / denominator) @ Uti
+    return lam, U, Ut, T, T_inv, dT_inv
 
 
 def geometry_from_terms(terms: ModelTerms) -> MomentumGeometry:
-    """:class:`MomentumGeometry` from precomputed model terms (one eigendecomposition).
-
-    With M = U diag(λ) Uᵀ and s = √λ: T = U diag(1/s) Uᵀ, T⁻¹ = U diag(s) Uᵀ, and (14) is
-    diagonal in the eigenbasis, so ∂T⁻¹/∂qᵢ = U [(Uᵀ ∂M/∂qᵢ U) / (s_a + s_b)] Uᵀ: four
-    batched products on C-contiguous operands (``dsyevd`` returns Fortran-ordered U).
-    """
-    if _kernels.compiled():
+    """:class:`MomentumGeometry` from precomputed model terms (one eigendecomposition): the
+    compiled twin when :func:`isstrack_pin.kernels.compiled`, else :func:`momentum_factors`.
+    Stacked terms (:meth:`ModelTerms.stack`) give a batch, by the plain form."""
+    if terms.M.ndim == 2 and _kernels.compiled():
         try:
             lam, U, F, X, s = _kernels.geometry_kernel(terms.M, np.ascontiguousarray(terms.dM))
         except (np.linalg.LinAlgError, ZeroDivisionError):
-            pass  # non-finite M: the numpy path below reports it
+            pass  # non-finite M: the plain form below reports it
         else:
-            if math.isfinite(lam[-1]) and lam[0] > 1e-12 * lam[-1]:
+            if math.isfinite(lam[-1]) and lam[0] > _SINGULAR_RATIO * lam[-1]:
                 g = MomentumGeometry(terms, F[1], F[2], None, lam, U, X, F[0])
-                g.factors, g.s = F, s
+                g._F, g._s = F, s
                 return g
-    lam, U, info = dsyevd(terms.M)
-    if info != 0 or not (math.isfinite(lam[-1]) and lam[0] > 1e-12 * lam[-1]):
-        if info != 0:
-            lam, U = np.linalg.eigh(terms.M)  # raises LinAlgError or handles the corner case
-        if not (math.isfinite(lam.sum()) and lam[0] > 1e-12 * lam[-1]):
-            raise SingularMassMatrixError(
-                f"M(q) is not positive definite at q = {np.round(terms.q, 4).tolist()} "
-                f"(eigenvalues {lam.tolist()}); the mass matrix must satisfy eq (2)"
-            )
-    U = np.ascontiguousarray(U)
-    Ut = U.T.copy()
-    s = np.sqrt(lam)
-    T = (U / s) @ Ut
-    T_inv = (U * s) @ Ut
-    dT_inv = U @ ((Ut @ terms.dM @ U) / (s[:, None] + s)) @ Ut
+    lam, U, Ut, T, T_inv, dT_inv = momentum_factors(terms.M, terms.dM, terms.q)
     return MomentumGeometry(terms, T, T_inv, dT_inv, lam, U, None, Ut)
+
+
+def stacked_geometry(terms: Sequence[ModelTerms]) -> MomentumGeometry:
+    """The geometry at N configurations at once (leading axis N), by the plain form: what
+    the recorder needs at its output samples."""
+    return geometry_from_terms(ModelTerms.stack(terms))
 
 
 def momentum_geometry(model: RobotModel, q: ArrayLike) -> MomentumGeometry:

@@ -112,14 +112,14 @@ def geometry_kernel(M, dM):  # replaced by the compiled kernel on first use
     return geometry_kernel(M, dM)
 
 
-def flow_margin_kernel(X, F, s, x_p, q, phi, kappa):
-    """λ_min(φT − symm S̄(q, p̂)) − κ (20) at p̂ = x_p + φq."""
+def flow_margin_kernel(X, F, s, p_hat, phi, kappa):
+    """λ_min(φT − symm S̄(q, p̂)) − κ (20) (:mod:`.observer`)."""
     _load()
-    return flow_margin_kernel(X, F, s, x_p, q, phi, kappa)
+    return flow_margin_kernel(X, F, s, p_hat, phi, kappa)
 
 
 def law_kernel(*args):
-    """The rearranged control law (see :mod:`isstrack_pin.kernels.core`)."""
+    """The control law (29), (32), (33), (39) and the flow (20) (:mod:`.law`)."""
     _load()
     return law_kernel(*args)
 

@@ -1,5 +1,12 @@
 """The compiled twin of :mod:`isstrack_pin.control.law`: the control law (29), (32), (33),
-(39) and the observer flow (20) in one call, from the geometry's eigenbasis.
+(39) and the observer flow (20) in one call.
+
+The law takes ∂T⁻¹/∂q in the form the products need, never the (n, n, n) array itself: the
+rows (∂T⁻¹/∂qᵢ) v of A(q, v)ᵀ are R Uᵀ with R[i] = X[i] Uᵀ v, for X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U in
+any orthonormal basis U (M's eigenbasis, where the geometry kernel leaves it). Its second
+input form, for the sampled step's prediction of the coming hold period, is ∂T⁻¹/∂q
+extrapolated linearly between two samples, (1 + c) ∂T⁻¹/∂q − c ∂T⁻¹/∂q|prev, each in its own
+eigenbasis; T and T⁻¹ are given separately (the predicted ones are not diagonal in U).
 """
 
 from __future__ import annotations
@@ -12,21 +19,26 @@ from ._linalg import jit_kernel as _jit
 __all__ = ["LAW_MATRICES", "LAW_VECTORS", "law_kernel", "law_to"]
 
 #: Scratch sizes of :func:`law_to` (vectors, matrices).
-LAW_VECTORS, LAW_MATRICES = 9, 4
+LAW_VECTORS, LAW_MATRICES = 9, 6
 
 
 @_jit
 def law_to(
-    out, V, Ms, X, F, C, q, x_p, qd, qd_dot, qd_ddot, grad_V, phi, alpha, undamped, unit_input
+    out, V, Ms, T, T_inv, X, Ut, X_prev, U_prev_t, c, C, q, x_p, qd, qd_dot, qd_ddot, grad_V,
+    phi, alpha, undamped, unit_input,
 ):  # fmt: skip
-    """:func:`law_kernel` into ``out`` (9, n), with scratch ``V`` (:data:`LAW_VECTORS`, n)
-    and ``Ms`` (:data:`LAW_MATRICES`, n, n): no allocation for n ≤ ``SMALL``."""
+    """The law into ``out`` (9, n), rows as :func:`law_kernel` returns them, with scratch
+    ``V`` (:data:`LAW_VECTORS`, n) and ``Ms`` (:data:`LAW_MATRICES`, n, n): no allocation for
+    n ≤ ``SMALL``.
+
+    ∂T⁻¹/∂q is (1 + c) U X Uᵀ − c U_prev X_prev U_prevᵀ (``Ut`` = Uᵀ, ``U_prev_t`` =
+    U_prevᵀ); with c = 0 only (X, Uᵀ) is read. ``C`` = [D0, G0⁻¹, K_p, K_d]."""
     n = q.shape[0]
-    Ut, T, T_inv = F[0], F[1], F[2]
     D0, G0_inv, K_p, K_d = C[0], C[1], C[2], C[3]
     p_hat, p_d, p_e, q_e, s, z, grad_p = out[3], out[4], out[6], out[5], V[0], V[1], V[2]
     w, ue, tmp, tmp2, common, force, y_e = V[3], V[4], V[5], V[6], V[7], V[8], out[7]
-    Rd, Rp, SD, tmpM = Ms[0], Ms[1], Ms[2], Ms[3]
+    Rd, Rp, SD, tmpM, Rd2, R2 = Ms[0], Ms[1], Ms[2], Ms[3], Ms[4], Ms[5]
+    extrapolated = c != 0.0
     for a in range(n):
         p_hat[a] = x_p[a] + phi * q[a]  # (19)
         q_e[a] = q[a] - qd[a]
@@ -40,9 +52,19 @@ def law_to(
     mv_to(w, T, p_hat)
     mv_to(ue, Ut, qd_dot)
     eig_rows_to(Rd, X, ue)  # A(q̇_d)ᵀ = Rd Uᵀ
+    if extrapolated:
+        mv_to(ue, U_prev_t, qd_dot)
+        eig_rows_to(Rd2, X_prev, ue)  # the previous sample's: Rd2 U_prevᵀ
     mv_to(ue, Ut, p_hat)
     eig_rows_to(Rp, X, ue)
     mm_to(tmpM, Rp, Ut)  # A(p̂)ᵀ
+    if extrapolated:
+        mv_to(ue, U_prev_t, p_hat)
+        eig_rows_to(R2, X_prev, ue)
+        mm_to(Rp, R2, U_prev_t)
+        for a in range(n):
+            for b in range(n):
+                tmpM[a, b] = (1.0 + c) * tmpM[a, b] - c * Rp[a, b]
     for a in range(n):
         for b in range(n):
             Rp[a, b] = tmpM[a, b] - tmpM[b, a]
@@ -57,6 +79,11 @@ def law_to(
     # common = SD∇p − T z − K_d ∇p + A(q̇_d) w + T⁻¹ q̈_d, with A(q̇_d) w = U Rdᵀ w
     mtv_to(tmp, Rd, w)
     mtv_to(common, Ut, tmp)
+    if extrapolated:
+        mtv_to(tmp, Rd2, w)
+        mtv_to(tmp2, U_prev_t, tmp)
+        for a in range(n):
+            common[a] = (1.0 + c) * common[a] - c * tmp2[a]
     mv_to(tmp, SD, grad_p)
     mv_to(tmp2, T, z)
     for a in range(n):
@@ -69,9 +96,14 @@ def law_to(
     mv_to(tmp2, T, grad_V)
     for a in range(n):
         force[a] = common[a] - tmp[a] + tmp2[a]
-    # ỹ_e = T (A(q̇_d)ᵀ ∇p − z − φ ∇p) (33)
+    # ỹ_e = T (A(q̇_d)ᵀ ∇p − z − φ ∇p) (33), with A(q̇_d)ᵀ ∇p = Rd Uᵀ ∇p
     mv_to(tmp, Ut, grad_p)
     mv_to(tmp2, Rd, tmp)
+    if extrapolated:
+        mv_to(tmp, U_prev_t, grad_p)
+        mv_to(ue, Rd2, tmp)
+        for a in range(n):
+            tmp2[a] = (1.0 + c) * tmp2[a] - c * ue[a]
     for a in range(n):
         tmp2[a] -= z[a] + phi * grad_p[a]
     mv_to(y_e, T, tmp2)
@@ -96,10 +128,10 @@ def law_to(
 
 @_jit
 def law_kernel(X, F, C, q, x_p, Qd, grad_V, phi, alpha, undamped, unit_input):
-    """The rearranged law of :meth:`ISSTrackingController._law`, with ``F`` = [Uᵀ, T, T⁻¹],
-    ``C`` = [D0, G0⁻¹, K_p, K_d] and ``Qd`` = [q_d, q̇_d, q̈_d] stacked (D = T D0 T and
-    G⁻¹ = G0⁻¹T⁻¹ (12) are formed here). Returns rows (u, u_o, ẋ_p, p̂, p_d, q_e, p_e, ỹ_e,
-    [H̃_e, 0, …]), shape (9, n).
+    """The law of :func:`isstrack_pin.control.law.tracking_law` at one configuration, with
+    ``F`` = [Uᵀ, T, T⁻¹], ``X`` = Uᵀ (∂T⁻¹/∂qᵢ) U stacked (n, n, n), ``C`` = [D0, G0⁻¹, K_p,
+    K_d] and ``Qd`` = [q_d, q̇_d, q̈_d] stacked (D = T D0 T and G⁻¹ = G0⁻¹T⁻¹ (12) are formed
+    here). Returns rows (u, u_o, ẋ_p, p̂, p_d, q_e, p_e, ỹ_e, [H̃_e, 0, …]), shape (9, n).
 
     A(q, p)ᵀ = R(p̃) Uᵀ, so S(q, p̂) = T (A(p̂)ᵀ − A(p̂)) T and the products with
     A(q, q̇_d) go through the eigenbasis without ∂T⁻¹/∂q itself."""
@@ -108,7 +140,7 @@ def law_kernel(X, F, C, q, x_p, Qd, grad_V, phi, alpha, undamped, unit_input):
     V = np.empty((LAW_VECTORS, n))
     Ms = np.empty((LAW_MATRICES, n, n))
     law_to(
-        out, V, Ms, X, F, C, q, x_p, Qd[0], Qd[1], Qd[2], grad_V, phi, alpha, undamped,
-        unit_input,
+        out, V, Ms, F[1], F[2], X, F[0], X, F[0], 0.0, C, q, x_p, Qd[0], Qd[1], Qd[2], grad_V,
+        phi, alpha, undamped, unit_input,
     )  # fmt: skip
     return out

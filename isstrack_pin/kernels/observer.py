@@ -42,11 +42,8 @@ def flow_margin_to(V, Ms, X, F, s, p_hat, phi, kappa):
 
 
 @_jit
-def flow_margin_kernel(X, F, s, x_p, q, phi, kappa):
-    """:func:`flow_margin_to` at p̂ = x_p + φq (19), with its own scratch."""
-    n = q.shape[0]
-    V = np.empty((3, n))
-    p_hat = V[2]
-    for a in range(n):
-        p_hat[a] = x_p[a] + phi * q[a]
-    return flow_margin_to(V, np.empty((2, n, n)), X, F, s, p_hat, phi, kappa)
+def flow_margin_kernel(X, F, s, p_hat, phi, kappa):
+    """:func:`flow_margin_to` with its own scratch: the twin of
+    :meth:`isstrack_pin.control.observer.HybridMomentumObserver.flow_margin`."""
+    n = p_hat.shape[0]
+    return flow_margin_to(np.empty((2, n)), np.empty((2, n, n)), X, F, s, p_hat, phi, kappa)

@@ -2,29 +2,30 @@
 (:func:`isstrack_pin.control.sampled_step.advance_sample`).
 
 One call per sample (:func:`step_kernel`; two at a sample with jumps) replaces the dozens of
-numpy calls of the step's numpy path: :func:`_heun` (the observer's Heun corrector over the
+numpy calls of the step's plain path: :func:`_heun` (the observer's Heun corrector over the
 last period and the flow margin (20) at the sample) and :func:`torque_kernel` (the law (29),
 (32), (39) at the sample and at the predicted middle of the coming hold period, with the
-first-order geometry expansion of :func:`~isstrack_pin.control.sampled_support.predicted_geometry`).
-Both are tested against the numpy path of the step to 1e-12.
+first-order geometry of :func:`.prediction.predicted_to` and the law kernel's extrapolated
+∂T⁻¹/∂q, :func:`.law.law_to`). Both are tested against the plain step to 1e-12.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ._linalg import eig_rows_to, mm_to, mtv_to, mv_to
 from ._linalg import jit_kernel as _jit
+from ._linalg import mm_to, mv_to
 from .law import LAW_MATRICES, LAW_VECTORS, law_to
 from .observer import flow_margin_to
+from .prediction import predicted_to
 
 __all__ = ["step_kernel", "torque_kernel"]
 
 
 @_jit
 def _scratch(n):
-    """(law output (9, n), vectors (LAW_VECTORS + 5, n), matrices (LAW_MATRICES + 6, n, n))."""
-    return np.empty((9, n)), np.empty((LAW_VECTORS + 5, n)), np.empty((LAW_MATRICES + 6, n, n))
+    """(law output (9, n), vectors (LAW_VECTORS + 4, n), matrices (LAW_MATRICES + 4, n, n))."""
+    return np.empty((9, n)), np.empty((LAW_VECTORS + 4, n)), np.empty((LAW_MATRICES + 4, n, n))
 
 
 @_jit
@@ -57,8 +58,8 @@ def _heun(
             f1[a] += xp_free[a]
             x_pred[a] = x[a] + h * f1[a]
         law_to(
-            L, V, Ms, X, F, C, q, x_pred, qd, qd_dot, qd_ddot, grad_V, phi, alpha, undamped,
-            unit_input,
+            L, V, Ms, F[1], F[2], X, F[0], X, F[0], 0.0, C, q, x_pred, qd, qd_dot, qd_ddot,
+            grad_V, phi, alpha, undamped, unit_input,
         )  # fmt: skip
         G = Ms[LAW_MATRICES]
         _input_matrix(G, F[1], G0, unit_input)
@@ -78,85 +79,6 @@ def _heun(
 
 
 @_jit
-def _rows_to(out, p, X, Ut, X_prev, U_prev_t, c, pe, R, R2):
-    """out[i] = ((1 + c) ∂T⁻¹/∂qᵢ − c ∂T⁻¹/∂qᵢ|prev) p from the two eigenbases, O(n³):
-    the rows of ∂T⁻¹/∂qᵢ p are R(X, Uᵀp) Uᵀ (``pe``, ``R`` and ``R2`` are scratch)."""
-    mv_to(pe, Ut, p)
-    eig_rows_to(R, X, pe)
-    mm_to(out, R, Ut)
-    if c != 0.0:
-        mv_to(pe, U_prev_t, p)
-        eig_rows_to(R, X_prev, pe)
-        mm_to(R2, R, U_prev_t)
-        n = p.shape[0]
-        for a in range(n):
-            for b in range(n):
-                out[a, b] = (1.0 + c) * out[a, b] - c * R2[a, b]
-
-
-@_jit
-def _law_u(u, V, Ms, X, Ut, X_prev, U_prev_t, c, T, T_inv, C, q, x_p, qd, qd_dot, qd_ddot,
-           grad_V, phi, alpha, undamped, unit):  # fmt: skip
-    """u of the law (29), (32), (39) from T, T⁻¹ and ∂T⁻¹/∂q = (1 + c) U X Uᵀ − c (the same
-    at the previous sample), the numpy path of :meth:`ISSTrackingController._law` term for
-    term, into ``u``; the rows (∂T⁻¹/∂qᵢ) q̇_d and (∂T⁻¹/∂qᵢ) p̂ come from the eigenbases
-    (:func:`_rows_to`), so ∂T⁻¹/∂q itself is never formed."""
-    n = q.shape[0]
-    D0, G0_inv, K_p, K_d = C[0], C[1], C[2], C[3]
-    p_hat, p_d, p_e, s, z, grad_p, w = V[0], V[1], V[2], V[3], V[4], V[5], V[6]
-    tmp, tmp2, common, pe = V[7], V[8], V[9], V[LAW_VECTORS + 4]
-    Ad_T, Ap_T, SD, tmpM = Ms[0], Ms[1], Ms[2], Ms[3]
-    R, R2 = Ms[LAW_MATRICES + 4], Ms[LAW_MATRICES + 5]
-    for a in range(n):
-        p_hat[a] = x_p[a] + phi * q[a]
-    mv_to(p_d, T_inv, qd_dot)
-    for a in range(n):
-        p_e[a] = p_hat[a] - p_d[a]
-        s[a] = (q[a] - qd[a]) + alpha * p_e[a]
-    mv_to(z, K_p, s)
-    for a in range(n):
-        grad_p[a] = p_e[a] + alpha * z[a]
-    mv_to(w, T, p_hat)
-    _rows_to(Ad_T, qd_dot, X, Ut, X_prev, U_prev_t, c, pe, R, R2)  # row i: (∂T⁻¹/∂qᵢ) q̇_d
-    _rows_to(Ap_T, p_hat, X, Ut, X_prev, U_prev_t, c, pe, R, R2)  # row i: (∂T⁻¹/∂qᵢ) p̂
-    for a in range(n):
-        for b in range(n):
-            SD[a, b] = Ap_T[a, b] - Ap_T[b, a]
-    mm_to(tmpM, T, SD)
-    mm_to(SD, tmpM, T)
-    if not undamped:
-        mm_to(tmpM, T, D0)
-        mm_to(Ap_T, tmpM, T)
-        for a in range(n):
-            for b in range(n):
-                SD[a, b] -= Ap_T[a, b]
-    mv_to(common, SD, grad_p)
-    mv_to(tmp, T, z)
-    mv_to(tmp2, K_d, grad_p)
-    for a in range(n):
-        common[a] -= tmp[a] + tmp2[a]
-    mtv_to(tmp, Ad_T, w)
-    mv_to(tmp2, T_inv, qd_ddot)
-    for a in range(n):
-        common[a] += tmp[a] + tmp2[a]
-    mv_to(tmp, SD, p_hat)
-    mv_to(tmp2, T, grad_V)
-    for a in range(n):
-        common[a] += tmp2[a] - tmp[a]  # now the force G(u + u_o)
-    mv_to(tmp, Ad_T, grad_p)
-    for a in range(n):
-        tmp[a] -= z[a] + phi * grad_p[a]
-    mv_to(tmp2, T, tmp)  # ỹ_e (33)
-    for a in range(n):
-        tmp2[a] += common[a]
-    if unit:
-        mv_to(u, T_inv, tmp2)
-    else:
-        mv_to(tmp, T_inv, tmp2)
-        mv_to(u, G0_inv, tmp)
-
-
-@_jit
 def _torque(
     L, V, Ms, X, F, U, C, G0, q, x, phi, alpha, undamped, unit_input, qd, qd_dot, qd_ddot,
     grad_V, qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, X_prev, U_prev_t, extrapolate, tau, mode,
@@ -164,7 +86,8 @@ def _torque(
     n = q.shape[0]
     Ut, T, T_inv = F[0], F[1], F[2]
     law_to(
-        L, V, Ms, X, F, C, q, x, qd, qd_dot, qd_ddot, grad_V, phi, alpha, undamped, unit_input
+        L, V, Ms, T, T_inv, X, Ut, X, Ut, 0.0, C, q, x, qd, qd_dot, qd_ddot, grad_V, phi, alpha,
+        undamped, unit_input,
     )  # fmt: skip
     G = np.empty((n, n))
     _input_matrix(G, T, G0, unit_input)
@@ -190,39 +113,24 @@ def _torque(
         dq[a] = tau * qdot_hat[a]
         x_mid[a] = x[a] + tau * L[2, a]
         q_mid[a] = q[a] + dq[a]
-    if mode == 1:
+    if mode == 1:  # the sample's geometry
         law_to(
-            L, V, Ms, X, F, C, q_mid, x_mid, qd_m, qd_dot_m, qd_ddot_m, grad_V, phi, alpha,
-            undamped, unit_input,
+            L, V, Ms, T, T_inv, X, Ut, X, Ut, 0.0, C, q_mid, x_mid, qd_m, qd_dot_m, qd_ddot_m,
+            grad_V, phi, alpha, undamped, unit_input,
         )  # fmt: skip
         u[:] = L[0]
         return u, xp_free, G, qdot_hat, lam_D, y_e
-    # N = Σ δqᵢ ∂T⁻¹/∂qᵢ = U Ñ(δq) Uᵀ, Ñ(δq) = Σ δqᵢ X[i]
-    tmpM, N = Ms[LAW_MATRICES], Ms[LAW_MATRICES + 1]
-    N[:, :] = 0.0
-    for i in range(n):
-        dqi = dq[i]
-        Xi = X[i]
-        for a in range(n):
-            for b in range(n):
-                N[a, b] += dqi * Xi[a, b]
-    mm_to(tmpM, U, N)
-    mm_to(N, tmpM, Ut)
-    T_m, T_inv_m = Ms[LAW_MATRICES + 2], Ms[LAW_MATRICES + 3]
-    mm_to(tmpM, T, N)
-    mm_to(T_m, tmpM, T)
-    for a in range(n):
-        for b in range(n):
-            T_m[a, b] = T[a, b] - T_m[a, b]
-            T_inv_m[a, b] = T_inv[a, b] + N[a, b]
-    grad_V_m = V[LAW_VECTORS + 3]
-    mv_to(grad_V_m, grad_V_jac, dq)
-    for a in range(n):
-        grad_V_m[a] += grad_V[a]
-    _law_u(
-        u, V, Ms, X, Ut, X_prev, U_prev_t, extrapolate, T_m, T_inv_m, C, q_mid, x_mid, qd_m,
+    # the geometry at q + δq to first order, ∂T⁻¹/∂q extrapolated from the previous sample
+    T_m, T_inv_m, grad_V_m = Ms[LAW_MATRICES + 2], Ms[LAW_MATRICES + 3], V[LAW_VECTORS + 3]
+    predicted_to(
+        T_m, T_inv_m, grad_V_m, Ms[LAW_MATRICES + 1], Ms[LAW_MATRICES], X, U, Ut, T, T_inv,
+        grad_V, grad_V_jac, dq,
+    )  # fmt: skip
+    law_to(
+        L, V, Ms, T_m, T_inv_m, X, Ut, X_prev, U_prev_t, extrapolate, C, q_mid, x_mid, qd_m,
         qd_dot_m, qd_ddot_m, grad_V_m, phi, alpha, undamped, unit_input,
     )  # fmt: skip
+    u[:] = L[0]
     return u, xp_free, G, qdot_hat, lam_D, y_e
 
 

@@ -65,6 +65,22 @@ class ModelTerms:
         if self.G0_inv is None:
             self.G0_inv = np.linalg.inv(self.G0)
 
+    @classmethod
+    def stack(cls, terms: Sequence[ModelTerms]) -> ModelTerms:
+        """The terms at N configurations as one object with a leading axis N on every array
+        (∂∇V/∂q only if every sample has it)."""
+        H = [t.grad_V_jac for t in terms]
+        return cls(
+            q=np.stack([t.q for t in terms]),
+            M=np.stack([t.M for t in terms]),
+            dM=np.stack([t.dM for t in terms]),
+            grad_V=np.stack([t.grad_V for t in terms]),
+            G0=np.stack([t.G0 for t in terms]),
+            D0=np.stack([t.D0 for t in terms]),
+            G0_inv=np.stack([t.G0_inv for t in terms]),
+            grad_V_jac=None if any(h is None for h in H) else np.stack(H),
+        )
+
 
 class RobotModel(ABC):
     """A fully actuated mechanical system (1) in coordinates q ∈ ℝⁿ.
@@ -124,6 +140,26 @@ class RobotModel(ABC):
     @abstractmethod
     def potential_gradient(self, q: ArrayLike) -> Vector:
         """∇V(q), shape (n,)."""
+
+    def potential_hessian(self, q: ArrayLike) -> Matrix:
+        """∂∇V/∂q at q, shape (n, n), symmetric (validates ``q``, then
+        :meth:`_potential_hessian`)."""
+        return self._potential_hessian(self.check_configuration(q))
+
+    def _potential_hessian(self, q: Vector) -> Matrix:
+        """:meth:`potential_hessian` at a validated ``q``: central differences of ∇V,
+        symmetrised, unless a subclass has the derivatives (Pinocchio's gravity derivatives,
+        the chain rule of a change of coordinates)."""
+        n = q.shape[0]
+        eps = 1e-6 * max(1.0, float(np.max(np.abs(q))))
+        H = np.empty((n, n))
+        for i in range(n):
+            dq = np.zeros(n)
+            dq[i] = eps
+            H[:, i] = (self.potential_gradient(q + dq) - self.potential_gradient(q - dq)) / (
+                2 * eps
+            )
+        return 0.5 * (H + H.T)
 
     def input_matrix(self, q: ArrayLike) -> Matrix:
         """G0(q), full rank, shape (n, n). Identity unless the model says otherwise."""

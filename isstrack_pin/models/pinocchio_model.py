@@ -132,6 +132,11 @@ class PinocchioModel(RobotModel):
         q = self.check_configuration(q)
         return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
 
+    def _potential_hessian(self, q: Vector) -> Matrix:
+        """∂∇V/∂q by Pinocchio's ``computeGeneralizedGravityDerivatives`` (on the compiled
+        path the kinematic tree's comes with the terms, ``ModelTerms.grad_V_jac``)."""
+        return np.array(pin.computeGeneralizedGravityDerivatives(self.model, self.data, q))
+
     def input_matrix(self, q: ArrayLike) -> Matrix:
         return self._G0.copy()
 

@@ -85,6 +85,10 @@ class ReparametrizedModel(RobotModel):
     def input_matrix(self, q: ArrayLike) -> Matrix:
         return self.P.T @ self.base.input_matrix(self._r(q))
 
+    def _potential_hessian(self, q: Vector) -> Matrix:
+        """∂∇V_θ/∂θ = Pᵀ (∂∇V_r/∂r) P (the chain rule), from the base model's."""
+        return self._PT @ self.base._potential_hessian(self.P @ q) @ self.P
+
     @property
     def effort_limits(self) -> Vector | None:
         """The base model's actuator limits: u is the same input in both coordinates."""

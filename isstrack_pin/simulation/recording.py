@@ -4,8 +4,9 @@ H̃_e (21), (33), (40) at every output sample, computed in batches.
 The samples are states the solver interpolated, so each needs the model terms once (the
 Pinocchio calls, one sample at a time, reusing the controller's cached geometry when a
 sample sits at a configuration it has already evaluated); everything after them (one batched
-eigendecomposition, ∂T⁻¹/∂q, the control law) is done for blocks of samples at once with the
-formulas of :mod:`isstrack_pin.geometry.reference`.
+eigendecomposition, ∂T⁻¹/∂q, the control law) is done for blocks of samples at once by the
+plain forms, vectorised: :func:`~isstrack_pin.geometry.momentum.stacked_geometry` and
+:func:`~isstrack_pin.control.law.tracking_law`, the formulas the controller runs.
 """
 
 from __future__ import annotations
@@ -17,97 +18,15 @@ import numpy as np
 from .._validation import Vector
 from ..control.feedforward import nominal_input
 from ..control.interface import PositionFeedbackController
+from ..geometry.linalg import matvec
+from ..geometry.momentum import momentum_factors, stacked_geometry
 from ..models.base import ModelTerms, RobotModel
 from .result import SimulationResult
 
-__all__ = [
-    "BatchGeometry",
-    "batch_geometry",
-    "batch_tracking_outputs",
-    "record",
-    "storage_functions",
-]
+__all__ = ["record", "storage_functions"]
 
 #: Samples per block: keeps the (block, n, n, n) arrays of ∂M/∂q and ∂T⁻¹/∂q near 16 MB.
 _BLOCK_FLOATS = 2_000_000
-
-
-class BatchGeometry:
-    """T, T⁻¹, ∂T⁻¹/∂q, ∇V, G0⁻¹, D0 at N configurations (leading axis N)."""
-
-    def __init__(self, terms: Sequence[ModelTerms], with_derivatives: bool = True) -> None:
-        M = np.stack([t.M for t in terms])
-        lam, U = np.linalg.eigh(M)
-        s = np.sqrt(lam)
-        Ut = np.ascontiguousarray(U.swapaxes(-1, -2))
-        U = np.ascontiguousarray(U)
-        self.eigenvalues = lam
-        self.T = (U / s[:, None, :]) @ Ut
-        self.T_inv = (U * s[:, None, :]) @ Ut
-        self.grad_V = np.stack([t.grad_V for t in terms])
-        self.G0_inv = np.stack([t.G0_inv for t in terms])
-        self.D0 = np.stack([t.D0 for t in terms])
-        self.dT_inv = None
-        if with_derivatives:
-            dM = np.stack([t.dM for t in terms])  # (N, n, n, n)
-            X = (Ut[:, None] @ dM @ U[:, None]) / (s[:, :, None] + s[:, None, :])[:, None]
-            self.dT_inv = U[:, None] @ X @ Ut[:, None]  # (14) in each sample's eigenbasis
-
-
-def batch_geometry(
-    model: RobotModel,
-    Q: np.ndarray,
-    known: Sequence[ModelTerms | None] | None = None,
-    with_derivatives: bool = True,
-) -> BatchGeometry:
-    """:class:`BatchGeometry` of ``model`` at the rows of ``Q`` (shape (N, n), validated).
-
-    ``known[k]``, if not ``None``, holds terms already computed at ``Q[k]`` (no model call
-    is made for that sample)."""
-    known = known if known is not None else [None] * len(Q)
-    terms = [t if t is not None else model._terms(q) for q, t in zip(Q, known, strict=True)]
-    return BatchGeometry(terms, with_derivatives)
-
-
-def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
-    return np.einsum("kab,kb->ka", A, x)
-
-
-def batch_tracking_outputs(
-    g: BatchGeometry,
-    q: np.ndarray,
-    x_p: np.ndarray,
-    phi: np.ndarray,
-    traj: tuple[np.ndarray, np.ndarray, np.ndarray],
-    alpha: float,
-    K_p: np.ndarray,
-    K_d: np.ndarray,
-) -> dict[str, np.ndarray]:
-    """u, u_o, p̂, H̃_e of the ISS tracking law at N samples (the formulas (29), (32), (33),
-    (39) as :func:`isstrack_pin.geometry.reference.reference_control` writes them), shapes (N,
-    n)/(N,)."""
-    qd, qd_dot, qd_ddot = traj
-    T, T_inv, dT = g.T, g.T_inv, g.dT_inv
-    D = T @ g.D0 @ T  # (12)
-    G_inv = g.G0_inv @ T_inv
-    p_hat = x_p + phi[:, None] * q  # (19)
-    p_d = _mv(T_inv, qd_dot)
-    q_e = q - qd
-    p_e = p_hat - p_d
-    dpd_dq = np.einsum("kiab,kb->kai", dT, qd_dot)  # A(q, q̇_d) (15)
-    A_hat = np.einsum("kiab,kb->kai", dT, p_hat)
-    S_hat = T @ (A_hat.swapaxes(-1, -2) - A_hat) @ T  # (16)
-    SD = S_hat - D
-    s = q_e + alpha * p_e
-    z = s @ K_p.T
-    v = alpha * (_mv(SD, z) - z @ K_d.T) - _mv(T, z) - p_e @ K_d.T  # (32)
-    force = -_mv(SD, p_d) + _mv(T, g.grad_V) + _mv(dpd_dq, _mv(T, p_hat)) + _mv(T_inv, qd_ddot) + v
-    grad_p = p_e + alpha * z
-    y_e = -_mv(T, z + phi[:, None] * grad_p - np.einsum("kai,ka->ki", dpd_dq, grad_p))  # (33)
-    u_o = -_mv(G_inv, y_e)  # (39)
-    u = _mv(G_inv, force) - u_o  # (29)
-    H_e = 0.5 * (np.einsum("ka,ka->k", p_e, p_e) + np.einsum("ka,ka->k", s, z))
-    return {"u": u, "u_o": u_o, "p_hat": p_hat, "H_e": H_e, "q_d": qd, "T_inv": T_inv}
 
 
 def _blocks(N: int, n: int) -> list[slice]:
@@ -142,20 +61,22 @@ def record(
     rows["u_o"] = np.zeros((N, n))
     H_e = np.full(N, np.nan)
     if _is_tracking(controller) and N:
-        gains = controller.gains
+        law = controller.law
         known = list(known_terms) if known_terms is not None else [None] * N
         for blk in _blocks(N, n):
-            g = batch_geometry(cmodel, q_m[blk], known[blk])
+            terms = [
+                k if k is not None else cmodel._terms(q)
+                for q, k in zip(q_m[blk], known[blk], strict=True)
+            ]
+            g = stacked_geometry(terms)
             samples = [traj.evaluate(float(s)) for s in t[blk]]
             qd = tuple(np.array([smp[i] for smp in samples]) for i in range(3))
-            out = batch_tracking_outputs(
-                g, q_m[blk], x_c[blk], phi[blk], qd, gains.alpha, gains.K_p, gains.K_d
-            )
+            out = law.plain(g, q_m[blk], x_c[blk], phi[blk], qd)
             for key in ("u", "u_o", "p_hat", "q_d"):
-                rows[key][blk] = out[key]
-            H_e[blk] = out["H_e"]
+                rows[key][blk] = getattr(out, key)
+            H_e[blk] = out.H_e
             if meas is None:  # T⁻¹ at the measured q is T⁻¹ at the plant's q
-                rows["p"][blk] = _mv(out["T_inv"], v[blk])  # p = T⁻¹(q)q̇ (10)
+                rows["p"][blk] = matvec(g.T_inv, v[blk])  # p = T⁻¹(q)q̇ (10)
     elif N:
         saved = controller.discrete_state()
         for k in range(N):
@@ -225,7 +146,8 @@ def storage_functions(
     if p is None:
         p = np.empty((N, n))
         for blk in _blocks(N, n):
-            p[blk] = _mv(_T_inv(model, q[blk]), qdot[blk])
+            M = np.stack([model.mass_matrix(x) for x in q[blk]])
+            p[blk] = matvec(momentum_factors(M)[4], qdot[blk])  # T⁻¹ = M^{1/2} (8)
     p_tilde = p_hat - p
     H_o = 0.5 * np.einsum("ij,ij->i", p_tilde, p_tilde)  # (21)
     u_d = nominal_input(model, traj, t) if traj is not None and N else np.full((N, n), np.nan)
@@ -236,10 +158,3 @@ def _is_tracking(controller: PositionFeedbackController) -> bool:
     from ..control.iss_controller import ISSTrackingController
 
     return type(controller) is ISSTrackingController
-
-
-def _T_inv(model: RobotModel, Q: np.ndarray) -> np.ndarray:
-    """M(q)^{1/2} at the rows of Q (mass matrices only, batched eigendecomposition)."""
-    M = np.stack([model.mass_matrix(q) for q in Q])
-    lam, U = np.linalg.eigh(M)
-    return (U * np.sqrt(lam)[:, None, :]) @ U.swapaxes(-1, -2)

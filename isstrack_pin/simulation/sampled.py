@@ -21,7 +21,8 @@ from numpy.typing import ArrayLike
 
 from .._validation import MAX_SAMPLES, Vector, as_positive, sample_count
 from ..control.interface import PositionFeedbackController
-from ..control.sampled_support import STIFFNESS_THRESHOLD, controller_torque_limits, period_too_long
+from ..control.stiffness import STIFFNESS_THRESHOLD, period_too_long
+from ..control.torque_limits import controller_torque_limits
 from ..exceptions import (
     ConfigurationError,
     SimulationError,

@@ -1,10 +1,11 @@
-"""The plain numpy path: the geometry, the flow margin and the control law written straight
-from the paper's formulas, with no attention to speed.
+"""The paper's formulas written out term by term, with no attention to speed: the independent
+reference the library's plain forms are tested against (tests/test_law.py,
+tests/test_recording.py).
 
-This is the reference the fast path (:mod:`isstrack_pin.geometry.momentum`,
-:meth:`ISSTrackingController.output`, :mod:`isstrack_pin.simulation.recording`) is tested against to
-1e-12. It calls the model's public methods (M, ∂M/∂q, ∇V, G0, D0 one by one), solves the
-Lyapunov equation (14) in the eigenbasis of M and contracts ∂T⁻¹/∂q with ``einsum``.
+Nothing here is shared with the library: M, ∂M/∂q, ∇V, G0, D0 come from the model's public
+methods one by one, the Lyapunov equation (14) is solved in the eigenbasis of M with
+``einsum``, S̄ is built column by column from its definition S̄(q, a)b = S(q, b)a (18), and
+the law is (29), (32), (33), (39), (20) as printed, without the library's rearrangement.
 """
 
 from __future__ import annotations
@@ -12,42 +13,37 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike
-
-from .._validation import Matrix, Vector
-
-__all__ = ["ReferenceGeometry", "reference_control", "reference_flow_margin", "reference_geometry"]
 
 
 @dataclass(frozen=True)
-class ReferenceGeometry:
+class PaperGeometry:
     """M, T = M^{-1/2}, T⁻¹, ∂T⁻¹/∂q (shape (n, n, n), ``[i]`` = ∂T⁻¹/∂qᵢ), ∇V, G0, D0 at q."""
 
-    q: Vector
-    M: Matrix
-    T: Matrix
-    T_inv: Matrix
+    q: np.ndarray
+    M: np.ndarray
+    T: np.ndarray
+    T_inv: np.ndarray
     dT_inv: np.ndarray
-    grad_V: Vector
-    G0: Matrix
-    D0: Matrix
+    grad_V: np.ndarray
+    G0: np.ndarray
+    D0: np.ndarray
 
-    def A(self, p: ArrayLike) -> Matrix:
+    def A(self, p):
         """A(q, p) of (15): column i is (∂T⁻¹/∂qᵢ) p."""
         return np.einsum("iab,b->ai", self.dT_inv, p)
 
-    def S(self, p: ArrayLike) -> Matrix:
+    def S(self, p):
         """S(q, p) = T [Aᵀ − A] T of (16)."""
         A = self.A(p)
         return self.T @ (A.T - A) @ self.T
 
-    def S_bar(self, p: ArrayLike) -> Matrix:
+    def S_bar(self, p):
         """S̄(q, p) of (18): S̄(q, a) b = S(q, b) a, column j is S(q, e_j) p."""
         n = len(p)
         return np.column_stack([self.S(e) @ p for e in np.eye(n)])
 
 
-def reference_geometry(model, q: ArrayLike) -> ReferenceGeometry:
+def paper_geometry(model, q) -> PaperGeometry:
     """The geometry of ``model`` at ``q`` from its public methods (one call per term)."""
     q = np.asarray(q, dtype=np.float64)
     M = model.mass_matrix(q)
@@ -60,7 +56,7 @@ def reference_geometry(model, q: ArrayLike) -> ReferenceGeometry:
     dM_eig = np.einsum("ak,iab,bl->ikl", U, dM, U, optimize=True)
     X_eig = dM_eig / (s[:, None] + s[None, :])
     dT_inv = np.einsum("ak,ikl,bl->iab", U, X_eig, U, optimize=True)
-    return ReferenceGeometry(
+    return PaperGeometry(
         q=q,
         M=M,
         T=T,
@@ -72,25 +68,17 @@ def reference_geometry(model, q: ArrayLike) -> ReferenceGeometry:
     )
 
 
-def reference_flow_margin(g: ReferenceGeometry, p_hat: Vector, phi: float, kappa: float) -> float:
+def paper_flow_margin(g: PaperGeometry, p_hat, phi: float, kappa: float) -> float:
     """λ_min(φT − symm S̄(q, p̂)) − κ (20)."""
     Sb = g.S_bar(p_hat)
     return float(np.linalg.eigvalsh(phi * g.T - 0.5 * (Sb + Sb.T))[0]) - kappa
 
 
-def reference_control(
-    g: ReferenceGeometry,
-    t_sample: tuple[Vector, Vector, Vector],
-    x_p: Vector,
-    phi: float,
-    alpha: float,
-    K_p: Matrix,
-    K_d: Matrix,
-) -> dict[str, object]:
+def paper_law(g: PaperGeometry, t_sample, x_p, phi, alpha, K_p, K_d) -> dict:
     """Feed-forward (29), KPES (32), ỹ_e, H̃_e (33), u_o (39) and the observer flow (20).
 
     ``t_sample`` is (q_d, q̇_d, q̈_d) at the instant. Returns a dict with the fields of
-    :class:`~isstrack_pin.control.iss_controller.ControlOutput` (without the geometry).
+    :class:`~isstrack_pin.control.law.ControlOutput` (without the geometry).
     """
     qd, qd_dot, qd_ddot = t_sample
     q = g.q

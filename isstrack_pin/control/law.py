@@ -1,0 +1,193 @@
+"""The ISS tracking law of section 4: feed-forward (29), KPES (32), passive output and storage
+(33), interconnection (39), with the observer flow (20) it drives.
+
+:func:`tracking_law` is the plain numpy form, for one configuration or a batch (a leading axis
+N on q, x_p, φ, the reference and the geometry: the recorder's samples); its compiled twin is
+:func:`isstrack_pin.kernels.law.law_kernel`. :class:`TrackingLaw` holds what the law needs
+besides the state (the reference, the gains, the model's constant D0 and G0) and runs the
+compiled twin when :func:`isstrack_pin.kernels.compiled`, the plain form otherwise.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import kernels as _kernels
+from .._validation import Vector
+from ..geometry.linalg import dot, matvec, transpose
+from ..geometry.momentum import MomentumGeometry
+from ..models.base import ModelTerms, RobotModel
+from ..trajectories.base import Trajectory
+from .gains import TrackingGains
+
+__all__ = ["ControlOutput", "TrackingLaw", "tracking_law"]
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """Everything the control law computes at one instant (shapes (n,) unless noted; a batch
+    has a leading axis N on each, H_e of shape (N,))."""
+
+    u: Vector  # applied input, (29) with v from (32)
+    u_o: Vector  # observer input −G⁻¹ỹ_e (39)
+    xp_dot: Vector  # observer flow (20)
+    p_hat: Vector  # momentum estimate (19)
+    p_d: Vector  # target momentum T⁻¹q̇_d (27)
+    q_d: Vector  # reference q_d(t) (7)
+    q_e: Vector  # q − q_d (25)
+    p_e: Vector  # p̂ − p_d (28)
+    y_e: Vector  # passive output ỹ_e (33)
+    H_e: float  # H̃_e (33)
+    geometry: MomentumGeometry
+
+
+def tracking_law(
+    g: MomentumGeometry,
+    q: np.ndarray,
+    x_p: np.ndarray,
+    phi: float | np.ndarray,
+    reference: Sequence[np.ndarray],
+    gains: TrackingGains,
+    *,
+    undamped: bool = False,
+    unit_input: bool = False,
+) -> ControlOutput:
+    """The law (29), (32), (33), (39) and the observer flow (20) at (q, x_p, φ), plain numpy.
+
+    Args:
+        g: the momentum geometry at q (one configuration, or a batch of N).
+        q, x_p: shape (n,), or (N, n).
+        phi: the observer gain φ, a float or shape (N,).
+        reference: (q_d, q̇_d, q̈_d) at the instant, each shaped like q.
+        gains: α, K_p, K_d (κ is not used here).
+        undamped: D0 = 0 (skips the products with D); unit_input: G0 = I (G⁻¹ = T⁻¹).
+
+    The formulas are rearranged so that the shared products are formed once: with
+    ∇_{p_e}H̃_e = p_e + αz (z = K_p(q_e + αp_e), ∇_{q_e}V_d of (36)) the terms T∇V cancel in
+    ẋ_p, and α z − p_d = ∇_{p_e}H̃_e − p̂, so that
+
+        ẋ_p = c − φTp̂,   G(u + u_o) = c − (S − D)p̂ + T∇V,
+        ỹ_e = T(A(q̇_d)ᵀ∇_{p_e}H̃_e − z − φ∇_{p_e}H̃_e)
+
+    with c = (S − D)∇_{p_e}H̃_e − Tz − K_d∇_{p_e}H̃_e + A(q̇_d)Tp̂ + T⁻¹q̈_d and S = S(q, p̂)
+    (tests/test_law.py checks them against (29), (32), (33), (39), (20) written out).
+    """
+    qd, qd_dot, qd_ddot = reference
+    a, K_p, K_d = gains.alpha, gains.K_p, gains.K_d
+    phi_q = phi if np.ndim(phi) == 0 else np.asarray(phi)[..., None]
+    T, T_inv = g.T, g.T_inv
+    p_hat = x_p + phi_q * q  # (19)
+    p_d = matvec(T_inv, qd_dot)  # (27)
+    p_e = p_hat - p_d
+    q_e = q - qd
+    s = q_e + a * p_e
+    z = matvec(K_p, s)  # ∇_{q_e} V_d (36)
+    grad_p = p_e + a * z  # ∇_{p_e} H̃_e
+    w = matvec(T, p_hat)  # q̇̂
+    Ad_T = g.A_T(qd_dot)  # (∂p_d/∂q)ᵀ = A(q, q̇_d)ᵀ (27), (15)
+    Ap_T = g.A_T(p_hat)
+    SD = T @ (Ap_T - transpose(Ap_T)) @ T  # S(q, p̂) (16) ...
+    if not undamped:
+        SD = SD - g.D  # ... − D
+    SD_g = matvec(SD, grad_p)
+    # the part shared by ẋ_p (20) and G(u + u_o) (29) with the KPES v of (32)
+    common = (
+        SD_g
+        - matvec(T, z)
+        - matvec(K_d, grad_p)
+        + matvec(transpose(Ad_T), w)
+        + matvec(T_inv, qd_ddot)
+    )
+    xp_dot = common - phi_q * w
+    force = common - matvec(SD, p_hat) + g.T_grad_V  # G(u + u_o)
+    y_e = matvec(T, matvec(Ad_T, grad_p) - z - phi_q * grad_p)  # (33)
+    G_inv = T_inv if unit_input else g.G_inv()  # G⁻¹ = G0⁻¹T⁻¹ (12)
+    u_o, u = -matvec(G_inv, y_e), matvec(G_inv, force + y_e)  # (39), (29)
+    H_e = 0.5 * (dot(p_e, p_e) + dot(s, z))  # (33)
+    return ControlOutput(u, u_o, xp_dot, p_hat, p_d, qd, q_e, p_e, y_e, H_e, g)
+
+
+class TrackingLaw:
+    """The law of one controller: its reference, gains and the model's constant D0, G0.
+
+    The object the sampled step reaches the law through
+    (:class:`~isstrack_pin.control.sampled_step.StepLaw`).
+
+    Attributes:
+        trajectory: the reference q_d(t).
+        gains: the controller's :class:`TrackingGains` (shared with its observer).
+        undamped: the model's D0 is constant and zero (the law skips the products with D).
+        unit_input: the model's G0 is constant and the identity (G⁻¹ = T⁻¹).
+    """
+
+    def __init__(self, model: RobotModel, trajectory: Trajectory, gains: TrackingGains) -> None:
+        self.trajectory = trajectory
+        self.gains = gains
+        constant = model.constant_input_and_damping()
+        # constant D0 = 0 and G0 = I (most URDF robots) skip their products in the law
+        self.undamped = constant is not None and not np.any(constant[1])
+        self.unit_input = constant is not None and np.array_equal(constant[0], np.eye(model.nv))
+        # D0 and G0⁻¹ when constant, stacked with the gains for the compiled law (constants)
+        self._DG = None if constant is None else (constant[1], np.linalg.inv(constant[0]))
+        self._stacked: tuple[TrackingGains, np.ndarray] | None = None
+
+    def plain(
+        self,
+        g: MomentumGeometry,
+        q: np.ndarray,
+        x_p: np.ndarray,
+        phi: float | np.ndarray,
+        reference: Sequence[np.ndarray],
+    ) -> ControlOutput:
+        """:func:`tracking_law` with this law's gains and model flags (one sample or a batch)."""
+        return tracking_law(
+            g, q, x_p, phi, reference, self.gains,
+            undamped=self.undamped, unit_input=self.unit_input,
+        )  # fmt: skip
+
+    def output(
+        self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry
+    ) -> ControlOutput:
+        """The law at (t, q, x_p, φ) with the geometry g at q: the compiled twin when
+        :func:`~isstrack_pin.kernels.compiled`, else the plain form."""
+        if _kernels.compiled():
+            Qd = self.trajectory.evaluate_stacked(t)  # rows q_d, q̇_d, q̈_d
+            r = self.kernel(Qd, q, x_p, phi, g)
+            return ControlOutput(
+                r[0], r[1], r[2], r[3], r[4], Qd[0], r[5], r[6], r[7], float(r[8, 0]), g
+            )
+        return self.plain(g, q, x_p, phi, self.trajectory.evaluate(t))
+
+    def evaluate(
+        self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry
+    ) -> tuple[Vector, Vector]:
+        """(u, ẋ_p) of :meth:`output` (what a simulator integrates)."""
+        if _kernels.compiled():
+            r = self.kernel(self.trajectory.evaluate_stacked(t), q, x_p, phi, g)
+            return r[0], r[2]
+        out = self.plain(g, q, x_p, phi, self.trajectory.evaluate(t))
+        return out.u, out.xp_dot
+
+    def kernel(
+        self, Qd: np.ndarray, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry
+    ) -> np.ndarray:
+        """The compiled twin's rows (u, u_o, ẋ_p, p̂, p_d, q_e, p_e, ỹ_e, [H̃_e, 0, …]), shape
+        (9, n), with the reference ``Qd`` = [q_d, q̇_d, q̈_d] stacked (3, n)."""
+        tm = g.terms
+        return _kernels.law_kernel(
+            g.X, g.factors, self.constants(tm), q, x_p, Qd, tm.grad_V, phi, self.gains.alpha,
+            self.undamped, self.unit_input,
+        )  # fmt: skip
+
+    def constants(self, terms: ModelTerms) -> np.ndarray:
+        """[D0, G0⁻¹, K_p, K_d], shape (4, n, n), the compiled law's constant input: kept
+        while the model's D0, G0 are constant and the gains object is the same."""
+        gains = self.gains
+        if self._DG is None:
+            return np.stack([terms.D0, terms.G0_inv, gains.K_p, gains.K_d])
+        if self._stacked is None or self._stacked[0] is not gains:
+            self._stacked = (gains, np.stack([*self._DG, gains.K_p, gains.K_d]))
+        return self._stacked[1]

@@ -1,0 +1,428 @@
+"""The table of twins: each formula's plain numpy form and its compiled twin in
+isstrack_pin.kernels, checked against each other to 1e-12 (relative, with a floor of 1) on the
+example robots and random chains (a 20-DOF one takes the kernels' BLAS branch above 16 DOF).
+
+The table drives the tests: a compiled kernel in isstrack_pin.kernels without a row fails
+(:func:`test_every_compiled_kernel_has_a_row`), a row's kernel module must be named after its
+plain module, and the batched plain forms (the recorder's) equal the per-sample ones. How the
+plain forms themselves are checked against the paper is in tests/test_law.py.
+"""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import random_chain, random_tree
+from test_sampled_step import MODELS as STEP_MODELS
+from test_sampled_step import _measurements as step_measurements
+from test_sampled_step import _run as run_steps
+
+import isstrack_pin.kernels
+from isstrack_pin import kernels as _kernels
+from isstrack_pin import load_robot, reparametrize
+from isstrack_pin.control.iss_controller import ISSTrackingController
+from isstrack_pin.geometry.momentum import (
+    MomentumGeometry,
+    geometry_from_terms,
+    momentum_factors,
+    stacked_geometry,
+)
+from isstrack_pin.geometry.prediction import predicted_geometry
+from isstrack_pin.kernels import law as law_kernels
+from isstrack_pin.kernels import prediction as prediction_kernels
+from isstrack_pin.kernels import reparametrize as reparametrize_kernels
+from isstrack_pin.models.base import ModelTerms
+from isstrack_pin.models.robots import TESTED_ROBOTS
+from isstrack_pin.trajectories.base import SinusoidTrajectory
+
+TOL = 1e-12
+#: the example robots and random ones: "chain20" (20 DOF, the kernels' BLAS branch),
+#: "tree12" (a branching tree), "damped_input" (constant D0 ≠ 0, G0 ≠ I); and for the change
+#: of coordinates only, "reparam20", a 20-DOF chain in coordinates θ, r = Pθ (its M is too
+#: badly conditioned, cond ≈ 1e5, for two eigensolvers to agree on T to 1e-12)
+MODELS = (
+    *TESTED_ROBOTS, "two_link_vertical", "paper_arm", "urdf_arm", "damped_input", "chain20",
+    "tree12",
+)  # fmt: skip
+_RANDOM: dict = {}
+
+
+def _model(name, get_model):
+    if name not in _RANDOM:
+        if name == "chain20":
+            _RANDOM[name] = random_chain(7, 20)
+        elif name == "tree12":
+            tree = random_tree(5, 12)
+            tree.model.lowerPositionLimit[:] = -np.inf  # configurations in [-π, π]
+            tree.model.upperPositionLimit[:] = np.inf
+            _RANDOM[name] = tree
+        elif name == "reparam20":
+            rng = np.random.default_rng(9)
+            _RANDOM[name] = reparametrize(
+                random_chain(8, 20), np.eye(20) + 0.3 * np.tril(rng.standard_normal((20, 20)), -1)
+            )
+        elif name == "damped_input":
+            rng = np.random.default_rng(3)
+            G0 = np.eye(6) + 0.2 * rng.standard_normal((6, 6))
+            _RANDOM[name] = load_robot("ur5", damping=np.linspace(0.5, 2.0, 6), input_matrix=G0)
+        else:
+            return get_model(name)
+    return _RANDOM[name]
+
+
+def _close(a, b, what):
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    scale = max(1.0, float(np.abs(b).max()))
+    np.testing.assert_allclose(a, b, rtol=0, atol=TOL * scale, err_msg=what)
+
+
+def _controller(model):
+    n = model.nv
+    traj = SinusoidTrajectory(model.neutral(), 0.3, 0.4, phase=np.linspace(0, 1, n))
+    return ISSTrackingController(
+        model, traj, alpha=0.2, K_p=np.diag(np.linspace(2, 8, n)), K_d=7.0, kappa=3.0
+    )
+
+
+def _plain_geometry(terms: ModelTerms) -> MomentumGeometry:
+    lam, U, Ut, T, T_inv, dT_inv = momentum_factors(terms.M, terms.dM)
+    return MomentumGeometry(terms, T, T_inv, dT_inv, lam, U, None, Ut)
+
+
+def _states(model, name, sample_q, k=3):
+    """(q, compiled geometry, plain geometry, x_p, φ, t) at k seeded configurations."""
+    rng = np.random.default_rng(len(name))
+    out = []
+    for q in sample_q(model, name, k=k, salt=3):
+        terms = model.terms(q)
+        g = geometry_from_terms(terms)
+        assert g._X is not None, "the compiled twin built the geometry"
+        n = model.nv
+        out.append((q, g, _plain_geometry(terms), rng.uniform(-1, 1, n), rng.uniform(0, 30),
+                    float(rng.uniform(0, 5))))  # fmt: skip
+    return out
+
+
+# -- the rows' checks: (model, name, sample_q) with the compiled twins on ---------------------
+def check_geometry(model, name, sample_q):
+    for _, g, gp, *_ in _states(model, name, sample_q):
+        terms = g.terms
+        lam, U, F, X, s = _kernels.geometry_kernel(terms.M, np.ascontiguousarray(terms.dM))
+        _close(lam, gp.eigenvalues, "eigenvalues")
+        _close(F[1], gp.T, "T")
+        _close(F[2], gp.T_inv, "T_inv")
+        _close(U @ X @ U.T, gp.dT_inv, "dT_inv")
+        _close(F[0], U.T, "U^T")
+        _close(s, np.sqrt(gp.eigenvalues), "s")
+        _close(U.T @ U, np.eye(model.nv), "U orthonormal")
+
+
+def check_flow_margin(model, name, sample_q):
+    ctrl = _controller(model)
+    for q, g, gp, x_p, phi, _ in _states(model, name, sample_q):
+        p_hat = x_p + phi * q
+        got = _kernels.flow_margin_kernel(g.X, g.factors, g.s, p_hat, phi, 3.0)
+        _close(got, ctrl.observer.flow_margin_plain(gp, p_hat, phi), "flow margin")
+
+
+def check_law(model, name, sample_q):
+    """law_kernel at the sample, and law_to's second input form: the predicted geometry with
+    ∂T⁻¹/∂q extrapolated between two eigenbases (the sampled step's mid-period law)."""
+    ctrl = _controller(model)
+    law = ctrl.law
+    states = _states(model, name, sample_q)
+    for k, (q, g, gp, x_p, phi, t) in enumerate(states):
+        Qd = ctrl.trajectory.evaluate_stacked(t)
+        r = law.kernel(Qd, q, x_p, phi, g)
+        want = law.plain(gp, q, x_p, phi, ctrl.trajectory.evaluate(t))
+        fields = ("u", "u_o", "xp_dot", "p_hat", "p_d", "q_e", "p_e", "y_e")
+        for row, key in enumerate(fields):
+            _close(r[row], getattr(want, key), key)
+        _close(r[8, 0], want.H_e, "H_e")
+        # the extrapolated form, against the plain law at predicted_geometry
+        prev = states[k - 1][1]
+        c, dq = 0.7, 0.05 * np.sin(np.arange(model.nv) + k)
+        H = model.potential_hessian(q)
+        dT = gp.dT_inv + c * (gp.dT_inv - states[k - 1][2].dT_inv)
+        g_mid = predicted_geometry(gp, dq, H, dT)
+        want = law.plain(g_mid, q + dq, x_p, phi, ctrl.trajectory.evaluate(t))
+        n = model.nv
+        out = np.empty((9, n))
+        V = np.empty((law_kernels.LAW_VECTORS, n))
+        Ms = np.empty((law_kernels.LAW_MATRICES, n, n))
+        C = law.constants(g.terms)
+        law_kernels.law_to(
+            out, V, Ms, g_mid.T, g_mid.T_inv, g.X, g.Ut, prev.X, prev.Ut, c, C, q + dq, x_p,
+            Qd[0], Qd[1], Qd[2], g_mid.grad_V, phi, law.gains.alpha, law.undamped,
+            law.unit_input,
+        )  # fmt: skip
+        for row, key in enumerate(fields):
+            _close(out[row], getattr(want, key), f"{key} (extrapolated ∂T⁻¹/∂q)")
+
+
+def check_prediction(model, name, sample_q):
+    for k, (q, g, gp, *_) in enumerate(_states(model, name, sample_q)):
+        n = model.nv
+        dq = 0.03 * np.cos(np.arange(n) + k)
+        H = model.potential_hessian(q)
+        want = predicted_geometry(gp, dq, H)
+        T_m, T_inv_m, grad_V_m = np.empty((n, n)), np.empty((n, n)), np.empty(n)
+        prediction_kernels.predicted_to(
+            T_m, T_inv_m, grad_V_m, np.empty((n, n)), np.empty((n, n)), g.X, g.U, g.Ut, g.T,
+            g.T_inv, g.grad_V, H, dq,
+        )  # fmt: skip
+        _close(T_m, want.T, "T(q + δq)")
+        _close(T_inv_m, want.T_inv, "T⁻¹(q + δq)")
+        _close(grad_V_m, want.grad_V, "∇V(q + δq)")
+
+
+def check_sampled_step(model, name, sample_q, monkeypatch):
+    """A short loop (tests/test_sampled_step.py's measurements: a step of q that makes φ jump
+    at the start and later, a sample period that changes once), both backends."""
+    for step in (0.3, -0.3, 1.0, -1.0, 2.0, -2.0, 3.0, -3.0):
+        times, qs = step_measurements(model, 40, 2e-3, step)
+        plain = run_steps(model, times, qs, "expand", 0, False, monkeypatch)
+        if sum(r[5] for r in plain[1:]) > 0:
+            break
+    assert plain[0][5] > 0 and sum(r[5] for r in plain[1:]) > 0, "jumps at and after the start"
+    fast = run_steps(model, times, qs, "expand", 0, True, monkeypatch)
+    what = ("u", "x_p", "p_hat", "qdot_hat", "phi", "jumps", "flow_margin", "stiffness")
+    for k, (a, b) in enumerate(zip(fast, plain, strict=True)):
+        for key, x, y in zip(what, a, b, strict=True):
+            _close(x, y, f"{key} at sample {k}")
+
+
+def _tree_model(model):
+    base = getattr(model, "base", model)
+    return base if getattr(base, "tree", None) is not None else None
+
+
+def check_kinematic_tree(model, name, sample_q):
+    """M, ∂M/∂q and ∂∇V/∂q from one pass of the tree against Pinocchio's route: CRBA, the n
+    Coriolis matrices (∂M/∂q_k = C(q, e_k) + C(q, e_k)ᵀ), the gravity derivatives."""
+    base = _tree_model(model)
+    for q in sample_q(base, name, k=3, salt=4):
+        M, dM, H = base.tree.mass_terms(q)
+        _close(M, pin.crba(base.model, base.data, q), "M")
+        _close(dM, base._dM(q), "dM")
+        _close(H, base._potential_hessian(q), "∂∇V/∂q")
+
+
+def check_reparametrize(model, name, sample_q):
+    """The congruences of r = Pθ in one kernel call against numpy: with ∂M/∂r given, with the
+    Coriolis matrices instead, and fused with the tree's pass."""
+    base, P, PT = model.base, model.P, model.P.T
+    for q in sample_q(model, name, k=3, salt=4):
+        r = P @ q
+        M_r = base.mass_matrix(r)
+        C_r = base._coriolis_stack(r)
+        grad_V_r = base.potential_gradient(r)
+        H_r = base._potential_hessian(r)
+        want = (PT @ M_r @ P, model._transform_dM(C_r + C_r.transpose(0, 2, 1)), PT @ grad_V_r,
+                PT @ H_r @ P)  # fmt: skip
+        for coriolis, D in ((True, C_r), (False, C_r + C_r.transpose(0, 2, 1))):
+            got = reparametrize_kernels.congruence_kernel(P, M_r, D, grad_V_r, coriolis, H_r)
+            for key, x, y in zip(("M", "dM", "∇V", "∂∇V/∂θ"), got, want, strict=True):
+                _close(x, y, f"{key} (coriolis={coriolis})")
+        if base.tree is not None:
+            got = base._congruent_terms(r, P)
+            for key, x, y in zip(("M", "dM", "∇V", "∂∇V/∂θ"), got, want, strict=True):
+                _close(x, y, f"{key} (fused with the tree)")
+
+
+def check_sinusoid(model, name, sample_q):
+    traj = _controller(model).trajectory
+    times = np.array([0.0, 0.37, 2.5])
+    got = _kernels.sinusoid_kernel(traj._parameters, times)
+    _close(got, np.vstack([np.stack(traj.evaluate(t)) for t in times]), "q_d, q̇_d, q̈_d")
+
+
+@dataclass(frozen=True)
+class Twin:
+    """One row: a formula, its plain home, its compiled twin's module and kernels."""
+
+    formula: str
+    plain: str  # the plain form's home (module.function or module.Class.method)
+    twin: str  # the kernel module, named after the plain module
+    kernels: tuple[str, ...]
+    check: Callable
+    models: tuple[str, ...] = MODELS  # the models it applies to
+
+
+TWINS = (
+    Twin("T = M^{-1/2}, T⁻¹, ∂T⁻¹/∂q (8), (14)",
+         "isstrack_pin.geometry.momentum.momentum_factors",
+         "isstrack_pin.kernels.momentum", ("geometry_kernel",), check_geometry),
+    Twin("flow margin λ_min(φT − symm S̄(q, p̂)) − κ (20)",
+         "isstrack_pin.control.observer.HybridMomentumObserver.flow_margin_plain",
+         "isstrack_pin.kernels.observer", ("flow_margin_kernel", "flow_margin_to"),
+         check_flow_margin),
+    Twin("law (29), (32), (33), (39) and flow (20); ∂T⁻¹/∂q extrapolated",
+         "isstrack_pin.control.law.tracking_law",
+         "isstrack_pin.kernels.law", ("law_kernel", "law_to"), check_law),
+    Twin("geometry at q + δq to first order",
+         "isstrack_pin.geometry.prediction.predicted_geometry",
+         "isstrack_pin.kernels.prediction", ("predicted_to",), check_prediction),
+    Twin("sampled step: Heun (19)–(20), jumps, mid-period torque",
+         "isstrack_pin.control.sampled_step.SampledDataStep",
+         "isstrack_pin.kernels.sampled_step", ("step_kernel", "torque_kernel"),
+         check_sampled_step, STEP_MODELS),
+    Twin("M, ∂M/∂q, ∂∇V/∂q of a kinematic tree",
+         "isstrack_pin.models.kinematic_tree.KinematicTree.mass_terms",
+         "isstrack_pin.kernels.kinematic_tree", ("mass_derivatives_kernel",),
+         check_kinematic_tree, tuple(m for m in MODELS if m != "paper_arm")),
+    Twin("terms in coordinates θ, r = Pθ",
+         "isstrack_pin.models.reparametrize.ReparametrizedModel",
+         "isstrack_pin.kernels.reparametrize", ("congruence_kernel", "congruent_terms_kernel"),
+         check_reparametrize, ("urdf_arm", "reparam20")),
+    Twin("sinusoid q_d, q̇_d, q̈_d at several times",
+         "isstrack_pin.trajectories.base.SinusoidTrajectory.evaluate",
+         "isstrack_pin.kernels.trajectories", ("sinusoid_kernel",), check_sinusoid),
+)  # fmt: skip
+#: congruent_terms_kernel lives in kernels/kinematic_tree.py (it fuses the tree's pass with
+#: the congruence): its row is the reparametrization's
+_DEFINED_ELSEWHERE = {"congruent_terms_kernel": "isstrack_pin.kernels.kinematic_tree"}
+
+
+def _compiled_kernels() -> dict[str, str]:
+    """{kernel name: module} of every public compiled function in isstrack_pin.kernels."""
+    from numba.core.registry import CPUDispatcher
+
+    found = {}
+    for info in pkgutil.iter_modules(isstrack_pin.kernels.__path__):
+        if info.name in ("cache", "_linalg"):
+            continue  # the cache locator, and the loop helpers the kernels share
+        module = importlib.import_module(f"isstrack_pin.kernels.{info.name}")
+        for name, obj in vars(module).items():
+            if isinstance(obj, CPUDispatcher) and not name.startswith("_"):
+                if obj.py_func.__module__ == module.__name__:
+                    found[name] = module.__name__
+    return found
+
+
+def test_every_compiled_kernel_has_a_row():
+    found = _compiled_kernels()
+    listed = {k: row.twin for row in TWINS for k in row.kernels}
+    listed.update(_DEFINED_ELSEWHERE)
+    assert found == listed, f"kernels without a row: {set(found) - set(listed)}"
+
+
+@pytest.mark.parametrize("row", TWINS, ids=lambda r: r.twin.rsplit(".", 1)[-1])
+def test_each_twin_is_named_after_its_plain_module(row):
+    parts = row.plain.split(".")
+    k = 1
+    while k < len(parts) and _is_module(".".join(parts[: k + 1])):
+        k += 1
+    obj = importlib.import_module(".".join(parts[:k]))
+    for part in parts[k:]:  # the plain form exists
+        obj = getattr(obj, part)
+    assert callable(obj)
+    assert row.twin.rsplit(".", 1)[-1] in parts[1:k], (row.twin, row.plain)
+
+
+def _is_module(name: str) -> bool:
+    try:
+        importlib.import_module(name)
+    except ImportError:
+        return False
+    return True
+
+
+@pytest.mark.parametrize(
+    ("row", "name"),
+    [pytest.param(row, name, id=f"{row.twin.rsplit('.', 1)[-1]}-{name}")
+     for row in TWINS for name in row.models],
+)  # fmt: skip
+@pytest.mark.filterwarnings("ignore::isstrack_pin.exceptions.SampledLoopStiffnessWarning")
+def test_plain_form_and_compiled_twin_agree(row, name, get_model, sample_q, monkeypatch):
+    assert _kernels.compiled(), "the test extra installs numba: the twins must be tested"
+    model = _model(name, get_model)
+    if row.check is check_sampled_step:
+        row.check(model, name, sample_q, monkeypatch)
+    else:
+        row.check(model, name, sample_q)
+
+
+@pytest.mark.parametrize("name", ["paper_arm", "urdf_arm", "damped_input", "panda", "chain20"])
+def test_batched_plain_forms_equal_the_per_sample_ones(name, get_model, sample_q, monkeypatch):
+    """stacked_geometry, tracking_law and flow_margin_plain on N configurations at once (the
+    recorder's batches) against one configuration at a time."""
+    monkeypatch.setattr(_kernels, "AVAILABLE", False)
+    model = _model(name, get_model)
+    ctrl = _controller(model)
+    rng = np.random.default_rng(4)
+    qs = sample_q(model, name, k=4, salt=8)
+    N, n = len(qs), model.nv
+    X = rng.uniform(-1, 1, (N, n))
+    phi = rng.uniform(0, 30, N)
+    t = rng.uniform(0, 5, N)
+    terms = [model.terms(q) for q in qs]
+    gb = stacked_geometry(terms)
+    ref = [ctrl.trajectory.evaluate(s) for s in t]
+    qd = tuple(np.array([r[i] for r in ref]) for i in range(3))
+    Q = np.array(qs)
+    out = ctrl.law.plain(gb, Q, X, phi, qd)
+    margins = ctrl.observer.flow_margin_plain(gb, X + phi[:, None] * Q, phi)
+    for k in range(N):
+        g = geometry_from_terms(terms[k])
+        for attr in ("T", "T_inv", "dT_inv", "eigenvalues", "D", "G", "T_grad_V"):
+            _close(getattr(gb, attr)[k], getattr(g, attr), attr)
+        _close(gb.G_inv()[k], g.G_inv(), "G_inv")
+        p = rng.uniform(-1, 1, n)
+        _close(gb.S(np.tile(p, (N, 1)))[k], g.S(p), "S")
+        _close(gb.S_bar(np.tile(p, (N, 1)))[k], g.S_bar(p), "S_bar")
+        want = ctrl.law.plain(g, Q[k], X[k], phi[k], ref[k])
+        for key in ("u", "u_o", "xp_dot", "p_hat", "p_d", "q_d", "q_e", "p_e", "y_e", "H_e"):
+            _close(getattr(out, key)[k], getattr(want, key), key)
+        p_hat = X[k] + phi[k] * Q[k]
+        _close(margins[k], ctrl.observer.flow_margin_plain(g, p_hat, phi[k]), "flow margin")
+
+
+def test_one_switch_selects_the_backend(get_model, monkeypatch):
+    """kernels.compiled() decides for the geometry, the law, the flow margin and the step:
+    with it off, no kernel is called."""
+    model = get_model("panda")
+    ctrl = _controller(model)
+    q = model.neutral() + 0.1
+    calls = []
+    for name in ("geometry_kernel", "law_kernel", "flow_margin_kernel", "step_kernel",
+                 "torque_kernel", "mass_derivatives_kernel", "sinusoid_kernel"):  # fmt: skip
+        kernel = getattr(_kernels, name)
+        monkeypatch.setattr(
+            _kernels, name, lambda *a, _k=kernel, _n=name: calls.append(_n) or _k(*a)
+        )
+    for compiled in (False, True):
+        monkeypatch.setattr(_kernels, "AVAILABLE", compiled)
+        calls.clear()
+        ctrl.reset(0.0, q + compiled * 1e-3, warm_up=False)
+        x = ctrl.x_p
+        ctrl.flow_margin(0.1, q, x)
+        ctrl.evaluate(0.1, q, x)
+        ctrl.step(0.0, q)
+        ctrl.step(1e-3, q + 1e-4)
+        expected = {"geometry_kernel", "law_kernel", "flow_margin_kernel", "step_kernel",
+                    "mass_derivatives_kernel", "sinusoid_kernel"}  # fmt: skip
+        assert set(calls) >= expected if compiled else not calls, (compiled, set(calls))
+
+
+def test_a_broken_numba_install_falls_back_to_numpy_with_a_warning(monkeypatch, get_model):
+    from isstrack_pin import IsstrackWarning
+
+    def broken():
+        raise ImportError("numba is broken here")
+
+    monkeypatch.setattr(_kernels, "AVAILABLE", True)
+    monkeypatch.setattr(_kernels, "_LOADED", False)
+    monkeypatch.setattr(_kernels, "_load", broken)
+    model = get_model("panda")
+    q = model.neutral()
+    with pytest.warns(IsstrackWarning, match="numba is broken here"):
+        g = geometry_from_terms(model.terms(q))
+    assert not _kernels.compiled() and g._X is None  # the plain form built it
+    _close(g.dT_inv, _plain_geometry(model.terms(q)).dT_inv, "dT_inv")
