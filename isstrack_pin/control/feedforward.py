@@ -1,28 +1,45 @@
-"""The nominal input u_d of eq (57): the input that makes q_d(t) a solution of (1) without
-disturbance, G0⁻¹(q_d)[M q̈_d + C q̇_d + D0 q̇_d + ∇V(q_d)], from the model's inverse dynamics."""
+"""The model-based feed-forward: the force M(q)a + C(q, v)v + ∇V(q) + D0(q)v that produces the
+acceleration a at (q, v), from the model's inverse dynamics (Pinocchio's RNEA for URDF robots),
+and the nominal input u_d of eq (57) built on it."""
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._validation import Vector
 from ..models.base import RobotModel
 from ..trajectories.base import Trajectory
 
-__all__ = ["nominal_input"]
+__all__ = ["feedforward_force", "nominal_input"]
+
+
+def feedforward_force(
+    model: RobotModel, q: Vector, v: Vector, a: Vector, damping: bool = True
+) -> Vector:
+    """M(q)a + C(q, v)v + ∇V(q) (+ D0(q)v with ``damping``), shape (n,), N·m or N.
+
+    The model's inverse dynamics at (q, v, a), which equals that sum for any Coriolis
+    factorisation, since only C(q, v)v enters. ``q``, ``v``, ``a`` are finite vectors of
+    shape (n,), validated by the caller (a simulator's measured q, a trajectory's samples)."""
+    q, v, a = (np.asarray(x, dtype=np.float64) for x in (q, v, a))
+    tau = model._inverse_dynamics(q, v, a)
+    if damping:
+        constant = model.constant_input_and_damping()
+        tau = tau + (model.damping_matrix(q) if constant is None else constant[1]) @ v
+    return tau
 
 
 def nominal_input(model: RobotModel, trajectory: Trajectory, t: ArrayLike) -> np.ndarray:
-    """u_d of eq (57) along q_d: G0⁻¹(q_d)[M q̈_d + C q̇_d + D0 q̇_d + ∇V(q_d)], shape (N, n)."""
+    """u_d of eq (57) along q_d: G0⁻¹(q_d)[M q̈_d + C q̇_d + D0 q̇_d + ∇V(q_d)], shape (N, n):
+    the input that makes q_d(t) a solution of (1) without disturbance
+    (:func:`feedforward_force` at (q_d, q̇_d, q̈_d))."""
     constant = model.constant_input_and_damping()
     times = np.atleast_1d(np.asarray(t, dtype=np.float64))
     rows = []
     for s in times:
-        qd, qd_dot, qd_ddot = (np.asarray(x, dtype=np.float64) for x in trajectory.evaluate(s))
-        if constant is None:
-            tau = model.inverse_dynamics(qd, qd_dot, qd_ddot) + model.damping_matrix(qd) @ qd_dot
-            rows.append(np.linalg.solve(model.input_matrix(qd), tau))
-        else:  # validated once by the trajectory; the unchecked inverse dynamics
-            rows.append(model._inverse_dynamics(qd, qd_dot, qd_ddot) + constant[1] @ qd_dot)
+        qd, qd_dot, qd_ddot = trajectory.evaluate(s)  # validated once by the trajectory
+        tau = feedforward_force(model, qd, qd_dot, qd_ddot)
+        rows.append(tau if constant is not None else np.linalg.solve(model.input_matrix(qd), tau))
     out = np.array(rows).reshape(times.size, model.nv)
     return out if constant is None else np.linalg.solve(constant[0], out.T).T

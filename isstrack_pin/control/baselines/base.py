@@ -16,6 +16,7 @@ from ..._validation import Matrix, Vector, as_spd_gain, as_vector
 from ...exceptions import ControllerError
 from ...models.base import RobotModel
 from ...trajectories.base import Trajectory, as_trajectory
+from ..feedforward import feedforward_force
 from ..interface import PositionFeedbackController
 
 __all__ = ["BaselineController", "gain", "inertia_scale"]
@@ -106,13 +107,7 @@ class BaselineController(PositionFeedbackController):
     def feedforward(
         self, q: Vector, qd_dot: Vector, qd_ddot: Vector, damping: bool = True
     ) -> Vector:
-        """∇V(q) + M(q)q̈_d + C(q, q̇_d)q̇_d (+ D0(q)q̇_d), shape (n,).
-
-        Computed as the model's inverse dynamics at (q, q̇_d, q̈_d) — Pinocchio's RNEA for URDF
-        robots — which equals that sum for any Coriolis factorisation, since only C(q, q̇_d)q̇_d
-        enters.
-        """
-        tau = self.model.inverse_dynamics(q, qd_dot, qd_ddot)
-        if damping:
-            tau = tau + self.model.damping_matrix(q) @ qd_dot
-        return tau
+        """∇V(q) + M(q)q̈_d + C(q, q̇_d)q̇_d (+ D0(q)q̇_d), shape (n,): the model-based
+        feed-forward of (55), :func:`~isstrack_pin.control.feedforward.feedforward_force` at
+        (q, q̇_d, q̈_d)."""
+        return feedforward_force(self.model, q, qd_dot, qd_ddot, damping)
