@@ -19,7 +19,7 @@ import pinocchio as pin
 
 from isstrack_pin import load_robot, momentum_geometry
 from isstrack_pin.control.iss_controller import ISSTrackingController
-from isstrack_pin.geometry.momentum import symmetric_eigh
+from isstrack_pin.geometry.linalg import symmetric_eigh
 from isstrack_pin.plants import ModelPlant
 from isstrack_pin.trajectories.base import SinusoidTrajectory
 

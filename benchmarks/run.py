@@ -15,7 +15,9 @@ chains of 12, 24 and 48 DOF built here, it measures
   those calls;
 * the evaluation the simulator makes at a new configuration (``flow_margin`` + ``evaluate``,
   geometry included), median and 99th percentile, and its ratio to the floor;
-* the same evaluation by the plain numpy reference path (:mod:`isstrack_pin.geometry.reference`);
+* the same evaluation by the plain forms called directly, the numpy formulas the compiled
+  kernels are the twins of (:func:`~isstrack_pin.geometry.momentum.momentum_factors`, the
+  observer's ``flow_margin_plain``, :func:`~isstrack_pin.control.law.tracking_law`);
 * the sampled-data ``step(t, q)`` a robot loop calls;
 
 then the paper scenario (section 5, κ = 5, 20 s, rtol 1e-6, the whole ``run_paper``) and a
@@ -53,11 +55,7 @@ import isstrack_pin
 from isstrack_pin import kernels as _kernels
 from isstrack_pin import load_robot
 from isstrack_pin.control.iss_controller import ISSTrackingController
-from isstrack_pin.geometry.reference import (
-    reference_control,
-    reference_flow_margin,
-    reference_geometry,
-)
+from isstrack_pin.geometry.momentum import MomentumGeometry, momentum_factors
 from isstrack_pin.models.pinocchio_model import LoadInfo, PinocchioModel
 from isstrack_pin.simulation.continuous import simulate
 from isstrack_pin.studies.paper import paper_model, run_paper
@@ -163,13 +161,20 @@ def step_functions(model) -> tuple[dict, bool]:
         finally:
             _kernels.AVAILABLE = compiled
 
-    def reference():
-        q = next_q()
-        g = reference_geometry(model, q)
-        reference_flow_margin(g, x_p + ctrl.phi * q, ctrl.phi, 5.0)
-        reference_control(g, traj.evaluate(0.0), x_p, ctrl.phi, 0.1, ctrl.gains.K_p, ctrl.gains.K_d)
+    def reference():  # the plain forms, called directly on the model's terms without numba
+        _kernels.AVAILABLE = False
+        try:
+            q = next_q()
+            tm = model.terms(q)
+            lam, U, Ut, T, T_inv, dT_inv = momentum_factors(tm.M, tm.dM)
+            g = MomentumGeometry(tm, T, T_inv, dT_inv, lam, U, None, Ut)
+            phi = ctrl.phi
+            ctrl.observer.flow_margin_plain(g, x_p + phi * q, phi)
+            ctrl.law.plain(g, q, x_p, phi, traj.evaluate(0.0))
+        finally:
+            _kernels.AVAILABLE = compiled
 
-    compiled = _kernels.AVAILABLE
+    compiled = _kernels.compiled()
     ctrl_s = ISSTrackingController(model, traj, kappa=5.0)
     ctrl_s.reset(0.0, q0, p_hat0=np.zeros(n))
     # measured q(t) = q0 + 0.01 sin(2πt) at 1 kHz, formed before the timing (period 1000)
@@ -306,7 +311,10 @@ def print_table(rows: list[dict], paper: dict, panda: dict, env: dict) -> None:
             f"{r['step_us']:9.1f} {r['step_ratio']:6.2f}"
         )
     kind = "numba kernels" if rows[0]["compiled"] else "numpy (numba not installed)"
-    print(f"eval: the library's evaluation ({kind}); numpy: its numpy path; plain: the reference")
+    print(
+        f"eval: the library's evaluation ({kind}); numpy: the same without numba; plain: the "
+        "plain forms called directly"
+    )
     kin = [r for r in rows if "kinematics_us" in r]
     if kin:
         print(

@@ -95,6 +95,15 @@ def _plain_geometry(terms: ModelTerms) -> MomentumGeometry:
     return MomentumGeometry(terms, T, T_inv, dT_inv, lam, U, None, Ut)
 
 
+def _built_by_the_kernel(g: MomentumGeometry) -> bool:
+    """Whether the geometry kernel set X (the plain form leaves the slot for first use)."""
+    try:
+        MomentumGeometry.X.__get__(g, MomentumGeometry)  # the slot itself, not __getattr__
+    except AttributeError:
+        return False
+    return True
+
+
 def _states(model, name, sample_q, k=3):
     """(q, compiled geometry, plain geometry, x_p, φ, t) at k seeded configurations."""
     rng = np.random.default_rng(len(name))
@@ -102,7 +111,7 @@ def _states(model, name, sample_q, k=3):
     for q in sample_q(model, name, k=k, salt=3):
         terms = model.terms(q)
         g = geometry_from_terms(terms)
-        assert g._X is not None, "the compiled twin built the geometry"
+        assert _built_by_the_kernel(g), "the compiled twin built the geometry"
         n = model.nv
         out.append((q, g, _plain_geometry(terms), rng.uniform(-1, 1, n), rng.uniform(0, 30),
                     float(rng.uniform(0, 5))))  # fmt: skip
@@ -127,8 +136,11 @@ def check_flow_margin(model, name, sample_q):
     ctrl = _controller(model)
     for q, g, gp, x_p, phi, _ in _states(model, name, sample_q):
         p_hat = x_p + phi * q
+        want = ctrl.observer.flow_margin_plain(gp, p_hat, phi)
         got = _kernels.flow_margin_kernel(g.X, g.factors, g.s, p_hat, phi, 3.0)
-        _close(got, ctrl.observer.flow_margin_plain(gp, p_hat, phi), "flow margin")
+        _close(got, want, "flow margin")
+        got = _kernels.state_flow_margin_kernel(g.X, g.factors, g.s, x_p, q, phi, 3.0)
+        _close(got, want, "flow margin at the state")
 
 
 def check_law(model, name, sample_q):
@@ -261,7 +273,8 @@ TWINS = (
          "isstrack_pin.kernels.momentum", ("geometry_kernel",), check_geometry),
     Twin("flow margin λ_min(φT − symm S̄(q, p̂)) − κ (20)",
          "isstrack_pin.control.observer.HybridMomentumObserver.flow_margin_plain",
-         "isstrack_pin.kernels.observer", ("flow_margin_kernel", "flow_margin_to"),
+         "isstrack_pin.kernels.observer",
+         ("flow_margin_kernel", "flow_margin_to", "state_flow_margin_kernel"),
          check_flow_margin),
     Twin("law (29), (32), (33), (39) and flow (20); ∂T⁻¹/∂q extrapolated",
          "isstrack_pin.control.law.tracking_law",
@@ -391,7 +404,7 @@ def test_one_switch_selects_the_backend(get_model, monkeypatch):
     ctrl = _controller(model)
     q = model.neutral() + 0.1
     calls = []
-    for name in ("geometry_kernel", "law_kernel", "flow_margin_kernel", "step_kernel",
+    for name in ("geometry_kernel", "law_kernel", "state_flow_margin_kernel", "step_kernel",
                  "torque_kernel", "mass_derivatives_kernel", "sinusoid_kernel"):  # fmt: skip
         kernel = getattr(_kernels, name)
         monkeypatch.setattr(
@@ -406,7 +419,7 @@ def test_one_switch_selects_the_backend(get_model, monkeypatch):
         ctrl.evaluate(0.1, q, x)
         ctrl.step(0.0, q)
         ctrl.step(1e-3, q + 1e-4)
-        expected = {"geometry_kernel", "law_kernel", "flow_margin_kernel", "step_kernel",
+        expected = {"geometry_kernel", "law_kernel", "state_flow_margin_kernel", "step_kernel",
                     "mass_derivatives_kernel", "sinusoid_kernel"}  # fmt: skip
         assert set(calls) >= expected if compiled else not calls, (compiled, set(calls))
 
@@ -424,5 +437,5 @@ def test_a_broken_numba_install_falls_back_to_numpy_with_a_warning(monkeypatch, 
     q = model.neutral()
     with pytest.warns(IsstrackWarning, match="numba is broken here"):
         g = geometry_from_terms(model.terms(q))
-    assert not _kernels.compiled() and g._X is None  # the plain form built it
+    assert not _kernels.compiled() and not _built_by_the_kernel(g)  # the plain form built it
     _close(g.dT_inv, _plain_geometry(model.terms(q)).dT_inv, "dT_inv")

@@ -255,7 +255,7 @@ class ISSTrackingController(PositionFeedbackController):
     def flow_margin(self, t: float, q: Vector, x_c: Vector) -> float:
         """λ_min(φT − symm S̄(q, p̂)) − κ (20) at the measured q (the observer's)."""
         obs = self.observer
-        return obs.flow_margin(self.geometry(q), obs.estimate(x_c, obs.phi, q), obs.phi)
+        return obs.state_margin(self.geometry(q), x_c, q, obs.phi)
 
     def jump(self, t: float, q: Vector, x_c: Vector) -> tuple[Vector, int]:
         """Jump (19) k ≥ 1 times, until the state is strictly inside C again (p̂ is

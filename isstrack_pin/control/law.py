@@ -155,7 +155,11 @@ class TrackingLaw:
         :func:`~isstrack_pin.kernels.compiled`, else the plain form."""
         if _kernels.compiled():
             Qd = self.trajectory.evaluate_stacked(t)  # rows q_d, q̇_d, q̈_d
-            r = self.kernel(Qd, q, x_p, phi, g)
+            tm = g.terms
+            r = _kernels.law_kernel(
+                g.X, g.factors, self.constants(tm), q, x_p, Qd, tm.grad_V, phi, self.gains.alpha,
+                self.undamped, self.unit_input,
+            )  # fmt: skip
             return ControlOutput(
                 r[0], r[1], r[2], r[3], r[4], Qd[0], r[5], r[6], r[7], float(r[8, 0]), g
             )
@@ -165,8 +169,12 @@ class TrackingLaw:
         self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry
     ) -> tuple[Vector, Vector]:
         """(u, ẋ_p) of :meth:`output` (what a simulator integrates)."""
-        if _kernels.compiled():
-            r = self.kernel(self.trajectory.evaluate_stacked(t), q, x_p, phi, g)
+        if _kernels.compiled():  # the kernel call of :meth:`kernel`, inline (the solver's hot path)
+            tm = g.terms
+            r = _kernels.law_kernel(
+                g.X, g.factors, self.constants(tm), q, x_p, self.trajectory.evaluate_stacked(t),
+                tm.grad_V, phi, self.gains.alpha, self.undamped, self.unit_input,
+            )  # fmt: skip
             return r[0], r[2]
         out = self.plain(g, q, x_p, phi, self.trajectory.evaluate(t))
         return out.u, out.xp_dot

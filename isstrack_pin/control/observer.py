@@ -116,12 +116,25 @@ class HybridMomentumObserver:
             return _kernels.flow_margin_kernel(g.X, g.factors, g.s, p_hat, phi, self.kappa)
         return self.flow_margin_plain(geom, p_hat, phi)
 
+    def state_margin(self, geom: MomentumGeometry, x_p: Vector, q: Vector, phi: float) -> float:
+        """:meth:`flow_margin` at the state (x_p, φ) and q, p̂ = x_p + φq (19) (in the compiled
+        twin's own loop when compiled)."""
+        if _kernels.compiled():
+            g = geom
+            return _kernels.state_flow_margin_kernel(g.X, g.factors, g.s, x_p, q, phi, self.kappa)
+        return self.flow_margin_plain(geom, self.estimate(x_p, phi, q), phi)
+
     def flow_margin_plain(
         self, geom: MomentumGeometry, p_hat: np.ndarray, phi: float | np.ndarray
     ) -> float | np.ndarray:
         """The plain form of :meth:`flow_margin`, ½λ_min(2(φT − symm S̄)) − κ (one
         configuration, or a batch: p̂ (N, n), φ (N,) → shape (N,))."""
-        margin = 0.5 * symmetric_eigvalsh(geom.flow_damping(p_hat, phi))[..., 0] - self.kappa
+        return self._margin(geom.flow_damping(p_hat, phi))
+
+    def _margin(self, damping2: np.ndarray) -> float | np.ndarray:
+        """½λ_min(damping2) − κ for damping2 = 2(φT − symm S̄)
+        (:meth:`~isstrack_pin.geometry.momentum.MomentumGeometry.flow_damping`)."""
+        margin = 0.5 * symmetric_eigvalsh(damping2)[..., 0] - self.kappa
         return float(margin) if np.ndim(margin) == 0 else margin
 
     def jump(self, x_p: Vector, phi: float, q: Vector, jumps: int = 1) -> tuple[Vector, float]:
@@ -154,11 +167,9 @@ class HybridMomentumObserver:
         the margin of :meth:`flow_margin_plain` at φ + kκ positive (``strict``, so that the
         state starts in the interior of C, as after an event) or non-negative."""
         kappa = self.kappa
-        B = geom.S_bar(p_hat)
-        sym2 = B + B.T  # 2 symm S̄, the same for every k
+        minus_sym2 = geom.flow_damping(p_hat, 0.0)  # −2 symm S̄, the same for every k
         for k in range(_MAX_JUMPS_AT_ONCE):
-            damping2 = (2.0 * (phi + k * kappa)) * geom.T - sym2
-            margin = 0.5 * float(symmetric_eigvalsh(damping2)[0]) - kappa
+            margin = self._margin((2.0 * (phi + k * kappa)) * geom.T + minus_sym2)
             if margin > 0.0 or (not strict and margin >= 0.0):
                 return k
         raise ControllerError(

@@ -144,9 +144,8 @@ class LoopMemory:
     worst: tuple[float, float] = (0.0, 0.0)
 
 
-@dataclass
-class _Sample:
-    """One sample in the making: its times, measured q, geometry and what the steps found."""
+class _Sample(NamedTuple):
+    """One sample in the making: its times, the measured q and its geometry, and which path."""
 
     t: float
     t_m: float  # when q was measured (``delay`` samples ago)
@@ -210,10 +209,17 @@ class SampledDataStep:
             raise ControllerError("call reset(t0, q0) before step()")
         smp = self._begin(mem, t, q_measured)
         x, margin, p_hat, torque = self.observer_update(mem, smp)
-        jumps, margin = self.jumps(mem, smp, x, margin, p_hat)
-        u, xp_free, G, qdot_hat, lam_D, y_e = self.torque(mem, smp, torque)
+        jumps = 0
+        if margin < 0.0 or not math.isfinite(margin):  # outside C (20)
+            x, jumps, margin = self.jumps(mem, smp, x, p_hat)
+        self.observer.set_state(x_p=x)
+        if torque is None:
+            torque = self.torque(mem, smp)
+        u, xp_free, G, qdot_hat, lam_D, y_e = torque
         z = self.check_stiffness(mem, smp, u, jumps, lam_D)
-        u, saturated = self.saturate(mem, u)
+        saturated = False
+        if self.torque_limits is not None:
+            u, saturated = self.saturate(mem, u)
         self.record(mem, smp, u, saturated, xp_free, G, y_e, p_hat, qdot_hat, jumps, margin, z)
         return u.copy()
 
@@ -237,58 +243,47 @@ class SampledDataStep:
         t_m = mem.times[0]  # when q was measured (``delay`` samples ago; the first sample before)
         h_m = 0.0 if mem.t_meas is None else t_m - mem.t_meas
         heun = h_m > 0.0 and mem.xp_free is not None and len(mem.applied) == mem.applied.maxlen
-        return _Sample(
-            t=t,
-            t_m=t_m,
-            h=mem.h,
-            h_m=h_m,
-            tau=(t - t_m) + 0.5 * mem.h,  # the torque is for t + h/2, predicted from t_m
-            q=q,
-            g=self.geometry(q),
-            heun=heun,
-            suspend=heun and mem.clipped[0],  # the held torque was clipped: u_o = 0
-            compiled=_kernels.compiled() and self.prediction != "exact",
-        )
+        return _Sample(  # t, t_m, h, h_m, τ (to t + h/2 from t_m), q, g, heun, suspend, compiled
+            t, t_m, mem.h, h_m, (t - t_m) + 0.5 * mem.h, q, self.geometry(q), heun,
+            heun and mem.clipped[0],  # the held torque was clipped: u_o = 0
+            _kernels.compiled() and self.prediction != "exact",
+        )  # fmt: skip
 
     def observer_update(self, mem: LoopMemory, smp: _Sample) -> tuple:
         """1. Heun's rule for (19)–(20) over the last measurement interval, then the flow
         margin at the sample: (x_p, margin, p̂, torque outputs or ``None``); the compiled
         kernel also returns the torque when no jump is due."""
-        obs, x = self.observer, self.observer.x_p
+        x = self.observer.x_p
         if smp.compiled:
             return self._compiled(mem, smp, x)
+        obs = self.observer
         if smp.heun:
             x = self._plain_heun(mem, smp, x)
-        p_hat = obs.estimate(x, obs.phi, smp.q)
-        return x, obs.flow_margin(smp.g, p_hat, obs.phi), p_hat, None
+        return x, obs.state_margin(smp.g, x, smp.q, obs.phi), obs.estimate(x, obs.phi, smp.q), None
 
     def jumps(
-        self, mem: LoopMemory, smp: _Sample, x: Vector, margin: float, p_hat: Vector
-    ) -> tuple[int, float]:
-        """2. The jump rule (19) at the sample, repeated until strictly inside C (p̂ is
-        unchanged); sets the observer's state: (jumps, the flow margin after them)."""
+        self, mem: LoopMemory, smp: _Sample, x: Vector, p_hat: Vector
+    ) -> tuple[Vector, int, float]:
+        """2. The jump rule (19) at a sample outside C, repeated until strictly inside (p̂ is
+        unchanged): (x_p⁺, jumps, the flow margin after them); φ is the observer's."""
         obs, g = self.observer, smp.g
-        jumps = 0
-        if margin < 0.0 or not math.isfinite(margin):
-            try:
-                jumps = max(1, obs.jumps_to_flow_set(g, p_hat, obs.phi))
-            except ControllerError as exc:
-                z, h_z = max((sampled_stiffness(g, obs.phi, smp.h), smp.h), mem.worst)
-                if h_z > 0.0 and z > STIFFNESS_THRESHOLD:
-                    raise period_too_long(obs.kappa, g, h_z, z, "φ ran away") from exc
-                raise
-            x = obs.apply_jumps(x, smp.q, jumps)
-            margin = obs.flow_margin(g, obs.estimate(x, obs.phi, smp.q), obs.phi)
-        obs.set_state(x_p=x)
-        return jumps, margin
+        try:
+            jumps = max(1, obs.jumps_to_flow_set(g, p_hat, obs.phi))
+        except ControllerError as exc:
+            z, h_z = max((sampled_stiffness(g, obs.phi, smp.h), smp.h), mem.worst)
+            if h_z > 0.0 and z > STIFFNESS_THRESHOLD:
+                raise period_too_long(obs.kappa, g, h_z, z, "φ ran away") from exc
+            raise
+        x = obs.apply_jumps(x, smp.q, jumps)
+        return x, jumps, obs.state_margin(g, x, smp.q, obs.phi)
 
-    def torque(self, mem: LoopMemory, smp: _Sample, torque: tuple | None) -> tuple:
+    def torque(self, mem: LoopMemory, smp: _Sample) -> tuple:
         """3. The torque for the middle of the coming hold period and what the next sample
-        needs: (u, ẋ_p − G u, G, q̇̂, λ_max(D), ỹ_e), all at the sample but u."""
-        if smp.compiled:
-            if torque is None:  # after jumps: the law with the new (x_p, φ)
-                torque = self._compiled(mem, smp, self.observer.x_p, torque_only=True)
-            return torque
+        needs, at the observer's state: (u, ẋ_p − G u, G, q̇̂, λ_max(D), ỹ_e), all at the
+        sample but u (the compiled step kernel gives them with the observer update when no
+        jump is due)."""
+        if smp.compiled:  # after jumps: the law with the new (x_p, φ)
+            return self._compiled(mem, smp, self.observer.x_p, torque_only=True)
         u, xp_free, G, qdot_hat, y_e = self._plain_torque(mem, smp)
         lam_D = 0.0 if self.law.undamped else smp.g.lambda_max_D
         return u, xp_free, G, qdot_hat, lam_D, y_e
@@ -326,9 +321,9 @@ class SampledDataStep:
         return z
 
     def saturate(self, mem: LoopMemory, u: Vector) -> tuple[Vector, bool]:
-        """5. The torque limits: (u clipped to ±limits, whether it was)."""
+        """5. The torque limits (set): (u clipped to ±limits, whether it was)."""
         lim = self.torque_limits
-        if lim is None or not np.any(np.abs(u) > lim):
+        if not np.any(np.abs(u) > lim):
             return u, False
         mem.saturated_samples += 1
         return np.clip(u, -lim, lim), True
@@ -344,18 +339,10 @@ class SampledDataStep:
         mem.applied.append(u)
         mem.clipped.append(saturated)
         mem.t, mem.t_meas, mem.geometry = smp.t, smp.t_m, smp.g
-        self.last = SampledStep(
-            t=smp.t,
-            p_hat=p_hat,
-            qdot_hat=qdot_hat,
-            phi=self.observer.phi,
-            jumps=jumps,
-            flow_margin=margin,
-            stiffness=z,
-            u=u,
-            saturated=saturated,
-            saturated_samples=mem.saturated_samples,
-        )
+        self.last = SampledStep(  # t, p̂, q̇̂, φ, jumps, flow margin, stiffness, u, saturation
+            smp.t, p_hat, qdot_hat, self.observer.phi, jumps, margin, z, u, saturated,
+            mem.saturated_samples,
+        )  # fmt: skip
 
     # -- the plain path --------------------------------------------------------------------
     def _plain_heun(self, mem: LoopMemory, smp: _Sample, x: Vector) -> Vector:

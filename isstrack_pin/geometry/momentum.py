@@ -59,8 +59,8 @@ class MomentumGeometry:
     """
 
     __slots__ = (
-        "T", "T_inv", "U", "Ut", "_D", "_F", "_G", "_G_inv", "_TgV", "_X", "_dT_inv", "_lam_D",
-        "_s", "eigenvalues", "terms",
+        "T", "T_inv", "U", "Ut", "X", "_D", "_G", "_G_inv", "_TgV", "_dT_inv", "_lam_D",
+        "eigenvalues", "factors", "s", "terms",
     )  # fmt: skip
 
     def __init__(
@@ -75,37 +75,31 @@ class MomentumGeometry:
         Ut: Matrix | None = None,
     ) -> None:
         self.terms, self.T, self.T_inv, self._dT_inv = terms, T, T_inv, dT_inv
-        self.eigenvalues, self.U, self._X, self.Ut = eigenvalues, U, X, Ut
-        self._D = self._G = self._G_inv = self._TgV = self._F = self._s = self._lam_D = None
+        self.eigenvalues, self.U, self.Ut = eigenvalues, U, Ut
+        if X is not None:  # else formed on first use (__getattr__)
+            self.X = X
+        self._D = self._G = self._G_inv = self._TgV = self._lam_D = None
 
-    # -- ∂T⁻¹/∂q in both forms -------------------------------------------------------------
+    def __getattr__(self, name: str) -> np.ndarray:
+        """The compiled kernels' forms of a geometry the plain form built, on first use (a
+        slot left unset): ``X`` = Uᵀ (∂T⁻¹/∂qᵢ) U, ``factors`` = [Uᵀ, T, T⁻¹], ``s`` = √λ."""
+        if name == "X":
+            value = np.ascontiguousarray(self.Ut @ self._dT_inv @ self.U)
+        elif name == "factors":
+            value = np.ascontiguousarray(np.stack([self.Ut, self.T, self.T_inv]))
+        elif name == "s":
+            value = np.sqrt(self.eigenvalues)
+        else:
+            raise AttributeError(name)
+        setattr(self, name, value)
+        return value
+
     @property
     def dT_inv(self) -> np.ndarray:
         """∂T⁻¹/∂q, shape (n, n, n); ``[i]`` = ∂T⁻¹/∂qᵢ, the solution of (14)."""
         if self._dT_inv is None:
-            self._dT_inv = self.U @ self._X @ self.Ut
+            self._dT_inv = self.U @ self.X @ self.Ut
         return self._dT_inv
-
-    @property
-    def X(self) -> np.ndarray:
-        """Uᵀ (∂T⁻¹/∂qᵢ) U stacked, shape (n, n, n): what the compiled kernels take."""
-        if self._X is None:
-            self._X = np.ascontiguousarray(self.Ut @ self._dT_inv @ self.U)
-        return self._X
-
-    @property
-    def factors(self) -> np.ndarray:
-        """[Uᵀ, T, T⁻¹] stacked, shape (3, n, n), C-contiguous (the compiled kernels' input)."""
-        if self._F is None:
-            self._F = np.ascontiguousarray(np.stack([self.Ut, self.T, self.T_inv]))
-        return self._F
-
-    @property
-    def s(self) -> Vector:
-        """s = √λ(M), ascending, shape (n,)."""
-        if self._s is None:
-            self._s = np.sqrt(self.eigenvalues)
-        return self._s
 
     @property
     def q(self) -> Vector:
@@ -244,7 +238,7 @@ def geometry_from_terms(terms: ModelTerms) -> MomentumGeometry:
         else:
             if math.isfinite(lam[-1]) and lam[0] > _SINGULAR_RATIO * lam[-1]:
                 g = MomentumGeometry(terms, F[1], F[2], None, lam, U, X, F[0])
-                g._F, g._s = F, s
+                g.factors, g.s = F, s
                 return g
     lam, U, Ut, T, T_inv, dT_inv = momentum_factors(terms.M, terms.dM, terms.q)
     return MomentumGeometry(terms, T, T_inv, dT_inv, lam, U, None, Ut)

@@ -41,6 +41,7 @@ __all__ = [
     "law_kernel",
     "mass_derivatives_kernel",
     "sinusoid_kernel",
+    "state_flow_margin_kernel",
     "step_kernel",
     "torque_kernel",
     "usable",
@@ -84,6 +85,8 @@ def compiled() -> bool:
 
     True when numba is installed, :data:`AVAILABLE` is set (``ISSTRACK_NO_NUMBA=1`` clears it)
     and the kernels load (:func:`usable`)."""
+    if _LOADED:
+        return AVAILABLE
     return AVAILABLE and usable()
 
 
@@ -95,6 +98,7 @@ def _load() -> None:
     globals().update(
         geometry_kernel=momentum.geometry_kernel,
         flow_margin_kernel=observer.flow_margin_kernel,
+        state_flow_margin_kernel=observer.state_flow_margin_kernel,
         law_kernel=law.law_kernel,
         congruence_kernel=reparametrize.congruence_kernel,
         sinusoid_kernel=trajectories.sinusoid_kernel,
@@ -116,6 +120,12 @@ def flow_margin_kernel(X, F, s, p_hat, phi, kappa):
     """λ_min(φT − symm S̄(q, p̂)) − κ (20) (:mod:`.observer`)."""
     _load()
     return flow_margin_kernel(X, F, s, p_hat, phi, kappa)
+
+
+def state_flow_margin_kernel(X, F, s, x_p, q, phi, kappa):
+    """The flow margin (20) at p̂ = x_p + φq (:mod:`.observer`)."""
+    _load()
+    return state_flow_margin_kernel(X, F, s, x_p, q, phi, kappa)
 
 
 def law_kernel(*args):

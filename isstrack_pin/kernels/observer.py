@@ -9,7 +9,7 @@ import numpy as np
 from ._linalg import SMALL, eig_rows_to, mm_to, mv_to
 from ._linalg import jit_kernel as _jit
 
-__all__ = ["flow_margin_kernel", "flow_margin_to"]
+__all__ = ["flow_margin_kernel", "flow_margin_to", "state_flow_margin_kernel"]
 
 
 @_jit
@@ -44,6 +44,18 @@ def flow_margin_to(V, Ms, X, F, s, p_hat, phi, kappa):
 @_jit
 def flow_margin_kernel(X, F, s, p_hat, phi, kappa):
     """:func:`flow_margin_to` with its own scratch: the twin of
-    :meth:`isstrack_pin.control.observer.HybridMomentumObserver.flow_margin`."""
+    :meth:`isstrack_pin.control.observer.HybridMomentumObserver.flow_margin_plain`."""
     n = p_hat.shape[0]
     return flow_margin_to(np.empty((2, n)), np.empty((2, n, n)), X, F, s, p_hat, phi, kappa)
+
+
+@_jit
+def state_flow_margin_kernel(X, F, s, x_p, q, phi, kappa):
+    """:func:`flow_margin_kernel` at the observer's state, p̂ = x_p + φq (19) formed here (what
+    a simulator's event function and the sampled step ask, without a numpy call for p̂)."""
+    n = q.shape[0]
+    V = np.empty((3, n))
+    p_hat = V[2]
+    for a in range(n):
+        p_hat[a] = x_p[a] + phi * q[a]
+    return flow_margin_to(V, np.empty((2, n, n)), X, F, s, p_hat, phi, kappa)

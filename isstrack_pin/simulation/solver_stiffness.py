@@ -10,12 +10,9 @@ from __future__ import annotations
 
 import warnings
 
-import numpy as np
-
 from .._validation import Vector
 from ..control.interface import PositionFeedbackController
 from ..exceptions import SlowSimulationWarning
-from ..geometry.momentum import symmetric_eigvalsh
 
 __all__ = ["SLOW_STEPS", "observer_stiffness", "warn_if_stiff"]
 
@@ -33,9 +30,7 @@ def observer_stiffness(controller: PositionFeedbackController, q: Vector) -> flo
     if phi is None or geometry is None:
         return None
     g = geometry(q)
-    lam_T = 1.0 / float(np.sqrt(g.eigenvalues[0]))  # λ_max(T) = 1/√λ_min(M)
-    lam_D = float(symmetric_eigvalsh(g.D)[-1])
-    return float(phi) * lam_T + lam_D
+    return float(phi) * g.lambda_max_T + g.lambda_max_D
 
 
 def warn_if_stiff(
@@ -48,8 +43,7 @@ def warn_if_stiff(
     if sigma is None or sigma * span / c <= SLOW_STEPS:
         return
     kappa = float(controller.gains.kappa)
-    g = controller.geometry(q0)
-    lam_T = 1.0 / float(np.sqrt(g.eigenvalues[0]))
+    lam_T = controller.geometry(q0).lambda_max_T
     lam_D = sigma - float(controller.phi) * lam_T
     phi_per_kappa = max(float(controller.phi) / kappa, 1.0)
     fast = (SLOW_STEPS * c / span - lam_D) / (phi_per_kappa * lam_T)
