@@ -77,35 +77,32 @@ def tracking_law(
     """
     qd, qd_dot, qd_ddot = reference
     a, K_p, K_d = gains.alpha, gains.K_p, gains.K_d
-    phi_q = phi if np.ndim(phi) == 0 else np.asarray(phi)[..., None]
+    if q.ndim == 1:  # one configuration: the products are plain matrix-vector ones
+        mv, phi_q = np.matmul, phi
+    else:  # a batch: N matrices (or one for all) times N vectors, φ per sample
+        mv, phi_q = matvec, np.asarray(phi)[..., None]
     T, T_inv = g.T, g.T_inv
     p_hat = x_p + phi_q * q  # (19)
-    p_d = matvec(T_inv, qd_dot)  # (27)
+    p_d = mv(T_inv, qd_dot)  # (27)
     p_e = p_hat - p_d
     q_e = q - qd
     s = q_e + a * p_e
-    z = matvec(K_p, s)  # ∇_{q_e} V_d (36)
+    z = mv(K_p, s)  # ∇_{q_e} V_d (36)
     grad_p = p_e + a * z  # ∇_{p_e} H̃_e
-    w = matvec(T, p_hat)  # q̇̂
+    w = mv(T, p_hat)  # q̇̂
     Ad_T = g.A_T(qd_dot)  # (∂p_d/∂q)ᵀ = A(q, q̇_d)ᵀ (27), (15)
     Ap_T = g.A_T(p_hat)
     SD = T @ (Ap_T - transpose(Ap_T)) @ T  # S(q, p̂) (16) ...
     if not undamped:
         SD = SD - g.D  # ... − D
-    SD_g = matvec(SD, grad_p)
+    SD_g = mv(SD, grad_p)
     # the part shared by ẋ_p (20) and G(u + u_o) (29) with the KPES v of (32)
-    common = (
-        SD_g
-        - matvec(T, z)
-        - matvec(K_d, grad_p)
-        + matvec(transpose(Ad_T), w)
-        + matvec(T_inv, qd_ddot)
-    )
+    common = SD_g - mv(T, z) - mv(K_d, grad_p) + mv(transpose(Ad_T), w) + mv(T_inv, qd_ddot)
     xp_dot = common - phi_q * w
-    force = common - matvec(SD, p_hat) + g.T_grad_V  # G(u + u_o)
-    y_e = matvec(T, matvec(Ad_T, grad_p) - z - phi_q * grad_p)  # (33)
+    force = common - mv(SD, p_hat) + g.T_grad_V  # G(u + u_o)
+    y_e = mv(T, mv(Ad_T, grad_p) - z - phi_q * grad_p)  # (33)
     G_inv = T_inv if unit_input else g.G_inv()  # G⁻¹ = G0⁻¹T⁻¹ (12)
-    u_o, u = -matvec(G_inv, y_e), matvec(G_inv, force + y_e)  # (39), (29)
+    u_o, u = -mv(G_inv, y_e), mv(G_inv, force + y_e)  # (39), (29)
     H_e = 0.5 * (dot(p_e, p_e) + dot(s, z))  # (33)
     return ControlOutput(u, u_o, xp_dot, p_hat, p_d, qd, q_e, p_e, y_e, H_e, g)
 

@@ -134,8 +134,9 @@ class HybridMomentumObserver:
     def _margin(self, damping2: np.ndarray) -> float | np.ndarray:
         """½λ_min(damping2) − κ for damping2 = 2(φT − symm S̄)
         (:meth:`~isstrack_pin.geometry.momentum.MomentumGeometry.flow_damping`)."""
-        margin = 0.5 * symmetric_eigvalsh(damping2)[..., 0] - self.kappa
-        return float(margin) if np.ndim(margin) == 0 else margin
+        if damping2.ndim == 2:
+            return 0.5 * float(symmetric_eigvalsh(damping2)[0]) - self.kappa
+        return 0.5 * symmetric_eigvalsh(damping2)[..., 0] - self.kappa
 
     def jump(self, x_p: Vector, phi: float, q: Vector, jumps: int = 1) -> tuple[Vector, float]:
         """The jump map (19) applied ``jumps`` = k times: (x_p − kκq, φ + kκ); p̂ = x_p + φq

@@ -183,10 +183,9 @@ class MomentumGeometry:
     def flow_damping(self, p_hat: Vector, phi: float | np.ndarray) -> Matrix:
         """2(φT − symm S̄(q, p̂)), shape (n, n): twice the matrix of the flow condition (20)."""
         B = self.S_bar(p_hat)
-        phi = np.asarray(phi, dtype=np.float64)
-        return (2.0 * (phi if phi.ndim == 0 else phi[..., None, None])) * self.T - (
-            B + transpose(B)
-        )
+        if not isinstance(phi, (int, float)):  # one φ per configuration of a batch
+            phi = np.asarray(phi)[..., None, None]
+        return (2.0 * phi) * self.T - (B + transpose(B))
 
 
 def momentum_factors(
@@ -205,9 +204,13 @@ def momentum_factors(
         SingularMassMatrixError: M is not positive definite (λ_min ≤ 1e-12 λ_max) or not finite.
     """
     lam, U = symmetric_eigh(M)
-    regular = np.isfinite(lam).all(axis=-1) & (lam[..., 0] > _SINGULAR_RATIO * lam[..., -1])
-    if not np.all(regular):
-        k = np.unravel_index(int(np.argmin(regular)), regular.shape) if lam.ndim > 1 else ()
+    if lam.ndim == 1:  # one configuration: scalar tests (numpy's reductions cost µs here)
+        regular = math.isfinite(lam.sum()) and lam[0] > _SINGULAR_RATIO * lam[-1]
+    else:
+        ok = np.isfinite(lam).all(axis=-1) & (lam[..., 0] > _SINGULAR_RATIO * lam[..., -1])
+        regular = bool(ok.all())
+    if not regular:
+        k = np.unravel_index(int(np.argmin(ok)), ok.shape) if lam.ndim > 1 else ()
         where = "" if q is None else f" at q = {np.round(np.asarray(q)[k], 4).tolist()}"
         raise SingularMassMatrixError(
             f"M(q) is not positive definite{where} (eigenvalues {lam[k].tolist()}); "
