@@ -132,6 +132,11 @@ class PinocchioModel(RobotModel):
         q = self.check_configuration(q)
         return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
 
+    def _potential_hessian(self, q: Vector) -> Matrix:
+        """∂∇V/∂q by Pinocchio's ``computeGeneralizedGravityDerivatives`` (on the compiled
+        path the kinematic tree's comes with the terms, ``ModelTerms.grad_V_jac``)."""
+        return np.array(pin.computeGeneralizedGravityDerivatives(self.model, self.data, q))
+
     def input_matrix(self, q: ArrayLike) -> Matrix:
         return self._G0.copy()
 
@@ -173,7 +178,7 @@ class PinocchioModel(RobotModel):
 
     def _tree_usable(self) -> bool:
         """Whether ∂M/∂q comes from the kinematic tree's kernel (a tree, and the kernels)."""
-        return self.tree is not None and _kernels.AVAILABLE and _kernels.usable()
+        return self.tree is not None and _kernels.compiled()
 
     def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
         """Pinocchio's ABA (it applies gravity and Coriolis forces, not damping)."""

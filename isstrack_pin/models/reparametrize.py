@@ -85,6 +85,10 @@ class ReparametrizedModel(RobotModel):
     def input_matrix(self, q: ArrayLike) -> Matrix:
         return self.P.T @ self.base.input_matrix(self._r(q))
 
+    def _potential_hessian(self, q: Vector) -> Matrix:
+        """∂∇V_θ/∂θ = Pᵀ (∂∇V_r/∂r) P (the chain rule), from the base model's."""
+        return self._PT @ self.base._potential_hessian(self.P @ q) @ self.P
+
     @property
     def effort_limits(self) -> Vector | None:
         """The base model's actuator limits: u is the same input in both coordinates."""
@@ -106,7 +110,7 @@ class ReparametrizedModel(RobotModel):
     def _terms(self, q: Vector) -> ModelTerms:
         P, PT = self.P, self._PT
         constant = self.constant_input_and_damping()
-        if constant is not None and _kernels.AVAILABLE and _kernels.usable():
+        if constant is not None and _kernels.compiled():
             fused = getattr(self.base, "_congruent_terms", None)
             r = P @ q
             out = fused(r, P) if fused is not None else None
