@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .exceptions import ConfigurationError
 
-Vector = NDArray[np.float64]
-Matrix = NDArray[np.float64]
+#: a real array of shape (n,) (float64 in practice; typed as any floating dtype because
+#: numpy's stubs widen float64 to floating[Any] through most operations)
+Vector = NDArray[np.floating[Any]]
+#: a real array of shape (n, n) (or (..., n, n) where a docstring says so)
+Matrix = NDArray[np.floating[Any]]
 
 
 def as_vector(
@@ -60,6 +65,7 @@ def as_spd_gain(
     (positive semidefinite with ``allow_zero``).
     """
     arr = np.asarray(k, dtype=np.float64) if not isinstance(k, np.ndarray) else k.astype(np.float64)
+    mat: Matrix
     if arr.ndim == 0:
         mat = float(arr) * np.eye(n)
     elif arr.ndim == 1:

@@ -9,7 +9,7 @@ from numpy.typing import ArrayLike
 
 from .._validation import Vector
 from ..models.base import RobotModel
-from ..trajectories.base import Trajectory
+from ..trajectories import Trajectory
 
 __all__ = ["feedforward_force", "nominal_input"]
 

@@ -53,8 +53,10 @@ class PositionFeedbackController(ABC):
     uses_true_velocity: ClassVar[bool] = False
 
     @abstractmethod
-    def reset(self, t0: float, q0: Vector, **initial: Any) -> Vector:
-        """Initialise the internal state at (t0, q0) and return x_c(t0).
+    def reset(self, t0: float, q0: ArrayLike) -> Vector:
+        """Initialise the internal state at (t0, q0) and return x_c(t0). Subclasses add their
+        initial conditions as keyword-only arguments with defaults (the ISS controller's
+        ``p_hat0``, ``phi0``; a baseline's ``x0``).
 
         Implementations end with ``return self._begin_sampled(t0, q0, x_c)`` so that
         :meth:`step` can follow.

@@ -10,17 +10,18 @@ compiled twin when :func:`isstrack_pin.kernels.compiled`, the plain form otherwi
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
 from .. import kernels as _kernels
-from .._validation import Vector
+from .._validation import Matrix, Vector
 from ..geometry.linalg import dot, matvec, transpose
 from ..geometry.momentum import MomentumGeometry
 from ..models.base import ModelTerms, RobotModel
-from ..trajectories.base import Trajectory
+from ..trajectories import Trajectory
 from .gains import TrackingGains
 
 __all__ = ["ControlOutput", "TrackingLaw", "tracking_law"]
@@ -40,7 +41,7 @@ class ControlOutput:
     q_e: Vector  # q − q_d (25)
     p_e: Vector  # p̂ − p_d (28)
     y_e: Vector  # passive output ỹ_e (33)
-    H_e: float  # H̃_e (33)
+    H_e: float | np.ndarray  # H̃_e (33); shape (N,) for a batch
     geometry: MomentumGeometry
 
 
@@ -77,6 +78,7 @@ def tracking_law(
     """
     qd, qd_dot, qd_ddot = reference
     a, K_p, K_d = gains.alpha, gains.K_p, gains.K_d
+    mv: Callable[[np.ndarray, np.ndarray], np.ndarray]
     if q.ndim == 1:  # one configuration: the products are plain matrix-vector ones
         mv, phi_q = np.matmul, phi
     else:  # a batch: N matrices (or one for all) times N vectors, φ per sample
@@ -192,7 +194,7 @@ class TrackingLaw:
         while the model's D0, G0 are constant and the gains object is the same."""
         gains = self.gains
         if self._DG is None:
-            return np.stack([terms.D0, terms.G0_inv, gains.K_p, gains.K_d])
+            return np.stack([terms.D0, cast(Matrix, terms.G0_inv), gains.K_p, gains.K_d])
         if self._stacked is None or self._stacked[0] is not gains:
             self._stacked = (gains, np.stack([*self._DG, gains.K_p, gains.K_d]))
         return self._stacked[1]

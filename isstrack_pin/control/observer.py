@@ -114,7 +114,7 @@ class HybridMomentumObserver:
         if _kernels.compiled():
             g = geom
             return _kernels.flow_margin_kernel(g.X, g.factors, g.s, p_hat, phi, self.kappa)
-        return self.flow_margin_plain(geom, p_hat, phi)
+        return float(self.flow_margin_plain(geom, p_hat, phi))
 
     def state_margin(self, geom: MomentumGeometry, x_p: Vector, q: Vector, phi: float) -> float:
         """:meth:`flow_margin` at the state (x_p, φ) and q, p̂ = x_p + φq (19) (in the compiled
@@ -122,7 +122,7 @@ class HybridMomentumObserver:
         if _kernels.compiled():
             g = geom
             return _kernels.state_flow_margin_kernel(g.X, g.factors, g.s, x_p, q, phi, self.kappa)
-        return self.flow_margin_plain(geom, self.estimate(x_p, phi, q), phi)
+        return float(self.flow_margin_plain(geom, self.estimate(x_p, phi, q), phi))
 
     def flow_margin_plain(
         self, geom: MomentumGeometry, p_hat: np.ndarray, phi: float | np.ndarray

@@ -24,7 +24,7 @@ import warnings
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import NamedTuple, Protocol
+from typing import NamedTuple, Protocol, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -36,7 +36,7 @@ from ..geometry.momentum import MomentumGeometry, momentum_geometry
 from ..geometry.prediction import GEOMETRY_PREDICTIONS, predicted_geometry
 from ..interrupts import is_interrupt
 from ..models.base import ModelTerms, RobotModel
-from ..trajectories.base import Trajectory
+from ..trajectories import Trajectory
 from .gains import TrackingGains
 from .law import ControlOutput
 from .observer import HybridMomentumObserver
@@ -322,7 +322,7 @@ class SampledDataStep:
 
     def saturate(self, mem: LoopMemory, u: Vector) -> tuple[Vector, bool]:
         """5. The torque limits (set): (u clipped to ±limits, whether it was)."""
-        lim = self.torque_limits
+        lim = cast(Vector, self.torque_limits)  # called only with limits set
         if not np.any(np.abs(u) > lim):
             return u, False
         mem.saturated_samples += 1
@@ -413,7 +413,8 @@ class SampledDataStep:
             )  # fmt: skip
         heun, xp_free = smp.heun, x
         if heun:  # (20) without the torque at the last measurement; without G u_o if suspended
-            xp_free = mem.xp_free + mem.y_e if smp.suspend else mem.xp_free
+            free = cast(Vector, mem.xp_free)  # set at the last measurement
+            xp_free = free + cast(Vector, mem.y_e) if smp.suspend else free
         r = _kernels.step_kernel(
             g.X, g.factors, g.s, g.U, C, tm.G0, q, x, phi, obs.kappa, alpha, law.undamped,
             law.unit_input, Qd, tm.grad_V, xp_free, mem.G if heun else g.T,

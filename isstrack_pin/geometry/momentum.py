@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -62,6 +63,15 @@ class MomentumGeometry:
         "T", "T_inv", "U", "Ut", "X", "_D", "_G", "_G_inv", "_TgV", "_dT_inv", "_lam_D",
         "eigenvalues", "factors", "s", "terms",
     )  # fmt: skip
+    # the slots __getattr__ fills on first use, and the caches of the properties below
+    X: np.ndarray
+    factors: np.ndarray
+    s: Vector
+    _D: Matrix | None
+    _G: Matrix | None
+    _G_inv: Matrix | None
+    _TgV: Vector | None
+    _lam_D: float | None
 
     def __init__(
         self,
@@ -83,10 +93,11 @@ class MomentumGeometry:
     def __getattr__(self, name: str) -> np.ndarray:
         """The compiled kernels' forms of a geometry the plain form built, on first use (a
         slot left unset): ``X`` = Uᵀ (∂T⁻¹/∂qᵢ) U, ``factors`` = [Uᵀ, T, T⁻¹], ``s`` = √λ."""
+        Ut, U = cast(Matrix, self.Ut), cast(Matrix, self.U)  # set by both constructors
         if name == "X":
-            value = np.ascontiguousarray(self.Ut @ self._dT_inv @ self.U)
+            value = np.ascontiguousarray(Ut @ cast(np.ndarray, self._dT_inv) @ U)
         elif name == "factors":
-            value = np.ascontiguousarray(np.stack([self.Ut, self.T, self.T_inv]))
+            value = np.ascontiguousarray(np.stack([Ut, self.T, self.T_inv]))
         elif name == "s":
             value = np.sqrt(self.eigenvalues)
         else:
@@ -130,7 +141,7 @@ class MomentumGeometry:
     def G_inv(self) -> Matrix:
         """G⁻¹ = G0⁻¹ T⁻¹, shape (n, n)."""
         if self._G_inv is None:
-            self._G_inv = self.terms.G0_inv @ self.T_inv
+            self._G_inv = cast(Matrix, self.terms.G0_inv) @ self.T_inv
         return self._G_inv
 
     @property

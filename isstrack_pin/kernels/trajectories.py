@@ -1,4 +1,4 @@
-"""The compiled twin of :class:`~isstrack_pin.trajectories.base.SinusoidTrajectory`'s
+"""The compiled twin of :class:`~isstrack_pin.trajectories.sinusoid.SinusoidTrajectory`'s
 stacked evaluation: q_d, q̇_d, q̈_d of per-joint sinusoids at several times in one call.
 """
 

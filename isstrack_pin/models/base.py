@@ -14,6 +14,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -77,8 +78,8 @@ class ModelTerms:
             grad_V=np.stack([t.grad_V for t in terms]),
             G0=np.stack([t.G0 for t in terms]),
             D0=np.stack([t.D0 for t in terms]),
-            G0_inv=np.stack([t.G0_inv for t in terms]),
-            grad_V_jac=None if any(h is None for h in H) else np.stack(H),
+            G0_inv=np.stack([cast(Matrix, t.G0_inv) for t in terms]),  # set in __post_init__
+            grad_V_jac=None if any(h is None for h in H) else np.stack(cast(list[Matrix], H)),
         )
 
 

@@ -29,6 +29,7 @@ def damping_and_input(
     """(D0, G0), shape (n, n) each: D0 from ``damping`` (scalar, per joint or matrix, N·m·s/rad)
     or the file's joint damping; G0 from ``input_matrix`` (invertible) or the identity."""
     n = model.nv
+    D0: Matrix
     if damping is None:
         D0 = np.diag(np.asarray(model.damping, dtype=np.float64))
     else:

@@ -12,7 +12,7 @@ from .. import kernels as _kernels
 from .._validation import Matrix, Vector, as_vector
 from ..exceptions import ModelError
 from .base import ModelTerms, RobotModel
-from .kinematic_tree import kinematic_tree
+from .kinematic_tree import KinematicTree, kinematic_tree
 
 __all__ = ["LoadInfo", "PinocchioModel"]
 
@@ -157,8 +157,9 @@ class PinocchioModel(RobotModel):
         kernel, or without it the n Coriolis matrices C(q, e_k) (not summed; the flag says
         which) and no ∂∇V/∂q."""
         M, grad_V = self._crba_and_gravity(q)
-        if self._tree_usable():
-            _, dM, H = self.tree.mass_terms(q)
+        tree = self._usable_tree()
+        if tree is not None:
+            _, dM, H = tree.mass_terms(q)
             return M, dM, grad_V, False, H
         return M, self._coriolis_stack(q), grad_V, True, None
 
@@ -166,9 +167,10 @@ class PinocchioModel(RobotModel):
         """(M, ∂M/∂θ, ∇V, ∂∇V/∂θ) in coordinates θ with r = Pθ at a validated r (CRBA and
         gravity, then one call of the tree's kernel), or ``None`` without a tree or kernels
         (the caller then transforms :meth:`_mass_terms`)."""
-        if not self._tree_usable():
+        tree = self._usable_tree()
+        if tree is None:
             return None
-        return self.tree.congruent_terms(P, r, *self._crba_and_gravity(r))
+        return tree.congruent_terms(P, r, *self._crba_and_gravity(r))
 
     def _crba_and_gravity(self, q: Vector) -> tuple[Matrix, Vector]:
         """M(q) by CRBA and ∇V(q) by the generalised gravity (copies of Pinocchio's data)."""
@@ -176,9 +178,9 @@ class PinocchioModel(RobotModel):
         M = pin.crba(model, data, q).copy()
         return M, pin.computeGeneralizedGravity(model, data, q).copy()
 
-    def _tree_usable(self) -> bool:
-        """Whether ∂M/∂q comes from the kinematic tree's kernel (a tree, and the kernels)."""
-        return self.tree is not None and _kernels.compiled()
+    def _usable_tree(self) -> KinematicTree | None:
+        """The kinematic tree whose kernel gives ∂M/∂q (a tree, and the kernels), or None."""
+        return self.tree if _kernels.compiled() else None
 
     def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
         """Pinocchio's ABA (it applies gravity and Coriolis forces, not damping)."""

@@ -115,7 +115,9 @@ class ReparametrizedModel(RobotModel):
             r = P @ q
             out = fused(r, P) if fused is not None else None
             if out is not None:  # a Pinocchio base with a kinematic tree: one kernel call
-                return ModelTerms(q, *out[:3], *constant, self._constant_G0_inv, out[3])
+                M, dM, grad_V, H = out
+                G0, D0 = constant
+                return ModelTerms(q, M, dM, grad_V, G0, D0, self._constant_G0_inv, H)
             M_r, D_r, grad_V_r, coriolis, H_r = self.base._mass_terms(r)
             M, dM, grad_V, H = _kernels.congruence_kernel(
                 P, M_r, D_r, grad_V_r, coriolis, _NO_HESSIAN if H_r is None else H_r

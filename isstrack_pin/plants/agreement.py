@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._validation import Vector
 from ..exceptions import ConfigurationError
 from ..models.pinocchio_model import PinocchioModel
 
@@ -87,7 +88,7 @@ def configurations(model: PinocchioModel, n_random: int, seed: int) -> list[np.n
     lo, hi = model.position_limits
     lo = np.where(np.isfinite(lo), lo, -np.pi)
     hi = np.where(np.isfinite(hi), hi, np.pi)
-    qs = [np.zeros(model.nv)]
+    qs: list[Vector] = [np.zeros(model.nv)]
     if np.any(model.neutral() != 0.0):
         qs.append(model.neutral())
     return qs + [rng.uniform(lo, hi) for _ in range(int(n_random))]

@@ -53,8 +53,8 @@ class ModelPlant(Plant):
         self.integrator = integrator
         self.rtol = as_positive(rtol, "rtol")
         self.atol = as_positive(atol, "atol")
-        self._q = np.zeros(self.nv)
-        self._v = np.zeros(self.nv)
+        self._q: Vector = np.zeros(self.nv)
+        self._v: Vector = np.zeros(self.nv)
         self._aba = self._direct_aba(model)
 
     @staticmethod

@@ -233,6 +233,7 @@ class _ClosedLoop:
             s.controller.observe_true_velocity(v)
         u, xc_dot = s.controller.evaluate(t, self.measured(t, q), x_c)
         plant = s.plant_model
+        tau: Vector
         if self.G0 is None or self.D0 is None:  # not constant: from the plant model at q
             tau = plant.input_matrix(q) @ u - plant.damping_matrix(q) @ v
         else:

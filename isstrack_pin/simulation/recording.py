@@ -12,15 +12,18 @@ plain forms, vectorised: :func:`~isstrack_pin.geometry.momentum.stacked_geometry
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import TypeGuard
 
 import numpy as np
 
 from .._validation import Vector
 from ..control.feedforward import nominal_input
 from ..control.interface import PositionFeedbackController
+from ..control.iss_controller import ISSTrackingController
 from ..geometry.linalg import matvec
 from ..geometry.momentum import momentum_factors, stacked_geometry
 from ..models.base import ModelTerms, RobotModel
+from ..trajectories import Trajectory
 from .result import SimulationResult
 
 __all__ = ["record", "storage_functions"]
@@ -61,7 +64,7 @@ def record(
     rows["u_o"] = np.zeros((N, n))
     H_e = np.full(N, np.nan)
     if _is_tracking(controller) and N:
-        law = controller.law
+        law, reference = controller.law, controller.trajectory
         known = list(known_terms) if known_terms is not None else [None] * N
         for blk in _blocks(N, n):
             terms = [
@@ -69,7 +72,7 @@ def record(
                 for q, k in zip(q_m[blk], known[blk], strict=True)
             ]
             g = stacked_geometry(terms)
-            samples = [traj.evaluate(float(s)) for s in t[blk]]
+            samples = [reference.evaluate(float(s)) for s in t[blk]]
             qd = tuple(np.array([smp[i] for smp in samples]) for i in range(3))
             out = law.plain(g, q_m[blk], x_c[blk], phi[blk], qd)
             for key in ("u", "u_o", "p_hat", "q_d"):
@@ -119,7 +122,7 @@ def record(
 
 def storage_functions(
     model: RobotModel,
-    traj: object | None,
+    traj: Trajectory | None,
     t: np.ndarray,
     q: np.ndarray,
     qdot: np.ndarray,
@@ -154,7 +157,7 @@ def storage_functions(
     return {"p": p, "H_o": H_o, "W": H_o + H_e, "u_d": u_d}  # W: (40)
 
 
-def _is_tracking(controller: PositionFeedbackController) -> bool:
-    from ..control.iss_controller import ISSTrackingController
-
+def _is_tracking(controller: PositionFeedbackController) -> TypeGuard[ISSTrackingController]:
+    """The ISS controller itself (a subclass may change the law: it is recorded sample by
+    sample through its own :meth:`evaluate`)."""
     return type(controller) is ISSTrackingController

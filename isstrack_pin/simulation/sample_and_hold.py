@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike
 
 from .._validation import MAX_SAMPLES, Vector, as_positive, sample_count
 from ..control.interface import PositionFeedbackController
+from ..control.iss_controller import ISSTrackingController
 from ..control.stiffness import STIFFNESS_THRESHOLD, period_too_long
 from ..control.torque_limits import controller_torque_limits
 from ..exceptions import (
@@ -228,7 +229,9 @@ class _Loop:
             try:
                 plant.step(u_applied, self.h, None if delta is None else delta(t))
             except SimulationError as exc:  # the plant blew up: say why if the period is
-                z = getattr(getattr(ctrl, "last", None), "stiffness", 0.0)
+                if not isinstance(ctrl, ISSTrackingController):
+                    raise
+                z = getattr(ctrl.last, "stiffness", 0.0)
                 if z > STIFFNESS_THRESHOLD:
                     what = f"the plant's state became non-finite after t = {t:.6g} s"
                     raise period_too_long(ctrl, ctrl.geometry(q_m), self.h, z, what) from exc

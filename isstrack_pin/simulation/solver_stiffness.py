@@ -12,6 +12,7 @@ import warnings
 
 from .._validation import Vector
 from ..control.interface import PositionFeedbackController
+from ..control.iss_controller import ISSTrackingController
 from ..exceptions import SlowSimulationWarning
 
 __all__ = ["SLOW_STEPS", "observer_stiffness", "warn_if_stiff"]
@@ -25,12 +26,10 @@ SLOW_STEPS = 50_000
 def observer_stiffness(controller: PositionFeedbackController, q: Vector) -> float | None:
     """φλ_max(T(q)) + λ_max(D(q)) in 1/s: the fastest rate of the observer flow (20), or
     ``None`` for a controller without the observer."""
-    phi = getattr(controller, "phi", None)
-    geometry = getattr(controller, "geometry", None)
-    if phi is None or geometry is None:
+    if not isinstance(controller, ISSTrackingController):
         return None
-    g = geometry(q)
-    return float(phi) * g.lambda_max_T + g.lambda_max_D
+    g = controller.geometry(q)
+    return float(controller.phi) * g.lambda_max_T + g.lambda_max_D
 
 
 def warn_if_stiff(
@@ -39,7 +38,9 @@ def warn_if_stiff(
     """Warn (:class:`SlowSimulationWarning`) when an explicit method will need more than
     :data:`SLOW_STEPS` steps for the observer's stiffness, naming a κ that would be fast."""
     c = _STABILITY.get(method)
-    sigma = observer_stiffness(controller, q0) if c is not None else None
+    if c is None or not isinstance(controller, ISSTrackingController):
+        return
+    sigma = observer_stiffness(controller, q0)
     if sigma is None or sigma * span / c <= SLOW_STEPS:
         return
     kappa = float(controller.gains.kappa)
