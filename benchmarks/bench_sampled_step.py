@@ -17,11 +17,14 @@ import warnings
 import numpy as np
 import pinocchio as pin
 
-from isstrack_pin import load_robot, momentum_geometry
-from isstrack_pin.control.iss_controller import ISSTrackingController
+from isstrack_pin import (
+    ISSTrackingController,
+    ModelPlant,
+    SinusoidTrajectory,
+    load_robot,
+    momentum_geometry,
+)
 from isstrack_pin.geometry.linalg import symmetric_eigh
-from isstrack_pin.plants import ModelPlant
-from isstrack_pin.trajectories import SinusoidTrajectory
 
 
 def main() -> None:

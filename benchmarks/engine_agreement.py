@@ -19,11 +19,13 @@ import time
 
 import numpy as np
 
-from isstrack_pin import load_robot
-from isstrack_pin.control.iss_controller import ISSTrackingController
-from isstrack_pin.plants import ModelPlant
-from isstrack_pin.simulation.sample_and_hold import simulate_sampled
-from isstrack_pin.trajectories import SinusoidTrajectory
+from isstrack_pin import (
+    ISSTrackingController,
+    ModelPlant,
+    SinusoidTrajectory,
+    load_robot,
+    simulate_sampled,
+)
 
 #: bent centre configurations (away from singularities and joint limits)
 CENTRES = {"panda": {3: -2.0}, "ur5": {1: -1.0, 2: 1.5}}

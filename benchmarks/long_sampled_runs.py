@@ -14,10 +14,15 @@ import tracemalloc
 
 import numpy as np
 
-from isstrack_pin import PAPER_P, load_robot, reparametrize
-from isstrack_pin.control.iss_controller import ISSTrackingController
-from isstrack_pin.simulation.sample_and_hold import simulate_sampled
-from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
+from isstrack_pin import (
+    ISSTrackingController,
+    PaperTrajectory,
+    SinusoidTrajectory,
+    load_robot,
+    reparametrize,
+    simulate_sampled,
+)
+from isstrack_pin.models import PAPER_P
 
 
 def long_run(name: str, t_end: float, rate: float) -> dict:

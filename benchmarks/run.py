@@ -52,14 +52,17 @@ import pinocchio as pin
 import scipy
 
 import isstrack_pin
+from isstrack_pin import (
+    ISSTrackingController,
+    SinusoidTrajectory,
+    load_robot,
+    paper_model,
+    run_paper,
+    simulate,
+)
 from isstrack_pin import kernels as _kernels
-from isstrack_pin import load_robot
-from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.geometry.momentum import MomentumGeometry, momentum_factors
 from isstrack_pin.models.pinocchio_model import LoadInfo, PinocchioModel
-from isstrack_pin.simulation.continuous import simulate
-from isstrack_pin.studies.paper import paper_model, run_paper
-from isstrack_pin.trajectories import SinusoidTrajectory
 
 TARGETS = {
     "panda_eval_ratio": 1.5,

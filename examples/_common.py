@@ -6,10 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from isstrack_pin import RobotModel
-from isstrack_pin.control.iss_controller import ISSTrackingController
-from isstrack_pin.simulation.continuous import simulate
-from isstrack_pin.trajectories import SinusoidTrajectory
+from isstrack_pin import ISSTrackingController, RobotModel, SinusoidTrajectory, simulate
 
 
 def track(

@@ -1,7 +1,8 @@
 """The paper's section 5 on the 2-link arm: Figures 5 and 6 for κ = 1, 5, 10, and Figure 1."""
 
-from isstrack_pin.plots.figures import plot_dissipation_map, plot_kappa_study, save_figure
-from isstrack_pin.studies.paper import figure1_data, figure1_rate, run_paper
+from isstrack_pin import run_paper, save_figure
+from isstrack_pin.plots.figures import plot_dissipation_map, plot_kappa_study
+from isstrack_pin.studies.paper import figure1_data, figure1_rate
 
 for number, delta in ((5, (0.0, 0.0)), (6, (1.0, 1.0))):
     results = {k: run_paper(k, delta) for k in (1.0, 5.0, 10.0)}

@@ -19,11 +19,17 @@ import warnings
 
 import numpy as np
 
-from isstrack_pin import PAPER_P, load_robot, momentum_geometry, reparametrize
-from isstrack_pin.control.iss_controller import ISSTrackingController
-from isstrack_pin.simulation.continuous import simulate
-from isstrack_pin.simulation.sample_and_hold import simulate_sampled
-from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
+from isstrack_pin import (
+    ISSTrackingController,
+    PaperTrajectory,
+    SinusoidTrajectory,
+    load_robot,
+    momentum_geometry,
+    reparametrize,
+    simulate,
+    simulate_sampled,
+)
+from isstrack_pin.models import PAPER_P
 
 RATES = (500.0, 1000.0, 2000.0)
 #: column: (simulate_sampled options, controller options)

@@ -19,10 +19,15 @@ import argparse
 
 import numpy as np
 
-from isstrack_pin import PAPER_P, load_robot, momentum_geometry, reparametrize
-from isstrack_pin.control.iss_controller import ISSTrackingController
-from isstrack_pin.simulation.sample_and_hold import simulate_sampled
-from isstrack_pin.trajectories import PaperTrajectory
+from isstrack_pin import (
+    ISSTrackingController,
+    PaperTrajectory,
+    load_robot,
+    momentum_geometry,
+    reparametrize,
+    simulate_sampled,
+)
+from isstrack_pin.models import PAPER_P
 
 LIMITS = (5.0, 2.0)
 

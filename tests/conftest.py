@@ -10,7 +10,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from isstrack_pin import PAPER_P, PaperArm, RobotModel, load_robot, reparametrize
+from isstrack_pin import RobotModel, load_robot, reparametrize
+from isstrack_pin.models import PAPER_P, PaperArm
 from isstrack_pin.models.pinocchio_model import LoadInfo, PinocchioModel
 
 PAPER_G = 9.8  # m/s², Table 2

@@ -495,7 +495,7 @@ def test_saved_run_reloads_with_its_joint_names(tmp_path):
 def fake_interrupted_simulate(t_stop: float = 0.2):
     """A ``simulate`` that runs the real one up to ``t_stop`` and then raises
     SimulationInterrupted with that run as ``partial`` (what simulate does on Ctrl-C)."""
-    from isstrack_pin import SimulationInterrupted
+    from isstrack_pin.exceptions import SimulationInterrupted
     from isstrack_pin.simulation import continuous as sim
 
     real = sim.simulate
@@ -578,7 +578,7 @@ def test_partial_summary_records_where_the_run_stopped(argv, tmp_path, capsys, m
 def test_ctrl_c_before_any_sample_saves_nothing(tmp_path, capsys, monkeypatch):
     from types import SimpleNamespace
 
-    from isstrack_pin import SimulationInterrupted
+    from isstrack_pin.exceptions import SimulationInterrupted
     from isstrack_pin.simulation import continuous as sim
 
     def interrupted(*args, **kwargs):
@@ -604,7 +604,7 @@ def test_bare_keyboard_interrupt_is_one_line_and_130(where, tmp_path, capsys, mo
     """Ctrl-C outside simulate's own handling (or before it gives a partial run), also when a
     C extension reports it as a SystemError (numba's dispatcher, seen while kernels load)."""
     import isstrack_pin.studies.paper as paper
-    from isstrack_pin import SimulationInterrupted
+    from isstrack_pin.exceptions import SimulationInterrupted
 
     def interrupt(*args, **kwargs):
         if where == "simulate":
@@ -766,7 +766,7 @@ def test_bad_out_fails_before_simulating(command, where, tmp_path, capsys, no_si
 
 
 def test_out_check_leaves_nothing_behind(tmp_path, monkeypatch):
-    from isstrack_pin import SimulationError
+    from isstrack_pin.exceptions import SimulationError
     from isstrack_pin.simulation import continuous as sim
 
     def fail(*args, **kwargs):
@@ -1025,7 +1025,7 @@ def test_directory_as_robot(tmp_path, capsys):
 
 
 def test_too_many_jumps_names_the_cli_option(tmp_path, capsys, monkeypatch):
-    from isstrack_pin import TooManyJumpsError
+    from isstrack_pin.exceptions import TooManyJumpsError
     from isstrack_pin.simulation import continuous as sim
 
     seen = {}

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from conftest import cached_model, rng_for
 
-from isstrack_pin import ControllerError
 from isstrack_pin.control.iss_controller import ISSTrackingController, TrackingGains
+from isstrack_pin.exceptions import ControllerError
 from isstrack_pin.studies.analysis import dissipation_rate
 from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
 
@@ -232,7 +232,7 @@ def test_step_rejects_bad_use():
     ctrl.step(0.001, [0.0, 0.0])
     with pytest.raises(ControllerError, match="increasing"):
         ctrl.step(0.0, [0.0, 0.0])
-    from isstrack_pin import ConfigurationError
+    from isstrack_pin.exceptions import ConfigurationError
 
     with pytest.raises(ConfigurationError, match="NaN"):
         ctrl.step(0.002, [np.nan, 0.0])

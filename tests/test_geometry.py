@@ -5,14 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from isstrack_pin import (
-    ConfigurationError,
-    MomentumGeometry,
-    PaperArm,
-    RobotModel,
-    SingularMassMatrixError,
-    momentum_geometry,
-)
+from isstrack_pin import RobotModel, momentum_geometry
+from isstrack_pin.exceptions import ConfigurationError, SingularMassMatrixError
+from isstrack_pin.geometry import MomentumGeometry
+from isstrack_pin.models import PaperArm
 from isstrack_pin.models.robots import TESTED_ROBOTS
 
 MODELS = (*TESTED_ROBOTS, "two_link_vertical", "paper_arm", "urdf_arm")

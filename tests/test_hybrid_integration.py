@@ -10,9 +10,9 @@ import pinocchio as pin
 import pytest
 from conftest import cached_model
 
-from isstrack_pin import IsstrackError, IsstrackWarning, SimulationInterrupted
+from isstrack_pin import IsstrackError, IsstrackWarning
 from isstrack_pin.control.iss_controller import ISSTrackingController
-from isstrack_pin.exceptions import SlowSimulationWarning
+from isstrack_pin.exceptions import SimulationInterrupted, SlowSimulationWarning
 from isstrack_pin.simulation.continuous import SLOW_STEPS, observer_stiffness, simulate
 from isstrack_pin.trajectories import PaperTrajectory
 

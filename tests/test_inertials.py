@@ -12,14 +12,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from isstrack_pin import (
-    InertialError,
-    IsstrackError,
-    SingularMassMatrixError,
-    URDFError,
-    known_robots,
-    load_robot,
-)
+from isstrack_pin import IsstrackError, known_robots, load_robot
+from isstrack_pin.exceptions import InertialError, SingularMassMatrixError, URDFError
 from isstrack_pin.models.inertials import NOISE, ROUNDING, check_urdf_inertials
 from isstrack_pin.models.robots import robot_urdf_path
 

@@ -16,7 +16,7 @@ from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.control.law import tracking_law
 from isstrack_pin.geometry.momentum import geometry_from_terms, momentum_factors
 from isstrack_pin.models.robots import TESTED_ROBOTS
-from isstrack_pin.trajectories.base import SinusoidTrajectory
+from isstrack_pin.trajectories import SinusoidTrajectory
 
 #: "chain20": a random 20-DOF chain, above the kernels' small-matrix size (BLAS products)
 MODELS = (*TESTED_ROBOTS, "two_link_vertical", "paper_arm", "urdf_arm", "damped_input", "chain20")

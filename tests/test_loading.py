@@ -9,19 +9,16 @@ from xml.etree import ElementTree
 import numpy as np
 import pytest
 
-from isstrack_pin import (
+from isstrack_pin import IsstrackError, IsstrackWarning, known_robots, load_robot
+from isstrack_pin.exceptions import (
     ConfigurationError,
-    IsstrackError,
-    IsstrackWarning,
     ModelError,
-    PinocchioModel,
     RobotNotFoundError,
     SingularMassMatrixError,
     UnsupportedJointError,
     URDFError,
-    known_robots,
-    load_robot,
 )
+from isstrack_pin.models import PinocchioModel
 from isstrack_pin.models.robots import TESTED_ROBOTS
 
 REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
@@ -444,7 +441,7 @@ def arm_with_tip(*tip: str) -> str:
 
 
 def load_warned(xml, **kwargs):
-    from isstrack_pin import DefaultLockWarning
+    from isstrack_pin.exceptions import DefaultLockWarning
 
     with pytest.warns(DefaultLockWarning) as record:
         model = load_robot(xml, **kwargs)
@@ -515,7 +512,7 @@ def test_mimic_joints_are_locked_with_a_notice():
     model, notice = load_warned(xml)
     assert model.joint_names == ("j1", "j2")
     assert "<mimic>" in notice and "j3" in notice
-    from isstrack_pin import DefaultLockWarning
+    from isstrack_pin.exceptions import DefaultLockWarning
 
     with pytest.warns(DefaultLockWarning, match="j3 are kept as independent coordinates"):
         assert load_robot(xml, default_locks=False).nv == 3
@@ -610,7 +607,7 @@ def test_package_dirs_find_package_meshes(tmp_path):
 def test_urdf_yourdfpy_cannot_write_back_still_loads_or_fails_cleanly():
     """icub's URDF has elements yourdfpy cannot write back; with nothing to rewrite Pinocchio
     reads the original file, and the robot's real problem (a massless neck) is reported."""
-    from isstrack_pin import SingularMassMatrixError
+    from isstrack_pin.exceptions import SingularMassMatrixError
 
     with pytest.raises(SingularMassMatrixError, match="neck_yaw"):
         load_robot("icub")

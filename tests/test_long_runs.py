@@ -8,8 +8,9 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from isstrack_pin import PAPER_P, load_robot, reparametrize
+from isstrack_pin import load_robot, reparametrize
 from isstrack_pin.control.iss_controller import ISSTrackingController
+from isstrack_pin.models import PAPER_P
 from isstrack_pin.plants import ModelPlant
 from isstrack_pin.simulation.sample_and_hold import simulate_sampled
 from isstrack_pin.studies.analysis import dissipation_rate_along

@@ -11,15 +11,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from isstrack_pin import (
+from isstrack_pin import load_robot
+from isstrack_pin.exceptions import (
     ConfigurationError,
     DefaultLockWarning,
+    MJCFError,
+    MJCFWarning,
     ModelError,
     UnsupportedJointError,
     URDFError,
-    load_robot,
 )
-from isstrack_pin.exceptions import MJCFError, MJCFWarning
 from isstrack_pin.models.mjcf import is_mjcf
 
 mujoco = pytest.importorskip("mujoco")  # the [mujoco] extra, part of the test extra

@@ -8,7 +8,8 @@ import warnings
 import numpy as np
 import pytest
 
-from isstrack_pin import ConfigurationError, IsstrackError, ModelError, known_robots, load_robot
+from isstrack_pin import IsstrackError, known_robots, load_robot
+from isstrack_pin.exceptions import ConfigurationError, ModelError
 from isstrack_pin.plants.agreement import QUANTITIES, check_plant, configurations
 from isstrack_pin.plants.model_check import check_model
 from isstrack_pin.plants.mujoco_plant import MujocoPlant, mujoco_urdf

@@ -6,19 +6,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from isstrack_pin import (
-    PAPER_P,
-    ConfigurationError,
-    IsstrackError,
-    IsstrackWarning,
-    ModelError,
-    PaperArm,
-    PinocchioModel,
-    ReparametrizedModel,
-    RobotModel,
-    load_robot,
-    reparametrize,
-)
+from isstrack_pin import IsstrackError, IsstrackWarning, RobotModel, load_robot, reparametrize
+from isstrack_pin.exceptions import ConfigurationError, ModelError
+from isstrack_pin.models import PAPER_P, PaperArm, PinocchioModel, ReparametrizedModel
 from isstrack_pin.models.robots import TESTED_ROBOTS
 
 P = np.array([[1.0, 0.0], [-1.0, 1.0]])  # r = Pθ (relative joint angles from absolute ones)

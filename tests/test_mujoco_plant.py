@@ -8,9 +8,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from isstrack_pin import ConfigurationError, ModelError, load_robot
+from isstrack_pin import load_robot
 from isstrack_pin.control.iss_controller import ISSTrackingController
-from isstrack_pin.exceptions import DefaultLockWarning, MissingExtraError
+from isstrack_pin.exceptions import (
+    ConfigurationError,
+    DefaultLockWarning,
+    MissingExtraError,
+    ModelError,
+)
 from isstrack_pin.plants import ModelPlant
 from isstrack_pin.plants.engine_urdf import dynamics_urdf
 from isstrack_pin.plants.mujoco_plant import MujocoPlant, mujoco_urdf
@@ -161,7 +166,7 @@ def test_simulate_sampled_through_mujoco(get_model):
 def test_divergence_is_an_error_not_a_silent_reset(panda, tmp_path, monkeypatch):
     """MuJoCo resets an unstable state to qpos0 by default and logs to MUJOCO_LOG.TXT in the
     working directory; the plant disables the reset, keeps the log out and raises."""
-    from isstrack_pin import SimulationError
+    from isstrack_pin.exceptions import SimulationError
 
     monkeypatch.chdir(tmp_path)
     plant = MujocoPlant(panda, "Euler")

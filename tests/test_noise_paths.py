@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from isstrack_pin import PAPER_P, load_robot, reparametrize
+from isstrack_pin import load_robot, reparametrize
 from isstrack_pin.control.iss_controller import ISSTrackingController
+from isstrack_pin.models import PAPER_P
 from isstrack_pin.simulation.continuous import simulate
 from isstrack_pin.trajectories import PaperTrajectory
 

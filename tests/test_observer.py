@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 from conftest import cached_model
 
-from isstrack_pin import ControllerError, momentum_geometry
+from isstrack_pin import momentum_geometry
 from isstrack_pin.control.interface import PositionFeedbackController
 from isstrack_pin.control.observer import HybridMomentumObserver
+from isstrack_pin.exceptions import ControllerError
 from isstrack_pin.simulation.continuous import simulate
 
 

@@ -8,9 +8,11 @@ import json
 import numpy as np
 import pytest
 
-from isstrack_pin import ConfigurationError, PaperArm, ReparametrizedModel, momentum_geometry
+from isstrack_pin import momentum_geometry
 from isstrack_pin.control.feedforward import nominal_input
 from isstrack_pin.control.iss_controller import TrackingGains
+from isstrack_pin.exceptions import ConfigurationError
+from isstrack_pin.models import PaperArm, ReparametrizedModel
 from isstrack_pin.simulation.result import SimulationResult
 from isstrack_pin.studies.analysis import (
     dissipation_rate,

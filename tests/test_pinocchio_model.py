@@ -39,7 +39,7 @@ def test_unchecked_terms_equal_the_checked_ones_and_the_coriolis_identity(get_mo
 def test_subclasses_overriding_only_the_public_methods_are_used_without_recursion(get_model):
     """A user model that overrides ``terms``/``forward_dynamics`` through ``super()`` (e.g. to
     add a payload) is what the simulator's unchecked paths call, with no infinite loop."""
-    from isstrack_pin import PaperArm
+    from isstrack_pin.models import PaperArm
 
     class Heavier(PaperArm):
         def terms(self, q):

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from conftest import cached_model
 
-from isstrack_pin import ConfigurationError, SimulationError, load_robot
+from isstrack_pin import load_robot
+from isstrack_pin.exceptions import ConfigurationError, SimulationError
 from isstrack_pin.plants import INTEGRATORS, ModelPlant
 
 

@@ -7,8 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from isstrack_pin import ConfigurationError, load_robot
-from isstrack_pin.exceptions import MissingExtraError
+from isstrack_pin import load_robot
+from isstrack_pin.exceptions import ConfigurationError, MissingExtraError
 from isstrack_pin.plants import ModelPlant
 from isstrack_pin.plants.pybullet_plant import PyBulletPlant
 

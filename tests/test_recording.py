@@ -14,7 +14,7 @@ from isstrack_pin import kernels as _kernels
 from isstrack_pin import load_robot
 from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.simulation.recording import record
-from isstrack_pin.trajectories.base import SinusoidTrajectory
+from isstrack_pin.trajectories import SinusoidTrajectory
 
 TOL = 1e-12
 

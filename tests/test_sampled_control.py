@@ -14,7 +14,7 @@ import warnings
 import numpy as np
 import pytest
 
-from isstrack_pin import PAPER_P, load_robot, reparametrize
+from isstrack_pin import load_robot, reparametrize
 from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.control.stiffness import (
     STIFFNESS_LIMIT,
@@ -31,6 +31,7 @@ from isstrack_pin.exceptions import (
 )
 from isstrack_pin.geometry.momentum import momentum_geometry
 from isstrack_pin.geometry.prediction import predicted_geometry
+from isstrack_pin.models import PAPER_P
 from isstrack_pin.plants import ModelPlant
 from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
 
@@ -378,7 +379,7 @@ def test_finite_difference_hessian_of_the_closed_form_arm_against_eq_52():
     """PaperArm (eqs 51–53) has neither Pinocchio's gravity derivatives nor a chain rule, so
     ∂∇V/∂q comes from central differences: against the Hessian of (52) written out,
     V = (m₂l₁ + ½m₁l₁) g sin θ₁ + ½m₂l₂ g sin θ₂, Table 2 (m = 3, l = 1, g = 9.8)."""
-    from isstrack_pin import PaperArm
+    from isstrack_pin.models import PaperArm
 
     arm = PaperArm()
     for q in ([0.3, -0.4], [1.2, 2.5], [-2.0, 0.7]):

@@ -8,10 +8,12 @@ import numpy as np
 import pytest
 from conftest import cached_model
 
-from isstrack_pin import ConfigurationError, ControllerError, load_robot
+from isstrack_pin import load_robot
 from isstrack_pin.control.interface import PositionFeedbackController
 from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.exceptions import (
+    ConfigurationError,
+    ControllerError,
     SampledLoopStiffnessWarning,
     SampledPeriodTooLongError,
     SimulationInterrupted,

@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 from conftest import random_chain
 
-from isstrack_pin import PAPER_P, load_robot, momentum_geometry, reparametrize
 from isstrack_pin import kernels as _kernels
+from isstrack_pin import load_robot, momentum_geometry, reparametrize
 from isstrack_pin.control.iss_controller import ISSTrackingController
+from isstrack_pin.models import PAPER_P
 from isstrack_pin.plants import ModelPlant
 from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
 

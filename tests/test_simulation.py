@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from conftest import cached_model
 
-from isstrack_pin import ConfigurationError, TooManyJumpsError
 from isstrack_pin.control.iss_controller import ISSTrackingController
+from isstrack_pin.exceptions import ConfigurationError, TooManyJumpsError
 from isstrack_pin.models import PaperArm
 from isstrack_pin.simulation.continuous import simulate
 from isstrack_pin.simulation.noise import MeasurementNoise
@@ -213,7 +213,7 @@ def test_bad_arguments(kwargs, match):
 
 
 def test_simulate_warns_when_the_reference_leaves_joint_limits(panda_case):
-    from isstrack_pin import TrajectoryLimitWarning
+    from isstrack_pin.exceptions import TrajectoryLimitWarning
 
     model, q_ref, _ = panda_case
     wide = SinusoidTrajectory(q_ref, amplitude=2.5, frequency=5.0)  # full swing by t = 0.05 s

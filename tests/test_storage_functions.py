@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 from scipy.linalg import sqrtm
 
-from isstrack_pin import PAPER_P, load_robot, reparametrize
+from isstrack_pin import load_robot, reparametrize
 from isstrack_pin.control.iss_controller import ISSTrackingController
+from isstrack_pin.models import PAPER_P
 from isstrack_pin.simulation.continuous import simulate
 from isstrack_pin.simulation.sample_and_hold import simulate_sampled
 from isstrack_pin.studies.paper import run_paper

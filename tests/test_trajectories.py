@@ -8,8 +8,8 @@ import warnings
 import numpy as np
 import pytest
 
-from isstrack_pin import TrajectoryError, TrajectoryLimitWarning
 from isstrack_pin import kernels as _kernels
+from isstrack_pin.exceptions import TrajectoryError, TrajectoryLimitWarning
 from isstrack_pin.trajectories import (
     CallableTrajectory,
     PaperTrajectory,

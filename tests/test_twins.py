@@ -39,7 +39,7 @@ from isstrack_pin.kernels import prediction as prediction_kernels
 from isstrack_pin.kernels import reparametrize as reparametrize_kernels
 from isstrack_pin.models.base import ModelTerms
 from isstrack_pin.models.robots import TESTED_ROBOTS
-from isstrack_pin.trajectories.base import SinusoidTrajectory
+from isstrack_pin.trajectories import SinusoidTrajectory
 
 TOL = 1e-12
 #: the example robots and random ones: "chain20" (20 DOF, the kernels' BLAS branch),
@@ -295,7 +295,7 @@ TWINS = (
          "isstrack_pin.kernels.reparametrize", ("congruence_kernel", "congruent_terms_kernel"),
          check_reparametrize, ("urdf_arm", "reparam20")),
     Twin("sinusoid q_d, q̇_d, q̈_d at several times",
-         "isstrack_pin.trajectories.base.SinusoidTrajectory.evaluate",
+         "isstrack_pin.trajectories.sinusoid.SinusoidTrajectory.evaluate",
          "isstrack_pin.kernels.trajectories", ("sinusoid_kernel",), check_sinusoid),
 )  # fmt: skip
 #: congruent_terms_kernel lives in kernels/kinematic_tree.py (it fuses the tree's pass with
