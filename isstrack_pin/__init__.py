@@ -26,6 +26,7 @@ if TYPE_CHECKING:  # the same names, for type checkers and IDEs
     from .control.iss_controller import ISSTrackingController
     from .control.registry import register_controller
     from .geometry.momentum import momentum_geometry
+    from .models import PAPER_P
     from .models.base import RobotModel
     from .models.loading import load_robot
     from .models.reparametrize import reparametrize
@@ -59,6 +60,7 @@ _PUBLIC: dict[str, str] = {
     "load_robot": "models.loading",
     "known_robots": "models.robots",
     "reparametrize": "models.reparametrize",
+    "PAPER_P": "models",
     "RobotModel": "models.base",
     "momentum_geometry": "geometry.momentum",
     "Trajectory": "trajectories",
@@ -115,7 +117,6 @@ _MOVED: dict[str, str] = {
             "URDFError",
         )
     },
-    "PAPER_P": "models",
     "ModelTerms": "models",
     "PaperArm": "models",
     "PinocchioModel": "models",
@@ -123,7 +124,14 @@ _MOVED: dict[str, str] = {
     "MomentumGeometry": "geometry.momentum",
 }
 
+#: the layers, importable as attributes too (``isstrack_pin.plots`` after ``import isstrack_pin``)
+_SUBPACKAGES = (
+    "cli", "control", "exceptions", "geometry", "kernels", "models", "plants", "plots",
+    "simulation", "studies", "trajectories", "visualization",
+)  # fmt: skip
+
 __all__ = [
+    "PAPER_P",
     "BaselineController",
     "CallableTrajectory",
     "ISSTrackingController",
@@ -168,6 +176,8 @@ def __getattr__(name: str) -> Any:
         value = getattr(importlib.import_module(f".{_PUBLIC[name]}", __name__), name)
         globals()[name] = value  # later accesses skip this function
         return value
+    if name in _SUBPACKAGES:
+        return importlib.import_module(f".{name}", __name__)
     if name in _MOVED:
         home = f"{__name__}.{_MOVED[name]}"
         warnings.warn(

@@ -7,7 +7,7 @@ import pytest
 
 from isstrack_pin import RobotModel, momentum_geometry
 from isstrack_pin.exceptions import ConfigurationError, SingularMassMatrixError
-from isstrack_pin.geometry import MomentumGeometry
+from isstrack_pin.geometry.momentum import MomentumGeometry
 from isstrack_pin.models import PaperArm
 from isstrack_pin.models.robots import TESTED_ROBOTS
 

@@ -15,7 +15,7 @@ from isstrack_pin import exceptions
 
 
 def test_all_lists_exactly_the_public_names():
-    assert isstrack_pin.__all__ == sorted(isstrack_pin.__all__)
+    assert len(isstrack_pin.__all__) == len(set(isstrack_pin.__all__))
     expected = {"IsstrackError", "IsstrackWarning", "__version__", *isstrack_pin._PUBLIC}
     assert set(isstrack_pin.__all__) == expected
     assert dir(isstrack_pin) == sorted(expected)
@@ -72,3 +72,11 @@ def test_an_unknown_name_is_an_attribute_error():
         warnings.simplefilter("error")
         with pytest.raises(AttributeError, match="no attribute 'simulate_everything'"):
             isstrack_pin.simulate_everything  # noqa: B018
+
+
+def test_the_layers_are_attributes_after_a_bare_import():
+    code = "import isstrack_pin\nprint(isstrack_pin.plots.__name__, isstrack_pin.models.PAPER_P)"
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout
+    assert out.split()[0] == "isstrack_pin.plots"

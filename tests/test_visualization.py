@@ -57,7 +57,7 @@ def make_result(n: int, duration: float = DURATION, samples: int = SAMPLES) -> S
     )
 
 
-def paper_arm() -> ip.ReparametrizedModel:
+def paper_arm() -> ip.models.ReparametrizedModel:
     return ip.reparametrize(ip.load_robot("two_link_vertical", gravity=9.8), ip.PAPER_P)
 
 
@@ -273,19 +273,19 @@ def test_robot_model_of_unwraps_and_rejects_paper_arm() -> None:
     theta = np.array([[0.3, 0.5], [0.1, -0.2]])
     np.testing.assert_allclose(to_joint(theta), arm.to_base(theta))
     np.testing.assert_allclose(to_joint(theta[0]), [0.3, 0.2])
-    with pytest.raises(ip.ModelError, match="two_link_vertical"):
-        viz.robot_model_of(ip.PaperArm())
+    with pytest.raises(ip.exceptions.ModelError, match="two_link_vertical"):
+        viz.robot_model_of(ip.models.PaperArm())
 
 
 def test_bad_inputs_raise_clear_errors(tmp_path: Path) -> None:
     arm = paper_arm()
     result = make_result(3)
-    with pytest.raises(ip.ConfigurationError, match=r"result\.q must be"):
+    with pytest.raises(ip.exceptions.ConfigurationError, match=r"result\.q must be"):
         viz.export_html(result, arm, tmp_path / "x.html")
-    with pytest.raises(ip.ConfigurationError, match="fps"):
+    with pytest.raises(ip.exceptions.ConfigurationError, match="fps"):
         viz.frame_times(make_result(2), fps=0)
-    with pytest.raises(ip.ModelError, match="PaperArm"):
-        viz.export_html(make_result(2), ip.PaperArm(), tmp_path / "y.html")
+    with pytest.raises(ip.exceptions.ModelError, match="PaperArm"):
+        viz.export_html(make_result(2), ip.models.PaperArm(), tmp_path / "y.html")
     assert not (tmp_path / "x.html").exists()
 
 

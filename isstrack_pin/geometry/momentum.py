@@ -93,11 +93,13 @@ class MomentumGeometry:
     def __getattr__(self, name: str) -> np.ndarray:
         """The compiled kernels' forms of a geometry the plain form built, on first use (a
         slot left unset): ``X`` = Uᵀ (∂T⁻¹/∂qᵢ) U, ``factors`` = [Uᵀ, T, T⁻¹], ``s`` = √λ."""
-        Ut, U = cast(Matrix, self.Ut), cast(Matrix, self.U)  # set by both constructors
+        # only these three names read other slots: any other name (e.g. pickle's lookup of
+        # __setstate__ on an instance whose slots are not yet set) is an AttributeError
         if name == "X":
+            Ut, U = cast(Matrix, self.Ut), cast(Matrix, self.U)  # set by both constructors
             value = np.ascontiguousarray(Ut @ cast(np.ndarray, self._dT_inv) @ U)
         elif name == "factors":
-            value = np.ascontiguousarray(np.stack([Ut, self.T, self.T_inv]))
+            value = np.ascontiguousarray(np.stack([cast(Matrix, self.Ut), self.T, self.T_inv]))
         elif name == "s":
             value = np.sqrt(self.eigenvalues)
         else:

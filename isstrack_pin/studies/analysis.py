@@ -10,8 +10,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import Matrix, Vector
-from ..control.iss_controller import TrackingGains
-from ..geometry.momentum import momentum_geometry
+from ..control.gains import TrackingGains
+from ..geometry.momentum import momentum_factors
 from ..models.base import RobotModel
 
 __all__ = [
@@ -69,10 +69,7 @@ def _mass_roots(
     for q in qs:
         model.check_configuration(q)
     M = np.stack([model.mass_matrix(q) for q in qs])
-    lam, U = np.linalg.eigh(M)
-    if not np.all(lam[:, 0] > 0):
-        momentum_geometry(model, qs[int(np.argmin(lam[:, 0]))])  # raises the library's error
-    T = (U / np.sqrt(lam)[:, None, :]) @ U.swapaxes(-1, -2)
+    lam, _, _, T, _, _ = momentum_factors(M, q=qs)  # T = M^{-1/2} (8), the one plain home
     if include_D:
         D0 = np.stack([model.damping_matrix(q) for q in qs])
         D = T @ D0 @ T
