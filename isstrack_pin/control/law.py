@@ -11,8 +11,7 @@ compiled twin when :func:`isstrack_pin.kernels.compiled`, the plain form otherwi
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
-from typing import cast
+from typing import NamedTuple, cast
 
 import numpy as np
 
@@ -27,10 +26,10 @@ from .gains import TrackingGains
 __all__ = ["ControlOutput", "TrackingLaw", "tracking_law"]
 
 
-@dataclass(frozen=True)
-class ControlOutput:
+class ControlOutput(NamedTuple):
     """Everything the control law computes at one instant (shapes (n,) unless noted; a batch
-    has a leading axis N on each, H_e of shape (N,))."""
+    has a leading axis N on each, H_e of shape (N,)). A named tuple: built at every
+    evaluation, it costs a fraction of a frozen dataclass's field-by-field ``__init__``."""
 
     u: Vector  # applied input, (29) with v from (32)
     u_o: Vector  # observer input −G⁻¹ỹ_e (39)

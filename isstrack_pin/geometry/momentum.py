@@ -173,7 +173,11 @@ class MomentumGeometry:
 
     def A_T(self, p: Vector) -> Matrix:
         """A(q, p)ᵀ (row i is (∂T⁻¹/∂qᵢ) p), shape (n, n): one matrix-vector product."""
-        return matvec(self.dT_inv, p if p.ndim == 1 else p[..., None, :])
+        dT_inv = self.dT_inv
+        if p.ndim == 1 and dT_inv.ndim == 3:  # one configuration: one (n², n) product
+            n = p.shape[0]
+            return (dT_inv.reshape(n * n, n) @ p).reshape(n, n)
+        return matvec(dT_inv, p if p.ndim == 1 else p[..., None, :])
 
     def A(self, p: ArrayLike) -> Matrix:
         """A(q, p) of eq (15): column i is (∂T⁻¹/∂qᵢ) p, shape (n, n)."""
@@ -232,6 +236,10 @@ def momentum_factors(
     U = np.ascontiguousarray(U)
     Ut = np.ascontiguousarray(transpose(U))
     s = np.sqrt(lam)
+    if lam.ndim == 1:  # one configuration: the same products without broadcast indexing
+        T, T_inv = (U / s) @ Ut, (U * s) @ Ut
+        dT_inv = None if dM is None else U @ ((Ut @ dM @ U) / (s[:, None] + s)) @ Ut
+        return lam, U, Ut, T, T_inv, dT_inv
     T = (U / s[..., None, :]) @ Ut
     T_inv = (U * s[..., None, :]) @ Ut
     if dM is None:

@@ -8,6 +8,7 @@ plain form                             compiled twin
 =====================================  ==========================================
 :mod:`isstrack_pin.geometry.momentum`  :mod:`.momentum` (``geometry_kernel``)
 :mod:`isstrack_pin.control.observer`   :mod:`.observer` (``flow_margin_kernel``)
+:mod:`isstrack_pin.geometry.prediction`  :mod:`.prediction` (``predicted_to``)
 :mod:`isstrack_pin.control.law`        :mod:`.law` (``law_kernel``)
 :mod:`isstrack_pin.control.sampled_step`  :mod:`.sampled_step` (``step_kernel``, ``torque_kernel``)
 :mod:`isstrack_pin.models.kinematic_tree`  :mod:`.kinematic_tree`
