@@ -3,15 +3,23 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 __all__ = [
+    "CLIError",
     "ConfigurationError",
     "ControllerError",
     "DefaultLockWarning",
     "InertialError",
     "IsstrackError",
     "IsstrackWarning",
+    "MJCFError",
+    "MJCFWarning",
+    "MissingExtraError",
     "ModelError",
     "RobotNotFoundError",
+    "SampledLoopStiffnessWarning",
+    "SampledPeriodTooLongError",
     "SimulationError",
     "SimulationInterrupted",
     "SingularMassMatrixError",
@@ -21,12 +29,16 @@ __all__ = [
     "TrajectoryLimitWarning",
     "URDFError",
     "UnsupportedJointError",
-    "is_interrupt",
 ]
 
 
 class IsstrackError(Exception):
     """Base class of every error raised by isstrack_pin."""
+
+
+class MissingExtraError(IsstrackError, ImportError):
+    """An optional package (an extra: ``mujoco``, ``pybullet``, ``plot``, ...) is not installed;
+    the message names the ``pip install "isstrack_pin[extra]"`` that brings it."""
 
 
 class ModelError(IsstrackError):
@@ -41,6 +53,10 @@ class InertialError(URDFError):
     """A URDF link's ``<inertial>`` is not finite numbers, or no rigid body has it (negative
     mass, inertia not positive semi-definite or breaking the triangle inequality, inertia
     without mass); see :mod:`isstrack_pin.models.inertials`."""
+
+
+class MJCFError(URDFError):
+    """A malformed or unsupported MJCF file (a :class:`URDFError`: the robot file is bad)."""
 
 
 class RobotNotFoundError(ModelError):
@@ -59,12 +75,20 @@ class ConfigurationError(IsstrackError, ValueError):
     """A configuration, vector or matrix argument has the wrong shape or non-finite entries."""
 
 
+class CLIError(IsstrackError):
+    """A bad command-line value (printed as one ``isstrack CMD: error:`` line, exit code 2)."""
+
+
 class TrajectoryError(IsstrackError, ValueError):
     """A reference trajectory is malformed (shape, non-finite values, bad waypoints)."""
 
 
 class ControllerError(IsstrackError, ValueError):
     """Controller or observer parameters are invalid (non-positive gains, wrong shapes)."""
+
+
+class SampledPeriodTooLongError(ControllerError):
+    """The sampled loop diverged because the sample period is too long for κ on this model."""
 
 
 class SimulationError(IsstrackError):
@@ -79,13 +103,12 @@ class SimulationInterrupted(SimulationError):  # noqa: N818 (name agreed with si
     """The simulation was stopped (Ctrl-C); ``partial`` holds what was computed so far.
 
     Attributes:
-        partial: a :class:`~isstrack_pin.result.SimulationResult` of the samples up to the
-            interruption, with ``meta["partial"] = True``, or ``None`` if nothing was kept.
+        partial: a :class:`~isstrack_pin.simulation.result.SimulationResult` of the samples
+            up to the interruption, with ``meta["partial"] = True``, or ``None`` if nothing was
+            kept (typed ``Any``: this module sits below the simulation layer).
     """
 
-    def __init__(
-        self, message: str = "simulation interrupted", partial: object | None = None
-    ) -> None:
+    def __init__(self, message: str = "simulation interrupted", partial: Any = None) -> None:
         super().__init__(message)
         self.partial = partial
 
@@ -103,24 +126,16 @@ class DefaultLockWarning(IsstrackWarning):
     joints as independent coordinates because default locks were turned off."""
 
 
+class MJCFWarning(IsstrackWarning):
+    """Part of an MJCF file that eq (1) does not represent is ignored (the CLI prints one
+    ``isstrack: warning:`` line)."""
+
+
 class SlowSimulationWarning(IsstrackWarning):
     """The observer's stiffness (φλ_max(T)) will make an explicit solver take very many steps."""
 
 
-def is_interrupt(exc: BaseException | None) -> bool:
-    """Whether ``exc`` is a Ctrl-C: a KeyboardInterrupt, an error a C extension raised
-    because one arrived inside it (numba's dispatcher reports it as a SystemError), or any
-    error raised after a Ctrl-C that a C callback swallowed inside
-    :func:`~isstrack_pin.interrupts.sticky_interrupts` (numba then fails with "no compiled
-    object yet")."""
-    from .interrupts import interrupt_requested
-
-    if exc is not None and interrupt_requested():
-        return True
-    seen = set()
-    while exc is not None and id(exc) not in seen:
-        if isinstance(exc, KeyboardInterrupt):
-            return True
-        seen.add(id(exc))
-        exc = exc.__cause__ or exc.__context__
-    return False
+class SampledLoopStiffnessWarning(IsstrackWarning):
+    """The sampled-loop stiffness h·(φλ_max(T) + λ_max(D)) of :meth:`ISSTrackingController.step
+    <isstrack_pin.control.iss_controller.ISSTrackingController.step>` passed its threshold: the
+    sample period is long for κ on this model."""

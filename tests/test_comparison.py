@@ -9,8 +9,11 @@ import warnings
 import numpy as np
 import pytest
 
-from isstrack_pin.comparison import (
-    CONTROLLER_NAMES,
+from isstrack_pin.control.registry import controller_names
+from isstrack_pin.exceptions import ConfigurationError
+from isstrack_pin.models import load_robot
+from isstrack_pin.plots.comparison import plot_figure7
+from isstrack_pin.studies.comparison import (
     SUMMARY_COLUMNS,
     WARM_UP_SPAN,
     ControllerRun,
@@ -20,8 +23,6 @@ from isstrack_pin.comparison import (
     run_controller,
     summary_row,
 )
-from isstrack_pin.exceptions import ConfigurationError
-from isstrack_pin.models import load_robot
 
 _CACHE: dict = {}
 
@@ -77,7 +78,7 @@ def test_initial_input_deviation_matches_the_paper(study):
     runs = study[0].runs
     assert runs["iss-tuning-1"].udiff_norm[0] == pytest.approx(102.0, rel=0.02)
     assert runs["iss-tuning-2"].udiff_norm[0] == pytest.approx(15.0, rel=0.02)
-    position_only = [n for n in CONTROLLER_NAMES if n != "oracle-velocity"]
+    position_only = [n for n in controller_names() if n != "oracle-velocity"]
     first = {n: runs[n].udiff_norm[0] for n in position_only}
     assert max(first, key=first.get) == "iss-tuning-1"
 
@@ -103,7 +104,7 @@ def test_oracle_converges(study):
 
 def test_files_written(study):
     res, out = study
-    for name in CONTROLLER_NAMES:
+    for name in controller_names():
         with (out / f"{name}.csv").open() as fh:
             rows = list(csv.reader(fh))
         assert rows[0] == ["t", "qe_norm", "udiff_norm", "u_1", "u_2"]
@@ -117,8 +118,8 @@ def test_files_written(study):
     with (out / "summary.csv").open() as fh:
         summary = list(csv.DictReader(fh))
     assert tuple(summary[0]) == SUMMARY_COLUMNS
-    assert [r["controller"] for r in summary] == list(CONTROLLER_NAMES)
-    assert (out / "figure7.png").stat().st_size > 20_000
+    assert [r["controller"] for r in summary] == list(controller_names())
+    assert plot_figure7(res, out / "figure7.png").stat().st_size > 20_000
 
 
 def test_summary_row_by_hand():
@@ -222,7 +223,8 @@ def test_each_run_is_warmed_up_untimed_and_its_compile_time_kept_apart(rate, mon
     """Issue 16: the first run's wall time included numba's one-off compile (35 s). Each run
     now has an untimed warm-up over its first 0.01 s (same controller, same path), whose time
     is ``compile_time_s``, apart from ``wall_time_s``."""
-    from isstrack_pin import comparison, sampled_loop
+    from isstrack_pin.simulation import sample_and_hold as sampled_loop
+    from isstrack_pin.studies import comparison
 
     spans = []
     real = {"continuous": comparison.simulate_continuous, "sampled": sampled_loop.simulate_sampled}

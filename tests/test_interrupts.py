@@ -1,4 +1,5 @@
-"""A Ctrl-C that is never lost (isstrack_pin.interrupts): one swallowed by a C callback, as
+"""A Ctrl-C that is never lost (isstrack_pin.interrupts): one swallowed by a C callback,
+as
 numba's LLVM callbacks swallow it while the kernels compile, still stops the simulators."""
 
 from __future__ import annotations
@@ -10,12 +11,17 @@ import numpy as np
 import pytest
 from conftest import cached_model
 
-from isstrack_pin.controller import ISSTrackingController
+from isstrack_pin.control.iss_controller import ISSTrackingController
+from isstrack_pin.control.law import TrackingLaw
 from isstrack_pin.exceptions import SimulationInterrupted
-from isstrack_pin.fixed_step import simulate_fixed_step
-from isstrack_pin.interrupts import check_interrupt, interrupt_requested, sticky_interrupts
-from isstrack_pin.sampled_loop import simulate_sampled
-from isstrack_pin.simulation import simulate
+from isstrack_pin.interrupts import (
+    check_interrupt,
+    interrupt_requested,
+    sticky_interrupts,
+)
+from isstrack_pin.simulation.continuous import simulate
+from isstrack_pin.simulation.fixed_step import simulate_fixed_step
+from isstrack_pin.simulation.sample_and_hold import simulate_sampled
 from isstrack_pin.trajectories import PaperTrajectory
 
 _CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int)
@@ -98,17 +104,37 @@ def test_a_program_that_handles_sigint_itself_keeps_its_behaviour():
         signal.signal(signal.SIGINT, previous)
 
 
+class _HookedLaw(TrackingLaw):
+    """The controller's law with a hook before each evaluation (what the simulators, the
+    sampled step and the recording all go through)."""
+
+    def __init__(self, law, hook):
+        self.__dict__.update(law.__dict__)
+        self.hook = hook
+
+    def output(self, *args):
+        self.hook()
+        return super().output(*args)
+
+    def evaluate(self, *args):
+        self.hook()
+        return super().evaluate(*args)
+
+
 class _SwallowsOnce(ISSTrackingController):
     """The ISS controller whose first law evaluation meets a Ctrl-C inside a C callback (what
     happens when SIGINT arrives while numba compiles the law kernel)."""
 
     swallowed = False
 
-    def _law(self, *args):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.law = self.sampled.law = _HookedLaw(self.law, self._hook)
+
+    def _hook(self):
         if not self.swallowed:
             self.swallowed = True
             swallowed_by_a_c_callback()
-        return super()._law(*args)
 
 
 @pytest.mark.parametrize("simulator", ["simulate", "simulate_sampled", "simulate_fixed_step"])
@@ -137,7 +163,11 @@ class _SwallowsThenFails(ISSTrackingController):
 
     swallow = True
 
-    def _law(self, *args):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.law = self.sampled.law = _HookedLaw(self.law, self._hook)
+
+    def _hook(self):
         if self.swallow:
             swallowed_by_a_c_callback()
         raise RuntimeError("no compiled object yet for <Library '_kinematics'>")

@@ -11,15 +11,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from isstrack_pin import (
+from isstrack_pin import load_robot
+from isstrack_pin.exceptions import (
     ConfigurationError,
     DefaultLockWarning,
+    MJCFError,
+    MJCFWarning,
     ModelError,
     UnsupportedJointError,
     URDFError,
-    load_robot,
 )
-from isstrack_pin.models.mjcf import MJCFError, MJCFWarning, is_mjcf
+from isstrack_pin.models.mjcf import is_mjcf
 
 mujoco = pytest.importorskip("mujoco")  # the [mujoco] extra, part of the test extra
 
@@ -164,7 +166,7 @@ def pybullet_mjcf(name: str) -> Path:
 def assert_tree_terms(model, q: np.ndarray) -> None:
     """The compiled kinematic tree takes the model (aligned and unaligned joints, massless
     intermediate bodies): its ∂M/∂q is Pinocchio's and its ∂∇V/∂q the central difference."""
-    from isstrack_pin import _kernels
+    from isstrack_pin import kernels as _kernels
 
     assert model.tree is not None
     if not _kernels.AVAILABLE:
@@ -308,7 +310,7 @@ def test_no_default_locks_keeps_the_hand_and_refuses_its_couplings():
         quiet_load(ARM_HAND, default_locks=False, locked_joints=("left_tip", "right_tip"))
 
 
-@pytest.mark.filterwarnings("ignore::isstrack_pin.models.mjcf.MJCFWarning")
+@pytest.mark.filterwarnings("ignore::isstrack_pin.exceptions.MJCFWarning")
 def test_a_locked_joint_with_ref_is_fixed_at_qpos0():
     """Locking the shoulder (ref = 20°) fixes it at qpos0, the file's pose: the model equals
     MuJoCo's with the shoulder there (and the notice says where)."""
@@ -319,7 +321,7 @@ def test_a_locked_joint_with_ref_is_fixed_at_qpos0():
     assert err_M < 1e-10 and err_g < 1e-10
 
 
-@pytest.mark.filterwarnings("ignore::isstrack_pin.models.mjcf.MJCFWarning")
+@pytest.mark.filterwarnings("ignore::isstrack_pin.exceptions.MJCFWarning")
 def test_a_default_locked_joint_with_ref_is_announced_at_qpos0(tmp_path):
     path = variant(tmp_path, 'name="left_knuckle" axis="1 0 0"',
                    'name="left_knuckle" axis="1 0 0" ref="10"', source=ARM_HAND)  # fmt: skip
@@ -365,7 +367,7 @@ def test_armature_is_on_the_diagonal_of_M_in_the_model_and_its_plant(tmp_path, g
     np.testing.assert_allclose(
         qdd, np.linalg.solve(arm.mass_matrix(q), tau - arm.potential_gradient(q)), atol=1e-12
     )
-    from isstrack_pin.model_check import check_model
+    from isstrack_pin.plants.model_check import check_model
 
     assert check_model(arm, "mujoco").passed(1e-12)
 
@@ -380,7 +382,7 @@ def test_actuator_rotor_armature_and_damping_are_the_joints(tmp_path):
     np.testing.assert_allclose(np.diag(arm.damping_matrix(np.zeros(2))), [1.0, 1.0 + 9 * 0.5])
     err_M, err_g = worst_errors(arm, path)
     assert err_M < 1e-10 and err_g < 1e-10
-    from isstrack_pin.model_check import check_model
+    from isstrack_pin.plants.model_check import check_model
 
     # the plant keeps the motor (off) but not its rotor terms twice: the joint has them
     assert check_model(arm, "mujoco").passed(1e-12)
@@ -520,7 +522,7 @@ def test_other_errors(tmp_path, monkeypatch):
                          "</worldbody></mujoco>"))  # fmt: skip
     assert is_mjcf('<?xml version="1.0"?>\n<!-- c -->\n<mujoco model="x"/>')
     assert not is_mjcf("<robot name='x'/>")
-    from isstrack_pin.plants.engine_urdf import MissingExtraError
+    from isstrack_pin.exceptions import MissingExtraError
 
     monkeypatch.setitem(sys.modules, "mujoco", None)
     with pytest.raises(MissingExtraError, match=r"loading an MJCF robot needs.*\[mujoco\]"):
@@ -549,7 +551,7 @@ def test_unnamed_joints_get_names(tmp_path):
     )
     model = load_robot(path)
     assert model.joint_names == ("a_joint0", "b_joint0", "b_joint1")
-    from isstrack_pin.model_check import check_model
+    from isstrack_pin.plants.model_check import check_model
 
     assert check_model(model, "mujoco").passed(1e-12)
 

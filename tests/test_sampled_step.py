@@ -1,5 +1,6 @@
-"""The compiled sampled step (isstrack_pin.sampled_step with the numba kernels) against its
-numpy path, sample for sample, to 1e-12 (issue 11: the fast path matches the numpy path)."""
+"""The compiled sampled step (isstrack_pin.kernels.sampled_step, the twin of
+isstrack_pin.control.sampled_step) against its plain path, sample for sample, to 1e-12 (issue
+11: the fast path matches the numpy path; a short run of it is a row of tests/test_twins.py)."""
 
 from __future__ import annotations
 
@@ -10,8 +11,10 @@ import numpy as np
 import pytest
 from conftest import random_chain
 
-from isstrack_pin import PAPER_P, _kernels, load_robot, momentum_geometry, reparametrize
-from isstrack_pin.controller import ISSTrackingController
+from isstrack_pin import kernels as _kernels
+from isstrack_pin import load_robot, momentum_geometry, reparametrize
+from isstrack_pin.control.iss_controller import ISSTrackingController
+from isstrack_pin.models import PAPER_P
 from isstrack_pin.plants import ModelPlant
 from isstrack_pin.trajectories import PaperTrajectory, SinusoidTrajectory
 
@@ -47,6 +50,10 @@ def _measurements(model, n_samples, h, step):
 
 def _run(model, times, qs, mode, delay, compiled, monkeypatch, torque_limits=None):
     monkeypatch.setattr(_kernels, "AVAILABLE", compiled)
+    _kernels.usable()  # the compiled kernels in place of their stubs
+    calls = []
+    kernel = _kernels.step_kernel
+    monkeypatch.setattr(_kernels, "step_kernel", lambda *a: calls.append(1) or kernel(*a))
     traj = SinusoidTrajectory(model.neutral(), 0.15, 0.3, phase=np.linspace(0, 1, model.nv))
     ctrl = ISSTrackingController(
         model,
@@ -65,11 +72,12 @@ def _run(model, times, qs, mode, delay, compiled, monkeypatch, torque_limits=Non
             (u, ctrl.x_p.copy(), last.p_hat, last.qdot_hat, last.phi, last.jumps,
              last.flow_margin, last.stiffness)
         )  # fmt: skip
-        assert (ctrl._cache_geom.X is not None) == compiled  # the path under test ran
+    assert bool(calls) == compiled  # the path under test ran
+    monkeypatch.setattr(_kernels, "step_kernel", kernel)
     return rows
 
 
-@pytest.mark.filterwarnings("ignore::isstrack_pin.sampled_control.SampledLoopStiffnessWarning")
+@pytest.mark.filterwarnings("ignore::isstrack_pin.exceptions.SampledLoopStiffnessWarning")
 @pytest.mark.parametrize("name", MODELS)
 @pytest.mark.parametrize(("mode", "delay"), [("expand", 0), ("expand", 1), ("sample", 0)])
 def test_compiled_step_matches_the_numpy_step(name, mode, delay, get_model, monkeypatch):
@@ -95,9 +103,9 @@ def test_reset_loads_the_step_kernels_and_leaves_the_state_alone(get_model):
     process, where nothing else has called them); simulate() does not (warm_up=False)."""
     script = (
         "import numpy as np\n"
-        "from isstrack_pin import load_robot, _sampled_kernels_numba as k\n"
-        "from isstrack_pin.simulation import simulate\n"
-        "from isstrack_pin.controller import ISSTrackingController\n"
+        "from isstrack_pin import load_robot\nfrom isstrack_pin.kernels import sampled_step as k\n"
+        "from isstrack_pin.simulation.continuous import simulate\n"
+        "from isstrack_pin.control.iss_controller import ISSTrackingController\n"
         "m = load_robot('panda')\n"
         "c = ISSTrackingController(m, lambda t: m.neutral(), kappa=2.0)\n"
         "simulate(c, q0=m.neutral(), p0=np.zeros(m.nv), t_span=(0.0, 0.01))\n"
@@ -117,7 +125,8 @@ def test_reset_loads_the_step_kernels_and_leaves_the_state_alone(get_model):
     q0, p0 = model.neutral() + 0.05, np.full(model.nv, 0.1)
     ctrl = ISSTrackingController(model, traj, kappa=2.0)
     x0 = ctrl.reset(0.0, q0, p_hat0=p0)
-    assert ctrl.last is None and ctrl._loop.t == 0.0 and ctrl._loop.xp_free is None
+    assert ctrl.last is None and ctrl.sampled.memory.t == 0.0
+    assert ctrl.sampled.memory.xp_free is None
     ctrl_np = ISSTrackingController(model, traj, kappa=2.0)
     _kernels.AVAILABLE = False
     try:
@@ -129,7 +138,7 @@ def test_reset_loads_the_step_kernels_and_leaves_the_state_alone(get_model):
     assert ctrl.phi == ctrl_np.phi
 
 
-@pytest.mark.filterwarnings("ignore::isstrack_pin.sampled_control.SampledLoopStiffnessWarning")
+@pytest.mark.filterwarnings("ignore::isstrack_pin.exceptions.SampledLoopStiffnessWarning")
 @pytest.mark.parametrize("name", ["urdf_arm", "damped_input", "panda"])
 @pytest.mark.parametrize("delay", [0, 1])
 def test_compiled_step_matches_the_numpy_step_under_saturation(name, delay, get_model, monkeypatch):

@@ -10,12 +10,14 @@ import tempfile
 import warnings
 from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
-from ..exceptions import IsstrackError, IsstrackWarning, URDFError
+import numpy as np
+
+from ..exceptions import CLIError, IsstrackWarning, URDFError
 
 __all__ = [
     "NUMBER_LIST",
-    "CLIError",
     "check_out_dir",
     "comma_items",
     "in_range",
@@ -34,25 +36,23 @@ NUMBER_LIST = re.compile(
 )
 
 
-class CLIError(IsstrackError):
-    """A bad command-line value."""
-
-
 def comma_items(text: str) -> list[str]:
     """The non-empty, stripped items of a comma-separated list (``"a, b,,c"`` → a, b, c)."""
     return [x.strip() for x in text.split(",") if x.strip()]
 
 
-def parsed(
-    text: str, convert: Callable[[str], float], ok: Callable[[float], bool], expected: str
-) -> float:
+#: The numbers :func:`parsed` converts to.
+N = TypeVar("N", int, float)
+
+
+def parsed(text: str, convert: Callable[[str], N], ok: Callable[[N], bool], expected: str) -> N:
     """``convert(text)`` if it converts, is finite and satisfies ``ok``; else argparse's error
     "expected {expected}, got {text!r}" (the core of the number types below)."""
     try:
         val = convert(text)
     except ValueError:
-        val = None
-    if val is None or (isinstance(val, float) and not math.isfinite(val)) or not ok(val):
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+    if (isinstance(val, float) and not math.isfinite(val)) or not ok(val):
         raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
     return val
 
@@ -76,6 +76,22 @@ def non_negative_int(text: str) -> int:
     return parsed(text, int, lambda v: v >= 0, "a whole number ≥ 0")
 
 
+def floats(text: str) -> list[float]:
+    """Parse ``"1,2.5,-3"`` (argparse type)."""
+    try:
+        vals = [float(x) for x in comma_items(text)]
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
+    if not vals or not all(np.isfinite(vals)):
+        raise argparse.ArgumentTypeError(f"expected finite comma-separated numbers, got {text!r}")
+    return vals
+
+
+def positive(text: str) -> float:
+    """argparse type: a number > 0."""
+    return parsed(text, float, lambda v: v > 0, "a positive number")
+
+
 def positive_int(text: str) -> int:
     """argparse type: an integer ≥ 1."""
     return parsed(text, int, lambda v: v >= 1, "a positive integer")
@@ -85,8 +101,6 @@ def positive_floats(symbol: str) -> Callable[[str], list[float]]:
     """argparse type: comma-separated positive numbers, e.g. ``positive_floats("κ")``."""
 
     def parse(text: str) -> list[float]:
-        from .options import floats
-
         vals = floats(text)
         bad = [v for v in vals if v <= 0]
         if bad:
@@ -139,7 +153,7 @@ def preflight_html(args: argparse.Namespace, display_model) -> None:
     if getattr(args, "no_html", True) or display_model is None:
         return
     from ..models import PinocchioModel, ReparametrizedModel
-    from ..models.loading import build_visual_model
+    from ..visualization import visual_model
 
     base = display_model
     while isinstance(base, ReparametrizedModel):
@@ -149,7 +163,7 @@ def preflight_html(args: argparse.Namespace, display_model) -> None:
     with warnings.catch_warnings(record=True) as caught:  # the fallback geometry's notice
         warnings.simplefilter("always", UserWarning)
         try:
-            build_visual_model(base)
+            visual_model.build_visual_model(base)
         except URDFError as exc:
             reason = str(exc).splitlines()[0].split(" (package_dirs=")[0].rstrip(".")
             warnings.warn(

@@ -5,21 +5,30 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .checks import comma_items, non_negative
-from .options import CLIError, command, floats, positive, say, vector
+from ..exceptions import CLIError
+from .checks import comma_items, floats, non_negative, positive
+from .options import command, say, vector
 
 
 def _names(text: str) -> list[str]:
-    from ..comparison import CONTROLLER_NAMES
+    from ..control.registry import controller_names
 
     names = comma_items(text)
-    bad = [n for n in names if n not in CONTROLLER_NAMES]
+    known = controller_names()
+    bad = [n for n in names if n not in known]
     if not names or bad:
         raise argparse.ArgumentTypeError(
-            f"unknown controller {', '.join(bad) or repr(text)}; "
-            f"choose from {', '.join(CONTROLLER_NAMES)}"
+            f"unknown controller {', '.join(bad) or repr(text)}; choose from {', '.join(known)}"
         )
     return names
+
+
+def _controllers_help() -> str:
+    """The ``--controllers`` help: every registered controller with its label."""
+    from ..control.registry import controller_entries
+
+    listed = ", ".join(f"{e.name} ({e.label})" for e in controller_entries())
+    return f"comma-separated subset of {listed} (default all, in this order)"
 
 
 def _setup(p: argparse.ArgumentParser) -> None:
@@ -56,8 +65,7 @@ def _setup(p: argparse.ArgumentParser) -> None:
         "--controllers",
         type=_names,
         default=None,
-        help="comma-separated subset of iss-tuning-1, iss-tuning-2, filtered-17, "
-        "finite-time-18, sliding-mode-19, dirty-derivative-11, oracle-velocity (default all)",
+        help=_controllers_help(),
     )
     p.add_argument(
         "--kappas",
@@ -100,7 +108,7 @@ def _compile_line(rows: list[dict]) -> str:
     _setup,
 )
 def cmd_compare(args: argparse.Namespace) -> int:
-    from ..comparison import arm_scenario, format_summary, paper_scenario, run_comparison
+    from ..studies.comparison import arm_scenario, format_summary, paper_scenario, run_comparison
 
     if args.robot is None:
         scenario = paper_scenario(args.model, t_end=args.t_end)
@@ -130,9 +138,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
         iss_kappas=args.kappas,
         seed=args.seed,
         out_dir=args.out,
-        figure=figure,
         progress=None if args.quiet else (lambda name: print(f"  running {name} ...", flush=True)),
     )
+    if figure:
+        from ..plots.comparison import plot_figure7
+
+        study.files["figure7"] = plot_figure7(study, args.out / "figure7.png")
     print(format_summary(study.summary))
     print(_compile_line(study.summary))
     say(args, f"  files    {args.out}/ (summary.csv, figure7.png, <controller>.csv)")

@@ -16,20 +16,23 @@ from pathlib import Path
 import numpy as np
 
 from .._validation import MAX_SAMPLES
-from ..exceptions import IsstrackError, IsstrackWarning
-from .checks import NUMBER_LIST, CLIError, comma_items, in_range, non_negative_int, parsed
+from ..exceptions import CLIError, IsstrackError, IsstrackWarning
+from .checks import (
+    NUMBER_LIST,
+    floats,
+    in_range,
+    non_negative_int,
+    positive,
+)
 
 __all__ = [
-    "CLIError",
     "add_gains",
     "add_outputs",
     "add_robot",
     "add_solver",
     "command",
-    "floats",
     "live_stream",
     "load_model",
-    "positive",
     "replay_and_serve",
     "report",
     "say",
@@ -52,7 +55,7 @@ class _Parser(argparse.ArgumentParser):
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = NUMBER_LIST
 
-    def error(self, message: str):  # type: ignore[override]
+    def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
@@ -67,22 +70,6 @@ def command(name: str, help: str, setup: Callable[[argparse.ArgumentParser], Non
 
 
 # -- shared option groups --------------------------------------------------------------
-def floats(text: str) -> list[float]:
-    """Parse ``"1,2.5,-3"`` (argparse type)."""
-    try:
-        vals = [float(x) for x in comma_items(text)]
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
-    if not vals or not all(np.isfinite(vals)):
-        raise argparse.ArgumentTypeError(f"expected finite comma-separated numbers, got {text!r}")
-    return vals
-
-
-def positive(text: str) -> float:
-    """argparse type: a number > 0."""
-    return parsed(text, float, lambda v: v > 0, "a positive number")
-
-
 def add_gains(p: argparse.ArgumentParser, kappa: float = 1.0, kappa_note: str = "") -> None:
     g = p.add_argument_group("controller gains (eqs 19, 32; all must be positive)")
     g.add_argument(
@@ -149,7 +136,7 @@ def add_solver(p: argparse.ArgumentParser, t_end: float) -> None:
 
 
 def solver_options(args: argparse.Namespace) -> dict:
-    """The keyword arguments of :func:`~isstrack_pin.simulation.simulate` that
+    """The keyword arguments of :func:`~isstrack_pin.simulation.continuous.simulate` that
     :func:`add_solver` and ``--quiet`` set."""
     return {
         "rtol": args.rtol,
@@ -318,12 +305,12 @@ def vector(values: list[float] | None, n: int, name: str) -> np.ndarray:
 def write_all(args: argparse.Namespace, result, model) -> dict[str, Path]:
     """CSV, JSON, PNG and HTML of ``result``; ``model`` is the one displayed. An animation
     that cannot be made is a warning: the run's data are written already."""
-    from ..paper import write_outputs
+    from ..studies.paper import write_outputs
 
     result.meta.setdefault("joint_kinds", list(model.joint_kinds))
     files = write_outputs(result, args.out)
     if not args.no_plots:
-        from ..plots import plot_tracking, save_figure
+        from ..plots.figures import plot_tracking, save_figure
 
         files["plot"] = save_figure(plot_tracking(result), args.out / "tracking.png")
     if not args.no_html:

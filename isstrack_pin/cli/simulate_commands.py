@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import SimulationInterrupted
+from ..trajectories.registry import TrajectoryOptions, trajectory_kind, trajectory_kinds
 from .checks import check_out_dir, positive_floats, preflight_html
 from .engine_commands import add_plant_options, make_plant, run_sampled
 from .messages import save_partial
@@ -60,7 +61,7 @@ def _setup_paper(p: argparse.ArgumentParser) -> None:
 )
 def cmd_paper(args: argparse.Namespace) -> int:
     from ..models import PAPER_P
-    from ..paper import paper_model, run_paper
+    from ..studies.paper import paper_model, run_paper
     from ..trajectories import PaperTrajectory
 
     model = paper_model(args.model)
@@ -112,12 +113,12 @@ def cmd_paper(args: argparse.Namespace) -> int:
 def _setup_run(p: argparse.ArgumentParser) -> None:
     add_robot(p)
     t = p.add_argument_group("reference trajectory")
+    kinds = trajectory_kinds()  # the registry of isstrack_pin.trajectories.registry
     t.add_argument(
         "--trajectory",
-        choices=("sine", "quintic", "hold"),
-        default="sine",
-        help="sine: per-joint sinusoids; quintic: rest-to-rest move; "
-        "hold: constant (default %(default)s)",
+        choices=[k.name for k in kinds],
+        default=kinds[0].name,
+        help="; ".join(f"{k.name}: {k.help}" for k in kinds) + " (default %(default)s)",
     )
     t.add_argument(
         "--center",
@@ -193,7 +194,7 @@ def _sampled_options(args: argparse.Namespace, ctrl, model) -> dict:
     """simulate_sampled keywords of :func:`_add_sampled_loop`; the controller gets the same
     torque limits (its observer integrates the clipped torque) and, with
     ``--compensate-delay``, the delay."""
-    from ..sampled_control import controller_torque_limits
+    from ..control.torque_limits import controller_torque_limits
 
     limits = args.torque_limits
     if limits is not None and limits != "urdf":
@@ -214,25 +215,21 @@ def _sampled_options(args: argparse.Namespace, ctrl, model) -> dict:
 
 @command("run", "track a reference on any robot name or URDF (CSV, JSON, PNG, HTML)", _setup_run)
 def cmd_run(args: argparse.Namespace) -> int:
-    from ..controller import ISSTrackingController
-    from ..simulation import MeasurementNoise, simulate
-    from ..trajectories import QuinticTrajectory, SinusoidTrajectory, Trajectory
+    from ..control.iss_controller import ISSTrackingController
+    from ..simulation.continuous import simulate
+    from ..simulation.noise import MeasurementNoise
 
     model = load_model(args)
     n = model.nv
     center = model.neutral() if args.center is None else vector(args.center, n, "center")
-    traj: Trajectory
-    if args.trajectory == "sine":
-        traj = SinusoidTrajectory(
-            center,
-            amplitude=args.amplitude,
-            frequency=args.frequency,
-            phase=np.linspace(0, np.pi, n),
-        )
-    elif args.trajectory == "quintic":
-        traj = QuinticTrajectory(center, center + args.goal_offset, 0.0, max(args.t_end / 2, 0.5))
-    else:
-        traj = SinusoidTrajectory(center, amplitude=0.0)
+    options = TrajectoryOptions(
+        center=center,
+        amplitude=args.amplitude,
+        frequency=args.frequency,
+        goal_offset=args.goal_offset,
+        t_end=args.t_end,
+    )
+    traj = trajectory_kind(args.trajectory).build(options)
     if args.noise < 0 or not np.isfinite(args.noise):
         raise CLIError("--noise must be a non-negative number")
     ctrl = ISSTrackingController(
@@ -338,8 +335,8 @@ def _setup_figure(p: argparse.ArgumentParser) -> None:
 
 @command("figure", "reproduce the paper's Figure 1, 5, 6 or 7 as a PNG", _setup_figure)
 def cmd_figure(args: argparse.Namespace) -> int:
-    from ..paper import FIGURE1_POINT, figure1_data, figure1_rate, run_paper
-    from ..plots import plot_dissipation_map, plot_kappa_study, save_figure
+    from ..plots.figures import plot_dissipation_map, plot_kappa_study, save_figure
+    from ..studies.paper import FIGURE1_POINT, figure1_data, figure1_rate, run_paper
 
     check_out_dir(args.out)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -355,10 +352,11 @@ def cmd_figure(args: argparse.Namespace) -> int:
         path = save_figure(fig, args.out / "figure1.png")
         say(args, f"rate at α = 0.1, K_p = 6, K_d = 10: {figure1_rate():.4f}")
     elif args.number == 7:
-        from ..comparison import paper_scenario, run_comparison
+        from ..plots.comparison import plot_figure7
+        from ..studies.comparison import paper_scenario, run_comparison
 
         study = run_comparison(paper_scenario(t_end=args.t_end or 10.0), out_dir=args.out)
-        path = study.files["figure7"]
+        path = plot_figure7(study, args.out / "figure7.png")
     else:
         delta = (0.0, 0.0) if args.number == 5 else (1.0, 1.0)
         results = {}

@@ -2,7 +2,8 @@
 (local cores or a Dask cluster), and a gain search built on them.
 
 ``sweep`` can also vary the controller (``--grid controller=iss,filtered-17,...``, names of
-:data:`isstrack_pin.scenario.CONTROLLERS`); ``tune`` tunes the ISS controller only."""
+:func:`isstrack_pin.studies.sweeps.scenario.sweep_controllers`); ``tune`` tunes the ISS controller
+only."""
 
 from __future__ import annotations
 
@@ -13,10 +14,11 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
-from ..scenario import CONTROLLERS, GAIN_NAMES, Scenario
-from ..sweep_design import CONTROLLER, PARAMETERS
-from .checks import comma_items, positive_int
-from .options import CLIError, command, floats, positive, say
+from ..exceptions import CLIError
+from ..studies.sweeps.design import CONTROLLER, PARAMETERS
+from ..studies.sweeps.scenario import GAIN_NAMES, SweepScenario, sweep_controllers
+from .checks import comma_items, floats, positive, positive_int
+from .options import command, say
 
 
 # -- argument types ----------------------------------------------------------------------
@@ -115,9 +117,9 @@ def _add_scenario(p: argparse.ArgumentParser) -> None:
     r.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no messages")
 
 
-def _scenario(args: argparse.Namespace) -> Scenario:
+def _scenario(args: argparse.Namespace) -> SweepScenario:
     t_end = args.t_end if args.t_end is not None else (20.0 if args.scenario == "paper" else 10.0)
-    return Scenario(
+    return SweepScenario(
         args.scenario,
         disturbance=tuple(args.disturbance) if args.disturbance is not None else None,
         t_end=t_end,
@@ -129,10 +131,10 @@ def _scenario(args: argparse.Namespace) -> Scenario:
     )
 
 
-def _check_scenario(scenario: Scenario) -> None:
+def _check_scenario(scenario: SweepScenario) -> None:
     """Fail fast (one line) on a robot that does not load or a disturbance of the wrong
     size, instead of one error row per run."""
-    from ..scenario import scenario_model
+    from ..studies.sweeps.scenario import scenario_model
 
     model = scenario_model(scenario)
     scenario.disturbance_vector(model.nv)
@@ -158,7 +160,7 @@ def _setup_sweep(p: argparse.ArgumentParser) -> None:
     d = p.add_argument_group(
         "design (NAME is one of controller, kappa, alpha, kp, kd; the gains not varied keep "
         "their defaults: κ=1 (paper) or 5, α=0.1, kp=6, kd=10; the controller defaults to "
-        "iss. controller is one of " + ", ".join(CONTROLLERS) + ": 'iss' is the proposed "
+        "iss. controller is one of " + ", ".join(sweep_controllers()) + ": 'iss' is the proposed "
         "controller with the row's gains, the others are the `isstrack compare` "
         "controllers with that study's tuning, which ignore kappa, alpha, kp, kd (the row "
         "still records them; final_W is nan and jumps 0 for the baselines). A controller "
@@ -201,7 +203,7 @@ def _pairs(items: list, option: str) -> dict:
 
 @command("sweep", "simulate a grid or random sample of gains in parallel (sweep.csv)", _setup_sweep)
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from ..sweep import run_sweep
+    from ..studies.sweeps.run import run_sweep
 
     grid, ranges = _pairs(args.grid, "--grid"), _pairs(args.range, "--range")
     if args.random is not None and not ranges:
@@ -281,7 +283,7 @@ def _setup_tune(p: argparse.ArgumentParser) -> None:
 
 @command("tune", "search gains minimising the steady ‖q_e‖ under a disturbance", _setup_tune)
 def cmd_tune(args: argparse.Namespace) -> int:
-    from ..tuning import tune
+    from ..studies.tuning import tune
 
     if args.rounds < 0:
         raise CLIError("--rounds must be a non-negative integer")
@@ -301,6 +303,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
             out=args.out,
             progress=not args.quiet,
         )
+    if args.out is not None:
+        from ..plots.tuning import plot_tuning
+
+        res.files["plot"] = plot_tuning(res, args.out / "tune.png")
     fmt = ", ".join(f"{k} = {res.best[k]:.4g}" for k in GAIN_NAMES)
     say(args, f"best: {fmt}")
     say(

@@ -2,20 +2,19 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .. import _kernels
+from .. import kernels as _kernels
 from .._validation import Matrix, Vector, as_vector
 from ..exceptions import ModelError
 from .base import ModelTerms, RobotModel
-from .kinematic_tree import kinematic_tree
+from .kinematic_tree import KinematicTree, kinematic_tree
 
-__all__ = ["LoadInfo", "PinocchioModel", "register_visual_builder"]
+__all__ = ["LoadInfo", "PinocchioModel"]
 
 
 @dataclass(frozen=True)
@@ -133,6 +132,11 @@ class PinocchioModel(RobotModel):
         q = self.check_configuration(q)
         return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
 
+    def _potential_hessian(self, q: Vector) -> Matrix:
+        """∂∇V/∂q by Pinocchio's ``computeGeneralizedGravityDerivatives`` (on the compiled
+        path the kinematic tree's comes with the terms, ``ModelTerms.grad_V_jac``)."""
+        return np.array(pin.computeGeneralizedGravityDerivatives(self.model, self.data, q))
+
     def input_matrix(self, q: ArrayLike) -> Matrix:
         return self._G0.copy()
 
@@ -153,8 +157,9 @@ class PinocchioModel(RobotModel):
         kernel, or without it the n Coriolis matrices C(q, e_k) (not summed; the flag says
         which) and no ∂∇V/∂q."""
         M, grad_V = self._crba_and_gravity(q)
-        if self._tree_usable():
-            _, dM, H = self.tree.mass_terms(q)
+        tree = self._usable_tree()
+        if tree is not None:
+            _, dM, H = tree.mass_terms(q)
             return M, dM, grad_V, False, H
         return M, self._coriolis_stack(q), grad_V, True, None
 
@@ -162,9 +167,10 @@ class PinocchioModel(RobotModel):
         """(M, ∂M/∂θ, ∇V, ∂∇V/∂θ) in coordinates θ with r = Pθ at a validated r (CRBA and
         gravity, then one call of the tree's kernel), or ``None`` without a tree or kernels
         (the caller then transforms :meth:`_mass_terms`)."""
-        if not self._tree_usable():
+        tree = self._usable_tree()
+        if tree is None:
             return None
-        return self.tree.congruent_terms(P, r, *self._crba_and_gravity(r))
+        return tree.congruent_terms(P, r, *self._crba_and_gravity(r))
 
     def _crba_and_gravity(self, q: Vector) -> tuple[Matrix, Vector]:
         """M(q) by CRBA and ∇V(q) by the generalised gravity (copies of Pinocchio's data)."""
@@ -172,9 +178,9 @@ class PinocchioModel(RobotModel):
         M = pin.crba(model, data, q).copy()
         return M, pin.computeGeneralizedGravity(model, data, q).copy()
 
-    def _tree_usable(self) -> bool:
-        """Whether ∂M/∂q comes from the kinematic tree's kernel (a tree, and the kernels)."""
-        return self.tree is not None and _kernels.AVAILABLE and _kernels.usable()
+    def _usable_tree(self) -> KinematicTree | None:
+        """The kinematic tree whose kernel gives ∂M/∂q (a tree, and the kernels), or None."""
+        return self.tree if _kernels.compiled() else None
 
     def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> Vector:
         """Pinocchio's ABA (it applies gravity and Coriolis forces, not damping)."""
@@ -215,20 +221,3 @@ class PinocchioModel(RobotModel):
     def end_effector_frame(self) -> str:
         """Name of the last frame of the kinematic chain (the tool, by convention)."""
         return self.model.frames[len(self.model.frames) - 1].name
-
-    def build_visual_model(self) -> pin.GeometryModel:
-        """The visual geometry (meshes resolved through ``package_dirs``) of the reduced model,
-        built by the function :mod:`.loading` registers (:func:`register_visual_builder`)."""
-        if _VISUAL_BUILDER[0] is None:
-            raise ModelError("no visual-model builder: import isstrack_pin.models first")
-        return _VISUAL_BUILDER[0](self)
-
-
-#: The function that builds a model's visual geometry from its URDF (set by ``loading``, so
-#: that this module does not import the loader that imports it).
-_VISUAL_BUILDER: list[Callable[[PinocchioModel], pin.GeometryModel] | None] = [None]
-
-
-def register_visual_builder(builder: Callable[[PinocchioModel], pin.GeometryModel]) -> None:
-    """Set the function :meth:`PinocchioModel.build_visual_model` calls."""
-    _VISUAL_BUILDER[0] = builder

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .. import _kernels
+from .. import kernels as _kernels
 from .._validation import Matrix, Vector, as_matrix, as_vector
 from ..exceptions import ConfigurationError
 from .base import ModelTerms, RobotModel
@@ -85,6 +85,10 @@ class ReparametrizedModel(RobotModel):
     def input_matrix(self, q: ArrayLike) -> Matrix:
         return self.P.T @ self.base.input_matrix(self._r(q))
 
+    def _potential_hessian(self, q: Vector) -> Matrix:
+        """∂∇V_θ/∂θ = Pᵀ (∂∇V_r/∂r) P (the chain rule), from the base model's."""
+        return self._PT @ self.base._potential_hessian(self.P @ q) @ self.P
+
     @property
     def effort_limits(self) -> Vector | None:
         """The base model's actuator limits: u is the same input in both coordinates."""
@@ -106,12 +110,14 @@ class ReparametrizedModel(RobotModel):
     def _terms(self, q: Vector) -> ModelTerms:
         P, PT = self.P, self._PT
         constant = self.constant_input_and_damping()
-        if constant is not None and _kernels.AVAILABLE and _kernels.usable():
+        if constant is not None and _kernels.compiled():
             fused = getattr(self.base, "_congruent_terms", None)
             r = P @ q
             out = fused(r, P) if fused is not None else None
             if out is not None:  # a Pinocchio base with a kinematic tree: one kernel call
-                return ModelTerms(q, *out[:3], *constant, self._constant_G0_inv, out[3])
+                M, dM, grad_V, H = out
+                G0, D0 = constant
+                return ModelTerms(q, M, dM, grad_V, G0, D0, self._constant_G0_inv, H)
             M_r, D_r, grad_V_r, coriolis, H_r = self.base._mass_terms(r)
             M, dM, grad_V, H = _kernels.congruence_kernel(
                 P, M_r, D_r, grad_V_r, coriolis, _NO_HESSIAN if H_r is None else H_r

@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import TYPE_CHECKING, ClassVar
 
 from numpy.typing import ArrayLike
 
 from .._validation import Vector, as_positive, as_vector
 from ..exceptions import ConfigurationError, ModelError
 from ..models.base import RobotModel
+from ..models.pinocchio_model import PinocchioModel
 
-__all__ = ["Plant"]
+if TYPE_CHECKING:
+    from .agreement import ModelCheckReport
+
+__all__ = ["EnginePlant", "Plant"]
 
 
 class Plant(ABC):
@@ -27,11 +32,14 @@ class Plant(ABC):
             the run: p = T⁻¹(q)q̇, W, u_d).
         nv: number of degrees of freedom n.
         joint_names: one name per coordinate.
+        integrators: the integrators the class's ``integrator`` argument takes, its default
+            first (class attribute; empty for an engine with one of its own).
     """
 
     model: RobotModel
     nv: int
     joint_names: tuple[str, ...]
+    integrators: ClassVar[tuple[str, ...]] = ()
 
     @abstractmethod
     def reset(self, q: ArrayLike, v: ArrayLike) -> None:
@@ -80,11 +88,33 @@ class Plant(ABC):
             force = force - as_vector(disturbance, self.nv, "disturbance")
         return dt, force
 
+    def close(self) -> None:  # noqa: B027 - nothing to release by default
+        """Release engine resources."""
+
+    def __enter__(self) -> Plant:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class EnginePlant(Plant):
+    """A plant another physics engine integrates (MuJoCo, PyBullet), built from a
+    :class:`~isstrack_pin.models.pinocchio_model.PinocchioModel` and checked against it.
+
+    Attributes:
+        check_report: the :class:`~isstrack_pin.plants.agreement.ModelCheckReport` of the
+            construction check (``None`` with ``check=False``).
+    """
+
+    model: PinocchioModel
+    check_report: ModelCheckReport | None = None
+
     def _check_agreement(self, engine: str, label: str, tolerance: float) -> None:
-        """Run :func:`~isstrack_pin.model_check.check_plant` into :attr:`check_report`; close
+        """Run :func:`~isstrack_pin.plants.agreement.check_plant` into :attr:`check_report`; close
         the plant and raise :class:`ModelError` when M, gravity or damping differ by more than
         ``tolerance`` (relative)."""
-        from ..model_check import check_plant
+        from .agreement import check_plant
 
         report = check_plant(self.model, self, engine=engine)
         self.check_report = report
@@ -95,12 +125,3 @@ class Plant(ABC):
                 f"model: {report.summary()} (tolerance {tolerance:g}). Pass check=False to "
                 "simulate it anyway."
             )
-
-    def close(self) -> None:  # noqa: B027 - nothing to release by default
-        """Release engine resources."""
-
-    def __enter__(self) -> Plant:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

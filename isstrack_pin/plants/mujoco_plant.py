@@ -10,11 +10,11 @@ G0 u − δ enter through ``qfrc_applied``, mapped to MuJoCo's dof order by join
 
 An MJCF robot is compiled from its own file by MuJoCo, the joints the library model lacks
 (locked ones, other bodies') deleted with what used them
-(:func:`~isstrack_pin.models.mjcf_spec.engine_model`). In both cases only our torque acts:
+(:func:`~isstrack_pin.models.mjcf.spec.engine_model`). In both cases only our torque acts:
 the file's actuators are disabled (their rotor armature and damping are in the joints'),
 gravity compensation, fluid forces and equality constraints are off.
 
-When built, the plant runs :func:`isstrack_pin.model_check.check_plant` and refuses an engine
+When built, the plant runs :func:`isstrack_pin.plants.agreement.check_plant` and refuses an engine
 model whose M(q), gravity torque, damping or applied force (G0u − D0q̇, through the plant's
 own path) differ from the library's by more than ``tolerance`` (relative), unless
 ``check=False``.
@@ -25,11 +25,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._extras import require
 from .._validation import Matrix, Vector, as_positive, as_vector
 from ..exceptions import ConfigurationError, ModelError, SimulationError
 from ..models.pinocchio_model import PinocchioModel
-from .base import Plant
-from .engine_urdf import dynamics_urdf, require, require_urdf, validated_damping
+from .base import EnginePlant
+from .engine_urdf import dynamics_urdf, require_urdf, validated_damping
 
 __all__ = ["MUJOCO_COMPILER", "MUJOCO_INTEGRATORS", "MujocoPlant", "mujoco_urdf"]
 
@@ -58,7 +59,7 @@ def mujoco_urdf(model: PinocchioModel) -> str:
     return dynamics_urdf(model, validated_damping(model), MUJOCO_COMPILER)
 
 
-class MujocoPlant(Plant):
+class MujocoPlant(EnginePlant):
     """A MuJoCo model of the same robot, advanced by MuJoCo's own integrator.
 
     A URDF robot is compiled from :func:`mujoco_urdf`; an MJCF robot (loaded from a
@@ -83,13 +84,15 @@ class MujocoPlant(Plant):
 
     Attributes:
         mj_model, mj_data: MuJoCo's ``MjModel`` and ``MjData`` (inspect, do not re-time).
-        check_report: the :class:`~isstrack_pin.model_check.ModelCheckReport` of the
+        check_report: the :class:`~isstrack_pin.plants.agreement.ModelCheckReport` of the
             construction check (None with ``check=False``).
 
     Raises:
         MissingExtraError: ``mujoco`` is not installed.
         ModelError: the engine's joints do not match, D₀ is not diagonal, or the check fails.
     """
+
+    integrators = tuple(MUJOCO_INTEGRATORS)
 
     def __init__(
         self,
@@ -177,8 +180,8 @@ class MujocoPlant(Plant):
         """An MJCF robot: MuJoCo compiles the file itself; joints the library model does not
         have (locked ones, other free-standing bodies) are deleted, which welds their bodies
         at qpos0, where the library locks them; tendons, equalities and actuators that used
-        them go too (:func:`~isstrack_pin.models.mjcf_spec.engine_model`)."""
-        from ..models.mjcf_spec import engine_model
+        them go too (:func:`~isstrack_pin.models.mjcf.spec.engine_model`)."""
+        from ..models.mjcf.spec import engine_model
 
         return engine_model(path, self.joint_names)
 

@@ -1,0 +1,173 @@
+"""Compiled twins of the plain formulas (optional: ``pip install "isstrack_pin[fast]"``, numba).
+
+Each formula has one plain numpy home and at most one compiled twin here, in a module named
+after the plain one (tests/test_twins.py holds the table and checks each pair to 1e-12):
+
+=====================================  ==========================================
+plain form                             compiled twin
+=====================================  ==========================================
+:mod:`isstrack_pin.geometry.momentum`  :mod:`.momentum` (``geometry_kernel``)
+:mod:`isstrack_pin.control.observer`   :mod:`.observer` (``flow_margin_kernel``)
+:mod:`isstrack_pin.geometry.prediction`  :mod:`.prediction` (``predicted_to``)
+:mod:`isstrack_pin.control.law`        :mod:`.law` (``law_kernel``)
+:mod:`isstrack_pin.control.sampled_step`  :mod:`.sampled_step` (``step_kernel``, ``torque_kernel``)
+:mod:`isstrack_pin.models.kinematic_tree`  :mod:`.kinematic_tree`
+:mod:`isstrack_pin.models.reparametrize`  :mod:`.reparametrize` (``congruence_kernel``)
+:mod:`isstrack_pin.trajectories`       :mod:`.trajectories` (``sinusoid_kernel``)
+=====================================  ==========================================
+
+A kernel does in one call what its plain form does with a few dozen numpy calls, so that
+numpy's per-call overhead on the small matrices of a robot disappears; the shared loop
+helpers are in :mod:`._linalg`. **One switch** says which backend runs: :func:`compiled`
+(numba installed, not disabled by ``ISSTRACK_NO_NUMBA=1`` or by setting :data:`AVAILABLE` to
+``False``, and the kernels loaded). numba is imported on the first kernel call, not with the
+library, and its compilation is cached on disk in a directory keyed on the version and the
+kernel sources (:mod:`isstrack_pin.kernels.cache`): the first run after installing compiles
+for a few seconds, later runs load the machine code.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import warnings
+
+__all__ = [
+    "AVAILABLE",
+    "compiled",
+    "congruence_kernel",
+    "congruent_terms_kernel",
+    "flow_margin_kernel",
+    "geometry_kernel",
+    "law_kernel",
+    "mass_derivatives_kernel",
+    "sinusoid_kernel",
+    "state_flow_margin_kernel",
+    "step_kernel",
+    "torque_kernel",
+    "usable",
+]
+
+#: Whether the kernels may be used (numba installed and not disabled); the setting behind
+#: :func:`compiled` (set it to ``False`` to run the plain numpy forms).
+AVAILABLE = importlib.util.find_spec("numba") is not None and not os.environ.get(
+    "ISSTRACK_NO_NUMBA"
+)
+
+
+_LOADED = False
+
+
+def usable() -> bool:
+    """Whether to use the kernels: numba is installed, not disabled, and the kernels load.
+
+    The first call imports them (numba caches the compiled code in a directory keyed on the
+    package version and every kernel source file, under ``NUMBA_CACHE_DIR`` when set:
+    :mod:`isstrack_pin.kernels.cache`). If loading fails, a warning says why and the numpy
+    path is used from then on."""
+    global AVAILABLE
+    if AVAILABLE and not _LOADED:
+        try:
+            _load()
+        except Exception as exc:  # a broken numba install must not break the library
+            AVAILABLE = False
+            from ..exceptions import IsstrackWarning
+
+            warnings.warn(
+                f"the compiled kernels (numba) could not be loaded ({exc}); using numpy",
+                IsstrackWarning,
+                stacklevel=2,
+            )
+    return AVAILABLE
+
+
+def compiled() -> bool:
+    """The one switch: whether the compiled twins run (else the plain numpy forms).
+
+    True when numba is installed, :data:`AVAILABLE` is set (``ISSTRACK_NO_NUMBA=1`` clears it)
+    and the kernels load (:func:`usable`)."""
+    if _LOADED:
+        return AVAILABLE
+    return AVAILABLE and usable()
+
+
+def _load() -> None:
+    """Import the compiled kernels and put them in place of the stubs below."""
+    global _LOADED
+    from . import kinematic_tree, law, momentum, observer, reparametrize, sampled_step, trajectories
+
+    globals().update(
+        geometry_kernel=momentum.geometry_kernel,
+        flow_margin_kernel=observer.flow_margin_kernel,
+        state_flow_margin_kernel=observer.state_flow_margin_kernel,
+        law_kernel=law.law_kernel,
+        congruence_kernel=reparametrize.congruence_kernel,
+        sinusoid_kernel=trajectories.sinusoid_kernel,
+        mass_derivatives_kernel=kinematic_tree.mass_derivatives_kernel,
+        congruent_terms_kernel=kinematic_tree.congruent_terms_kernel,
+        step_kernel=sampled_step.step_kernel,
+        torque_kernel=sampled_step.torque_kernel,
+    )
+    _LOADED = True
+
+
+def geometry_kernel(M, dM):  # replaced by the compiled kernel on first use
+    """(λ, U, [Uᵀ, T, T⁻¹], X, √λ) with X[i] = Uᵀ(∂T⁻¹/∂qᵢ)U: (8) and (14) in M's eigenbasis."""
+    _load()
+    return geometry_kernel(M, dM)
+
+
+def flow_margin_kernel(X, F, s, p_hat, phi, kappa):
+    """λ_min(φT − symm S̄(q, p̂)) − κ (20) (:mod:`.observer`)."""
+    _load()
+    return flow_margin_kernel(X, F, s, p_hat, phi, kappa)
+
+
+def state_flow_margin_kernel(X, F, s, x_p, q, phi, kappa):
+    """The flow margin (20) at p̂ = x_p + φq (:mod:`.observer`)."""
+    _load()
+    return state_flow_margin_kernel(X, F, s, x_p, q, phi, kappa)
+
+
+def law_kernel(*args):
+    """The control law (29), (32), (33), (39) and the flow (20) (:mod:`.law`)."""
+    _load()
+    return law_kernel(*args)
+
+
+def congruence_kernel(P, M, dM, grad_V, coriolis, H):
+    """(PᵀMP, ∂M_θ/∂θ, Pᵀ∇V, PᵀHP) of a change of coordinates r = Pθ (``dM`` as Coriolis
+    matrices C(q, e_j) with ``coriolis``; H = ∂∇V/∂r, or empty)."""
+    _load()
+    return congruence_kernel(P, M, dM, grad_V, coriolis, H)
+
+
+def mass_derivatives_kernel(*args):
+    """(M, ∂M/∂q, ∂∇V/∂q) of a kinematic tree from one pass of forward kinematics
+    (:mod:`isstrack_pin.kernels.kinematic_tree`)."""
+    _load()
+    return mass_derivatives_kernel(*args)
+
+
+def congruent_terms_kernel(*args):
+    """A kinematic tree's terms in coordinates θ with r = Pθ, in one call."""
+    _load()
+    return congruent_terms_kernel(*args)
+
+
+def sinusoid_kernel(P, times):
+    """A sinusoid's q_d, q̇_d, q̈_d at each of ``times`` as rows, shape (3k, n)."""
+    _load()
+    return sinusoid_kernel(P, times)
+
+
+def torque_kernel(*args):
+    """The sampled step's torque at the predicted mid-period (:mod:`.sampled_step`)."""
+    _load()
+    return torque_kernel(*args)
+
+
+def step_kernel(*args):
+    """The sampled step's Heun corrector, flow margin and torque in one call."""
+    _load()
+    return step_kernel(*args)
