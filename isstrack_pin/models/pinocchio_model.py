@@ -102,6 +102,12 @@ class PinocchioModel(RobotModel):
         """The URDF's ``<limit effort>`` per joint, shape (n,), N·m or N (0 where absent)."""
         return np.asarray(self.model.effortLimit, dtype=np.float64).copy()
 
+    @property
+    def velocity_limits(self) -> Vector:
+        """The URDF's ``<limit velocity>`` per joint, shape (n,), rad/s or m/s (0 or inf where
+        the file gives none, as Pinocchio reads it)."""
+        return np.asarray(self.model.velocityLimit, dtype=np.float64).copy()
+
     def mass_matrix(self, q: ArrayLike) -> Matrix:
         q = self.check_configuration(q)
         return pin.crba(self.model, self.data, q).copy()
