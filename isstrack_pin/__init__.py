@@ -44,13 +44,20 @@ if TYPE_CHECKING:  # the same names, for type checkers and IDEs
     from .simulation.sample_and_hold import simulate_sampled
     from .studies.comparison import run_comparison
     from .studies.paper import paper_model, run_paper
+    from .studies.reference_check import check_reference
     from .trajectories import (
+        CallablePath,
         CallableTrajectory,
+        CirclePath,
+        LinePath,
         PaperTrajectory,
+        PosePath,
         QuinticTrajectory,
         SinusoidTrajectory,
         SplineTrajectory,
+        TaskSpaceTrajectory,
         Trajectory,
+        WaypointTrajectory,
     )
     from .trajectories.registry import register_trajectory_kind
     from .visualization.playback import export_html
@@ -69,6 +76,12 @@ _PUBLIC: dict[str, str] = {
     "QuinticTrajectory": "trajectories",
     "SplineTrajectory": "trajectories",
     "CallableTrajectory": "trajectories",
+    "WaypointTrajectory": "trajectories",
+    "TaskSpaceTrajectory": "trajectories",
+    "CirclePath": "trajectories",
+    "LinePath": "trajectories",
+    "PosePath": "trajectories",
+    "CallablePath": "trajectories",
     "TrackingGains": "control.gains",
     "ISSTrackingController": "control.iss_controller",
     "ModelPlant": "plants.model_plant",
@@ -82,6 +95,7 @@ _PUBLIC: dict[str, str] = {
     "paper_model": "studies.paper",
     "run_paper": "studies.paper",
     "run_comparison": "studies.comparison",
+    "check_reference": "studies.reference_check",
     # extending the library: a baseline, an engine, a trajectory kind
     "BaselineController": "control.baselines.base",
     "register_controller": "control.registry",
@@ -133,24 +147,31 @@ _SUBPACKAGES = (
 __all__ = [
     "PAPER_P",
     "BaselineController",
+    "CallablePath",
     "CallableTrajectory",
+    "CirclePath",
     "ISSTrackingController",
     "IsstrackError",
     "IsstrackWarning",
+    "LinePath",
     "ModelPlant",
     "MujocoPlant",
     "PaperTrajectory",
     "Plant",
+    "PosePath",
     "PyBulletPlant",
     "QuinticTrajectory",
     "RobotModel",
     "SimulationResult",
     "SinusoidTrajectory",
     "SplineTrajectory",
+    "TaskSpaceTrajectory",
     "TrackingGains",
     "Trajectory",
+    "WaypointTrajectory",
     "__version__",
     "check_model",
+    "check_reference",
     "export_html",
     "known_robots",
     "load_robot",

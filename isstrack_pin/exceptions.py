@@ -17,6 +17,7 @@ __all__ = [
     "MJCFWarning",
     "MissingExtraError",
     "ModelError",
+    "ReferenceWarning",
     "RobotNotFoundError",
     "SampledLoopStiffnessWarning",
     "SampledPeriodTooLongError",
@@ -119,6 +120,11 @@ class IsstrackWarning(UserWarning):
 
 class TrajectoryLimitWarning(IsstrackWarning):
     """A reference trajectory leaves a joint's position limits."""
+
+
+class ReferenceWarning(IsstrackWarning):
+    """The reference breaks a limit of the robot (position, velocity, torque) or is too fast
+    for the sample period (``isstrack run``; ``isstrack check-reference`` lists where)."""
 
 
 class DefaultLockWarning(IsstrackWarning):

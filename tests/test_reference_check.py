@@ -39,7 +39,10 @@ def test_velocity_limit_found_first_where_it_is_broken(panda):
     # q̇ starts at its maximum 3 > 2.175 at t = 0
     assert vel.t == 0.0 and vel.value == pytest.approx(3.0, rel=1e-12)
     assert vel.limit == pytest.approx(2.175)
-    assert "velocity of joint 'panda_joint1' reaches 3 rad/s at t = 0.000 s" in vel.line()
+    line = (
+        "velocity of joint 'panda_joint1' reaches 3 rad/s at t = 0.000 s, beyond its limit ±2.175"
+    )
+    assert line in vel.line()
     # position: q1 = a sin(ωt) crosses 2.8973 ... a = 0.955: never; no position problem
     assert ("position", "panda_joint1") not in kinds
 

@@ -99,7 +99,7 @@ def test_a_registered_kind_is_in_run_help_and_is_the_reference_tracked(
         main(["run", "--help"])
     help_text = " ".join(capsys.readouterr().out.split())
     assert "raised-cosine: c + A(1 - cos 2πft)" in help_text
-    assert "{sine,quintic,hold,raised-cosine}" in help_text
+    assert "{sine,quintic,hold,waypoints,circle,line,path,raised-cosine}" in help_text
     argv = ["run", "two_link_vertical", "--trajectory", "raised-cosine", "--amplitude", "0.2"]
     argv += ["--frequency", "2", "--t-end", "0.3", "-q", "--no-html", "--no-plots"]
     assert main([*argv, "--out", str(tmp_path)]) == 0

@@ -1,5 +1,5 @@
 """The ``isstrack`` command line: ``paper``, ``run``, ``figure``, ``inspect``, ``view``,
-``compare``, ``check-model``, ``sweep`` and ``tune``.
+``compare``, ``check-model``, ``check-reference``, ``sweep`` and ``tune``.
 
 Subcommands register themselves with :func:`isstrack_pin.cli.options.command` in the
 modules imported below; shared option groups live in :mod:`isstrack_pin.cli.options`.
@@ -16,7 +16,12 @@ import sys
 from ..exceptions import IsstrackError, SimulationInterrupted
 from ..interrupts import is_interrupt, quiet_after_interrupt, sticky_interrupts
 from . import engine_commands as _engine_commands  # noqa: F401  (check-model)
-from . import robot_commands, simulate_commands, sweep_commands  # noqa: F401  (subcommands)
+from . import (  # noqa: F401  (subcommands)
+    reference_commands,
+    robot_commands,
+    simulate_commands,
+    sweep_commands,
+)
 from .messages import error_line, interrupted_line, one_line_warnings
 from .options import _COMMANDS, _Parser
 

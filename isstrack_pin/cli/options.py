@@ -302,9 +302,13 @@ def vector(values: list[float] | None, n: int, name: str) -> np.ndarray:
     return np.array(values)
 
 
-def write_all(args: argparse.Namespace, result, model) -> dict[str, Path]:
+def write_all(
+    args: argparse.Namespace, result, model, task: tuple[str, np.ndarray] | None = None
+) -> dict[str, Path]:
     """CSV, JSON, PNG and HTML of ``result``; ``model`` is the one displayed. An animation
-    that cannot be made is a warning: the run's data are written already."""
+    that cannot be made is a warning: the run's data are written already. ``task`` = (frame,
+    ‖x_d − x‖ at each sample) of a task-space reference: the plot adds that error and the
+    animation draws that frame's paths (the reference's is the desired path)."""
     from ..studies.paper import write_outputs
 
     result.meta.setdefault("joint_kinds", list(model.joint_kinds))
@@ -312,12 +316,23 @@ def write_all(args: argparse.Namespace, result, model) -> dict[str, Path]:
     if not args.no_plots:
         from ..plots.figures import plot_tracking, save_figure
 
-        files["plot"] = save_figure(plot_tracking(result), args.out / "tracking.png")
+        fig = (
+            plot_tracking(result)
+            if task is None
+            else plot_tracking(result, task_error=task[1], task_frame=task[0])
+        )
+        files["plot"] = save_figure(fig, args.out / "tracking.png")
     if not args.no_html:
         from ..visualization import export_html
 
         try:
-            files["html"] = export_html(result, model, args.out / "animation.html", fps=args.fps)
+            files["html"] = export_html(
+                result,
+                model,
+                args.out / "animation.html",
+                fps=args.fps,
+                frame=None if task is None else task[0],
+            )
         except IsstrackError as exc:
             warnings.warn(f"animation.html not written: {exc}", IsstrackWarning, stacklevel=2)
     for kind, path in files.items():

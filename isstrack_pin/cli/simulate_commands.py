@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import SimulationInterrupted
-from ..trajectories.registry import TrajectoryOptions, trajectory_kind, trajectory_kinds
 from .checks import check_out_dir, positive_floats, preflight_html
 from .engine_commands import add_plant_options, make_plant, run_sampled
 from .messages import save_partial
@@ -29,6 +28,12 @@ from .options import (
     solver_options,
     vector,
     write_all,
+)
+from .reference_options import (
+    add_reference_options,
+    build_reference,
+    task_error_norms,
+    warn_if_untrackable,
 )
 
 #: Why ``paper`` and ``run`` have different default κ (shown in their --help).
@@ -112,38 +117,8 @@ def cmd_paper(args: argparse.Namespace) -> int:
 # -- run ---------------------------------------------------------------------------------
 def _setup_run(p: argparse.ArgumentParser) -> None:
     add_robot(p)
-    t = p.add_argument_group("reference trajectory")
-    kinds = trajectory_kinds()  # the registry of isstrack_pin.trajectories.registry
-    t.add_argument(
-        "--trajectory",
-        choices=[k.name for k in kinds],
-        default=kinds[0].name,
-        help="; ".join(f"{k.name}: {k.help}" for k in kinds) + " (default %(default)s)",
-    )
-    t.add_argument(
-        "--center",
-        type=floats,
-        default=None,
-        help="centre / start configuration (default: middle of the joint limits)",
-    )
-    t.add_argument(
-        "--amplitude",
-        type=float,
-        default=0.3,
-        help="sine amplitude in rad, m for prismatic joints (default %(default)s)",
-    )
-    t.add_argument(
-        "--frequency",
-        type=positive,
-        default=0.25,
-        help="sine frequency in Hz (default %(default)s)",
-    )
-    t.add_argument(
-        "--goal-offset",
-        type=float,
-        default=0.5,
-        help="quintic: goal = centre + offset in rad or m (default %(default)s)",
-    )
+    add_reference_options(p)  # --trajectory and what its kinds read (reference_options.py)
+    t = p.add_argument_group("initial state")
     t.add_argument(
         "--q0-offset",
         type=float,
@@ -221,15 +196,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     model = load_model(args)
     n = model.nv
-    center = model.neutral() if args.center is None else vector(args.center, n, "center")
-    options = TrajectoryOptions(
-        center=center,
-        amplitude=args.amplitude,
-        frequency=args.frequency,
-        goal_offset=args.goal_offset,
-        t_end=args.t_end,
-    )
-    traj = trajectory_kind(args.trajectory).build(options)
+    reference = build_reference(args, model)
+    traj = reference.trajectory
     if args.noise < 0 or not np.isfinite(args.noise):
         raise CLIError("--noise must be a non-negative number")
     ctrl = ISSTrackingController(
@@ -245,6 +213,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     _check_sampled_only(args)
     check_out_dir(args.out)
     preflight_html(args, model)
+    warn_if_untrackable(args, model, reference)
     say(
         args,
         f"simulating {model.info.source} ({n} DOF{_kinds_note(model)}): {args.trajectory} "
@@ -295,8 +264,20 @@ def cmd_run(args: argparse.Namespace) -> int:
             save_partial(args, exc, meta, model)
             raise
         result.meta.update(meta)
-        write_all(args, result, model)
+        task = None
+        e_x = task_error_norms(reference, result.t, result.q)
+        if reference.frame is not None and e_x is not None:
+            steady = e_x[result.t >= 0.8 * result.t[-1]]
+            result.meta.update(task_frame=reference.frame, task_error_steady=float(steady.max()))
+            task = (reference.frame, e_x)
+        write_all(args, result, model, task=task)
         report(args, result)
+        if task is not None:
+            say(
+                args,
+                f"task-space error of {task[0]}: {task[1][0]:.3g} m at t = 0, "
+                f"{result.meta['task_error_steady']:.3g} m at most over the last 20 %",
+            )
         replay_and_serve(args, stream, result)
     return 0
 

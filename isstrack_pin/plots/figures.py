@@ -110,8 +110,14 @@ def _iss_bound(result: SimulationResult) -> np.ndarray | None:
     return arr
 
 
-def plot_tracking(result: SimulationResult) -> Figure:
+def plot_tracking(
+    result: SimulationResult, task_error: ArrayLike | None = None, task_frame: str = ""
+) -> Figure:
     """A seven-panel summary of one run.
+
+    With ``task_error`` (shape (N,), m: ‖x_d(t) − x(q(t))‖ of the task frame of a
+    task-space reference, at ``result.t``) the tracking-error panel adds it, on its own
+    axis (right, log), labelled with ``task_frame``.
 
     Panels: q and q_d per joint (solid/dashed, one colour per joint, keyed by a single
     figure legend that holds for every per-joint panel); ‖q_e‖ (eq 25, log);
@@ -163,7 +169,20 @@ def plot_tracking(result: SimulationResult) -> Figure:
     ax.plot(t, result.qe_norm, color="k", label=r"$\|q_e\|$")
     ax.set_yscale("log")
     ax.set(ylabel=rf"$\|q - q_d\|$ [{q_unit}]", title="Tracking error (25)")
-    ax.legend(fontsize="small")
+    if task_error is not None:
+        e_x = np.asarray(task_error, dtype=float)
+        if e_x.shape != t.shape:
+            raise ConfigurationError(f"task_error must have shape {t.shape}, got {e_x.shape}")
+        ax_x = ax.twinx()
+        ax_x.plot(t, e_x, color="C3", label=rf"$\|x_d - x\|$ {task_frame}".rstrip())
+        ax_x.set_yscale("log", nonpositive="mask")
+        ax_x.set_ylabel(r"task-space error $\|x_d - x\|$ [m]", color="C3")
+        ax_x.tick_params(axis="y", colors="C3")
+        ax.set_title("Tracking error (25) and task-space error")
+        lines = ax.get_lines() + ax_x.get_lines()
+        ax.legend(lines, [ln.get_label() for ln in lines], fontsize="small")
+    else:
+        ax.legend(fontsize="small")
 
     ax = axes["p"]
     p_tilde = np.abs(result.p_tilde)

@@ -69,7 +69,7 @@ class ReferenceProblem:
             )
         return (
             f"the {self.kind} of joint {self.joint!r} reaches {self.value:.4g} {self.unit} at "
-            f"t = {self.t:.3f} s, above its limit {self.limit:.4g}"
+            f"t = {self.t:.3f} s, beyond its limit ±{self.limit:.4g}"
         )
 
 

@@ -17,7 +17,9 @@ reference stays C² through the change.
 from __future__ import annotations
 
 import bisect
+import csv
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -29,7 +31,7 @@ from ..exceptions import TrajectoryError
 from ..models.base import RobotModel
 from .base import Trajectory, TrajectorySample
 
-__all__ = ["WaypointTrajectory", "model_velocity_limits", "parse_limits"]
+__all__ = ["WaypointTrajectory", "model_velocity_limits", "parse_limits", "read_waypoints_csv"]
 
 _PURPOSE = "WaypointTrajectory (Ruckig timing)"
 
@@ -266,3 +268,37 @@ class WaypointTrajectory(Trajectory):
             np.array(v, dtype=np.float64),
             np.array(a, dtype=np.float64),
         )
+
+
+def read_waypoints_csv(path: str | Path, joint_names: Sequence[str]) -> np.ndarray:
+    """Waypoints from a CSV file: one configuration per row, n numbers (rad or m). A first
+    row of joint names is a header: its columns are put in the order of ``joint_names``.
+    Returns shape (m, n)."""
+    path = Path(path)
+    try:
+        with path.open(newline="") as fh:
+            rows = [r for r in csv.reader(fh) if r and any(x.strip() for x in r)]
+    except OSError as exc:
+        raise TrajectoryError(f"cannot read {path}: {exc.strerror or exc}") from None
+    if not rows:
+        raise TrajectoryError(f"{path} has no waypoints")
+    n = len(joint_names)
+    order = list(range(n))
+    try:
+        [float(x) for x in rows[0]]
+    except ValueError:
+        header = [h.strip() for h in rows.pop(0)]
+        missing = [j for j in joint_names if j not in header]
+        if missing or len(header) != n:
+            raise TrajectoryError(
+                f"{path}: the header must name the {n} joints {', '.join(joint_names)}; "
+                f"got {', '.join(header)}"
+            ) from None
+        order = [header.index(j) for j in joint_names]
+    try:
+        W = np.array([[float(r[k]) for k in order] for r in rows if len(r) == n])
+    except ValueError as exc:
+        raise TrajectoryError(f"{path}: {exc}") from None
+    if W.shape != (len(rows), n):
+        raise TrajectoryError(f"{path}: every row needs {n} numbers (one per joint)")
+    return W
