@@ -19,12 +19,12 @@ def panda(get_model):
 
 def test_a_gentle_sine_passes(panda):
     ref = SinusoidTrajectory(panda.neutral(), amplitude=0.1, frequency=0.25)
-    check = check_reference(panda, ref, (0.0, 8.0), sample_period=1e-3)
+    check = check_reference(panda, ref, (0.0, 16.0), sample_period=1e-3)
     assert check.ok, check.lines()
     # closed forms: |q̇_d| ≤ a·2πf, reached; f_c = f
     np.testing.assert_allclose(check.max_velocity, 0.1 * 2 * np.pi * 0.25, rtol=1e-3)
-    assert check.fastest_frequency == pytest.approx(0.25, abs=1 / 8.0)
-    u = nominal_input(panda, ref, np.linspace(0, 8, 2048))
+    assert check.fastest_frequency == pytest.approx(0.25, abs=2 / 16.0)
+    u = nominal_input(panda, ref, np.linspace(0, 16, 2048))
     np.testing.assert_allclose(check.max_torque, np.abs(u).max(axis=0))
 
 
@@ -81,6 +81,10 @@ def test_fastest_content_of_two_tones():
     x[:, 1] *= 20
     assert fastest_content(x, 1e-3) == pytest.approx(40.0, abs=0.5)
     assert fastest_content(np.ones((100, 2)), 1e-3) == 0.0
+    # a tone slower than the window resolves (here 0.2 Hz in 4 s) is no fast content
+    assert fastest_content(np.sin(2 * np.pi * 0.2 * t)[:, None], 1e-3) == 0.0
+    # a ramp of q̈_d (a cubic q_d) neither
+    assert fastest_content(t[:, None] * 3.0, 1e-3) == 0.0
 
 
 def test_bad_input(panda):

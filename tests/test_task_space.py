@@ -141,6 +141,15 @@ def test_line_through_the_edge_of_the_workspace(panda, q_start):
     assert 0.5 < t_err < 4.0
 
 
+def test_circle_leaving_the_workspace_is_refused_not_extrapolated(panda):
+    """Radius 2 m through the hand's start position: the IK stops where the arm is stretched
+    (the solver's terminal event), and the whole trajectory is refused."""
+    p0 = panda.frame_position(panda.neutral(), FRAME)
+    path = CirclePath(p0 - np.array([2.0, 0, 0]), 2.0, 5.0)
+    with pytest.raises(TrajectoryError, match=r"edge of the reachable workspace .* t = 0\.2"):
+        TaskSpaceTrajectory(panda, FRAME, path, (0.0, 0.6))
+
+
 def test_start_out_of_reach(panda, q_start):
     path = CirclePath([2.0, 0.0, 0.5], 0.1, 5.0)
     with pytest.raises(TrajectoryError, match=r"start is out of reach.*t = 0 s"):

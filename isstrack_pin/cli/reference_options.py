@@ -155,18 +155,21 @@ def task_error_norms(reference: Reference, t: np.ndarray, q: np.ndarray) -> np.n
 
 
 def warn_if_untrackable(args: argparse.Namespace, model, reference: Reference) -> None:
-    """``run``: one warning line if :func:`check_reference` finds a problem (the first, and
-    how many more; ``isstrack check-reference`` lists them)."""
+    """``run``: one warning line if :func:`check_reference` finds a velocity, torque or
+    sample-period problem (the first, and how many more; ``isstrack check-reference`` lists
+    them). Position limits are left to the simulator's own warning, so each is said once."""
     from ..studies.reference_check import check_reference
 
     period = None if args.control_rate is None else 1.0 / args.control_rate
     check = check_reference(model, reference.trajectory, (0.0, args.t_end), sample_period=period)
-    if check.ok:
+    # position limits: the simulator's TrajectoryLimitWarning says it already
+    problems = [p for p in check.problems if p.kind != "position"]
+    if not problems:
         return
-    more = len(check.problems) - 1
+    more = len(problems) - 1
     also = f" (and {more} more: isstrack check-reference lists them)" if more else ""
     warnings.warn(
-        f"the reference may not be trackable: {check.lines()[0]}{also}",
+        f"the reference may not be trackable: {problems[0].line()}{also}",
         ReferenceWarning,
         stacklevel=2,
     )

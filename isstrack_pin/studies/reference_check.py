@@ -94,18 +94,24 @@ class ReferenceCheck:
 
 def fastest_content(qdd: np.ndarray, dt: float, energy: float = 0.99) -> float:
     """f_c (Hz): the frequency below which ``energy`` of the energy of the samples ``qdd``
-    (shape (N, n), spacing ``dt`` s) lies, their mean removed, under a Hann window (so a
-    tone that does not fill whole periods does not leak over the spectrum); 0 for a
-    constant."""
+    (shape (N, n), spacing ``dt`` s) lies, their mean and slope removed, under a Hann window
+    (so a tone that does not fill whole periods does not leak over the spectrum); 0 for a
+    constant, or for content too slow for the window to resolve (f_c ≤ 3/(N dt), the
+    window's own leakage)."""
     x = np.asarray(qdd, dtype=np.float64)
-    x = (x - x.mean(axis=0)) * np.hanning(x.shape[0])[:, None]  # Hann: little leakage
+    scale = float(np.sum(x * x))
+    k = np.arange(x.shape[0], dtype=np.float64)
+    trend = np.polynomial.polynomial.polyfit(k, x, 1)  # mean and slope: not content
+    x = x - np.polynomial.polynomial.polyval(k, trend).T
+    x = x * np.hanning(x.shape[0])[:, None]  # Hann: little leakage
     power = (np.abs(np.fft.rfft(x, axis=0)) ** 2).sum(axis=1)
     total = power.sum()
-    if total <= 1e-30 * max(1.0, float(np.abs(qdd).max()) ** 2):
+    if total <= 1e-20 * scale * x.shape[0] or total == 0.0:  # rounding left by the fit
         return 0.0
     freqs = np.fft.rfftfreq(x.shape[0], dt)
-    k = int(np.searchsorted(np.cumsum(power) / total, energy))
-    return float(freqs[min(k, freqs.size - 1)])
+    i = int(np.searchsorted(np.cumsum(power) / total, energy))
+    f_c = float(freqs[min(i, freqs.size - 1)])
+    return f_c if f_c > 3.0 / (x.shape[0] * dt) else 0.0
 
 
 def _limits(model: RobotModel, attr: str, given: ArrayLike | str | None) -> Vector | None:

@@ -275,14 +275,14 @@ class TaskSpaceTrajectory(Trajectory):
             if k == 0 or k == len(events):  # below the threshold, or a minimum of σ_min
                 for t_k, q_k in zip(te, ye, strict=True):
                     sv = singular(t_k, q_k) + sigma
-                    if sv < sigma:
+                    if k == 0 or sv < sigma:  # the threshold crossed, or dipped under
                         cause = self._singularity_cause(float(t_k), q_k)
                         found.append(
                             (
                                 float(t_k),
                                 f"the path of frame {self.frame!r} reaches {cause} at "
                                 f"t = {t_k:.3f} s (smallest singular value of its Jacobian "
-                                f"{sv:.2g} < {sigma:g})",
+                                f"{sv:.2g}, the threshold {sigma:g})",
                             )
                         )
                         break
@@ -297,8 +297,11 @@ class TaskSpaceTrajectory(Trajectory):
                 )
         if found:
             raise TrajectoryError(min(found)[1])
-        if not sol.success:
-            raise TrajectoryError(f"the inverse kinematics failed: {sol.message}")
+        if not sol.success or sol.t[-1] < t1:  # never a q_d extrapolated past a stop
+            raise TrajectoryError(
+                f"the inverse kinematics of frame {self.frame!r} stopped at t = "
+                f"{sol.t[-1]:.3f} s: {sol.message}"
+            )
         self._sol = sol.sol
 
     def _singularity_cause(self, t: float, q: Vector) -> str:
