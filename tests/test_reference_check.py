@@ -93,3 +93,25 @@ def test_bad_input(panda):
         check_reference(panda, ref, (0.0, 1.0))
     with pytest.raises(TrajectoryError, match="t_span"):
         check_reference(panda, SinusoidTrajectory(panda.neutral(), 0.1), (1.0, 1.0))
+
+
+def test_first_times_of_velocity_and_torque(panda):
+    # q̇_1 = 3 sin(ωt): first above 2.175 rad/s at sin(ωt) = 2.175/3 (and again after 1 s)
+    w = 2 * np.pi * 0.5
+    amp = np.zeros(7)
+    amp[0] = 3.0 / w
+    ref = SinusoidTrajectory(panda.neutral(), amplitude=amp, frequency=0.5, phase=-np.pi / 2)
+    check = check_reference(panda, ref, (0.0, 1.5), torque_limits=None, samples=30001)
+    [vel] = [p for p in check.problems if p.kind == "velocity"]
+    assert vel.t == pytest.approx(np.arcsin(2.175 / 3.0) / w, abs=1e-4)
+    # torque of joint 1 (vertical axis: no gravity) with q̈_1 = 0 at t = 0: half its
+    # largest |u_d| is first reached where u_d says, not at the start
+    ref = SinusoidTrajectory(panda.neutral(), amplitude=amp, frequency=0.5)
+    times = np.linspace(0.0, 1.5, 1501)
+    u1 = np.abs(nominal_input(panda, ref, times)[:, 0])
+    limits = np.full(7, 1e9)
+    limits[0] = 0.5 * u1.max()
+    check = check_reference(panda, ref, (0.0, 1.5), torque_limits=limits, samples=1501)
+    [torque] = [p for p in check.problems if p.kind == "torque"]
+    expected = times[np.argmax(u1 > limits[0])]
+    assert torque.joint == "panda_joint1" and torque.t == expected > 0.05
