@@ -109,6 +109,7 @@ def test_run_line_and_path(tmp_path):
         (["--trajectory", "waypoints", "--waypoints", "nowhere.csv"], "no such file"),
         (["--trajectory", "circle", "--center", "1,2"], "is a point x,y,z"),
         (["--trajectory", "sine", "--path", "p.csv"], "--path is for --trajectory path"),
+        (["--trajectory", "sine", "--frame", "panda_hand"], "--frame is for the task-space"),
         (["--trajectory", "circle", "--frame", "nope"], "no frame named 'nope'"),
         (["--trajectory", "circle", "--radius", "2"], "out of reach"),
         (["--trajectory", "waypoints", "--waypoints", "W", "--limits", "fast"], "--limits"),

@@ -188,15 +188,18 @@ def serve(viewer, seconds: float | None) -> None:
 
 
 @contextlib.contextmanager
-def live_stream(args: argparse.Namespace, model, trajectory) -> Iterator[Callable | None]:
+def live_stream(
+    args: argparse.Namespace, model, trajectory, frame: str | None = None
+) -> Iterator[Callable | None]:
     """With ``--live``: a LiveViewer on 127.0.0.1 and the ``simulate`` callback streaming to
-    it (robot at q, ghost at q_d(t)); after the run the result is replayed and served."""
+    it (robot at q, ghost at q_d(t); the paths of ``frame``, default the end effector);
+    after the run the result is replayed and served."""
     if not getattr(args, "live", False):
         yield None
         return
     from ..visualization import LiveViewer
 
-    with LiveViewer(model, fps=args.fps, verbose=False) as viewer:
+    with LiveViewer(model, fps=args.fps, verbose=False, frame=frame) as viewer:
         print(f"meshcat (live): {viewer.url}", flush=True)
 
         def stream(t: float, q: np.ndarray, jumped: bool) -> None:

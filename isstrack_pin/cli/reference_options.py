@@ -117,6 +117,8 @@ def build_reference(args: argparse.Namespace, model, t_margin: float = 0.5) -> R
             point = np.array(args.center, dtype=np.float64)
     else:
         center = model.neutral() if args.center is None else vector(args.center, n, "center")
+    if args.frame is not None and kind.center != "point":
+        raise CLIError(f"--frame is for the task-space kinds, not --trajectory {kind.name}")
     for option, needed in (("--waypoints", "waypoints"), ("--path", "path")):
         if getattr(args, option[2:]) is not None and args.trajectory != needed:
             raise CLIError(f"{option} is for --trajectory {needed}")

@@ -232,7 +232,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         "joint_kinds": list(model.joint_kinds),
     }
     plant = make_plant(args, model)  # --plant/--control-rate (engine_commands.py)
-    with live_stream(args, model, traj) as stream:
+    with live_stream(args, model, traj, frame=reference.frame) as stream:
         try:
             if args.control_rate is not None:  # the sampled loop, through --plant
                 result = run_sampled(

@@ -23,11 +23,14 @@ q̈_d are consistent with each other and with the path.
 
 The ODE is solved once, on ``t_span``, by scipy's DOP853 at tight tolerances; ``evaluate``
 reads q_d from its dense output (IK residual 2e-14 m on the Panda circle of the tests) and
-computes q̇_d and q̈_d from the formulas above at that q_d. Terminal events
-stop the solve where the smallest singular value of J falls below ``min_singular_value`` or
-q_d reaches a joint limit: a :class:`TrajectoryError` names the time and the cause (a
-singular configuration, the edge of the reachable workspace, or the joint). The solution is
-continuous by construction: it never jumps between IK branches.
+computes q̇_d and q̈_d from the formulas above at that q_d. Terminal events stop the solve
+where the smallest singular value σ_min of J falls below ``min_singular_value`` or q_d
+reaches a joint limit, and an event on dσ_min/dt = 0 finds a dip under the threshold that
+lies between two solver steps: a :class:`TrajectoryError` names the time and the cause (a
+singular configuration, the edge of the reachable workspace, or the joint), and a solve that
+stops short of ``t_span`` is never extrapolated. The solution is continuous by construction:
+it never jumps between IK branches. (The orientation rows of ė use ω_d − ω, the first-order
+derivative of log₃(R_dRᵀ); with e at the tolerance the difference is below rounding.)
 
 Why not pink (``pin-pink``): pink solves one QP per control period for a joint velocity, with
 joint limits as inequality constraints. Its output is a discretely integrated q with no q̈,

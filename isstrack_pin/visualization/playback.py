@@ -99,9 +99,15 @@ class LiveViewer:
     """
 
     def __init__(
-        self, model: RobotModel | None = None, *, fps: float = 30.0, verbose: bool = True
+        self,
+        model: RobotModel | None = None,
+        *,
+        fps: float = 30.0,
+        verbose: bool = True,
+        frame: str | None = None,
     ) -> None:
         self.model = model
+        self.frame = frame  # whose paths are drawn (default: the end effector)
         self.fps = float(fps)
         self.verbose = verbose
         self.scene: TrackingScene | None = None
@@ -158,7 +164,7 @@ class LiveViewer:
             )
         if self.scene is None or self.scene.model is not model:
             self.vis["isstrack"].delete()
-            self.scene = TrackingScene(self.vis, model, share_ghost_geometry=True)
+            self.scene = TrackingScene(self.vis, model, frame=self.frame, share_ghost_geometry=True)
             self.model = model
         return self.scene
 
