@@ -29,7 +29,7 @@ def test_check_reference_passes_a_gentle_circle(capsys):
 
 def test_check_reference_lists_each_problem_and_exits_1(capsys):
     argv = ["check-reference", "panda", "--amplitude", "1.0", "--frequency", "1"]
-    assert main([*argv, "--t-end", "2", "--control-rate", "10"]) == 1
+    assert main([*argv, "--t-end", "4", "--control-rate", "10"]) == 1
     out = capsys.readouterr().out
     assert "velocity of joint 'panda_joint1' reaches" in out
     assert "the sample period 0.1 s is too long" in out

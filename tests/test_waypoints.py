@@ -164,3 +164,30 @@ def test_missing_ruckig_names_the_extra(monkeypatch, waypoints):
     monkeypatch.setitem(sys.modules, "ruckig", None)
     with pytest.raises(MissingExtraError, match=r"isstrack_pin\[references\]"):
         WaypointTrajectory(waypoints, 1.0, 1.0, 1.0)
+
+
+def test_online_retarget_in_a_sampled_loop(panda, waypoints):
+    """The documented online use: retarget at a sample, before step(t, q); the loop keeps
+    tracking through the change and ends at the new goal."""
+    from isstrack_pin import ISSTrackingController, ModelPlant
+
+    ref = WaypointTrajectory.from_model(panda, waypoints[:2], A_MAX, J_MAX)
+    ctrl = ISSTrackingController(panda, ref, kappa=5.0)
+    plant = ModelPlant(panda)
+    q0 = ref.evaluate(0.0)[0]
+    plant.reset(q0, np.zeros(7))
+    ctrl.reset(0.0, q0)
+    h, goal, worst = 1e-3, waypoints[0] - 0.1 * (-1.0) ** np.arange(7), 0.0
+    t_change, arrival = 0.3, None
+    for k in range(int(1.6 / h)):
+        t = k * h
+        if k == int(t_change / h):
+            arrival = ref.retarget(t, [goal])[0]
+        u = ctrl.step(t, plant.q)
+        worst = max(worst, float(np.linalg.norm(plant.q - ref.evaluate(t)[0])))
+        plant.step(u, h)
+    assert arrival is not None and arrival < 1.5
+    assert np.linalg.norm(ref.evaluate(t_change)[1]) > 0.1  # changed while moving
+    np.testing.assert_allclose(ref.evaluate(1.6)[0], goal, atol=1e-12)
+    assert worst < 0.02  # rad: tracked through the change
+    assert np.linalg.norm(plant.q - goal) < 5e-3
