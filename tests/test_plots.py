@@ -364,3 +364,18 @@ def test_kappa_study_coinciding_bounds_share_one_labelled_line():
         )
         == 3
     )
+
+
+def test_plot_tracking_adds_the_task_space_error_on_its_own_axis():
+    res = make_result(2)
+    e_x = 0.1 * np.exp(-res.t)
+    fig = plot_tracking(res, task_error=e_x, task_frame="tool")
+    assert len(fig.axes) == 8  # the tracking-error panel's twin
+    ax = axis_by_title(fig, "Tracking error (25) and task-space error")
+    twin = next(a for a in fig.axes if a is not ax and a.bbox.bounds == ax.bbox.bounds)
+    [line] = twin.get_lines()
+    np.testing.assert_array_equal(line.get_ydata(), e_x)
+    assert line.get_label().endswith("tool") and twin.get_yscale() == "log"
+    assert "[m]" in twin.get_ylabel()
+    with pytest.raises(ConfigurationError, match="task_error must have shape"):
+        plot_tracking(res, task_error=e_x[:-1])
