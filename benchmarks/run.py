@@ -20,6 +20,14 @@ chains of 12, 24 and 48 DOF built here, it measures
   observer's ``flow_margin_plain``, :func:`~isstrack_pin.control.law.tracking_law`);
 * the sampled-data ``step(t, q)`` a robot loop calls;
 
+* the peers of issue 20 (:mod:`peers`), interleaved with ``step`` in the same rounds and
+  printed as ratios to it: Pinocchio's CRBA + generalised gravity + ``eigh`` (what the step
+  cannot avoid), a computed-torque law and a PD + gravity law on Pinocchio (plain Python; they
+  need the velocity, which the library's controller does not get) and, for the Panda with
+  ``pydrake`` installed (``pip install ".[bench]"``), Drake's ``InverseDynamicsController``
+  step and its mass matrix + gravity + ``eigh`` on the same URDF (timed only after Drake's M
+  and gravity are checked equal to Pinocchio's to 1e-12);
+
 then the paper scenario (section 5, κ = 5, 20 s, rtol 1e-6, the whole ``run_paper``) and a
 Panda 10 s tracking run (the ``isstrack run panda`` defaults): wall times, recording time and
 the solver's evaluation counts. Timings call each measured function in blocks of 25 back-to-back
@@ -27,7 +35,11 @@ calls (warm caches, as in a control loop) and interleave the blocks of the diffe
 functions in one process; the rounds go over all robots in turn, so that each robot's rounds
 are spread over the whole run; each figure is the median of the best of five rounds, and
 wall times are the fastest of several runs (timeit's convention: on shared cores the slower
-rounds measure other processes). The JSON records the load.
+rounds measure other processes). After the rounds, the Panda's ``step`` and the
+computed-torque peer are timed paced at 1 kHz by sleeping until each deadline, next to the
+same calls in a tight loop (:mod:`paced`), and fresh processes time the import, the first
+torque with the compiled cache in place and, without ``--quick``, the first torque on an empty
+numba cache (:mod:`fresh_process`; ``--no-cold`` skips that minute). The JSON records the load.
 """
 
 from __future__ import annotations
@@ -64,6 +76,11 @@ from isstrack_pin import kernels as _kernels
 from isstrack_pin.geometry.momentum import MomentumGeometry, momentum_factors
 from isstrack_pin.models.pinocchio_model import LoadInfo, PinocchioModel
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the benchmark's own modules
+from fresh_process import fresh_process_times
+from paced import paced_against_tight
+from peers import drake_peers, pinocchio_peers
+
 TARGETS = {
     "panda_eval_ratio": 1.5,
     "panda_eval_us": 50.0,
@@ -79,6 +96,27 @@ TARGETS = {
     "panda_step_ratio": 2.5,
     "panda_step_us": 80.0,
     "two_link_step_ratio": 5.0,
+}
+
+#: Issue 20's targets that this benchmark measures (the step against its peers, the paced
+#: loop, a fresh process); reported beside issue 11's, which must keep holding.
+TARGETS_20 = {
+    "panda_step_over_drake_idc": 1.0,
+    "panda_step_us_20": 16.0,
+    "two_link_step_us": 8.0,
+    "chain48_step_us_20": 500.0,
+    "paced_step_ratio": 2.0,
+    "import_s": 0.3,
+    "first_torque_warm_s": 1.0,
+}
+
+#: Peers of the step (:mod:`peers`) and what the printed table calls them.
+PEER_LABELS = {
+    "crba_gravity_eigh": "CRBA+g+eigh",
+    "computed_torque": "CT (q̇)",
+    "pd_gravity": "PD+g (q̇)",
+    "drake_idc": "Drake IDC (q̇)",
+    "drake_mass_gravity_eigh": "Drake M+g+eigh",
 }
 
 
@@ -125,9 +163,10 @@ def p99(xs: list[float]) -> float:
     return float(np.percentile(xs, 99))
 
 
-def step_functions(model) -> tuple[dict, bool]:
-    """The timed functions of one robot (floor, fast evaluation, numpy path, step() and, with
-    a kinematic tree, the two routes to ∂M/∂q; the reference separately) and ``compiled``."""
+def step_functions(model, drake: bool = False) -> tuple[dict, bool]:
+    """The timed functions of one robot (floor, fast evaluation, numpy path, step(), the
+    peers of :mod:`peers` (Drake's with ``drake``) and, with a kinematic tree, the two routes
+    to ∂M/∂q; the reference separately) and ``compiled``."""
     n = model.nv
     rng = np.random.default_rng(1)
     center = model.neutral()
@@ -201,7 +240,18 @@ def step_functions(model) -> tuple[dict, bool]:
     funcs = {"floor": floor, "evaluation": evaluation, "numpy_path": numpy_path, "step": step}
     if tree is not None and compiled:
         funcs.update(coriolis=coriolis, kinematics=kinematics)
-    return {"calls": funcs, "reference": {"reference": reference}}, compiled
+    # the peers' samples: the same measured q(t), its exact velocity, the reference at t
+    velocity = [0.02 * np.pi * np.cos(2 * np.pi * j / 1000) * np.ones(n) for j in range(1000)]
+    samples = [
+        (measured[j], velocity[j], *(np.array(x) for x in traj.evaluate(1e-3 * j)))
+        for j in range(1000)
+    ]
+    funcs.update(pinocchio_peers(m, samples))
+    info: dict = {}
+    if drake:
+        drake_funcs, info = drake_peers(model, samples)
+        funcs.update(drake_funcs)
+    return {"calls": funcs, "reference": {"reference": reference}, "drake": info}, compiled
 
 
 def step_cases(robots: list, repeat: int) -> list[dict]:
@@ -212,7 +262,7 @@ def step_cases(robots: list, repeat: int) -> list[dict]:
     machine hits one round, not a whole robot; a figure is the best round's median."""
     cases = []
     for name, model in robots:
-        funcs, compiled = step_functions(model)
+        funcs, compiled = step_functions(model, drake=name == "panda")
         reps = max(200, repeat // max(1, model.nv // 6) ** 2)
         cases.append((name, model.nv, funcs, compiled, reps, []))
         timings(funcs["calls"], 50)  # warm
@@ -222,7 +272,7 @@ def step_cases(robots: list, repeat: int) -> list[dict]:
             r.update(timings(funcs["reference"], max(10, reps // 10 // ROUNDS)))
             rounds.append(r)
     rows = []
-    for name, n, _, compiled, reps, rounds in cases:
+    for name, n, funcs, compiled, reps, rounds in cases:
         med = {k: min(statistics.median(r[k]) for r in rounds) for k in rounds[0]}
         fl = med["floor"]
         row = {"robot": name, "n": n, "repeat": reps, "floor_us": fl, "compiled": compiled}
@@ -232,8 +282,25 @@ def step_cases(robots: list, repeat: int) -> list[dict]:
             row[f"{key}_ratio"] = med[key] / fl
         if "kinematics" in med:  # ∂M/∂q: the n Coriolis calls of the floor, and the kernel
             row["coriolis_us"], row["kinematics_us"] = med["coriolis"], med["kinematics"]
+        row["peers"] = {
+            k: {"us": med[k], "over_step": med[k] / med["step"], "step_over": med["step"] / med[k]}
+            for k in PEER_LABELS
+            if k in med
+        }
+        if funcs["drake"]:
+            row["drake"] = funcs["drake"]
         rows.append(row)
     return rows
+
+
+def paced_case(model, blocks: int, block: int) -> dict:
+    """The Panda's step and the computed-torque peer paced at 1 kHz against a tight loop."""
+    funcs = step_functions(model)[0]["calls"]
+    chosen = {"step": funcs["step"], "computed_torque": funcs["computed_torque"]}
+    for f in chosen.values():  # warm
+        for _ in range(50):
+            f()
+    return paced_against_tight(chosen, blocks, block)
 
 
 def paper_case(runs: int) -> dict:
@@ -338,6 +405,69 @@ def print_table(rows: list[dict], paper: dict, panda: dict, env: dict) -> None:
     )
 
 
+def print_peers(rows: list[dict]) -> None:
+    """The library's step beside its peers, each as µs and ÷ the step (issue 20)."""
+    keys = [k for k in PEER_LABELS if any(k in r["peers"] for r in rows)]
+    print("\nthe step and its peers, µs (÷ library step); (q̇): the peer needs the velocity")
+    head = " ".join(f"{PEER_LABELS[k]:>20s}" for k in keys)
+    print(f"{'robot':8s} {'n':>3s} {'step':>8s} {head}")
+    for r in rows:
+        cells = []
+        for k in keys:
+            p = r["peers"].get(k)
+            cells.append(f"{p['us']:9.1f} ({p['over_step']:5.2f})".rjust(20) if p else " " * 20)
+        print(f"{r['robot']:8s} {r['n']:3d} {r['step_us']:8.1f} " + " ".join(cells))
+    for r in rows:
+        if "drake" in r:
+            d = r["drake"]
+            if d.get("timed"):
+                print(
+                    f"Drake {d['drake']} on {r['robot']}: M and gravity equal Pinocchio's to "
+                    f"{d['agreement']:.1e} (≤ {d['tolerance']:g}, Pinocchio's joint order); "
+                    "its controller's torque equals the computed-torque law + D₀q̇ to "
+                    f"{d['idc_vs_computed_torque']:.1e}"
+                )
+            else:
+                print(f"Drake on {r['robot']}: not timed: {d['reason']}")
+
+
+def print_paced(paced: dict) -> None:
+    print("\nPanda paced at 1 kHz (sleeping until each deadline) against a tight loop, µs:")
+    for k, v in paced.items():
+        print(
+            f"  {k:16s} paced {v['paced_us']:8.1f}  tight {v['tight_us']:8.1f}  "
+            f"ratio {v['ratio']:5.2f}  ({v['calls']} calls each)"
+        )
+
+
+def print_fresh(fresh: dict) -> None:
+    imp, warm = fresh["import"], fresh["first_torque_warm"]
+    print(f"\nfresh processes (fastest / median of {fresh['runs']}), s:")
+    print(
+        f"  import isstrack_pin: {imp['import_s_min']:.3f} / {imp['import_s_median']:.3f} in the "
+        f"process ({imp['process_s_min']:.3f} s spawn to exit; bare python "
+        f"{fresh['bare_python_s']:.3f} s; Pinocchio imported: {imp['pinocchio_loaded']}, "
+        f"numba: {imp['numba_loaded']})"
+    )
+    phases = ("import_s", "load_robot_s", "controller_s", "reset_s", "first_step_s")
+    print(
+        "  warm cache, panda: "
+        + ", ".join(f"{k[:-2]} {warm[k + '_min']:.3f}" for k in phases)
+        + f"; first torque {warm['first_torque_s_min']:.3f} / "
+        f"{warm['first_torque_s_median']:.3f} after the spawn"
+    )
+    cold = fresh.get("first_torque_cold")
+    if cold:
+        print(
+            "  empty numba cache (first use after installing): "
+            + ", ".join(f"{k[:-2]} {cold[k]:.2f}" for k in phases)
+            + f"; first torque {cold['first_torque_s']:.1f} after the spawn; "
+            f"announced: {cold['announced']}"
+        )
+    else:
+        print("  empty numba cache: not measured (--quick or --no-cold)")
+
+
 def growth_plot(rows: list[dict], path: Path) -> float:
     """Log-log plot of the evaluation and the floor against n; returns the fitted slope."""
     import matplotlib
@@ -376,8 +506,12 @@ def main() -> int:
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
     parser.add_argument("--out", default="benchmarks/results.json", help="JSON output path")
     parser.add_argument("--plot", default="docs/step_time_vs_n.png", help="log-log plot path")
+    parser.add_argument(
+        "--no-cold", action="store_true", help="skip the first use on an empty numba cache"
+    )
     args = parser.parse_args()
     repeat, runs = (200, 1) if args.quick else (3000, 5)
+    paced_blocks, paced_block = (1, 100) if args.quick else (4, 500)
     robots = [
         ("2-link", paper_model("urdf")),
         ("ur5", load_robot("ur5")),
@@ -391,10 +525,15 @@ def main() -> int:
     paper = paper_case(runs)
     panda = panda_case(max(1, runs - 2))
     rows = step_cases(robots, repeat)
+    paced = paced_case(robots[2][1], paced_blocks, paced_block)
+    fresh = fresh_process_times(max(1, runs), cold=not (args.quick or args.no_cold))
     env = environment()
     slope = growth_plot(rows, Path(args.plot))
     print_table(rows, paper, panda, env)
     print(f"evaluation time grows as n^{slope:.2f} from n = 7 to 48 ({args.plot})")
+    print_peers(rows)
+    print_paced(paced)
+    print_fresh(fresh)
     by = {r["robot"]: r for r in rows}
     checks = {
         "panda_eval_ratio": by["panda"]["evaluation_ratio"],
@@ -415,16 +554,35 @@ def main() -> int:
     verdict = {
         k: {"value": v, "target": TARGETS[k], "met": v <= TARGETS[k]} for k, v in checks.items()
     }
-    for k, v in verdict.items():
-        met = "met" if v["met"] else "NOT met"
-        print(f"  {k:20s} {v['value']:10.3f}  target ≤ {v['target']:<8g} {met}")
+    checks_20 = {
+        "panda_step_us_20": by["panda"]["step_us"],
+        "two_link_step_us": by["2-link"]["step_us"],
+        "chain48_step_us_20": by["chain48"]["step_us"],
+        "paced_step_ratio": paced["step"]["ratio"],
+        "import_s": fresh["import"]["import_s_min"],
+        "first_torque_warm_s": fresh["first_torque_warm"]["first_torque_s_min"],
+    }
+    if "drake_idc" in by["panda"]["peers"]:
+        checks_20["panda_step_over_drake_idc"] = by["panda"]["peers"]["drake_idc"]["step_over"]
+    verdict_20 = {
+        k: {"value": v, "target": TARGETS_20[k], "met": v <= TARGETS_20[k]}
+        for k, v in checks_20.items()
+    }
+    for title, table in (("issue 11", verdict), ("issue 20", verdict_20)):
+        print(f"targets of {title}:")
+        for k, v in table.items():
+            met = "met" if v["met"] else "NOT met"
+            print(f"  {k:26s} {v['value']:10.3f}  target ≤ {v['target']:<8g} {met}")
     record = {
         "environment": env,
         "robots": rows,
         "paper": paper,
         "panda_run": panda,
         "growth_slope": slope,
+        "paced": paced,
+        "fresh_process": fresh,
         "targets": verdict,
+        "targets_20": verdict_20,
     }
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(record, indent=2) + "\n")
