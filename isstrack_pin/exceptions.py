@@ -7,6 +7,7 @@ from typing import Any
 
 __all__ = [
     "CLIError",
+    "CompilingKernelsWarning",
     "ConfigurationError",
     "ControllerError",
     "DefaultLockWarning",
@@ -115,6 +116,12 @@ class SimulationInterrupted(SimulationError):  # noqa: N818 (name agreed with si
 
 class IsstrackWarning(UserWarning):
     """Base class of every warning issued by isstrack_pin (the CLI prints them as one line)."""
+
+
+class CompilingKernelsWarning(IsstrackWarning):
+    """numba is about to compile the library's kernels (no machine code for them in the disk
+    cache: the first use after installing or upgrading); the message gives the expected
+    duration and the cache directory (:mod:`isstrack_pin.kernels.cache`)."""
 
 
 class TrajectoryLimitWarning(IsstrackWarning):

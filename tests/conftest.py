@@ -11,10 +11,18 @@ import pinocchio as pin
 import pytest
 
 from isstrack_pin import RobotModel, load_robot, reparametrize
+from isstrack_pin.kernels import cache as _kernel_cache
 from isstrack_pin.models import PAPER_P, PaperArm
 from isstrack_pin.models.pinocchio_model import LoadInfo, PinocchioModel
 
 PAPER_G = 9.8  # m/s², Table 2
+
+# The first compilation in a process announces itself with a CompilingKernelsWarning (once per
+# process, when numba's disk cache is cold). Which test would see it depends on the state of
+# the cache and the order of the tests; mark it as said, so that tests that check for no
+# warnings or an empty stderr do not depend on that. tests/test_kernel_cache.py checks the
+# announcement itself in fresh processes.
+_kernel_cache._announced = True
 
 _ROBOTS: dict[str, RobotModel] = {}
 

@@ -112,3 +112,60 @@ def test_the_root_is_the_users_numba_cache_dir(monkeypatch, tmp_path):
     assert _kernel_cache.cache_root() == tmp_path
     monkeypatch.delenv("NUMBA_CACHE_DIR")
     assert _kernel_cache.cache_root() != tmp_path
+
+
+# two small kernels of _linalg: each process compiles (or loads) them in about a second
+ANNOUNCE_SCRIPT = """
+import json, numpy as np
+from isstrack_pin.kernels import _linalg
+_linalg.mv(np.eye(2), np.ones(2))
+_linalg.mtv(np.eye(2), np.ones(2))
+stats = [_linalg.mv.stats, _linalg.mtv.stats]
+print(json.dumps({"hits": sum(sum(s.cache_hits.values()) for s in stats),
+                  "misses": sum(sum(s.cache_misses.values()) for s in stats)}))
+"""
+
+
+def _run_announce(cache: Path) -> tuple[dict, str]:
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    env.pop("PYTHONWARNINGS", None)  # the default filters, as a user has them
+    command = [sys.executable, "-c", ANNOUNCE_SCRIPT]
+    out = subprocess.run(command, env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout.strip().splitlines()[-1]), out.stderr
+
+
+def test_the_first_compilation_announces_itself_once_and_a_warm_cache_says_nothing(tmp_path):
+    cold, stderr = _run_announce(tmp_path)
+    assert cold == {"hits": 0, "misses": 2}  # an empty cache: both kernels compiled
+    assert stderr.count("CompilingKernelsWarning") == 1, stderr  # once, for two compilations
+    line = next(x for x in stderr.splitlines() if "CompilingKernelsWarning" in x)
+    assert line.startswith("<string>:4: ")  # the caller's line, not numba's or the library's
+    assert f"about {_kernel_cache.FIRST_COMPILE_SECONDS:.0f} s" in line
+    assert str(tmp_path / _kernel_cache.cache_key()) in line  # where the code is cached
+    warm, stderr = _run_announce(tmp_path)
+    assert warm == {"hits": 2, "misses": 0}  # the same cache: loaded, nothing compiled
+    assert "CompilingKernelsWarning" not in stderr and "compiling" not in stderr, stderr
+
+
+def test_only_the_first_compilation_of_a_kernel_is_announced(monkeypatch):
+    monkeypatch.setattr(_kernel_cache, "_announced", False)
+    assert _kernel_cache.announces("isstrack_pin.kernels.sampled_step")
+    assert _kernel_cache.announces("isstrack_pin.kernels._linalg")
+    for other in ("numpy.linalg", "isstrack_pin.control.law", "isstrack_pin.kernelsx", ""):
+        assert not _kernel_cache.announces(other), other  # numba functions of others: silent
+    monkeypatch.setattr(_kernel_cache, "_announced", True)
+    assert not _kernel_cache.announces("isstrack_pin.kernels.sampled_step")
+
+
+def test_the_command_line_prints_the_announcement_as_one_warning_line(capsys):
+    import warnings
+
+    from isstrack_pin.cli.messages import one_line_warnings
+    from isstrack_pin.exceptions import CompilingKernelsWarning, IsstrackWarning
+
+    assert issubclass(CompilingKernelsWarning, IsstrackWarning)
+    with one_line_warnings():
+        warnings.warn(_kernel_cache.compiling_message(), CompilingKernelsWarning, stacklevel=1)
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("isstrack: warning: compiling the numba kernels")

@@ -19,6 +19,19 @@ The kernels are decorated with :func:`jit`, which points numba's cache locator a
 directory while the decorator runs (numba fixes a function's cache directory when it is
 decorated, through ``numba.config.CACHE_DIR``) and restores the setting afterwards, so
 numba functions of other packages in the same process are not affected.
+
+**The first use announces itself.** When numba finds no machine code for a kernel in that
+directory (the first use after installing or upgrading, an emptied cache), it compiles, which
+takes about :data:`FIRST_COMPILE_SECONDS` for a robot's first ``reset`` on the 2-core
+benchmark machine (``benchmarks/fresh_process.py`` measures it). Before the first such
+compilation in a process, one :class:`~isstrack_pin.exceptions.CompilingKernelsWarning` says
+so, with that duration and the directory. The decision is numba's own cache lookup: :func:`jit`
+registers a listener for numba's ``"numba:compile"`` event (:mod:`numba.core.event`), which
+numba broadcasts only on a cache miss, just before compiling; :func:`announces` picks the
+first event of this package's kernels. A warning rather than a ``logging`` record because it
+is shown without any configuration (an INFO record is not), the command line already prints
+every library warning as one ``isstrack: warning:`` line, and a user can silence exactly this
+one (``warnings.filterwarnings("ignore", category=CompilingKernelsWarning)``).
 """
 
 from __future__ import annotations
@@ -26,11 +39,32 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import sys
 import tempfile
+import warnings
 from collections.abc import Callable
 from pathlib import Path
+from types import FrameType
 
-__all__ = ["cache_directory", "cache_key", "cache_root", "jit", "kernel_source_files"]
+__all__ = [
+    "FIRST_COMPILE_SECONDS",
+    "announces",
+    "cache_directory",
+    "cache_key",
+    "cache_root",
+    "compiling_message",
+    "jit",
+    "kernel_source_files",
+]
+
+#: Measured wall time of the compilation on a first use (an empty cache): a Panda's first
+#: ``ISSTrackingController.reset``, which compiles every kernel of the step, took 41 s on the
+#: 2-core benchmark machine (``benchmarks/fresh_process.py``, load average 1.5).
+FIRST_COMPILE_SECONDS = 41.0
+
+#: This package's kernels live in modules named ``isstrack_pin.kernels.*``.
+_KERNEL_PACKAGE = __name__.rsplit(".", 1)[0]
+_announced = False
 
 _HERE = Path(__file__).resolve().parent
 #: Modules of this package that numba compiles nothing from.
@@ -87,10 +121,74 @@ def cache_directory() -> Path | None:
     return None
 
 
+def compiling_message() -> str:
+    """The text of the :class:`~isstrack_pin.exceptions.CompilingKernelsWarning`."""
+    where = cache_directory()
+    later = f"later processes load them from {where}" if where else "no writable cache"
+    return (
+        f"compiling the numba kernels for their first use (about {FIRST_COMPILE_SECONDS:.0f} s "
+        f"on a 2-core machine, once per installed version; {later}); ISSTRACK_NO_NUMBA=1 "
+        "runs the numpy path instead"
+    )
+
+
+def announces(module: str) -> bool:
+    """Whether numba's starting to compile a function of ``module`` (a cache miss) is the one
+    to announce: the first in this process of a function of :mod:`isstrack_pin.kernels`."""
+    return not _announced and f"{module}.".startswith(f"{_KERNEL_PACKAGE}.")
+
+
+def _outside_stacklevel() -> int:
+    """The ``stacklevel`` of the first caller outside numba, :mod:`contextlib` (numba's event
+    is a context manager) and this package: the line of the user's code whose call compiles,
+    for the warning to name it."""
+    import contextlib
+
+    import numba
+
+    inside = (str(Path(numba.__file__).parent), contextlib.__file__, str(_HERE.parent))
+    frame: FrameType | None = sys._getframe(1)
+    level = 1
+    while frame is not None and frame.f_code.co_filename.startswith(inside):
+        frame, level = frame.f_back, level + 1
+    return level
+
+
+def _announce(event) -> None:
+    """numba's ``"numba:compile"`` start event: warn once if it is one of the kernels."""
+    global _announced
+    dispatcher = event.data.get("dispatcher") if isinstance(event.data, dict) else None
+    module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
+    if not announces(module):
+        return
+    _announced = True
+    from ..exceptions import CompilingKernelsWarning
+
+    warnings.warn(compiling_message(), CompilingKernelsWarning, stacklevel=_outside_stacklevel())
+
+
+@functools.lru_cache(maxsize=1)
+def _listen_for_compilation() -> None:
+    """Register :func:`_announce` for numba's compile events (once per process)."""
+    from numba.core import event
+
+    class Announcer(event.Listener):
+        def on_start(self, ev):
+            _announce(ev)
+
+        def on_end(self, ev):
+            pass
+
+    event.register("numba:compile", Announcer())
+
+
 def jit(**options) -> Callable:
-    """``numba.njit(cache=True, **options)`` with the cache in :func:`cache_directory`."""
+    """``numba.njit(cache=True, **options)`` with the cache in :func:`cache_directory`, and
+    the first compilation announced (see the module docstring)."""
     import numba
     from numba.core import config
+
+    _listen_for_compilation()
 
     def decorate(func: Callable) -> Callable:
         path = cache_directory()
