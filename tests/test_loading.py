@@ -611,3 +611,22 @@ def test_urdf_yourdfpy_cannot_write_back_still_loads_or_fails_cleanly():
 
     with pytest.raises(SingularMassMatrixError, match="neck_yaw"):
         load_robot("icub")
+
+
+def test_yourdfpy_is_imported_only_when_a_urdf_is_parsed():
+    """yourdfpy brings trimesh and scipy.spatial (about 1 s in a fresh process): the models,
+    the paper's closed-form arm and the controller do not need it; parsing a URDF does."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, isstrack_pin\n"
+        "import isstrack_pin.models\n"
+        "isstrack_pin.paper_model('closed_form'), isstrack_pin.ISSTrackingController\n"
+        "print('yourdfpy' in sys.modules, 'trimesh' in sys.modules)\n"
+        "isstrack_pin.load_robot('two_link_vertical')\n"
+        "print('yourdfpy' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["False", "False", "True"]

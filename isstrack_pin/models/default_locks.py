@@ -25,8 +25,10 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import yourdfpy
+if TYPE_CHECKING:  # only the parsed URDF's type: yourdfpy is imported where a URDF is parsed
+    import yourdfpy
 
 __all__ = [
     "GRIPPER_WORDS",

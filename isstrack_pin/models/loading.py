@@ -11,11 +11,11 @@ import io
 import os
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 from xml.etree import ElementTree
 
 import numpy as np
 import pinocchio as pin
-import yourdfpy
 from numpy.typing import ArrayLike
 
 from ..exceptions import (
@@ -34,6 +34,9 @@ from .mjcf import is_mjcf, load_mjcf
 from .pinocchio_model import LoadInfo, PinocchioModel
 from .robots import DEFAULT_LOCKED_JOINTS
 from .sources import check_package_dirs, resolve_source
+
+if TYPE_CHECKING:
+    import yourdfpy
 
 __all__ = ["load_robot"]
 
@@ -81,6 +84,10 @@ def _rewrite(
             f"not a URDF ({origin}): the root element is <{root.tag}>, expected <robot>"
         )
     check_urdf_inertials(root, origin, physics=check_inertials)
+    # imported here, not with the module: yourdfpy imports trimesh and scipy.spatial (about
+    # 1 s), which a model built without a URDF (PaperArm, MJCF) and the controller never need
+    import yourdfpy
+
     try:
         robot = yourdfpy.URDF.load(
             io.BytesIO(xml.encode("utf-8")),
