@@ -141,7 +141,8 @@ def test_the_first_compilation_announces_itself_once_and_a_warm_cache_says_nothi
     assert stderr.count("CompilingKernelsWarning") == 1, stderr  # once, for two compilations
     line = next(x for x in stderr.splitlines() if "CompilingKernelsWarning" in x)
     assert line.startswith("<string>:4: ")  # the caller's line, not numba's or the library's
-    assert f"about {_kernel_cache.FIRST_COMPILE_SECONDS:.0f} s" in line
+    low, high = _kernel_cache.FIRST_COMPILE_SECONDS  # the measured duration
+    assert f"about {low:.0f}–{high:.0f} s" in line
     assert str(tmp_path / _kernel_cache.cache_key()) in line  # where the code is cached
     warm, stderr = _run_announce(tmp_path)
     assert warm == {"hits": 2, "misses": 0}  # the same cache: loaded, nothing compiled

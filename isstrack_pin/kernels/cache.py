@@ -22,7 +22,7 @@ numba functions of other packages in the same process are not affected.
 
 **The first use announces itself.** When numba finds no machine code for a kernel in that
 directory (the first use after installing or upgrading, an emptied cache), it compiles, which
-takes about :data:`FIRST_COMPILE_SECONDS` for a robot's first ``reset`` on the 2-core
+takes :data:`FIRST_COMPILE_SECONDS` (40–70 s) for a robot's first ``reset`` on the 2-core
 benchmark machine (``benchmarks/fresh_process.py`` measures it). Before the first such
 compilation in a process, one :class:`~isstrack_pin.exceptions.CompilingKernelsWarning` says
 so, with that duration and the directory. The decision is numba's own cache lookup: :func:`jit`
@@ -57,10 +57,10 @@ __all__ = [
     "kernel_source_files",
 ]
 
-#: Measured wall time of the compilation on a first use (an empty cache): a Panda's first
-#: ``ISSTrackingController.reset``, which compiles every kernel of the step, took 41 s on the
-#: 2-core benchmark machine (``benchmarks/fresh_process.py``, load average 1.5).
-FIRST_COMPILE_SECONDS = 41.0
+#: Measured wall time of the compilation on a first use (an empty cache), in s: a Panda's first
+#: ``ISSTrackingController.reset``, which compiles every kernel of the step, took 41–69 s on
+#: the 2-core benchmark machine (AMD EPYC, load average 1.5–3.3; ``benchmarks/fresh_process.py``).
+FIRST_COMPILE_SECONDS = (40.0, 70.0)
 
 #: This package's kernels live in modules named ``isstrack_pin.kernels.*``.
 _KERNEL_PACKAGE = __name__.rsplit(".", 1)[0]
@@ -123,12 +123,13 @@ def cache_directory() -> Path | None:
 
 def compiling_message() -> str:
     """The text of the :class:`~isstrack_pin.exceptions.CompilingKernelsWarning`."""
+    low, high = FIRST_COMPILE_SECONDS
     where = cache_directory()
     later = f"later processes load them from {where}" if where else "no writable cache"
     return (
-        f"compiling the numba kernels for their first use (about {FIRST_COMPILE_SECONDS:.0f} s "
-        f"on a 2-core machine, once per installed version; {later}); ISSTRACK_NO_NUMBA=1 "
-        "runs the numpy path instead"
+        f"compiling the numba kernels for their first use (about {low:.0f}–{high:.0f} s on a "
+        f"2-core machine, once per installed version; {later}); ISSTRACK_NO_NUMBA=1 runs the "
+        "numpy path instead"
     )
 
 
