@@ -12,8 +12,9 @@ library's ``step``:
 * ``pd_gravity``: τ = K_p(q_d − q) + K_d(q̇_d − q̇) + g(q), plain Python on Pinocchio;
 * with ``pydrake`` installed (``pip install "isstrack_pin[bench]"``), on the Panda only:
   ``drake_idc``, one step of Drake's ``InverseDynamicsController`` (estimated and desired
-  state set, the control output evaluated), and ``drake_mass_gravity_eigh``, Drake's
-  ``CalcMassMatrix`` + ``CalcGravityGeneralizedForces`` + ``numpy.linalg.eigh``.
+  state written into the fixed inputs, the control output evaluated), and
+  ``drake_mass_gravity_eigh``, Drake's ``CalcMassMatrix`` + ``CalcGravityGeneralizedForces``
+  + ``numpy.linalg.eigh``.
 
 The two laws and Drake's controller need the velocity q̇, which the library's controller does
 not get: they are given the measured signal's exact derivative, and the reference (q_d, q̇_d,
@@ -24,7 +25,9 @@ fingers) made ``fixed`` at zero, where the library locks them, the root link wel
 world (Pinocchio's fixed base) and one actuator per remaining joint. Before anything is timed,
 :func:`drake_agreement` checks that Drake's M(q) and gravity equal Pinocchio's to 1e-12 at
 random configurations, in Pinocchio's joint order (Drake's position indices are looked up by
-joint name); if they do not, the Drake peers are not timed.
+joint name), and that the controller's torque, by the route that is timed, equals the
+computed-torque law plus the URDF's joint damping D₀q̇ (which Drake applies) on consecutive
+samples; if either fails, the Drake peers are not timed.
 """
 
 from __future__ import annotations
@@ -36,10 +39,21 @@ from xml.etree import ElementTree
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["AGREEMENT_TOL", "DrakePanda", "drake_agreement", "drake_peers", "pinocchio_peers"]
+__all__ = [
+    "AGREEMENT_TOL",
+    "LAW_TOL",
+    "DrakePanda",
+    "drake_agreement",
+    "drake_peers",
+    "pinocchio_peers",
+]
 
 #: Drake's M(q) and gravity must equal Pinocchio's to this (absolute, N·m and kg·m²).
 AGREEMENT_TOL = 1e-12
+
+#: Drake's controller torque must equal the computed-torque law + D₀q̇ to this (N·m; the
+#: torques are up to ~100 N·m, so this is ~1e-12 relative).
+LAW_TOL = 1e-10
 
 #: Gains of the velocity-feedback peers (1/s², 1/s): a critically damped 10 rad/s loop.
 KP, KD = 100.0, 20.0
@@ -203,8 +217,13 @@ def drake_peers(
         has_reference_acceleration=False,
     )
     context = ctrl.CreateDefaultContext()
-    estimated = ctrl.get_input_port_estimated_state()
-    desired = ctrl.get_input_port_desired_state()
+    # the inputs are fixed once; each step writes the new states into them in place. Through
+    # GetMutableData, which tells the context that the inputs changed (a vector kept from an
+    # earlier GetMutableData would not, and Eval would return the cached torque), this is
+    # about 40 % faster than FixValue at every step, and gives the same torque
+    zero = np.zeros(2 * n)
+    estimated = ctrl.get_input_port_estimated_state().FixValue(context, zero)
+    desired = ctrl.get_input_port_desired_state().FixValue(context, zero)
     control = ctrl.get_output_port_control()
     # the states in Drake's order, formed before the timing
     states = [
@@ -218,11 +237,13 @@ def drake_peers(
     nxt_q = _cycle([s[0][:n] for s in states])
     plant, plant_context = drake.plant, drake.context
 
-    def drake_idc():
-        x, x_d = nxt_state()
-        estimated.FixValue(context, x)
-        desired.FixValue(context, x_d)
+    def control_step(x, x_d):
+        estimated.GetMutableData().get_mutable_value().SetFromVector(x)
+        desired.GetMutableData().get_mutable_value().SetFromVector(x_d)
         return control.Eval(context)
+
+    def drake_idc():
+        return control_step(*nxt_state())
 
     def drake_mass_gravity_eigh():
         plant.SetPositions(plant_context, nxt_q())
@@ -230,15 +251,18 @@ def drake_peers(
         plant.CalcGravityGeneralizedForces(plant_context)
         np.linalg.eigh(M)
 
-    # the controller's torque is the computed-torque law (with q̈_d = 0) plus the URDF's
-    # joint damping D₀q̇, which Drake applies and Pinocchio's RNEA does not: check it
+    # the controller's torque, by the timed route, is the computed-torque law (with q̈_d = 0)
+    # plus the URDF's joint damping D₀q̇, which Drake applies and Pinocchio's RNEA does not:
+    # check it on consecutive samples (a stale cached torque would fail)
     data, damping = robot.model.createData(), np.asarray(robot.model.damping)
     law_gap = 0.0
     for (q, v, q_d, v_d, _), (x, x_d) in zip(samples[:20], states, strict=False):
-        estimated.FixValue(context, x)
-        desired.FixValue(context, x_d)
-        got = np.asarray(control.Eval(context))[drake.order]
+        got = np.asarray(control_step(x, x_d))[drake.order]
         tau = pin.rnea(robot.model, data, q, v, KD * (v_d - v) + KP * (q_d - q)) + damping * v
         law_gap = max(law_gap, float(np.abs(got - tau).max()))
+    info["idc_vs_computed_torque"] = law_gap
+    if not law_gap <= LAW_TOL:
+        reason = f"Drake's controller differs from the computed-torque law by {law_gap:.1e} N·m"
+        return {}, {**info, "timed": False, "reason": reason}
     funcs = {"drake_idc": drake_idc, "drake_mass_gravity_eigh": drake_mass_gravity_eigh}
-    return funcs, {**info, "idc_vs_computed_torque": law_gap, "timed": True}
+    return funcs, {**info, "timed": True}
