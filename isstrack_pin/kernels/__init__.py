@@ -23,7 +23,7 @@ helpers are in :mod:`._linalg`. **One switch** says which backend runs: :func:`c
 ``False``, and the kernels loaded). numba is imported on the first kernel call, not with the
 library, and its compilation is cached on disk in a directory keyed on the version and the
 kernel sources (:mod:`isstrack_pin.kernels.cache`): the first run after installing compiles
-(40–70 s for a robot's step on two cores) and says so first, with one
+(40–90 s for a robot's step on two cores) and says so first, with one
 :class:`~isstrack_pin.exceptions.CompilingKernelsWarning`; later runs load the machine code.
 """
 
