@@ -18,6 +18,7 @@ __all__ = [
     "MissingExtraError",
     "ModelError",
     "RobotNotFoundError",
+    "SampledLoopHealthWarning",
     "SampledLoopStiffnessWarning",
     "SampledPeriodTooLongError",
     "SimulationError",
@@ -133,6 +134,13 @@ class MJCFWarning(IsstrackWarning):
 
 class SlowSimulationWarning(IsstrackWarning):
     """The observer's stiffness (φλ_max(T)) will make an explicit solver take very many steps."""
+
+
+class SampledLoopHealthWarning(IsstrackWarning):
+    """The sampled loop does not resolve the robot's motion: the measured q stays far from
+    the q the controller predicted one period earlier (``ctrl.last.prediction_gap``), at a
+    whole-loop stiffness near its limit; the warning names the period, the rate needed and
+    the gain responsible."""
 
 
 class SampledLoopStiffnessWarning(IsstrackWarning):

@@ -24,6 +24,7 @@ from .interface import PositionFeedbackController
 from .law import ControlOutput, TrackingLaw
 from .observer import HybridMomentumObserver
 from .sampled_step import SampledDataStep, SampledStep
+from .stiffness import LoopRates, gain_bounds, loop_rates
 from .torque_limits import controller_torque_limits
 
 __all__ = ["ControlOutput", "ISSTrackingController", "TrackingGains"]
@@ -144,6 +145,14 @@ class ISSTrackingController(PositionFeedbackController):
     @measurement_delay.setter
     def measurement_delay(self, delay: int) -> None:
         self.sampled.delay = int(delay)
+
+    def loop_rates(self, q: ArrayLike) -> LoopRates:
+        """The rates (1/s) at which a held torque acts on the fastest modes at q with the
+        current φ, by the gain responsible (:func:`~isstrack_pin.control.stiffness.loop_rates`;
+        times the sample period: the whole-loop stiffness ζ of ``last.loop_stiffness``)."""
+        g = self.geometry(self.model.check_configuration(q))
+        lam_D = 0.0 if self.law.undamped else g.lambda_max_D
+        return loop_rates(g, self.observer.phi, gain_bounds(self.gains), lam_D)
 
     # -- geometry, computed once per configuration ---------------------------------------
     def geometry(self, q: Vector) -> MomentumGeometry:

@@ -31,7 +31,11 @@ from numpy.typing import ArrayLike
 
 from .. import kernels as _kernels
 from .._validation import Matrix, Vector
-from ..exceptions import ControllerError, SampledLoopStiffnessWarning
+from ..exceptions import (
+    ControllerError,
+    SampledLoopHealthWarning,
+    SampledLoopStiffnessWarning,
+)
 from ..geometry.momentum import MomentumGeometry, momentum_geometry
 from ..geometry.prediction import GEOMETRY_PREDICTIONS, predicted_geometry
 from ..interrupts import is_interrupt
@@ -43,15 +47,35 @@ from .observer import HybridMomentumObserver
 from .stiffness import (
     STIFFNESS_LIMIT,
     STIFFNESS_THRESHOLD,
+    gain_bounds,
+    loop_advice,
+    loop_rates,
     period_too_long,
     sampled_stiffness,
     stiffness_advice,
 )
 
-__all__ = ["LoopMemory", "SampledDataStep", "SampledStep", "StepLaw"]
+__all__ = [
+    "GAP_THRESHOLD",
+    "LOOP_STIFFNESS_THRESHOLD",
+    "LoopMemory",
+    "SampledDataStep",
+    "SampledStep",
+    "StepLaw",
+]
 
 #: Samples with jumps at a stiffness above :data:`STIFFNESS_LIMIT` that count as a runaway.
 _RUNAWAY_SAMPLES = 3
+#: The prediction gap is averaged over about this many samples (an exponential average), so
+#: that the turning points of a motion (q̇ ≈ 0, the relative gap near 1 for a sample or two)
+#: do not count.
+_GAP_SAMPLES = 25
+#: The loop-health warning: the averaged prediction gap above this while the whole-loop
+#: stiffness ζ is above :data:`LOOP_STIFFNESS_THRESHOLD`.
+GAP_THRESHOLD = 0.5
+#: The whole-loop stiffness ζ (a conservative sum, see :mod:`.stiffness`) above which the
+#: gain warning and the health monitor speak.
+LOOP_STIFFNESS_THRESHOLD = 1.5
 
 
 class SampledStep(NamedTuple):
@@ -73,6 +97,13 @@ class SampledStep(NamedTuple):
         saturated: whether a torque limit clipped u at this sample (u_o (39) is then
             suspended over the period it is held: docs/saturation.md).
         saturated_samples: samples clipped since :meth:`reset`.
+        loop_stiffness: the whole-loop stiffness ζ = h·(the rates of
+            :class:`~isstrack_pin.control.stiffness.LoopRates`) (0 at the first sample).
+        prediction_gap: ‖q − (q_prev + h q̇̂_prev)‖ / (‖q − q_prev‖ + ‖h q̇̂_prev‖): how far the
+            measured q is from the q predicted one period earlier, relative to the motion over
+            the period, in [0, 1]: small when the loop resolves the motion (averaged over 25
+            samples: 0.11 at most on Panda at 1 kHz past the observer's first 0.2 s; 0.76 on a
+            loop at ζ = 2.2 that no longer follows); 0 until two samples.
     """
 
     t: float
@@ -85,6 +116,8 @@ class SampledStep(NamedTuple):
     u: Vector
     saturated: bool
     saturated_samples: int
+    loop_stiffness: float = 0.0
+    prediction_gap: float = 0.0
 
 
 class StepLaw(Protocol):
@@ -142,6 +175,11 @@ class LoopMemory:
     geometry: MomentumGeometry | None = None
     runaway: int = 0
     worst: tuple[float, float] = (0.0, 0.0)
+    gap: float = 0.0  # the prediction gap, averaged over about _GAP_SAMPLES samples
+    loop_warned: bool = False
+    health_warned: bool = False
+    q_prev: Vector | None = None  # the measured q of the last sample
+    gap_samples: int = 0  # samples that entered the averaged gap
 
 
 class _Sample(NamedTuple):
@@ -196,6 +234,7 @@ class SampledDataStep:
         self.torque_limits = torque_limits
         self.memory: LoopMemory | None = None
         self.last: SampledStep | None = None  # the record of the last sample
+        self._bounds: tuple[TrackingGains, tuple[float, float, float]] | None = None
 
     def reset(self, t0: float) -> None:
         """Forget the loop: the next call is the first sample after ``t0``."""
@@ -334,15 +373,64 @@ class SampledDataStep:
         z: float,
     ) -> None:  # fmt: skip
         """6. Keep what the next sample needs ((20) at this measurement without the torque:
-        the held one is added over the interval) and the record :attr:`last`."""
+        the held one is added over the interval) and the record :attr:`last`, with the
+        loop's health (:meth:`loop_health`)."""
+        zeta, gap = self.loop_health(mem, smp, qdot_hat)
         mem.xp_free, mem.G, mem.y_e = xp_free, G, y_e
         mem.applied.append(u)
         mem.clipped.append(saturated)
         mem.t, mem.t_meas, mem.geometry = smp.t, smp.t_m, smp.g
         self.last = SampledStep(  # t, p̂, q̇̂, φ, jumps, flow margin, stiffness, u, saturation
             smp.t, p_hat, qdot_hat, self.observer.phi, jumps, margin, z, u, saturated,
-            mem.saturated_samples,
+            mem.saturated_samples, zeta, gap,
         )  # fmt: skip
+
+    def loop_health(self, mem: LoopMemory, smp: _Sample, qdot_hat: Vector) -> tuple[float, float]:
+        """7. The whole-loop stiffness ζ (:func:`~isstrack_pin.control.stiffness.loop_rates`)
+        and the prediction gap of this sample, and the two warnings they give once per run:
+        ζ above :data:`LOOP_STIFFNESS_THRESHOLD` dominated by a tracking gain (K_d, α·K_p,
+        K_p; the observer's φ and the damping have the stiffness warning), and the gap
+        averaged over ~:data:`_GAP_SAMPLES` samples above :data:`GAP_THRESHOLD` while ζ is
+        above the threshold (the loop visibly does not resolve the motion)."""
+        hp, last = smp.h, self.last
+        if hp <= 0.0:
+            return 0.0, 0.0
+        gains = self.law.gains
+        if self._bounds is None or self._bounds[0] is not gains:
+            self._bounds = (gains, gain_bounds(gains))
+        lam_D = 0.0 if self.law.undamped else smp.g.lambda_max_D
+        rates = loop_rates(smp.g, self.observer.phi, self._bounds[1], lam_D)
+        zeta = hp * rates.total
+        gap = 0.0
+        if last is not None and mem.q_prev is not None:
+            step = hp * last.qdot_hat
+            moved = smp.q - mem.q_prev
+            gap = float(np.linalg.norm(moved - step)) / (
+                float(np.linalg.norm(moved)) + float(np.linalg.norm(step)) + 1e-300
+            )
+            mem.gap += (gap - mem.gap) / _GAP_SAMPLES
+            mem.gap_samples += 1
+        mem.q_prev = smp.q
+        if zeta > LOOP_STIFFNESS_THRESHOLD:
+            if not mem.loop_warned and rates.dominant in ("K_d", "alpha_K_p", "K_p"):
+                mem.loop_warned = True
+                warnings.warn(
+                    f"sample period h = {hp:g} s: " + loop_advice(rates, hp),
+                    SampledLoopStiffnessWarning,
+                    stacklevel=5,
+                )
+            settled = mem.gap_samples > 2 * _GAP_SAMPLES  # past the observer's first transient
+            if settled and mem.gap > GAP_THRESHOLD and not mem.health_warned:
+                mem.health_warned = True
+                warnings.warn(
+                    f"the sampled loop does not resolve the motion at h = {hp:g} s: the "
+                    f"measured q is {mem.gap:.2g} of the motion per period away from the q "
+                    f"predicted one period earlier (averaged over {_GAP_SAMPLES} samples, "
+                    f"t = {smp.t:g} s); " + loop_advice(rates, hp),
+                    SampledLoopHealthWarning,
+                    stacklevel=5,
+                )
+        return zeta, gap
 
     # -- the plain path --------------------------------------------------------------------
     def _plain_heun(self, mem: LoopMemory, smp: _Sample, x: Vector) -> Vector:

@@ -1,4 +1,4 @@
-"""The stiffness number of the sampled-data step and the advice it gives.
+"""The stiffness numbers of the sampled-data step and the advice they give.
 
 The observer's fastest error mode decays at the rate φλ_max(T) + λ_max(D); the sampled step
 advances it by Heun's rule over a period h, so z = h·(φλ_max(T) + λ_max(D)) decides whether
@@ -6,12 +6,35 @@ the discrete observer resembles (19)–(20). This module holds that number
 (:func:`sampled_stiffness`), its thresholds, the κ and control rate that keep it small
 (:func:`max_stable_kappa`, :func:`damping_rate`, :func:`stiffness_advice`) and the error of a
 loop that diverged because of it (:func:`period_too_long`).
+
+**The whole loop** (:func:`loop_rates`, :class:`LoopRates`). The torque is held over the
+period, so every term of the law that acts on the momentum estimate acts on the plant
+explicitly, like a forward-Euler step. Linearised about a state where p̂ ≈ p, with
+∇_{p_e}H̃_e = p_e + αK_p(q_e + αp_e) (33), the input G u = force + ỹ_e of (29), (32), (39)
+contains, along the fastest modes of T = M^{-1/2},
+
+* −φT∇_{p_e}H̃_e from ỹ_e: rate φλ_max(T)(1 + α²λ_max(K_p)) (the interconnection (39) injects
+  the observer gain φ into the plant's damping);
+* −K_d∇_{p_e}H̃_e from (32): rate λ_max(K_d)(1 + α²λ_max(K_p));
+* −2αTK_p p_e from the two T∇_{q_e}V_d terms: rate 2αλ_max(K_p)λ_max(T);
+* −2TK_p q_e, the position stiffness: with q̇ = Tp it oscillates at
+  ω = λ_max(T)√(2λ_max(K_p)), which a held torque resolves only while ωh is small;
+* the model's damping D = T D0 T, compensated through the held torque: rate λ_max(D).
+
+Their sum times h is the loop's stiffness number ζ. On a linear 1-DOF model of the step
+(Heun observer, mid-period torque, exact zero-order hold) the spectral radius of one period
+stays below 1 while the φ, K_d or α·K_p product alone stays below 1.85–1.99, and below
+1.3–1.95 for α·K_p when the position stiffness adds ωh = 0.4–1.6; the sum ζ is a
+conservative bound, and ζ ≤ 1 is the margin the warning asks for
+(``benchmarks/sampled_stability.py`` computes these thresholds; ``tests/test_stiffness.py``
+runs the library's own loop on a 1-DOF robot across the limit for each gain). The
+observer-only z is the first term without the α² factor plus the damping.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -24,7 +47,12 @@ from ..models.base import RobotModel
 __all__ = [
     "STIFFNESS_LIMIT",
     "STIFFNESS_THRESHOLD",
+    "LoopRates",
     "damping_rate",
+    "gain_bounds",
+    "loop_advice",
+    "loop_rates",
+    "loop_too_long",
     "max_stable_kappa",
     "period_too_long",
     "sampled_stiffness",
@@ -43,6 +71,86 @@ STIFFNESS_THRESHOLD = 1.0
 #: (|R(z)| > 1). φ never decreases, so a loop whose stiffness passes it while the observer keeps
 #: jumping cannot recover; :class:`SampledPeriodTooLongError` is raised.
 STIFFNESS_LIMIT = 2.0
+
+
+class LoopRates(NamedTuple):
+    """The rates (1/s) at which the held torque acts on the fastest modes, by the gain
+    responsible (see the module docstring); ``h · total`` is the loop's stiffness number ζ."""
+
+    observer: float  # φλ_max(T)(1 + α²λ_max(K_p)): κ (φ is a multiple of κ)
+    K_d: float  # λ_max(K_d)(1 + α²λ_max(K_p))
+    alpha_K_p: float  # 2αλ_max(K_p)λ_max(T)
+    K_p: float  # ω = λ_max(T)√(2λ_max(K_p)), the position loop's natural frequency
+    damping: float  # λ_max(D), D = T D0 T (12)
+
+    @property
+    def total(self) -> float:
+        return self.observer + self.K_d + self.alpha_K_p + self.K_p + self.damping
+
+    @property
+    def dominant(self) -> str:
+        """The name of the largest term: ``"observer"``, ``"K_d"``, ``"alpha_K_p"``, ``"K_p"``
+        or ``"damping"``."""
+        return max(self._fields, key=lambda name: getattr(self, name))
+
+
+def gain_bounds(gains: Any) -> tuple[float, float, float]:
+    """(α, λ_max(K_p), λ_max(K_d)) of a :class:`~isstrack_pin.control.gains.TrackingGains`."""
+    return (
+        float(gains.alpha),
+        float(np.linalg.eigvalsh(gains.K_p)[-1]),
+        float(np.linalg.eigvalsh(gains.K_d)[-1]),
+    )
+
+
+def loop_rates(
+    g: MomentumGeometry, phi: float, bounds: tuple[float, float, float], lam_D: float
+) -> LoopRates:
+    """The :class:`LoopRates` at a sample: geometry g, observer gain φ, ``bounds`` =
+    (α, λ_max(K_p), λ_max(K_d)) of :func:`gain_bounds` and λ_max(D) (0 if undamped)."""
+    alpha, kp, kd = bounds
+    lam_T = g.lambda_max_T
+    shaping = 1.0 + alpha * alpha * kp
+    return LoopRates(
+        phi * lam_T * shaping,
+        kd * shaping,
+        2.0 * alpha * kp * lam_T,
+        lam_T * math.sqrt(2.0 * kp),
+        lam_D,
+    )
+
+
+_GAIN_WORDS = {
+    "observer": "the observer gain φ (lower κ)",
+    "K_d": "K_d",
+    "alpha_K_p": "α·K_p",
+    "K_p": "K_p (the position loop's frequency λ_max(T)√(2λ_max(K_p)))",
+    "damping": "the model's joint damping D0 (load the model with a smaller damping)",
+}
+
+
+def loop_advice(rates: LoopRates, h: float) -> str:
+    """The sentence of the loop-stiffness warning: ζ, the term that dominates it and the rate
+    that brings ζ under :data:`STIFFNESS_THRESHOLD`."""
+    zeta = h * rates.total
+    name = rates.dominant
+    return (
+        f"the whole-loop stiffness ζ = h·{rates.total:.4g} 1/s = {zeta:.3g} "
+        f"(observer {h * rates.observer:.3g}, K_d {h * rates.K_d:.3g}, α·K_p "
+        f"{h * rates.alpha_K_p:.3g}, K_p {h * rates.K_p:.3g}, damping {h * rates.damping:.3g}) "
+        "is dominated by "
+        f"{_GAIN_WORDS[name]}: raise the control rate to at least "
+        f"{rates.total / STIFFNESS_THRESHOLD:.3g} Hz or lower that gain"
+    )
+
+
+def loop_too_long(rates: LoopRates, h: float, what: str) -> SampledPeriodTooLongError:
+    """The error for a loop that diverged at a whole-loop stiffness ζ = h·rates.total above
+    the threshold: it names the period, the gain that dominates ζ and the rate needed."""
+    return SampledPeriodTooLongError(
+        f"the sampled loop diverged ({what}) at the sample period h = {h:g} s: "
+        + loop_advice(rates, h)
+    )
 
 
 def sampled_stiffness(g: MomentumGeometry, phi: float, h: float) -> float:

@@ -22,7 +22,8 @@ from numpy.typing import ArrayLike
 from .._validation import MAX_SAMPLES, Vector, as_positive, sample_count
 from ..control.interface import PositionFeedbackController
 from ..control.iss_controller import ISSTrackingController
-from ..control.stiffness import STIFFNESS_THRESHOLD, period_too_long
+from ..control.sampled_step import LOOP_STIFFNESS_THRESHOLD
+from ..control.stiffness import STIFFNESS_THRESHOLD, loop_too_long, period_too_long
 from ..control.torque_limits import controller_torque_limits
 from ..exceptions import (
     ConfigurationError,
@@ -228,14 +229,26 @@ class _Loop:
             delta = self.setup.disturbance
             try:
                 plant.step(u_applied, self.h, None if delta is None else delta(t))
+                q_next = plant.q
+                if not (np.all(np.isfinite(q_next)) and np.max(np.abs(q_next)) < DIVERGED_Q):
+                    raise SimulationError(
+                        f"the plant's configuration left |q| < {DIVERGED_Q:g} after "
+                        f"t = {t:.6g} s (sample period {self.h:g} s): the loop diverged"
+                    )
             except SimulationError as exc:  # the plant blew up: say why if the period is
                 if not isinstance(ctrl, ISSTrackingController):
                     raise
                 z = getattr(ctrl.last, "stiffness", 0.0)
+                what = f"the plant's state became non-finite after t = {t:.6g} s"
                 if z > STIFFNESS_THRESHOLD:
-                    what = f"the plant's state became non-finite after t = {t:.6g} s"
                     raise period_too_long(ctrl, ctrl.geometry(q_m), self.h, z, what) from exc
+                if getattr(ctrl.last, "loop_stiffness", 0.0) > LOOP_STIFFNESS_THRESHOLD:
+                    raise loop_too_long(ctrl.loop_rates(q_m), self.h, what) from exc
                 raise
+
+
+#: A joint coordinate beyond this (rad or m) means the loop diverged: no robot gets there.
+DIVERGED_Q = 1e6
 
 
 def _as_plant(plant: Plant | RobotModel) -> Plant:
