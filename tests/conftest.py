@@ -121,3 +121,21 @@ def random_chain(seed: int, n: int) -> PinocchioModel:
     model.upperPositionLimit[:] = np.inf
     D0 = np.diag(rng.uniform(0.0, 1.0, n))
     return PinocchioModel(model, D0, np.eye(n), LoadInfo(source=f"chain-{seed}", urdf_path=None))
+
+
+#: A 1-DOF prismatic slider of mass 0.01 kg without gravity along its axis: M = m,
+#: T = m^{-1/2} = 10 (the closed forms of the sampled-loop tests).
+SLIDER_MASS = 0.01
+SLIDER = f"""<?xml version="1.0"?>
+<robot name="slider">
+  <link name="base"/>
+  <link name="cart">
+    <inertial><origin xyz="0 0 0"/><mass value="{SLIDER_MASS}"/>
+      <inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
+  </link>
+  <joint name="x" type="prismatic">
+    <parent link="base"/><child link="cart"/><axis xyz="1 0 0"/>
+    <limit lower="-10" upper="10" effort="1000" velocity="100"/>
+  </joint>
+</robot>
+"""

@@ -9,6 +9,8 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import SLIDER
+from conftest import SLIDER_MASS as MASS
 
 from isstrack_pin import ISSTrackingController, SinusoidTrajectory, load_robot, simulate_sampled
 from isstrack_pin.control.sampled_step import GAP_THRESHOLD
@@ -19,21 +21,7 @@ from isstrack_pin.exceptions import (
 )
 from isstrack_pin.plants.model_plant import ModelPlant
 
-MASS, H = 0.01, 0.01  # λ_max(T) = 1/√m = 10 1/√kg; a 100 Hz loop
-
-SLIDER = f"""<?xml version="1.0"?>
-<robot name="slider">
-  <link name="base"/>
-  <link name="cart">
-    <inertial><origin xyz="0 0 0"/><mass value="{MASS}"/>
-      <inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
-  </link>
-  <joint name="x" type="prismatic">
-    <parent link="base"/><child link="cart"/><axis xyz="1 0 0"/>
-    <limit lower="-10" upper="10" effort="1000" velocity="100"/>
-  </joint>
-</robot>
-"""
+H = 0.01  # a 100 Hz loop
 
 
 @pytest.fixture(scope="module")

@@ -56,6 +56,11 @@ class ISSTrackingController(PositionFeedbackController):
             mid-period configuration: ``"expand"`` (first order about the sample, one
             model evaluation per step), ``"exact"`` (a second evaluation) or ``"sample"``
             (the sample's geometry).
+        sampled_scheme: how :meth:`step` advances the observer and holds the torque:
+            ``"heun"`` (Heun's rule and the mid-period torque; stable while
+            h·(φλ_max(T) + λ_max(D)) < 2; compiled) or ``"exponential"`` (the stiff part
+            φT + D exact and the fast damping of the hold averaged: stable at every period for
+            every κ and damping, see :mod:`~isstrack_pin.control.exponential`; plain numpy).
         measurement_delay: whole samples between the measurement of q and the :meth:`step`
             call that receives it (a known loop delay). The observer then runs on the
             measurement times and the torque is predicted over the delay plus half a period.
@@ -73,6 +78,7 @@ class ISSTrackingController(PositionFeedbackController):
         torque_limits: ArrayLike | str | None = None,
         geometry_prediction: str = "expand",
         measurement_delay: int = 0,
+        sampled_scheme: str = "heun",
     ) -> None:
         self.model = model
         self.nv = model.nv
@@ -93,6 +99,7 @@ class ISSTrackingController(PositionFeedbackController):
             self.geometry,
             prediction=geometry_prediction,
             delay=measurement_delay,
+            scheme=sampled_scheme,
             torque_limits=controller_torque_limits(model, torque_limits),
         )
 

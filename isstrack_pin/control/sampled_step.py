@@ -41,6 +41,7 @@ from ..geometry.prediction import GEOMETRY_PREDICTIONS, predicted_geometry
 from ..interrupts import is_interrupt
 from ..models.base import ModelTerms, RobotModel
 from ..trajectories import Trajectory
+from .exponential import etd2_step, fast_hold_weights, stiff_basis
 from .gains import TrackingGains
 from .law import ControlOutput
 from .observer import HybridMomentumObserver
@@ -55,9 +56,13 @@ from .stiffness import (
     stiffness_advice,
 )
 
+#: The observer-update and hold schemes of :class:`SampledDataStep`.
+SCHEMES = ("heun", "exponential")
+
 __all__ = [
     "GAP_THRESHOLD",
     "LOOP_STIFFNESS_THRESHOLD",
+    "SCHEMES",
     "LoopMemory",
     "SampledDataStep",
     "SampledStep",
@@ -73,8 +78,10 @@ _GAP_SAMPLES = 25
 #: The loop-health warning: the averaged prediction gap above this while the whole-loop
 #: stiffness ζ is above :data:`LOOP_STIFFNESS_THRESHOLD`.
 GAP_THRESHOLD = 0.5
-#: The whole-loop stiffness ζ (a conservative sum, see :mod:`.stiffness`) above which the
-#: gain warning and the health monitor speak.
+#: The largest term of the whole-loop stiffness (h times the largest of
+#: :class:`~.stiffness.LoopRates`) above which the gain warning and the health monitor speak:
+#: each term alone keeps a 1-DOF loop stable up to 1.85–1.99 (:mod:`.stiffness`); their sum
+#: ζ, recorded, is a conservative bound (the KUKA iiwa at 100 Hz tracks at ζ = 1.67).
 LOOP_STIFFNESS_THRESHOLD = 1.5
 
 
@@ -169,6 +176,7 @@ class LoopMemory:
     times: deque = field(default_factory=deque)
     applied: deque = field(default_factory=deque)
     clipped: deque = field(default_factory=deque)
+    fast: deque = field(default_factory=deque)  # Φ_h∇_{p_e}H̃_e held with each torque (exponential)
     h: float = 0.0
     saturated_samples: int = 0
     warned: bool = False
@@ -209,6 +217,9 @@ class SampledDataStep:
             :data:`~isstrack_pin.geometry.prediction.GEOMETRY_PREDICTIONS`).
         delay: whole samples between a measurement and its step call.
         torque_limits: |u| limits, shape (n,), or None.
+        scheme: ``"heun"`` (Heun's rule for the observer and the mid-period torque; compiled
+            twin) or ``"exponential"`` (:mod:`.exponential`: stable at every sample period for
+            the observer's φ and the damping; plain numpy for now).
     """
 
     def __init__(
@@ -221,6 +232,7 @@ class SampledDataStep:
         prediction: str = "expand",
         delay: int = 0,
         torque_limits: Vector | None = None,
+        scheme: str = "heun",
     ) -> None:
         if prediction not in GEOMETRY_PREDICTIONS:
             raise ControllerError(
@@ -235,6 +247,10 @@ class SampledDataStep:
         self.memory: LoopMemory | None = None
         self.last: SampledStep | None = None  # the record of the last sample
         self._bounds: tuple[TrackingGains, tuple[float, float, float]] | None = None
+        if scheme not in SCHEMES:
+            raise ControllerError(f"sampled_scheme must be one of {SCHEMES}, got {scheme!r}")
+        self.scheme = scheme
+        self._fast_pending: Vector | None = None  # the fast term held with the coming torque
 
     def reset(self, t0: float) -> None:
         """Forget the loop: the next call is the first sample after ``t0``."""
@@ -278,6 +294,7 @@ class SampledDataStep:
         if mem.times.maxlen != mem.delay + 1:
             d = mem.delay + 1
             mem.times, mem.applied, mem.clipped = deque(maxlen=d), deque(maxlen=d), deque(maxlen=d)
+            mem.fast = deque(maxlen=d)
         mem.times.append(t)
         t_m = mem.times[0]  # when q was measured (``delay`` samples ago; the first sample before)
         h_m = 0.0 if mem.t_meas is None else t_m - mem.t_meas
@@ -285,7 +302,7 @@ class SampledDataStep:
         return _Sample(  # t, t_m, h, h_m, τ (to t + h/2 from t_m), q, g, heun, suspend, compiled
             t, t_m, mem.h, h_m, (t - t_m) + 0.5 * mem.h, q, self.geometry(q), heun,
             heun and mem.clipped[0],  # the held torque was clipped: u_o = 0
-            _kernels.compiled() and self.prediction != "exact",
+            _kernels.compiled() and self.prediction != "exact" and self.scheme == "heun",
         )  # fmt: skip
 
     def observer_update(self, mem: LoopMemory, smp: _Sample) -> tuple:
@@ -297,7 +314,8 @@ class SampledDataStep:
             return self._compiled(mem, smp, x)
         obs = self.observer
         if smp.heun:
-            x = self._plain_heun(mem, smp, x)
+            update = self._plain_heun if self.scheme == "heun" else self._exponential_update
+            x = update(mem, smp, x)
         return x, obs.state_margin(smp.g, x, smp.q, obs.phi), obs.estimate(x, obs.phi, smp.q), None
 
     def jumps(
@@ -323,7 +341,8 @@ class SampledDataStep:
         jump is due)."""
         if smp.compiled:  # after jumps: the law with the new (x_p, φ)
             return self._compiled(mem, smp, self.observer.x_p, torque_only=True)
-        u, xp_free, G, qdot_hat, y_e = self._plain_torque(mem, smp)
+        torque = self._plain_torque if self.scheme == "heun" else self._exponential_torque
+        u, xp_free, G, qdot_hat, y_e = torque(mem, smp)
         lam_D = 0.0 if self.law.undamped else smp.g.lambda_max_D
         return u, xp_free, G, qdot_hat, lam_D, y_e
 
@@ -336,6 +355,12 @@ class SampledDataStep:
         :data:`STIFFNESS_THRESHOLD` warns once. Returns z."""
         obs, g, hp = self.observer, smp.g, smp.h
         z = hp * (obs.phi * g.lambda_max_T + lam_D)
+        if self.scheme == "exponential":  # z does not limit this scheme: ζ does (loop_health)
+            if not np.isfinite(u).all():
+                raise ControllerError(
+                    f"the control law returned a non-finite torque at t = {smp.t:g} s"
+                )
+            return z
         mem.worst = max(mem.worst, (z, hp))
         if not np.isfinite(u).all():
             if z > STIFFNESS_THRESHOLD:
@@ -379,6 +404,7 @@ class SampledDataStep:
         mem.xp_free, mem.G, mem.y_e = xp_free, G, y_e
         mem.applied.append(u)
         mem.clipped.append(saturated)
+        mem.fast.append(self._fast_pending)
         mem.t, mem.t_meas, mem.geometry = smp.t, smp.t_m, smp.g
         self.last = SampledStep(  # t, p̂, q̇̂, φ, jumps, flow margin, stiffness, u, saturation
             smp.t, p_hat, qdot_hat, self.observer.phi, jumps, margin, z, u, saturated,
@@ -400,6 +426,8 @@ class SampledDataStep:
             self._bounds = (gains, gain_bounds(gains))
         lam_D = 0.0 if self.law.undamped else smp.g.lambda_max_D
         rates = loop_rates(smp.g, self.observer.phi, self._bounds[1], lam_D)
+        if self.scheme == "exponential":  # φ and the damping do not limit the period there
+            rates = rates._replace(observer=0.0, damping=0.0)
         zeta = hp * rates.total
         gap = 0.0
         if last is not None and mem.q_prev is not None:
@@ -411,7 +439,7 @@ class SampledDataStep:
             mem.gap += (gap - mem.gap) / _GAP_SAMPLES
             mem.gap_samples += 1
         mem.q_prev = smp.q
-        if zeta > LOOP_STIFFNESS_THRESHOLD:
+        if hp * max(rates) > LOOP_STIFFNESS_THRESHOLD:
             if not mem.loop_warned and rates.dominant in ("K_d", "alpha_K_p", "K_p"):
                 mem.loop_warned = True
                 warnings.warn(
@@ -467,6 +495,75 @@ class SampledDataStep:
                 g_mid = g
             u = self.law.output(smp.t_m + tau, q + dq, x_mid, phi, g_mid).u
         return u, out.xp_dot - g.G @ out.u, g.G, qdot_hat, out.y_e
+
+    # -- the exponential scheme (plain) ------------------------------------------------------
+    def _grad_p(self, out: ControlOutput) -> Vector:
+        """∇_{p_e}H̃_e = p_e + αK_p(q_e + αp_e) (33) of a law output."""
+        gains = self.law.gains
+        return out.p_e + gains.alpha * (gains.K_p @ (out.q_e + gains.alpha * out.p_e))
+
+    def _exponential_flow(
+        self, g: MomentumGeometry, out: ControlOutput, u_held: Vector, fast: Vector, suspend: bool
+    ) -> Vector:
+        """The observer's flow (20) over a held period at a law output: the held u, and u_o
+        with its fast part −φT∇_{p_e}H̃_e replaced by the held Φ_h∇_{p_e}H̃_e the plant gets
+        (``fast``); with ``suspend`` u_o = 0 (:mod:`.exponential`)."""
+        if suspend:
+            return out.xp_dot - g.G @ (out.u + out.u_o) + g.G @ u_held
+        phi = self.observer.phi
+        return out.xp_dot + g.G @ (u_held - out.u) - phi * (g.T @ self._grad_p(out)) + fast
+
+    def _exponential_update(self, mem: LoopMemory, smp: _Sample, x: Vector) -> Vector:
+        """ETD2RK over the last measurement interval (:mod:`.exponential`): the stiff part
+        L = φT + D at the sample exact, the rest of the flow at both ends."""
+        h_m, g, phi = smp.h_m, smp.g, self.observer.phi
+        u_held, fast = mem.applied[0], mem.fast[0]
+        if smp.suspend:  # the free flow at the last measurement + G u_held
+            f1 = cast(Vector, mem.y_e) + cast(Matrix, mem.G) @ u_held
+        else:  # ẋ_p − G u − φT∇_{p_e}H̃_e there, + G u_held + the held fast term
+            f1 = cast(Vector, mem.xp_free) + cast(Matrix, mem.G) @ u_held + fast
+
+        def flow_at_sample(xa: Vector) -> Vector:
+            out = self.law.output(smp.t_m, smp.q, xa, phi, g)
+            return self._exponential_flow(g, out, u_held, fast, smp.suspend)
+
+        mu, V, Vt = stiff_basis(g, phi, self.law.undamped)
+        return etd2_step(x, f1, flow_at_sample, mu, V, Vt, h_m)
+
+    def _exponential_torque(self, mem: LoopMemory, smp: _Sample) -> tuple:
+        """(u held from the sample, ẋ_p − G u − φT∇_{p_e}H̃_e at the sample, G, q̇̂, the free
+        flow ẋ_p − G(u + u_o) at the sample): the law at t_m + τ from the state predicted
+        with the damping implicit, its fast damping averaged over the hold
+        (:func:`~.exponential.fast_hold_weights`); the held fast term goes to the memory."""
+        g, q, x, tau, phi = smp.g, smp.q, self.observer.x_p, smp.tau, self.observer.phi
+        out = self.law.output(smp.t_m, q, x, phi, g)
+        qdot_hat = g.T @ out.p_hat
+        grad_p = self._grad_p(out)
+        out_u = out
+        if tau > 0.0:
+            dq = tau * qdot_hat
+            x_mid = x + tau * out.xp_dot
+            if not self.law.undamped:  # −D∇_{p_e}H̃_e of dp̂/dt by implicit Euler over τ
+                Dg = g.D @ grad_p
+                x_mid = x_mid + tau * (Dg - np.linalg.solve(np.eye(q.shape[0]) + tau * g.D, Dg))
+            if self.prediction == "expand":
+                dT = None
+                if mem.geometry is not None and smp.h_m > 0.0:  # ∂T⁻¹/∂q extrapolated
+                    dT = g.dT_inv + (tau / smp.h_m) * (g.dT_inv - mem.geometry.dT_inv)
+                g_mid = predicted_geometry(g, dq, self._potential_hessian(g.terms), dT)
+            elif self.prediction == "exact":
+                g_mid = momentum_geometry(self.model, q + dq)
+            else:
+                g_mid = g
+            out_u = self.law.output(smp.t_m + tau, q + dq, x_mid, phi, g_mid)
+        grad_mid = self._grad_p(out_u)
+        U, Ut = cast(Matrix, g.U), cast(Matrix, g.Ut)  # M's eigenbasis (set by both builders)
+        corr = U @ (fast_hold_weights(phi / np.sqrt(g.eigenvalues), smp.h) * (Ut @ grad_mid))
+        G_inv = g.T_inv if self.law.unit_input else g.G_inv()
+        u = out_u.u + G_inv @ corr  # the held fast damping: Φ_h∇_{p_e}H̃_e instead of φT∇
+        self._fast_pending = phi * (g.T @ grad_mid) - corr  # Φ_h∇_{p_e}H̃_e
+        base = out.xp_dot - g.G @ out.u - phi * (g.T @ grad_p)
+        return u, base, g.G, qdot_hat, out.xp_dot - g.G @ (out.u + out.u_o)
 
     def _potential_hessian(self, terms: ModelTerms) -> Matrix:
         """∂∇V/∂q at the sample: from the model terms when the model gave it (the kinematic

@@ -88,6 +88,12 @@ class LoopRates(NamedTuple):
         return self.observer + self.K_d + self.alpha_K_p + self.K_p + self.damping
 
     @property
+    def tracking_total(self) -> float:
+        """The tracking gains' part K_d + α·K_p + K_p: what limits the period once the
+        observer and the damping are treated exactly (the exponential scheme)."""
+        return self.K_d + self.alpha_K_p + self.K_p
+
+    @property
     def dominant(self) -> str:
         """The name of the largest term: ``"observer"``, ``"K_d"``, ``"alpha_K_p"``, ``"K_p"``
         or ``"damping"``."""

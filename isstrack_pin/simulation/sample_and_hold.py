@@ -242,7 +242,7 @@ class _Loop:
                 what = f"the plant's state became non-finite after t = {t:.6g} s"
                 if z > STIFFNESS_THRESHOLD:
                     raise period_too_long(ctrl, ctrl.geometry(q_m), self.h, z, what) from exc
-                if getattr(ctrl.last, "loop_stiffness", 0.0) > LOOP_STIFFNESS_THRESHOLD:
+                if getattr(ctrl.last, "loop_stiffness", 0.0) > LOOP_STIFFNESS_THRESHOLD:  # ζ
                     raise loop_too_long(ctrl.loop_rates(q_m), self.h, what) from exc
                 raise
 
