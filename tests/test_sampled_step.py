@@ -48,12 +48,13 @@ def _measurements(model, n_samples, h, step):
     return times, qs
 
 
-def _run(model, times, qs, mode, delay, compiled, monkeypatch, torque_limits=None):
+def _run(model, times, qs, mode, delay, compiled, monkeypatch, torque_limits=None, scheme="heun"):
     monkeypatch.setattr(_kernels, "AVAILABLE", compiled)
     _kernels.usable()  # the compiled kernels in place of their stubs
     calls = []
-    kernel = _kernels.step_kernel
-    monkeypatch.setattr(_kernels, "step_kernel", lambda *a: calls.append(1) or kernel(*a))
+    name = "step_kernel" if scheme == "heun" else "exponential_step_kernel"
+    kernel = getattr(_kernels, name)
+    monkeypatch.setattr(_kernels, name, lambda *a: calls.append(1) or kernel(*a))
     traj = SinusoidTrajectory(model.neutral(), 0.15, 0.3, phase=np.linspace(0, 1, model.nv))
     ctrl = ISSTrackingController(
         model,
@@ -62,6 +63,7 @@ def _run(model, times, qs, mode, delay, compiled, monkeypatch, torque_limits=Non
         geometry_prediction=mode,
         measurement_delay=delay,
         torque_limits=torque_limits,
+        sampled_scheme=scheme,
     )
     ctrl.reset(times[0], qs[0], phi0=0.0)  # outside C: jumps at the first sample
     rows = []
@@ -73,7 +75,7 @@ def _run(model, times, qs, mode, delay, compiled, monkeypatch, torque_limits=Non
              last.flow_margin, last.stiffness)
         )  # fmt: skip
     assert bool(calls) == compiled  # the path under test ran
-    monkeypatch.setattr(_kernels, "step_kernel", kernel)
+    monkeypatch.setattr(_kernels, name, kernel)
     return rows
 
 

@@ -196,18 +196,23 @@ def check_prediction(model, name, sample_q):
 
 def check_sampled_step(model, name, sample_q, monkeypatch):
     """A short loop (tests/test_sampled_step.py's measurements: a step of q that makes φ jump
-    at the start and later, a sample period that changes once), both backends."""
-    for step in (0.3, -0.3, 1.0, -1.0, 2.0, -2.0, 3.0, -3.0):
-        times, qs = step_measurements(model, 40, 2e-3, step)
-        plain = run_steps(model, times, qs, "expand", 0, False, monkeypatch)
-        if sum(r[5] for r in plain[1:]) > 0:
-            break
-    assert plain[0][5] > 0 and sum(r[5] for r in plain[1:]) > 0, "jumps at and after the start"
-    fast = run_steps(model, times, qs, "expand", 0, True, monkeypatch)
-    what = ("u", "x_p", "p_hat", "qdot_hat", "phi", "jumps", "flow_margin", "stiffness")
-    for k, (a, b) in enumerate(zip(fast, plain, strict=True)):
-        for key, x, y in zip(what, a, b, strict=True):
-            _close(x, y, f"{key} at sample {k}")
+    at the start and later, a sample period that changes once), both backends, both schemes
+    (Heun's and the exponential one), with and without torque limits that clip."""
+    for scheme in ("heun", "exponential"):
+        for step in (0.3, -0.3, 1.0, -1.0, 2.0, -2.0, 3.0, -3.0):
+            times, qs = step_measurements(model, 40, 2e-3, step)
+            plain = run_steps(model, times, qs, "expand", 0, False, monkeypatch, scheme=scheme)
+            if sum(r[5] for r in plain[1:]) > 0:
+                break
+        assert plain[0][5] > 0 and sum(r[5] for r in plain[1:]) > 0, "jumps at and after start"
+        limits = 0.5 * np.max(np.abs([r[0] for r in plain]), axis=0)  # clips some samples
+        for lim in (None, limits) if scheme == "exponential" else (None,):
+            plain = run_steps(model, times, qs, "expand", 0, False, monkeypatch, lim, scheme)
+            fast = run_steps(model, times, qs, "expand", 0, True, monkeypatch, lim, scheme)
+            what = ("u", "x_p", "p_hat", "qdot_hat", "phi", "jumps", "flow_margin", "stiffness")
+            for k, (a, b) in enumerate(zip(fast, plain, strict=True)):
+                for key, x, y in zip(what, a, b, strict=True):
+                    _close(x, y, f"{scheme} {key} at sample {k} (limits {lim is not None})")
 
 
 def _tree_model(model):
@@ -284,7 +289,8 @@ TWINS = (
          "isstrack_pin.kernels.prediction", ("predicted_to",), check_prediction),
     Twin("sampled step: Heun (19)–(20), jumps, mid-period torque",
          "isstrack_pin.control.sampled_step.SampledDataStep",
-         "isstrack_pin.kernels.sampled_step", ("step_kernel", "torque_kernel"),
+         "isstrack_pin.kernels.sampled_step",
+         ("step_kernel", "torque_kernel", "exponential_step_kernel", "exponential_torque_kernel"),
          check_sampled_step, STEP_MODELS),
     Twin("M, ∂M/∂q, ∂∇V/∂q of a kinematic tree",
          "isstrack_pin.models.kinematic_tree.KinematicTree.mass_terms",

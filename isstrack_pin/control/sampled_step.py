@@ -302,7 +302,7 @@ class SampledDataStep:
         return _Sample(  # t, t_m, h, h_m, τ (to t + h/2 from t_m), q, g, heun, suspend, compiled
             t, t_m, mem.h, h_m, (t - t_m) + 0.5 * mem.h, q, self.geometry(q), heun,
             heun and mem.clipped[0],  # the held torque was clipped: u_o = 0
-            _kernels.compiled() and self.prediction != "exact" and self.scheme == "heun",
+            _kernels.compiled() and self.prediction != "exact",
         )  # fmt: skip
 
     def observer_update(self, mem: LoopMemory, smp: _Sample) -> tuple:
@@ -513,15 +513,21 @@ class SampledDataStep:
         phi = self.observer.phi
         return out.xp_dot + g.G @ (u_held - out.u) - phi * (g.T @ self._grad_p(out)) + fast
 
+    def _first_exponential_flow(self, mem: LoopMemory, smp: _Sample) -> Vector:
+        """The observer's flow at the last measurement for the period just held: the free
+        flow + G u_held (``suspend``: u_o = 0), else ẋ_p − G u − φT∇_{p_e}H̃_e there + G u_held
+        + the held fast term (both kept in the memory's ``xp_free``/``y_e`` slots)."""
+        u_held, G = mem.applied[0], cast(Matrix, mem.G)
+        if smp.suspend:
+            return cast(Vector, mem.y_e) + G @ u_held
+        return cast(Vector, mem.xp_free) + G @ u_held + mem.fast[0]
+
     def _exponential_update(self, mem: LoopMemory, smp: _Sample, x: Vector) -> Vector:
         """ETD2RK over the last measurement interval (:mod:`.exponential`): the stiff part
         L = φT + D at the sample exact, the rest of the flow at both ends."""
         h_m, g, phi = smp.h_m, smp.g, self.observer.phi
         u_held, fast = mem.applied[0], mem.fast[0]
-        if smp.suspend:  # the free flow at the last measurement + G u_held
-            f1 = cast(Vector, mem.y_e) + cast(Matrix, mem.G) @ u_held
-        else:  # ẋ_p − G u − φT∇_{p_e}H̃_e there, + G u_held + the held fast term
-            f1 = cast(Vector, mem.xp_free) + cast(Matrix, mem.G) @ u_held + fast
+        f1 = self._first_exponential_flow(mem, smp)
 
         def flow_at_sample(xa: Vector) -> Vector:
             out = self.law.output(smp.t_m, smp.q, xa, phi, g)
@@ -591,6 +597,10 @@ class SampledDataStep:
             H = np.zeros((q.shape[0], q.shape[0]))
         C, alpha, phi = law.constants(tm), law.gains.alpha, obs.phi
         mode = 0 if expand else 1
+        if self.scheme == "exponential":
+            return self._compiled_exponential(
+                mem, smp, x, torque_only, Qd, H, C, X_prev, U_prev_t, extrapolate, mode
+            )
         if torque_only:
             return _kernels.torque_kernel(
                 g.X, g.factors, g.U, C, tm.G0, q, x, phi, alpha, law.undamped, law.unit_input,
@@ -607,6 +617,36 @@ class SampledDataStep:
             extrapolate, tau, mode,
         )  # fmt: skip
         return r[0], r[1], r[2], r[4:] if r[3] else None
+
+    def _compiled_exponential(
+        self, mem: LoopMemory, smp: _Sample, x: Vector, torque_only: bool, Qd: np.ndarray,
+        H: Matrix, C: np.ndarray, X_prev: np.ndarray, U_prev_t: Matrix | None, extrapolate: float,
+        mode: int,
+    ):  # fmt: skip
+        """The exponential scheme's kernels (:func:`~isstrack_pin.kernels.sampled_step.
+        exponential_step_kernel`, ``exponential_torque_kernel``), as :meth:`_compiled`."""
+        law, obs, g, q, tau = self.law, self.observer, smp.g, smp.q, smp.tau
+        tm, alpha, phi = g.terms, law.gains.alpha, obs.phi
+        if torque_only:
+            r = _kernels.exponential_torque_kernel(
+                g.X, g.factors, g.U, g.s, C, tm.G0, q, x, phi, alpha, law.undamped,
+                law.unit_input, Qd, tm.grad_V, H, X_prev, U_prev_t, extrapolate, tau, mode, smp.h,
+            )  # fmt: skip
+            self._fast_pending = r[6]
+            return r[:6]
+        update = smp.heun
+        u_held = mem.applied[0] if update else x
+        fast = mem.fast[0] if update else x
+        f1 = self._first_exponential_flow(mem, smp) if update else x
+        r = _kernels.exponential_step_kernel(
+            g.X, g.factors, g.s, g.U, C, tm.G0, q, x, phi, obs.kappa, alpha, law.undamped,
+            law.unit_input, Qd, tm.grad_V, f1, u_held, fast, smp.h_m, update, smp.suspend, H,
+            X_prev, U_prev_t, extrapolate, tau, mode, smp.h,
+        )  # fmt: skip
+        if not r[3]:
+            return r[0], r[1], r[2], None
+        self._fast_pending = r[10]
+        return r[0], r[1], r[2], r[4:10]
 
     def warm_up(self, t0: float, q0: Vector) -> None:
         """Run the compiled step's kernels once on a scratch copy of the loop state (two

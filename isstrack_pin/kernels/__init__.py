@@ -10,7 +10,7 @@ plain form                             compiled twin
 :mod:`isstrack_pin.control.observer`   :mod:`.observer` (``flow_margin_kernel``)
 :mod:`isstrack_pin.geometry.prediction`  :mod:`.prediction` (``predicted_to``)
 :mod:`isstrack_pin.control.law`        :mod:`.law` (``law_kernel``)
-:mod:`isstrack_pin.control.sampled_step`  :mod:`.sampled_step` (``step_kernel``, ``torque_kernel``)
+:mod:`isstrack_pin.control.sampled_step`  :mod:`.sampled_step` (``step_kernel``, ``exponential_*``)
 :mod:`isstrack_pin.models.kinematic_tree`  :mod:`.kinematic_tree`
 :mod:`isstrack_pin.models.reparametrize`  :mod:`.reparametrize` (``congruence_kernel``)
 :mod:`isstrack_pin.trajectories`       :mod:`.trajectories` (``sinusoid_kernel``)
@@ -37,6 +37,8 @@ __all__ = [
     "compiled",
     "congruence_kernel",
     "congruent_terms_kernel",
+    "exponential_step_kernel",
+    "exponential_torque_kernel",
     "flow_margin_kernel",
     "geometry_kernel",
     "law_kernel",
@@ -107,6 +109,8 @@ def _load() -> None:
         congruent_terms_kernel=kinematic_tree.congruent_terms_kernel,
         step_kernel=sampled_step.step_kernel,
         torque_kernel=sampled_step.torque_kernel,
+        exponential_step_kernel=sampled_step.exponential_step_kernel,
+        exponential_torque_kernel=sampled_step.exponential_torque_kernel,
     )
     _LOADED = True
 
@@ -171,3 +175,15 @@ def step_kernel(*args):
     """The sampled step's Heun corrector, flow margin and torque in one call."""
     _load()
     return step_kernel(*args)
+
+
+def exponential_step_kernel(*args):
+    """The exponential scheme's observer update (ETD2RK), flow margin and torque in one call."""
+    _load()
+    return exponential_step_kernel(*args)
+
+
+def exponential_torque_kernel(*args):
+    """The exponential scheme's held torque after jumps (:mod:`.sampled_step`)."""
+    _load()
+    return exponential_torque_kernel(*args)

@@ -19,7 +19,7 @@ from .law import LAW_MATRICES, LAW_VECTORS, law_to
 from .observer import flow_margin_to
 from .prediction import predicted_to
 
-__all__ = ["step_kernel", "torque_kernel"]
+__all__ = ["exponential_step_kernel", "exponential_torque_kernel", "step_kernel", "torque_kernel"]
 
 
 @_jit
@@ -183,3 +183,245 @@ def step_kernel(
         mode,
     )  # fmt: skip
     return x_new, margin, p_hat, True, u, xf, G, qdot_hat, lam_D, y_e
+
+
+# -- the exponential scheme (twin of control/exponential.py and the step's exponential path) --
+@_jit
+def _etd_coefficients(z):
+    """(e^{−z}, φ₁(−z), φ₂(−z)) elementwise: :func:`isstrack_pin.control.exponential.
+    etd_coefficients` (the same series below 0.1)."""
+    n = z.shape[0]
+    e, p1, p2 = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        zi = z[i]
+        e[i] = np.exp(-zi)
+        if zi < 0.1:
+            s1, s2, f1, f2 = 0.0, 0.0, 40320.0, 362880.0  # (k + 1)!, (k + 2)! at k = 7
+            for k in range(7, -1, -1):
+                s1 = s1 * -zi + 1.0 / f1
+                s2 = s2 * -zi + 1.0 / f2
+                f1 /= k + 1.0
+                f2 /= k + 2.0
+            p1[i], p2[i] = s1, s2
+        else:
+            p1[i] = (1.0 - e[i]) / zi
+            p2[i] = (zi - 1.0 + e[i]) / (zi * zi)
+    return e, p1, p2
+
+
+@_jit
+def _fast_hold_weights(c, h):
+    """c − (1 − r(hc))/h elementwise: :func:`isstrack_pin.control.exponential.
+    fast_hold_weights`."""
+    n = c.shape[0]
+    out = np.empty(n)
+    w, r3 = np.sqrt(3.0) / 2.0, np.sqrt(3.0)
+    for i in range(n):
+        z = h * c[i]
+        if z < 0.1:
+            out[i] = c[i] * z * z * (1.0 / 6.0 - z / 24.0 + z**3 / 720.0 - z**4 / 5040.0)
+        else:
+            r = np.exp(-0.5 * z) * (np.cos(w * z) - np.sin(w * z) / r3)
+            out[i] = c[i] - (1.0 - r) / h
+    return out
+
+
+@_jit
+def _stiff_basis(F, U, s, C, phi, undamped):
+    """(μ, V, Vᵀ) of L = φT + D: :func:`isstrack_pin.control.exponential.stiff_basis`."""
+    if undamped:
+        return phi / s, U, F[0]
+    n = s.shape[0]
+    T = F[1]
+    TD0 = np.empty((n, n))
+    mm_to(TD0, T, C[0])
+    Lm = np.empty((n, n))
+    mm_to(Lm, TD0, T)
+    for a in range(n):
+        for b in range(n):
+            Lm[a, b] += phi * T[a, b]
+    mu, V = np.linalg.eigh(Lm)
+    V = np.ascontiguousarray(V)
+    return mu, V, np.ascontiguousarray(V.T)
+
+
+@_jit
+def _exponential_update(
+    L, V, Ms, X, F, s, U, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, qd, qd_dot,
+    qd_ddot, grad_V, f1, u_held, fast, h, update, suspend,
+):  # fmt: skip
+    """(x_p after the period, flow margin (20) there, p̂ there): ETD2RK with L = φT + D, the
+    flow at the sample f2 = ẋ_p + G(u_held − u) − φT∇_{p_e}H̃_e + ``fast`` (or, with
+    ``suspend``, ẋ_p − G(u + u_o) + G u_held); ``f1`` is the flow at the last measurement.
+    The twin of ``SampledDataStep._exponential_update``."""
+    n = q.shape[0]
+    x_new = x.copy()
+    if update:
+        mu, Vb, Vbt = _stiff_basis(F, U, s, C, phi, undamped)
+        e, p1, p2 = _etd_coefficients(h * mu)
+        y, n1, a = np.empty(n), np.empty(n), np.empty(n)
+        mv_to(y, Vbt, x)
+        mv_to(n1, Vbt, f1)
+        for i in range(n):
+            n1[i] += mu[i] * y[i]
+            a[i] = e[i] * y[i] + h * p1[i] * n1[i]
+        xa = np.empty(n)
+        mv_to(xa, Vb, a)
+        law_to(
+            L, V, Ms, F[1], F[2], X, F[0], X, F[0], 0.0, C, q, xa, qd, qd_dot, qd_ddot,
+            grad_V, phi, alpha, undamped, unit_input,
+        )  # fmt: skip
+        G = np.empty((n, n))
+        _input_matrix(G, F[1], G0, unit_input)
+        f2, tmp = np.empty(n), np.empty(n)
+        if suspend:  # ẋ_p − G(u + u_o) + G u_held: u_o = 0
+            for i in range(n):
+                tmp[i] = u_held[i] - L[0, i] - L[1, i]
+            mv_to(f2, G, tmp)
+            for i in range(n):
+                f2[i] += L[2, i]
+        else:
+            for i in range(n):
+                tmp[i] = u_held[i] - L[0, i]
+            mv_to(f2, G, tmp)
+            mv_to(tmp, F[1], V[2])  # T ∇_{p_e}H̃_e
+            for i in range(n):
+                f2[i] += L[2, i] - phi * tmp[i] + fast[i]
+        n2 = np.empty(n)
+        mv_to(n2, Vbt, f2)
+        for i in range(n):
+            a[i] += h * p2[i] * (n2[i] + mu[i] * a[i] - n1[i])
+        mv_to(x_new, Vb, a)
+    p_hat = V[LAW_VECTORS + 3]
+    for i in range(n):
+        p_hat[i] = x_new[i] + phi * q[i]
+    margin = flow_margin_to(V, Ms, X, F, s, p_hat, phi, kappa)
+    return x_new, margin, p_hat.copy()
+
+
+@_jit
+def _exponential_torque(
+    L, V, Ms, X, F, U, s, C, G0, q, x, phi, alpha, undamped, unit_input, qd, qd_dot, qd_ddot,
+    grad_V, qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, X_prev, U_prev_t, extrapolate, tau, mode, h,
+):  # fmt: skip
+    """(u, ẋ_p − G u − φT∇_{p_e}H̃_e, G, q̇̂, λ_max(D), ẋ_p − G(u + u_o), Φ_h∇_{p_e}H̃_e held):
+    the twin of ``SampledDataStep._exponential_torque``."""
+    n = q.shape[0]
+    Ut, T, T_inv = F[0], F[1], F[2]
+    law_to(
+        L, V, Ms, T, T_inv, X, Ut, X, Ut, 0.0, C, q, x, qd, qd_dot, qd_ddot, grad_V, phi, alpha,
+        undamped, unit_input,
+    )  # fmt: skip
+    G = np.empty((n, n))
+    _input_matrix(G, T, G0, unit_input)
+    grad_p, tmp = V[2].copy(), np.empty(n)
+    xp_dot = L[2].copy()
+    free = np.empty(n)
+    for i in range(n):
+        tmp[i] = L[0, i] + L[1, i]
+    mv_to(free, G, tmp)  # G(u + u_o)
+    for i in range(n):
+        free[i] = xp_dot[i] - free[i]
+    base = np.empty(n)
+    mv_to(base, G, L[0])
+    mv_to(tmp, T, grad_p)
+    for i in range(n):
+        base[i] = xp_dot[i] - base[i] - phi * tmp[i]
+    qdot_hat = np.empty(n)
+    mv_to(qdot_hat, T, L[3])
+    lam_D = 0.0
+    D = np.zeros((n, n))
+    if not undamped:
+        TD0 = np.empty((n, n))
+        mm_to(TD0, T, C[0])
+        mm_to(D, TD0, T)
+        lam_D = np.linalg.eigvalsh(D)[-1]
+    u = L[0].copy()
+    grad_mid = grad_p.copy()
+    if tau > 0.0:
+        dq, x_mid, q_mid = np.empty(n), np.empty(n), np.empty(n)
+        for i in range(n):
+            dq[i] = tau * qdot_hat[i]
+            x_mid[i] = x[i] + tau * xp_dot[i]
+            q_mid[i] = q[i] + dq[i]
+        if not undamped:  # −D∇_{p_e}H̃_e of dp̂/dt by implicit Euler over τ
+            Dg = np.empty(n)
+            mv_to(Dg, D, grad_p)
+            A = np.eye(n) + tau * D
+            sol = np.linalg.solve(A, Dg)
+            for i in range(n):
+                x_mid[i] += tau * (Dg[i] - sol[i])
+        if mode == 1:
+            law_to(
+                L, V, Ms, T, T_inv, X, Ut, X, Ut, 0.0, C, q_mid, x_mid, qd_m, qd_dot_m,
+                qd_ddot_m, grad_V, phi, alpha, undamped, unit_input,
+            )  # fmt: skip
+        else:
+            T_m, T_inv_m, grad_V_m = Ms[LAW_MATRICES + 2], Ms[LAW_MATRICES + 3], V[LAW_VECTORS + 3]
+            predicted_to(
+                T_m, T_inv_m, grad_V_m, Ms[LAW_MATRICES + 1], Ms[LAW_MATRICES], X, U, Ut, T,
+                T_inv, grad_V, grad_V_jac, dq,
+            )  # fmt: skip
+            law_to(
+                L, V, Ms, T_m, T_inv_m, X, Ut, X_prev, U_prev_t, extrapolate, C, q_mid, x_mid,
+                qd_m, qd_dot_m, qd_ddot_m, grad_V_m, phi, alpha, undamped, unit_input,
+            )  # fmt: skip
+        u[:] = L[0]
+        grad_mid[:] = V[2]
+    w = _fast_hold_weights(phi / s, h)
+    eg, corr = np.empty(n), np.empty(n)
+    mv_to(eg, Ut, grad_mid)
+    for i in range(n):
+        eg[i] *= w[i]
+    mv_to(corr, U, eg)
+    if unit_input:
+        mv_to(tmp, T_inv, corr)
+    else:
+        TIc = np.empty(n)
+        mv_to(TIc, T_inv, corr)
+        mv_to(tmp, C[1], TIc)  # G⁻¹ = G0⁻¹ T⁻¹
+    fast = np.empty(n)
+    mv_to(fast, T, grad_mid)
+    for i in range(n):
+        u[i] += tmp[i]
+        fast[i] = phi * fast[i] - corr[i]
+    return u, base, G, qdot_hat, lam_D, free, fast
+
+
+@_jit
+def exponential_torque_kernel(
+    X, F, U, s, C, G0, q, x, phi, alpha, undamped, unit_input, Qd, grad_V, grad_V_jac, X_prev,
+    U_prev_t, extrapolate, tau, mode, h,
+):  # fmt: skip
+    """The exponential scheme's torque (:func:`_exponential_torque`) after jumps."""
+    L, V, Ms = _scratch(q.shape[0])
+    return _exponential_torque(
+        L, V, Ms, X, F, U, s, C, G0, q, x, phi, alpha, undamped, unit_input, Qd[0], Qd[1],
+        Qd[2], grad_V, Qd[3], Qd[4], Qd[5], grad_V_jac, X_prev, U_prev_t, extrapolate, tau,
+        mode, h,
+    )  # fmt: skip
+
+
+@_jit
+def exponential_step_kernel(
+    X, F, s, U, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, Qd, grad_V, f1, u_held,
+    fast, h_m, update, suspend, grad_V_jac, X_prev, U_prev_t, extrapolate, tau, mode, h,
+):  # fmt: skip
+    """:func:`_exponential_update` then, strictly inside C, :func:`_exponential_torque` in
+    the same call: (x_p, margin, p̂, inside, *the torque outputs)."""
+    n = q.shape[0]
+    L, V, Ms = _scratch(n)
+    qd, qd_dot, qd_ddot = Qd[0], Qd[1], Qd[2]
+    x_new, margin, p_hat = _exponential_update(
+        L, V, Ms, X, F, s, U, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, qd, qd_dot,
+        qd_ddot, grad_V, f1, u_held, fast, h_m, update, suspend,
+    )  # fmt: skip
+    if not margin > 0.0:
+        e1, e2 = np.empty(0), np.empty((0, 0))
+        return x_new, margin, p_hat, False, e1, e1, e2, e1, 0.0, e1, e1
+    u, base, G, qdot_hat, lam_D, free, fast_new = _exponential_torque(
+        L, V, Ms, X, F, U, s, C, G0, q, x_new, phi, alpha, undamped, unit_input, qd, qd_dot,
+        qd_ddot, grad_V, Qd[3], Qd[4], Qd[5], grad_V_jac, X_prev, U_prev_t, extrapolate, tau,
+        mode, h,
+    )  # fmt: skip
+    return x_new, margin, p_hat, True, u, base, G, qdot_hat, lam_D, free, fast_new
