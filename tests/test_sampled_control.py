@@ -88,11 +88,12 @@ def test_paper_scenario_sampled_error_matches_the_continuous_loop(arm, rate, int
     assert paper_error(arm, rate, integrator) <= 5e-5
 
 
-def kuka_run(kuka, kappa, rate, t_end, integrator="semi-implicit-euler"):
+def kuka_run(kuka, kappa, rate, t_end, integrator="semi-implicit-euler", scheme="heun"):
+    """The KUKA iiwa loop; Heun's scheme by default (these tests are about its limit)."""
     qc = kuka.neutral()
     qc[1], qc[3] = 0.5, -1.0
     ref = SinusoidTrajectory(qc, 0.3, 0.25)
-    ctrl = ISSTrackingController(kuka, ref, kappa=kappa)
+    ctrl = ISSTrackingController(kuka, ref, kappa=kappa, sampled_scheme=scheme)
     plant = ModelPlant(kuka, integrator, substeps=1)  # one semi-implicit step per ms, as engines
     qe = []
     run_loop(
@@ -126,6 +127,18 @@ def test_stiff_kuka_converges_at_kappa_20_and_1khz_with_a_semi_implicit_plant(ku
     z = float(re.search(r"λ_max\(D\)\) = ([0-9.e+-]+) exceeds", text).group(1))
     assert "lower κ (≤ " in text and "joint damping alone" not in text
     assert f"at least {z * 1000 / STIFFNESS_THRESHOLD:.3g} Hz" in text
+
+
+def test_the_exponential_scheme_runs_the_stiff_kuka_where_heun_cannot(kuka):
+    # the default scheme at κ = 20 and 1 kHz (Heun warns there, above) converges without the
+    # observer's stiffness warning (100 Hz against a 1 kHz plant: tests/test_exponential.py;
+    # this semi-implicit plant stepped once per 10 ms is itself unstable)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ctrl, qe = kuka_run(kuka, 20.0, 1000, 3.0, scheme="exponential")
+    assert np.all(np.isfinite(qe)) and qe[-1] < 0.05 < qe[0]
+    assert not [w for w in caught if "φλ_max(T)" in str(w.message)]
+    assert ctrl.last.stiffness > 1.0  # Heun's stiffness number, past its warning threshold
 
 
 def test_too_slow_a_loop_warns_then_raises_naming_the_sample_period(kuka):
@@ -326,7 +339,9 @@ def test_a_runaway_after_one_long_period_still_blames_the_period():
 
     panda = load_robot("panda")
     c0 = panda.neutral()
-    ctrl = ISSTrackingController(panda, SinusoidTrajectory(c0, 0.3, 0.25), kappa=5.0)
+    ctrl = ISSTrackingController(
+        panda, SinusoidTrajectory(c0, 0.3, 0.25), kappa=5.0, sampled_scheme="heun"
+    )
     ctrl.reset(0.0, c0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -354,7 +369,9 @@ def test_damping_that_alone_is_too_stiff_is_named_and_no_kappa_is_advised():
     assert lam_D / rate > 1.0  # the damping alone passes the threshold at this rate
     assert damping_rate(model, configurations=[q0]) == pytest.approx(lam_D, rel=1e-9)
     assert max_stable_kappa(model, rate, configurations=[q0]) == 0.0
-    ctrl = ISSTrackingController(model, SinusoidTrajectory(q0, 0.1, 0.2), kappa=1.0)
+    ctrl = ISSTrackingController(
+        model, SinusoidTrajectory(q0, 0.1, 0.2), kappa=1.0, sampled_scheme="heun"
+    )
     ctrl.reset(0.0, q0)
     with pytest.warns(SampledLoopStiffnessWarning) as record:
         for k in range(3):
@@ -393,7 +410,9 @@ def test_the_advised_kappa_brings_the_stiffness_to_the_threshold(kuka):
     h·(φκ'/κ·λ_max(T) + λ_max(D)) of that sample is the threshold, the damping's share
     h·λ_max(D) (≈ 0.56 for this KUKA at 1 kHz) included."""
     q, h, kappa = kuka.neutral(), 1e-3, 20.0
-    ctrl = ISSTrackingController(kuka, SinusoidTrajectory(q, 0.0, 1.0), kappa=kappa)
+    ctrl = ISSTrackingController(
+        kuka, SinusoidTrajectory(q, 0.0, 1.0), kappa=kappa, sampled_scheme="heun"
+    )
     ctrl.reset(0.0, q)
     with pytest.warns(SampledLoopStiffnessWarning) as record:
         ctrl.step(0.0, q)

@@ -111,10 +111,11 @@ def test_reset_loads_the_step_kernels_and_leaves_the_state_alone(get_model):
         "m = load_robot('panda')\n"
         "c = ISSTrackingController(m, lambda t: m.neutral(), kappa=2.0)\n"
         "simulate(c, q0=m.neutral(), p0=np.zeros(m.nv), t_span=(0.0, 0.01))\n"
-        "loaded = lambda: len(k.step_kernel.signatures) + len(k.torque_kernel.signatures)\n"
+        "s, t = k.exponential_step_kernel, k.exponential_torque_kernel\n"
+        "loaded = lambda: len(s.signatures) + len(t.signatures)\n"
         "after_simulate = loaded()\n"
         "c.reset(0.0, m.neutral())\n"
-        "print(after_simulate, len(k.step_kernel.signatures), len(k.torque_kernel.signatures))\n"
+        "print(after_simulate, len(s.signatures), len(t.signatures))\n"
     )
     out = subprocess.run(
         [sys.executable, "-c", script], capture_output=True, text=True, check=True, timeout=300
@@ -179,8 +180,9 @@ def test_one_heun_step_by_hand_with_the_clipped_torque(compiled, limits, monkeyp
     arm = reparametrize(load_robot("two_link_vertical", gravity=9.8), PAPER_P)
     limits = np.array(limits)
     ctrl = ISSTrackingController(
-        arm, PaperTrajectory(), kappa=1.0, torque_limits=limits, geometry_prediction="sample"
-    )
+        arm, PaperTrajectory(), kappa=1.0, torque_limits=limits, geometry_prediction="sample",
+        sampled_scheme="heun",
+    )  # fmt: skip
     q0, q1, h = np.array([-0.4, 2.0]), np.array([-0.4006, 2.0004]), 2e-3
     ctrl.reset(0.0, q0, p_hat0=np.array([1.0, -2.0]))
     u0 = ctrl.step(0.0, q0)  # the first sample: the torque of the law at the sample itself

@@ -29,11 +29,13 @@ def slider():
     return load_robot(SLIDER)
 
 
-def run(robot, alpha, K_p, K_d, kappa=0.5, t_end=3.0):
+def run(robot, alpha, K_p, K_d, kappa=0.5, t_end=3.0, scheme="exponential"):
     """The 100 Hz loop against an RK4 plant sub-stepped 20 times: (controller, result or the
     error, the library's warnings)."""
     ref = SinusoidTrajectory(np.zeros(1), amplitude=0.1, frequency=0.5)
-    ctrl = ISSTrackingController(robot, ref, alpha=alpha, K_p=K_p, K_d=K_d, kappa=kappa)
+    ctrl = ISSTrackingController(
+        robot, ref, alpha=alpha, K_p=K_p, K_d=K_d, kappa=kappa, sampled_scheme=scheme
+    )
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -57,8 +59,11 @@ def test_loop_rates_are_the_closed_form_of_the_slider(slider):
     assert rates.alpha_K_p == pytest.approx(2 * alpha * K_p * lam_T, rel=1e-12)
     assert rates.K_p == pytest.approx(lam_T * math.sqrt(2 * K_p), rel=1e-12)
     assert rates.damping == 0.0
-    # the record's ζ is h times the same rates (the slider's T does not depend on q)
-    assert ctrl.last.loop_stiffness == pytest.approx(H * rates.total, rel=1e-12)
+    # the record's ζ is h times the same rates (the slider's T does not depend on q); the
+    # exponential scheme (the default) treats φ and the damping exactly: they leave ζ
+    assert ctrl.last.loop_stiffness == pytest.approx(H * rates.tracking_total, rel=1e-12)
+    heun, _, _ = run(slider, alpha, K_p, K_d, t_end=0.05, scheme="heun")
+    assert heun.last.loop_stiffness == pytest.approx(H * heun.loop_rates(np.zeros(1)).total)
 
 
 @pytest.mark.parametrize(

@@ -78,7 +78,7 @@ class ISSTrackingController(PositionFeedbackController):
         torque_limits: ArrayLike | str | None = None,
         geometry_prediction: str = "expand",
         measurement_delay: int = 0,
-        sampled_scheme: str = "heun",
+        sampled_scheme: str = "exponential",
     ) -> None:
         self.model = model
         self.nv = model.nv

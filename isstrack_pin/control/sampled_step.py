@@ -48,9 +48,11 @@ from .observer import HybridMomentumObserver
 from .stiffness import (
     STIFFNESS_LIMIT,
     STIFFNESS_THRESHOLD,
+    LoopRates,
     gain_bounds,
     loop_advice,
     loop_rates,
+    loop_too_long,
     period_too_long,
     sampled_stiffness,
     stiffness_advice,
@@ -232,7 +234,7 @@ class SampledDataStep:
         prediction: str = "expand",
         delay: int = 0,
         torque_limits: Vector | None = None,
-        scheme: str = "heun",
+        scheme: str = "exponential",
     ) -> None:
         if prediction not in GEOMETRY_PREDICTIONS:
             raise ControllerError(
@@ -327,6 +329,12 @@ class SampledDataStep:
         try:
             jumps = max(1, obs.jumps_to_flow_set(g, p_hat, obs.phi))
         except ControllerError as exc:
+            if self.scheme == "exponential":  # φ does not limit the period: the loop's ζ may
+                zeta = self.last.loop_stiffness if self.last is not None else 0.0
+                if zeta > LOOP_STIFFNESS_THRESHOLD:
+                    rates = self._rates(smp)
+                    raise loop_too_long(rates, smp.h, "φ ran away") from exc
+                raise
             z, h_z = max((sampled_stiffness(g, obs.phi, smp.h), smp.h), mem.worst)
             if h_z > 0.0 and z > STIFFNESS_THRESHOLD:
                 raise period_too_long(obs.kappa, g, h_z, z, "φ ran away") from exc
@@ -411,6 +419,18 @@ class SampledDataStep:
             mem.saturated_samples, zeta, gap,
         )  # fmt: skip
 
+    def _rates(self, smp: _Sample) -> LoopRates:
+        """The :class:`~.stiffness.LoopRates` that limit this scheme at the sample (the
+        exponential scheme treats φ and the damping exactly: their terms are 0 there)."""
+        gains = self.law.gains
+        if self._bounds is None or self._bounds[0] is not gains:
+            self._bounds = (gains, gain_bounds(gains))
+        lam_D = 0.0 if self.law.undamped else smp.g.lambda_max_D
+        rates = loop_rates(smp.g, self.observer.phi, self._bounds[1], lam_D)
+        if self.scheme == "exponential":
+            rates = rates._replace(observer=0.0, damping=0.0)
+        return rates
+
     def loop_health(self, mem: LoopMemory, smp: _Sample, qdot_hat: Vector) -> tuple[float, float]:
         """7. The whole-loop stiffness ζ (:func:`~isstrack_pin.control.stiffness.loop_rates`)
         and the prediction gap of this sample, and the two warnings they give once per run:
@@ -421,13 +441,7 @@ class SampledDataStep:
         hp, last = smp.h, self.last
         if hp <= 0.0:
             return 0.0, 0.0
-        gains = self.law.gains
-        if self._bounds is None or self._bounds[0] is not gains:
-            self._bounds = (gains, gain_bounds(gains))
-        lam_D = 0.0 if self.law.undamped else smp.g.lambda_max_D
-        rates = loop_rates(smp.g, self.observer.phi, self._bounds[1], lam_D)
-        if self.scheme == "exponential":  # φ and the damping do not limit the period there
-            rates = rates._replace(observer=0.0, damping=0.0)
+        rates = self._rates(smp)
         zeta = hp * rates.total
         gap = 0.0
         if last is not None and mem.q_prev is not None:

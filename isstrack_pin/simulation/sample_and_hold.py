@@ -240,7 +240,7 @@ class _Loop:
                     raise
                 z = getattr(ctrl.last, "stiffness", 0.0)
                 what = f"the plant's state became non-finite after t = {t:.6g} s"
-                if z > STIFFNESS_THRESHOLD:
+                if z > STIFFNESS_THRESHOLD and ctrl.sampled.scheme == "heun":
                     raise period_too_long(ctrl, ctrl.geometry(q_m), self.h, z, what) from exc
                 if getattr(ctrl.last, "loop_stiffness", 0.0) > LOOP_STIFFNESS_THRESHOLD:  # ζ
                     raise loop_too_long(ctrl.loop_rates(q_m), self.h, what) from exc
