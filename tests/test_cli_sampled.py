@@ -11,7 +11,8 @@ from cli_support import assert_one_line_error
 
 from isstrack_pin import load_robot
 from isstrack_pin.cli import main
-from isstrack_pin.control.stiffness import max_stable_kappa
+from isstrack_pin.control.gains import TrackingGains
+from isstrack_pin.control.stiffness import max_stable_kappa, min_control_rate
 
 
 def test_run_with_control_rate_uses_the_sampled_loop(tmp_path):
@@ -50,10 +51,18 @@ def test_inspect_prints_the_largest_safe_kappa(capsys):
     info = json.loads(capsys.readouterr().out)
     expected = max_stable_kappa(load_robot("panda"), 1000.0, seed=0)
     assert info["max_stable_kappa"] == pytest.approx(expected)
+    panda = load_robot("panda")
+    rate, term = min_control_rate(panda, TrackingGains.create(7, 0.1, 6.0, 10.0, 1.0))
+    assert (
+        info["min_control_rate_hz"] == pytest.approx(rate) and info["min_control_rate_term"] == term
+    )
     assert info["mass_matrix_eigenvalues"]["condition"] >= 1.0
     assert main(["inspect", "panda", "--control-rate", "1000", "--samples", "5"]) == 0
     text = capsys.readouterr().out
     assert "largest safe κ" in text and "1000 Hz" in text and "cond(M)" in text
+    assert "(enough): the default (exponential) step is stable for every κ" in text
+    assert main(["inspect", "panda", "--control-rate", "20", "--samples", "5"]) == 0
+    assert "20 Hz (too slow)" in capsys.readouterr().out
 
 
 def test_a_runaway_sample_count_is_refused_before_anything_runs(tmp_path, capsys):

@@ -13,7 +13,9 @@ from conftest import SLIDER
 from conftest import SLIDER_MASS as MASS
 
 from isstrack_pin import ISSTrackingController, SinusoidTrajectory, load_robot, simulate_sampled
+from isstrack_pin.control.gains import TrackingGains
 from isstrack_pin.control.sampled_step import GAP_THRESHOLD
+from isstrack_pin.control.stiffness import min_control_rate
 from isstrack_pin.exceptions import (
     SampledLoopHealthWarning,
     SampledLoopStiffnessWarning,
@@ -113,3 +115,11 @@ def test_a_healthy_arm_loop_has_a_small_gap_and_no_warning():
     # the averaged gap: 0.11 at most after the first 0.2 s, 0.3 in the observer's transient
     assert 0.0 < ctrl.sampled.memory.gap < 0.2
     assert 0.0 < ctrl.last.loop_stiffness < 0.5
+
+
+def test_min_control_rate_is_the_slider_closed_form(slider):
+    # λ_max(T) = 10: K_p term 10·√(2·6) = 34.6 1/s dominates α·K_p (12) and K_d (10.6)
+    rate, term = min_control_rate(slider, TrackingGains.create(1, 0.1, 6.0, 10.0, 1.0))
+    assert term == "K_p" and rate == pytest.approx(10.0 * math.sqrt(12.0) / 1.5, rel=1e-12)
+    rate, term = min_control_rate(slider, TrackingGains.create(1, 0.1, 1.0, 300.0, 1.0))
+    assert term == "K_d" and rate == pytest.approx(300.0 * 1.01 / 1.5, rel=1e-12)

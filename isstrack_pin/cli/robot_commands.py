@@ -28,7 +28,11 @@ def _setup_inspect(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
     p.add_argument(
-        "--control-rate", type=positive, default=None, help="print the largest safe κ at HZ"
+        "--control-rate",
+        type=positive,
+        default=None,
+        help="print what limits the sampled loop at HZ (the default gains α = 0.1, K_p = 6, "
+        "K_d = 10; the largest safe κ of Heun's scheme)",
     )
 
 
@@ -88,9 +92,18 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     }
     info["mass_matrix_eigenvalues"]["condition"] = float(eig[:, 1].max() / eig[:, 0].min())
     if args.control_rate is not None:
-        from ..control.stiffness import STIFFNESS_THRESHOLD, damping_rate, max_stable_kappa
+        from ..control.gains import TrackingGains
+        from ..control.stiffness import (
+            STIFFNESS_THRESHOLD,
+            damping_rate,
+            max_stable_kappa,
+            min_control_rate,
+        )
 
         info["control_rate"] = args.control_rate
+        gains = TrackingGains.create(model.nv, 0.1, 6.0, 10.0, 1.0)  # the controller's defaults
+        rate, term = min_control_rate(model, gains, seed=args.seed)
+        info["min_control_rate_hz"], info["min_control_rate_term"] = rate, term
         info["max_stable_kappa"] = max_stable_kappa(model, args.control_rate, seed=args.seed)
         info["damping_rate_hz"] = damping_rate(model, seed=args.seed)
         info["stiffness_threshold"] = STIFFNESS_THRESHOLD
@@ -130,15 +143,23 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         f"m̲ ≈ {e['min']:.4g}, m̄ ≈ {e['max']:.4g} (eq 2), cond(M) ≤ {e['condition']:.3g}"
     )
     if args.control_rate is not None:
+        words = {"K_d": "K_d", "alpha_K_p": "α·K_p", "K_p": "K_p"}
+        ok = "enough" if info["min_control_rate_hz"] <= args.control_rate else "too slow"
         print(
-            f"  at {args.control_rate:g} Hz: largest safe κ ≈ {info['max_stable_kappa']:.3g} "
-            f"(sampled-loop stiffness h·(φλ_max(T) + λ_max(D)) ≤ {STIFFNESS_THRESHOLD:g} at rest)"
+            f"  at {args.control_rate:g} Hz ({ok}): the default (exponential) step is stable for "
+            "every κ and damping; the default tracking gains need "
+            f"≥ {info['min_control_rate_hz']:.3g} Hz, set by "
+            f"{words[info['min_control_rate_term']]}"
+        )
+        print(
+            f"  with sampled_scheme='heun': largest safe κ ≈ {info['max_stable_kappa']:.3g} "
+            f"(h·(φλ_max(T) + λ_max(D)) ≤ {STIFFNESS_THRESHOLD:g} at rest)"
         )
         if info["damping_rate_hz"] >= args.control_rate:
             print(
-                f"  the joint damping alone needs more than {info['damping_rate_hz']:.3g} Hz "
-                "(h·λ_max(D) ≤ 1): no κ is safe at this rate; raise it, or load the model "
-                "with a smaller damping (load_robot(..., damping=...), or --damping)"
+                f"  with sampled_scheme='heun' the joint damping alone needs more than "
+                f"{info['damping_rate_hz']:.3g} Hz (h·λ_max(D) ≤ 1): no κ is safe at this "
+                "rate; raise it, or load the model with a smaller damping (--damping)"
             )
     return 0
 

@@ -54,6 +54,7 @@ __all__ = [
     "loop_rates",
     "loop_too_long",
     "max_stable_kappa",
+    "min_control_rate",
     "period_too_long",
     "sampled_stiffness",
     "stiffness_advice",
@@ -206,6 +207,31 @@ def max_stable_kappa(
         j = math.floor(math.sqrt(float(g.eigenvalues[-1]))) + 1
         best = min(best, (threshold / h - g.lambda_max_D) / (j * g.lambda_max_T))
     return max(0.0, best)
+
+
+def min_control_rate(
+    model: RobotModel,
+    gains: Any,
+    *,
+    threshold: float = 1.5,
+    configurations: ArrayLike | None = None,
+    samples: int = 8,
+    seed: int = 0,
+) -> tuple[float, str]:
+    """The lowest control rate in Hz at which the largest tracking-gain term of
+    :class:`LoopRates` (K_d, α·K_p, K_p; what limits the exponential scheme) times the period
+    stays under ``threshold`` (the loop warning's, 1.5), the worst over the configurations of
+    :func:`max_stable_kappa`, and the name of the term that sets it. ``gains`` is a
+    :class:`~isstrack_pin.control.gains.TrackingGains`."""
+    bounds = gain_bounds(gains)
+    worst, name = 0.0, "K_d"
+    for q in _rest_configurations(model, configurations, samples, seed):
+        rates = loop_rates(momentum_geometry(model, q), 0.0, bounds, 0.0)
+        terms = {"K_d": rates.K_d, "alpha_K_p": rates.alpha_K_p, "K_p": rates.K_p}
+        top = max(terms, key=terms.__getitem__)
+        if terms[top] > worst:
+            worst, name = terms[top], top
+    return worst / threshold, name
 
 
 def damping_rate(
