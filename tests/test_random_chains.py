@@ -133,3 +133,55 @@ def test_W_decays_in_the_sampled_loop_at_a_small_stiffness(spec):
     phi = _decay_rate(robot, ctrl, res)
     # the sampled loop follows the continuous bound up to its O(h²) error
     assert np.all(res.W <= res.W[0] * (np.exp(-phi * (res.t - res.t[0])) + 1e-3) + 1e-10)
+
+
+SAMPLED = settings(
+    max_examples=12,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow],
+    phases=[Phase.explicit, Phase.generate],
+)
+
+
+@SAMPLED
+@given(
+    st.tuples(st.integers(0, 10_000), st.integers(2, 5)),
+    st.floats(-0.5, 1.2),  # log10 κ
+    st.floats(-1.5, -0.3),  # log10 α
+    st.floats(0.0, 2.0),  # log10 K_p
+    st.floats(-0.5, 1.5),  # log10 K_d
+)
+def test_at_240_hz_on_an_engine_like_plant_the_loop_tracks_or_warns(spec, lk, la, lp, ld):
+    # issue 19: PyBullet's default rate, the plant stepped once per period by semi-implicit
+    # Euler (as PyBullet and MuJoCo step): the sampled loop ends within 2× the continuous
+    # loop's ‖q_e‖ (+1e-3 rad), or the library warns naming the sample period (or refuses)
+    import warnings
+
+    from isstrack_pin.exceptions import IsstrackError, IsstrackWarning
+    from isstrack_pin.plants.model_plant import ModelPlant
+
+    seed, n = spec
+    robot = random_chain(seed, n)
+    rng = np.random.default_rng(seed + 7)
+    q_c = rng.uniform(-1.0, 1.0, n)
+    ref = SinusoidTrajectory(q_c, amplitude=0.2, frequency=0.3)
+    gains = dict(alpha=10**la, K_p=10**lp, K_d=10**ld, kappa=10**lk)
+    q0, p0 = q_c + 0.05, np.zeros(n)
+    cont = simulate(ISSTrackingController(robot, ref, **gains), q0=q0, p0=p0, t_span=(0, 2))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            res = simulate_sampled(
+                ISSTrackingController(robot, ref, **gains), q0=q0, p0=p0, t_span=(0, 2),
+                rate=240.0, plant=ModelPlant(robot, "semi-implicit-euler", substeps=1),
+            )  # fmt: skip
+        except IsstrackError as exc:
+            assert "sample period" in str(exc) or "h = " in str(exc), str(exc)
+            return
+    if res.qe_norm[-1] <= 2.0 * cont.qe_norm[-1] + 1e-3:
+        return
+    named = [
+        w for w in caught if issubclass(w.category, IsstrackWarning) and "h = " in str(w.message)
+    ]
+    assert named, f"‖q_e‖ {res.qe_norm[-1]:.3g} against {cont.qe_norm[-1]:.3g} without a word"
