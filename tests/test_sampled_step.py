@@ -48,12 +48,13 @@ def _measurements(model, n_samples, h, step):
     return times, qs
 
 
-def _run(model, times, qs, mode, delay, compiled, monkeypatch, torque_limits=None):
+def _run(model, times, qs, mode, delay, compiled, monkeypatch, torque_limits=None, scheme="heun"):
     monkeypatch.setattr(_kernels, "AVAILABLE", compiled)
     _kernels.usable()  # the compiled kernels in place of their stubs
     calls = []
-    kernel = _kernels.step_kernel
-    monkeypatch.setattr(_kernels, "step_kernel", lambda *a: calls.append(1) or kernel(*a))
+    name = "step_kernel" if scheme == "heun" else "exponential_step_kernel"
+    kernel = getattr(_kernels, name)
+    monkeypatch.setattr(_kernels, name, lambda *a: calls.append(1) or kernel(*a))
     traj = SinusoidTrajectory(model.neutral(), 0.15, 0.3, phase=np.linspace(0, 1, model.nv))
     ctrl = ISSTrackingController(
         model,
@@ -62,6 +63,7 @@ def _run(model, times, qs, mode, delay, compiled, monkeypatch, torque_limits=Non
         geometry_prediction=mode,
         measurement_delay=delay,
         torque_limits=torque_limits,
+        sampled_scheme=scheme,
     )
     ctrl.reset(times[0], qs[0], phi0=0.0)  # outside C: jumps at the first sample
     rows = []
@@ -73,7 +75,7 @@ def _run(model, times, qs, mode, delay, compiled, monkeypatch, torque_limits=Non
              last.flow_margin, last.stiffness)
         )  # fmt: skip
     assert bool(calls) == compiled  # the path under test ran
-    monkeypatch.setattr(_kernels, "step_kernel", kernel)
+    monkeypatch.setattr(_kernels, name, kernel)
     return rows
 
 
@@ -109,10 +111,11 @@ def test_reset_loads_the_step_kernels_and_leaves_the_state_alone(get_model):
         "m = load_robot('panda')\n"
         "c = ISSTrackingController(m, lambda t: m.neutral(), kappa=2.0)\n"
         "simulate(c, q0=m.neutral(), p0=np.zeros(m.nv), t_span=(0.0, 0.01))\n"
-        "loaded = lambda: len(k.step_kernel.signatures) + len(k.torque_kernel.signatures)\n"
+        "s, t = k.exponential_step_kernel, k.exponential_torque_kernel\n"
+        "loaded = lambda: len(s.signatures) + len(t.signatures)\n"
         "after_simulate = loaded()\n"
         "c.reset(0.0, m.neutral())\n"
-        "print(after_simulate, len(k.step_kernel.signatures), len(k.torque_kernel.signatures))\n"
+        "print(after_simulate, len(s.signatures), len(t.signatures))\n"
     )
     out = subprocess.run(
         [sys.executable, "-c", script], capture_output=True, text=True, check=True, timeout=300
@@ -177,8 +180,9 @@ def test_one_heun_step_by_hand_with_the_clipped_torque(compiled, limits, monkeyp
     arm = reparametrize(load_robot("two_link_vertical", gravity=9.8), PAPER_P)
     limits = np.array(limits)
     ctrl = ISSTrackingController(
-        arm, PaperTrajectory(), kappa=1.0, torque_limits=limits, geometry_prediction="sample"
-    )
+        arm, PaperTrajectory(), kappa=1.0, torque_limits=limits, geometry_prediction="sample",
+        sampled_scheme="heun",
+    )  # fmt: skip
     q0, q1, h = np.array([-0.4, 2.0]), np.array([-0.4006, 2.0004]), 2e-3
     ctrl.reset(0.0, q0, p_hat0=np.array([1.0, -2.0]))
     u0 = ctrl.step(0.0, q0)  # the first sample: the torque of the law at the sample itself

@@ -24,6 +24,7 @@ from .interface import PositionFeedbackController
 from .law import ControlOutput, TrackingLaw
 from .observer import HybridMomentumObserver
 from .sampled_step import SampledDataStep, SampledStep
+from .stiffness import LoopRates, gain_bounds, loop_rates
 from .torque_limits import controller_torque_limits
 
 __all__ = ["ControlOutput", "ISSTrackingController", "TrackingGains"]
@@ -55,6 +56,11 @@ class ISSTrackingController(PositionFeedbackController):
             mid-period configuration: ``"expand"`` (first order about the sample, one
             model evaluation per step), ``"exact"`` (a second evaluation) or ``"sample"``
             (the sample's geometry).
+        sampled_scheme: how :meth:`step` advances the observer and holds the torque:
+            ``"heun"`` (Heun's rule and the mid-period torque; stable while
+            h·(φλ_max(T) + λ_max(D)) < 2; compiled) or ``"exponential"`` (the stiff part
+            φT + D exact and the fast damping of the hold averaged: stable at every period for
+            every κ and damping, see :mod:`~isstrack_pin.control.exponential`; plain numpy).
         measurement_delay: whole samples between the measurement of q and the :meth:`step`
             call that receives it (a known loop delay). The observer then runs on the
             measurement times and the torque is predicted over the delay plus half a period.
@@ -72,6 +78,7 @@ class ISSTrackingController(PositionFeedbackController):
         torque_limits: ArrayLike | str | None = None,
         geometry_prediction: str = "expand",
         measurement_delay: int = 0,
+        sampled_scheme: str = "exponential",
     ) -> None:
         self.model = model
         self.nv = model.nv
@@ -92,6 +99,7 @@ class ISSTrackingController(PositionFeedbackController):
             self.geometry,
             prediction=geometry_prediction,
             delay=measurement_delay,
+            scheme=sampled_scheme,
             torque_limits=controller_torque_limits(model, torque_limits),
         )
 
@@ -144,6 +152,14 @@ class ISSTrackingController(PositionFeedbackController):
     @measurement_delay.setter
     def measurement_delay(self, delay: int) -> None:
         self.sampled.delay = int(delay)
+
+    def loop_rates(self, q: ArrayLike) -> LoopRates:
+        """The rates (1/s) at which a held torque acts on the fastest modes at q with the
+        current φ, by the gain responsible (:func:`~isstrack_pin.control.stiffness.loop_rates`;
+        times the sample period: the whole-loop stiffness ζ of ``last.loop_stiffness``)."""
+        g = self.geometry(self.model.check_configuration(q))
+        lam_D = 0.0 if self.law.undamped else g.lambda_max_D
+        return loop_rates(g, self.observer.phi, gain_bounds(self.gains), lam_D)
 
     # -- geometry, computed once per configuration ---------------------------------------
     def geometry(self, q: Vector) -> MomentumGeometry:

@@ -31,27 +31,60 @@ from numpy.typing import ArrayLike
 
 from .. import kernels as _kernels
 from .._validation import Matrix, Vector
-from ..exceptions import ControllerError, SampledLoopStiffnessWarning
+from ..exceptions import (
+    ControllerError,
+    SampledLoopHealthWarning,
+    SampledLoopStiffnessWarning,
+)
 from ..geometry.momentum import MomentumGeometry, momentum_geometry
 from ..geometry.prediction import GEOMETRY_PREDICTIONS, predicted_geometry
 from ..interrupts import is_interrupt
 from ..models.base import ModelTerms, RobotModel
 from ..trajectories import Trajectory
+from .exponential import etd2_step, fast_hold_weights, stiff_basis
 from .gains import TrackingGains
 from .law import ControlOutput
 from .observer import HybridMomentumObserver
 from .stiffness import (
     STIFFNESS_LIMIT,
     STIFFNESS_THRESHOLD,
+    LoopRates,
+    gain_bounds,
+    loop_advice,
+    loop_rates,
+    loop_too_long,
     period_too_long,
     sampled_stiffness,
     stiffness_advice,
 )
 
-__all__ = ["LoopMemory", "SampledDataStep", "SampledStep", "StepLaw"]
+#: The observer-update and hold schemes of :class:`SampledDataStep`.
+SCHEMES = ("heun", "exponential")
+
+__all__ = [
+    "GAP_THRESHOLD",
+    "LOOP_STIFFNESS_THRESHOLD",
+    "SCHEMES",
+    "LoopMemory",
+    "SampledDataStep",
+    "SampledStep",
+    "StepLaw",
+]
 
 #: Samples with jumps at a stiffness above :data:`STIFFNESS_LIMIT` that count as a runaway.
 _RUNAWAY_SAMPLES = 3
+#: The prediction gap is averaged over about this many samples (an exponential average), so
+#: that the turning points of a motion (q̇ ≈ 0, the relative gap near 1 for a sample or two)
+#: do not count.
+_GAP_SAMPLES = 25
+#: The loop-health warning: the averaged prediction gap above this while the whole-loop
+#: stiffness ζ is above :data:`LOOP_STIFFNESS_THRESHOLD`.
+GAP_THRESHOLD = 0.5
+#: The largest term of the whole-loop stiffness (h times the largest of
+#: :class:`~.stiffness.LoopRates`) above which the gain warning and the health monitor speak:
+#: each term alone keeps a 1-DOF loop stable up to 1.85–1.99 (:mod:`.stiffness`); their sum
+#: ζ, recorded, is a conservative bound (the KUKA iiwa at 100 Hz tracks at ζ = 1.67).
+LOOP_STIFFNESS_THRESHOLD = 1.5
 
 
 class SampledStep(NamedTuple):
@@ -73,6 +106,13 @@ class SampledStep(NamedTuple):
         saturated: whether a torque limit clipped u at this sample (u_o (39) is then
             suspended over the period it is held: docs/saturation.md).
         saturated_samples: samples clipped since :meth:`reset`.
+        loop_stiffness: the whole-loop stiffness ζ = h·(the rates of
+            :class:`~isstrack_pin.control.stiffness.LoopRates`) (0 at the first sample).
+        prediction_gap: ‖q − (q_prev + h q̇̂_prev)‖ / (‖q − q_prev‖ + ‖h q̇̂_prev‖): how far the
+            measured q is from the q predicted one period earlier, relative to the motion over
+            the period, in [0, 1]: small when the loop resolves the motion (averaged over 25
+            samples: 0.11 at most on Panda at 1 kHz past the observer's first 0.2 s; 0.76 on a
+            loop at ζ = 2.2 that no longer follows); 0 until two samples.
     """
 
     t: float
@@ -85,6 +125,8 @@ class SampledStep(NamedTuple):
     u: Vector
     saturated: bool
     saturated_samples: int
+    loop_stiffness: float = 0.0
+    prediction_gap: float = 0.0
 
 
 class StepLaw(Protocol):
@@ -136,12 +178,18 @@ class LoopMemory:
     times: deque = field(default_factory=deque)
     applied: deque = field(default_factory=deque)
     clipped: deque = field(default_factory=deque)
+    fast: deque = field(default_factory=deque)  # Φ_h∇_{p_e}H̃_e held with each torque (exponential)
     h: float = 0.0
     saturated_samples: int = 0
     warned: bool = False
     geometry: MomentumGeometry | None = None
     runaway: int = 0
     worst: tuple[float, float] = (0.0, 0.0)
+    gap: float = 0.0  # the prediction gap, averaged over about _GAP_SAMPLES samples
+    loop_warned: bool = False
+    health_warned: bool = False
+    q_prev: Vector | None = None  # the measured q of the last sample
+    gap_samples: int = 0  # samples that entered the averaged gap
 
 
 class _Sample(NamedTuple):
@@ -171,6 +219,9 @@ class SampledDataStep:
             :data:`~isstrack_pin.geometry.prediction.GEOMETRY_PREDICTIONS`).
         delay: whole samples between a measurement and its step call.
         torque_limits: |u| limits, shape (n,), or None.
+        scheme: ``"heun"`` (Heun's rule for the observer and the mid-period torque; compiled
+            twin) or ``"exponential"`` (:mod:`.exponential`: stable at every sample period for
+            the observer's φ and the damping; plain numpy for now).
     """
 
     def __init__(
@@ -183,6 +234,7 @@ class SampledDataStep:
         prediction: str = "expand",
         delay: int = 0,
         torque_limits: Vector | None = None,
+        scheme: str = "exponential",
     ) -> None:
         if prediction not in GEOMETRY_PREDICTIONS:
             raise ControllerError(
@@ -196,6 +248,11 @@ class SampledDataStep:
         self.torque_limits = torque_limits
         self.memory: LoopMemory | None = None
         self.last: SampledStep | None = None  # the record of the last sample
+        self._bounds: tuple[TrackingGains, tuple[float, float, float]] | None = None
+        if scheme not in SCHEMES:
+            raise ControllerError(f"sampled_scheme must be one of {SCHEMES}, got {scheme!r}")
+        self.scheme = scheme
+        self._fast_pending: Vector | None = None  # the fast term held with the coming torque
 
     def reset(self, t0: float) -> None:
         """Forget the loop: the next call is the first sample after ``t0``."""
@@ -239,6 +296,7 @@ class SampledDataStep:
         if mem.times.maxlen != mem.delay + 1:
             d = mem.delay + 1
             mem.times, mem.applied, mem.clipped = deque(maxlen=d), deque(maxlen=d), deque(maxlen=d)
+            mem.fast = deque(maxlen=d)
         mem.times.append(t)
         t_m = mem.times[0]  # when q was measured (``delay`` samples ago; the first sample before)
         h_m = 0.0 if mem.t_meas is None else t_m - mem.t_meas
@@ -258,7 +316,8 @@ class SampledDataStep:
             return self._compiled(mem, smp, x)
         obs = self.observer
         if smp.heun:
-            x = self._plain_heun(mem, smp, x)
+            update = self._plain_heun if self.scheme == "heun" else self._exponential_update
+            x = update(mem, smp, x)
         return x, obs.state_margin(smp.g, x, smp.q, obs.phi), obs.estimate(x, obs.phi, smp.q), None
 
     def jumps(
@@ -270,6 +329,12 @@ class SampledDataStep:
         try:
             jumps = max(1, obs.jumps_to_flow_set(g, p_hat, obs.phi))
         except ControllerError as exc:
+            if self.scheme == "exponential":  # φ does not limit the period: the loop's ζ may
+                zeta = self.last.loop_stiffness if self.last is not None else 0.0
+                if zeta > LOOP_STIFFNESS_THRESHOLD:
+                    rates = self._rates(smp)
+                    raise loop_too_long(rates, smp.h, "φ ran away") from exc
+                raise
             z, h_z = max((sampled_stiffness(g, obs.phi, smp.h), smp.h), mem.worst)
             if h_z > 0.0 and z > STIFFNESS_THRESHOLD:
                 raise period_too_long(obs.kappa, g, h_z, z, "φ ran away") from exc
@@ -284,7 +349,8 @@ class SampledDataStep:
         jump is due)."""
         if smp.compiled:  # after jumps: the law with the new (x_p, φ)
             return self._compiled(mem, smp, self.observer.x_p, torque_only=True)
-        u, xp_free, G, qdot_hat, y_e = self._plain_torque(mem, smp)
+        torque = self._plain_torque if self.scheme == "heun" else self._exponential_torque
+        u, xp_free, G, qdot_hat, y_e = torque(mem, smp)
         lam_D = 0.0 if self.law.undamped else smp.g.lambda_max_D
         return u, xp_free, G, qdot_hat, lam_D, y_e
 
@@ -297,6 +363,12 @@ class SampledDataStep:
         :data:`STIFFNESS_THRESHOLD` warns once. Returns z."""
         obs, g, hp = self.observer, smp.g, smp.h
         z = hp * (obs.phi * g.lambda_max_T + lam_D)
+        if self.scheme == "exponential":  # z does not limit this scheme: ζ does (loop_health)
+            if not np.isfinite(u).all():
+                raise ControllerError(
+                    f"the control law returned a non-finite torque at t = {smp.t:g} s"
+                )
+            return z
         mem.worst = max(mem.worst, (z, hp))
         if not np.isfinite(u).all():
             if z > STIFFNESS_THRESHOLD:
@@ -334,15 +406,73 @@ class SampledDataStep:
         z: float,
     ) -> None:  # fmt: skip
         """6. Keep what the next sample needs ((20) at this measurement without the torque:
-        the held one is added over the interval) and the record :attr:`last`."""
+        the held one is added over the interval) and the record :attr:`last`, with the
+        loop's health (:meth:`loop_health`)."""
+        zeta, gap = self.loop_health(mem, smp, qdot_hat)
         mem.xp_free, mem.G, mem.y_e = xp_free, G, y_e
         mem.applied.append(u)
         mem.clipped.append(saturated)
+        mem.fast.append(self._fast_pending)
         mem.t, mem.t_meas, mem.geometry = smp.t, smp.t_m, smp.g
         self.last = SampledStep(  # t, p̂, q̇̂, φ, jumps, flow margin, stiffness, u, saturation
             smp.t, p_hat, qdot_hat, self.observer.phi, jumps, margin, z, u, saturated,
-            mem.saturated_samples,
+            mem.saturated_samples, zeta, gap,
         )  # fmt: skip
+
+    def _rates(self, smp: _Sample) -> LoopRates:
+        """The :class:`~.stiffness.LoopRates` that limit this scheme at the sample (the
+        exponential scheme treats φ and the damping exactly: their terms are 0 there)."""
+        gains = self.law.gains
+        if self._bounds is None or self._bounds[0] is not gains:
+            self._bounds = (gains, gain_bounds(gains))
+        lam_D = 0.0 if self.law.undamped else smp.g.lambda_max_D
+        rates = loop_rates(smp.g, self.observer.phi, self._bounds[1], lam_D)
+        if self.scheme == "exponential":
+            rates = rates._replace(observer=0.0, damping=0.0)
+        return rates
+
+    def loop_health(self, mem: LoopMemory, smp: _Sample, qdot_hat: Vector) -> tuple[float, float]:
+        """7. The whole-loop stiffness ζ (:func:`~isstrack_pin.control.stiffness.loop_rates`)
+        and the prediction gap of this sample, and the two warnings they give once per run:
+        ζ above :data:`LOOP_STIFFNESS_THRESHOLD` dominated by a tracking gain (K_d, α·K_p,
+        K_p; the observer's φ and the damping have the stiffness warning), and the gap
+        averaged over ~:data:`_GAP_SAMPLES` samples above :data:`GAP_THRESHOLD` while ζ is
+        above the threshold (the loop visibly does not resolve the motion)."""
+        hp, last = smp.h, self.last
+        if hp <= 0.0:
+            return 0.0, 0.0
+        rates = self._rates(smp)
+        zeta = hp * rates.total
+        gap = 0.0
+        if last is not None and mem.q_prev is not None:
+            step = hp * last.qdot_hat
+            moved = smp.q - mem.q_prev
+            gap = float(np.linalg.norm(moved - step)) / (
+                float(np.linalg.norm(moved)) + float(np.linalg.norm(step)) + 1e-300
+            )
+            mem.gap += (gap - mem.gap) / _GAP_SAMPLES
+            mem.gap_samples += 1
+        mem.q_prev = smp.q
+        if hp * max(rates) > LOOP_STIFFNESS_THRESHOLD:
+            if not mem.loop_warned and rates.dominant in ("K_d", "alpha_K_p", "K_p"):
+                mem.loop_warned = True
+                warnings.warn(
+                    f"sample period h = {hp:g} s: " + loop_advice(rates, hp),
+                    SampledLoopStiffnessWarning,
+                    stacklevel=5,
+                )
+            settled = mem.gap_samples > 2 * _GAP_SAMPLES  # past the observer's first transient
+            if settled and mem.gap > GAP_THRESHOLD and not mem.health_warned:
+                mem.health_warned = True
+                warnings.warn(
+                    f"the sampled loop does not resolve the motion at h = {hp:g} s: the "
+                    f"measured q is {mem.gap:.2g} of the motion per period away from the q "
+                    f"predicted one period earlier (averaged over {_GAP_SAMPLES} samples, "
+                    f"t = {smp.t:g} s); " + loop_advice(rates, hp),
+                    SampledLoopHealthWarning,
+                    stacklevel=5,
+                )
+        return zeta, gap
 
     # -- the plain path --------------------------------------------------------------------
     def _plain_heun(self, mem: LoopMemory, smp: _Sample, x: Vector) -> Vector:
@@ -380,6 +510,81 @@ class SampledDataStep:
             u = self.law.output(smp.t_m + tau, q + dq, x_mid, phi, g_mid).u
         return u, out.xp_dot - g.G @ out.u, g.G, qdot_hat, out.y_e
 
+    # -- the exponential scheme (plain) ------------------------------------------------------
+    def _grad_p(self, out: ControlOutput) -> Vector:
+        """∇_{p_e}H̃_e = p_e + αK_p(q_e + αp_e) (33) of a law output."""
+        gains = self.law.gains
+        return out.p_e + gains.alpha * (gains.K_p @ (out.q_e + gains.alpha * out.p_e))
+
+    def _exponential_flow(
+        self, g: MomentumGeometry, out: ControlOutput, u_held: Vector, fast: Vector, suspend: bool
+    ) -> Vector:
+        """The observer's flow (20) over a held period at a law output: the held u, and u_o
+        with its fast part −φT∇_{p_e}H̃_e replaced by the held Φ_h∇_{p_e}H̃_e the plant gets
+        (``fast``); with ``suspend`` u_o = 0 (:mod:`.exponential`)."""
+        if suspend:
+            return out.xp_dot - g.G @ (out.u + out.u_o) + g.G @ u_held
+        phi = self.observer.phi
+        return out.xp_dot + g.G @ (u_held - out.u) - phi * (g.T @ self._grad_p(out)) + fast
+
+    def _first_exponential_flow(self, mem: LoopMemory, smp: _Sample) -> Vector:
+        """The observer's flow at the last measurement for the period just held: the free
+        flow + G u_held (``suspend``: u_o = 0), else ẋ_p − G u − φT∇_{p_e}H̃_e there + G u_held
+        + the held fast term (both kept in the memory's ``xp_free``/``y_e`` slots)."""
+        u_held, G = mem.applied[0], cast(Matrix, mem.G)
+        if smp.suspend:
+            return cast(Vector, mem.y_e) + G @ u_held
+        return cast(Vector, mem.xp_free) + G @ u_held + mem.fast[0]
+
+    def _exponential_update(self, mem: LoopMemory, smp: _Sample, x: Vector) -> Vector:
+        """ETD2RK over the last measurement interval (:mod:`.exponential`): the stiff part
+        L = φT + D at the sample exact, the rest of the flow at both ends."""
+        h_m, g, phi = smp.h_m, smp.g, self.observer.phi
+        u_held, fast = mem.applied[0], mem.fast[0]
+        f1 = self._first_exponential_flow(mem, smp)
+
+        def flow_at_sample(xa: Vector) -> Vector:
+            out = self.law.output(smp.t_m, smp.q, xa, phi, g)
+            return self._exponential_flow(g, out, u_held, fast, smp.suspend)
+
+        mu, V, Vt = stiff_basis(g, phi, self.law.undamped)
+        return etd2_step(x, f1, flow_at_sample, mu, V, Vt, h_m)
+
+    def _exponential_torque(self, mem: LoopMemory, smp: _Sample) -> tuple:
+        """(u held from the sample, ẋ_p − G u − φT∇_{p_e}H̃_e at the sample, G, q̇̂, the free
+        flow ẋ_p − G(u + u_o) at the sample): the law at t_m + τ from the state predicted
+        with the damping implicit, its fast damping averaged over the hold
+        (:func:`~.exponential.fast_hold_weights`); the held fast term goes to the memory."""
+        g, q, x, tau, phi = smp.g, smp.q, self.observer.x_p, smp.tau, self.observer.phi
+        out = self.law.output(smp.t_m, q, x, phi, g)
+        qdot_hat = g.T @ out.p_hat
+        grad_p = self._grad_p(out)
+        out_u = out
+        if tau > 0.0:
+            dq = tau * qdot_hat
+            x_mid = x + tau * out.xp_dot
+            if not self.law.undamped:  # −D∇_{p_e}H̃_e of dp̂/dt by implicit Euler over τ
+                Dg = g.D @ grad_p
+                x_mid = x_mid + tau * (Dg - np.linalg.solve(np.eye(q.shape[0]) + tau * g.D, Dg))
+            if self.prediction == "expand":
+                dT = None
+                if mem.geometry is not None and smp.h_m > 0.0:  # ∂T⁻¹/∂q extrapolated
+                    dT = g.dT_inv + (tau / smp.h_m) * (g.dT_inv - mem.geometry.dT_inv)
+                g_mid = predicted_geometry(g, dq, self._potential_hessian(g.terms), dT)
+            elif self.prediction == "exact":
+                g_mid = momentum_geometry(self.model, q + dq)
+            else:
+                g_mid = g
+            out_u = self.law.output(smp.t_m + tau, q + dq, x_mid, phi, g_mid)
+        grad_mid = self._grad_p(out_u)
+        U, Ut = cast(Matrix, g.U), cast(Matrix, g.Ut)  # M's eigenbasis (set by both builders)
+        corr = U @ (fast_hold_weights(phi / np.sqrt(g.eigenvalues), smp.h) * (Ut @ grad_mid))
+        G_inv = g.T_inv if self.law.unit_input else g.G_inv()
+        u = out_u.u + G_inv @ corr  # the held fast damping: Φ_h∇_{p_e}H̃_e instead of φT∇
+        self._fast_pending = phi * (g.T @ grad_mid) - corr  # Φ_h∇_{p_e}H̃_e
+        base = out.xp_dot - g.G @ out.u - phi * (g.T @ grad_p)
+        return u, base, g.G, qdot_hat, out.xp_dot - g.G @ (out.u + out.u_o)
+
     def _potential_hessian(self, terms: ModelTerms) -> Matrix:
         """∂∇V/∂q at the sample: from the model terms when the model gave it (the kinematic
         tree's kernel), else the model's :meth:`~RobotModel.potential_hessian`."""
@@ -406,6 +611,10 @@ class SampledDataStep:
             H = np.zeros((q.shape[0], q.shape[0]))
         C, alpha, phi = law.constants(tm), law.gains.alpha, obs.phi
         mode = 0 if expand else 1
+        if self.scheme == "exponential":
+            return self._compiled_exponential(
+                mem, smp, x, torque_only, Qd, H, C, X_prev, U_prev_t, extrapolate, mode
+            )
         if torque_only:
             return _kernels.torque_kernel(
                 g.X, g.factors, g.U, C, tm.G0, q, x, phi, alpha, law.undamped, law.unit_input,
@@ -422,6 +631,36 @@ class SampledDataStep:
             extrapolate, tau, mode,
         )  # fmt: skip
         return r[0], r[1], r[2], r[4:] if r[3] else None
+
+    def _compiled_exponential(
+        self, mem: LoopMemory, smp: _Sample, x: Vector, torque_only: bool, Qd: np.ndarray,
+        H: Matrix, C: np.ndarray, X_prev: np.ndarray, U_prev_t: Matrix | None, extrapolate: float,
+        mode: int,
+    ):  # fmt: skip
+        """The exponential scheme's kernels (:func:`~isstrack_pin.kernels.sampled_step.
+        exponential_step_kernel`, ``exponential_torque_kernel``), as :meth:`_compiled`."""
+        law, obs, g, q, tau = self.law, self.observer, smp.g, smp.q, smp.tau
+        tm, alpha, phi = g.terms, law.gains.alpha, obs.phi
+        if torque_only:
+            r = _kernels.exponential_torque_kernel(
+                g.X, g.factors, g.U, g.s, C, tm.G0, q, x, phi, alpha, law.undamped,
+                law.unit_input, Qd, tm.grad_V, H, X_prev, U_prev_t, extrapolate, tau, mode, smp.h,
+            )  # fmt: skip
+            self._fast_pending = r[6]
+            return r[:6]
+        update = smp.heun
+        u_held = mem.applied[0] if update else x
+        fast = mem.fast[0] if update else x
+        f1 = self._first_exponential_flow(mem, smp) if update else x
+        r = _kernels.exponential_step_kernel(
+            g.X, g.factors, g.s, g.U, C, tm.G0, q, x, phi, obs.kappa, alpha, law.undamped,
+            law.unit_input, Qd, tm.grad_V, f1, u_held, fast, smp.h_m, update, smp.suspend, H,
+            X_prev, U_prev_t, extrapolate, tau, mode, smp.h,
+        )  # fmt: skip
+        if not r[3]:
+            return r[0], r[1], r[2], None
+        self._fast_pending = r[10]
+        return r[0], r[1], r[2], r[4:10]
 
     def warm_up(self, t0: float, q0: Vector) -> None:
         """Run the compiled step's kernels once on a scratch copy of the loop state (two
