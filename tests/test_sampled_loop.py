@@ -279,19 +279,28 @@ def test_ctrl_c_inside_a_c_extension_is_still_an_interrupt():
             )
 
 
-def test_a_plant_blown_up_by_a_long_period_names_the_period():
+@pytest.mark.parametrize(
+    ("scheme", "message"),
+    [
+        ("heun", r"sample period h = 0\.1 s is too long for κ = 5"),
+        # the exponential scheme is not limited by κ: the position loop K_p is (ωh ≈ 2.4)
+        ("exponential", r"sample period h = 0\.1 s: .* is dominated by K_p"),
+    ],
+)
+def test_a_plant_blown_up_by_a_long_period_names_the_period(scheme, message):
     """At 10 Hz Panda's loop diverges in the plant before the controller sees a runaway: the
-    error still says that the sample period is too long for κ, not just 'non-finite'."""
+    error still says that the sample period is too long, and for what, not just
+    'non-finite'."""
     from isstrack_pin.trajectories import SinusoidTrajectory
 
     panda = cached_model("panda")
     center = panda.neutral()
-    ctrl = ISSTrackingController(panda, SinusoidTrajectory(center, 0.3, 0.25), kappa=5.0)
+    ctrl = ISSTrackingController(
+        panda, SinusoidTrajectory(center, 0.3, 0.25), kappa=5.0, sampled_scheme=scheme
+    )
     with (
         pytest.warns(SampledLoopStiffnessWarning),
-        pytest.raises(
-            SampledPeriodTooLongError, match=r"sample period h = 0\.1 s is too long for κ = 5"
-        ),
+        pytest.raises(SampledPeriodTooLongError, match=message),
     ):
         simulate_sampled(ctrl, q0=center + 0.2, p0=np.zeros(7), t_span=(0.0, 1.0), rate=10)
 

@@ -411,7 +411,8 @@ def test_one_switch_selects_the_backend(get_model, monkeypatch):
     q = model.neutral() + 0.1
     calls = []
     for name in ("geometry_kernel", "law_kernel", "state_flow_margin_kernel", "step_kernel",
-                 "torque_kernel", "mass_derivatives_kernel", "sinusoid_kernel"):  # fmt: skip
+                 "torque_kernel", "exponential_step_kernel", "exponential_torque_kernel",
+                 "mass_derivatives_kernel", "sinusoid_kernel"):  # fmt: skip
         kernel = getattr(_kernels, name)
         monkeypatch.setattr(
             _kernels, name, lambda *a, _k=kernel, _n=name: calls.append(_n) or _k(*a)
@@ -425,8 +426,14 @@ def test_one_switch_selects_the_backend(get_model, monkeypatch):
         ctrl.evaluate(0.1, q, x)
         ctrl.step(0.0, q)
         ctrl.step(1e-3, q + 1e-4)
-        expected = {"geometry_kernel", "law_kernel", "state_flow_margin_kernel", "step_kernel",
-                    "mass_derivatives_kernel", "sinusoid_kernel"}  # fmt: skip
+        expected = {
+            "geometry_kernel",
+            "law_kernel",
+            "state_flow_margin_kernel",
+            "exponential_step_kernel",
+            "mass_derivatives_kernel",
+            "sinusoid_kernel",
+        }  # fmt: skip (the default scheme's step kernel)
         assert set(calls) >= expected if compiled else not calls, (compiled, set(calls))
 
 

@@ -243,7 +243,10 @@ class _Loop:
                 if z > STIFFNESS_THRESHOLD and ctrl.sampled.scheme == "heun":
                     raise period_too_long(ctrl, ctrl.geometry(q_m), self.h, z, what) from exc
                 if getattr(ctrl.last, "loop_stiffness", 0.0) > LOOP_STIFFNESS_THRESHOLD:  # ζ
-                    raise loop_too_long(ctrl.loop_rates(q_m), self.h, what) from exc
+                    rates = ctrl.loop_rates(q_m)
+                    if ctrl.sampled.scheme == "exponential":  # φ and D do not limit it
+                        rates = rates._replace(observer=0.0, damping=0.0)
+                    raise loop_too_long(rates, self.h, what) from exc
                 raise
 
 
