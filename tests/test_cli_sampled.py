@@ -38,6 +38,23 @@ def test_run_with_control_rate_uses_the_sampled_loop(tmp_path):
     assert summary["plant_integrator"] == "semi-implicit-euler"
     assert summary["encoder_resolution"] == [2 * np.pi / 2**20] * 2
     assert summary["noise_std"] == [1e-4, 1e-4]
+    assert summary["sampled_scheme"] == "exponential"  # the default
+
+
+def test_run_sampled_scheme_selects_the_step_and_needs_a_control_rate(tmp_path, capsys):
+    argv = ["run", "two_link_vertical", "--t-end", "0.2", "--no-html", "--no-plots", "-q"]
+    out = tmp_path / "heun"
+    rate = ["--control-rate", "200"]
+    assert main([*argv, *rate, "--sampled-scheme", "heun", "--out", str(out)]) == 0
+    heun = json.loads((out / "summary.json").read_text())
+    assert heun["sampled_scheme"] == "heun"
+    assert main([*argv, *rate, "--out", str(tmp_path / "exp")]) == 0
+    exp = json.loads((tmp_path / "exp" / "summary.json").read_text())
+    assert exp["sampled_scheme"] == "exponential"
+    assert exp["qe_norm_final"] != heun["qe_norm_final"]  # a different step ran
+    capsys.readouterr()
+    assert main([*argv, "--sampled-scheme", "heun", "--out", str(tmp_path / "x")]) == 2
+    assert "--sampled-scheme need --control-rate" in capsys.readouterr().err
 
 
 def test_run_rejects_bad_torque_limits(tmp_path, capsys):

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control.sampled_step import DEFAULT_SCHEME, SCHEMES
 from ..exceptions import SimulationInterrupted
 from ..trajectories.registry import TrajectoryOptions, trajectory_kind, trajectory_kinds
 from .checks import check_out_dir, positive_floats, preflight_html
@@ -171,6 +172,14 @@ def _add_sampled_loop(p: argparse.ArgumentParser) -> None:
         "--compensate-delay", action="store_true", help="tell the controller about --delay"
     )
     g.add_argument("--torque-limits", default=None, help="'urdf' or comma-separated |u| limits")
+    g.add_argument(
+        "--sampled-scheme",
+        choices=SCHEMES,
+        default=None,
+        help="how each sample advances the observer and holds the torque: exponential "
+        "(default; stable at every κ and damping) or heun (stable while "
+        "h·(φλ_max(T) + λ_max(D)) < 2)",
+    )
 
 
 def _check_sampled_only(args: argparse.Namespace) -> None:
@@ -183,6 +192,7 @@ def _check_sampled_only(args: argparse.Namespace) -> None:
             ("--encoder-counts", args.encoder_counts is not None),
             ("--delay", args.delay != 0),
             ("--compensate-delay", args.compensate_delay),
+            ("--sampled-scheme", args.sampled_scheme is not None),
         )
         if value
     ]
@@ -233,7 +243,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.noise < 0 or not np.isfinite(args.noise):
         raise CLIError("--noise must be a non-negative number")
     ctrl = ISSTrackingController(
-        model, traj, alpha=args.alpha, K_p=args.kp, K_d=args.kd, kappa=args.kappa
+        model,
+        traj,
+        alpha=args.alpha,
+        K_p=args.kp,
+        K_d=args.kd,
+        kappa=args.kappa,
+        sampled_scheme=args.sampled_scheme or DEFAULT_SCHEME,
     )
     noise = (
         MeasurementNoise(args.noise, n, (0.0, args.t_end), seed=args.noise_seed)
@@ -261,6 +277,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         "gains": {"alpha": args.alpha, "K_p": args.kp, "K_d": args.kd, "kappa": args.kappa},
         "disturbance": disturbance.tolist(),
         "joint_kinds": list(model.joint_kinds),
+        "sampled_scheme": (args.sampled_scheme or DEFAULT_SCHEME) if args.control_rate else None,
     }
     plant = make_plant(args, model)  # --plant/--control-rate (engine_commands.py)
     with live_stream(args, model, traj) as stream:

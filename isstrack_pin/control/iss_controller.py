@@ -23,7 +23,7 @@ from .gains import TrackingGains
 from .interface import PositionFeedbackController
 from .law import ControlOutput, TrackingLaw
 from .observer import HybridMomentumObserver
-from .sampled_step import SampledDataStep, SampledStep
+from .sampled_step import DEFAULT_SCHEME, SampledDataStep, SampledStep
 from .stiffness import LoopRates, gain_bounds, loop_rates
 from .torque_limits import controller_torque_limits
 
@@ -78,7 +78,7 @@ class ISSTrackingController(PositionFeedbackController):
         torque_limits: ArrayLike | str | None = None,
         geometry_prediction: str = "expand",
         measurement_delay: int = 0,
-        sampled_scheme: str = "exponential",
+        sampled_scheme: str = DEFAULT_SCHEME,
     ) -> None:
         self.model = model
         self.nv = model.nv

@@ -60,8 +60,11 @@ from .stiffness import (
 
 #: The observer-update and hold schemes of :class:`SampledDataStep`.
 SCHEMES = ("heun", "exponential")
+#: The scheme a controller uses unless told otherwise.
+DEFAULT_SCHEME = "exponential"
 
 __all__ = [
+    "DEFAULT_SCHEME",
     "GAP_THRESHOLD",
     "LOOP_STIFFNESS_THRESHOLD",
     "SCHEMES",
@@ -234,7 +237,7 @@ class SampledDataStep:
         prediction: str = "expand",
         delay: int = 0,
         torque_limits: Vector | None = None,
-        scheme: str = "exponential",
+        scheme: str = DEFAULT_SCHEME,
     ) -> None:
         if prediction not in GEOMETRY_PREDICTIONS:
             raise ControllerError(

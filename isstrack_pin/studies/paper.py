@@ -190,6 +190,7 @@ def summarize(result: SimulationResult) -> dict[str, Any]:
                 "encoder_resolution",
                 "noise_std",
                 "delay",
+                "sampled_scheme",
             )
         },
     }
