@@ -211,16 +211,19 @@ MARKS = {"SampledLoopStiffnessWarning": "S", "SampledLoopHealthWarning": "H"}
 
 
 def cell(run: Run) -> str:
+    """final ‖q_e‖ (its ratio to the continuous loop's, the ratio of the largest ‖q_e‖ over
+    the last second), the warnings' marks; or the error's class."""
     marks = "".join(MARKS.get(w, f"[{w}]") for w in run.warnings)
     marks = f" ⚠{marks}" if marks else ""
     if run.status == "skipped":
         return f"skipped ({run.error})"
     if run.status == "error":
         return f"✗ {run.error}{marks}"
-    return f"{run.final_qe:.2e} ({run.ratio_final:.2f}×){marks}"
+    return f"{run.final_qe:.2e} ({run.ratio_final:.2f}×, {run.ratio_max_last:.2f}×){marks}"
 
 
 def table(runs: list[Run], rates: list[float]) -> str:
+    """The markdown table: one row per robot, plant and scheme, one column per rate."""
     head = "| robot | plant | scheme | " + " | ".join(f"{r:g} Hz" for r in rates) + " |"
     lines = [head, "|" + " --- |" * (3 + len(rates))]
     by_key = {(r.robot, r.plant, r.scheme, r.rate): r for r in runs if r.rate is not None}
@@ -249,7 +252,17 @@ def main() -> None:
     parser.add_argument("--schemes", nargs="+", default=list(SCHEMES), choices=list(SCHEMES))
     parser.add_argument("--t-end", type=float, default=3.0)
     parser.add_argument("--out", type=Path, default=Path(__file__).with_suffix(".json"))
+    parser.add_argument(
+        "--from-json", type=Path, default=None, metavar="FILE", help="print FILE's table only"
+    )
     args = parser.parse_args()
+    if args.from_json is not None:
+        stored = json.loads(args.from_json.read_text())
+        runs = [Run(**r) for r in stored["runs"]]
+        rates = sorted({r.rate for r in runs if r.rate is not None})
+        print(table(runs, rates))
+        print(f"\n{stored['machine']}, {stored['date']}, {stored['wall_s']:.0f} s")
+        return
 
     started = time.perf_counter()
     runs: list[Run] = []
