@@ -18,6 +18,8 @@ For each control rate (100, 240, 500, 1000 Hz), each plant
 * ``mujoco-euler`` / ``mujoco-implicitfast``: MuJoCo, one step per period (MuJoCo's default
   integrator is Euler at its own ``timestep``),
 * ``pybullet``: PyBullet, one step per period (its default is 240 Hz),
+* ``pybullet-2ms``: PyBullet with steps of at most 2 ms (``substeps`` = 5 at 100 Hz, 3 at
+  240 Hz, 1 at 500 and 1000 Hz): what keeps its explicit joint damping stable on KUKA,
 
 and each ``sampled_scheme`` (``heun``, ``exponential``) it records the final ‖q_e‖, the
 largest ‖q_e‖ over the last second, their ratio to the continuous loop's (``simulate``, the
@@ -37,6 +39,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import platform
 import time
 import warnings
@@ -63,6 +66,9 @@ RATES = (100.0, 240.0, 500.0, 1000.0)
 SCHEMES = ("heun", "exponential")
 #: the RK4 plant's longest step (s): accurate for both arms (KUKA's h·d/m ≈ 0.13 there)
 RK4_STEP = 2.5e-4
+#: the sub-stepped PyBullet plant's longest step (s): its explicit joint damping is stable
+#: while h·d/m < 2 (KUKA's last joint: d/m ≈ 0.5/9.5e-4 1/s, so h < 3.8 ms)
+SUBSTEP = 2e-3
 #: the last stretch of the run whose largest ‖q_e‖ is reported (s)
 LAST = 1.0
 
@@ -102,17 +108,25 @@ def _mujoco(integrator: str):
     return build
 
 
-def _pybullet(model, rate):
-    from isstrack_pin import PyBulletPlant
+def _pybullet(per_period: Callable[[float], int]):
+    def build(model, rate):
+        from isstrack_pin import PyBulletPlant
 
-    return PyBulletPlant(model, substeps=1)
+        return PyBulletPlant(model, substeps=per_period(rate))
+
+    return build
+
+
+def _steps_at_most(step: float, least: int = 1) -> Callable[[float], int]:
+    """Plant steps per period so that each is at most ``step`` seconds long."""
+    return lambda rate: max(least, math.ceil(1.0 / (rate * step) - 1e-9))
 
 
 #: plant key → (label, builder(model, rate) → Plant)
 PLANTS = {
     "rk4": (
         f"Pinocchio RK4, steps ≤ {RK4_STEP * 1e3:g} ms",
-        _model_plant("rk4", lambda rate: max(4, math.ceil(1.0 / (rate * RK4_STEP)))),
+        _model_plant("rk4", _steps_at_most(RK4_STEP, least=4)),
     ),
     "semi-implicit-euler": (
         "Pinocchio semi-implicit Euler, 1 step/period",
@@ -120,7 +134,11 @@ PLANTS = {
     ),
     "mujoco-euler": ("MuJoCo Euler, 1 step/period", _mujoco("Euler")),
     "mujoco-implicitfast": ("MuJoCo implicitfast, 1 step/period", _mujoco("implicitfast")),
-    "pybullet": ("PyBullet, 1 step/period", _pybullet),
+    "pybullet": ("PyBullet, 1 step/period", _pybullet(lambda rate: 1)),
+    "pybullet-2ms": (
+        f"PyBullet, steps ≤ {SUBSTEP * 1e3:g} ms",
+        _pybullet(_steps_at_most(SUBSTEP)),
+    ),
 }
 
 
@@ -244,6 +262,16 @@ def table(runs: list[Run], rates: list[float]) -> str:
     return "\n".join(lines)
 
 
+def _machine() -> str:
+    """The CPU model and the number of cores (Linux), else the platform's words."""
+    try:
+        info = Path("/proc/cpuinfo").read_text()
+        cpu = next(ln.split(":", 1)[1].strip() for ln in info.splitlines() if "model name" in ln)
+    except (OSError, StopIteration):
+        cpu = platform.processor() or platform.machine()
+    return f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))
@@ -293,7 +321,7 @@ def main() -> None:
             "rk4_step_s": RK4_STEP,
         },
         "plants": {k: PLANTS[k][0] for k in args.plants},
-        "machine": f"{platform.node()} {platform.machine()} {platform.processor()}".strip(),
+        "machine": _machine(),
         "python": platform.python_version(),
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "wall_s": total,
