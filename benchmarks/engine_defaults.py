@@ -23,14 +23,15 @@ For each control rate (100, 240, 500, 1000 Hz), each plant
 
 and each ``sampled_scheme`` (``heun``, ``exponential``) it records the final ‖q_e‖, the
 largest ‖q_e‖ over the last second, their ratio to the continuous loop's (``simulate``, the
-same controller and initial state), the warnings of the library (IsstrackWarning subclasses,
-by class name) and, for a run that raises, the error's class and first line. Plants whose
-engine is not installed are recorded as skipped with the reason.
+same controller and initial state), the largest joint speed |q̇_i| of the run, the
+library's warnings (IsstrackWarning subclasses, by class name) and, for a run that raises,
+the error's class and first line. Plants whose engine is not installed are recorded as
+skipped with the reason.
 
     python benchmarks/engine_defaults.py [--robots panda kuka] [--rates 100 240 500 1000]
         [--plants ...] [--schemes heun exponential] [--t-end 3] [--out engine_defaults.json]
 
-About 5 minutes on two shared cores with the defaults (numba's first compile of the Heun
+3.5–5 minutes on two shared cores with the defaults (numba's first compile of the Heun
 kernels adds about two minutes once; set NUMBA_CACHE_DIR).
 """
 
@@ -155,6 +156,7 @@ class Run:
     max_qe_last: float | None = None
     ratio_final: float | None = None
     ratio_max_last: float | None = None
+    max_abs_qdot: float | None = None  # largest |q̇_i| over the run (rad/s): PyBullet clamps at 100
     warnings: list[str] = field(default_factory=list)
     error: str | None = None
     message: str | None = None
@@ -217,6 +219,7 @@ def sampled_run(sc: Scenario, plant_key: str, rate: float, scheme: str, t_end: f
             run.message = str(exc).splitlines()[0][:300] if str(exc) else ""
         else:
             run.final_qe, run.max_qe_last = _measure(res, t_end)
+            run.max_abs_qdot = float(np.abs(res.qdot).max())
             run.ratio_final = run.final_qe / base.final_qe
             run.ratio_max_last = run.max_qe_last / base.max_qe_last
     run.warnings = _recorded(caught)
