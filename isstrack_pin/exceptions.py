@@ -17,6 +17,7 @@ __all__ = [
     "MJCFWarning",
     "MissingExtraError",
     "ModelError",
+    "PlantIntegrationWarning",
     "RobotNotFoundError",
     "SampledLoopHealthWarning",
     "SampledLoopStiffnessWarning",
@@ -134,6 +135,13 @@ class MJCFWarning(IsstrackWarning):
 
 class SlowSimulationWarning(IsstrackWarning):
     """The observer's stiffness (φλ_max(T)) will make an explicit solver take very many steps."""
+
+
+class PlantIntegrationWarning(IsstrackWarning):
+    """A plant whose integrator treats the joint damping explicitly is stepped too coarsely
+    for it: h_plant·λ_max(M⁻¹D0) passes the integrator's real-axis limit, so the plant's own
+    numbers are wrong whatever the controller does (PyBullet may even hide it by clamping
+    joint speeds)."""
 
 
 class SampledLoopHealthWarning(IsstrackWarning):

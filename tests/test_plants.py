@@ -84,3 +84,37 @@ def test_held_force_is_G0_u_minus_delta():
     np.testing.assert_allclose(
         plant.v, v + h * model.forward_dynamics(q, v, force), rtol=1e-13, atol=1e-15
     )
+
+
+def test_a_plant_stepped_too_coarsely_for_its_damping_says_so():
+    # KUKA iiwa (pybullet_data): damping 0.5 on a 9.5e-4 inertia, λ_max(M⁻¹D0) ≈ 560 1/s; one
+    # semi-implicit Euler step of 10 ms is itself unstable (h·λ = 5.6 > 2): the plant warns once,
+    # naming enough substeps, and an accurate plant or an undamped model does not
+    import os
+    import warnings
+
+    import pybullet_data
+
+    from isstrack_pin import load_robot
+    from isstrack_pin.exceptions import PlantIntegrationWarning
+    from isstrack_pin.plants.model_plant import ModelPlant
+
+    kuka = load_robot(os.path.join(pybullet_data.getDataPath(), "kuka_iiwa/model.urdf"))
+    q = kuka.neutral()
+    plant = ModelPlant(kuka, "semi-implicit-euler", substeps=1)
+    plant.reset(q, np.zeros(kuka.nv))
+    with pytest.warns(PlantIntegrationWarning, match=r"h·λ_max\(M⁻¹D0\) = 5\.\d+ > 2") as rec:
+        plant.step(np.zeros(kuka.nv), 0.01)
+        plant.step(np.zeros(kuka.nv), 0.01)
+    assert len([w for w in rec if w.category is PlantIntegrationWarning]) == 1  # once
+    steps = int(str(rec[0].message).split("use at least ")[1].split()[0])
+    assert 0.01 / steps * 560 < 2.0  # the advice is enough
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PlantIntegrationWarning)
+        good = ModelPlant(kuka, "semi-implicit-euler", substeps=steps)
+        good.reset(q, np.zeros(kuka.nv))
+        good.step(np.zeros(kuka.nv), 0.01)
+        undamped = load_robot("panda", damping=0.0)
+        coarse = ModelPlant(undamped, "euler", substeps=1)
+        coarse.reset(undamped.neutral(), np.zeros(undamped.nv))
+        coarse.step(np.zeros(undamped.nv), 0.05)

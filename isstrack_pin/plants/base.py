@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import warnings
 from abc import ABC, abstractmethod
 from typing import TYPE_CHECKING, ClassVar
 
+import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import Vector, as_positive, as_vector
-from ..exceptions import ConfigurationError, ModelError
+from ..exceptions import ConfigurationError, ModelError, PlantIntegrationWarning
 from ..models.base import RobotModel
 from ..models.pinocchio_model import PinocchioModel
 
@@ -72,6 +74,39 @@ class Plant(ABC):
         self.nv = model.nv
         self.joint_names = tuple(model.joint_names)
         self.substeps = int(substeps)
+
+    #: The real-axis stability limit of the plant's integrator on the damping mode
+    #: −M⁻¹D0 (h·λ beyond it makes the plant's own integration unstable), or None when the
+    #: damping is implicit or the integrator adaptive.
+    damping_limit: float | None = None
+
+    def _check_damping_step(self, q: Vector, h: float) -> None:
+        """Warn once (:class:`~isstrack_pin.exceptions.PlantIntegrationWarning`) when the
+        plant's step h passes :attr:`damping_limit` on the fastest damping mode at q:
+        h·λ_max(M⁻¹D0) (the eigenvalues of D = T D0 T, eq 12)."""
+        limit = self.damping_limit
+        if limit is None or getattr(self, "_damping_checked", None) == h:
+            return
+        self._damping_checked = h
+        D0 = self.model.damping_matrix(q)
+        if not np.any(D0):
+            return
+        M = self.model.mass_matrix(q)
+        L = np.linalg.cholesky(M)
+        Li = np.linalg.inv(L)
+        lam = float(np.linalg.eigvalsh(Li @ D0 @ Li.T)[-1])  # λ_max(M⁻¹D0)
+        if h * lam > limit:
+            steps = int(np.ceil(h * lam / (0.9 * limit)))
+            who = getattr(self, "integrator", "its integrator")
+            warnings.warn(
+                f"the plant's step h = {h:g} s is too long for its joint damping: "
+                f"h·λ_max(M⁻¹D0) = {h * lam:.3g} > {limit:g} ({who} treats the damping "
+                "explicitly), so the plant itself is integrated wrong; use at least "
+                f"{steps * self.substeps} substeps per period (steps of {h / steps:.3g} s or "
+                "shorter)",
+                PlantIntegrationWarning,
+                stacklevel=4,
+            )
 
     def _checked_state(self, q: ArrayLike, v: ArrayLike) -> tuple[Vector, Vector]:
         """The arguments of :meth:`reset` validated: q against the model, v of shape (n,)."""

@@ -51,6 +51,11 @@ class ModelPlant(Plant):
             )
         self._bind(model, substeps)
         self.integrator = integrator
+        # real-axis limits on the damping mode: Euler and semi-implicit Euler (damping
+        # explicit in v) 2, classical RK4 2.785; dop853 is adaptive
+        self.damping_limit = {"rk4": 2.785, "euler": 2.0, "semi-implicit-euler": 2.0}.get(
+            integrator
+        )
         self.rtol = as_positive(rtol, "rtol")
         self.atol = as_positive(atol, "atol")
         self._q: Vector = np.zeros(self.nv)
@@ -97,6 +102,7 @@ class ModelPlant(Plant):
                 self._q, self._v = self._dop853(force, dt)
             else:
                 q, v, h = self._q, self._v, dt / self.substeps
+                self._check_damping_step(q, h)
                 advance = {"rk4": self._rk4, "semi-implicit-euler": self._symplectic}.get(
                     self.integrator, self._euler
                 )

@@ -84,6 +84,7 @@ class PyBulletPlant(EnginePlant):
         self._bind(model, substeps)
         self._p = p
         self.integrator = "semi-implicit Euler"
+        self.damping_limit = 2.0  # PyBullet's joint damping is explicit in the velocity
         text = (
             dynamics_urdf(model, validated_damping(model), strip_static_inertia=False)
             if urdf is None
@@ -182,6 +183,7 @@ class PyBulletPlant(EnginePlant):
         dt, force = self._held_force(self.q, u, dt, disturbance)
         p, cid = self._p, self._cid
         h = dt / self.substeps
+        self._check_damping_step(self.q, h)
         if self._dt != h:
             p.setTimeStep(h, physicsClientId=cid)
             self._dt = h
