@@ -18,11 +18,8 @@ __all__ = [
     "MJCFWarning",
     "MissingExtraError",
     "ModelError",
-<<<<<<< HEAD
-    "ReferenceWarning",
-=======
     "PlantIntegrationWarning",
->>>>>>> i19-sampled
+    "ReferenceWarning",
     "RobotNotFoundError",
     "SampledLoopHealthWarning",
     "SampledLoopStiffnessWarning",
