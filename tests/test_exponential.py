@@ -145,3 +145,23 @@ def test_kuka_iiwa_at_100_hz_follows_the_continuous_loop(kappa):
             plant=ModelPlant(robot, integrator="semi-implicit-euler", substeps=10),
         )  # fmt: skip
     assert res.qe_norm[-1] < 2.0 * cont  # 0.0171 vs 0.0166 (κ = 5), 0.0355 vs 0.0339 (κ = 20)
+
+
+@pytest.mark.parametrize("kappa", [5.0, 100.0])
+def test_w_does_not_increase_across_samples_on_the_stiff_kuka_at_100_hz(kappa):
+    # the storage function W = H_o + H̃_e (40) of the closed loop, from the plant's true state,
+    # at each sample of a 100 Hz loop (RK4 plant at 5 kHz): non-increasing from the second
+    # sample on (the first period runs before the observer's first update), as Proposition 4
+    # gives in continuous time; z = hφλ_max(T) ≈ 3.3 at κ = 5 and 66 at κ = 100
+    robot = load_robot(os.path.join(pybullet_data.getDataPath(), "kuka_iiwa/model.urdf"))
+    q_c = robot.neutral()
+    q_c[1], q_c[3] = 0.5, -1.0
+    ref = SinusoidTrajectory(q_c, amplitude=0.3, frequency=0.25)
+    ctrl = ISSTrackingController(robot, ref, kappa=kappa)
+    res = simulate_sampled(
+        ctrl, q0=q_c + 0.1, p0=np.zeros(robot.nv), t_span=(0.0, 3.0), rate=100.0,
+        plant=ModelPlant(robot, integrator="rk4", substeps=20), record_rate=100.0,
+    )  # fmt: skip
+    W = res.W
+    assert W.size == 301 and W[-1] < 0.02 * W[0]
+    assert np.all(np.diff(W[1:]) <= 1e-12 * W[1:-1]), np.max(np.diff(W[1:]) / W[1:-1])
