@@ -557,7 +557,7 @@ def test_partial_summary_records_where_the_run_stopped(argv, tmp_path, capsys, m
     import isstrack_pin.cli.simulate_commands as commands
 
     @contextlib.contextmanager
-    def interrupting_stream(args, model, trajectory):
+    def interrupting_stream(args, model, trajectory, **options):  # frame= for task paths
         def stream(t, q, jumped):
             if t >= 0.3:
                 raise KeyboardInterrupt
