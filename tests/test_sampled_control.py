@@ -26,6 +26,7 @@ from isstrack_pin.control.stiffness import (
 from isstrack_pin.exceptions import (
     ControllerError,
     IsstrackWarning,
+    PlantIntegrationWarning,
     SampledLoopStiffnessWarning,
     SampledPeriodTooLongError,
 )
@@ -145,8 +146,10 @@ def test_too_slow_a_loop_warns_then_raises_naming_the_sample_period(kuka):
     with pytest.warns(SampledLoopStiffnessWarning) as record:
         with pytest.raises(SampledPeriodTooLongError) as err:
             kuka_run(kuka, 20.0, 100, 1.0)
-    text = str(record[0].message)
+    text = next(str(w.message) for w in record if w.category is SampledLoopStiffnessWarning)
     assert "h = 0.01 s" in text and "λ_max(T)" in text
+    # the plant stepped once per 10 ms is itself unstable for this damping, and says so
+    assert any(w.category is PlantIntegrationWarning for w in record)
     # at 100 Hz this KUKA's damping alone passes the threshold (h·λ_max(D) ≈ 5.6): no κ helps
     assert "joint damping alone" in text and "lower κ" not in text
     lam_T = 1.0 / math.sqrt(momentum_geometry(kuka, kuka.neutral()).eigenvalues[0])
