@@ -256,6 +256,7 @@ class SampledDataStep:
             raise ControllerError(f"sampled_scheme must be one of {SCHEMES}, got {scheme!r}")
         self.scheme = scheme
         self._fast_pending: Vector | None = None  # the fast term held with the coming torque
+        self._lam_D: float | None = None  # λ_max(D) of the current sample (check_stiffness)
 
     def reset(self, t0: float) -> None:
         """Forget the loop: the next call is the first sample after ``t0``."""
@@ -365,6 +366,7 @@ class SampledDataStep:
         :class:`~isstrack_pin.exceptions.SampledPeriodTooLongError`, z above
         :data:`STIFFNESS_THRESHOLD` warns once. Returns z."""
         obs, g, hp = self.observer, smp.g, smp.h
+        self._lam_D = lam_D
         z = hp * (obs.phi * g.lambda_max_T + lam_D)
         if self.scheme == "exponential":  # z does not limit this scheme: ζ does (loop_health)
             if not np.isfinite(u).all():
@@ -428,11 +430,12 @@ class SampledDataStep:
         gains = self.law.gains
         if self._bounds is None or self._bounds[0] is not gains:
             self._bounds = (gains, gain_bounds(gains))
-        lam_D = 0.0 if self.law.undamped else smp.g.lambda_max_D
-        rates = loop_rates(smp.g, self.observer.phi, self._bounds[1], lam_D)
-        if self.scheme == "exponential":
-            rates = rates._replace(observer=0.0, damping=0.0)
-        return rates
+        if self.scheme == "exponential":  # λ_max(D) not needed: its term is 0 here
+            rates = loop_rates(smp.g, self.observer.phi, self._bounds[1], 0.0)
+            return rates._replace(observer=0.0)
+        # the step's own λ_max(D) of this sample (the torque computed it), else the geometry's
+        lam_D = self._lam_D if self._lam_D is not None else smp.g.lambda_max_D
+        return loop_rates(smp.g, self.observer.phi, self._bounds[1], lam_D)
 
     def loop_health(self, mem: LoopMemory, smp: _Sample, qdot_hat: Vector) -> tuple[float, float]:
         """7. The whole-loop stiffness ζ (:func:`~isstrack_pin.control.stiffness.loop_rates`)
@@ -450,8 +453,9 @@ class SampledDataStep:
         if last is not None and mem.q_prev is not None:
             step = hp * last.qdot_hat
             moved = smp.q - mem.q_prev
-            gap = float(np.linalg.norm(moved - step)) / (
-                float(np.linalg.norm(moved)) + float(np.linalg.norm(step)) + 1e-300
+            miss = moved - step
+            gap = math.sqrt(float(miss @ miss)) / (
+                math.sqrt(float(moved @ moved)) + math.sqrt(float(step @ step)) + 1e-300
             )
             mem.gap += (gap - mem.gap) / _GAP_SAMPLES
             mem.gap_samples += 1
