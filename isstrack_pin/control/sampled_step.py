@@ -505,15 +505,7 @@ class SampledDataStep:
         if tau > 0.0:
             dq = tau * qdot_hat
             x_mid = x + tau * out.xp_dot
-            if self.prediction == "expand":
-                dT = None
-                if mem.geometry is not None and smp.h_m > 0.0:  # ∂T⁻¹/∂q extrapolated
-                    dT = g.dT_inv + (tau / smp.h_m) * (g.dT_inv - mem.geometry.dT_inv)
-                g_mid = predicted_geometry(g, dq, self._potential_hessian(g.terms), dT)
-            elif self.prediction == "exact":
-                g_mid = momentum_geometry(self.model, q + dq)
-            else:
-                g_mid = g
+            g_mid = self._mid_geometry(mem, smp, dq)
             u = self.law.output(smp.t_m + tau, q + dq, x_mid, phi, g_mid).u
         return u, out.xp_dot - g.G @ out.u, g.G, qdot_hat, out.y_e
 
@@ -573,15 +565,7 @@ class SampledDataStep:
             if not self.law.undamped:  # −D∇_{p_e}H̃_e of dp̂/dt by implicit Euler over τ
                 Dg = g.D @ grad_p
                 x_mid = x_mid + tau * (Dg - np.linalg.solve(np.eye(q.shape[0]) + tau * g.D, Dg))
-            if self.prediction == "expand":
-                dT = None
-                if mem.geometry is not None and smp.h_m > 0.0:  # ∂T⁻¹/∂q extrapolated
-                    dT = g.dT_inv + (tau / smp.h_m) * (g.dT_inv - mem.geometry.dT_inv)
-                g_mid = predicted_geometry(g, dq, self._potential_hessian(g.terms), dT)
-            elif self.prediction == "exact":
-                g_mid = momentum_geometry(self.model, q + dq)
-            else:
-                g_mid = g
+            g_mid = self._mid_geometry(mem, smp, dq)
             out_u = self.law.output(smp.t_m + tau, q + dq, x_mid, phi, g_mid)
         grad_mid = self._grad_p(out_u)
         U, Ut = cast(Matrix, g.U), cast(Matrix, g.Ut)  # M's eigenbasis (set by both builders)
@@ -591,6 +575,20 @@ class SampledDataStep:
         self._fast_pending = phi * (g.T @ grad_mid) - corr  # Φ_h∇_{p_e}H̃_e
         base = out.xp_dot - g.G @ out.u - phi * (g.T @ grad_p)
         return u, base, g.G, qdot_hat, out.xp_dot - g.G @ (out.u + out.u_o)
+
+    def _mid_geometry(self, mem: LoopMemory, smp: _Sample, dq: Vector) -> MomentumGeometry:
+        """The geometry at the predicted mid-period configuration q + δq, by
+        ``geometry_prediction``: expanded to first order about the sample (∂T⁻¹/∂q
+        extrapolated from the previous sample), the model's own, or the sample's."""
+        g, tau = smp.g, smp.tau
+        if self.prediction == "expand":
+            dT = None
+            if mem.geometry is not None and smp.h_m > 0.0:  # ∂T⁻¹/∂q extrapolated
+                dT = g.dT_inv + (tau / smp.h_m) * (g.dT_inv - mem.geometry.dT_inv)
+            return predicted_geometry(g, dq, self._potential_hessian(g.terms), dT)
+        if self.prediction == "exact":
+            return momentum_geometry(self.model, smp.q + dq)
+        return g
 
     def _potential_hessian(self, terms: ModelTerms) -> Matrix:
         """∂∇V/∂q at the sample: from the model terms when the model gave it (the kinematic
