@@ -41,6 +41,7 @@ from ..geometry.prediction import GEOMETRY_PREDICTIONS, predicted_geometry
 from ..interrupts import is_interrupt
 from ..models.base import ModelTerms, RobotModel
 from ..trajectories import Trajectory
+from .compiled_sample import CompiledSample, compiled_sample
 from .exponential import etd2_step, fast_hold_weights, stiff_basis
 from .gains import TrackingGains
 from .law import ControlOutput
@@ -51,9 +52,9 @@ from .stiffness import (
     LoopRates,
     gain_bounds,
     loop_advice,
-    loop_rates,
     loop_too_long,
     period_too_long,
+    rates_at,
     sampled_stiffness,
     stiffness_advice,
 )
@@ -257,10 +258,12 @@ class SampledDataStep:
         self.scheme = scheme
         self._fast_pending: Vector | None = None  # the fast term held with the coming torque
         self._lam_D: float | None = None  # λ_max(D) of the current sample (check_stiffness)
+        self._one_call: CompiledSample | None = None  # the sample in one kernel call, if able
 
     def reset(self, t0: float) -> None:
         """Forget the loop: the next call is the first sample after ``t0``."""
         self.memory, self.last = LoopMemory(float(t0), delay=self.delay), None
+        self._one_call = compiled_sample(self)
 
     # -- one sample ------------------------------------------------------------------------
     def __call__(self, t: float, q_measured: ArrayLike) -> Vector:
@@ -268,6 +271,10 @@ class SampledDataStep:
         mem = self.memory
         if mem is None:
             raise ControllerError("call reset(t0, q0) before step()")
+        if self._one_call is not None and mem.delay == 0:
+            u = self._one_call(mem, t, q_measured)
+            if u is not None:
+                return u
         smp = self._begin(mem, t, q_measured)
         x, margin, p_hat, torque = self.observer_update(mem, smp)
         jumps = 0
@@ -425,48 +432,63 @@ class SampledDataStep:
         )  # fmt: skip
 
     def _rates(self, smp: _Sample) -> LoopRates:
-        """The :class:`~.stiffness.LoopRates` that limit this scheme at the sample (the
-        exponential scheme treats φ and the damping exactly: their terms are 0 there)."""
+        """The :class:`~.stiffness.LoopRates` that limit this scheme at the sample."""
+        lam_D = self._lam_D if self._lam_D is not None else smp.g.lambda_max_D
+        return self._rates_at(smp.g.lambda_max_T, lam_D)
+
+    def _rates_at(self, lam_T: float, lam_D: float) -> LoopRates:
+        """The :class:`~.stiffness.LoopRates` at λ_max(T) and λ_max(D) (the step's own of the
+        sample) with the current φ: the exponential scheme treats φ and the damping exactly,
+        so their terms are 0 there."""
         gains = self.law.gains
         if self._bounds is None or self._bounds[0] is not gains:
             self._bounds = (gains, gain_bounds(gains))
-        if self.scheme == "exponential":  # λ_max(D) not needed: its term is 0 here
-            rates = loop_rates(smp.g, self.observer.phi, self._bounds[1], 0.0)
+        if self.scheme == "exponential":
+            rates = rates_at(lam_T, self.observer.phi, self._bounds[1], 0.0)
             return rates._replace(observer=0.0)
-        # the step's own λ_max(D) of this sample (the torque computed it), else the geometry's
-        lam_D = self._lam_D if self._lam_D is not None else smp.g.lambda_max_D
-        return loop_rates(smp.g, self.observer.phi, self._bounds[1], lam_D)
+        return rates_at(lam_T, self.observer.phi, self._bounds[1], lam_D)
 
     def loop_health(self, mem: LoopMemory, smp: _Sample, qdot_hat: Vector) -> tuple[float, float]:
-        """7. The whole-loop stiffness ζ (:func:`~isstrack_pin.control.stiffness.loop_rates`)
-        and the prediction gap of this sample, and the two warnings they give once per run:
-        ζ above :data:`LOOP_STIFFNESS_THRESHOLD` dominated by a tracking gain (K_d, α·K_p,
-        K_p; the observer's φ and the damping have the stiffness warning), and the gap
-        averaged over ~:data:`_GAP_SAMPLES` samples above :data:`GAP_THRESHOLD` while ζ is
-        above the threshold (the loop visibly does not resolve the motion)."""
-        hp, last = smp.h, self.last
-        if hp <= 0.0:
-            return 0.0, 0.0
-        rates = self._rates(smp)
-        zeta = hp * rates.total
-        gap = 0.0
-        if last is not None and mem.q_prev is not None:
-            step = hp * last.qdot_hat
+        """7. The prediction gap of this sample (0 until two samples) and :meth:`watch`."""
+        gap = None
+        if self.last is not None and mem.q_prev is not None:
+            step = smp.h * self.last.qdot_hat
             moved = smp.q - mem.q_prev
             miss = moved - step
             gap = math.sqrt(float(miss @ miss)) / (
                 math.sqrt(float(moved @ moved)) + math.sqrt(float(step @ step)) + 1e-300
             )
+        lam_D = self._lam_D if self._lam_D is not None else smp.g.lambda_max_D
+        return self.watch(mem, smp.t, smp.q, smp.h, smp.g.lambda_max_T, lam_D, gap)
+
+    def watch(
+        self, mem: LoopMemory, t: float, q: Vector, hp: float, lam_T: float, lam_D: float,
+        gap: float | None, stacklevel: int = 6,
+    ) -> tuple[float, float]:  # fmt: skip
+        """The whole-loop stiffness ζ (:func:`~isstrack_pin.control.stiffness.loop_rates`)
+        and the prediction ``gap`` of this sample (``None`` before two samples), and the two
+        warnings they give once per run: ζ above :data:`LOOP_STIFFNESS_THRESHOLD` dominated
+        by a tracking gain (K_d, α·K_p, K_p; the observer's φ and the damping have the
+        stiffness warning), and the gap averaged over ~:data:`_GAP_SAMPLES` samples above
+        :data:`GAP_THRESHOLD` while ζ is above the threshold (the loop visibly does not
+        resolve the motion). Returns (ζ, gap), (0, 0) at a zero period."""
+        if hp <= 0.0:
+            return 0.0, 0.0
+        rates = self._rates_at(lam_T, lam_D)
+        zeta = hp * rates.total
+        if gap is None:
+            gap = 0.0
+        else:
             mem.gap += (gap - mem.gap) / _GAP_SAMPLES
             mem.gap_samples += 1
-        mem.q_prev = smp.q
+        mem.q_prev = q
         if hp * max(rates) > LOOP_STIFFNESS_THRESHOLD:
             if not mem.loop_warned and rates.dominant in ("K_d", "alpha_K_p", "K_p"):
                 mem.loop_warned = True
                 warnings.warn(
                     f"sample period h = {hp:g} s: " + loop_advice(rates, hp),
                     SampledLoopStiffnessWarning,
-                    stacklevel=5,
+                    stacklevel=stacklevel,
                 )
             settled = mem.gap_samples > 2 * _GAP_SAMPLES  # past the observer's first transient
             if settled and mem.gap > GAP_THRESHOLD and not mem.health_warned:
@@ -475,9 +497,9 @@ class SampledDataStep:
                     f"the sampled loop does not resolve the motion at h = {hp:g} s: the "
                     f"measured q is {mem.gap:.2g} of the motion per period away from the q "
                     f"predicted one period earlier (averaged over {_GAP_SAMPLES} samples, "
-                    f"t = {smp.t:g} s); " + loop_advice(rates, hp),
+                    f"t = {t:g} s); " + loop_advice(rates, hp),
                     SampledLoopHealthWarning,
-                    stacklevel=5,
+                    stacklevel=stacklevel,
                 )
         return zeta, gap
 

@@ -56,6 +56,7 @@ __all__ = [
     "max_stable_kappa",
     "min_control_rate",
     "period_too_long",
+    "rates_at",
     "sampled_stiffness",
     "stiffness_advice",
 ]
@@ -115,8 +116,14 @@ def loop_rates(
 ) -> LoopRates:
     """The :class:`LoopRates` at a sample: geometry g, observer gain φ, ``bounds`` =
     (α, λ_max(K_p), λ_max(K_d)) of :func:`gain_bounds` and λ_max(D) (0 if undamped)."""
+    return rates_at(g.lambda_max_T, phi, bounds, lam_D)
+
+
+def rates_at(
+    lam_T: float, phi: float, bounds: tuple[float, float, float], lam_D: float
+) -> LoopRates:
+    """:func:`loop_rates` from λ_max(T) = λ_min(M)^{-1/2} (9) instead of the geometry."""
     alpha, kp, kd = bounds
-    lam_T = g.lambda_max_T
     shaping = 1.0 + alpha * alpha * kp
     return LoopRates(
         phi * lam_T * shaping,

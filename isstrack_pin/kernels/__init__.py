@@ -11,6 +11,7 @@ plain form                             compiled twin
 :mod:`isstrack_pin.geometry.prediction`  :mod:`.prediction` (``predicted_to``)
 :mod:`isstrack_pin.control.law`        :mod:`.law` (``law_kernel``)
 :mod:`isstrack_pin.control.sampled_step`  :mod:`.sampled_step` (``step_kernel``, ``exponential_*``)
+:mod:`isstrack_pin.control.compiled_sample`  :mod:`.sample` (``sample_kernel``: composes the above)
 :mod:`isstrack_pin.models.kinematic_tree`  :mod:`.kinematic_tree`
 :mod:`isstrack_pin.models.reparametrize`  :mod:`.reparametrize` (``congruence_kernel``)
 :mod:`isstrack_pin.trajectories`       :mod:`.trajectories` (``sinusoid_kernel``)
@@ -44,10 +45,12 @@ __all__ = [
     "geometry_kernel",
     "law_kernel",
     "mass_derivatives_kernel",
+    "sample_kernel",
     "sinusoid_kernel",
     "state_flow_margin_kernel",
     "step_kernel",
     "torque_kernel",
+    "tree_terms_kernel",
     "usable",
 ]
 
@@ -97,7 +100,16 @@ def compiled() -> bool:
 def _load() -> None:
     """Import the compiled kernels and put them in place of the stubs below."""
     global _LOADED
-    from . import kinematic_tree, law, momentum, observer, reparametrize, sampled_step, trajectories
+    from . import (
+        kinematic_tree,
+        law,
+        momentum,
+        observer,
+        reparametrize,
+        sample,
+        sampled_step,
+        trajectories,
+    )
 
     globals().update(
         geometry_kernel=momentum.geometry_kernel,
@@ -112,6 +124,8 @@ def _load() -> None:
         torque_kernel=sampled_step.torque_kernel,
         exponential_step_kernel=sampled_step.exponential_step_kernel,
         exponential_torque_kernel=sampled_step.exponential_torque_kernel,
+        tree_terms_kernel=kinematic_tree.tree_terms,
+        sample_kernel=sample.sample_kernel,
     )
     _LOADED = True
 
@@ -188,3 +202,15 @@ def exponential_torque_kernel(*args):
     """The exponential scheme's held torque after jumps (:mod:`.sampled_step`)."""
     _load()
     return exponential_torque_kernel(*args)
+
+
+def tree_terms_kernel(*args):
+    """(M without armature, ∂M/∂q, ∂∇V/∂q, ∇V) of a kinematic tree (:mod:`.kinematic_tree`)."""
+    _load()
+    return tree_terms_kernel(*args)
+
+
+def sample_kernel(*args):
+    """A whole sample of the exponential step from the measured q (:mod:`.sample`)."""
+    _load()
+    return sample_kernel(*args)

@@ -28,7 +28,7 @@ import numpy as np
 from ._linalg import jit_kernel as _jit
 from .reparametrize import congruence_kernel
 
-__all__ = ["congruent_terms_kernel", "mass_derivatives_kernel"]
+__all__ = ["congruent_terms_kernel", "mass_derivatives_kernel", "tree_terms"]
 
 
 @_jit
@@ -160,8 +160,16 @@ def _rate_times(out, Yk, Sk, x0, x1, x2, x3, x4, x5, f, g):
 
 @_jit
 def mass_derivatives_kernel(q, links, parents, prismatic, ancestor, gravity):
-    """(M, ∂M/∂q, ∂∇V/∂q) of the tree at q, shapes (n, n), (n, n, n) (``[k]`` = ∂M/∂q_k)
-    and (n, n), with ``gravity`` the gravitational acceleration in the world frame (3,).
+    """(M, ∂M/∂q, ∂∇V/∂q) of the tree at q (:func:`tree_terms`, without ∇V)."""
+    M, dM, H, _ = tree_terms(q, links, parents, prismatic, ancestor, gravity)
+    return M, dM, H
+
+
+@_jit
+def tree_terms(q, links, parents, prismatic, ancestor, gravity):
+    """(M, ∂M/∂q, ∂∇V/∂q, ∇V) of the tree at q, shapes (n, n), (n, n, n) (``[k]`` =
+    ∂M/∂q_k), (n, n) and (n,), with ``gravity`` the gravitational acceleration in the world
+    frame (3,); M without the joints' armature, ∇V = S_i · Y_i a₀ = a₀ · F_i (Y_i symmetric).
 
     ``links[i]`` holds joint i's placement in its parent (rotation row by row, 9, and
     translation, 3), its unit axis in the joint frame (3) and its body's inertia in the
@@ -227,7 +235,10 @@ def mass_derivatives_kernel(q, links, parents, prismatic, ancestor, gravity):
                 for r in range(6):
                     v += S[i, r] * Z[r]
                 H[i, k] = v
-    return M, dM, H
+    grad_V = np.empty(n)
+    for i in range(n):
+        grad_V[i] = F[i, 0] * g0 + F[i, 1] * g1 + F[i, 2] * g2
+    return M, dM, H, grad_V
 
 
 @_jit

@@ -1,0 +1,178 @@
+"""The sampled step in one compiled call per sample, where the robot allows it.
+
+:class:`CompiledSample` runs a whole sample of the exponential scheme
+(:meth:`~isstrack_pin.control.sampled_step.SampledDataStep.__call__`) as one call of
+:func:`~isstrack_pin.kernels.sample.sample_kernel`: the model's terms from the kinematic
+tree (no Pinocchio call, no :class:`~isstrack_pin.geometry.momentum.MomentumGeometry`
+object), the observer update, the jumps, the held torque and the loop monitor's gap. The
+Python around it validates (t, q), evaluates the reference and keeps the loop memory and the
+record exactly as the general path does, so the two can follow each other in one run.
+
+It is used when the step would otherwise take the general compiled path with nothing the
+kernel does not do: the kernels are compiled, the scheme is ``"exponential"``, the
+prediction is ``"expand"`` or ``"sample"``, there is no measurement delay, and the model is
+a :class:`~isstrack_pin.models.pinocchio_model.PinocchioModel` whose kinematic tree gives
+M and ∇V equal to Pinocchio's CRBA and gravity (checked to 1e-10 at two configurations when
+the step is set up) with constant D0 and G0. Anything unusual at a sample (M not positive
+definite, φ needing too many jumps, a non-finite torque, a q that is not a finite float64
+vector) is handed back to the general path, which raises the error that names it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .. import kernels as _kernels
+from .._validation import Vector
+from ..models.pinocchio_model import PinocchioModel
+
+if TYPE_CHECKING:
+    from .sampled_step import LoopMemory, SampledDataStep
+
+__all__ = ["CompiledSample", "compiled_sample"]
+
+#: M and ∇V of the tree against the model's own (CRBA, gravity), relative to their size.
+_AGREEMENT = 1e-10
+
+
+class CompiledSample:
+    """What :func:`~isstrack_pin.kernels.sample.sample_kernel` needs that stays fixed over a
+    run (the tree's arrays, the armature, the flags), and the call of one sample."""
+
+    def __init__(self, step: SampledDataStep, model: PinocchioModel) -> None:
+        from ..control.observer import _MAX_JUMPS_AT_ONCE
+        from ..geometry.momentum import _SINGULAR_RATIO
+
+        tree = model.tree
+        assert tree is not None  # checked by compiled_sample
+        self.model_args = (
+            tree.links, tree.parents, tree.prismatic, tree.ancestor, tree.gravity,
+            np.ascontiguousarray(model.model.armature, dtype=np.float64), _SINGULAR_RATIO,
+        )  # fmt: skip
+        self.step = step
+        self.terms0 = model._terms(model.neutral())  # for the law's constant stack
+        self.mode = 0 if step.prediction == "expand" else 1
+        self.max_jumps = _MAX_JUMPS_AT_ONCE
+        self.n = model.nv
+        self._empty = np.empty(0)
+        self._X_prev: np.ndarray | None = None  # the last sample's eigenbasis X and Uᵀ
+        self._Ut_prev: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """Forget the last sample's eigenbasis."""
+        self._X_prev = self._Ut_prev = None
+
+    def __call__(self, mem: LoopMemory, t: float, q: Any) -> Vector | None:
+        """The torque to hold from sample (t, q), or ``None`` when the general path must run
+        this sample (nothing is changed then)."""
+        from .sampled_step import SampledStep
+
+        n = self.n
+        if not (type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (n,)):
+            return None
+        if not math.isfinite(float(q.sum())) or not math.isfinite(t := float(t)):
+            return None
+        h = t - mem.t
+        if h < 0.0:
+            return None
+        hp = h if h > 0.0 else mem.h
+        step, law, obs = self.step, self.step.law, self.step.observer
+        h_m = 0.0 if mem.t_meas is None else t - mem.t_meas
+        update = (
+            h_m > 0.0
+            and mem.xp_free is not None
+            and mem.applied.maxlen == 1
+            and len(mem.applied) == 1
+        )
+        suspend = update and mem.clipped[0]
+        tau = 0.5 * hp
+        X_prev, Ut_prev, extrapolate = self._X_prev, self._Ut_prev, 0.0
+        if self.mode == 0 and h_m > 0.0 and tau > 0.0 and X_prev is not None:
+            extrapolate = tau / h_m
+        empty = self._empty
+        if X_prev is None or extrapolate == 0.0:  # the kernel uses the sample's own
+            X_prev, Ut_prev = np.empty((0, 0, 0)), np.empty((0, 0))
+        Qd = law.trajectory.evaluate_stacked(t, t + tau)
+        phi = obs.phi
+        last = step.last
+        r = _kernels.sample_kernel(
+            q, *self.model_args, law.constants(self.terms0), self.terms0.G0, law.gains.alpha,
+            obs.kappa, law.undamped, law.unit_input, self.max_jumps, obs.x_p, phi, Qd, tau,
+            hp, h_m, update, suspend,
+            mem.xp_free if update else empty, mem.y_e if update else empty,
+            mem.G if update else np.empty((0, 0)), mem.applied[0] if update else empty,
+            mem.fast[0] if update else empty, X_prev, Ut_prev, extrapolate, self.mode,
+            mem.q_prev if last is not None and mem.q_prev is not None else empty,
+            last.qdot_hat if last is not None else empty,
+        )  # fmt: skip
+        if r[0] != 0:
+            return None
+        (_, x_new, phi_new, jumps, margin, p_hat, u, base, G, qdot_hat, lam_D, free, fast,
+         X, Ut, lam_min, gap) = r  # fmt: skip
+        # the sample is done: keep it as the general path does
+        if h > 0.0:
+            mem.h = h
+        if mem.times.maxlen != 1:  # no delay: the last sample's torque only
+            mem.times, mem.applied, mem.clipped, mem.fast = (deque(maxlen=1) for _ in range(4))
+        mem.times.append(t)
+        obs.set_state(x_p=x_new, phi=phi_new)
+        step._fast_pending = fast
+        lam_T = 1.0 / math.sqrt(lam_min)  # λ_max(T) (9)
+        z = hp * (phi_new * lam_T + lam_D)
+        saturated = False
+        if step.torque_limits is not None:
+            u, saturated = step.saturate(mem, u)
+        zeta, gap = step.watch(
+            mem, t, q, hp, lam_T, lam_D, gap if last is not None else None, stacklevel=5
+        )
+        self._X_prev, self._Ut_prev = X, Ut
+        mem.xp_free, mem.G, mem.y_e = base, G, free
+        mem.applied.append(u)
+        mem.clipped.append(saturated)
+        mem.fast.append(fast)
+        mem.t, mem.t_meas, mem.geometry = t, t, None
+        step.last = SampledStep(
+            t, p_hat, qdot_hat, phi_new, jumps, margin, z, u, saturated, mem.saturated_samples,
+            zeta, gap,
+        )  # fmt: skip
+        return u.copy()
+
+
+def compiled_sample(step: SampledDataStep) -> CompiledSample | None:
+    """A :class:`CompiledSample` for ``step`` if its model, scheme and options allow one
+    (module docstring), else ``None``."""
+    model = step.model
+    if not (
+        _kernels.compiled()
+        and step.scheme == "exponential"
+        and step.prediction in ("expand", "sample")
+        and step.delay == 0
+        and isinstance(model, PinocchioModel)
+        and type(model)._terms is PinocchioModel._terms
+        and model.tree is not None
+        and getattr(step.law, "_DG", None) is not None
+    ):
+        return None
+    tree = model.tree
+    armature = np.asarray(model.model.armature, dtype=np.float64)
+    lo, hi = model.position_limits
+    q_mid = model.neutral()
+    q_off = np.where(np.isfinite(lo) & np.isfinite(hi), lo + 0.3 * (hi - lo), q_mid + 0.4)
+    for q in (q_mid, q_off):
+        terms = model._terms(q)
+        M, _, _, grad_V = _kernels.tree_terms_kernel(
+            q, tree.links, tree.parents, tree.prismatic, tree.ancestor, tree.gravity
+        )
+        M = M + np.diag(armature)
+        scale_M = float(np.abs(terms.M).max())
+        scale_V = float(np.abs(terms.grad_V).max()) + scale_M
+        if (
+            float(np.abs(M - terms.M).max()) > _AGREEMENT * scale_M
+            or float(np.abs(grad_V - terms.grad_V).max()) > _AGREEMENT * scale_V
+        ):
+            return None
+    return CompiledSample(step, model)
