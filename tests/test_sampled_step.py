@@ -13,6 +13,8 @@ from conftest import random_chain
 
 from isstrack_pin import kernels as _kernels
 from isstrack_pin import load_robot, momentum_geometry, reparametrize
+from isstrack_pin.control import sampled_step as sampled_step_module
+from isstrack_pin.control.compiled_sample import compiled_sample
 from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.models import PAPER_P
 from isstrack_pin.plants import ModelPlant
@@ -48,11 +50,22 @@ def _measurements(model, n_samples, h, step):
     return times, qs
 
 
-def _run(model, times, qs, mode, delay, compiled, monkeypatch, torque_limits=None, scheme="heun"):
+def _run(
+    model, times, qs, mode, delay, compiled, monkeypatch, torque_limits=None, scheme="heun",
+    one_call=None,
+):  # fmt: skip
+    """The step's rows over (times, qs): the numpy path (``compiled`` False) or the compiled
+    one; ``one_call`` True demands the whole sample in one kernel call (control/
+    compiled_sample.py), False forbids it (the general compiled path), None lets the step
+    choose."""
     monkeypatch.setattr(_kernels, "AVAILABLE", compiled)
     _kernels.usable()  # the compiled kernels in place of their stubs
+    if one_call is False:
+        monkeypatch.setattr(sampled_step_module, "compiled_sample", lambda step: None)
     calls = []
     name = "step_kernel" if scheme == "heun" else "exponential_step_kernel"
+    if one_call:
+        name = "sample_kernel"
     kernel = getattr(_kernels, name)
     monkeypatch.setattr(_kernels, name, lambda *a: calls.append(1) or kernel(*a))
     traj = SinusoidTrajectory(model.neutral(), 0.15, 0.3, phase=np.linspace(0, 1, model.nv))
@@ -76,6 +89,7 @@ def _run(model, times, qs, mode, delay, compiled, monkeypatch, torque_limits=Non
         )  # fmt: skip
     assert bool(calls) == compiled  # the path under test ran
     monkeypatch.setattr(_kernels, name, kernel)
+    monkeypatch.setattr(sampled_step_module, "compiled_sample", compiled_sample)
     return rows
 
 
@@ -112,16 +126,21 @@ def test_reset_loads_the_step_kernels_and_leaves_the_state_alone(get_model):
         "c = ISSTrackingController(m, lambda t: m.neutral(), kappa=2.0)\n"
         "simulate(c, q0=m.neutral(), p0=np.zeros(m.nv), t_span=(0.0, 0.01))\n"
         "s, t = k.exponential_step_kernel, k.exponential_torque_kernel\n"
-        "loaded = lambda: len(s.signatures) + len(t.signatures)\n"
+        "one = k.sample_kernel\n"
+        "loaded = lambda: len(s.signatures) + len(t.signatures) + len(one.signatures)\n"
         "after_simulate = loaded()\n"
         "c.reset(0.0, m.neutral())\n"
-        "print(after_simulate, len(s.signatures), len(t.signatures))\n"
+        "print(after_simulate, len(one.signatures), len(s.signatures) + len(t.signatures))\n"
+        "c2 = ISSTrackingController(m, lambda t: m.neutral(), kappa=2.0, measurement_delay=1)\n"
+        "c2.reset(0.0, m.neutral())\n"
+        "print(len(s.signatures), len(t.signatures))\n"
     )
     out = subprocess.run(
         [sys.executable, "-c", script], capture_output=True, text=True, check=True, timeout=300
     ).stdout.split()
-    # a continuous-time simulation does not load them (it never calls step()); reset() does
-    assert out == ["0", "1", "1"], out
+    # a continuous-time simulation does not load them (it never calls step()); reset() does:
+    # on Panda the one-call kernel only; with a delay, the general path's two
+    assert out == ["0", "1", "0", "1", "1"], out
     # the state reset() returns is the numpy path's (which has nothing to load)
     model = get_model("panda")
     traj = SinusoidTrajectory(model.neutral(), 0.15, 0.3)

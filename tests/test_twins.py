@@ -206,13 +206,22 @@ def check_sampled_step(model, name, sample_q, monkeypatch):
                 break
         assert plain[0][5] > 0 and sum(r[5] for r in plain[1:]) > 0, "jumps at and after start"
         limits = 0.5 * np.max(np.abs([r[0] for r in plain]), axis=0)  # clips some samples
+        # the exponential scheme on a kinematic tree runs a whole sample in one kernel call
+        paths = [False]
+        if scheme == "exponential" and _tree_model(model) is model:
+            paths.append(True)
         for lim in (None, limits) if scheme == "exponential" else (None,):
             plain = run_steps(model, times, qs, "expand", 0, False, monkeypatch, lim, scheme)
-            fast = run_steps(model, times, qs, "expand", 0, True, monkeypatch, lim, scheme)
-            what = ("u", "x_p", "p_hat", "qdot_hat", "phi", "jumps", "flow_margin", "stiffness")
-            for k, (a, b) in enumerate(zip(fast, plain, strict=True)):
-                for key, x, y in zip(what, a, b, strict=True):
-                    _close(x, y, f"{scheme} {key} at sample {k} (limits {lim is not None})")
+            for one_call in paths:
+                fast = run_steps(
+                    model, times, qs, "expand", 0, True, monkeypatch, lim, scheme, one_call
+                )
+                what = ("u", "x_p", "p_hat", "qdot_hat", "phi", "jumps", "flow_margin",
+                        "stiffness")  # fmt: skip
+                for k, (a, b) in enumerate(zip(fast, plain, strict=True)):
+                    for key, x, y in zip(what, a, b, strict=True):
+                        _close(x, y, f"{scheme} {key} at sample {k} (limits {lim is not None}, "
+                               f"one call {one_call})")  # fmt: skip
 
 
 def _tree_model(model):
@@ -229,6 +238,13 @@ def check_kinematic_tree(model, name, sample_q):
         _close(M, pin.crba(base.model, base.data, q), "M")
         _close(dM, base._dM(q), "dM")
         _close(H, base._potential_hessian(q), "∂∇V/∂q")
+        t = base.tree  # tree_terms: the same and ∇V, against Pinocchio's generalized gravity
+        M2, dM2, H2, grad_V = _kernels.tree_terms_kernel(
+            q, t.links, t.parents, t.prismatic, t.ancestor, t.gravity
+        )
+        for key, x, y in (("M", M2, M), ("dM", dM2, dM), ("∂∇V/∂q", H2, H)):
+            _close(x, y, f"{key} of tree_terms")
+        _close(grad_V, pin.computeGeneralizedGravity(base.model, base.data, q), "∇V")
 
 
 def check_reparametrize(model, name, sample_q):
@@ -290,11 +306,12 @@ TWINS = (
     Twin("sampled step: Heun (19)–(20), jumps, mid-period torque",
          "isstrack_pin.control.sampled_step.SampledDataStep",
          "isstrack_pin.kernels.sampled_step",
-         ("step_kernel", "torque_kernel", "exponential_step_kernel", "exponential_torque_kernel"),
+         ("step_kernel", "torque_kernel", "exponential_step_kernel", "exponential_torque_kernel",
+          "sample_kernel"),
          check_sampled_step, STEP_MODELS),
     Twin("M, ∂M/∂q, ∂∇V/∂q of a kinematic tree",
          "isstrack_pin.models.kinematic_tree.KinematicTree.mass_terms",
-         "isstrack_pin.kernels.kinematic_tree", ("mass_derivatives_kernel",),
+         "isstrack_pin.kernels.kinematic_tree", ("mass_derivatives_kernel", "tree_terms"),
          check_kinematic_tree, tuple(m for m in MODELS if m != "paper_arm")),
     Twin("terms in coordinates θ, r = Pθ",
          "isstrack_pin.models.reparametrize.ReparametrizedModel",
@@ -412,7 +429,8 @@ def test_one_switch_selects_the_backend(get_model, monkeypatch):
     calls = []
     for name in ("geometry_kernel", "law_kernel", "state_flow_margin_kernel", "step_kernel",
                  "torque_kernel", "exponential_step_kernel", "exponential_torque_kernel",
-                 "mass_derivatives_kernel", "sinusoid_kernel"):  # fmt: skip
+                 "mass_derivatives_kernel", "sinusoid_kernel", "sample_kernel",
+                 "tree_terms_kernel"):  # fmt: skip
         kernel = getattr(_kernels, name)
         monkeypatch.setattr(
             _kernels, name, lambda *a, _k=kernel, _n=name: calls.append(_n) or _k(*a)
@@ -430,10 +448,10 @@ def test_one_switch_selects_the_backend(get_model, monkeypatch):
             "geometry_kernel",
             "law_kernel",
             "state_flow_margin_kernel",
-            "exponential_step_kernel",
+            "sample_kernel",
             "mass_derivatives_kernel",
             "sinusoid_kernel",
-        }  # fmt: skip (the default scheme's step kernel)
+        }  # fmt: skip (the default scheme's step: one kernel call per sample on Panda)
         assert set(calls) >= expected if compiled else not calls, (compiled, set(calls))
 
 

@@ -2,7 +2,7 @@
 
 :class:`CompiledSample` runs a whole sample of the exponential scheme
 (:meth:`~isstrack_pin.control.sampled_step.SampledDataStep.__call__`) as one call of
-:func:`~isstrack_pin.kernels.sample.sample_kernel`: the model's terms from the kinematic
+:func:`~isstrack_pin.kernels.sampled_step.sample_kernel`: the model's terms from the kinematic
 tree (no Pinocchio call, no :class:`~isstrack_pin.geometry.momentum.MomentumGeometry`
 object), the observer update, the jumps, the held torque and the loop monitor's gap. The
 Python around it validates (t, q), evaluates the reference and keeps the loop memory and the
@@ -40,7 +40,7 @@ _AGREEMENT = 1e-10
 
 
 class CompiledSample:
-    """What :func:`~isstrack_pin.kernels.sample.sample_kernel` needs that stays fixed over a
+    """What :func:`~isstrack_pin.kernels.sampled_step.sample_kernel` needs that stays fixed over a
     run (the tree's arrays, the armature, the flags), and the call of one sample."""
 
     def __init__(self, step: SampledDataStep, model: PinocchioModel) -> None:
@@ -58,7 +58,14 @@ class CompiledSample:
         self.mode = 0 if step.prediction == "expand" else 1
         self.max_jumps = _MAX_JUMPS_AT_ONCE
         self.n = model.nv
-        self._empty = np.empty(0)
+        self._empty = (np.empty(0), np.empty((0, 0)), np.empty((0, 0, 0)))
+        n = self.n
+        # two sets of the memory's arrays, written in turn: a sample reads the last one's
+        self._sets = [
+            (np.empty(n), np.empty(n), np.empty((n, n)), np.empty(n), np.empty((n, n, n)),
+             np.empty((n, n)))
+            for _ in range(2)
+        ]  # fmt: skip
         self._X_prev: np.ndarray | None = None  # the last sample's eigenbasis X and Uᵀ
         self._Ut_prev: np.ndarray | None = None
 
@@ -88,41 +95,39 @@ class CompiledSample:
             and mem.applied.maxlen == 1
             and len(mem.applied) == 1
         )
-        suspend = update and mem.clipped[0]
         tau = 0.5 * hp
+        e1, e2, e3 = self._empty
         X_prev, Ut_prev, extrapolate = self._X_prev, self._Ut_prev, 0.0
         if self.mode == 0 and h_m > 0.0 and tau > 0.0 and X_prev is not None:
             extrapolate = tau / h_m
-        empty = self._empty
-        if X_prev is None or extrapolate == 0.0:  # the kernel uses the sample's own
-            X_prev, Ut_prev = np.empty((0, 0, 0)), np.empty((0, 0))
-        Qd = law.trajectory.evaluate_stacked(t, t + tau)
-        phi = obs.phi
+        else:
+            X_prev, Ut_prev = e3, e2
+        out = self._sets[0] if self._sets[1][0] is mem.xp_free else self._sets[1]
         last = step.last
+        q_prev = mem.q_prev if last is not None and mem.q_prev is not None else e1
         r = _kernels.sample_kernel(
             q, *self.model_args, law.constants(self.terms0), self.terms0.G0, law.gains.alpha,
-            obs.kappa, law.undamped, law.unit_input, self.max_jumps, obs.x_p, phi, Qd, tau,
-            hp, h_m, update, suspend,
-            mem.xp_free if update else empty, mem.y_e if update else empty,
-            mem.G if update else np.empty((0, 0)), mem.applied[0] if update else empty,
-            mem.fast[0] if update else empty, X_prev, Ut_prev, extrapolate, self.mode,
-            mem.q_prev if last is not None and mem.q_prev is not None else empty,
-            last.qdot_hat if last is not None else empty,
+            obs.kappa, law.undamped, law.unit_input, self.max_jumps, obs.x_p, obs.phi,
+            law.trajectory.evaluate_stacked(t, t + tau), tau, hp, h_m, update,
+            update and mem.clipped[0], extrapolate, self.mode,
+            mem.xp_free if update else e1, mem.y_e if update else e1,
+            mem.G if update else e2, mem.applied[0] if update else e1,
+            mem.fast[0] if update else e1, X_prev, Ut_prev, q_prev,
+            last.qdot_hat if last is not None else e1, *out,
         )  # fmt: skip
         if r[0] != 0:
             return None
-        (_, x_new, phi_new, jumps, margin, p_hat, u, base, G, qdot_hat, lam_D, free, fast,
-         X, Ut, lam_min, gap) = r  # fmt: skip
+        _, x_new, phi, jumps, margin, p_hat, u, qdot_hat, lam_D, lam_min, gap = r
         # the sample is done: keep it as the general path does
         if h > 0.0:
             mem.h = h
         if mem.times.maxlen != 1:  # no delay: the last sample's torque only
             mem.times, mem.applied, mem.clipped, mem.fast = (deque(maxlen=1) for _ in range(4))
         mem.times.append(t)
-        obs.set_state(x_p=x_new, phi=phi_new)
+        obs.set_state(x_p=x_new, phi=phi)
+        xp_free, y_e, G, fast, X, Ut = out
         step._fast_pending = fast
         lam_T = 1.0 / math.sqrt(lam_min)  # λ_max(T) (9)
-        z = hp * (phi_new * lam_T + lam_D)
         saturated = False
         if step.torque_limits is not None:
             u, saturated = step.saturate(mem, u)
@@ -130,14 +135,14 @@ class CompiledSample:
             mem, t, q, hp, lam_T, lam_D, gap if last is not None else None, stacklevel=5
         )
         self._X_prev, self._Ut_prev = X, Ut
-        mem.xp_free, mem.G, mem.y_e = base, G, free
+        mem.xp_free, mem.G, mem.y_e = xp_free, G, y_e
         mem.applied.append(u)
         mem.clipped.append(saturated)
         mem.fast.append(fast)
         mem.t, mem.t_meas, mem.geometry = t, t, None
         step.last = SampledStep(
-            t, p_hat, qdot_hat, phi_new, jumps, margin, z, u, saturated, mem.saturated_samples,
-            zeta, gap,
+            t, p_hat, qdot_hat, phi, jumps, margin, hp * (phi * lam_T + lam_D), u, saturated,
+            mem.saturated_samples, zeta, gap,
         )  # fmt: skip
         return u.copy()
 
@@ -161,7 +166,9 @@ def compiled_sample(step: SampledDataStep) -> CompiledSample | None:
     armature = np.asarray(model.model.armature, dtype=np.float64)
     lo, hi = model.position_limits
     q_mid = model.neutral()
-    q_off = np.where(np.isfinite(lo) & np.isfinite(hi), lo + 0.3 * (hi - lo), q_mid + 0.4)
+    bounded = np.isfinite(lo) & np.isfinite(hi)
+    q_off = np.where(bounded, np.where(bounded, lo, 0.0) + 0.3 * np.where(bounded, hi - lo, 0.0),
+                     q_mid + 0.4)  # fmt: skip
     for q in (q_mid, q_off):
         terms = model._terms(q)
         M, _, _, grad_V = _kernels.tree_terms_kernel(

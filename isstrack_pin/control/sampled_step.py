@@ -691,8 +691,9 @@ class SampledDataStep:
 
     def warm_up(self, t0: float, q0: Vector) -> None:
         """Run the compiled step's kernels once on a scratch copy of the loop state (two
-        samples and a torque after a jump), so that numba has loaded them before a real-time
-        loop's first sample; the observer state, the loop memory and the record are restored."""
+        samples and, unless the sample is one kernel call, a torque after a jump), so that
+        numba has loaded them before a real-time loop's first sample; the observer state, the
+        loop memory and the record are restored."""
         obs = self.observer
         saved = (obs.x_p.copy(), obs.phi, self.memory, self.last)
         try:
@@ -701,8 +702,9 @@ class SampledDataStep:
                 self.memory = mem = LoopMemory(t0)
                 self(t0, q0)
                 self(t0 + 1e-3, q0)
-                smp = self._begin(mem, t0 + 2e-3, q0)
-                self._compiled(mem, smp, obs.x_p, torque_only=True)
+                if self._one_call is None:  # (the one-call kernel jumps in the same call)
+                    smp = self._begin(mem, t0 + 2e-3, q0)
+                    self._compiled(mem, smp, obs.x_p, torque_only=True)
         except Exception as exc:  # a scratch run: the first real sample raises instead
             if is_interrupt(exc):  # Ctrl-C inside numba's loading arrives as a SystemError
                 raise

@@ -10,8 +10,8 @@ plain form                             compiled twin
 :mod:`isstrack_pin.control.observer`   :mod:`.observer` (``flow_margin_kernel``)
 :mod:`isstrack_pin.geometry.prediction`  :mod:`.prediction` (``predicted_to``)
 :mod:`isstrack_pin.control.law`        :mod:`.law` (``law_kernel``)
-:mod:`isstrack_pin.control.sampled_step`  :mod:`.sampled_step` (``step_kernel``, ``exponential_*``)
-:mod:`isstrack_pin.control.compiled_sample`  :mod:`.sample` (``sample_kernel``: composes the above)
+:mod:`isstrack_pin.control.sampled_step`  :mod:`.sampled_step` (``step_kernel``, ``exponential_*``,
+                                       ``sample_kernel``: a whole sample, from q)
 :mod:`isstrack_pin.models.kinematic_tree`  :mod:`.kinematic_tree`
 :mod:`isstrack_pin.models.reparametrize`  :mod:`.reparametrize` (``congruence_kernel``)
 :mod:`isstrack_pin.trajectories`       :mod:`.trajectories` (``sinusoid_kernel``)
@@ -106,7 +106,6 @@ def _load() -> None:
         momentum,
         observer,
         reparametrize,
-        sample,
         sampled_step,
         trajectories,
     )
@@ -125,7 +124,7 @@ def _load() -> None:
         exponential_step_kernel=sampled_step.exponential_step_kernel,
         exponential_torque_kernel=sampled_step.exponential_torque_kernel,
         tree_terms_kernel=kinematic_tree.tree_terms,
-        sample_kernel=sample.sample_kernel,
+        sample_kernel=sampled_step.sample_kernel,
     )
     _LOADED = True
 
@@ -211,6 +210,6 @@ def tree_terms_kernel(*args):
 
 
 def sample_kernel(*args):
-    """A whole sample of the exponential step from the measured q (:mod:`.sample`)."""
+    """A whole sample of the exponential step from the measured q (:mod:`.sampled_step`)."""
     _load()
     return sample_kernel(*args)
