@@ -76,8 +76,6 @@ class CompiledSample:
     def __call__(self, mem: LoopMemory, t: float, q: Any) -> Vector | None:
         """The torque to hold from sample (t, q), or ``None`` when the general path must run
         this sample (nothing is changed then)."""
-        from .sampled_step import SampledStep
-
         n = self.n
         if not (type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (n,)):
             return None
@@ -86,39 +84,54 @@ class CompiledSample:
         h = t - mem.t
         if h < 0.0:
             return None
-        hp = h if h > 0.0 else mem.h
-        step, law, obs = self.step, self.step.law, self.step.observer
+        hp = h if h > 0.0 else mem.h  # the period the coming torque is held for
         h_m = 0.0 if mem.t_meas is None else t - mem.t_meas
+        out = self._sets[0] if self._sets[1][0] is mem.xp_free else self._sets[1]
+        try:
+            r = self._kernel(mem, t, q, hp, h_m, out)
+        except np.linalg.LinAlgError:  # a non-finite state: the general path names it
+            return None
+        if r[0] != 0:
+            return None
+        return self._keep(mem, t, q, h, hp, r, out)
+
+    def _kernel(self, mem: LoopMemory, t: float, q: Vector, hp: float, h_m: float, out: tuple):
+        """The kernel's call: its inputs from the loop memory (what the general path's
+        ``_begin`` and ``_compiled_exponential`` pass)."""
+        step, law, obs = self.step, self.step.law, self.step.observer
         update = (
-            h_m > 0.0
-            and mem.xp_free is not None
-            and mem.applied.maxlen == 1
+            h_m > 0.0 and mem.xp_free is not None and mem.applied.maxlen == 1
             and len(mem.applied) == 1
-        )
+        )  # fmt: skip
         tau = 0.5 * hp
         e1, e2, e3 = self._empty
         X_prev, Ut_prev, extrapolate = self._X_prev, self._Ut_prev, 0.0
         if self.mode == 0 and h_m > 0.0 and tau > 0.0 and X_prev is not None:
-            extrapolate = tau / h_m
+            extrapolate = tau / h_m  # ∂T⁻¹/∂q extrapolated from the last sample
         else:
             X_prev, Ut_prev = e3, e2
-        out = self._sets[0] if self._sets[1][0] is mem.xp_free else self._sets[1]
         last = step.last
-        q_prev = mem.q_prev if last is not None and mem.q_prev is not None else e1
-        r = _kernels.sample_kernel(
+        return _kernels.sample_kernel(
             q, *self.model_args, law.constants(self.terms0), self.terms0.G0, law.gains.alpha,
             obs.kappa, law.undamped, law.unit_input, self.max_jumps, obs.x_p, obs.phi,
             law.trajectory.evaluate_stacked(t, t + tau), tau, hp, h_m, update,
             update and mem.clipped[0], extrapolate, self.mode,
             mem.xp_free if update else e1, mem.y_e if update else e1,
             mem.G if update else e2, mem.applied[0] if update else e1,
-            mem.fast[0] if update else e1, X_prev, Ut_prev, q_prev,
+            mem.fast[0] if update else e1, X_prev, Ut_prev,
+            mem.q_prev if last is not None and mem.q_prev is not None else e1,
             last.qdot_hat if last is not None else e1, *out,
         )  # fmt: skip
-        if r[0] != 0:
-            return None
+
+    def _keep(
+        self, mem: LoopMemory, t: float, q: Vector, h: float, hp: float, r: tuple, out: tuple
+    ) -> Vector:
+        """Keep the sample the kernel did in the observer, the loop memory and the record
+        (:meth:`~.sampled_step.SampledDataStep.record`'s fields), and return the torque."""
+        from .sampled_step import SampledStep
+
+        step, obs, last = self.step, self.step.observer, self.step.last
         _, x_new, phi, jumps, margin, p_hat, u, qdot_hat, lam_D, lam_min, gap = r
-        # the sample is done: keep it as the general path does
         if h > 0.0:
             mem.h = h
         if mem.times.maxlen != 1:  # no delay: the last sample's torque only

@@ -275,6 +275,16 @@ class SampledDataStep:
             u = self._one_call(mem, t, q_measured)
             if u is not None:
                 return u
+        try:
+            return self._sample(mem, t, q_measured)
+        except np.linalg.LinAlgError as exc:  # an eigensolver met a non-finite matrix
+            raise ControllerError(
+                f"the sampled step failed at t = {float(t):g} s ({exc}): the observer state "
+                f"is not finite or too large (max |x_p| = {np.abs(self.observer.x_p).max():.3g})"
+            ) from exc
+
+    def _sample(self, mem: LoopMemory, t: float, q_measured: ArrayLike) -> Vector:
+        """:meth:`__call__` by the general path."""
         smp = self._begin(mem, t, q_measured)
         x, margin, p_hat, torque = self.observer_update(mem, smp)
         jumps = 0

@@ -1,0 +1,138 @@
+"""The sample in one compiled call (isstrack_pin.control.compiled_sample): when the step uses
+it, that it equals the general path sample for sample (and on a model with armature), that
+its model check refuses a tree that disagrees with Pinocchio, and that every unusual sample
+is handed to the general path, which raises the error that names it. The one-call path is
+also a column of the sampled-step row of tests/test_twins.py (plain form to 1e-12)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from isstrack_pin import kernels as _kernels
+from isstrack_pin import load_robot
+from isstrack_pin.control import sampled_step as sampled_step_module
+from isstrack_pin.control.compiled_sample import CompiledSample, compiled_sample
+from isstrack_pin.control.iss_controller import ISSTrackingController
+from isstrack_pin.exceptions import ConfigurationError, ControllerError, SingularMassMatrixError
+from isstrack_pin.trajectories import SinusoidTrajectory
+
+TOL = 1e-12
+
+
+@pytest.fixture(autouse=True)
+def _compiled():
+    assert _kernels.compiled(), "the test extra installs numba"
+
+
+def _controller(model, **options):
+    traj = SinusoidTrajectory(model.neutral(), 0.2, 0.4, phase=np.linspace(0, 1, model.nv))
+    return ISSTrackingController(model, traj, kappa=2.0, **options)
+
+
+def _loop(model, one_call, monkeypatch, samples=200, h=2e-3, **options):
+    """Rows (u, x_p, p̂, q̇̂, φ, jumps, margin, stiffness, ζ, gap) of a run on measured q that
+    steps by 1 rad at a third (φ jumps then), with or without the one-call path."""
+    with monkeypatch.context() as m:
+        if not one_call:
+            m.setattr(sampled_step_module, "compiled_sample", lambda step: None)
+        ctrl = _controller(model, **options)
+        n = model.nv
+        c = model.neutral()
+        rows = []
+        ctrl.reset(0.0, c, phi0=0.0)  # outside C: jumps at the first sample
+        assert (ctrl.sampled._one_call is not None) == one_call
+        for k in range(samples):
+            t = k * h
+            q = c + 0.2 * np.sin(np.linspace(0, 1, n) + 3 * t) + 1.0 * (k >= samples // 3)
+            u = ctrl.step(t, q)
+            r = ctrl.last
+            rows.append((u, ctrl.x_p.copy(), r.p_hat, r.qdot_hat, r.phi, r.jumps, r.flow_margin,
+                         r.stiffness, r.loop_stiffness, r.prediction_gap))  # fmt: skip
+    return rows
+
+
+def _same(a_rows, b_rows):
+    keys = ("u", "x_p", "p_hat", "qdot_hat", "phi", "jumps", "margin", "stiffness", "zeta", "gap")
+    for k, (a, b) in enumerate(zip(a_rows, b_rows, strict=True)):
+        for key, x, y in zip(keys, a, b, strict=True):
+            scale = max(1.0, float(np.max(np.abs(y))))
+            np.testing.assert_allclose(x, y, rtol=0, atol=TOL * scale, err_msg=f"{key} at {k}")
+
+
+def test_panda_uses_one_call_and_equals_the_general_path(monkeypatch):
+    model = load_robot("panda")
+    fast = _loop(model, True, monkeypatch)
+    general = _loop(model, False, monkeypatch)
+    assert fast[0][5] > 0 and sum(r[5] for r in fast[1:]) > 0, "jumps at and after the start"
+    _same(fast, general)
+
+
+def test_a_model_with_armature_equals_the_general_path(monkeypatch):
+    """M = the tree's M + diag(armature) (CRBA adds the armature; the tree pass does not)."""
+    model = load_robot("ur5")
+    model.model.armature[:] = np.linspace(0.05, 0.3, model.nv)
+    assert compiled_sample(_controller(model).sampled) is not None
+    _same(_loop(model, True, monkeypatch), _loop(model, False, monkeypatch))
+
+
+def test_a_tree_that_disagrees_with_pinocchio_is_not_used():
+    model = load_robot("ur5")
+    model.tree.links[2, 15] *= 1.001  # one body's mass, in the tree only
+    assert compiled_sample(_controller(model).sampled) is None
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"sampled_scheme": "heun"},
+        {"geometry_prediction": "exact"},
+        {"measurement_delay": 1},
+    ],
+)
+def test_options_the_kernel_does_not_cover_take_the_general_path(options):
+    ctrl = _controller(load_robot("panda"), **options)
+    ctrl.reset(0.0, ctrl.model.neutral())
+    assert ctrl.sampled._one_call is None
+
+
+def test_models_without_a_tree_take_the_general_path(get_model):
+    for name in ("paper_arm", "urdf_arm"):  # closed form, and relative → absolute angles
+        assert compiled_sample(_controller(get_model(name)).sampled) is None
+    assert isinstance(compiled_sample(_controller(get_model("panda")).sampled), CompiledSample)
+
+
+def test_unusual_samples_raise_the_general_paths_errors():
+    model = load_robot("panda")
+    ctrl = _controller(model)
+    q = model.neutral()
+    ctrl.reset(0.0, q)
+    ctrl.step(0.0, q)
+    with pytest.raises(ConfigurationError, match="NaN or inf"):
+        ctrl.step(1e-3, np.full(model.nv, np.nan))
+    with pytest.raises(ControllerError, match="increasing finite times"):
+        ctrl.step(-1.0, q)
+    u_list = ctrl.step(1e-3, list(q))  # not an ndarray: converted by the general path
+    assert np.all(np.isfinite(u_list))
+    # φ that would need more jumps than the observer allows: the general path names it
+    ctrl.observer.set_state(x_p=np.full(model.nv, 1e200))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(ControllerError):
+            ctrl.step(2e-3, q)
+
+
+def test_a_singular_mass_matrix_is_named(monkeypatch):
+    model = load_robot("ur5")
+    ctrl = _controller(model)
+    q = model.neutral()
+    ctrl.reset(0.0, q)
+    ctrl.step(0.0, q)
+    model.tree.links[:, 15:] = 0.0  # massless bodies: M = 0, in the tree and in Pinocchio
+    for i in range(1, model.model.njoints):
+        model.model.inertias[i] = pin.Inertia.Zero()
+    with pytest.raises(SingularMassMatrixError, match="not positive definite"):
+        ctrl.step(1e-3, q + 0.01)  # (a new q: the controller keeps the geometry at q)
