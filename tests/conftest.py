@@ -3,6 +3,7 @@ random serial chains."""
 
 from __future__ import annotations
 
+import os
 import zlib
 from collections.abc import Callable
 
@@ -23,6 +24,10 @@ PAPER_G = 9.8  # m/s², Table 2
 # warnings or an empty stderr do not depend on that. tests/test_kernel_cache.py checks the
 # announcement itself in fresh processes.
 _kernel_cache._announced = True
+# The URDF rewrite cache (models/rewrite_cache.py) is off for the suite and its subprocesses,
+# so that a test that changes how yourdfpy behaves sees it; tests/test_rewrite_cache.py turns
+# it on in a temporary directory.
+os.environ["ISSTRACK_NO_CACHE"] = "1"
 
 _ROBOTS: dict[str, RobotModel] = {}
 

@@ -32,6 +32,7 @@ from .joint_locks import lock_ids
 from .mass_matrix_check import check_mass_matrix
 from .mjcf import is_mjcf, load_mjcf
 from .pinocchio_model import LoadInfo, PinocchioModel
+from .rewrite_cache import cached_rewrite
 from .robots import DEFAULT_LOCKED_JOINTS
 from .sources import check_package_dirs, resolve_source
 
@@ -84,6 +85,11 @@ def _rewrite(
             f"not a URDF ({origin}): the root element is <{root.tag}>, expected <robot>"
         )
     check_urdf_inertials(root, origin, physics=check_inertials)
+    return cached_rewrite(xml, check_inertials, lambda: _parse_and_rewrite(xml, origin))
+
+
+def _parse_and_rewrite(xml: str, origin: str) -> tuple[str, tuple[str, ...], DefaultLocks]:
+    """The yourdfpy part of :func:`_rewrite` (kept on disk by :mod:`.rewrite_cache`)."""
     # imported here, not with the module: yourdfpy imports trimesh and scipy.spatial (about
     # 1 s), which a model built without a URDF (PaperArm, MJCF) and the controller never need
     import yourdfpy
