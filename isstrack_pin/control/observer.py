@@ -168,14 +168,26 @@ class HybridMomentumObserver:
         the margin of :meth:`flow_margin_plain` at φ + kκ positive (``strict``, so that the
         state starts in the interior of C, as after an event) or non-negative."""
         kappa = self.kappa
+        if _kernels.compiled() and geom.T.ndim == 2:
+            g = geom  # the compiled twin of the margin (flow_margin), as in the step's jumps
+            for k in range(_MAX_JUMPS_AT_ONCE):
+                margin = _kernels.flow_margin_kernel(
+                    g.X, g.factors, g.s, p_hat, phi + k * kappa, kappa
+                )
+                if margin > 0.0 or (not strict and margin >= 0.0):
+                    return k
+            raise self._too_many_jumps()
         minus_sym2 = geom.flow_damping(p_hat, 0.0)  # −2 symm S̄, the same for every k
         for k in range(_MAX_JUMPS_AT_ONCE):
             margin = self._margin((2.0 * (phi + k * kappa)) * geom.T + minus_sym2)
             if margin > 0.0 or (not strict and margin >= 0.0):
                 return k
-        raise ControllerError(
+        raise self._too_many_jumps()
+
+    def _too_many_jumps(self) -> ControllerError:
+        return ControllerError(
             f"the observer gain φ would need more than {_MAX_JUMPS_AT_ONCE} jumps "
-            f"of κ = {kappa}: "
+            f"of κ = {self.kappa}: "
             "p̂ is unreasonably large; check the initial estimate and units"
         )
 

@@ -8,8 +8,9 @@ LAPACK call): the per-sample numbers are those of the unbatched arithmetic.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
-from scipy.linalg.lapack import dsyevd
 
 from .._validation import Matrix, Vector
 
@@ -48,6 +49,20 @@ def transpose(A: np.ndarray) -> np.ndarray:
     return A.swapaxes(-1, -2)
 
 
+_DSYEVD: Any = None
+
+
+def _dsyevd() -> Any:
+    """scipy's ``dsyevd``, imported on first use (scipy.linalg takes about 0.25 s to import,
+    which a compiled control loop never needs)."""
+    global _DSYEVD
+    if _DSYEVD is None:
+        from scipy.linalg.lapack import dsyevd
+
+        _DSYEVD = dsyevd
+    return _DSYEVD
+
+
 def symmetric_eigh(A: Matrix) -> tuple[Vector, Matrix]:
     """Eigenvalues (ascending) and eigenvectors (columns) of a symmetric matrix (n, n), or of
     a stack (..., n, n).
@@ -57,7 +72,7 @@ def symmetric_eigh(A: Matrix) -> tuple[Vector, Matrix]:
     loop. A stack: ``numpy.linalg.eigh`` (one call for all)."""
     if A.ndim != 2:
         return np.linalg.eigh(A)
-    lam, U, info = dsyevd(A)
+    lam, U, info = (_DSYEVD or _dsyevd())(A)
     if info != 0:
         return np.linalg.eigh(A)  # raises LinAlgError or handles the corner case itself
     return lam, U
@@ -68,5 +83,5 @@ def symmetric_eigvalsh(A: Matrix) -> Vector:
     stack (``numpy.linalg.eigvalsh``)."""
     if A.ndim != 2:
         return np.linalg.eigvalsh(A)
-    lam, _, info = dsyevd(A, compute_v=0)
+    lam, _, info = (_DSYEVD or _dsyevd())(A, compute_v=0)
     return lam if info == 0 else np.linalg.eigvalsh(A)

@@ -4,6 +4,8 @@ a user's function, Ruckig-timed waypoints (:mod:`.waypoints`), task-space paths 
 (:mod:`.paths`) through inverse kinematics (:mod:`.task_space`)) and the kinds
 ``isstrack run --trajectory`` offers (:mod:`.registry`)."""
 
+from typing import TYPE_CHECKING, Any
+
 from .base import Trajectory, TrajectorySample, check_joint_limits
 from .callable import CallableTrajectory, as_trajectory
 from .paper import PaperTrajectory
@@ -19,8 +21,10 @@ from .registry import (
 )
 from .sinusoid import SinusoidTrajectory
 from .spline import SplineTrajectory
-from .task_space import TaskSpaceTrajectory
 from .waypoints import WaypointTrajectory
+
+if TYPE_CHECKING:
+    from .task_space import TaskSpaceTrajectory
 
 __all__ = [
     "CallablePath",
@@ -47,3 +51,14 @@ __all__ = [
     "trajectory_kinds",
     "unregister_trajectory_kind",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """:class:`~.task_space.TaskSpaceTrajectory` on first use: its module imports
+    scipy.integrate (about 0.5 s), which a joint-space reference never needs."""
+    if name == "TaskSpaceTrajectory":
+        from .task_space import TaskSpaceTrajectory
+
+        globals()[name] = TaskSpaceTrajectory
+        return TaskSpaceTrajectory
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

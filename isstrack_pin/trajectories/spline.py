@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.interpolate import make_interp_spline
 
 from ..exceptions import TrajectoryError
 from .base import Trajectory, TrajectorySample
@@ -41,6 +40,8 @@ class SplineTrajectory(Trajectory):
         if times.size < 3:  # a quintic with four end conditions needs ≥ 2 knots + interior room
             times = np.array([times[0], 0.5 * (times[0] + times[1]), times[1]])
             waypoints = np.array([waypoints[0], 0.5 * (waypoints[0] + waypoints[1]), waypoints[1]])
+        from scipy.interpolate import make_interp_spline  # (0.3 s to import: when used)
+
         rest = [(1, np.zeros(self.n)), (2, np.zeros(self.n))]
         self._spline = make_interp_spline(times, waypoints, k=5, axis=0, bc_type=(rest, rest))
         self._d1 = self._spline.derivative(1)
