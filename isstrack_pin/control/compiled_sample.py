@@ -22,16 +22,14 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from .. import kernels as _kernels
 from .._validation import Vector
 from ..models.pinocchio_model import PinocchioModel
-
-if TYPE_CHECKING:
-    from .sampled_step import LoopMemory, SampledDataStep
+from .sample_record import LoopMemory, SampledStep
 
 __all__ = ["CompiledSample", "compiled_sample"]
 
@@ -43,7 +41,8 @@ class CompiledSample:
     """What :func:`~isstrack_pin.kernels.sampled_step.sample_kernel` needs that stays fixed over a
     run (the tree's arrays, the armature, the flags), and the call of one sample."""
 
-    def __init__(self, step: SampledDataStep, model: PinocchioModel) -> None:
+    def __init__(self, step: Any, model: PinocchioModel) -> None:
+        """``step``: the :class:`~.sampled_step.SampledDataStep` that owns this object."""
         from ..control.observer import _MAX_JUMPS_AT_ONCE
         from ..geometry.momentum import _SINGULAR_RATIO
 
@@ -128,8 +127,6 @@ class CompiledSample:
     ) -> Vector:
         """Keep the sample the kernel did in the observer, the loop memory and the record
         (:meth:`~.sampled_step.SampledDataStep.record`'s fields), and return the torque."""
-        from .sampled_step import SampledStep
-
         step, obs, last = self.step, self.step.observer, self.step.last
         _, x_new, phi, jumps, margin, p_hat, u, qdot_hat, lam_D, lam_min, gap = r
         if h > 0.0:
@@ -160,7 +157,7 @@ class CompiledSample:
         return u.copy()
 
 
-def compiled_sample(step: SampledDataStep) -> CompiledSample | None:
+def compiled_sample(step: Any) -> CompiledSample | None:
     """A :class:`CompiledSample` for ``step`` if its model, scheme and options allow one
     (module docstring), else ``None``."""
     model = step.model
