@@ -44,11 +44,11 @@ def _loop(model, one_call, monkeypatch, samples=200, h=2e-3, **options):
         c = model.neutral()
         rows = []
         ctrl.reset(0.0, c, phi0=0.0)  # outside C: jumps at the first sample
-        assert (ctrl.sampled._one_call is not None) == one_call
         for k in range(samples):
             t = k * h
             q = c + 0.2 * np.sin(np.linspace(0, 1, n) + 3 * t) + 1.0 * (k >= samples // 3)
             u = ctrl.step(t, q)
+            assert (ctrl.sampled._one_call is not None) == one_call
             r = ctrl.last
             rows.append((u, ctrl.x_p.copy(), r.p_hat, r.qdot_hat, r.phi, r.jumps, r.flow_margin,
                          r.stiffness, r.loop_stiffness, r.prediction_gap))  # fmt: skip
@@ -94,8 +94,11 @@ def test_a_tree_that_disagrees_with_pinocchio_is_not_used():
     ],
 )
 def test_options_the_kernel_does_not_cover_take_the_general_path(options):
+    """(A simulation, which never calls step(), never sets the one-call path up: no CRBA at
+    extra configurations, tests/test_hybrid_integration.py.)"""
     ctrl = _controller(load_robot("panda"), **options)
     ctrl.reset(0.0, ctrl.model.neutral())
+    ctrl.step(0.0, ctrl.model.neutral())
     assert ctrl.sampled._one_call is None
 
 

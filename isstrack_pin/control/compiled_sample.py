@@ -53,7 +53,7 @@ class CompiledSample:
             np.ascontiguousarray(model.model.armature, dtype=np.float64), _SINGULAR_RATIO,
         )  # fmt: skip
         self.step = step
-        self.terms0 = model._terms(model.neutral())  # for the law's constant stack
+        self.G0 = model.constant_input_and_damping()[0]
         self.mode = 0 if step.prediction == "expand" else 1
         self.max_jumps = _MAX_JUMPS_AT_ONCE
         self.n = model.nv
@@ -111,7 +111,7 @@ class CompiledSample:
             X_prev, Ut_prev = e3, e2
         last = step.last
         return _kernels.sample_kernel(
-            q, *self.model_args, law.constants(self.terms0), self.terms0.G0, law.gains.alpha,
+            q, *self.model_args, law.constants(None), self.G0, law.gains.alpha,
             obs.kappa, law.undamped, law.unit_input, self.max_jumps, obs.x_p, obs.phi,
             law.trajectory.evaluate_stacked(t, t + tau), tau, hp, h_m, update,
             update and mem.clipped[0], extrapolate, self.mode,

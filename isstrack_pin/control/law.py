@@ -188,11 +188,13 @@ class TrackingLaw:
             self.undamped, self.unit_input,
         )  # fmt: skip
 
-    def constants(self, terms: ModelTerms) -> np.ndarray:
+    def constants(self, terms: ModelTerms | None) -> np.ndarray:
         """[D0, G0⁻¹, K_p, K_d], shape (4, n, n), the compiled law's constant input: kept
-        while the model's D0, G0 are constant and the gains object is the same."""
+        while the model's D0, G0 are constant (then ``terms`` may be ``None``) and the gains
+        object is the same."""
         gains = self.gains
         if self._DG is None:
+            terms = cast(ModelTerms, terms)  # a model with varying D0, G0 passes its terms
             return np.stack([terms.D0, cast(Matrix, terms.G0_inv), gains.K_p, gains.K_d])
         if self._stacked is None or self._stacked[0] is not gains:
             self._stacked = (gains, np.stack([*self._DG, gains.K_p, gains.K_d]))

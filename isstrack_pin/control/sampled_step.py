@@ -23,7 +23,7 @@ import math
 import warnings
 from collections import deque
 from collections.abc import Callable
-from typing import NamedTuple, Protocol, cast
+from typing import Any, NamedTuple, Protocol, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -40,7 +40,7 @@ from ..geometry.prediction import GEOMETRY_PREDICTIONS, predicted_geometry
 from ..interrupts import is_interrupt
 from ..models.base import ModelTerms, RobotModel
 from ..trajectories import Trajectory
-from .compiled_sample import CompiledSample, compiled_sample
+from .compiled_sample import compiled_sample
 from .exponential import etd2_step, fast_hold_weights, stiff_basis
 from .gains import TrackingGains
 from .law import ControlOutput
@@ -75,6 +75,8 @@ __all__ = [
     "StepLaw",
 ]
 
+#: ``SampledDataStep._one_call`` before the first sample decides it.
+_UNSET: Any = object()
 #: Samples with jumps at a stiffness above :data:`STIFFNESS_LIMIT` that count as a runaway.
 _RUNAWAY_SAMPLES = 3
 #: The prediction gap is averaged over about this many samples (an exponential average), so
@@ -104,7 +106,7 @@ class StepLaw(Protocol):
         self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry
     ) -> ControlOutput: ...
 
-    def constants(self, terms: ModelTerms) -> np.ndarray: ...
+    def constants(self, terms: ModelTerms | None) -> np.ndarray: ...
 
 
 class _Sample(NamedTuple):
@@ -169,12 +171,12 @@ class SampledDataStep:
         self.scheme = scheme
         self._fast_pending: Vector | None = None  # the fast term held with the coming torque
         self._lam_D: float | None = None  # λ_max(D) of the current sample (check_stiffness)
-        self._one_call: CompiledSample | None = None  # the sample in one kernel call, if able
+        self._one_call: Any = _UNSET  # a CompiledSample (the sample in one call) or None
 
     def reset(self, t0: float) -> None:
         """Forget the loop: the next call is the first sample after ``t0``."""
         self.memory, self.last = LoopMemory(float(t0), delay=self.delay), None
-        self._one_call = compiled_sample(self)
+        self._one_call = _UNSET  # decided at the first sample (a simulation never asks)
 
     # -- one sample ------------------------------------------------------------------------
     def __call__(self, t: float, q_measured: ArrayLike) -> Vector:
@@ -182,8 +184,11 @@ class SampledDataStep:
         mem = self.memory
         if mem is None:
             raise ControllerError("call reset(t0, q0) before step()")
-        if self._one_call is not None and mem.delay == 0:
-            u = self._one_call(mem, t, q_measured)
+        one_call = self._one_call
+        if one_call is _UNSET:
+            one_call = self._one_call = compiled_sample(self)
+        if one_call is not None and mem.delay == 0 and _kernels.compiled():
+            u = one_call(mem, t, q_measured)
             if u is not None:
                 return u
         try:
