@@ -106,6 +106,7 @@ TARGETS_20 = {
     "two_link_step_us": 8.0,
     "chain48_step_us_20": 500.0,
     "paced_step_ratio": 2.0,
+    "panda_jump_ratio": 1.5,
     "import_s": 0.3,
     "first_torque_warm_s": 1.0,
 }
@@ -227,6 +228,39 @@ def step_functions(model, drake: bool = False) -> tuple[dict, bool]:
         clock[0] += 1
         ctrl_s.step(1e-3 * clock[0], measured[clock[0] % 1000])
 
+    # the same samples with one jump due at each: φ lowered by κ before the step, x_p raised
+    # by κ q so that p̂ at the coming q is unchanged (the jump map (19) undone)
+    ctrl_j = ISSTrackingController(model, traj, kappa=5.0)
+    ctrl_j.reset(0.0, q0, p_hat0=np.zeros(n))
+    clock_j, jumped = [0], [0, 0]
+
+    def step_jump():
+        clock_j[0] += 1
+        q = measured[clock_j[0] % 1000]
+        obs = ctrl_j.observer
+        if obs.phi >= 2.0 * obs.kappa:
+            obs.set_state(x_p=obs.x_p + obs.kappa * q, phi=obs.phi - obs.kappa)
+        ctrl_j.step(1e-3 * clock_j[0], q)
+        jumped[0] += ctrl_j.last.jumps > 0
+        jumped[1] += 1
+
+    # the step without numba (the plain path; set up with the kernels off)
+    _kernels.AVAILABLE = False
+    try:
+        ctrl_n = ISSTrackingController(model, traj, kappa=5.0)
+        ctrl_n.reset(0.0, q0, p_hat0=np.zeros(n))
+    finally:
+        _kernels.AVAILABLE = compiled
+    clock_n = [0]
+
+    def step_numpy():
+        clock_n[0] += 1
+        _kernels.AVAILABLE = False
+        try:
+            ctrl_n.step(1e-3 * clock_n[0], measured[clock_n[0] % 1000])
+        finally:
+            _kernels.AVAILABLE = compiled
+
     tree = getattr(base, "tree", None)
 
     def coriolis():
@@ -237,7 +271,8 @@ def step_functions(model, drake: bool = False) -> tuple[dict, bool]:
     def kinematics():
         tree.mass_terms(next_q())
 
-    funcs = {"floor": floor, "evaluation": evaluation, "numpy_path": numpy_path, "step": step}
+    funcs = {"floor": floor, "evaluation": evaluation, "numpy_path": numpy_path, "step": step,
+             "step_jump": step_jump, "step_numpy": step_numpy}  # fmt: skip
     if tree is not None and compiled:
         funcs.update(coriolis=coriolis, kinematics=kinematics)
     # the peers' samples: the same measured q(t), its exact velocity, the reference at t
@@ -251,7 +286,8 @@ def step_functions(model, drake: bool = False) -> tuple[dict, bool]:
     if drake:
         drake_funcs, info = drake_peers(model, samples)
         funcs.update(drake_funcs)
-    return {"calls": funcs, "reference": {"reference": reference}, "drake": info}, compiled
+    return {"calls": funcs, "reference": {"reference": reference}, "drake": info,
+            "jumped": jumped}, compiled  # fmt: skip
 
 
 def step_cases(robots: list, repeat: int) -> list[dict]:
@@ -280,6 +316,9 @@ def step_cases(robots: list, repeat: int) -> list[dict]:
             row[f"{key}_us"] = med[key]
             row[f"{key}_p99_us"] = p99([x for r in rounds for x in r[key]])
             row[f"{key}_ratio"] = med[key] / fl
+        row["step_jump_us"], row["step_numpy_us"] = med["step_jump"], med["step_numpy"]
+        row["jump_ratio"] = med["step_jump"] / med["step"]
+        row["jumped_share"] = funcs["jumped"][0] / max(1, funcs["jumped"][1])
         if "kinematics" in med:  # ∂M/∂q: the n Coriolis calls of the floor, and the kernel
             row["coriolis_us"], row["kinematics_us"] = med["coriolis"], med["kinematics"]
         row["peers"] = {
@@ -417,6 +456,15 @@ def print_peers(rows: list[dict]) -> None:
             p = r["peers"].get(k)
             cells.append(f"{p['us']:9.1f} ({p['over_step']:5.2f})".rjust(20) if p else " " * 20)
         print(f"{r['robot']:8s} {r['n']:3d} {r['step_us']:8.1f} " + " ".join(cells))
+    print(
+        "a sample with a jump, µs (÷ step; share of the timed samples that jumped); the step "
+        "without numba, µs: "
+        + ", ".join(
+            f"{r['robot']} {r['step_jump_us']:.1f} ({r['jump_ratio']:.2f}; "
+            f"{r['jumped_share']:.2f}), {r['step_numpy_us']:.1f}"
+            for r in rows
+        )
+    )
     for r in rows:
         if "drake" in r:
             d = r["drake"]
@@ -559,6 +607,7 @@ def main() -> int:
         "two_link_step_us": by["2-link"]["step_us"],
         "chain48_step_us_20": by["chain48"]["step_us"],
         "paced_step_ratio": paced["step"]["ratio"],
+        "panda_jump_ratio": by["panda"]["jump_ratio"],
         "import_s": fresh["import"]["import_s_min"],
         "first_torque_warm_s": fresh["first_torque_warm"]["first_torque_s_min"],
     }

@@ -64,20 +64,27 @@ __all__ = ["etd2_step", "etd_coefficients", "fast_hold_weights", "fast_mode_sum"
 _SERIES_BELOW = 0.1
 
 
+#: 1/(k + 1)! and 1/(k + 2)! for k = 0 … 7: the series of φ₁(−z) and φ₂(−z) below 0.1
+_SERIES_1 = np.array([1.0 / math.factorial(k + 1) for k in range(8)])
+_SERIES_2 = np.array([1.0 / math.factorial(k + 2) for k in range(8)])
+_POWERS = np.arange(8)
+
+
 def etd_coefficients(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(e^{−z}, φ₁(−z), φ₂(−z)) elementwise for z ≥ 0 (shape of z): φ₁(−z) = (1 − e^{−z})/z,
     φ₂(−z) = (z − 1 + e^{−z})/z², by their series Σ (−z)ᵏ/(k + j)! (j = 1, 2; to k = 7,
-    relative error < 1e-13) below z = 0.1."""
+    relative error < 1e-13) below z = 0.1 (the powers of −z summed as one product: a few
+    numpy calls for any n)."""
     z = np.asarray(z, dtype=np.float64)
     e = np.exp(-z)
     small = z < _SERIES_BELOW
     zs = np.where(small, 1.0, z)
-    s1, s2 = np.zeros_like(z), np.zeros_like(z)
-    for k in range(7, -1, -1):  # Horner
-        s1 = s1 * -z + 1.0 / math.factorial(k + 1)
-        s2 = s2 * -z + 1.0 / math.factorial(k + 2)
-    phi1 = np.where(small, s1, (1.0 - e) / zs)
-    phi2 = np.where(small, s2, (zs - 1.0 + e) / (zs * zs))
+    phi1 = (1.0 - e) / zs
+    phi2 = (zs - 1.0 + e) / (zs * zs)
+    if small.any():
+        P = np.power.outer(-z[small], _POWERS)
+        phi1[small] = P @ _SERIES_1
+        phi2[small] = P @ _SERIES_2
     return e, phi1, phi2
 
 
