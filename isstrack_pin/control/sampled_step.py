@@ -23,8 +23,7 @@ import math
 import warnings
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import NamedTuple, Protocol, cast
+from typing import Any, NamedTuple, Protocol, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -41,19 +40,21 @@ from ..geometry.prediction import GEOMETRY_PREDICTIONS, predicted_geometry
 from ..interrupts import is_interrupt
 from ..models.base import ModelTerms, RobotModel
 from ..trajectories import Trajectory
+from .compiled_sample import compiled_sample
 from .exponential import etd2_step, fast_hold_weights, stiff_basis
 from .gains import TrackingGains
 from .law import ControlOutput
 from .observer import HybridMomentumObserver
+from .sample_record import LoopMemory, SampledStep
 from .stiffness import (
     STIFFNESS_LIMIT,
     STIFFNESS_THRESHOLD,
     LoopRates,
     gain_bounds,
     loop_advice,
-    loop_rates,
     loop_too_long,
     period_too_long,
+    rates_at,
     sampled_stiffness,
     stiffness_advice,
 )
@@ -74,6 +75,8 @@ __all__ = [
     "StepLaw",
 ]
 
+#: ``SampledDataStep._one_call`` before the first sample decides it.
+_UNSET: Any = object()
 #: Samples with jumps at a stiffness above :data:`STIFFNESS_LIMIT` that count as a runaway.
 _RUNAWAY_SAMPLES = 3
 #: The prediction gap is averaged over about this many samples (an exponential average), so
@@ -90,48 +93,6 @@ GAP_THRESHOLD = 0.5
 LOOP_STIFFNESS_THRESHOLD = 1.5
 
 
-class SampledStep(NamedTuple):
-    """What :meth:`ISSTrackingController.step` logs at one sample (``ctrl.last``), no recomputation.
-
-    An immutable record, new at each sample (a named tuple: a frozen dataclass would cost a
-    robot loop over a microsecond per sample to build).
-
-    Attributes:
-        t: sample time in s.
-        p_hat: momentum estimate p̂ = x_p + φq (19) at the sample, after any jump, shape (n,).
-        qdot_hat: velocity estimate q̇̂ = T(q)p̂ (rad/s or m/s), shape (n,).
-        phi: observer gain φ after the jumps of this sample.
-        jumps: number of jumps (19) applied at this sample.
-        flow_margin: λ_min(φT − symm S̄(q, p̂)) − κ after the jumps (> 0 inside C).
-        stiffness: h·(φλ_max(T) + λ_max(D)) with h the last sample period (0 at the first
-            sample); compare with :data:`~isstrack_pin.control.stiffness.STIFFNESS_THRESHOLD`.
-        u: the returned torque (after the optional saturation), shape (n,), N·m or N.
-        saturated: whether a torque limit clipped u at this sample (u_o (39) is then
-            suspended over the period it is held: docs/saturation.md).
-        saturated_samples: samples clipped since :meth:`reset`.
-        loop_stiffness: the whole-loop stiffness ζ = h·(the rates of
-            :class:`~isstrack_pin.control.stiffness.LoopRates`) (0 at the first sample).
-        prediction_gap: ‖q − (q_prev + h q̇̂_prev)‖ / (‖q − q_prev‖ + ‖h q̇̂_prev‖): how far the
-            measured q is from the q predicted one period earlier, relative to the motion over
-            the period, in [0, 1]: small when the loop resolves the motion (averaged over 25
-            samples: 0.11 at most on Panda at 1 kHz past the observer's first 0.2 s; 0.76 on a
-            loop at ζ = 2.2 that no longer follows); 0 until two samples.
-    """
-
-    t: float
-    p_hat: Vector
-    qdot_hat: Vector
-    phi: float
-    jumps: int
-    flow_margin: float
-    stiffness: float
-    u: Vector
-    saturated: bool
-    saturated_samples: int
-    loop_stiffness: float = 0.0
-    prediction_gap: float = 0.0
-
-
 class StepLaw(Protocol):
     """What the sampled step needs of the control law (:class:`~isstrack_pin.control.law.
     TrackingLaw` has it): the reference, the gains, the model flags and the law itself."""
@@ -145,54 +106,7 @@ class StepLaw(Protocol):
         self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry
     ) -> ControlOutput: ...
 
-    def constants(self, terms: ModelTerms) -> np.ndarray: ...
-
-
-@dataclass
-class LoopMemory:
-    """What the step keeps between samples.
-
-    Attributes:
-        t: time of the last sample (s).
-        delay: whole samples between a measurement and the step that receives it.
-        xp_free: ẋ_p − G u at the last measurement, i.e. (20) without the torque.
-        G: G(q) at the last measurement.
-        y_e: ỹ_e (33) at the last measurement (G u_o = −ỹ_e, taken out of ``xp_free`` over
-            a period whose torque was clipped).
-        t_meas: time of the last measurement (s).
-        times: the last ``delay + 1`` sample times; applied: the torques returned there;
-            clipped: whether the torque limits clipped each of them (u_o suspended then).
-        h: the last sample period (s).
-        saturated_samples: samples clipped by the torque limits so far.
-        warned: whether the stiffness warning was given.
-        geometry: the momentum geometry at the last sample.
-        runaway: samples with jumps since the stiffness passed :data:`STIFFNESS_LIMIT`.
-        worst: the largest stiffness met since reset and the sample period it came with, so
-            that a runaway found later (the observer state a long period left behind) still
-            blames the period.
-    """
-
-    t: float
-    delay: int = 0
-    xp_free: Vector | None = None
-    G: Matrix | None = None
-    y_e: Vector | None = None
-    t_meas: float | None = None
-    times: deque = field(default_factory=deque)
-    applied: deque = field(default_factory=deque)
-    clipped: deque = field(default_factory=deque)
-    fast: deque = field(default_factory=deque)  # Φ_h∇_{p_e}H̃_e held with each torque (exponential)
-    h: float = 0.0
-    saturated_samples: int = 0
-    warned: bool = False
-    geometry: MomentumGeometry | None = None
-    runaway: int = 0
-    worst: tuple[float, float] = (0.0, 0.0)
-    gap: float = 0.0  # the prediction gap, averaged over about _GAP_SAMPLES samples
-    loop_warned: bool = False
-    health_warned: bool = False
-    q_prev: Vector | None = None  # the measured q of the last sample
-    gap_samples: int = 0  # samples that entered the averaged gap
+    def constants(self, terms: ModelTerms | None) -> np.ndarray: ...
 
 
 class _Sample(NamedTuple):
@@ -257,10 +171,12 @@ class SampledDataStep:
         self.scheme = scheme
         self._fast_pending: Vector | None = None  # the fast term held with the coming torque
         self._lam_D: float | None = None  # λ_max(D) of the current sample (check_stiffness)
+        self._one_call: Any = _UNSET  # a CompiledSample (the sample in one call) or None
 
     def reset(self, t0: float) -> None:
         """Forget the loop: the next call is the first sample after ``t0``."""
         self.memory, self.last = LoopMemory(float(t0), delay=self.delay), None
+        self._one_call = _UNSET  # decided at the first sample (a simulation never asks)
 
     # -- one sample ------------------------------------------------------------------------
     def __call__(self, t: float, q_measured: ArrayLike) -> Vector:
@@ -268,6 +184,23 @@ class SampledDataStep:
         mem = self.memory
         if mem is None:
             raise ControllerError("call reset(t0, q0) before step()")
+        one_call = self._one_call
+        if one_call is _UNSET:
+            one_call = self._one_call = compiled_sample(self)
+        if one_call is not None and mem.delay == 0 and _kernels.compiled():
+            u = one_call(mem, t, q_measured)
+            if u is not None:
+                return u
+        try:
+            return self._sample(mem, t, q_measured)
+        except np.linalg.LinAlgError as exc:  # an eigensolver met a non-finite matrix
+            raise ControllerError(
+                f"the sampled step failed at t = {float(t):g} s ({exc}): the observer state "
+                f"is not finite or too large (max |x_p| = {np.abs(self.observer.x_p).max():.3g})"
+            ) from exc
+
+    def _sample(self, mem: LoopMemory, t: float, q_measured: ArrayLike) -> Vector:
+        """:meth:`__call__` by the general path."""
         smp = self._begin(mem, t, q_measured)
         x, margin, p_hat, torque = self.observer_update(mem, smp)
         jumps = 0
@@ -425,48 +358,63 @@ class SampledDataStep:
         )  # fmt: skip
 
     def _rates(self, smp: _Sample) -> LoopRates:
-        """The :class:`~.stiffness.LoopRates` that limit this scheme at the sample (the
-        exponential scheme treats φ and the damping exactly: their terms are 0 there)."""
+        """The :class:`~.stiffness.LoopRates` that limit this scheme at the sample."""
+        lam_D = self._lam_D if self._lam_D is not None else smp.g.lambda_max_D
+        return self._rates_at(smp.g.lambda_max_T, lam_D)
+
+    def _rates_at(self, lam_T: float, lam_D: float) -> LoopRates:
+        """The :class:`~.stiffness.LoopRates` at λ_max(T) and λ_max(D) (the step's own of the
+        sample) with the current φ: the exponential scheme treats φ and the damping exactly,
+        so their terms are 0 there."""
         gains = self.law.gains
         if self._bounds is None or self._bounds[0] is not gains:
             self._bounds = (gains, gain_bounds(gains))
-        if self.scheme == "exponential":  # λ_max(D) not needed: its term is 0 here
-            rates = loop_rates(smp.g, self.observer.phi, self._bounds[1], 0.0)
+        if self.scheme == "exponential":
+            rates = rates_at(lam_T, self.observer.phi, self._bounds[1], 0.0)
             return rates._replace(observer=0.0)
-        # the step's own λ_max(D) of this sample (the torque computed it), else the geometry's
-        lam_D = self._lam_D if self._lam_D is not None else smp.g.lambda_max_D
-        return loop_rates(smp.g, self.observer.phi, self._bounds[1], lam_D)
+        return rates_at(lam_T, self.observer.phi, self._bounds[1], lam_D)
 
     def loop_health(self, mem: LoopMemory, smp: _Sample, qdot_hat: Vector) -> tuple[float, float]:
-        """7. The whole-loop stiffness ζ (:func:`~isstrack_pin.control.stiffness.loop_rates`)
-        and the prediction gap of this sample, and the two warnings they give once per run:
-        ζ above :data:`LOOP_STIFFNESS_THRESHOLD` dominated by a tracking gain (K_d, α·K_p,
-        K_p; the observer's φ and the damping have the stiffness warning), and the gap
-        averaged over ~:data:`_GAP_SAMPLES` samples above :data:`GAP_THRESHOLD` while ζ is
-        above the threshold (the loop visibly does not resolve the motion)."""
-        hp, last = smp.h, self.last
-        if hp <= 0.0:
-            return 0.0, 0.0
-        rates = self._rates(smp)
-        zeta = hp * rates.total
-        gap = 0.0
-        if last is not None and mem.q_prev is not None:
-            step = hp * last.qdot_hat
+        """7. The prediction gap of this sample (0 until two samples) and :meth:`watch`."""
+        gap = None
+        if self.last is not None and mem.q_prev is not None:
+            step = smp.h * self.last.qdot_hat
             moved = smp.q - mem.q_prev
             miss = moved - step
             gap = math.sqrt(float(miss @ miss)) / (
                 math.sqrt(float(moved @ moved)) + math.sqrt(float(step @ step)) + 1e-300
             )
+        lam_D = self._lam_D if self._lam_D is not None else smp.g.lambda_max_D
+        return self.watch(mem, smp.t, smp.q, smp.h, smp.g.lambda_max_T, lam_D, gap)
+
+    def watch(
+        self, mem: LoopMemory, t: float, q: Vector, hp: float, lam_T: float, lam_D: float,
+        gap: float | None, stacklevel: int = 6,
+    ) -> tuple[float, float]:  # fmt: skip
+        """The whole-loop stiffness ζ (:func:`~isstrack_pin.control.stiffness.loop_rates`)
+        and the prediction ``gap`` of this sample (``None`` before two samples), and the two
+        warnings they give once per run: ζ above :data:`LOOP_STIFFNESS_THRESHOLD` dominated
+        by a tracking gain (K_d, α·K_p, K_p; the observer's φ and the damping have the
+        stiffness warning), and the gap averaged over ~:data:`_GAP_SAMPLES` samples above
+        :data:`GAP_THRESHOLD` while ζ is above the threshold (the loop visibly does not
+        resolve the motion). Returns (ζ, gap), (0, 0) at a zero period."""
+        if hp <= 0.0:
+            return 0.0, 0.0
+        rates = self._rates_at(lam_T, lam_D)
+        zeta = hp * rates.total
+        if gap is None:
+            gap = 0.0
+        else:
             mem.gap += (gap - mem.gap) / _GAP_SAMPLES
             mem.gap_samples += 1
-        mem.q_prev = smp.q
+        mem.q_prev = q
         if hp * max(rates) > LOOP_STIFFNESS_THRESHOLD:
             if not mem.loop_warned and rates.dominant in ("K_d", "alpha_K_p", "K_p"):
                 mem.loop_warned = True
                 warnings.warn(
                     f"sample period h = {hp:g} s: " + loop_advice(rates, hp),
                     SampledLoopStiffnessWarning,
-                    stacklevel=5,
+                    stacklevel=stacklevel,
                 )
             settled = mem.gap_samples > 2 * _GAP_SAMPLES  # past the observer's first transient
             if settled and mem.gap > GAP_THRESHOLD and not mem.health_warned:
@@ -475,9 +423,9 @@ class SampledDataStep:
                     f"the sampled loop does not resolve the motion at h = {hp:g} s: the "
                     f"measured q is {mem.gap:.2g} of the motion per period away from the q "
                     f"predicted one period earlier (averaged over {_GAP_SAMPLES} samples, "
-                    f"t = {smp.t:g} s); " + loop_advice(rates, hp),
+                    f"t = {t:g} s); " + loop_advice(rates, hp),
                     SampledLoopHealthWarning,
-                    stacklevel=5,
+                    stacklevel=stacklevel,
                 )
         return zeta, gap
 
@@ -669,8 +617,9 @@ class SampledDataStep:
 
     def warm_up(self, t0: float, q0: Vector) -> None:
         """Run the compiled step's kernels once on a scratch copy of the loop state (two
-        samples and a torque after a jump), so that numba has loaded them before a real-time
-        loop's first sample; the observer state, the loop memory and the record are restored."""
+        samples and, unless the sample is one kernel call, a torque after a jump), so that
+        numba has loaded them before a real-time loop's first sample; the observer state, the
+        loop memory and the record are restored."""
         obs = self.observer
         saved = (obs.x_p.copy(), obs.phi, self.memory, self.last)
         try:
@@ -679,8 +628,9 @@ class SampledDataStep:
                 self.memory = mem = LoopMemory(t0)
                 self(t0, q0)
                 self(t0 + 1e-3, q0)
-                smp = self._begin(mem, t0 + 2e-3, q0)
-                self._compiled(mem, smp, obs.x_p, torque_only=True)
+                if self._one_call is None:  # (the one-call kernel jumps in the same call)
+                    smp = self._begin(mem, t0 + 2e-3, q0)
+                    self._compiled(mem, smp, obs.x_p, torque_only=True)
         except Exception as exc:  # a scratch run: the first real sample raises instead
             if is_interrupt(exc):  # Ctrl-C inside numba's loading arrives as a SystemError
                 raise
