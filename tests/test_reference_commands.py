@@ -1,5 +1,6 @@
 """``isstrack check-reference`` and the reference kinds of ``isstrack run`` (waypoints,
-circle, line, path): what they build is what the run tracks, bad input is one line."""
+circle, line, path, refused or slowed near a singularity): what they build is what the run
+tracks, bad input is one line."""
 
 from __future__ import annotations
 
@@ -46,6 +47,41 @@ def test_run_warns_once_when_the_reference_is_too_fast(tmp_path, capsys):
     assert len(err) == 1, err
     assert err[0].startswith("isstrack: warning: the reference may not be trackable: the ")
     assert "more: isstrack check-reference lists them" in err[0]
+
+
+def test_check_reference_near_singularity_slow_keeps_the_velocity_limits(capsys):
+    """Panda's hand on a 10 cm circle in 0.5 s: at its own timing two joints pass their URDF
+    velocity limits; slowed, none does, and the check says how much it was slowed."""
+    argv = ["check-reference", "panda", "--trajectory", "circle", "--frame", "panda_hand"]
+    argv += ["--period", "0.5", "--t-end", "1", "--samples", "256"]
+    assert main(argv) == 1
+    out = capsys.readouterr().out
+    assert "velocity of joint 'panda_joint2' reaches" in out and "slowed" not in out
+    assert main([*argv, "--near-singularity", "slow"]) == 0
+    out = capsys.readouterr().out
+    assert "velocity" not in out.replace("joint velocities stay", "") and "can be tracked" in out
+    slowed = next(line for line in out.splitlines() if "the path is slowed" in line)
+    speed = float(slowed.split("down to ")[1].split(" of its speed")[0])
+    assert 0.5 < speed < 0.8
+    assert float(slowed.split("path time ")[1].split(" s")[0]) < 1.0  # behind the clock
+
+
+def test_run_near_singularity_slow_tracks_the_slowed_path(tmp_path, capsys):
+    from isstrack_pin import CirclePath, TaskSpaceTrajectory, load_robot
+
+    argv = ["run", "panda", "--trajectory", "circle", "--frame", "panda_hand", "--period"]
+    argv += ["0.5", "--near-singularity", "slow", "--t-end", "0.2"]
+    assert main([*argv, "--no-html", "--no-plots", "--out", str(tmp_path)]) == 0
+    assert "the path is slowed to keep its joint velocities within" in capsys.readouterr().out
+    t, qd = qd_columns(tmp_path)
+    panda = load_robot("panda")
+    p0 = panda.frame_position(panda.neutral(), "panda_hand")
+    ref = TaskSpaceTrajectory(
+        panda, "panda_hand", CirclePath(p0 - [0.1, 0, 0], 0.1, 0.5), (0.0, 0.7),
+        q_start=panda.neutral(), near_singularity="slow",
+    )  # fmt: skip
+    np.testing.assert_allclose(qd, ref.positions(t), atol=1e-9)
+    assert ref.path_time(0.2)[0] < 0.19  # the path was slowed in the run
 
 
 def test_run_waypoints_tracks_the_ruckig_reference(tmp_path):
@@ -110,6 +146,7 @@ def test_run_line_and_path(tmp_path):
         (["--trajectory", "circle", "--center", "1,2"], "is a point x,y,z"),
         (["--trajectory", "sine", "--path", "p.csv"], "--path is for --trajectory path"),
         (["--trajectory", "sine", "--frame", "panda_hand"], "--frame is for the task-space"),
+        (["--near-singularity", "slow"], "--near-singularity is for the task-space kinds"),
         (["--trajectory", "circle", "--frame", "nope"], "no frame named 'nope'"),
         (["--trajectory", "circle", "--radius", "2"], "out of reach"),
         (["--trajectory", "waypoints", "--waypoints", "W", "--limits", "fast"], "--limits"),

@@ -120,3 +120,16 @@ def test_an_unregistered_kind_is_gone_from_the_choices(capsys):
     assert "invalid choice: 'short-lived'" in capsys.readouterr().err
     with pytest.raises(ConfigurationError, match="unknown trajectory kind"):
         unregister_trajectory_kind("short-lived")
+
+
+def test_task_space_kinds_refuse_or_slow_as_the_options_say(get_model):
+    from isstrack_pin import PathSlowing
+
+    panda = get_model("panda")
+    o = dict(center=panda.neutral(), amplitude=0.0, frequency=1.0, goal_offset=0.0, t_end=0.5)
+    circle = trajectory_kind("circle")
+    refused = circle.build(TrajectoryOptions(**o, model=panda, period=0.5))
+    slowed = circle.build(TrajectoryOptions(**o, model=panda, period=0.5, near_singularity="slow"))
+    assert refused.slowing is None and refused.t_span == (0.0, 1.0)
+    assert slowed.slowing == PathSlowing() and slowed.t_span[1] > 1.0
+    assert slowed.path_span == (0.0, 1.0)

@@ -10,7 +10,7 @@ import argparse
 
 from .checks import positive
 from .options import CLIError, add_robot, command, floats, load_model
-from .reference_options import add_reference_options, build_reference
+from .reference_options import add_reference_options, build_reference, slowing_line
 
 __all__ = ["cmd_check_reference"]
 
@@ -81,6 +81,9 @@ def cmd_check_reference(args: argparse.Namespace) -> int:
     if check.fastest_frequency:
         head += f", sample period at most {check.max_sample_period:.3g} s"
     print(head)
+    slowed = slowing_line(reference, args.t_end)
+    if slowed is not None:
+        print(f"  {slowed}")
     for line in check.lines():
         print(f"  {line}")
     print("it can be tracked" if check.ok else f"{len(check.problems)} problem(s) found")

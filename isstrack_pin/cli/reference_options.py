@@ -1,7 +1,8 @@
 """The reference options of ``isstrack run`` and ``check-reference``: the ``--trajectory``
 kinds of :mod:`isstrack_pin.trajectories.registry` and what they read (joint-space centre,
-sine, quintic; waypoints and limits; frame, centre point, radius, period, poses), the
-reference built from them, and the one warning ``run`` gives when the reference cannot be
+sine, quintic; waypoints and limits; frame, centre point, radius, period, poses, refusing
+or slowing near a singularity), the reference built from them, the line saying how much a
+slowed path was slowed, and the one warning ``run`` gives when the reference cannot be
 tracked."""
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ import argparse
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -23,6 +25,7 @@ __all__ = [
     "Reference",
     "add_reference_options",
     "build_reference",
+    "slowing_line",
     "task_error_norms",
     "warn_if_untrackable",
 ]
@@ -102,6 +105,14 @@ def add_reference_options(p: argparse.ArgumentParser) -> None:
     t.add_argument(
         "--path", metavar="FILE.csv", default=None, help="path: poses t,x,y,z[,qx,qy,qz,qw]"
     )
+    t.add_argument(
+        "--near-singularity",
+        choices=["refuse", "slow"],
+        default=None,
+        help="line, circle, path: near a singularity refuse the path (default), or slow it "
+        "where a joint velocity would exceed the URDF's limit (the run then covers less of "
+        "the path)",
+    )
 
 
 def build_reference(args: argparse.Namespace, model, t_margin: float = 0.5) -> Reference:
@@ -117,8 +128,9 @@ def build_reference(args: argparse.Namespace, model, t_margin: float = 0.5) -> R
             point = np.array(args.center, dtype=np.float64)
     else:
         center = model.neutral() if args.center is None else vector(args.center, n, "center")
-    if args.frame is not None and kind.center != "point":
-        raise CLIError(f"--frame is for the task-space kinds, not --trajectory {kind.name}")
+    for option, value in (("--frame", args.frame), ("--near-singularity", args.near_singularity)):
+        if value is not None and kind.center != "point":
+            raise CLIError(f"{option} is for the task-space kinds, not --trajectory {kind.name}")
     for option, needed in (("--waypoints", "waypoints"), ("--path", "path")):
         if getattr(args, option[2:]) is not None and args.trajectory != needed:
             raise CLIError(f"{option} is for --trajectory {needed}")
@@ -141,10 +153,30 @@ def build_reference(args: argparse.Namespace, model, t_margin: float = 0.5) -> R
         period=args.period,
         path=args.path,
         t_margin=t_margin,
+        near_singularity=args.near_singularity or "refuse",
     )
     traj = kind.build(options)
     frame = getattr(traj, "frame", None) if kind.center == "point" else None
     return Reference(traj, kind.name, frame)
+
+
+def slowing_line(reference: Reference, t_end: float, samples: int = 400) -> str | None:
+    """With ``--near-singularity slow``: how much the path is slowed over [0, ``t_end``] (its
+    least speed ṡ on ``samples`` uniform times, and when) and how far along it the run gets;
+    None for a reference that is not a slowed task-space path."""
+    traj: Any = reference.trajectory
+    if getattr(traj, "slowing", None) is None:
+        return None
+    times = np.linspace(0.0, min(t_end, traj.t_span[1]), samples)
+    speeds = np.array([traj.path_time(float(t))[1] for t in times])
+    k = int(np.argmin(speeds))
+    if speeds[k] > 0.999:
+        return "the path is not slowed: its joint velocities stay within their limits"
+    return (
+        f"the path is slowed to keep its joint velocities within their limits, down to "
+        f"{speeds[k]:.3g} of its speed at t = {times[k]:.3g} s; at t = {times[-1]:g} s it is "
+        f"at path time {traj.path_time(float(times[-1]))[0]:.3g} s"
+    )
 
 
 def task_error_norms(reference: Reference, t: np.ndarray, q: np.ndarray) -> np.ndarray | None:

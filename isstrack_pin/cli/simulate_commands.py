@@ -33,6 +33,7 @@ from .options import (
 from .reference_options import (
     add_reference_options,
     build_reference,
+    slowing_line,
     task_error_norms,
     warn_if_untrackable,
 )
@@ -235,6 +236,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"simulating {model.info.source} ({n} DOF{_kinds_note(model)}): {args.trajectory} "
         f"reference, κ = {args.kappa:g}, t ∈ [0, {args.t_end:g}] s",
     )
+    slowed = slowing_line(reference, args.t_end)
+    if slowed is not None:
+        say(args, slowed)
     meta = {
         "title": f"{Path(args.robot).stem if args.robot.endswith('.urdf') else args.robot}: "
         f"κ = {args.kappa:g}",

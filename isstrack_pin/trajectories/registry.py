@@ -4,9 +4,10 @@ An entry names the kind, says in a few words what it is (the CLI's help is built
 words) and builds the reference from the options the command line gives
 (:class:`TrajectoryOptions`: centre configuration, sine amplitude and frequency, quintic goal
 offset, final time; the robot, a waypoint file and limits; a frame, a centre point, radius
-and period, a file of poses). ``center="point"`` marks a task-space kind: its ``--center``
-is a point x, y, z of the world, not a configuration. A new kind is one function and one
-:func:`register_trajectory_kind` call; ``isstrack run``'s ``--trajectory`` choices and help follow.
+and period, a file of poses, refusing or slowing near a singularity). ``center="point"``
+marks a task-space kind: its ``--center`` is a point x, y, z of the world, not a
+configuration. A new kind is one function and one :func:`register_trajectory_kind` call;
+``isstrack run``'s ``--trajectory`` choices and help follow.
 """
 
 from __future__ import annotations
@@ -57,6 +58,9 @@ class TrajectoryOptions:
             :func:`~isstrack_pin.trajectories.paths.read_path_csv`).
         t_margin: the inverse kinematics is solved up to ``t_end + t_margin`` (a sampled
             loop evaluates q_d half a period past its last sample).
+        near_singularity: ``"refuse"`` or ``"slow"`` (``line``, ``circle``, ``path``; see
+            :class:`~isstrack_pin.trajectories.task_space.TaskSpaceTrajectory`): a slowed
+            path covers less than ``t_end + t_margin`` of its own time in the run.
     """
 
     center: Vector
@@ -73,6 +77,7 @@ class TrajectoryOptions:
     period: float = 5.0
     path: str | None = None
     t_margin: float = 0.5
+    near_singularity: str = "refuse"
 
     @property
     def n(self) -> int:
@@ -177,7 +182,12 @@ def _task(o: TrajectoryOptions, kind: str, path: TaskPath, frame: str) -> Trajec
     from .task_space import TaskSpaceTrajectory
 
     return TaskSpaceTrajectory(
-        _robot(o, kind), frame, path, (0.0, o.t_end + o.t_margin), q_start=o.center
+        _robot(o, kind),
+        frame,
+        path,
+        (0.0, o.t_end + o.t_margin),
+        q_start=o.center,
+        near_singularity=o.near_singularity,
     )
 
 
