@@ -31,7 +31,7 @@ and q̈_d are continuous and exact: nothing is differenced.
 
 Why not the first-order filter s̈ = k (g − ṡ) (ṡ a state of its own): it also gives a
 continuous s̈ without ġ, but ṡ lags g by about ġ/k, and near a singularity g falls fast: on
-the UR5 wrist pass of the tests from 0.95 to 0.37 in 0.36 s (|ġ| up to 4.2/s), where such a
+the UR5 wrist pass of the tests from 0.95 to 0.38 in 0.34 s (|ġ| up to 4.1/s), where such a
 filter would leave ṡ above g, and the joint velocity above the limit the slowing is for, by up
 to 25 % at k = 20/s (5 % at k = 100/s; estimated by filtering that g(t)), and a large k makes s̈
 (hence q̈_d) large too. With ġ in closed form the bound holds exactly, with no gain to tune.
@@ -59,8 +59,8 @@ from ..models.base import RobotModel
 
 __all__ = ["PathSlowing", "SpeedLaw", "path_slowing"]
 
-#: the exponent of the smooth maximum (g is within a factor 2^(1/P) = 0.917 of the exact
-#: min(1, 1/max c) when one ratio is 1, and within 0.2 % of it when every c < 0.6)
+#: the exponent of the smooth maximum: with one ratio c at 0.6, 0.9, 1 (the others 0), g is
+#: 0.998, 0.956, 0.917 where the exact min(1, 1/max c) is 1
 P = 8
 
 
