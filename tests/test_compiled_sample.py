@@ -103,9 +103,18 @@ def test_options_the_kernel_does_not_cover_take_the_general_path(options):
 
 
 def test_models_without_a_tree_take_the_general_path(get_model):
-    for name in ("paper_arm", "urdf_arm"):  # closed form, and relative → absolute angles
-        assert compiled_sample(_controller(get_model(name)).sampled) is None
-    assert isinstance(compiled_sample(_controller(get_model("panda")).sampled), CompiledSample)
+    assert compiled_sample(_controller(get_model("paper_arm")).sampled) is None  # closed form
+    for name in ("panda", "urdf_arm"):  # a tree; a tree in other coordinates (r = Pθ)
+        assert isinstance(compiled_sample(_controller(get_model(name)).sampled), CompiledSample)
+
+
+def test_the_paper_angles_on_a_urdf_arm_equal_the_general_path(get_model, monkeypatch):
+    """urdf_arm: the 2-link URDF in the paper's absolute angles (r = Pθ): the kernel's
+    congruence of the tree's terms against the model's own, sample for sample."""
+    model = get_model("urdf_arm")
+    fast = _loop(model, True, monkeypatch)
+    assert sum(r[5] for r in fast) > 1
+    _same(fast, _loop(model, False, monkeypatch))
 
 
 def test_unusual_samples_raise_the_general_paths_errors():

@@ -11,9 +11,11 @@ record exactly as the general path does, so the two can follow each other in one
 It is used when the step would otherwise take the general compiled path with nothing the
 kernel does not do: the kernels are compiled, the scheme is ``"exponential"``, the
 prediction is ``"expand"`` or ``"sample"``, there is no measurement delay, and the model is
-a :class:`~isstrack_pin.models.pinocchio_model.PinocchioModel` whose kinematic tree gives
-M and ∇V equal to Pinocchio's CRBA and gravity (checked to 1e-10 at two configurations when
-the step is set up) with constant D0 and G0. Anything unusual at a sample (M not positive
+a :class:`~isstrack_pin.models.pinocchio_model.PinocchioModel` with a kinematic tree, or one
+in other coordinates θ with r = Pθ (a :class:`~isstrack_pin.models.reparametrize.
+ReparametrizedModel`, e.g. the paper's absolute angles on a URDF arm), whose M and ∇V the
+kernel reproduces to 1e-10 at two configurations when the step is set up (CRBA and gravity,
+through the congruence), with constant D0 and G0. Anything unusual at a sample (M not positive
 definite, φ needing too many jumps, a non-finite torque, a q that is not a finite float64
 vector) is handed back to the general path, which raises the error that names it.
 """
@@ -41,16 +43,21 @@ class CompiledSample:
     """What :func:`~isstrack_pin.kernels.sampled_step.sample_kernel` needs that stays fixed over a
     run (the tree's arrays, the armature, the flags), and the call of one sample."""
 
-    def __init__(self, step: Any, model: PinocchioModel) -> None:
-        """``step``: the :class:`~.sampled_step.SampledDataStep` that owns this object."""
+    def __init__(self, step: Any, base: PinocchioModel, P: np.ndarray | None) -> None:
+        """``step``: the :class:`~.sampled_step.SampledDataStep` that owns this object;
+        ``base``: the Pinocchio model whose tree gives the terms; ``P``: r = Pθ when the step's
+        model is ``base`` in coordinates θ (a :class:`~isstrack_pin.models.reparametrize.
+        ReparametrizedModel`), else ``None``."""
         from ..control.observer import _MAX_JUMPS_AT_ONCE
         from ..geometry.momentum import _SINGULAR_RATIO
 
-        tree = model.tree
+        model = step.model
+        tree = base.tree
         assert tree is not None  # checked by compiled_sample
+        P = np.empty((0, 0)) if P is None else np.ascontiguousarray(P, dtype=np.float64)
         self.model_args = (
             tree.links, tree.parents, tree.prismatic, tree.ancestor, tree.gravity,
-            np.ascontiguousarray(model.model.armature, dtype=np.float64), _SINGULAR_RATIO,
+            np.ascontiguousarray(base.model.armature, dtype=np.float64), P, _SINGULAR_RATIO,
         )  # fmt: skip
         self.step = step
         self.G0 = model.constant_input_and_damping()[0]
@@ -160,31 +167,33 @@ class CompiledSample:
 def compiled_sample(step: Any) -> CompiledSample | None:
     """A :class:`CompiledSample` for ``step`` if its model, scheme and options allow one
     (module docstring), else ``None``."""
+    from ..models.reparametrize import ReparametrizedModel
+
     model = step.model
+    base, P = model, None
+    if isinstance(model, ReparametrizedModel):  # the paper's angles on a URDF arm: r = Pθ
+        base, P = model.base, model.P
     if not (
         _kernels.compiled()
         and step.scheme == "exponential"
         and step.prediction in ("expand", "sample")
         and step.delay == 0
-        and isinstance(model, PinocchioModel)
-        and type(model)._terms is PinocchioModel._terms
-        and model.tree is not None
+        and isinstance(base, PinocchioModel)
+        and type(base)._terms is PinocchioModel._terms
+        and base.tree is not None
+        and model.constant_input_and_damping() is not None
         and getattr(step.law, "_DG", None) is not None
     ):
         return None
-    tree = model.tree
-    armature = np.asarray(model.model.armature, dtype=np.float64)
+    one = CompiledSample(step, base, P)
     lo, hi = model.position_limits
     q_mid = model.neutral()
     bounded = np.isfinite(lo) & np.isfinite(hi)
     q_off = np.where(bounded, np.where(bounded, lo, 0.0) + 0.3 * np.where(bounded, hi - lo, 0.0),
                      q_mid + 0.4)  # fmt: skip
-    for q in (q_mid, q_off):
+    for q in (q_mid, q_off):  # the kernel's M and ∇V against the model's own
         terms = model._terms(q)
-        M, _, _, grad_V = _kernels.tree_terms_kernel(
-            q, tree.links, tree.parents, tree.prismatic, tree.ancestor, tree.gravity
-        )
-        M = M + np.diag(armature)
+        M, _, _, grad_V = _kernels.sample_terms_kernel(q, *one.model_args[:7])
         scale_M = float(np.abs(terms.M).max())
         scale_V = float(np.abs(terms.grad_V).max()) + scale_M
         if (
@@ -192,4 +201,4 @@ def compiled_sample(step: Any) -> CompiledSample | None:
             or float(np.abs(grad_V - terms.grad_V).max()) > _AGREEMENT * scale_V
         ):
             return None
-    return CompiledSample(step, model)
+    return one

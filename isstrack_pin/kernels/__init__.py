@@ -46,6 +46,7 @@ __all__ = [
     "law_kernel",
     "mass_derivatives_kernel",
     "sample_kernel",
+    "sample_terms_kernel",
     "sinusoid_kernel",
     "state_flow_margin_kernel",
     "step_kernel",
@@ -125,6 +126,7 @@ def _load() -> None:
         exponential_torque_kernel=sampled_step.exponential_torque_kernel,
         tree_terms_kernel=kinematic_tree.tree_terms,
         sample_kernel=sampled_step.sample_kernel,
+        sample_terms_kernel=sampled_step.sample_terms,
     )
     _LOADED = True
 
@@ -213,3 +215,9 @@ def sample_kernel(*args):
     """A whole sample of the exponential step from the measured q (:mod:`.sampled_step`)."""
     _load()
     return sample_kernel(*args)
+
+
+def sample_terms_kernel(*args):
+    """The model terms :func:`sample_kernel` forms from q (:mod:`.sampled_step`)."""
+    _load()
+    return sample_terms_kernel(*args)

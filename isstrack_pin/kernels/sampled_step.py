@@ -30,6 +30,7 @@ from .law import LAW_MATRICES, LAW_VECTORS, law_to
 from .momentum import geometry_kernel
 from .observer import flow_margin_to
 from .prediction import predicted_to
+from .reparametrize import congruence_kernel
 
 __all__ = [
     "SAMPLE_OK",
@@ -37,6 +38,7 @@ __all__ = [
     "exponential_step_kernel",
     "exponential_torque_kernel",
     "sample_kernel",
+    "sample_terms",
     "step_kernel",
     "torque_kernel",
 ]
@@ -471,8 +473,29 @@ def _first_flow(f1, xp_free, y_e, G_prev, u_held, fast, suspend):
 
 
 @_jit
+def sample_terms(q, links, parents, prismatic, ancestor, gravity, armature, P):
+    """(M, ∂M/∂q, ∂∇V/∂q, ∇V) at q as :func:`sample_kernel` forms them: the tree's terms
+    (:func:`.kinematic_tree.tree_terms`) with the joints' ``armature`` on M's diagonal, in
+    coordinates θ = q with r = Pθ the tree's when ``P`` is (n, n)
+    (:func:`.reparametrize.congruence_kernel`; ``P`` empty: q = r)."""
+    n = q.shape[0]
+    if P.shape[0] == n:  # the paper's absolute angles on a URDF arm, for example
+        r = np.empty(n)
+        mv_to(r, P, q)
+        M_r, dM_r, H_r, grad_V_r = tree_terms(r, links, parents, prismatic, ancestor, gravity)
+        for i in range(n):
+            M_r[i, i] += armature[i]
+        M, dM, grad_V, H = congruence_kernel(P, M_r, dM_r, grad_V_r, False, H_r)
+        return M, dM, H, grad_V
+    M, dM, H, grad_V = tree_terms(q, links, parents, prismatic, ancestor, gravity)
+    for i in range(n):
+        M[i, i] += armature[i]
+    return M, dM, H, grad_V
+
+
+@_jit
 def sample_kernel(
-    q, links, parents, prismatic, ancestor, gravity, armature, singular_ratio,
+    q, links, parents, prismatic, ancestor, gravity, armature, P, singular_ratio,
     C, G0, alpha, kappa, undamped, unit_input, max_jumps,
     x, phi, Qd, tau, h, h_m, update, suspend, extrapolate, mode,
     xp_free, y_e, G_prev, u_held, fast, X_prev, U_prev_t, q_prev, qdot_prev,
@@ -481,13 +504,14 @@ def sample_kernel(
     """The exponential step at one sample, from the measured q (shape (n,)).
 
     The model: the tree's arrays (:class:`~isstrack_pin.models.kinematic_tree.
-    KinematicTree`), the joints' ``armature`` (n,) and the ratio λ_min/λ_max of M under which
-    M counts as singular. The law: ``C`` = [D0, G0⁻¹, K_p, K_d] (4, n, n), G0, α, κ, the
-    flags, and ``max_jumps``. The sample: observer state (``x`` = x_p, φ), the reference
-    ``Qd`` (6, n) at the measurement and at t + τ, τ, the period h, the interval h_m since the
-    last measurement, the flags ``update`` (the observer flows over it) and ``suspend``, the
-    weight ``extrapolate`` of ∂T⁻¹/∂q's extrapolation and ``mode`` (0: the mid-period
-    geometry expanded, 1: the sample's).
+    KinematicTree`), the joints' ``armature`` (n,), ``P`` (n, n) when q = θ are coordinates
+    with r = Pθ the tree's (:func:`.reparametrize.congruence_kernel`; empty otherwise) and the
+    ratio λ_min/λ_max of M under which M counts as singular. The law: ``C`` =
+    [D0, G0⁻¹, K_p, K_d] (4, n, n), G0, α, κ, the flags, and ``max_jumps``. The sample:
+    observer state (``x`` = x_p, φ), the reference ``Qd`` (6, n) at the measurement and at
+    t + τ, τ, the period h, the interval h_m since the last measurement, the flags ``update``
+    (the observer flows over it) and ``suspend``, the weight ``extrapolate`` of ∂T⁻¹/∂q's
+    extrapolation and ``mode`` (0: the mid-period geometry expanded, 1: the sample's).
 
     The memory of the last sample (read only when ``update``): ``xp_free``
     (ẋ_p − G u − φT∇_{p_e}H̃_e there), ``y_e`` (the free flow ẋ_p − G(u + u_o)), G_prev, the
@@ -501,9 +525,7 @@ def sample_kernel(
     n = q.shape[0]
     e1 = np.empty(0)
     redo = (SAMPLE_REDO, e1, 0.0, 0, 0.0, e1, e1, e1, 0.0, 0.0, 0.0)
-    M, dM, H, grad_V = tree_terms(q, links, parents, prismatic, ancestor, gravity)
-    for i in range(n):
-        M[i, i] += armature[i]
+    M, dM, H, grad_V = sample_terms(q, links, parents, prismatic, ancestor, gravity, armature, P)
     for i in range(n):
         for j in range(n):
             if not math.isfinite(M[i, j]):
