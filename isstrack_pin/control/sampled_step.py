@@ -12,9 +12,11 @@ The step reaches the law through :class:`StepLaw` (what
 :class:`~isstrack_pin.control.law.TrackingLaw` offers) and the observer through its own
 methods; x_p and φ change only through the observer. With the compiled kernels the arithmetic
 of a sample is one kernel call, two at a sample with jumps (the twin
-:mod:`isstrack_pin.kernels.sampled_step`); the plain path (:meth:`~SampledDataStep.
-_plain_heun`, :meth:`~SampledDataStep._plain_torque`) is the form they are tested against to
-1e-12.
+:mod:`isstrack_pin.kernels.sampled_step`), and with the exponential scheme on a kinematic tree
+the whole sample, model terms and jumps included, is one call
+(:mod:`.compiled_sample`, tried first by :meth:`~SampledDataStep.__call__`); the plain path
+(:meth:`~SampledDataStep._plain_heun`, :meth:`~SampledDataStep._plain_torque` and the
+exponential ones) is the form they are tested against to 1e-12.
 """
 
 from __future__ import annotations
