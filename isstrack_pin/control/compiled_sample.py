@@ -75,10 +75,6 @@ class CompiledSample:
         self._X_prev: np.ndarray | None = None  # the last sample's eigenbasis X and Uᵀ
         self._Ut_prev: np.ndarray | None = None
 
-    def reset(self) -> None:
-        """Forget the last sample's eigenbasis."""
-        self._X_prev = self._Ut_prev = None
-
     def __call__(self, mem: LoopMemory, t: float, q: Any) -> Vector | None:
         """The torque to hold from sample (t, q), or ``None`` when the general path must run
         this sample (nothing is changed then)."""
@@ -148,9 +144,7 @@ class CompiledSample:
         saturated = False
         if step.torque_limits is not None:
             u, saturated = step.saturate(mem, u)
-        zeta, gap = step.watch(
-            mem, t, q, hp, lam_T, lam_D, gap if last is not None else None, stacklevel=5
-        )
+        zeta, gap = step.watch(mem, t, q, hp, lam_T, lam_D, gap if last is not None else None)
         self._X_prev, self._Ut_prev = X, Ut
         mem.xp_free, mem.G, mem.y_e = xp_free, G, y_e
         mem.applied.append(u)
