@@ -148,3 +148,23 @@ def test_a_singular_mass_matrix_is_named(monkeypatch):
         model.model.inertias[i] = pin.Inertia.Zero()
     with pytest.raises(SingularMassMatrixError, match="not positive definite"):
         ctrl.step(1e-3, q + 0.01)  # (a new q: the controller keeps the geometry at q)
+
+
+@pytest.mark.parametrize(
+    "options",
+    [{}, {"geometry_prediction": "exact"}, {"sampled_scheme": "heun", "kappa": 50.0, "K_d": 1.0}],
+    ids=["one call", "general path", "heun"],
+)
+def test_the_loop_warnings_point_at_the_callers_line(options):
+    """Each path's stiffness warning names the line that called step() (its stack level
+    counts the step's own frames)."""
+    model = load_robot("panda")
+    kw = {"K_d": 400.0, **options}
+    ctrl = ISSTrackingController(model, SinusoidTrajectory(model.neutral(), 0.3, 0.5), **kw)
+    ctrl.reset(0.0, model.neutral())
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for k in range(3):
+            ctrl.step(k * 0.005, model.neutral())
+    assert caught, "the loop is too stiff at 200 Hz: it warns"
+    assert {w.filename for w in caught} == {__file__}

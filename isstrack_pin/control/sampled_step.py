@@ -328,7 +328,7 @@ class SampledDataStep:
                 f"λ_max(T) = {g.lambda_max_T:.4g}, λ_max(D) = {lam_D:.4g}); the loop may "
                 "diverge. " + stiffness_advice(obs.kappa, g, hp, z),
                 SampledLoopStiffnessWarning,
-                stacklevel=4,
+                stacklevel=5,  # check_stiffness ← _sample ← __call__ ← ctrl.step ← caller
             )
         return z
 
@@ -387,7 +387,8 @@ class SampledDataStep:
                 math.sqrt(float(moved @ moved)) + math.sqrt(float(step @ step)) + 1e-300
             )
         lam_D = self._lam_D if self._lam_D is not None else smp.g.lambda_max_D
-        return self.watch(mem, smp.t, smp.q, smp.h, smp.g.lambda_max_T, lam_D, gap)
+        # watch ← loop_health ← record ← _sample ← __call__ ← ctrl.step ← the caller
+        return self.watch(mem, smp.t, smp.q, smp.h, smp.g.lambda_max_T, lam_D, gap, 7)
 
     def watch(
         self, mem: LoopMemory, t: float, q: Vector, hp: float, lam_T: float, lam_D: float,
@@ -399,7 +400,9 @@ class SampledDataStep:
         by a tracking gain (K_d, α·K_p, K_p; the observer's φ and the damping have the
         stiffness warning), and the gap averaged over ~:data:`_GAP_SAMPLES` samples above
         :data:`GAP_THRESHOLD` while ζ is above the threshold (the loop visibly does not
-        resolve the motion). Returns (ζ, gap), (0, 0) at a zero period."""
+        resolve the motion). Returns (ζ, gap), (0, 0) at a zero period. ``stacklevel``: the
+        warnings' (6 from the one-call path: watch ← _keep ← its __call__ ← __call__ ←
+        ctrl.step ← the caller)."""
         if hp <= 0.0:
             return 0.0, 0.0
         rates = self._rates_at(lam_T, lam_D)
