@@ -81,8 +81,8 @@ class CompiledSample:
         n = self.n
         if not (type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (n,)):
             return None
-        if not math.isfinite(float(q.sum())) or not math.isfinite(t := float(t)):
-            return None
+        if not math.isfinite(t := float(t)):  # (a non-finite q: M, p̂ or u are, and the
+            return None  # kernel hands the sample back)
         h = t - mem.t
         if h < 0.0:
             return None

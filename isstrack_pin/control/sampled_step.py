@@ -371,9 +371,8 @@ class SampledDataStep:
         gains = self.law.gains
         if self._bounds is None or self._bounds[0] is not gains:
             self._bounds = (gains, gain_bounds(gains))
-        if self.scheme == "exponential":
-            rates = rates_at(lam_T, self.observer.phi, self._bounds[1], 0.0)
-            return rates._replace(observer=0.0)
+        if self.scheme == "exponential":  # (φ = 0 and λ_max(D) = 0: those terms are 0)
+            return rates_at(lam_T, 0.0, self._bounds[1], 0.0)
         return rates_at(lam_T, self.observer.phi, self._bounds[1], lam_D)
 
     def loop_health(self, mem: LoopMemory, smp: _Sample, qdot_hat: Vector) -> tuple[float, float]:
