@@ -111,14 +111,20 @@ def test_joints_the_tree_does_not_describe_fall_back_to_pinocchio():
         model.appendBodyToJoint(jid, pin.Inertia.Random(), pin.SE3.Identity())
         assert kinematic_tree(model) is None
     model = pin.Model()  # a 1-DOF revolute joint after a fixed offset: supported
-    jid = model.addJoint(0, pin.JointModelRX(), pin.SE3.Random(), "j")
-    model.appendBodyToJoint(jid, pin.Inertia.Random(), pin.SE3.Identity())
+    offset = pin.SE3(pin.utils.rpyToMatrix(0.3, -0.7, 1.1), np.array([0.1, -0.2, 0.3]))
+    jid = model.addJoint(0, pin.JointModelRX(), offset, "j")
+    inertia = pin.Inertia(1.3, np.array([0.05, 0.1, -0.2]), np.diag([0.02, 0.03, 0.04]))
+    model.appendBodyToJoint(jid, inertia, pin.SE3.Identity())
     robot = PinocchioModel(model, np.zeros((1, 1)), np.eye(1), LoadInfo("one", None))
     assert robot.tree is not None
     robot_without = PinocchioModel(model, np.zeros((1, 1)), np.eye(1), LoadInfo("one", None))
     object.__setattr__(robot_without, "tree", None)
     q = np.array([0.4])
-    np.testing.assert_allclose(robot_without._terms(q).dM, robot._terms(q).dM, atol=1e-15)
+    # (1-DOF: ∂M/∂q = 0 exactly; both routes give it to rounding of M's size)
+    scale = float(np.abs(robot._terms(q).M).max())
+    np.testing.assert_allclose(
+        robot_without._terms(q).dM, robot._terms(q).dM, rtol=0, atol=TOL * scale
+    )
 
 
 def test_a_change_of_coordinates_carries_the_hessian(get_model):
