@@ -549,6 +549,13 @@ def growth_plot(rows: list[dict], path: Path) -> float:
     return slope
 
 
+def verdicts(checks: dict, targets: dict) -> dict:
+    """{name: value, target, met} for each measured figure against its upper bound."""
+    return {
+        k: {"value": v, "target": targets[k], "met": v <= targets[k]} for k, v in checks.items()
+    }
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
@@ -599,9 +606,7 @@ def main() -> int:
         "panda_step_us": by["panda"]["step_us"],
         "two_link_step_ratio": by["2-link"]["step_ratio"],
     }
-    verdict = {
-        k: {"value": v, "target": TARGETS[k], "met": v <= TARGETS[k]} for k, v in checks.items()
-    }
+    verdict = verdicts(checks, TARGETS)
     checks_20 = {
         "panda_step_us_20": by["panda"]["step_us"],
         "two_link_step_us": by["2-link"]["step_us"],
@@ -613,10 +618,7 @@ def main() -> int:
     }
     if "drake_idc" in by["panda"]["peers"]:
         checks_20["panda_step_over_drake_idc"] = by["panda"]["peers"]["drake_idc"]["step_over"]
-    verdict_20 = {
-        k: {"value": v, "target": TARGETS_20[k], "met": v <= TARGETS_20[k]}
-        for k, v in checks_20.items()
-    }
+    verdict_20 = verdicts(checks_20, TARGETS_20)
     for title, table in (("issue 11", verdict), ("issue 20", verdict_20)):
         print(f"targets of {title}:")
         for k, v in table.items():

@@ -122,14 +122,19 @@ def test_a_bad_scheme_name_is_an_error():
         run_slider(1.0, "trapezoid")
 
 
+def _kuka():
+    """pybullet_data's KUKA iiwa (a stiff, damped arm), a bent centre and a 0.25 Hz sinusoid."""
+    robot = load_robot(os.path.join(pybullet_data.getDataPath(), "kuka_iiwa/model.urdf"))
+    q_c = robot.neutral()
+    q_c[1], q_c[3] = 0.5, -1.0
+    return robot, q_c, SinusoidTrajectory(q_c, amplitude=0.3, frequency=0.25)
+
+
 @pytest.mark.parametrize("kappa", [5.0, 20.0])
 def test_kuka_iiwa_at_100_hz_follows_the_continuous_loop(kappa):
     # the issue's case: 100 Hz against a plant stepped at 1 kHz (semi-implicit Euler); the URDF's
     # damping 0.5 on a 9.5e-4 inertia gives h·λ_max(D) ≈ 5.6, Heun's loop diverges at κ = 5
-    robot = load_robot(os.path.join(pybullet_data.getDataPath(), "kuka_iiwa/model.urdf"))
-    q_c = robot.neutral()
-    q_c[1], q_c[3] = 0.5, -1.0
-    ref = SinusoidTrajectory(q_c, amplitude=0.3, frequency=0.25)
+    robot, q_c, ref = _kuka()
 
     def ctrl():
         return ISSTrackingController(
@@ -153,10 +158,7 @@ def test_w_does_not_increase_across_samples_on_the_stiff_kuka_at_100_hz(kappa):
     # at each sample of a 100 Hz loop (RK4 plant at 5 kHz): non-increasing from the second
     # sample on (the first period runs before the observer's first update), as Proposition 4
     # gives in continuous time; z = hφλ_max(T) ≈ 3.3 at κ = 5 and 66 at κ = 100
-    robot = load_robot(os.path.join(pybullet_data.getDataPath(), "kuka_iiwa/model.urdf"))
-    q_c = robot.neutral()
-    q_c[1], q_c[3] = 0.5, -1.0
-    ref = SinusoidTrajectory(q_c, amplitude=0.3, frequency=0.25)
+    robot, q_c, ref = _kuka()
     ctrl = ISSTrackingController(robot, ref, kappa=kappa)
     res = simulate_sampled(
         ctrl, q0=q_c + 0.1, p0=np.zeros(robot.nv), t_span=(0.0, 3.0), rate=100.0,

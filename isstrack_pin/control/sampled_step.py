@@ -455,11 +455,17 @@ class SampledDataStep:
         qdot_hat = g.T @ out.p_hat
         u = out.u
         if tau > 0.0:
-            dq = tau * qdot_hat
-            x_mid = x + tau * out.xp_dot
-            g_mid = self._mid_geometry(mem, smp, dq)
-            u = self.law.output(smp.t_m + tau, q + dq, x_mid, phi, g_mid).u
+            u = self._mid_output(mem, smp, x + tau * out.xp_dot, qdot_hat).u
         return u, out.xp_dot - g.G @ out.u, g.G, qdot_hat, out.y_e
+
+    def _mid_output(
+        self, mem: LoopMemory, smp: _Sample, x_mid: Vector, qdot_hat: Vector
+    ) -> ControlOutput:
+        """The law at the middle of the coming hold period, t_m + τ: at the predicted
+        q + τq̇̂ and ``x_mid``, with the geometry there by :meth:`_mid_geometry`."""
+        dq = smp.tau * qdot_hat
+        g_mid = self._mid_geometry(mem, smp, dq)
+        return self.law.output(smp.t_m + smp.tau, smp.q + dq, x_mid, self.observer.phi, g_mid)
 
     # -- the exponential scheme (plain) ------------------------------------------------------
     def _grad_p(self, out: ControlOutput) -> Vector:
@@ -512,13 +518,11 @@ class SampledDataStep:
         grad_p = self._grad_p(out)
         out_u = out
         if tau > 0.0:
-            dq = tau * qdot_hat
             x_mid = x + tau * out.xp_dot
             if not self.law.undamped:  # −D∇_{p_e}H̃_e of dp̂/dt by implicit Euler over τ
                 Dg = g.D @ grad_p
                 x_mid = x_mid + tau * (Dg - np.linalg.solve(np.eye(q.shape[0]) + tau * g.D, Dg))
-            g_mid = self._mid_geometry(mem, smp, dq)
-            out_u = self.law.output(smp.t_m + tau, q + dq, x_mid, phi, g_mid)
+            out_u = self._mid_output(mem, smp, x_mid, qdot_hat)
         grad_mid = self._grad_p(out_u)
         U, Ut = cast(Matrix, g.U), cast(Matrix, g.Ut)  # M's eigenbasis (set by both builders)
         corr = U @ (fast_hold_weights(phi / np.sqrt(g.eigenvalues), smp.h) * (Ut @ grad_mid))

@@ -60,6 +60,57 @@ def _input_matrix(G, T, G0, unit_input):
 
 
 @_jit
+def _state_margin(V, Ms, X, F, s, x_new, q, phi, kappa):
+    """(flow margin (20), p̂) at the observer state x_new: p̂ = x_new + φq (19)."""
+    n = q.shape[0]
+    p_hat = V[LAW_VECTORS + 3]
+    for a in range(n):
+        p_hat[a] = x_new[a] + phi * q[a]
+    margin = flow_margin_to(V, Ms, X, F, s, p_hat, phi, kappa)
+    return margin, p_hat.copy()
+
+
+@_jit
+def _damping(T, C, undamped):
+    """(D = T D0 T (12), λ_max(D)); zeros and 0 for an undamped model."""
+    n = T.shape[0]
+    D = np.zeros((n, n))
+    if undamped:
+        return D, 0.0
+    TD0 = np.empty((n, n))
+    mm_to(TD0, T, C[0])
+    mm_to(D, TD0, T)
+    return D, np.linalg.eigvalsh(D)[-1]
+
+
+@_jit
+def _mid_law(
+    L, V, Ms, X, F, U, C, q_mid, x_mid, dq, qd_m, qd_dot_m, qd_ddot_m, grad_V, grad_V_jac,
+    X_prev, U_prev_t, extrapolate, mode, phi, alpha, undamped, unit_input,
+):  # fmt: skip
+    """The law (into ``L``, ``V``) at the predicted middle of the hold period (q_mid, x_mid),
+    q_mid = q + δq, with the geometry ``mode`` 0: expanded to first order about the sample
+    (:func:`.prediction.predicted_to`, ∂T⁻¹/∂q extrapolated from the previous sample's
+    eigenbasis by ``extrapolate``), or 1: the sample's."""
+    Ut, T, T_inv = F[0], F[1], F[2]
+    if mode == 1:
+        law_to(
+            L, V, Ms, T, T_inv, X, Ut, X, Ut, 0.0, C, q_mid, x_mid, qd_m, qd_dot_m, qd_ddot_m,
+            grad_V, phi, alpha, undamped, unit_input,
+        )  # fmt: skip
+        return
+    T_m, T_inv_m, grad_V_m = Ms[LAW_MATRICES + 2], Ms[LAW_MATRICES + 3], V[LAW_VECTORS + 3]
+    predicted_to(
+        T_m, T_inv_m, grad_V_m, Ms[LAW_MATRICES + 1], Ms[LAW_MATRICES], X, U, Ut, T, T_inv,
+        grad_V, grad_V_jac, dq,
+    )  # fmt: skip
+    law_to(
+        L, V, Ms, T_m, T_inv_m, X, Ut, X_prev, U_prev_t, extrapolate, C, q_mid, x_mid, qd_m,
+        qd_dot_m, qd_ddot_m, grad_V_m, phi, alpha, undamped, unit_input,
+    )  # fmt: skip
+
+
+@_jit
 def _heun(
     L, V, Ms, X, F, s, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, qd, qd_dot,
     qd_ddot, grad_V, xp_free, G_prev, u_held, h, heun, suspend,
@@ -93,11 +144,8 @@ def _heun(
                 tmp[a] += L[7, a]
         for a in range(n):
             x_new[a] = x[a] + (0.5 * h) * (f1[a] + L[2, a] + tmp[a])
-    p_hat = V[LAW_VECTORS + 3]
-    for a in range(n):
-        p_hat[a] = x_new[a] + phi * q[a]
-    margin = flow_margin_to(V, Ms, X, F, s, p_hat, phi, kappa)
-    return x_new, margin, p_hat.copy()
+    margin, p_hat = _state_margin(V, Ms, X, F, s, x_new, q, phi, kappa)
+    return x_new, margin, p_hat
 
 
 @_jit
@@ -120,38 +168,18 @@ def _torque(
         xp_free[a] = L[2, a] - xp_free[a]
     qdot_hat = np.empty(n)
     mv_to(qdot_hat, T, L[3])
-    lam_D = 0.0
-    if not undamped:
-        D = Ms[LAW_MATRICES]
-        mm_to(Ms[LAW_MATRICES + 1], T, C[0])
-        mm_to(D, Ms[LAW_MATRICES + 1], T)
-        lam_D = np.linalg.eigvalsh(D)[-1]
+    _, lam_D = _damping(T, C, undamped)
     u = np.empty(n)
-    if tau <= 0.0:
-        u[:] = L[0]
-        return u, xp_free, G, qdot_hat, lam_D, y_e
-    dq, x_mid, q_mid = V[LAW_VECTORS], V[LAW_VECTORS + 1], V[LAW_VECTORS + 2]
-    for a in range(n):
-        dq[a] = tau * qdot_hat[a]
-        x_mid[a] = x[a] + tau * L[2, a]
-        q_mid[a] = q[a] + dq[a]
-    if mode == 1:  # the sample's geometry
-        law_to(
-            L, V, Ms, T, T_inv, X, Ut, X, Ut, 0.0, C, q_mid, x_mid, qd_m, qd_dot_m, qd_ddot_m,
-            grad_V, phi, alpha, undamped, unit_input,
+    if tau > 0.0:
+        dq, x_mid, q_mid = V[LAW_VECTORS], V[LAW_VECTORS + 1], V[LAW_VECTORS + 2]
+        for a in range(n):
+            dq[a] = tau * qdot_hat[a]
+            x_mid[a] = x[a] + tau * L[2, a]
+            q_mid[a] = q[a] + dq[a]
+        _mid_law(
+            L, V, Ms, X, F, U, C, q_mid, x_mid, dq, qd_m, qd_dot_m, qd_ddot_m, grad_V,
+            grad_V_jac, X_prev, U_prev_t, extrapolate, mode, phi, alpha, undamped, unit_input,
         )  # fmt: skip
-        u[:] = L[0]
-        return u, xp_free, G, qdot_hat, lam_D, y_e
-    # the geometry at q + δq to first order, ∂T⁻¹/∂q extrapolated from the previous sample
-    T_m, T_inv_m, grad_V_m = Ms[LAW_MATRICES + 2], Ms[LAW_MATRICES + 3], V[LAW_VECTORS + 3]
-    predicted_to(
-        T_m, T_inv_m, grad_V_m, Ms[LAW_MATRICES + 1], Ms[LAW_MATRICES], X, U, Ut, T, T_inv,
-        grad_V, grad_V_jac, dq,
-    )  # fmt: skip
-    law_to(
-        L, V, Ms, T_m, T_inv_m, X, Ut, X_prev, U_prev_t, extrapolate, C, q_mid, x_mid, qd_m,
-        qd_dot_m, qd_ddot_m, grad_V_m, phi, alpha, undamped, unit_input,
-    )  # fmt: skip
     u[:] = L[0]
     return u, xp_free, G, qdot_hat, lam_D, y_e
 
@@ -314,11 +342,8 @@ def _exponential_update(
         for i in range(n):
             a[i] += h * p2[i] * (n2[i] + mu[i] * a[i] - n1[i])
         mv_to(x_new, Vb, a)
-    p_hat = V[LAW_VECTORS + 3]
-    for i in range(n):
-        p_hat[i] = x_new[i] + phi * q[i]
-    margin = flow_margin_to(V, Ms, X, F, s, p_hat, phi, kappa)
-    return x_new, margin, p_hat.copy()
+    margin, p_hat = _state_margin(V, Ms, X, F, s, x_new, q, phi, kappa)
+    return x_new, margin, p_hat
 
 
 @_jit
@@ -351,13 +376,7 @@ def _exponential_torque(
         base[i] = xp_dot[i] - base[i] - phi * tmp[i]
     qdot_hat = np.empty(n)
     mv_to(qdot_hat, T, L[3])
-    lam_D = 0.0
-    D = np.zeros((n, n))
-    if not undamped:
-        TD0 = np.empty((n, n))
-        mm_to(TD0, T, C[0])
-        mm_to(D, TD0, T)
-        lam_D = np.linalg.eigvalsh(D)[-1]
+    D, lam_D = _damping(T, C, undamped)
     u = L[0].copy()
     grad_mid = grad_p.copy()
     if tau > 0.0:
@@ -373,21 +392,10 @@ def _exponential_torque(
             sol = np.linalg.solve(A, Dg)
             for i in range(n):
                 x_mid[i] += tau * (Dg[i] - sol[i])
-        if mode == 1:
-            law_to(
-                L, V, Ms, T, T_inv, X, Ut, X, Ut, 0.0, C, q_mid, x_mid, qd_m, qd_dot_m,
-                qd_ddot_m, grad_V, phi, alpha, undamped, unit_input,
-            )  # fmt: skip
-        else:
-            T_m, T_inv_m, grad_V_m = Ms[LAW_MATRICES + 2], Ms[LAW_MATRICES + 3], V[LAW_VECTORS + 3]
-            predicted_to(
-                T_m, T_inv_m, grad_V_m, Ms[LAW_MATRICES + 1], Ms[LAW_MATRICES], X, U, Ut, T,
-                T_inv, grad_V, grad_V_jac, dq,
-            )  # fmt: skip
-            law_to(
-                L, V, Ms, T_m, T_inv_m, X, Ut, X_prev, U_prev_t, extrapolate, C, q_mid, x_mid,
-                qd_m, qd_dot_m, qd_ddot_m, grad_V_m, phi, alpha, undamped, unit_input,
-            )  # fmt: skip
+        _mid_law(
+            L, V, Ms, X, F, U, C, q_mid, x_mid, dq, qd_m, qd_dot_m, qd_ddot_m, grad_V,
+            grad_V_jac, X_prev, U_prev_t, extrapolate, mode, phi, alpha, undamped, unit_input,
+        )  # fmt: skip
         u[:] = L[0]
         grad_mid[:] = V[2]
     w = _fast_hold_weights(phi / s, h)
