@@ -71,8 +71,22 @@ def _state_margin(V, Ms, X, F, s, x_new, q, phi, kappa):
 
 
 @_jit
-def _damping(T, C, undamped):
-    """(D = T D0 T (12), λ_max(D)); zeros and 0 for an undamped model."""
+def _scalar_damping(D0):
+    """d when D0 = d·I (every joint damped alike, or none: d = 0), else −1. Then D = T D0 T
+    = d M⁻¹ (12) is diagonal in M's eigenbasis, and so is L = φT + D."""
+    n = D0.shape[0]
+    d = D0[0, 0]
+    for a in range(n):
+        for b in range(n):
+            if D0[a, b] != (d if a == b else 0.0):
+                return -1.0
+    return d
+
+
+@_jit
+def _damping(T, C, undamped, s):
+    """(D = T D0 T (12), λ_max(D)); zeros and 0 for an undamped model. With D0 = d·I,
+    λ_max(D) = d/λ_min(M) = d/s_min² (``s`` = √λ(M), ascending)."""
     n = T.shape[0]
     D = np.zeros((n, n))
     if undamped:
@@ -80,7 +94,33 @@ def _damping(T, C, undamped):
     TD0 = np.empty((n, n))
     mm_to(TD0, T, C[0])
     mm_to(D, TD0, T)
+    d = _scalar_damping(C[0])
+    if d >= 0.0 and s.shape[0] == n:
+        return D, d / (s[0] * s[0])
     return D, np.linalg.eigvalsh(D)[-1]
+
+
+@_jit
+def _implicit_damping(x_mid, D, g, tau, D0, Ut, U, s):
+    """x_mid += τ(Dg − (I + τD)⁻¹Dg): the damping's share of dp̂/dt over τ by implicit
+    Euler. With D0 = d·I, D = U diag(d/s²) Uᵀ and the solve is diagonal in U."""
+    n = g.shape[0]
+    d = _scalar_damping(D0)
+    if d >= 0.0:
+        ge, w = np.empty(n), np.empty(n)
+        mv_to(ge, Ut, g)
+        for k in range(n):
+            r = d / (s[k] * s[k])
+            ge[k] = tau * (r * ge[k]) * (tau * r) / (1.0 + tau * r)
+        mv_to(w, U, ge)
+        for k in range(n):
+            x_mid[k] += w[k]
+        return
+    Dg = np.empty(n)
+    mv_to(Dg, D, g)
+    sol = np.linalg.solve(np.eye(n) + tau * D, Dg)
+    for k in range(n):
+        x_mid[k] += tau * (Dg[k] - sol[k])
 
 
 @_jit
@@ -168,7 +208,7 @@ def _torque(
         xp_free[a] = L[2, a] - xp_free[a]
     qdot_hat = np.empty(n)
     mv_to(qdot_hat, T, L[3])
-    _, lam_D = _damping(T, C, undamped)
+    _, lam_D = _damping(T, C, undamped, np.empty(0))
     u = np.empty(n)
     if tau > 0.0:
         dq, x_mid, q_mid = V[LAW_VECTORS], V[LAW_VECTORS + 1], V[LAW_VECTORS + 2]
@@ -278,9 +318,13 @@ def _fast_hold_weights(c, h):
 
 @_jit
 def _stiff_basis(F, U, s, C, phi, undamped):
-    """(μ, V, Vᵀ) of L = φT + D: :func:`isstrack_pin.control.exponential.stiff_basis`."""
+    """(μ, V, Vᵀ) of L = φT + D: :func:`isstrack_pin.control.exponential.stiff_basis`. With
+    D0 = d·I (or none), L = U diag(φ/s + d/s²) Uᵀ needs no eigensolver."""
     if undamped:
         return phi / s, U, F[0]
+    d = _scalar_damping(C[0])
+    if d >= 0.0:
+        return phi / s + d / (s * s), U, F[0]
     n = s.shape[0]
     T = F[1]
     TD0 = np.empty((n, n))
@@ -376,7 +420,7 @@ def _exponential_torque(
         base[i] = xp_dot[i] - base[i] - phi * tmp[i]
     qdot_hat = np.empty(n)
     mv_to(qdot_hat, T, L[3])
-    D, lam_D = _damping(T, C, undamped)
+    D, lam_D = _damping(T, C, undamped, s)
     u = L[0].copy()
     grad_mid = grad_p.copy()
     if tau > 0.0:
@@ -386,12 +430,7 @@ def _exponential_torque(
             x_mid[i] = x[i] + tau * xp_dot[i]
             q_mid[i] = q[i] + dq[i]
         if not undamped:  # −D∇_{p_e}H̃_e of dp̂/dt by implicit Euler over τ
-            Dg = np.empty(n)
-            mv_to(Dg, D, grad_p)
-            A = np.eye(n) + tau * D
-            sol = np.linalg.solve(A, Dg)
-            for i in range(n):
-                x_mid[i] += tau * (Dg[i] - sol[i])
+            _implicit_damping(x_mid, D, grad_p, tau, C[0], F[0], U, s)
         _mid_law(
             L, V, Ms, X, F, U, C, q_mid, x_mid, dq, qd_m, qd_dot_m, qd_ddot_m, grad_V,
             grad_V_jac, X_prev, U_prev_t, extrapolate, mode, phi, alpha, undamped, unit_input,
