@@ -120,20 +120,35 @@ def _states(model, name, sample_q, k=3):
 
 # -- the rows' checks: (model, name, sample_q) with the compiled twins on ---------------------
 def check_geometry(model, name, sample_q):
-    for _, g, gp, *_ in _states(model, name, sample_q):
+    """geometry_kernel, and geometry_warm started from a nearby configuration's U (the last
+    sample's, in a loop) and from the previous state's (any orthonormal start)."""
+    from isstrack_pin.kernels.momentum import geometry_warm
+
+    U_before = None
+    for q, g, gp, *_ in _states(model, name, sample_q):
         terms = g.terms
-        lam, U, F, X, s = _kernels.geometry_kernel(terms.M, np.ascontiguousarray(terms.dM))
-        _close(lam, gp.eigenvalues, "eigenvalues")
-        _close(F[1], gp.T, "T")
-        _close(F[2], gp.T_inv, "T_inv")
-        _close(U @ X @ U.T, gp.dT_inv, "dT_inv")
-        _close(F[0], U.T, "U^T")
-        _close(s, np.sqrt(gp.eigenvalues), "s")
-        _close(U.T @ U, np.eye(model.nv), "U orthonormal")
+        M, dM = terms.M, np.ascontiguousarray(terms.dM)
+        near = model._terms(q + 1e-3 * np.cos(np.arange(model.nv)))
+        U_near = _kernels.geometry_kernel(near.M, np.ascontiguousarray(near.dM))[1]
+        for W in (np.empty((0, 0)), U_near, U_before if U_before is not None else U_near):
+            lam, U, F, X, s = geometry_warm(M, dM, W)
+            _close(lam, gp.eigenvalues, "eigenvalues")
+            _close(F[1], gp.T, "T")
+            _close(F[2], gp.T_inv, "T_inv")
+            _close(U @ X @ U.T, gp.dT_inv, "dT_inv")
+            _close(F[0], U.T, "U^T")
+            _close(s, np.sqrt(gp.eigenvalues), "s")
+            _close(U.T @ U, np.eye(model.nv), "U orthonormal")
+        U_before = U
+        lam, U, F, X, s = _kernels.geometry_kernel(M, dM)
+        _close(U @ np.diag(lam) @ U.T, M, "geometry_kernel's eigenbasis")
 
 
 def check_flow_margin(model, name, sample_q):
+    from isstrack_pin.kernels.observer import flow_margin_to
+
     ctrl = _controller(model)
+    v_before = None
     for q, g, gp, x_p, phi, _ in _states(model, name, sample_q):
         p_hat = x_p + phi * q
         want = ctrl.observer.flow_margin_plain(gp, p_hat, phi)
@@ -141,6 +156,14 @@ def check_flow_margin(model, name, sample_q):
         _close(got, want, "flow margin")
         got = _kernels.state_flow_margin_kernel(g.X, g.factors, g.s, x_p, q, phi, 3.0)
         _close(got, want, "flow margin at the state")
+        # warm-started (the sampled step's): from no vector, its own, another state's
+        n = model.nv
+        V, Ms, v = np.empty((2, n)), np.empty((2, n, n)), np.empty(n)
+        args = (V, Ms, g.X, g.factors, g.s, p_hat, phi, 3.0)
+        _close(flow_margin_to(*args, np.empty(0), v), want, "flow margin, kept vector")
+        for start in (v.copy(), v_before if v_before is not None else v[::-1].copy()):
+            _close(flow_margin_to(*args, start, np.empty(n)), want, "flow margin, warm")
+        v_before = v
 
 
 def check_law(model, name, sample_q):
@@ -291,7 +314,7 @@ class Twin:
 TWINS = (
     Twin("T = M^{-1/2}, T⁻¹, ∂T⁻¹/∂q (8), (14)",
          "isstrack_pin.geometry.momentum.momentum_factors",
-         "isstrack_pin.kernels.momentum", ("geometry_kernel",), check_geometry),
+         "isstrack_pin.kernels.momentum", ("geometry_kernel", "geometry_warm"), check_geometry),
     Twin("flow margin λ_min(φT − symm S̄(q, p̂)) − κ (20)",
          "isstrack_pin.control.observer.HybridMomentumObserver.flow_margin_plain",
          "isstrack_pin.kernels.observer",
@@ -332,8 +355,8 @@ def _compiled_kernels() -> dict[str, str]:
 
     found = {}
     for info in pkgutil.iter_modules(isstrack_pin.kernels.__path__):
-        if info.name in ("cache", "_linalg"):
-            continue  # the cache locator, and the loop helpers the kernels share
+        if info.name == "cache" or info.name.startswith("_"):
+            continue  # the cache locator, and the helpers the kernels share (_linalg, _jacobi)
         module = importlib.import_module(f"isstrack_pin.kernels.{info.name}")
         for name, obj in vars(module).items():
             if isinstance(obj, CPUDispatcher) and not name.startswith("_"):

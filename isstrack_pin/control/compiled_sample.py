@@ -66,14 +66,17 @@ class CompiledSample:
         self.n = model.nv
         self._empty = (np.empty(0), np.empty((0, 0)), np.empty((0, 0, 0)))
         n = self.n
-        # two sets of the memory's arrays, written in turn: a sample reads the last one's
+        # two sets of the memory's arrays (xp_free, y_e, G, fast, X, Uᵀ, the eigensolvers'
+        # bases W and vectors w), written in turn: a sample reads the last one's
+        eye = np.broadcast_to(np.eye(n), (2, n, n))
         self._sets = [
             (np.empty(n), np.empty(n), np.empty((n, n)), np.empty(n), np.empty((n, n, n)),
-             np.empty((n, n)))
+             np.empty((n, n)), eye.copy(), np.ones((2, n)) / math.sqrt(n))
             for _ in range(2)
         ]  # fmt: skip
-        self._X_prev: np.ndarray | None = None  # the last sample's eigenbasis X and Uᵀ
-        self._Ut_prev: np.ndarray | None = None
+        self._last: int | None = None  # the set the last sample the kernel did wrote
+        self._law_key: tuple = ()  # what the law's constant arguments were built from
+        self._law_args: tuple = ()
 
     def __call__(self, mem: LoopMemory, t: float, q: Any) -> Vector | None:
         """The torque to hold from sample (t, q), or ``None`` when the general path must run
@@ -81,6 +84,8 @@ class CompiledSample:
         n = self.n
         if not (type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (n,)):
             return None
+        if not (q.flags.c_contiguous and q.flags.writeable):  # (the kernel's one layout)
+            q = q.copy()
         if not math.isfinite(t := float(t)):  # (a non-finite q: M, p̂ or u are, and the
             return None  # kernel hands the sample back)
         h = t - mem.t
@@ -88,16 +93,35 @@ class CompiledSample:
             return None
         hp = h if h > 0.0 else mem.h  # the period the coming torque is held for
         h_m = 0.0 if mem.t_meas is None else t - mem.t_meas
-        out = self._sets[0] if self._sets[1][0] is mem.xp_free else self._sets[1]
+        turn = 1 if self._last == 0 else 0
+        out = self._sets[turn]
+        res = np.empty((5, n))  # x_p⁺, p̂, u, u, q̇̂: new arrays (the record keeps them)
         try:
-            r = self._kernel(mem, t, q, hp, h_m, out)
+            r = self._kernel(mem, t, q, hp, h_m, out, res)
         except np.linalg.LinAlgError:  # a non-finite state: the general path names it
             return None
         if r[0] != 0:
             return None
-        return self._keep(mem, t, q, h, hp, r, out)
+        u = self._keep(mem, t, q, h, hp, r, out, res)
+        self._last = turn
+        return u
 
-    def _kernel(self, mem: LoopMemory, t: float, q: Vector, hp: float, h_m: float, out: tuple):
+    def _law_constants(self) -> tuple:
+        """The law's arguments that change only with the gains or κ (C, G0, α, κ, flags)."""
+        law, obs = self.step.law, self.step.observer
+        key = self._law_key
+        if not key or key[0] is not law.gains or key[1] != obs.kappa:
+            self._law_key = (law.gains, obs.kappa)
+            self._law_args = (
+                law.constants(None), self.G0, law.gains.alpha, obs.kappa, law.undamped,
+                law.unit_input, self.max_jumps,
+            )  # fmt: skip
+        return self._law_args
+
+    def _kernel(
+        self, mem: LoopMemory, t: float, q: Vector, hp: float, h_m: float, out: tuple,
+        res: np.ndarray,
+    ) -> tuple:  # fmt: skip
         """The kernel's call: its inputs from the loop memory (what the general path's
         ``_begin`` and ``_compiled_exponential`` pass)."""
         step, law, obs = self.step, self.step.law, self.step.observer
@@ -107,45 +131,53 @@ class CompiledSample:
         )  # fmt: skip
         tau = 0.5 * hp
         e1, e2, e3 = self._empty
-        X_prev, Ut_prev, extrapolate = self._X_prev, self._Ut_prev, 0.0
-        if self.mode == 0 and h_m > 0.0 and tau > 0.0 and X_prev is not None:
+        last = None if self._last is None else self._sets[self._last]
+        W, w = (last[6], last[7]) if last is not None else (e3, e2)
+        X_prev, Ut_prev = (last[4], last[5]) if last is not None else (e3, e2)
+        g = mem.geometry  # set when the general path did the last sample
+        if g is not None:
+            X_prev, Ut_prev = (g.X, np.ascontiguousarray(g.Ut)) if g.X is not None else (e3, e2)
+        extrapolate = 0.0
+        if self.mode == 0 and h_m > 0.0 and tau > 0.0 and X_prev.shape[0] == self.n:
             extrapolate = tau / h_m  # ∂T⁻¹/∂q extrapolated from the last sample
         else:
             X_prev, Ut_prev = e3, e2
-        last = step.last
+        rec = step.last
         return _kernels.sample_kernel(
-            q, *self.model_args, law.constants(None), self.G0, law.gains.alpha,
-            obs.kappa, law.undamped, law.unit_input, self.max_jumps, obs.x_p, obs.phi,
+            q, *self.model_args, *self._law_constants(), obs.x_p, obs.phi,
             law.trajectory.evaluate_stacked(t, t + tau), tau, hp, h_m, update,
             update and mem.clipped[0], extrapolate, self.mode,
             mem.xp_free if update else e1, mem.y_e if update else e1,
             mem.G if update else e2, mem.applied[0] if update else e1,
             mem.fast[0] if update else e1, X_prev, Ut_prev,
-            mem.q_prev if last is not None and mem.q_prev is not None else e1,
-            last.qdot_hat if last is not None else e1, *out,
+            mem.q_prev if rec is not None and mem.q_prev is not None else e1,
+            rec.qdot_hat if rec is not None else e1, W, w, *out, res,
         )  # fmt: skip
 
     def _keep(
-        self, mem: LoopMemory, t: float, q: Vector, h: float, hp: float, r: tuple, out: tuple
-    ) -> Vector:
+        self, mem: LoopMemory, t: float, q: Vector, h: float, hp: float, r: tuple, out: tuple,
+        res: np.ndarray,
+    ) -> Vector:  # fmt: skip
         """Keep the sample the kernel did in the observer, the loop memory and the record
         (:meth:`~.sampled_step.SampledDataStep.record`'s fields), and return the torque."""
         step, obs, last = self.step, self.step.observer, self.step.last
-        _, x_new, phi, jumps, margin, p_hat, u, qdot_hat, lam_D, lam_min, gap = r
+        _, phi, jumps, margin, lam_D, lam_min, gap = r
+        x_new, p_hat, u, u_out, qdot_hat = res
         if h > 0.0:
             mem.h = h
         if mem.times.maxlen != 1:  # no delay: the last sample's torque only
             mem.times, mem.applied, mem.clipped, mem.fast = (deque(maxlen=1) for _ in range(4))
         mem.times.append(t)
         obs.set_state(x_p=x_new, phi=phi)
-        xp_free, y_e, G, fast, X, Ut = out
+        xp_free, y_e, G, fast = out[:4]
         step._fast_pending = fast
         lam_T = 1.0 / math.sqrt(lam_min)  # λ_max(T) (9)
         saturated = False
         if step.torque_limits is not None:
             u, saturated = step.saturate(mem, u)
+            if saturated:
+                u_out = u.copy()
         zeta, gap = step.watch(mem, t, q, hp, lam_T, lam_D, gap if last is not None else None)
-        self._X_prev, self._Ut_prev = X, Ut
         mem.xp_free, mem.G, mem.y_e = xp_free, G, y_e
         mem.applied.append(u)
         mem.clipped.append(saturated)
@@ -155,7 +187,7 @@ class CompiledSample:
             t, p_hat, qdot_hat, phi, jumps, margin, hp * (phi * lam_T + lam_D), u, saturated,
             mem.saturated_samples, zeta, gap,
         )  # fmt: skip
-        return u.copy()
+        return u_out
 
 
 def compiled_sample(step: Any) -> CompiledSample | None:

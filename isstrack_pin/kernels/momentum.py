@@ -10,21 +10,29 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._eigen import eigh_warm
 from ._linalg import SMALL, mm
 from ._linalg import jit_kernel as _jit
 
-__all__ = ["geometry_kernel"]
+__all__ = ["geometry_kernel", "geometry_warm"]
 
 
 @_jit
 def geometry_kernel(M, dM):
+    """:func:`geometry_warm` without a starting basis."""
+    return geometry_warm(M, dM, np.empty((0, 0)))
+
+
+@_jit
+def geometry_warm(M, dM, W):
     """(λ, U, F, X, s) from M (n, n) and ∂M/∂q (n, n, n): (8) and (14) in M's eigenbasis,
     with the factors F = [Uᵀ, T, T⁻¹] stacked, shape (3, n, n), X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U and
     s = √λ. The rotation Uᵀ (∂M/∂qᵢ) U of all i is two matrix products (BLAS) for small n,
-    two per i above ``SMALL`` (where the stacked operands would leave the cache)."""
+    two per i above ``SMALL`` (where the stacked operands would leave the cache). ``W``
+    (n, n): the last sample's U, from which M's eigensolver starts (:func:`._eigen.
+    eigh_warm`; another shape: no start)."""
     n = M.shape[0]
-    lam, U0 = np.linalg.eigh(M)
-    U = np.ascontiguousarray(U0)
+    lam, U = eigh_warm(M, W)
     Ut = np.ascontiguousarray(U.T)
     s = np.sqrt(lam)
     F = np.empty((3, n, n))

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._eigen import lambda_min_warm
 from ._linalg import SMALL, eig_rows_to, mm_to, mv_to
 from ._linalg import jit_kernel as _jit
 
@@ -13,10 +14,13 @@ __all__ = ["flow_margin_kernel", "flow_margin_to", "state_flow_margin_kernel"]
 
 
 @_jit
-def flow_margin_to(V, Ms, X, F, s, p_hat, phi, kappa):
+def flow_margin_to(V, Ms, X, F, s, p_hat, phi, kappa, v, v_out):
     """λ_min(φT − symm S̄(q, p̂)) − κ (20) from its rotation by U, which has the same
     eigenvalues: Uᵀ(φT)U = φ diag(1/s), Uᵀ S̄ U = diag(1/s)[Uᵀ R(w) − Ñ(w)], w = Tp̂ (18).
-    ``F`` = [Uᵀ, T, T⁻¹]; ``V`` (≥ 2, n) and ``Ms`` (≥ 2, n, n) are scratch."""
+    ``F`` = [Uᵀ, T, T⁻¹]; ``V`` (≥ 2, n) and ``Ms`` (≥ 2, n, n) are scratch. ``v``: the
+    rotated matrix's eigenvector of λ_min at the last sample (a warm start,
+    :func:`._eigen.lambda_min_warm`; empty: none), ``v_out`` receives this one's (empty:
+    not kept)."""
     n = p_hat.shape[0]
     Ut, T = F[0], F[1]
     w, pe, R, B = V[0], V[1], Ms[0], Ms[1]
@@ -38,7 +42,7 @@ def flow_margin_to(V, Ms, X, F, s, p_hat, phi, kappa):
         for b in range(n):
             damping[a, b] = -0.5 * (B[a, b] / s[a] + B[b, a] / s[b])
         damping[a, a] += phi / s[a]
-    return np.linalg.eigvalsh(damping)[0] - kappa
+    return lambda_min_warm(damping, v, v_out) - kappa
 
 
 @_jit
@@ -46,7 +50,8 @@ def flow_margin_kernel(X, F, s, p_hat, phi, kappa):
     """:func:`flow_margin_to` with its own scratch: the twin of
     :meth:`isstrack_pin.control.observer.HybridMomentumObserver.flow_margin_plain`."""
     n = p_hat.shape[0]
-    return flow_margin_to(np.empty((2, n)), np.empty((2, n, n)), X, F, s, p_hat, phi, kappa)
+    e = np.empty(0)
+    return flow_margin_to(np.empty((2, n)), np.empty((2, n, n)), X, F, s, p_hat, phi, kappa, e, e)
 
 
 @_jit
@@ -58,4 +63,5 @@ def state_flow_margin_kernel(X, F, s, x_p, q, phi, kappa):
     p_hat = V[2]
     for a in range(n):
         p_hat[a] = x_p[a] + phi * q[a]
-    return flow_margin_to(V, np.empty((2, n, n)), X, F, s, p_hat, phi, kappa)
+    e = np.empty(0)
+    return flow_margin_to(V, np.empty((2, n, n)), X, F, s, p_hat, phi, kappa, e, e)

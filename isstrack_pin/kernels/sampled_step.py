@@ -23,11 +23,12 @@ import math
 
 import numpy as np
 
+from ._eigen import eigh_warm, lambda_min_warm
 from ._linalg import jit_kernel as _jit
 from ._linalg import mm_to, mv_to
 from .kinematic_tree import tree_terms
 from .law import LAW_MATRICES, LAW_VECTORS, law_to
-from .momentum import geometry_kernel
+from .momentum import geometry_warm
 from .observer import flow_margin_to
 from .prediction import predicted_to
 from .reparametrize import congruence_kernel
@@ -42,6 +43,32 @@ __all__ = [
     "step_kernel",
     "torque_kernel",
 ]
+
+
+@_jit
+def _no_warm():
+    """The warm-start memory of a step without one (:func:`_warm`)."""
+    e2, e3 = np.empty((0, 0)), np.empty((0, 0, 0))
+    return e3, e2, e3, e2
+
+
+@_jit
+def _basis(warm, k):
+    """(the last sample's basis k, where this sample's goes) of the warm-start memory
+    ``warm`` = (bases in (2, n, n), vectors in (2, n), bases out, vectors out); empty
+    arrays where there is none: basis 0 is M's U, 1 the eigenbasis of L = φT + D."""
+    W_in, _, W_out, _ = warm
+    e = np.empty((0, 0))
+    return (W_in[k] if W_in.shape[0] > k else e), (W_out[k] if W_out.shape[0] > k else e)
+
+
+@_jit
+def _vector(warm, k):
+    """As :func:`_basis` for the vectors: 0 the flow-margin matrix's eigenvector of λ_min,
+    1 D's of λ_max."""
+    _, v_in, _, v_out = warm
+    e = np.empty(0)
+    return (v_in[k] if v_in.shape[0] > k else e), (v_out[k] if v_out.shape[0] > k else e)
 
 
 @_jit
@@ -60,13 +87,14 @@ def _input_matrix(G, T, G0, unit_input):
 
 
 @_jit
-def _state_margin(V, Ms, X, F, s, x_new, q, phi, kappa):
+def _state_margin(V, Ms, X, F, s, x_new, q, phi, kappa, warm):
     """(flow margin (20), p̂) at the observer state x_new: p̂ = x_new + φq (19)."""
     n = q.shape[0]
     p_hat = V[LAW_VECTORS + 3]
     for a in range(n):
         p_hat[a] = x_new[a] + phi * q[a]
-    margin = flow_margin_to(V, Ms, X, F, s, p_hat, phi, kappa)
+    v, v_out = _vector(warm, 0)
+    margin = flow_margin_to(V, Ms, X, F, s, p_hat, phi, kappa, v, v_out)
     return margin, p_hat.copy()
 
 
@@ -84,7 +112,7 @@ def _scalar_damping(D0):
 
 
 @_jit
-def _damping(T, C, undamped, s):
+def _damping(T, C, undamped, s, warm):
     """(D = T D0 T (12), λ_max(D)); zeros and 0 for an undamped model. With D0 = d·I,
     λ_max(D) = d/λ_min(M) = d/s_min² (``s`` = √λ(M), ascending)."""
     n = T.shape[0]
@@ -97,7 +125,8 @@ def _damping(T, C, undamped, s):
     d = _scalar_damping(C[0])
     if d >= 0.0 and s.shape[0] == n:
         return D, d / (s[0] * s[0])
-    return D, np.linalg.eigvalsh(D)[-1]
+    v, v_out = _vector(warm, 1)
+    return D, -lambda_min_warm(-D, v, v_out)
 
 
 @_jit
@@ -184,7 +213,7 @@ def _heun(
                 tmp[a] += L[7, a]
         for a in range(n):
             x_new[a] = x[a] + (0.5 * h) * (f1[a] + L[2, a] + tmp[a])
-    margin, p_hat = _state_margin(V, Ms, X, F, s, x_new, q, phi, kappa)
+    margin, p_hat = _state_margin(V, Ms, X, F, s, x_new, q, phi, kappa, _no_warm())
     return x_new, margin, p_hat
 
 
@@ -208,7 +237,7 @@ def _torque(
         xp_free[a] = L[2, a] - xp_free[a]
     qdot_hat = np.empty(n)
     mv_to(qdot_hat, T, L[3])
-    _, lam_D = _damping(T, C, undamped, np.empty(0))
+    _, lam_D = _damping(T, C, undamped, np.empty(0), _no_warm())
     u = np.empty(n)
     if tau > 0.0:
         dq, x_mid, q_mid = V[LAW_VECTORS], V[LAW_VECTORS + 1], V[LAW_VECTORS + 2]
@@ -317,9 +346,10 @@ def _fast_hold_weights(c, h):
 
 
 @_jit
-def _stiff_basis(F, U, s, C, phi, undamped):
+def _stiff_basis(F, U, s, C, phi, undamped, warm):
     """(μ, V, Vᵀ) of L = φT + D: :func:`isstrack_pin.control.exponential.stiff_basis`. With
-    D0 = d·I (or none), L = U diag(φ/s + d/s²) Uᵀ needs no eigensolver."""
+    D0 = d·I (or none), L = U diag(φ/s + d/s²) Uᵀ needs no eigensolver; otherwise it starts
+    from the last sample's V (``warm``, :func:`_basis`)."""
     if undamped:
         return phi / s, U, F[0]
     d = _scalar_damping(C[0])
@@ -334,15 +364,17 @@ def _stiff_basis(F, U, s, C, phi, undamped):
     for a in range(n):
         for b in range(n):
             Lm[a, b] += phi * T[a, b]
-    mu, V = np.linalg.eigh(Lm)
-    V = np.ascontiguousarray(V)
+    W, W_out = _basis(warm, 1)
+    mu, V = eigh_warm(Lm, W)
+    if W_out.shape[0] == n:
+        W_out[:, :] = V
     return mu, V, np.ascontiguousarray(V.T)
 
 
 @_jit
 def _exponential_update(
     L, V, Ms, X, F, s, U, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, qd, qd_dot,
-    qd_ddot, grad_V, f1, u_held, fast, h, update, suspend,
+    qd_ddot, grad_V, f1, u_held, fast, h, update, suspend, warm,
 ):  # fmt: skip
     """(x_p after the period, flow margin (20) there, p̂ there): ETD2RK with L = φT + D, the
     flow at the sample f2 = ẋ_p + G(u_held − u) − φT∇_{p_e}H̃_e + ``fast`` (or, with
@@ -351,7 +383,7 @@ def _exponential_update(
     n = q.shape[0]
     x_new = x.copy()
     if update:
-        mu, Vb, Vbt = _stiff_basis(F, U, s, C, phi, undamped)
+        mu, Vb, Vbt = _stiff_basis(F, U, s, C, phi, undamped, warm)
         e, p1, p2 = _etd_coefficients(h * mu)
         y, n1, a = np.empty(n), np.empty(n), np.empty(n)
         mv_to(y, Vbt, x)
@@ -386,7 +418,7 @@ def _exponential_update(
         for i in range(n):
             a[i] += h * p2[i] * (n2[i] + mu[i] * a[i] - n1[i])
         mv_to(x_new, Vb, a)
-    margin, p_hat = _state_margin(V, Ms, X, F, s, x_new, q, phi, kappa)
+    margin, p_hat = _state_margin(V, Ms, X, F, s, x_new, q, phi, kappa, warm)
     return x_new, margin, p_hat
 
 
@@ -394,6 +426,7 @@ def _exponential_update(
 def _exponential_torque(
     L, V, Ms, X, F, U, s, C, G0, q, x, phi, alpha, undamped, unit_input, qd, qd_dot, qd_ddot,
     grad_V, qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, X_prev, U_prev_t, extrapolate, tau, mode, h,
+    warm,
 ):  # fmt: skip
     """(u, ẋ_p − G u − φT∇_{p_e}H̃_e, G, q̇̂, λ_max(D), ẋ_p − G(u + u_o), Φ_h∇_{p_e}H̃_e held):
     the twin of ``SampledDataStep._exponential_torque``."""
@@ -420,7 +453,7 @@ def _exponential_torque(
         base[i] = xp_dot[i] - base[i] - phi * tmp[i]
     qdot_hat = np.empty(n)
     mv_to(qdot_hat, T, L[3])
-    D, lam_D = _damping(T, C, undamped, s)
+    D, lam_D = _damping(T, C, undamped, s, warm)
     u = L[0].copy()
     grad_mid = grad_p.copy()
     if tau > 0.0:
@@ -467,7 +500,7 @@ def exponential_torque_kernel(
     return _exponential_torque(
         L, V, Ms, X, F, U, s, C, G0, q, x, phi, alpha, undamped, unit_input, Qd[0], Qd[1],
         Qd[2], grad_V, Qd[3], Qd[4], Qd[5], grad_V_jac, X_prev, U_prev_t, extrapolate, tau,
-        mode, h,
+        mode, h, _no_warm(),
     )  # fmt: skip
 
 
@@ -483,7 +516,7 @@ def exponential_step_kernel(
     qd, qd_dot, qd_ddot = Qd[0], Qd[1], Qd[2]
     x_new, margin, p_hat = _exponential_update(
         L, V, Ms, X, F, s, U, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, qd, qd_dot,
-        qd_ddot, grad_V, f1, u_held, fast, h_m, update, suspend,
+        qd_ddot, grad_V, f1, u_held, fast, h_m, update, suspend, _no_warm(),
     )  # fmt: skip
     if not margin > 0.0:
         e1, e2 = np.empty(0), np.empty((0, 0))
@@ -491,7 +524,7 @@ def exponential_step_kernel(
     u, base, G, qdot_hat, lam_D, free, fast_new = _exponential_torque(
         L, V, Ms, X, F, U, s, C, G0, q, x_new, phi, alpha, undamped, unit_input, qd, qd_dot,
         qd_ddot, grad_V, Qd[3], Qd[4], Qd[5], grad_V_jac, X_prev, U_prev_t, extrapolate, tau,
-        mode, h,
+        mode, h, _no_warm(),
     )  # fmt: skip
     return x_new, margin, p_hat, True, u, base, G, qdot_hat, lam_D, free, fast_new
 
@@ -545,8 +578,8 @@ def sample_kernel(
     q, links, parents, prismatic, ancestor, gravity, armature, P, singular_ratio,
     C, G0, alpha, kappa, undamped, unit_input, max_jumps,
     x, phi, Qd, tau, h, h_m, update, suspend, extrapolate, mode,
-    xp_free, y_e, G_prev, u_held, fast, X_prev, U_prev_t, q_prev, qdot_prev,
-    xp_free_out, y_e_out, G_out, fast_out, X_out, U_t_out,
+    xp_free, y_e, G_prev, u_held, fast, X_prev, U_prev_t, q_prev, qdot_prev, W, w,
+    xp_free_out, y_e_out, G_out, fast_out, X_out, U_t_out, W_out, w_out, res,
 ):  # fmt: skip
     """The exponential step at one sample, from the measured q (shape (n,)).
 
@@ -563,30 +596,35 @@ def sample_kernel(
     The memory of the last sample (read only when ``update``): ``xp_free``
     (ẋ_p − G u − φT∇_{p_e}H̃_e there), ``y_e`` (the free flow ẋ_p − G(u + u_o)), G_prev, the
     held ``u_held`` and ``fast`` term, X_prev/U_prev_t (its eigenbasis; read only when
-    ``extrapolate`` > 0), and ``q_prev``/``qdot_prev`` (its q and q̇̂; empty at the first
-    sample) for the gap. The same quantities of this sample are written into the ``*_out``
-    arrays (which must not be the inputs).
+    ``extrapolate`` > 0), ``q_prev``/``qdot_prev`` (its q and q̇̂; empty at the first
+    sample) for the gap, and the eigenvectors its eigensolvers found, from which this
+    sample's start (:mod:`._eigen`): ``W`` (2, n, n) M's U and L's basis, ``w`` (2, n) the
+    flow-margin matrix's eigenvector of λ_min and D's of λ_max (empty at the first sample).
+    The same quantities of this sample are written into the ``*_out`` arrays (which must not
+    be the inputs), and x_p⁺, p̂, u, u (a second copy) and q̇̂ into the rows of ``res``
+    (5, n): arrays written in place cost less than arrays returned.
 
-    Returns (status, x_p⁺, φ⁺, jumps, margin, p̂, u, q̇̂, λ_max(D), λ_min(M), gap); with
-    status :data:`SAMPLE_REDO` only the status counts and no output was written."""
+    Returns (status, φ⁺, jumps, margin, λ_max(D), λ_min(M), gap); with status
+    :data:`SAMPLE_REDO` only the status counts and no output is meaningful."""
     n = q.shape[0]
-    e1 = np.empty(0)
-    redo = (SAMPLE_REDO, e1, 0.0, 0, 0.0, e1, e1, e1, 0.0, 0.0, 0.0)
+    redo = (SAMPLE_REDO, 0.0, 0, 0.0, 0.0, 0.0, 0.0)
     M, dM, H, grad_V = sample_terms(q, links, parents, prismatic, ancestor, gravity, armature, P)
     for i in range(n):
         for j in range(n):
             if not math.isfinite(M[i, j]):
                 return redo
-    lam, U, F, X, s = geometry_kernel(M, dM)
+    warm = (W, w, W_out, w_out)
+    lam, U, F, X, s = geometry_warm(M, dM, _basis(warm, 0)[0])
     if not (math.isfinite(lam[n - 1]) and lam[0] > singular_ratio * lam[n - 1]):
         return redo
+    W_out[0] = U
     L, V, Ms = _scratch(n)
     f1 = np.empty(n)
     if update:
         _first_flow(f1, xp_free, y_e, G_prev, u_held, fast, suspend)
     x_new, margin, p_hat = _exponential_update(
         L, V, Ms, X, F, s, U, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, Qd[0],
-        Qd[1], Qd[2], grad_V, f1, u_held, fast, h_m, update, suspend,
+        Qd[1], Qd[2], grad_V, f1, u_held, fast, h_m, update, suspend, warm,
     )  # fmt: skip
     jumps = 0
     if not margin >= 0.0:  # outside C (20): jump (19) until strictly inside; p̂ unchanged
@@ -596,7 +634,9 @@ def sample_kernel(
             jumps += 1
             if jumps > max_jumps:
                 return redo
-            margin = flow_margin_to(V, Ms, X, F, s, p_hat, phi + jumps * kappa, kappa)
+            margin = flow_margin_to(
+                V, Ms, X, F, s, p_hat, phi + jumps * kappa, kappa, w_out[0], w_out[0]
+            )  # (from this sample's eigenvector at the last φ)
         for i in range(n):
             x_new[i] -= jumps * kappa * q[i]
         phi = phi + jumps * kappa
@@ -605,6 +645,7 @@ def sample_kernel(
     u, base, G, qdot_hat, lam_D, free, fast_new = _exponential_torque(
         L, V, Ms, X, F, U, s, C, G0, q, x_new, phi, alpha, undamped, unit_input, Qd[0], Qd[1],
         Qd[2], grad_V, Qd[3], Qd[4], Qd[5], H, X_prev, U_prev_t, extrapolate, tau, mode, h,
+        warm,
     )  # fmt: skip
     for i in range(n):
         if not math.isfinite(u[i]):
@@ -625,4 +666,9 @@ def sample_kernel(
     fast_out[:] = fast_new
     X_out[:, :, :] = X
     U_t_out[:, :] = F[0]
-    return SAMPLE_OK, x_new, phi, jumps, margin, p_hat, u, qdot_hat, lam_D, lam[0], gap
+    res[0] = x_new
+    res[1] = p_hat
+    res[2] = u
+    res[3] = u
+    res[4] = qdot_hat
+    return SAMPLE_OK, phi, jumps, margin, lam_D, lam[0], gap

@@ -1,0 +1,305 @@
+"""Small symmetric eigenproblems for the kernels, warm-started from the last sample.
+
+At a 1 kHz sample each matrix whose eigenvalues the step needs (M; the flow-margin matrix of
+(20); L = φT + D of the exponential scheme; D) is within O(h) of the last sample's, so the
+last sample's eigenvectors are an excellent start, which no library eigensolver accepts
+(numpy, scipy and numba all call LAPACK's ``dsyevd``, whose fixed cost of workspace queries
+and copies is 3–6 µs for n = 7, most of the time such a solve takes). Hence, for
+n ≤ :data:`WARM_MAX`:
+
+* :func:`eigh_warm`, the whole decomposition: the matrix rotated into the orthonormalised
+  warm basis is diagonal up to O(h) and a cyclic Jacobi method (quadratic convergence)
+  finishes it in two or three sweeps. Jacobi is also the more accurate method on positive
+  definite matrices (small eigenvalues to high relative accuracy; Demmel and Veselić, SIAM J.
+  Matrix Anal. Appl. 13 (1992)).
+* :func:`lambda_min_warm`, the smallest eigenvalue alone (the flow margin): Rayleigh-quotient
+  iteration from the last eigenvector (cubic convergence: two iterations), then a
+  **certificate**: a Cholesky factorisation of A − (σ − δ)I, δ = 10⁻¹³‖A‖_F, proves that no
+  eigenvalue lies below σ − δ, and σ, a Rayleigh quotient, is at least λ_min. Without the
+  certificate (the iteration found another eigenvalue, e.g. where two cross) the answer is
+  LAPACK's.
+
+Above ``WARM_MAX``, without a start, or for a matrix that does not converge, LAPACK is used.
+Tested against ``numpy.linalg.eigh`` in tests/test_eigen.py.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._linalg import jit_kernel as _jit
+
+__all__ = ["COLD_MAX", "MAX_SWEEPS", "WARM_MAX", "eigh_warm", "lambda_min_warm"]
+
+#: Largest n solved here from a warm start (above it LAPACK's blocked code is faster).
+WARM_MAX = 10
+#: Largest n solved here without a start (a cold Jacobi method needs 5–8 sweeps).
+COLD_MAX = 4
+#: Sweeps after which the Jacobi method hands the matrix to LAPACK (a warm start needs 2–3).
+MAX_SWEEPS = 20
+#: Rayleigh-quotient iterations before the certificate (a warm start needs 2).
+MAX_RQI = 4
+
+_EPS = 2.220446049250313e-16
+_EPS2 = _EPS * _EPS
+
+
+@_jit
+def _finite_upper(A):
+    n = A.shape[0]
+    for a in range(n):
+        for b in range(a, n):
+            if not math.isfinite(A[a, b]):
+                raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
+
+
+@_jit
+def _frobenius(A):
+    n = A.shape[0]
+    acc = 0.0
+    for a in range(n):
+        for b in range(n):
+            acc += A[a, b] * A[a, b]
+    return math.sqrt(acc)
+
+
+@_jit
+def _sweeps(B, V):
+    """Cyclic Jacobi rotations on the symmetric ``B`` (n, n), in place, accumulated into the
+    columns of ``V``, until every off-diagonal entry is below ε·√|B_pp B_qq| (+ ε²‖B‖ for
+    a zero diagonal). Returns whether that happened within :data:`MAX_SWEEPS` sweeps."""
+    n = B.shape[0]
+    floor2 = (_EPS2 * _frobenius(B)) ** 2 + 1e-300
+    for _ in range(MAX_SWEEPS):
+        rotated = False
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                apq = B[p, q]
+                app, aqq = B[p, p], B[q, q]
+                if apq * apq <= _EPS2 * abs(app * aqq) + floor2:
+                    continue
+                rotated = True
+                theta = (aqq - app) / (2.0 * apq)
+                if abs(theta) > 1e8:  # sqrt(θ² + 1) = |θ| and c = 1 in double precision
+                    t = 0.5 / theta
+                    c = 1.0
+                else:
+                    t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                    if theta < 0.0:
+                        t = -t
+                    c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(n):  # rows and columns p, q of B (symmetric), columns of V
+                    if k != p and k != q:
+                        bkp, bkq = B[k, p], B[k, q]
+                        x = c * bkp - s * bkq
+                        y = s * bkp + c * bkq
+                        B[k, p] = x
+                        B[p, k] = x
+                        B[k, q] = y
+                        B[q, k] = y
+                    vkp, vkq = V[k, p], V[k, q]
+                    V[k, p] = c * vkp - s * vkq
+                    V[k, q] = s * vkp + c * vkq
+                B[p, p] = app - t * apq
+                B[q, q] = aqq + t * apq
+                B[p, q] = 0.0
+                B[q, p] = 0.0
+        if not rotated:
+            return True
+    return False
+
+
+@_jit
+def _orthonormal_to(V, W):
+    """V = the columns of ``W`` orthonormalised (modified Gram–Schmidt), so that rounding in
+    a basis carried from sample to sample never accumulates."""
+    n = W.shape[0]
+    V[:, :] = W
+    for j in range(n):
+        for i in range(j):
+            dot = 0.0
+            for a in range(n):
+                dot += V[a, i] * V[a, j]
+            for a in range(n):
+                V[a, j] -= dot * V[a, i]
+        norm = 0.0
+        for a in range(n):
+            norm += V[a, j] * V[a, j]
+        norm = 1.0 / math.sqrt(norm)
+        for a in range(n):
+            V[a, j] *= norm
+
+
+@_jit
+def _lapack_eigh(A):
+    lam, U = np.linalg.eigh(A)
+    return lam, np.ascontiguousarray(U)
+
+
+@_jit
+def eigh_warm(A, W):
+    """(λ ascending (n,), U (n, n) with A = U diag(λ) Uᵀ) of the symmetric ``A``, started
+    from the basis ``W`` (n, n; its columns, e.g. the last sample's U) or, with ``W`` of
+    another shape, from the identity (for n ≤ :data:`COLD_MAX`; LAPACK above). Reads A's
+    upper triangle only when it solves A itself (LAPACK reads the lower one). Raises
+    ``numpy.linalg.LinAlgError`` for a non-finite A, as ``numpy.linalg.eigh`` does."""
+    n = A.shape[0]
+    warm = W.shape[0] == n and W.shape[1] == n
+    if n > WARM_MAX or not (warm or n <= COLD_MAX):
+        return _lapack_eigh(A)
+    _finite_upper(A)
+    B = np.empty((n, n))
+    V = np.empty((n, n))
+    if warm:  # B = Vᵀ A V, V = W orthonormalised
+        _orthonormal_to(V, W)
+        AV = np.empty((n, n))
+        for a in range(n):
+            for c in range(n):
+                acc = 0.0
+                for b in range(n):
+                    acc += (A[a, b] if a <= b else A[b, a]) * V[b, c]
+                AV[a, c] = acc
+        for c in range(n):
+            for d in range(c, n):
+                acc = 0.0
+                for a in range(n):
+                    acc += V[a, c] * AV[a, d]
+                B[c, d] = acc
+                B[d, c] = acc
+    else:
+        for a in range(n):
+            for b in range(a, n):
+                B[a, b] = A[a, b]
+                B[b, a] = A[a, b]
+        V[:, :] = 0.0
+        for a in range(n):
+            V[a, a] = 1.0
+    if not _sweeps(B, V):
+        return _lapack_eigh(A)
+    lam_raw = np.empty(n)
+    for a in range(n):
+        lam_raw[a] = B[a, a]
+    order = np.argsort(lam_raw)
+    lam = np.empty(n)
+    U = np.empty((n, n))
+    for j in range(n):
+        k = order[j]
+        lam[j] = lam_raw[k]
+        for a in range(n):
+            U[a, j] = V[a, k]
+    return lam, U
+
+
+@_jit
+def _shifted_solve(A, sigma, x, z, LU):
+    """z = (A − σI)⁻¹ x by Gaussian elimination with partial pivoting into scratch ``LU``;
+    returns False when a pivot vanishes (σ is an eigenvalue to working precision)."""
+    n = A.shape[0]
+    for a in range(n):
+        for b in range(n):
+            LU[a, b] = A[a, b]
+        LU[a, a] -= sigma
+        z[a] = x[a]
+    for k in range(n):
+        p, big = k, abs(LU[k, k])
+        for a in range(k + 1, n):
+            if abs(LU[a, k]) > big:
+                p, big = a, abs(LU[a, k])
+        if big == 0.0:
+            return False
+        if p != k:
+            for b in range(n):
+                LU[k, b], LU[p, b] = LU[p, b], LU[k, b]
+            z[k], z[p] = z[p], z[k]
+        inv = 1.0 / LU[k, k]
+        for a in range(k + 1, n):
+            f = LU[a, k] * inv
+            if f != 0.0:
+                for b in range(k + 1, n):
+                    LU[a, b] -= f * LU[k, b]
+                z[a] -= f * z[k]
+    for k in range(n - 1, -1, -1):
+        acc = z[k]
+        for b in range(k + 1, n):
+            acc -= LU[k, b] * z[b]
+        z[k] = acc / LU[k, k]
+    return True
+
+
+@_jit
+def _positive_definite(A, shift, LU):
+    """Whether A − shift·I has a Cholesky factor (is positive definite), in scratch ``LU``."""
+    n = A.shape[0]
+    for j in range(n):
+        acc = A[j, j] - shift
+        for k in range(j):
+            acc -= LU[j, k] * LU[j, k]
+        if not acc > 0.0:
+            return False
+        d = math.sqrt(acc)
+        LU[j, j] = d
+        for i in range(j + 1, n):
+            acc = A[i, j]
+            for k in range(j):
+                acc -= LU[i, k] * LU[j, k]
+            LU[i, j] = acc / d
+    return True
+
+
+@_jit
+def lambda_min_warm(A, v, v_out):
+    """λ_min of the symmetric ``A`` (n, n; both triangles read), from the unit vector ``v``
+    (the last sample's eigenvector of λ_min; another shape: no start), with the eigenvector
+    written into ``v_out`` when it has shape (n,) (module docstring: Rayleigh-quotient
+    iteration and a Cholesky certificate; LAPACK otherwise). Raises
+    ``numpy.linalg.LinAlgError`` for a non-finite A."""
+    n = A.shape[0]
+    keep = v_out.shape[0] == n
+    norm = 0.0
+    if n <= WARM_MAX and v.shape[0] == n:
+        for a in range(n):
+            norm += v[a] * v[a]
+    if norm > 0.0 and math.isfinite(norm):  # a start (a Rayleigh quotient needs x ≠ 0)
+        _finite_upper(A)
+        x, y, z = np.empty(n), np.empty(n), np.empty(n)
+        LU = np.empty((n, n))
+        norm = 1.0 / math.sqrt(norm)
+        for a in range(n):
+            x[a] = v[a] * norm
+        scale = _frobenius(A)
+        sigma = 0.0
+        for it in range(MAX_RQI + 1):
+            sigma = 0.0
+            for a in range(n):
+                acc = 0.0
+                for b in range(n):
+                    acc += A[a, b] * x[b]
+                y[a] = acc
+                sigma += x[a] * acc
+            res = 0.0
+            for a in range(n):
+                res += (y[a] - sigma * x[a]) ** 2
+            if math.sqrt(res) <= 1e-14 * scale or it == MAX_RQI:
+                break
+            if not _shifted_solve(A, sigma, x, z, LU):
+                break
+            norm = 0.0
+            for a in range(n):
+                norm += z[a] * z[a]
+            norm = 1.0 / math.sqrt(norm)
+            for a in range(n):
+                x[a] = z[a] * norm
+        if _positive_definite(A, sigma - (1e-13 * scale + 1e-300), LU):
+            if keep:
+                v_out[:] = x
+            return sigma
+    if keep:
+        lam, U = eigh_warm(A, np.empty((0, 0)))
+        v_out[:] = U[:, 0]
+        return lam[0]
+    if n <= COLD_MAX:
+        return eigh_warm(A, np.empty((0, 0)))[0][0]
+    return np.linalg.eigvalsh(A)[0]
