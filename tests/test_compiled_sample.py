@@ -168,3 +168,44 @@ def test_the_loop_warnings_point_at_the_callers_line(options):
             ctrl.step(k * 0.005, model.neutral())
     assert caught, "the loop is too stiff at 200 Hz: it warns"
     assert {w.filename for w in caught} == {__file__}
+
+
+def test_strided_and_read_only_measurements_take_the_one_call_path(monkeypatch):
+    """A q that is a column of a log or a read-only buffer is copied into the layout the kernel
+    is compiled for (no second compilation mid-loop), and gives the same torques."""
+    model = load_robot("panda")
+    n = model.nv
+    calls = []
+    one = sampled_step_module.compiled_sample
+
+    def counting(step):
+        found = one(step)
+        if found is not None:
+            kernel = found._kernel
+            found._kernel = lambda *a: calls.append(a[2]) or kernel(*a)
+        return found
+
+    monkeypatch.setattr(sampled_step_module, "compiled_sample", counting)
+    runs = []
+    for layout in ("contiguous", "strided", "read-only"):
+        ctrl = _controller(model)
+        ctrl.reset(0.0, model.neutral())
+        log = np.ascontiguousarray(model.neutral()[:, None] + 0.01 * np.arange(3))  # (n, 3)
+        us = []
+        for k in range(3):
+            q = np.ascontiguousarray(log[:, k])
+            if layout == "strided":
+                q = log[:, k]
+                assert not q.flags.c_contiguous
+            elif layout == "read-only":
+                q.flags.writeable = False
+            before = len(calls)
+            us.append(ctrl.step(1e-3 * k, q))
+            assert len(calls) == before + 1, "the sample took the one-call path"
+            sent = calls[-1]
+            assert sent.flags.c_contiguous and sent.flags.writeable and sent.shape == (n,)
+        runs.append(np.array(us))
+    assert len(_kernels.sample_kernel.signatures) == 1
+    np.testing.assert_array_equal(runs[1], runs[0])
+    np.testing.assert_array_equal(runs[2], runs[0])
+

@@ -35,6 +35,8 @@ from .sample_record import LoopMemory, SampledStep
 
 __all__ = ["CompiledSample", "compiled_sample"]
 
+#: The strides of a contiguous float64 vector: the only layout the kernel is compiled for.
+_STRIDE = (8,)
 #: M and ∇V of the tree against the model's own (CRBA, gravity), relative to their size.
 _AGREEMENT = 1e-10
 
@@ -54,13 +56,18 @@ class CompiledSample:
         model = step.model
         tree = base.tree
         assert tree is not None  # checked by compiled_sample
-        P = np.empty((0, 0)) if P is None else np.ascontiguousarray(P, dtype=np.float64)
+        P = np.empty((0, 0)) if P is None else P
+        # writable C-ordered arrays (copies where needed): numba compiles one signature per
+        # layout and flag, so a read-only G0 of one model and a writable one of another
+        # would compile the kernel twice
         self.model_args = (
-            tree.links, tree.parents, tree.prismatic, tree.ancestor, tree.gravity,
-            np.ascontiguousarray(base.model.armature, dtype=np.float64), P, _SINGULAR_RATIO,
+            *(np.require(a, requirements="CW") for a in (tree.links, tree.parents,
+                                                           tree.prismatic, tree.ancestor)),
+            *(np.require(a, np.float64, "CW") for a in (tree.gravity, base.model.armature, P)),
+            _SINGULAR_RATIO,
         )  # fmt: skip
         self.step = step
-        self.G0 = model.constant_input_and_damping()[0]
+        self.G0 = np.require(model.constant_input_and_damping()[0], np.float64, "CW")
         self.mode = 0 if step.prediction == "expand" else 1
         self.max_jumps = _MAX_JUMPS_AT_ONCE
         self.n = model.nv
@@ -84,7 +91,7 @@ class CompiledSample:
         n = self.n
         if not (type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (n,)):
             return None
-        if not (q.flags.c_contiguous and q.flags.writeable):  # (the kernel's one layout)
+        if q.strides != _STRIDE or not q.flags.writeable:  # (the kernel's one layout)
             q = q.copy()
         if not math.isfinite(t := float(t)):  # (a non-finite q: M, p̂ or u are, and the
             return None  # kernel hands the sample back)
@@ -162,7 +169,7 @@ class CompiledSample:
         (:meth:`~.sampled_step.SampledDataStep.record`'s fields), and return the torque."""
         step, obs, last = self.step, self.step.observer, self.step.last
         _, phi, jumps, margin, lam_D, lam_min, gap = r
-        x_new, p_hat, u, u_out, qdot_hat = res
+        x_new, p_hat, u, u_out, qdot_hat = res[0], res[1], res[2], res[3], res[4]
         if h > 0.0:
             mem.h = h
         if mem.times.maxlen != 1:  # no delay: the last sample's torque only
