@@ -86,6 +86,7 @@ def test_a_caller_recompiles_when_only_its_callee_file_changes(tmp_path):
 def test_the_key_covers_the_version_and_every_kernel_file(monkeypatch):
     names = [p.name for p in _kernel_cache.kernel_source_files()]
     assert names == [
+        "_eigen.py",
         "_linalg.py",
         "kinematic_tree.py",
         "law.py",
