@@ -13,10 +13,11 @@ f(t, x) = −Lx + N(t, x). The exponential Runge–Kutta method ETD2RK (Cox and 
 is exact for the linear part whatever h, second order in h for smooth N (error ×¼ per halving
 of h), and its factor on a mode of L alone is e^{−z}: ≤ 1 for every z = hλ(L) > 0 and → 0
 as z → ∞ (L-stable), where Heun's 1 − z + z²/2 passes 1 at z = 2. L's eigenbasis is M's
-(T = U diag(1/√λ) Uᵀ) when D = 0; with damping it is one more symmetric eigendecomposition
-(:func:`stiff_basis`). The mid-period state the torque is computed from is x + τẋ_p, where
-the φ-terms of dp̂/dt cancel (q̇̂ = Tp̂), with the damping part −D∇_{p_e}H̃_e taken by implicit
-Euler over τ (explicitly it overshoots once τλ_max(D) > 2).
+(T = U diag(1/√λ) Uᵀ) when D0 = d·I (D = d M⁻¹, d = 0 without damping); with any other
+damping it is one more symmetric eigendecomposition (:func:`stiff_basis`). The mid-period
+state the torque is computed from is x + τẋ_p, where the φ-terms of dp̂/dt cancel
+(q̇̂ = Tp̂), with the damping part −D∇_{p_e}H̃_e taken by implicit Euler over τ (explicitly it
+overshoots once τλ_max(D) > 2).
 
 **The held torque's fast part.** Through ỹ_e (33) the input G u of (29), (32), (39) holds
 −φT∇_{p_e}H̃_e: the interconnection injects the observer gain into the plant's damping, and
@@ -65,27 +66,36 @@ _SERIES_BELOW = 0.1
 
 
 #: 1/(k + 1)! and 1/(k + 2)! for k = 0 … 7: the series of φ₁(−z) and φ₂(−z) below 0.1
-_SERIES_1 = np.array([1.0 / math.factorial(k + 1) for k in range(8)])
-_SERIES_2 = np.array([1.0 / math.factorial(k + 2) for k in range(8)])
-_POWERS = np.arange(8)
+_SERIES_1 = tuple(1.0 / math.factorial(k + 1) for k in range(8))
+_SERIES_2 = tuple(1.0 / math.factorial(k + 2) for k in range(8))
+
+
+def _horner8(c: tuple[float, ...], x: float) -> float:
+    """Σₖ cₖ xᵏ for k = 0 … 7 (Horner's rule)."""
+    return c[0] + x * (
+        c[1] + x * (c[2] + x * (c[3] + x * (c[4] + x * (c[5] + x * (c[6] + x * c[7])))))
+    )
 
 
 def etd_coefficients(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(e^{−z}, φ₁(−z), φ₂(−z)) elementwise for z ≥ 0 (shape of z): φ₁(−z) = (1 − e^{−z})/z,
     φ₂(−z) = (z − 1 + e^{−z})/z², by their series Σ (−z)ᵏ/(k + j)! (j = 1, 2; to k = 7,
-    relative error < 1e-13) below z = 0.1 (the powers of −z summed as one product: a few
-    numpy calls for any n)."""
+    relative error < 1e-13) below z = 0.1.
+
+    A loop over Python floats: for the n ≤ a few dozen modes of a robot it costs a third of
+    the dozen numpy calls (masks, ``where``, the powers' outer product) of the array form."""
     z = np.asarray(z, dtype=np.float64)
-    e = np.exp(-z)
-    small = z < _SERIES_BELOW
-    zs = np.where(small, 1.0, z)
-    phi1 = (1.0 - e) / zs
-    phi2 = (zs - 1.0 + e) / (zs * zs)
-    if small.any():
-        P = np.power.outer(-z[small], _POWERS)
-        phi1[small] = P @ _SERIES_1
-        phi2[small] = P @ _SERIES_2
-    return e, phi1, phi2
+    zs = z.ravel().tolist()
+    e, phi1, phi2 = [0.0] * len(zs), [0.0] * len(zs), [0.0] * len(zs)
+    for i, zi in enumerate(zs):
+        ei = math.exp(-zi)
+        e[i] = ei
+        if zi < _SERIES_BELOW:
+            phi1[i], phi2[i] = _horner8(_SERIES_1, -zi), _horner8(_SERIES_2, -zi)
+        else:
+            phi1[i], phi2[i] = (1.0 - ei) / zi, (zi - 1.0 + ei) / (zi * zi)
+    shape = z.shape
+    return np.array(e).reshape(shape), np.array(phi1).reshape(shape), np.array(phi2).reshape(shape)
 
 
 def fast_mode_sum(z: float) -> float:
@@ -96,17 +106,18 @@ def fast_mode_sum(z: float) -> float:
 
 
 def fast_hold_weights(c: np.ndarray, h: float) -> np.ndarray:
-    """c − (1 − r(hc))/h elementwise (1/s): what the held torque takes off the fast damping
-    c·∇_{p_e}H̃_e along each mode c = φ/√λᵢ of φT (module docstring); c(z²/6 − z³/24 + z⁵/720
-    − z⁶/5040) by the series below z = hc = 0.1."""
-    out = np.empty_like(c)
-    for i, ci in enumerate(c):
+    """c − (1 − r(hc))/h elementwise (1/s), c of shape (n,): what the held torque takes off
+    the fast damping c·∇_{p_e}H̃_e along each mode c = φ/√λᵢ of φT (module docstring);
+    c(z²/6 − z³/24 + z⁵/720 − z⁶/5040) by the series below z = hc = 0.1 (a loop over
+    Python floats, as :func:`etd_coefficients`)."""
+    out = []
+    for ci in np.asarray(c, dtype=np.float64).tolist():
         z = h * ci
         if z < _SERIES_BELOW:
-            out[i] = ci * z * z * (1.0 / 6.0 - z / 24.0 + z**3 / 720.0 - z**4 / 5040.0)
+            out.append(ci * z * z * (1.0 / 6.0 - z / 24.0 + z**3 / 720.0 - z**4 / 5040.0))
         else:
-            out[i] = ci - (1.0 - fast_mode_sum(z)) / h
-    return out
+            out.append(ci - (1.0 - fast_mode_sum(z)) / h)
+    return np.array(out)
 
 
 def etd2_step(
@@ -128,13 +139,20 @@ def etd2_step(
     return V @ (a + h * phi2 * (n2 - n1))
 
 
-def stiff_basis(g: MomentumGeometry, phi: float, undamped: bool) -> tuple[Vector, Matrix, Matrix]:
+def stiff_basis(
+    g: MomentumGeometry, phi: float, damping_scale: float | None
+) -> tuple[Vector, Matrix, Matrix]:
     """The eigendecomposition (μ, V, Vᵀ) of the observer's stiff part
-    L = φT + D (20), shape (n,), (n, n), (n, n): M's eigenbasis with μ = φ/√λ when D = 0, one
-    symmetric eigendecomposition otherwise."""
-    if undamped:
-        s = np.sqrt(g.eigenvalues)
-        return phi / s, cast(Matrix, g.U), cast(Matrix, g.Ut)
+    L = φT + D (20), shape (n,), (n, n), (n, n) (μ in no particular order).
+
+    ``damping_scale``: d when D0 = d·I (0 when undamped), else ``None``. With D0 = d·I,
+    D = T D0 T = d M⁻¹ (12) shares M's eigenbasis U: μ = φ/√λ + d/λ and no
+    eigendecomposition is needed; otherwise L takes one symmetric eigendecomposition."""
+    if damping_scale is not None:
+        U, Ut = cast(Matrix, g.U), cast(Matrix, g.Ut)
+        if damping_scale == 0.0:
+            return phi / g.s, U, Ut
+        return phi / g.s + damping_scale / g.eigenvalues, U, Ut
     mu, V = symmetric_eigh(phi * g.T + g.D)
     V = np.ascontiguousarray(V)
     return mu, V, np.ascontiguousarray(V.T)

@@ -119,6 +119,9 @@ class TrackingLaw:
         gains: the controller's :class:`TrackingGains` (shared with its observer).
         undamped: the model's D0 is constant and zero (the law skips the products with D).
         unit_input: the model's G0 is constant and the identity (G⁻¹ = T⁻¹).
+        damping_scale: d when the model's D0 is constant and d·I (0 when undamped), else
+            ``None``: D = T D0 T = d M⁻¹ (12) then shares M's eigenbasis (the sampled step's
+            exponential scheme uses it).
     """
 
     def __init__(self, model: RobotModel, trajectory: Trajectory, gains: TrackingGains) -> None:
@@ -128,6 +131,11 @@ class TrackingLaw:
         # constant D0 = 0 and G0 = I (most URDF robots) skip their products in the law
         self.undamped = constant is not None and not np.any(constant[1])
         self.unit_input = constant is not None and np.array_equal(constant[0], np.eye(model.nv))
+        self.damping_scale: float | None = None
+        if constant is not None:
+            d = float(constant[1][0, 0])
+            if np.array_equal(constant[1], d * np.eye(model.nv)):
+                self.damping_scale = d
         # D0 and G0⁻¹ when constant, stacked with the gains for the compiled law (constants)
         self._DG = None if constant is None else (constant[1], np.linalg.inv(constant[0]))
         self._stacked: tuple[TrackingGains, np.ndarray] | None = None

@@ -103,6 +103,7 @@ class StepLaw(Protocol):
     gains: TrackingGains
     undamped: bool
     unit_input: bool
+    damping_scale: float | None
 
     def output(
         self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry
@@ -290,8 +291,15 @@ class SampledDataStep:
             return self._compiled(mem, smp, self.observer.x_p, torque_only=True)
         torque = self._plain_torque if self.scheme == "heun" else self._exponential_torque
         u, xp_free, G, qdot_hat, y_e = torque(mem, smp)
-        lam_D = 0.0 if self.law.undamped else smp.g.lambda_max_D
-        return u, xp_free, G, qdot_hat, lam_D, y_e
+        return u, xp_free, G, qdot_hat, self._lambda_max_D(smp.g), y_e
+
+    def _lambda_max_D(self, g: MomentumGeometry) -> float:
+        """λ_max(D) at the geometry g: 0 undamped, d/λ_min(M) when D0 = d·I (D = d M⁻¹),
+        else the geometry's (one eigenvalue computation)."""
+        d = self.law.damping_scale
+        if d is not None:
+            return d / float(g.eigenvalues[0]) if d else 0.0
+        return g.lambda_max_D
 
     def check_stiffness(
         self, mem: LoopMemory, smp: _Sample, u: Vector, jumps: int, lam_D: float
@@ -361,7 +369,7 @@ class SampledDataStep:
 
     def _rates(self, smp: _Sample) -> LoopRates:
         """The :class:`~.stiffness.LoopRates` that limit this scheme at the sample."""
-        lam_D = self._lam_D if self._lam_D is not None else smp.g.lambda_max_D
+        lam_D = self._lam_D if self._lam_D is not None else self._lambda_max_D(smp.g)
         return self._rates_at(smp.g.lambda_max_T, lam_D)
 
     def _rates_at(self, lam_T: float, lam_D: float) -> LoopRates:
@@ -385,7 +393,7 @@ class SampledDataStep:
             gap = math.sqrt(float(miss @ miss)) / (
                 math.sqrt(float(moved @ moved)) + math.sqrt(float(step @ step)) + 1e-300
             )
-        lam_D = self._lam_D if self._lam_D is not None else smp.g.lambda_max_D
+        lam_D = self._lam_D if self._lam_D is not None else self._lambda_max_D(smp.g)
         # watch ← loop_health ← record ← _sample ← __call__ ← ctrl.step ← the caller
         return self.watch(mem, smp.t, smp.q, smp.h, smp.g.lambda_max_T, lam_D, gap, 7)
 
@@ -504,7 +512,7 @@ class SampledDataStep:
             out = self.law.output(smp.t_m, smp.q, xa, phi, g)
             return self._exponential_flow(g, out, u_held, fast, smp.suspend)
 
-        mu, V, Vt = stiff_basis(g, phi, self.law.undamped)
+        mu, V, Vt = stiff_basis(g, phi, self.law.damping_scale)
         return etd2_step(x, f1, flow_at_sample, mu, V, Vt, h_m)
 
     def _exponential_torque(self, mem: LoopMemory, smp: _Sample) -> tuple:
@@ -520,8 +528,7 @@ class SampledDataStep:
         if tau > 0.0:
             x_mid = x + tau * out.xp_dot
             if not self.law.undamped:  # −D∇_{p_e}H̃_e of dp̂/dt by implicit Euler over τ
-                Dg = g.D @ grad_p
-                x_mid = x_mid + tau * (Dg - np.linalg.solve(np.eye(q.shape[0]) + tau * g.D, Dg))
+                x_mid = x_mid + self._implicit_damping(g, grad_p, tau)
             out_u = self._mid_output(mem, smp, x_mid, qdot_hat)
         grad_mid = self._grad_p(out_u)
         U, Ut = cast(Matrix, g.U), cast(Matrix, g.Ut)  # M's eigenbasis (set by both builders)
@@ -531,6 +538,18 @@ class SampledDataStep:
         self._fast_pending = phi * (g.T @ grad_mid) - corr  # Φ_h∇_{p_e}H̃_e
         base = out.xp_dot - g.G @ out.u - phi * (g.T @ grad_p)
         return u, base, g.G, qdot_hat, out.xp_dot - g.G @ (out.u + out.u_o)
+
+    def _implicit_damping(self, g: MomentumGeometry, grad_p: Vector, tau: float) -> Vector:
+        """τ(D∇ − (I + τD)⁻¹D∇) = τ²(I + τD)⁻¹D²∇, ∇ = ∇_{p_e}H̃_e, shape (n,): what implicit
+        Euler over τ for the damping part −D∇ of dp̂/dt adds to the explicit x + τẋ_p. With
+        D0 = d·I, D = U diag(δ) Uᵀ, δ = d/λ (M's eigenbasis) and the solve is diagonal."""
+        d = self.law.damping_scale
+        if d is not None:
+            delta = d / g.eigenvalues
+            weights = (tau * tau) * delta * delta / (1.0 + tau * delta)
+            return cast(Matrix, g.U) @ (weights * (cast(Matrix, g.Ut) @ grad_p))
+        Dg = g.D @ grad_p
+        return tau * (Dg - np.linalg.solve(np.eye(grad_p.shape[0]) + tau * g.D, Dg))
 
     def _mid_geometry(self, mem: LoopMemory, smp: _Sample, dq: Vector) -> MomentumGeometry:
         """The geometry at the predicted mid-period configuration q + δq, by
