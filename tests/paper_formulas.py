@@ -114,4 +114,5 @@ def paper_law(g: PaperGeometry, t_sample, x_p, phi, alpha, K_p, K_d) -> dict:
         "p_e": p_e,
         "y_e": y_e,
         "H_e": H_e,
+        "grad_p": grad_p,
     }

@@ -132,11 +132,11 @@ def etd2_step(
     """One ETD2RK step of ẋ = f(t, x) = −Lx + N(t, x) over h (module docstring), with
     L = V diag(μ) Vᵀ, f1 = f(t, x) and ``flow_at_end(a)`` = f(t + h, a): shape (n,)."""
     e, phi1, phi2 = etd_coefficients(h * mu)
-    y = Vt @ x
-    n1 = Vt @ f1 + mu * y  # N = f + Lx, in L's eigenbasis
+    y = Vt.dot(x)
+    n1 = Vt.dot(f1) + mu * y  # N = f + Lx, in L's eigenbasis
     a = e * y + h * phi1 * n1
-    n2 = Vt @ flow_at_end(V @ a) + mu * a
-    return V @ (a + h * phi2 * (n2 - n1))
+    n2 = Vt.dot(flow_at_end(V.dot(a))) + mu * a
+    return V.dot(a + h * phi2 * (n2 - n1))
 
 
 def stiff_basis(

@@ -42,6 +42,7 @@ class ControlOutput(NamedTuple):
     y_e: Vector  # passive output ỹ_e (33)
     H_e: float | np.ndarray  # H̃_e (33); shape (N,) for a batch
     geometry: MomentumGeometry
+    grad_p: Vector | None = None  # ∇_{p_e}H̃_e = p_e + αK_p(q_e + αp_e) (33); None from the twin
 
 
 def tracking_law(
@@ -78,10 +79,11 @@ def tracking_law(
     qd, qd_dot, qd_ddot = reference
     a, K_p, K_d = gains.alpha, gains.K_p, gains.K_d
     mv: Callable[[np.ndarray, np.ndarray], np.ndarray]
-    if q.ndim == 1:  # one configuration: the products are plain matrix-vector ones
-        mv, phi_q = np.matmul, phi
+    mm: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    if q.ndim == 1:  # one configuration: plain products (np.dot: half of @'s overhead)
+        mv, mm, phi_q = np.dot, np.dot, phi
     else:  # a batch: N matrices (or one for all) times N vectors, φ per sample
-        mv, phi_q = matvec, np.asarray(phi)[..., None]
+        mv, mm, phi_q = matvec, np.matmul, np.asarray(phi)[..., None]
     T, T_inv = g.T, g.T_inv
     p_hat = x_p + phi_q * q  # (19)
     p_d = mv(T_inv, qd_dot)  # (27)
@@ -93,7 +95,7 @@ def tracking_law(
     w = mv(T, p_hat)  # q̇̂
     Ad_T = g.A_T(qd_dot)  # (∂p_d/∂q)ᵀ = A(q, q̇_d)ᵀ (27), (15)
     Ap_T = g.A_T(p_hat)
-    SD = T @ (Ap_T - transpose(Ap_T)) @ T  # S(q, p̂) (16) ...
+    SD = mm(mm(T, Ap_T - transpose(Ap_T)), T)  # S(q, p̂) (16) ...
     if not undamped:
         SD = SD - g.D  # ... − D
     SD_g = mv(SD, grad_p)
@@ -105,7 +107,7 @@ def tracking_law(
     G_inv = T_inv if unit_input else g.G_inv()  # G⁻¹ = G0⁻¹T⁻¹ (12)
     u_o, u = -mv(G_inv, y_e), mv(G_inv, force + y_e)  # (39), (29)
     H_e = 0.5 * (dot(p_e, p_e) + dot(s, z))  # (33)
-    return ControlOutput(u, u_o, xp_dot, p_hat, p_d, qd, q_e, p_e, y_e, H_e, g)
+    return ControlOutput(u, u_o, xp_dot, p_hat, p_d, qd, q_e, p_e, y_e, H_e, g, grad_p)
 
 
 class TrackingLaw:

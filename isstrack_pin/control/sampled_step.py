@@ -390,8 +390,8 @@ class SampledDataStep:
             step = smp.h * self.last.qdot_hat
             moved = smp.q - mem.q_prev
             miss = moved - step
-            gap = math.sqrt(float(miss @ miss)) / (
-                math.sqrt(float(moved @ moved)) + math.sqrt(float(step @ step)) + 1e-300
+            gap = math.sqrt(float(miss.dot(miss))) / (
+                math.sqrt(float(moved.dot(moved))) + math.sqrt(float(step.dot(step))) + 1e-300
             )
         lam_D = self._lam_D if self._lam_D is not None else self._lambda_max_D(smp.g)
         # watch ← loop_health ← record ← _sample ← __call__ ← ctrl.step ← the caller
@@ -446,12 +446,12 @@ class SampledDataStep:
         """Heun over the last measurement interval: q linear, u held, u_o at each point (or,
         with ``suspend``, u_o = 0: G u_o = −ỹ_e is taken out of both slopes)."""
         u_held, h_m, g = mem.applied[0], smp.h_m, smp.g
-        f1 = mem.xp_free + mem.G @ u_held
+        f1 = mem.xp_free + cast(Matrix, mem.G).dot(u_held)
         if smp.suspend:
             f1 = f1 + mem.y_e
         x_pred = x + h_m * f1
         out_pred = self.law.output(smp.t_m, smp.q, x_pred, self.observer.phi, g)
-        f2 = out_pred.xp_dot + g.G @ (u_held - out_pred.u)
+        f2 = out_pred.xp_dot + g.G.dot(u_held - out_pred.u)
         if smp.suspend:
             f2 = f2 + out_pred.y_e
         return x + 0.5 * h_m * (f1 + f2)
@@ -460,11 +460,11 @@ class SampledDataStep:
         """(u at t_m + τ, ẋ_p − G u at the sample, G, q̇̂, ỹ_e at the sample), plain."""
         g, q, x, tau, phi = smp.g, smp.q, self.observer.x_p, smp.tau, self.observer.phi
         out = self.law.output(smp.t_m, q, x, phi, g)
-        qdot_hat = g.T @ out.p_hat
+        qdot_hat = g.T.dot(out.p_hat)
         u = out.u
         if tau > 0.0:
             u = self._mid_output(mem, smp, x + tau * out.xp_dot, qdot_hat).u
-        return u, out.xp_dot - g.G @ out.u, g.G, qdot_hat, out.y_e
+        return u, out.xp_dot - g.G.dot(out.u), g.G, qdot_hat, out.y_e
 
     def _mid_output(
         self, mem: LoopMemory, smp: _Sample, x_mid: Vector, qdot_hat: Vector
@@ -477,9 +477,11 @@ class SampledDataStep:
 
     # -- the exponential scheme (plain) ------------------------------------------------------
     def _grad_p(self, out: ControlOutput) -> Vector:
-        """∇_{p_e}H̃_e = p_e + αK_p(q_e + αp_e) (33) of a law output."""
+        """∇_{p_e}H̃_e = p_e + αK_p(q_e + αp_e) (33) of a law output (the plain law's own)."""
+        if out.grad_p is not None:
+            return out.grad_p
         gains = self.law.gains
-        return out.p_e + gains.alpha * (gains.K_p @ (out.q_e + gains.alpha * out.p_e))
+        return out.p_e + gains.alpha * (gains.K_p.dot(out.q_e + gains.alpha * out.p_e))
 
     def _exponential_flow(
         self, g: MomentumGeometry, out: ControlOutput, u_held: Vector, fast: Vector, suspend: bool
@@ -488,9 +490,9 @@ class SampledDataStep:
         with its fast part −φT∇_{p_e}H̃_e replaced by the held Φ_h∇_{p_e}H̃_e the plant gets
         (``fast``); with ``suspend`` u_o = 0 (:mod:`.exponential`)."""
         if suspend:
-            return out.xp_dot - g.G @ (out.u + out.u_o) + g.G @ u_held
+            return out.xp_dot - g.G.dot(out.u + out.u_o) + g.G.dot(u_held)
         phi = self.observer.phi
-        return out.xp_dot + g.G @ (u_held - out.u) - phi * (g.T @ self._grad_p(out)) + fast
+        return out.xp_dot + g.G.dot(u_held - out.u) - phi * g.T.dot(self._grad_p(out)) + fast
 
     def _first_exponential_flow(self, mem: LoopMemory, smp: _Sample) -> Vector:
         """The observer's flow at the last measurement for the period just held: the free
@@ -498,8 +500,8 @@ class SampledDataStep:
         + the held fast term (both kept in the memory's ``xp_free``/``y_e`` slots)."""
         u_held, G = mem.applied[0], cast(Matrix, mem.G)
         if smp.suspend:
-            return cast(Vector, mem.y_e) + G @ u_held
-        return cast(Vector, mem.xp_free) + G @ u_held + mem.fast[0]
+            return cast(Vector, mem.y_e) + G.dot(u_held)
+        return cast(Vector, mem.xp_free) + G.dot(u_held) + mem.fast[0]
 
     def _exponential_update(self, mem: LoopMemory, smp: _Sample, x: Vector) -> Vector:
         """ETD2RK over the last measurement interval (:mod:`.exponential`): the stiff part
@@ -522,7 +524,7 @@ class SampledDataStep:
         (:func:`~.exponential.fast_hold_weights`); the held fast term goes to the memory."""
         g, q, x, tau, phi = smp.g, smp.q, self.observer.x_p, smp.tau, self.observer.phi
         out = self.law.output(smp.t_m, q, x, phi, g)
-        qdot_hat = g.T @ out.p_hat
+        qdot_hat = g.T.dot(out.p_hat)
         grad_p = self._grad_p(out)
         out_u = out
         if tau > 0.0:
@@ -532,12 +534,12 @@ class SampledDataStep:
             out_u = self._mid_output(mem, smp, x_mid, qdot_hat)
         grad_mid = self._grad_p(out_u)
         U, Ut = cast(Matrix, g.U), cast(Matrix, g.Ut)  # M's eigenbasis (set by both builders)
-        corr = U @ (fast_hold_weights(phi / np.sqrt(g.eigenvalues), smp.h) * (Ut @ grad_mid))
+        corr = U.dot(fast_hold_weights(phi / g.s, smp.h) * Ut.dot(grad_mid))
         G_inv = g.T_inv if self.law.unit_input else g.G_inv()
-        u = out_u.u + G_inv @ corr  # the held fast damping: Φ_h∇_{p_e}H̃_e instead of φT∇
-        self._fast_pending = phi * (g.T @ grad_mid) - corr  # Φ_h∇_{p_e}H̃_e
-        base = out.xp_dot - g.G @ out.u - phi * (g.T @ grad_p)
-        return u, base, g.G, qdot_hat, out.xp_dot - g.G @ (out.u + out.u_o)
+        u = out_u.u + G_inv.dot(corr)  # the held fast damping: Φ_h∇_{p_e}H̃_e instead of φT∇
+        self._fast_pending = phi * g.T.dot(grad_mid) - corr  # Φ_h∇_{p_e}H̃_e
+        base = out.xp_dot - g.G.dot(out.u) - phi * g.T.dot(grad_p)
+        return u, base, g.G, qdot_hat, out.xp_dot - g.G.dot(out.u + out.u_o)
 
     def _implicit_damping(self, g: MomentumGeometry, grad_p: Vector, tau: float) -> Vector:
         """τ(D∇ − (I + τD)⁻¹D∇) = τ²(I + τD)⁻¹D²∇, ∇ = ∇_{p_e}H̃_e, shape (n,): what implicit
@@ -547,8 +549,8 @@ class SampledDataStep:
         if d is not None:
             delta = d / g.eigenvalues
             weights = (tau * tau) * delta * delta / (1.0 + tau * delta)
-            return cast(Matrix, g.U) @ (weights * (cast(Matrix, g.Ut) @ grad_p))
-        Dg = g.D @ grad_p
+            return cast(Matrix, g.U).dot(weights * cast(Matrix, g.Ut).dot(grad_p))
+        Dg = g.D.dot(grad_p)
         return tau * (Dg - np.linalg.solve(np.eye(grad_p.shape[0]) + tau * g.D, Dg))
 
     def _mid_geometry(self, mem: LoopMemory, smp: _Sample, dq: Vector) -> MomentumGeometry:

@@ -2,8 +2,11 @@
 configuration (vectors (n,), matrices (n, n)) or a batch of them (a leading axis N), so that
 each formula is written once for the controller and for the recorder's batches.
 
-For one configuration they make the calls a hand-written numpy formula would (``A @ x``, one
-LAPACK call): the per-sample numbers are those of the unbatched arithmetic.
+For one configuration they make the calls a hand-written numpy formula would (one BLAS or
+LAPACK call): the per-sample numbers are those of the unbatched arithmetic. One matrix times a
+vector or a matrix goes through ``ndarray.dot``, which on the small matrices of a robot costs
+half of ``@`` (numpy's ``matmul`` ufunc has the larger per-call overhead: 0.5 against 1.1 µs
+for 7 × 7).
 """
 
 from __future__ import annotations
@@ -14,7 +17,15 @@ import numpy as np
 
 from .._validation import Matrix, Vector
 
-__all__ = ["dot", "matvec", "symmetric_eigh", "symmetric_eigvalsh", "transpose", "weighted_sum"]
+__all__ = [
+    "dot",
+    "matmul",
+    "matvec",
+    "symmetric_eigh",
+    "symmetric_eigvalsh",
+    "transpose",
+    "weighted_sum",
+]
 
 
 def matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -24,23 +35,31 @@ def matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     BLAS call, e.g. the n rows (∂T⁻¹/∂qᵢ) p of A(q, p)ᵀ at once)."""
     if x.ndim == 1:
         if A.ndim == 2:
-            return A @ x
-        return (A.reshape(-1, A.shape[-1]) @ x).reshape(A.shape[:-1])
+            return A.dot(x)
+        return A.reshape(-1, A.shape[-1]).dot(x).reshape(A.shape[:-1])
     return (A @ x[..., None])[..., 0]
+
+
+def matmul(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """A B over the last two axes, with broadcasting (``A @ B``; one pair of matrices by
+    ``ndarray.dot``)."""
+    if A.ndim == 2 and B.ndim == 2:
+        return A.dot(B)
+    return A @ B
 
 
 def weighted_sum(w: np.ndarray, A: np.ndarray) -> np.ndarray:
     """Σᵢ wᵢ A[..., i, :, :] for A (..., n, a, b) and w (..., n): shape (..., a, b)."""
     if w.ndim == 1 and A.ndim == 3:
         n, a, b = A.shape
-        return (w @ A.reshape(n, a * b)).reshape(a, b)
+        return w.dot(A.reshape(n, a * b)).reshape(a, b)
     return np.einsum("...i,...iab->...ab", w, A)
 
 
 def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray | float:
     """a · b over the last axis: a float for vectors (n,), shape (N,) for batches (N, n)."""
     if a.ndim == 1 and b.ndim == 1:
-        return float(a @ b)
+        return float(a.dot(b))
     return np.einsum("...a,...a->...", a, b)
 
 

@@ -23,7 +23,7 @@ from .. import kernels as _kernels
 from .._validation import Matrix, Vector
 from ..exceptions import SingularMassMatrixError
 from ..models.base import ModelTerms, RobotModel
-from .linalg import matvec, symmetric_eigh, symmetric_eigvalsh, transpose, weighted_sum
+from .linalg import matmul, matvec, symmetric_eigh, symmetric_eigvalsh, transpose, weighted_sum
 
 __all__ = [
     "MomentumGeometry",
@@ -130,20 +130,20 @@ class MomentumGeometry:
     def D(self) -> Matrix:
         """D = T D0 T (12), shape (n, n)."""
         if self._D is None:
-            self._D = self.T @ self.terms.D0 @ self.T
+            self._D = matmul(matmul(self.T, self.terms.D0), self.T)
         return self._D
 
     @property
     def G(self) -> Matrix:
         """G = T G0 (12), shape (n, n)."""
         if self._G is None:
-            self._G = self.T @ self.terms.G0
+            self._G = matmul(self.T, self.terms.G0)
         return self._G
 
     def G_inv(self) -> Matrix:
         """G⁻¹ = G0⁻¹ T⁻¹, shape (n, n)."""
         if self._G_inv is None:
-            self._G_inv = cast(Matrix, self.terms.G0_inv) @ self.T_inv
+            self._G_inv = matmul(cast(Matrix, self.terms.G0_inv), self.T_inv)
         return self._G_inv
 
     @property
@@ -176,7 +176,7 @@ class MomentumGeometry:
         dT_inv = self.dT_inv
         if p.ndim == 1 and dT_inv.ndim == 3:  # one configuration: one (n², n) product
             n = p.shape[0]
-            return (dT_inv.reshape(n * n, n) @ p).reshape(n, n)
+            return dT_inv.reshape(n * n, n).dot(p).reshape(n, n)
         return matvec(dT_inv, p if p.ndim == 1 else p[..., None, :])
 
     def A(self, p: ArrayLike) -> Matrix:
@@ -186,7 +186,7 @@ class MomentumGeometry:
     def S(self, p: ArrayLike) -> Matrix:
         """S(q, p) = T [Aᵀ - A] T of eq (16), skew-symmetric and linear in p, shape (n, n)."""
         At = self.A_T(np.asarray(p, dtype=np.float64))
-        return self.T @ (At - transpose(At)) @ self.T
+        return matmul(matmul(self.T, At - transpose(At)), self.T)
 
     def S_bar(self, p: ArrayLike) -> Matrix:
         """S̄(q, p) of eq (18), defined by S̄(q, a) b = S(q, b) a, shape (n, n).
@@ -195,7 +195,7 @@ class MomentumGeometry:
         T [A(w)ᵀ - N(w)] e_j, so S̄(q, p) = T [A(T p)ᵀ - N(T p)].
         """
         w = matvec(self.T, np.asarray(p, dtype=np.float64))
-        return self.T @ (self.A_T(w) - self.N(w))
+        return matmul(self.T, self.A_T(w) - self.N(w))
 
     def flow_damping(self, p_hat: Vector, phi: float | np.ndarray) -> Matrix:
         """2(φT − symm S̄(q, p̂)), shape (n, n): twice the matrix of the flow condition (20)."""
@@ -237,7 +237,7 @@ def momentum_factors(
     Ut = np.ascontiguousarray(transpose(U))
     s = np.sqrt(lam)
     if lam.ndim == 1:  # one configuration: the same products without broadcast indexing
-        T, T_inv = (U / s) @ Ut, (U * s) @ Ut
+        T, T_inv = (U / s).dot(Ut), (U * s).dot(Ut)
         dT_inv = None if dM is None else U @ ((Ut @ dM @ U) / (s[:, None] + s)) @ Ut
         return lam, U, Ut, T, T_inv, dT_inv
     T = (U / s[..., None, :]) @ Ut

@@ -39,9 +39,9 @@ def predicted_geometry(
     """
     N = g.N(dq)
     T_inv = g.T_inv + N
-    T = g.T - g.T @ N @ g.T
+    T = g.T - g.T.dot(N).dot(g.T)
     terms = dataclasses.replace(
-        g.terms, q=g.q + dq, grad_V=g.grad_V + grad_V_jac @ dq, grad_V_jac=None
+        g.terms, q=g.q + dq, grad_V=g.grad_V + grad_V_jac.dot(dq), grad_V_jac=None
     )
     return MomentumGeometry(
         terms, T, T_inv, g.dT_inv if dT_inv is None else dT_inv, g.eigenvalues, g.U, None, g.Ut
