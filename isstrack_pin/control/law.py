@@ -23,7 +23,7 @@ from ..models.base import ModelTerms, RobotModel
 from ..trajectories import Trajectory
 from .gains import TrackingGains
 
-__all__ = ["ControlOutput", "TrackingLaw", "tracking_law"]
+__all__ = ["ControlOutput", "TrackingLaw", "reference_terms", "tracking_law"]
 
 
 class ControlOutput(NamedTuple):
@@ -45,6 +45,19 @@ class ControlOutput(NamedTuple):
     grad_p: Vector | None = None  # ∇_{p_e}H̃_e = p_e + αK_p(q_e + αp_e) (33); None from the twin
 
 
+def reference_terms(
+    g: MomentumGeometry, q: np.ndarray, reference: Sequence[np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The part of :func:`tracking_law` free of the observer state, at q and the reference
+    (q_d, q̇_d, q̈_d): p_d = T⁻¹q̇_d (27), q_e = q − q_d (25), A(q, q̇_d)ᵀ (15) and T⁻¹q̈_d,
+    shapes (n,), (n,), (n, n), (n,) (a leading axis N on each for a batch). Two evaluations
+    of the law at one instant and configuration share it (the sampled step's)."""
+    qd, qd_dot, qd_ddot = reference
+    mv = np.dot if q.ndim == 1 else matvec
+    T_inv = g.T_inv
+    return mv(T_inv, qd_dot), q - qd, g.A_T(qd_dot), mv(T_inv, qd_ddot)
+
+
 def tracking_law(
     g: MomentumGeometry,
     q: np.ndarray,
@@ -55,6 +68,7 @@ def tracking_law(
     *,
     undamped: bool = False,
     unit_input: bool = False,
+    shared: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> ControlOutput:
     """The law (29), (32), (33), (39) and the observer flow (20) at (q, x_p, φ), plain numpy.
 
@@ -65,6 +79,7 @@ def tracking_law(
         reference: (q_d, q̇_d, q̈_d) at the instant, each shaped like q.
         gains: α, K_p, K_d (κ is not used here).
         undamped: D0 = 0 (skips the products with D); unit_input: G0 = I (G⁻¹ = T⁻¹).
+        shared: :func:`reference_terms` at (g, q, reference) if the caller has them.
 
     The formulas are rearranged so that the shared products are formed once: with
     ∇_{p_e}H̃_e = p_e + αz (z = K_p(q_e + αp_e), ∇_{q_e}V_d of (36)) the terms T∇V cancel in
@@ -76,7 +91,7 @@ def tracking_law(
     with c = (S − D)∇_{p_e}H̃_e − Tz − K_d∇_{p_e}H̃_e + A(q̇_d)Tp̂ + T⁻¹q̈_d and S = S(q, p̂)
     (tests/test_law.py checks them against (29), (32), (33), (39), (20) written out).
     """
-    qd, qd_dot, qd_ddot = reference
+    qd = reference[0]
     a, K_p, K_d = gains.alpha, gains.K_p, gains.K_d
     mv: Callable[[np.ndarray, np.ndarray], np.ndarray]
     mm: Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -85,22 +100,22 @@ def tracking_law(
     else:  # a batch: N matrices (or one for all) times N vectors, φ per sample
         mv, mm, phi_q = matvec, np.matmul, np.asarray(phi)[..., None]
     T, T_inv = g.T, g.T_inv
+    # p_d (27), q_e (25), (∂p_d/∂q)ᵀ = A(q, q̇_d)ᵀ (27), (15) and T⁻¹q̈_d
+    p_d, q_e, Ad_T, Tinv_qd_ddot = reference_terms(g, q, reference) if shared is None else shared
     p_hat = x_p + phi_q * q  # (19)
-    p_d = mv(T_inv, qd_dot)  # (27)
     p_e = p_hat - p_d
-    q_e = q - qd
     s = q_e + a * p_e
     z = mv(K_p, s)  # ∇_{q_e} V_d (36)
     grad_p = p_e + a * z  # ∇_{p_e} H̃_e
     w = mv(T, p_hat)  # q̇̂
-    Ad_T = g.A_T(qd_dot)  # (∂p_d/∂q)ᵀ = A(q, q̇_d)ᵀ (27), (15)
     Ap_T = g.A_T(p_hat)
-    SD = mm(mm(T, Ap_T - transpose(Ap_T)), T)  # S(q, p̂) (16) ...
+    K = Ap_T - transpose(Ap_T)  # S(q, p̂) = T K T (16) ...
     if not undamped:
-        SD = SD - g.D  # ... − D
+        K = K - g.terms.D0  # ... and S − D = T (K − D0) T, D = T D0 T (12)
+    SD = mm(mm(T, K), T)
     SD_g = mv(SD, grad_p)
     # the part shared by ẋ_p (20) and G(u + u_o) (29) with the KPES v of (32)
-    common = SD_g - mv(T, z) - mv(K_d, grad_p) + mv(transpose(Ad_T), w) + mv(T_inv, qd_ddot)
+    common = SD_g - mv(T, z) - mv(K_d, grad_p) + mv(transpose(Ad_T), w) + Tinv_qd_ddot
     xp_dot = common - phi_q * w
     force = common - mv(SD, p_hat) + g.T_grad_V  # G(u + u_o)
     y_e = mv(T, mv(Ad_T, grad_p) - z - phi_q * grad_p)  # (33)
@@ -141,6 +156,7 @@ class TrackingLaw:
         # D0 and G0⁻¹ when constant, stacked with the gains for the compiled law (constants)
         self._DG = None if constant is None else (constant[1], np.linalg.inv(constant[0]))
         self._stacked: tuple[TrackingGains, np.ndarray] | None = None
+        self._last: tuple | None = None  # (t, g, q, reference, reference_terms) of output()
 
     def plain(
         self,
@@ -157,10 +173,14 @@ class TrackingLaw:
         )  # fmt: skip
 
     def output(
-        self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry
-    ) -> ControlOutput:
+        self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry,
+        same_instant: bool = False,
+    ) -> ControlOutput:  # fmt: skip
         """The law at (t, q, x_p, φ) with the geometry g at q: the compiled twin when
-        :func:`~isstrack_pin.kernels.compiled`, else the plain form."""
+        :func:`~isstrack_pin.kernels.compiled`, else the plain form. ``same_instant``: the
+        caller's previous call had the same t, q and g objects (another observer state): the
+        plain form then reuses its reference and :func:`reference_terms` (checked: else
+        they are computed anew)."""
         if _kernels.compiled():
             Qd = self.trajectory.evaluate_stacked(t)  # rows q_d, q̇_d, q̈_d
             tm = g.terms
@@ -171,7 +191,17 @@ class TrackingLaw:
             return ControlOutput(
                 r[0], r[1], r[2], r[3], r[4], Qd[0], r[5], r[6], r[7], float(r[8, 0]), g
             )
-        return self.plain(g, q, x_p, phi, self.trajectory.evaluate(t))
+        last = self._last
+        if same_instant and last is not None and last[0] == t and last[1] is g and last[2] is q:
+            reference, shared = last[3], last[4]
+        else:
+            reference = self.trajectory.evaluate(t)
+            shared = reference_terms(g, q, reference)
+            self._last = (t, g, q, reference, shared)
+        return tracking_law(
+            g, q, x_p, phi, reference, self.gains,
+            undamped=self.undamped, unit_input=self.unit_input, shared=shared,
+        )  # fmt: skip
 
     def evaluate(
         self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry

@@ -106,8 +106,9 @@ class StepLaw(Protocol):
     damping_scale: float | None
 
     def output(
-        self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry
-    ) -> ControlOutput: ...
+        self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry,
+        same_instant: bool = False,
+    ) -> ControlOutput: ...  # fmt: skip
 
     def constants(self, terms: ModelTerms | None) -> np.ndarray: ...
 
@@ -459,7 +460,7 @@ class SampledDataStep:
     def _plain_torque(self, mem: LoopMemory, smp: _Sample) -> tuple:
         """(u at t_m + τ, ẋ_p − G u at the sample, G, q̇̂, ỹ_e at the sample), plain."""
         g, q, x, tau, phi = smp.g, smp.q, self.observer.x_p, smp.tau, self.observer.phi
-        out = self.law.output(smp.t_m, q, x, phi, g)
+        out = self.law.output(smp.t_m, q, x, phi, g, same_instant=True)  # as Heun's end point
         qdot_hat = g.T.dot(out.p_hat)
         u = out.u
         if tau > 0.0:
@@ -523,7 +524,7 @@ class SampledDataStep:
         with the damping implicit, its fast damping averaged over the hold
         (:func:`~.exponential.fast_hold_weights`); the held fast term goes to the memory."""
         g, q, x, tau, phi = smp.g, smp.q, self.observer.x_p, smp.tau, self.observer.phi
-        out = self.law.output(smp.t_m, q, x, phi, g)
+        out = self.law.output(smp.t_m, q, x, phi, g, same_instant=True)  # as ETD2's end point
         qdot_hat = g.T.dot(out.p_hat)
         grad_p = self._grad_p(out)
         out_u = out
@@ -547,9 +548,8 @@ class SampledDataStep:
         D0 = d·I, D = U diag(δ) Uᵀ, δ = d/λ (M's eigenbasis) and the solve is diagonal."""
         d = self.law.damping_scale
         if d is not None:
-            delta = d / g.eigenvalues
-            weights = (tau * tau) * delta * delta / (1.0 + tau * delta)
-            return cast(Matrix, g.U).dot(weights * cast(Matrix, g.Ut).dot(grad_p))
+            y = (tau * d) / g.eigenvalues  # τδ
+            return cast(Matrix, g.U).dot(y * y / (1.0 + y) * cast(Matrix, g.Ut).dot(grad_p))
         Dg = g.D.dot(grad_p)
         return tau * (Dg - np.linalg.solve(np.eye(grad_p.shape[0]) + tau * g.D, Dg))
 

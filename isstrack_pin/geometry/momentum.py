@@ -222,7 +222,8 @@ def momentum_factors(
     """
     lam, U = symmetric_eigh(M)
     if lam.ndim == 1:  # one configuration: scalar tests (numpy's reductions cost µs here)
-        regular = math.isfinite(lam.sum()) and lam[0] > _SINGULAR_RATIO * lam[-1]
+        ev = lam.tolist()
+        regular = math.isfinite(sum(ev)) and ev[0] > _SINGULAR_RATIO * ev[-1]
     else:
         ok = np.isfinite(lam).all(axis=-1) & (lam[..., 0] > _SINGULAR_RATIO * lam[..., -1])
         regular = bool(ok.all())
@@ -233,8 +234,8 @@ def momentum_factors(
             f"M(q) is not positive definite{where} (eigenvalues {lam[k].tolist()}); "
             "the mass matrix must satisfy eq (2)"
         )
+    Ut = np.ascontiguousarray(transpose(U))  # a view of dsyevd's Fortran-ordered U
     U = np.ascontiguousarray(U)
-    Ut = np.ascontiguousarray(transpose(U))
     s = np.sqrt(lam)
     if lam.ndim == 1:  # one configuration: the same products without broadcast indexing
         T, T_inv = (U / s).dot(Ut), (U * s).dot(Ut)
