@@ -86,23 +86,27 @@ def etd_coefficients(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     the dozen numpy calls (masks, ``where``, the powers' outer product) of the array form."""
     z = np.asarray(z, dtype=np.float64)
     zs = z.ravel().tolist()
-    e, phi1, phi2 = [0.0] * len(zs), [0.0] * len(zs), [0.0] * len(zs)
+    k = len(zs)
+    out = [0.0] * (3 * k)  # e, φ₁, φ₂ one after the other: one array at the end
     for i, zi in enumerate(zs):
         ei = math.exp(-zi)
-        e[i] = ei
+        out[i] = ei
         if zi < _SERIES_BELOW:
-            phi1[i], phi2[i] = _horner8(_SERIES_1, -zi), _horner8(_SERIES_2, -zi)
+            out[k + i], out[2 * k + i] = _horner8(_SERIES_1, -zi), _horner8(_SERIES_2, -zi)
         else:
-            phi1[i], phi2[i] = (1.0 - ei) / zi, (zi - 1.0 + ei) / (zi * zi)
-    shape = z.shape
-    return np.array(e).reshape(shape), np.array(phi1).reshape(shape), np.array(phi2).reshape(shape)
+            out[k + i], out[2 * k + i] = (1.0 - ei) / zi, (zi - 1.0 + ei) / (zi * zi)
+    e, phi1, phi2 = np.array(out).reshape((3, *z.shape))
+    return e, phi1, phi2
+
+
+_SQRT3 = math.sqrt(3.0)
 
 
 def fast_mode_sum(z: float) -> float:
     """r(z) = [e^{zA}(1, 1)ᵀ]₁ for A = [[0, −1], [1, −1]]: p/p₀ of the fast subsystem after a
     time z/c from p = p̂ = p₀ (module docstring)."""
-    w = math.sqrt(3.0) / 2.0
-    return math.exp(-0.5 * z) * (math.cos(w * z) - math.sin(w * z) / math.sqrt(3.0))
+    wz = 0.5 * _SQRT3 * z
+    return math.exp(-0.5 * z) * (math.cos(wz) - math.sin(wz) / _SQRT3)
 
 
 def fast_hold_weights(c: np.ndarray, h: float) -> np.ndarray:

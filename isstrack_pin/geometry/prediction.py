@@ -9,11 +9,10 @@ costs one model evaluation. The compiled twin is
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
 from .._validation import Matrix, Vector
+from ..models.base import ModelTerms
 from .momentum import MomentumGeometry
 
 __all__ = ["GEOMETRY_PREDICTIONS", "predicted_geometry"]
@@ -40,9 +39,11 @@ def predicted_geometry(
     N = g.N(dq)
     T_inv = g.T_inv + N
     T = g.T - g.T.dot(N).dot(g.T)
-    terms = dataclasses.replace(
-        g.terms, q=g.q + dq, grad_V=g.grad_V + grad_V_jac.dot(dq), grad_V_jac=None
-    )
+    tm = g.terms  # M, ∂M/∂q, G0, D0 kept (a constructor call: a third of dataclasses.replace)
+    terms = ModelTerms(
+        q=tm.q + dq, M=tm.M, dM=tm.dM, grad_V=tm.grad_V + grad_V_jac.dot(dq), G0=tm.G0,
+        D0=tm.D0, G0_inv=tm.G0_inv, grad_V_jac=None,
+    )  # fmt: skip
     return MomentumGeometry(
         terms, T, T_inv, g.dT_inv if dT_inv is None else dT_inv, g.eigenvalues, g.U, None, g.Ut
     )
