@@ -115,4 +115,5 @@ def paper_law(g: PaperGeometry, t_sample, x_p, phi, alpha, K_p, K_d) -> dict:
         "y_e": y_e,
         "H_e": H_e,
         "grad_p": grad_p,
+        "qdot_hat": T @ p_hat,  # (11)
     }

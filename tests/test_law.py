@@ -114,9 +114,9 @@ def test_controller_matches_the_paper_on_both_backends(name, get_model, sample_q
         assert margin == pytest.approx(expected, rel=0, abs=TOL * max(1.0, abs(expected)))
         out = ctrl.output(t, q, x_p)
         want = paper_law(ref, traj.evaluate(t), x_p, ctrl.phi, 0.2, ctrl.gains.K_p, ctrl.gains.K_d)
-        if fast_path == "compiled":  # the twin's output leaves ∇_{p_e}H̃_e to the caller
-            assert out.grad_p is None
-            del want["grad_p"]
+        if fast_path == "compiled":  # the twin's output leaves ∇_{p_e}H̃_e and q̇̂ to the caller
+            assert out.grad_p is None and out.qdot_hat is None
+            del want["grad_p"], want["qdot_hat"]
         for field, value in want.items():
             _close(getattr(out, field), value, field)
         u, xp_dot = ctrl.evaluate(t, q, x_p)

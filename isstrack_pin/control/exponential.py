@@ -80,22 +80,28 @@ def _horner8(c: tuple[float, ...], x: float) -> float:
 def etd_coefficients(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(e^{−z}, φ₁(−z), φ₂(−z)) elementwise for z ≥ 0 (shape of z): φ₁(−z) = (1 − e^{−z})/z,
     φ₂(−z) = (z − 1 + e^{−z})/z², by their series Σ (−z)ᵏ/(k + j)! (j = 1, 2; to k = 7,
-    relative error < 1e-13) below z = 0.1.
+    relative error < 1e-13) below z = 0.1."""
+    return _etd_weights(np.asarray(z, dtype=np.float64), 1.0)
 
-    A loop over Python floats: for the n ≤ a few dozen modes of a robot it costs a third of
-    the dozen numpy calls (masks, ``where``, the powers' outer product) of the array form."""
-    z = np.asarray(z, dtype=np.float64)
-    zs = z.ravel().tolist()
+
+def _etd_weights(mu: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(e^{−z}, h φ₁(−z), h φ₂(−z)) at z = hμ (:func:`etd_coefficients`; the h-scaled forms
+    ETD2 multiplies by). A loop over Python floats: for the n ≤ a few dozen modes of a robot
+    it costs a third of the dozen numpy calls (masks, ``where``, the powers' outer product)
+    of the array form."""
+    zs = mu.ravel().tolist()
     k = len(zs)
-    out = [0.0] * (3 * k)  # e, φ₁, φ₂ one after the other: one array at the end
-    for i, zi in enumerate(zs):
+    out = [0.0] * (3 * k)  # e, hφ₁, hφ₂ one after the other: one array at the end
+    for i, mi in enumerate(zs):
+        zi = h * mi
         ei = math.exp(-zi)
         out[i] = ei
         if zi < _SERIES_BELOW:
-            out[k + i], out[2 * k + i] = _horner8(_SERIES_1, -zi), _horner8(_SERIES_2, -zi)
+            out[k + i] = h * _horner8(_SERIES_1, -zi)
+            out[2 * k + i] = h * _horner8(_SERIES_2, -zi)
         else:
-            out[k + i], out[2 * k + i] = (1.0 - ei) / zi, (zi - 1.0 + ei) / (zi * zi)
-    e, phi1, phi2 = np.array(out).reshape((3, *z.shape))
+            out[k + i], out[2 * k + i] = h * ((1.0 - ei) / zi), h * ((zi - 1.0 + ei) / (zi * zi))
+    e, phi1, phi2 = np.array(out).reshape((3, *mu.shape))
     return e, phi1, phi2
 
 
@@ -135,12 +141,12 @@ def etd2_step(
 ) -> Vector:
     """One ETD2RK step of ẋ = f(t, x) = −Lx + N(t, x) over h (module docstring), with
     L = V diag(μ) Vᵀ, f1 = f(t, x) and ``flow_at_end(a)`` = f(t + h, a): shape (n,)."""
-    e, phi1, phi2 = etd_coefficients(h * mu)
+    e, h_phi1, h_phi2 = _etd_weights(mu, h)
     y = Vt.dot(x)
     n1 = Vt.dot(f1) + mu * y  # N = f + Lx, in L's eigenbasis
-    a = e * y + h * phi1 * n1
+    a = e * y + h_phi1 * n1
     n2 = Vt.dot(flow_at_end(V.dot(a))) + mu * a
-    return V.dot(a + h * phi2 * (n2 - n1))
+    return V.dot(a + h_phi2 * (n2 - n1))
 
 
 def stiff_basis(

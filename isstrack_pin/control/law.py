@@ -10,6 +10,7 @@ compiled twin when :func:`isstrack_pin.kernels.compiled`, the plain form otherwi
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import NamedTuple, cast
 
@@ -42,7 +43,10 @@ class ControlOutput(NamedTuple):
     y_e: Vector  # passive output ỹ_e (33)
     H_e: float | np.ndarray  # H̃_e (33); shape (N,) for a batch
     geometry: MomentumGeometry
-    grad_p: Vector | None = None  # ∇_{p_e}H̃_e = p_e + αK_p(q_e + αp_e) (33); None from the twin
+    # from the plain form (None from the compiled twin): ∇_{p_e}H̃_e = p_e + αK_p(q_e + αp_e)
+    # (33) and the velocity estimate q̇̂ = Tp̂ (11)
+    grad_p: Vector | None = None
+    qdot_hat: Vector | None = None
 
 
 def reference_terms(
@@ -69,6 +73,7 @@ def tracking_law(
     undamped: bool = False,
     unit_input: bool = False,
     shared: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
+    energy: bool = True,
 ) -> ControlOutput:
     """The law (29), (32), (33), (39) and the observer flow (20) at (q, x_p, φ), plain numpy.
 
@@ -80,6 +85,7 @@ def tracking_law(
         gains: α, K_p, K_d (κ is not used here).
         undamped: D0 = 0 (skips the products with D); unit_input: G0 = I (G⁻¹ = T⁻¹).
         shared: :func:`reference_terms` at (g, q, reference) if the caller has them.
+        energy: form H̃_e (33); without it ``H_e`` is NaN (the sampled step has no use for it).
 
     The formulas are rearranged so that the shared products are formed once: with
     ∇_{p_e}H̃_e = p_e + αz (z = K_p(q_e + αp_e), ∇_{q_e}V_d of (36)) the terms T∇V cancel in
@@ -121,8 +127,8 @@ def tracking_law(
     y_e = mv(T, mv(Ad_T, grad_p) - z - phi_q * grad_p)  # (33)
     G_inv = T_inv if unit_input else g.G_inv()  # G⁻¹ = G0⁻¹T⁻¹ (12)
     u_o, u = -mv(G_inv, y_e), mv(G_inv, force + y_e)  # (39), (29)
-    H_e = 0.5 * (dot(p_e, p_e) + dot(s, z))  # (33)
-    return ControlOutput(u, u_o, xp_dot, p_hat, p_d, qd, q_e, p_e, y_e, H_e, g, grad_p)
+    H_e = 0.5 * (dot(p_e, p_e) + dot(s, z)) if energy else math.nan  # (33)
+    return ControlOutput(u, u_o, xp_dot, p_hat, p_d, qd, q_e, p_e, y_e, H_e, g, grad_p, w)
 
 
 class TrackingLaw:
@@ -156,7 +162,7 @@ class TrackingLaw:
         # D0 and G0⁻¹ when constant, stacked with the gains for the compiled law (constants)
         self._DG = None if constant is None else (constant[1], np.linalg.inv(constant[0]))
         self._stacked: tuple[TrackingGains, np.ndarray] | None = None
-        self._last: tuple | None = None  # (t, g, q, reference, reference_terms) of output()
+        self._last: tuple | None = None  # (t, g, q, reference, reference_terms), step_output
 
     def plain(
         self,
@@ -173,24 +179,25 @@ class TrackingLaw:
         )  # fmt: skip
 
     def output(
+        self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry
+    ) -> ControlOutput:
+        """The law at (t, q, x_p, φ) with the geometry g at q: the compiled twin when
+        :func:`~isstrack_pin.kernels.compiled`, else the plain form."""
+        if _kernels.compiled():
+            return self._compiled_output(t, q, x_p, phi, g)
+        return self.plain(g, q, x_p, phi, self.trajectory.evaluate(t))
+
+    def step_output(
         self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry,
         same_instant: bool = False,
     ) -> ControlOutput:  # fmt: skip
-        """The law at (t, q, x_p, φ) with the geometry g at q: the compiled twin when
-        :func:`~isstrack_pin.kernels.compiled`, else the plain form. ``same_instant``: the
-        caller's previous call had the same t, q and g objects (another observer state): the
-        plain form then reuses its reference and :func:`reference_terms` (checked: else
-        they are computed anew)."""
+        """:meth:`output` for the sampled step, which evaluates the law two or three times a
+        sample: the plain form leaves H̃_e out (``H_e`` NaN) and, with ``same_instant``
+        (the previous call of this method had the same t, q and g objects, at another
+        observer state), reuses that call's reference and :func:`reference_terms` (checked:
+        else they are computed anew)."""
         if _kernels.compiled():
-            Qd = self.trajectory.evaluate_stacked(t)  # rows q_d, q̇_d, q̈_d
-            tm = g.terms
-            r = _kernels.law_kernel(
-                g.X, g.factors, self.constants(tm), q, x_p, Qd, tm.grad_V, phi, self.gains.alpha,
-                self.undamped, self.unit_input,
-            )  # fmt: skip
-            return ControlOutput(
-                r[0], r[1], r[2], r[3], r[4], Qd[0], r[5], r[6], r[7], float(r[8, 0]), g
-            )
+            return self._compiled_output(t, q, x_p, phi, g)
         last = self._last
         if same_instant and last is not None and last[0] == t and last[1] is g and last[2] is q:
             reference, shared = last[3], last[4]
@@ -199,9 +206,23 @@ class TrackingLaw:
             shared = reference_terms(g, q, reference)
             self._last = (t, g, q, reference, shared)
         return tracking_law(
-            g, q, x_p, phi, reference, self.gains,
-            undamped=self.undamped, unit_input=self.unit_input, shared=shared,
+            g, q, x_p, phi, reference, self.gains, undamped=self.undamped,
+            unit_input=self.unit_input, shared=shared, energy=False,
         )  # fmt: skip
+
+    def _compiled_output(
+        self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry
+    ) -> ControlOutput:
+        """:meth:`output` by the compiled twin."""
+        Qd = self.trajectory.evaluate_stacked(t)  # rows q_d, q̇_d, q̈_d
+        tm = g.terms
+        r = _kernels.law_kernel(
+            g.X, g.factors, self.constants(tm), q, x_p, Qd, tm.grad_V, phi, self.gains.alpha,
+            self.undamped, self.unit_input,
+        )  # fmt: skip
+        return ControlOutput(
+            r[0], r[1], r[2], r[3], r[4], Qd[0], r[5], r[6], r[7], float(r[8, 0]), g
+        )
 
     def evaluate(
         self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry

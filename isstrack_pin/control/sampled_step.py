@@ -105,7 +105,7 @@ class StepLaw(Protocol):
     unit_input: bool
     damping_scale: float | None
 
-    def output(
+    def step_output(
         self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry,
         same_instant: bool = False,
     ) -> ControlOutput: ...  # fmt: skip
@@ -451,8 +451,8 @@ class SampledDataStep:
         if smp.suspend:
             f1 = f1 + mem.y_e
         x_pred = x + h_m * f1
-        out_pred = self.law.output(smp.t_m, smp.q, x_pred, self.observer.phi, g)
-        f2 = out_pred.xp_dot + g.G.dot(u_held - out_pred.u)
+        out_pred = self.law.step_output(smp.t_m, smp.q, x_pred, self.observer.phi, g)
+        f2 = out_pred.xp_dot + self._G(g).dot(u_held - out_pred.u)
         if smp.suspend:
             f2 = f2 + out_pred.y_e
         return x + 0.5 * h_m * (f1 + f2)
@@ -460,12 +460,13 @@ class SampledDataStep:
     def _plain_torque(self, mem: LoopMemory, smp: _Sample) -> tuple:
         """(u at t_m + τ, ẋ_p − G u at the sample, G, q̇̂, ỹ_e at the sample), plain."""
         g, q, x, tau, phi = smp.g, smp.q, self.observer.x_p, smp.tau, self.observer.phi
-        out = self.law.output(smp.t_m, q, x, phi, g, same_instant=True)  # as Heun's end point
-        qdot_hat = g.T.dot(out.p_hat)
+        out = self.law.step_output(smp.t_m, q, x, phi, g, same_instant=True)  # as Heun's end point
+        qdot_hat = self._qdot_hat(g, out)
         u = out.u
         if tau > 0.0:
             u = self._mid_output(mem, smp, x + tau * out.xp_dot, qdot_hat).u
-        return u, out.xp_dot - g.G.dot(out.u), g.G, qdot_hat, out.y_e
+        G = self._G(g)
+        return u, out.xp_dot - G.dot(out.u), G, qdot_hat, out.y_e
 
     def _mid_output(
         self, mem: LoopMemory, smp: _Sample, x_mid: Vector, qdot_hat: Vector
@@ -474,7 +475,20 @@ class SampledDataStep:
         q + τq̇̂ and ``x_mid``, with the geometry there by :meth:`_mid_geometry`."""
         dq = smp.tau * qdot_hat
         g_mid = self._mid_geometry(mem, smp, dq)
-        return self.law.output(smp.t_m + smp.tau, smp.q + dq, x_mid, self.observer.phi, g_mid)
+        return self.law.step_output(smp.t_m + smp.tau, smp.q + dq, x_mid, self.observer.phi, g_mid)
+
+    def _G(self, g: MomentumGeometry) -> Matrix:
+        """G = T G0 (12) at g: T itself when G0 = I."""
+        return g.T if self.law.unit_input else g.G
+
+    def _input(self, g: MomentumGeometry, v: Vector) -> Vector:
+        """G0 v at g (so that G v = T G0 v is one product with T): v itself when G0 = I."""
+        return v if self.law.unit_input else g.terms.G0.dot(v)
+
+    @staticmethod
+    def _qdot_hat(g: MomentumGeometry, out: ControlOutput) -> Vector:
+        """q̇̂ = Tp̂ (11) of a law output (the plain law's own)."""
+        return out.qdot_hat if out.qdot_hat is not None else g.T.dot(out.p_hat)
 
     # -- the exponential scheme (plain) ------------------------------------------------------
     def _grad_p(self, out: ControlOutput) -> Vector:
@@ -490,10 +504,11 @@ class SampledDataStep:
         """The observer's flow (20) over a held period at a law output: the held u, and u_o
         with its fast part −φT∇_{p_e}H̃_e replaced by the held Φ_h∇_{p_e}H̃_e the plant gets
         (``fast``); with ``suspend`` u_o = 0 (:mod:`.exponential`)."""
-        if suspend:
-            return out.xp_dot - g.G.dot(out.u + out.u_o) + g.G.dot(u_held)
-        phi = self.observer.phi
-        return out.xp_dot + g.G.dot(u_held - out.u) - phi * g.T.dot(self._grad_p(out)) + fast
+        if suspend:  # ẋ_p − G(u + u_o) + G u_held
+            return out.xp_dot + g.T.dot(self._input(g, u_held - out.u - out.u_o))
+        phi = self.observer.phi  # ẋ_p + G(u_held − u) − φT∇ + fast, G = T G0
+        grad_p = self._grad_p(out)
+        return out.xp_dot + g.T.dot(self._input(g, u_held - out.u) - phi * grad_p) + fast
 
     def _first_exponential_flow(self, mem: LoopMemory, smp: _Sample) -> Vector:
         """The observer's flow at the last measurement for the period just held: the free
@@ -512,7 +527,7 @@ class SampledDataStep:
         f1 = self._first_exponential_flow(mem, smp)
 
         def flow_at_sample(xa: Vector) -> Vector:
-            out = self.law.output(smp.t_m, smp.q, xa, phi, g)
+            out = self.law.step_output(smp.t_m, smp.q, xa, phi, g)
             return self._exponential_flow(g, out, u_held, fast, smp.suspend)
 
         mu, V, Vt = stiff_basis(g, phi, self.law.damping_scale)
@@ -524,8 +539,8 @@ class SampledDataStep:
         with the damping implicit, its fast damping averaged over the hold
         (:func:`~.exponential.fast_hold_weights`); the held fast term goes to the memory."""
         g, q, x, tau, phi = smp.g, smp.q, self.observer.x_p, smp.tau, self.observer.phi
-        out = self.law.output(smp.t_m, q, x, phi, g, same_instant=True)  # as ETD2's end point
-        qdot_hat = g.T.dot(out.p_hat)
+        out = self.law.step_output(smp.t_m, q, x, phi, g, same_instant=True)  # as ETD2's end point
+        qdot_hat = self._qdot_hat(g, out)
         grad_p = self._grad_p(out)
         out_u = out
         if tau > 0.0:
@@ -539,8 +554,9 @@ class SampledDataStep:
         G_inv = g.T_inv if self.law.unit_input else g.G_inv()
         u = out_u.u + G_inv.dot(corr)  # the held fast damping: Φ_h∇_{p_e}H̃_e instead of φT∇
         self._fast_pending = phi * g.T.dot(grad_mid) - corr  # Φ_h∇_{p_e}H̃_e
-        base = out.xp_dot - g.G.dot(out.u) - phi * g.T.dot(grad_p)
-        return u, base, g.G, qdot_hat, out.xp_dot - g.G.dot(out.u + out.u_o)
+        base = out.xp_dot - g.T.dot(self._input(g, out.u) + phi * grad_p)  # ẋ_p − G u − φT∇
+        free = out.xp_dot - g.T.dot(self._input(g, out.u + out.u_o))  # ẋ_p − G(u + u_o)
+        return u, base, self._G(g), qdot_hat, free
 
     def _implicit_damping(self, g: MomentumGeometry, grad_p: Vector, tau: float) -> Vector:
         """τ(D∇ − (I + τD)⁻¹D∇) = τ²(I + τD)⁻¹D²∇, ∇ = ∇_{p_e}H̃_e, shape (n,): what implicit
