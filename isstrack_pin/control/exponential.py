@@ -70,13 +70,6 @@ _SERIES_1 = tuple(1.0 / math.factorial(k + 1) for k in range(8))
 _SERIES_2 = tuple(1.0 / math.factorial(k + 2) for k in range(8))
 
 
-def _horner8(c: tuple[float, ...], x: float) -> float:
-    """Σₖ cₖ xᵏ for k = 0 … 7 (Horner's rule)."""
-    return c[0] + x * (
-        c[1] + x * (c[2] + x * (c[3] + x * (c[4] + x * (c[5] + x * (c[6] + x * c[7])))))
-    )
-
-
 def etd_coefficients(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(e^{−z}, φ₁(−z), φ₂(−z)) elementwise for z ≥ 0 (shape of z): φ₁(−z) = (1 − e^{−z})/z,
     φ₂(−z) = (z − 1 + e^{−z})/z², by their series Σ (−z)ᵏ/(k + j)! (j = 1, 2; to k = 7,
@@ -92,13 +85,17 @@ def _etd_weights(mu: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.n
     zs = mu.ravel().tolist()
     k = len(zs)
     out = [0.0] * (3 * k)  # e, hφ₁, hφ₂ one after the other: one array at the end
+    a0, a1, a2, a3, a4, a5, a6, a7 = _SERIES_1
+    b0, b1, b2, b3, b4, b5, b6, b7 = _SERIES_2
     for i, mi in enumerate(zs):
         zi = h * mi
         ei = math.exp(-zi)
         out[i] = ei
-        if zi < _SERIES_BELOW:
-            out[k + i] = h * _horner8(_SERIES_1, -zi)
-            out[2 * k + i] = h * _horner8(_SERIES_2, -zi)
+        if zi < _SERIES_BELOW:  # the series by Horner's rule in x = −z (inline: no calls)
+            x = -zi
+            s1 = a0 + x * (a1 + x * (a2 + x * (a3 + x * (a4 + x * (a5 + x * (a6 + x * a7))))))
+            s2 = b0 + x * (b1 + x * (b2 + x * (b3 + x * (b4 + x * (b5 + x * (b6 + x * b7))))))
+            out[k + i], out[2 * k + i] = h * s1, h * s2
         else:
             out[k + i], out[2 * k + i] = h * ((1.0 - ei) / zi), h * ((zi - 1.0 + ei) / (zi * zi))
     e, phi1, phi2 = np.array(out).reshape((3, *mu.shape))
@@ -124,7 +121,8 @@ def fast_hold_weights(c: np.ndarray, h: float) -> np.ndarray:
     for ci in np.asarray(c, dtype=np.float64).tolist():
         z = h * ci
         if z < _SERIES_BELOW:
-            out.append(ci * z * z * (1.0 / 6.0 - z / 24.0 + z**3 / 720.0 - z**4 / 5040.0))
+            poly = 1.0 / 6.0 + z * (z * z * (1.0 / 720.0 - z / 5040.0) - 1.0 / 24.0)  # Horner
+            out.append(ci * z * z * poly)
         else:
             out.append(ci - (1.0 - fast_mode_sum(z)) / h)
     return np.array(out)

@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import kernels as _kernels
 from .._validation import Matrix, Vector
-from ..geometry.linalg import dot, matvec, transpose
+from ..geometry.linalg import dot, matvec
 from ..geometry.momentum import MomentumGeometry
 from ..models.base import ModelTerms, RobotModel
 from ..trajectories import Trajectory
@@ -49,6 +49,11 @@ class ControlOutput(NamedTuple):
     qdot_hat: Vector | None = None
 
 
+#: One matrix times a vector or a matrix: ``ndarray.dot`` unbound (``np.dot`` goes through a
+#: Python-level ``__array_function__`` dispatcher first: 0.77 against 0.54 µs for 7 × 7).
+_DOT = np.ndarray.dot
+
+
 def reference_terms(
     g: MomentumGeometry, q: np.ndarray, reference: Sequence[np.ndarray]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -57,7 +62,7 @@ def reference_terms(
     shapes (n,), (n,), (n, n), (n,) (a leading axis N on each for a batch). Two evaluations
     of the law at one instant and configuration share it (the sampled step's)."""
     qd, qd_dot, qd_ddot = reference
-    mv = np.dot if q.ndim == 1 else matvec
+    mv = _DOT if q.ndim == 1 else matvec
     T_inv = g.T_inv
     return mv(T_inv, qd_dot), q - qd, g.A_T(qd_dot), mv(T_inv, qd_ddot)
 
@@ -101,8 +106,8 @@ def tracking_law(
     a, K_p, K_d = gains.alpha, gains.K_p, gains.K_d
     mv: Callable[[np.ndarray, np.ndarray], np.ndarray]
     mm: Callable[[np.ndarray, np.ndarray], np.ndarray]
-    if q.ndim == 1:  # one configuration: plain products (np.dot: half of @'s overhead)
-        mv, mm, phi_q = np.dot, np.dot, phi
+    if q.ndim == 1:  # one configuration: plain products (ndarray.dot: half of @'s overhead)
+        mv, mm, phi_q = _DOT, _DOT, phi
     else:  # a batch: N matrices (or one for all) times N vectors, φ per sample
         mv, mm, phi_q = matvec, np.matmul, np.asarray(phi)[..., None]
     T, T_inv = g.T, g.T_inv
@@ -115,13 +120,13 @@ def tracking_law(
     grad_p = p_e + a * z  # ∇_{p_e} H̃_e
     w = mv(T, p_hat)  # q̇̂
     Ap_T = g.A_T(p_hat)
-    K = Ap_T - transpose(Ap_T)  # S(q, p̂) = T K T (16) ...
+    K = Ap_T - Ap_T.swapaxes(-1, -2)  # S(q, p̂) = T K T (16) ...
     if not undamped:
         K = K - g.terms.D0  # ... and S − D = T (K − D0) T, D = T D0 T (12)
     SD = mm(mm(T, K), T)
     SD_g = mv(SD, grad_p)
     # the part shared by ẋ_p (20) and G(u + u_o) (29) with the KPES v of (32)
-    common = SD_g - mv(T, z) - mv(K_d, grad_p) + mv(transpose(Ad_T), w) + Tinv_qd_ddot
+    common = SD_g - mv(T, z) - mv(K_d, grad_p) + mv(Ad_T.swapaxes(-1, -2), w) + Tinv_qd_ddot
     xp_dot = common - phi_q * w
     force = common - mv(SD, p_hat) + g.T_grad_V  # G(u + u_o)
     y_e = mv(T, mv(Ad_T, grad_p) - z - phi_q * grad_p)  # (33)

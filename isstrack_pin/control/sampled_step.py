@@ -259,7 +259,8 @@ class SampledDataStep:
         if smp.heun:
             update = self._plain_heun if self.scheme == "heun" else self._exponential_update
             x = update(mem, smp, x)
-        return x, obs.state_margin(smp.g, x, smp.q, obs.phi), obs.estimate(x, obs.phi, smp.q), None
+        p_hat = obs.estimate(x, obs.phi, smp.q)
+        return x, obs.flow_margin(smp.g, p_hat, obs.phi), p_hat, None
 
     def jumps(
         self, mem: LoopMemory, smp: _Sample, x: Vector, p_hat: Vector
