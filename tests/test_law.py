@@ -122,3 +122,27 @@ def test_controller_matches_the_paper_on_both_backends(name, get_model, sample_q
         u, xp_dot = ctrl.evaluate(t, q, x_p)
         _close(u, want["u"], "evaluate u")
         _close(xp_dot, want["xp_dot"], "evaluate xp_dot")
+
+
+def test_step_output_reuses_the_reference_part_only_at_the_same_instant(get_model, monkeypatch):
+    """TrackingLaw.step_output (the sampled step's): the law of output() but H̃_e, whatever
+    the previous call was; the reference part is reused only for the same t, q and geometry."""
+    monkeypatch.setattr(_kernels, "AVAILABLE", False)
+    model = get_model("panda")
+    n = model.nv
+    traj = SinusoidTrajectory(model.neutral(), 0.3, 0.4, phase=np.linspace(0, 1, n))
+    ctrl = ISSTrackingController(model, traj, kappa=2.0)
+    law, rng = ctrl.law, np.random.default_rng(5)
+    q1, q2 = (model.neutral() + rng.uniform(-0.4, 0.4, n) for _ in range(2))
+    g1, g2 = momentum_geometry(model, q1), momentum_geometry(model, q2)
+    x1, x2, phi = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), 7.0
+    law.step_output(0.3, q1, x1, phi, g1)
+    # same instant; then a new t, a new geometry and q, a new q object: each must be recomputed
+    for t, q, x, g in ((0.3, q1, x2, g1), (0.5, q1, x2, g1), (0.5, q2, x1, g2),
+                       (0.5, q2.copy(), x2, g2), (0.5, q1, x2, g2)):  # fmt: skip
+        got = law.step_output(t, q, x, phi, g, same_instant=True)
+        want = law.output(t, q, x, phi, g)
+        assert np.isnan(got.H_e) and np.isfinite(want.H_e)
+        for field in ("u", "u_o", "xp_dot", "p_hat", "p_d", "q_d", "q_e", "p_e", "y_e",
+                      "grad_p", "qdot_hat"):  # fmt: skip
+            _close(getattr(got, field), getattr(want, field), f"{field} at t = {t}")
