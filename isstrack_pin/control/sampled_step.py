@@ -37,6 +37,7 @@ from ..exceptions import (
     SampledLoopHealthWarning,
     SampledLoopStiffnessWarning,
 )
+from ..geometry.linalg import symmetric_eigh
 from ..geometry.momentum import MomentumGeometry, momentum_geometry
 from ..geometry.prediction import GEOMETRY_PREDICTIONS, predicted_geometry
 from ..interrupts import is_interrupt
@@ -175,6 +176,7 @@ class SampledDataStep:
         self.scheme = scheme
         self._fast_pending: Vector | None = None  # the fast term held with the coming torque
         self._lam_D: float | None = None  # λ_max(D) of the current sample (check_stiffness)
+        self._modes: tuple | None = None  # (g, D's eigendecomposition at g) (_damping_modes)
         self._one_call: Any = _UNSET  # a CompiledSample (the sample in one call) or None
 
     def reset(self, t0: float) -> None:
@@ -297,11 +299,26 @@ class SampledDataStep:
 
     def _lambda_max_D(self, g: MomentumGeometry) -> float:
         """λ_max(D) at the geometry g: 0 undamped, d/λ_min(M) when D0 = d·I (D = d M⁻¹),
-        else the geometry's (one eigenvalue computation)."""
+        else the largest of :meth:`_damping_modes`."""
         d = self.law.damping_scale
         if d is not None:
             return d / float(g.eigenvalues[0]) if d else 0.0
-        return g.lambda_max_D
+        return float(self._damping_modes(g)[0][-1])
+
+    def _damping_modes(self, g: MomentumGeometry) -> tuple[Vector, Matrix, Matrix]:
+        """D = T D0 T (12) = V diag(δ) Vᵀ at g, (δ, V, Vᵀ): with D0 = d·I, δ = d/λ(M) in M's
+        eigenbasis (no eigendecomposition); else one symmetric eigendecomposition of D (δ
+        ascending), kept for the sample (the implicit damping and λ_max(D) both need it)."""
+        d = self.law.damping_scale
+        if d is not None:
+            return d / g.eigenvalues, cast(Matrix, g.U), cast(Matrix, g.Ut)
+        if self._modes is not None and self._modes[0] is g:
+            return self._modes[1]
+        delta, V = symmetric_eigh(g.D)
+        V = np.ascontiguousarray(V)
+        modes = (delta, V, np.ascontiguousarray(V.T))
+        self._modes = (g, modes)
+        return modes
 
     def check_stiffness(
         self, mem: LoopMemory, smp: _Sample, u: Vector, jumps: int, lam_D: float
@@ -561,14 +578,12 @@ class SampledDataStep:
 
     def _implicit_damping(self, g: MomentumGeometry, grad_p: Vector, tau: float) -> Vector:
         """τ(D∇ − (I + τD)⁻¹D∇) = τ²(I + τD)⁻¹D²∇, ∇ = ∇_{p_e}H̃_e, shape (n,): what implicit
-        Euler over τ for the damping part −D∇ of dp̂/dt adds to the explicit x + τẋ_p. With
-        D0 = d·I, D = U diag(δ) Uᵀ, δ = d/λ (M's eigenbasis) and the solve is diagonal."""
-        d = self.law.damping_scale
-        if d is not None:
-            y = (tau * d) / g.eigenvalues  # τδ
-            return cast(Matrix, g.U).dot(y * y / (1.0 + y) * cast(Matrix, g.Ut).dot(grad_p))
-        Dg = g.D.dot(grad_p)
-        return tau * (Dg - np.linalg.solve(np.eye(grad_p.shape[0]) + tau * g.D, Dg))
+        Euler over τ for the damping part −D∇ of dp̂/dt adds to the explicit x + τẋ_p; in D's
+        eigenbasis (:meth:`_damping_modes`) the solve is diagonal: V diag(y²/(1 + y)) Vᵀ∇,
+        y = τδ."""
+        delta, V, Vt = self._damping_modes(g)
+        y = tau * delta
+        return V.dot(y * y / (1.0 + y) * Vt.dot(grad_p))
 
     def _mid_geometry(self, mem: LoopMemory, smp: _Sample, dq: Vector) -> MomentumGeometry:
         """The geometry at the predicted mid-period configuration q + δq, by
