@@ -173,7 +173,7 @@ class MomentumGeometry:
 
     def A_T(self, p: Vector) -> Matrix:
         """A(q, p)ᵀ (row i is (∂T⁻¹/∂qᵢ) p), shape (n, n): one matrix-vector product."""
-        dT_inv = self.dT_inv
+        dT_inv = self._dT_inv if self._dT_inv is not None else self.dT_inv
         if p.ndim == 1 and dT_inv.ndim == 3:  # one configuration: one (n², n) product
             n = p.shape[0]
             return dT_inv.reshape(n * n, n).dot(p).reshape(n, n)
@@ -202,7 +202,7 @@ class MomentumGeometry:
         B = self.S_bar(p_hat)
         if not isinstance(phi, (int, float)):  # one φ per configuration of a batch
             phi = np.asarray(phi)[..., None, None]
-        return (2.0 * phi) * self.T - (B + transpose(B))
+        return (2.0 * phi) * self.T - (B + B.swapaxes(-1, -2))
 
 
 def momentum_factors(
@@ -234,7 +234,7 @@ def momentum_factors(
             f"M(q) is not positive definite{where} (eigenvalues {lam[k].tolist()}); "
             "the mass matrix must satisfy eq (2)"
         )
-    Ut = np.ascontiguousarray(transpose(U))  # a view of dsyevd's Fortran-ordered U
+    Ut = np.ascontiguousarray(U.swapaxes(-1, -2))  # a view of dsyevd's Fortran-ordered U
     U = np.ascontiguousarray(U)
     s = np.sqrt(lam)
     if lam.ndim == 1:  # one configuration: the same products without broadcast indexing
