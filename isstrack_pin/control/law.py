@@ -10,6 +10,7 @@ compiled twin when :func:`isstrack_pin.kernels.compiled`, the plain form otherwi
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import NamedTuple, cast
 
@@ -17,13 +18,13 @@ import numpy as np
 
 from .. import kernels as _kernels
 from .._validation import Matrix, Vector
-from ..geometry.linalg import dot, matvec, transpose
+from ..geometry.linalg import dot, matvec
 from ..geometry.momentum import MomentumGeometry
 from ..models.base import ModelTerms, RobotModel
 from ..trajectories import Trajectory
 from .gains import TrackingGains
 
-__all__ = ["ControlOutput", "TrackingLaw", "tracking_law"]
+__all__ = ["ControlOutput", "TrackingLaw", "reference_terms", "tracking_law"]
 
 
 class ControlOutput(NamedTuple):
@@ -42,6 +43,28 @@ class ControlOutput(NamedTuple):
     y_e: Vector  # passive output ỹ_e (33)
     H_e: float | np.ndarray  # H̃_e (33); shape (N,) for a batch
     geometry: MomentumGeometry
+    # from the plain form (None from the compiled twin): ∇_{p_e}H̃_e = p_e + αK_p(q_e + αp_e)
+    # (33) and the velocity estimate q̇̂ = Tp̂ (11)
+    grad_p: Vector | None = None
+    qdot_hat: Vector | None = None
+
+
+#: One matrix times a vector or a matrix: ``ndarray.dot`` unbound (``np.dot`` goes through a
+#: Python-level ``__array_function__`` dispatcher first: 0.77 against 0.54 µs for 7 × 7).
+_DOT = np.ndarray.dot
+
+
+def reference_terms(
+    g: MomentumGeometry, q: np.ndarray, reference: Sequence[np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The part of :func:`tracking_law` free of the observer state, at q and the reference
+    (q_d, q̇_d, q̈_d): p_d = T⁻¹q̇_d (27), q_e = q − q_d (25), A(q, q̇_d)ᵀ (15) and T⁻¹q̈_d,
+    shapes (n,), (n,), (n, n), (n,) (a leading axis N on each for a batch). Two evaluations
+    of the law at one instant and configuration share it (the sampled step's)."""
+    qd, qd_dot, qd_ddot = reference
+    mv = _DOT if q.ndim == 1 else matvec
+    T_inv = g.T_inv
+    return mv(T_inv, qd_dot), q - qd, g.A_T(qd_dot), mv(T_inv, qd_ddot)
 
 
 def tracking_law(
@@ -54,6 +77,8 @@ def tracking_law(
     *,
     undamped: bool = False,
     unit_input: bool = False,
+    shared: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
+    energy: bool = True,
 ) -> ControlOutput:
     """The law (29), (32), (33), (39) and the observer flow (20) at (q, x_p, φ), plain numpy.
 
@@ -64,6 +89,8 @@ def tracking_law(
         reference: (q_d, q̇_d, q̈_d) at the instant, each shaped like q.
         gains: α, K_p, K_d (κ is not used here).
         undamped: D0 = 0 (skips the products with D); unit_input: G0 = I (G⁻¹ = T⁻¹).
+        shared: :func:`reference_terms` at (g, q, reference) if the caller has them.
+        energy: form H̃_e (33); without it ``H_e`` is NaN (the sampled step has no use for it).
 
     The formulas are rearranged so that the shared products are formed once: with
     ∇_{p_e}H̃_e = p_e + αz (z = K_p(q_e + αp_e), ∇_{q_e}V_d of (36)) the terms T∇V cancel in
@@ -75,37 +102,38 @@ def tracking_law(
     with c = (S − D)∇_{p_e}H̃_e − Tz − K_d∇_{p_e}H̃_e + A(q̇_d)Tp̂ + T⁻¹q̈_d and S = S(q, p̂)
     (tests/test_law.py checks them against (29), (32), (33), (39), (20) written out).
     """
-    qd, qd_dot, qd_ddot = reference
+    qd = reference[0]
     a, K_p, K_d = gains.alpha, gains.K_p, gains.K_d
     mv: Callable[[np.ndarray, np.ndarray], np.ndarray]
-    if q.ndim == 1:  # one configuration: the products are plain matrix-vector ones
-        mv, phi_q = np.matmul, phi
+    mm: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    if q.ndim == 1:  # one configuration: plain products (ndarray.dot: half of @'s overhead)
+        mv, mm, phi_q = _DOT, _DOT, phi
     else:  # a batch: N matrices (or one for all) times N vectors, φ per sample
-        mv, phi_q = matvec, np.asarray(phi)[..., None]
+        mv, mm, phi_q = matvec, np.matmul, np.asarray(phi)[..., None]
     T, T_inv = g.T, g.T_inv
+    # p_d (27), q_e (25), (∂p_d/∂q)ᵀ = A(q, q̇_d)ᵀ (27), (15) and T⁻¹q̈_d
+    p_d, q_e, Ad_T, Tinv_qd_ddot = reference_terms(g, q, reference) if shared is None else shared
     p_hat = x_p + phi_q * q  # (19)
-    p_d = mv(T_inv, qd_dot)  # (27)
     p_e = p_hat - p_d
-    q_e = q - qd
     s = q_e + a * p_e
     z = mv(K_p, s)  # ∇_{q_e} V_d (36)
     grad_p = p_e + a * z  # ∇_{p_e} H̃_e
     w = mv(T, p_hat)  # q̇̂
-    Ad_T = g.A_T(qd_dot)  # (∂p_d/∂q)ᵀ = A(q, q̇_d)ᵀ (27), (15)
     Ap_T = g.A_T(p_hat)
-    SD = T @ (Ap_T - transpose(Ap_T)) @ T  # S(q, p̂) (16) ...
+    K = Ap_T - Ap_T.swapaxes(-1, -2)  # S(q, p̂) = T K T (16) ...
     if not undamped:
-        SD = SD - g.D  # ... − D
+        K = K - g.terms.D0  # ... and S − D = T (K − D0) T, D = T D0 T (12)
+    SD = mm(mm(T, K), T)
     SD_g = mv(SD, grad_p)
     # the part shared by ẋ_p (20) and G(u + u_o) (29) with the KPES v of (32)
-    common = SD_g - mv(T, z) - mv(K_d, grad_p) + mv(transpose(Ad_T), w) + mv(T_inv, qd_ddot)
+    common = SD_g - mv(T, z) - mv(K_d, grad_p) + mv(Ad_T.swapaxes(-1, -2), w) + Tinv_qd_ddot
     xp_dot = common - phi_q * w
     force = common - mv(SD, p_hat) + g.T_grad_V  # G(u + u_o)
     y_e = mv(T, mv(Ad_T, grad_p) - z - phi_q * grad_p)  # (33)
     G_inv = T_inv if unit_input else g.G_inv()  # G⁻¹ = G0⁻¹T⁻¹ (12)
     u_o, u = -mv(G_inv, y_e), mv(G_inv, force + y_e)  # (39), (29)
-    H_e = 0.5 * (dot(p_e, p_e) + dot(s, z))  # (33)
-    return ControlOutput(u, u_o, xp_dot, p_hat, p_d, qd, q_e, p_e, y_e, H_e, g)
+    H_e = 0.5 * (dot(p_e, p_e) + dot(s, z)) if energy else math.nan  # (33)
+    return ControlOutput(u, u_o, xp_dot, p_hat, p_d, qd, q_e, p_e, y_e, H_e, g, grad_p, w)
 
 
 class TrackingLaw:
@@ -119,6 +147,9 @@ class TrackingLaw:
         gains: the controller's :class:`TrackingGains` (shared with its observer).
         undamped: the model's D0 is constant and zero (the law skips the products with D).
         unit_input: the model's G0 is constant and the identity (G⁻¹ = T⁻¹).
+        damping_scale: d when the model's D0 is constant and d·I (0 when undamped), else
+            ``None``: D = T D0 T = d M⁻¹ (12) then shares M's eigenbasis (the sampled step's
+            exponential scheme uses it).
     """
 
     def __init__(self, model: RobotModel, trajectory: Trajectory, gains: TrackingGains) -> None:
@@ -128,9 +159,15 @@ class TrackingLaw:
         # constant D0 = 0 and G0 = I (most URDF robots) skip their products in the law
         self.undamped = constant is not None and not np.any(constant[1])
         self.unit_input = constant is not None and np.array_equal(constant[0], np.eye(model.nv))
+        self.damping_scale: float | None = None
+        if constant is not None:
+            d = float(constant[1][0, 0])
+            if np.array_equal(constant[1], d * np.eye(model.nv)):
+                self.damping_scale = d
         # D0 and G0⁻¹ when constant, stacked with the gains for the compiled law (constants)
         self._DG = None if constant is None else (constant[1], np.linalg.inv(constant[0]))
         self._stacked: tuple[TrackingGains, np.ndarray] | None = None
+        self._last: tuple | None = None  # (t, g, q, reference, reference_terms), step_output
 
     def plain(
         self,
@@ -152,16 +189,45 @@ class TrackingLaw:
         """The law at (t, q, x_p, φ) with the geometry g at q: the compiled twin when
         :func:`~isstrack_pin.kernels.compiled`, else the plain form."""
         if _kernels.compiled():
-            Qd = self.trajectory.evaluate_stacked(t)  # rows q_d, q̇_d, q̈_d
-            tm = g.terms
-            r = _kernels.law_kernel(
-                g.X, g.factors, self.constants(tm), q, x_p, Qd, tm.grad_V, phi, self.gains.alpha,
-                self.undamped, self.unit_input,
-            )  # fmt: skip
-            return ControlOutput(
-                r[0], r[1], r[2], r[3], r[4], Qd[0], r[5], r[6], r[7], float(r[8, 0]), g
-            )
+            return self._compiled_output(t, q, x_p, phi, g)
         return self.plain(g, q, x_p, phi, self.trajectory.evaluate(t))
+
+    def step_output(
+        self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry,
+        same_instant: bool = False,
+    ) -> ControlOutput:  # fmt: skip
+        """:meth:`output` for the sampled step, which evaluates the law two or three times a
+        sample: the plain form leaves H̃_e out (``H_e`` NaN) and, with ``same_instant``
+        (the previous call of this method had the same t, q and g objects, at another
+        observer state), reuses that call's reference and :func:`reference_terms` (checked:
+        else they are computed anew)."""
+        if _kernels.compiled():
+            return self._compiled_output(t, q, x_p, phi, g)
+        last = self._last
+        if same_instant and last is not None and last[0] == t and last[1] is g and last[2] is q:
+            reference, shared = last[3], last[4]
+        else:
+            reference = self.trajectory.evaluate(t)
+            shared = reference_terms(g, q, reference)
+            self._last = (t, g, q, reference, shared)
+        return tracking_law(
+            g, q, x_p, phi, reference, self.gains, undamped=self.undamped,
+            unit_input=self.unit_input, shared=shared, energy=False,
+        )  # fmt: skip
+
+    def _compiled_output(
+        self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry
+    ) -> ControlOutput:
+        """:meth:`output` by the compiled twin."""
+        Qd = self.trajectory.evaluate_stacked(t)  # rows q_d, q̇_d, q̈_d
+        tm = g.terms
+        r = _kernels.law_kernel(
+            g.X, g.factors, self.constants(tm), q, x_p, Qd, tm.grad_V, phi, self.gains.alpha,
+            self.undamped, self.unit_input,
+        )  # fmt: skip
+        return ControlOutput(
+            r[0], r[1], r[2], r[3], r[4], Qd[0], r[5], r[6], r[7], float(r[8, 0]), g
+        )
 
     def evaluate(
         self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry

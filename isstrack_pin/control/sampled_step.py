@@ -37,6 +37,7 @@ from ..exceptions import (
     SampledLoopHealthWarning,
     SampledLoopStiffnessWarning,
 )
+from ..geometry.linalg import symmetric_eigh
 from ..geometry.momentum import MomentumGeometry, momentum_geometry
 from ..geometry.prediction import GEOMETRY_PREDICTIONS, predicted_geometry
 from ..interrupts import is_interrupt
@@ -103,10 +104,12 @@ class StepLaw(Protocol):
     gains: TrackingGains
     undamped: bool
     unit_input: bool
+    damping_scale: float | None
 
-    def output(
-        self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry
-    ) -> ControlOutput: ...
+    def step_output(
+        self, t: float, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry,
+        same_instant: bool = False,
+    ) -> ControlOutput: ...  # fmt: skip
 
     def constants(self, terms: ModelTerms | None) -> np.ndarray: ...
 
@@ -173,6 +176,7 @@ class SampledDataStep:
         self.scheme = scheme
         self._fast_pending: Vector | None = None  # the fast term held with the coming torque
         self._lam_D: float | None = None  # λ_max(D) of the current sample (check_stiffness)
+        self._modes: tuple | None = None  # (g, D's eigendecomposition at g) (_damping_modes)
         self._one_call: Any = _UNSET  # a CompiledSample (the sample in one call) or None
 
     def reset(self, t0: float) -> None:
@@ -257,7 +261,8 @@ class SampledDataStep:
         if smp.heun:
             update = self._plain_heun if self.scheme == "heun" else self._exponential_update
             x = update(mem, smp, x)
-        return x, obs.state_margin(smp.g, x, smp.q, obs.phi), obs.estimate(x, obs.phi, smp.q), None
+        p_hat = obs.estimate(x, obs.phi, smp.q)
+        return x, obs.flow_margin(smp.g, p_hat, obs.phi), p_hat, None
 
     def jumps(
         self, mem: LoopMemory, smp: _Sample, x: Vector, p_hat: Vector
@@ -290,8 +295,30 @@ class SampledDataStep:
             return self._compiled(mem, smp, self.observer.x_p, torque_only=True)
         torque = self._plain_torque if self.scheme == "heun" else self._exponential_torque
         u, xp_free, G, qdot_hat, y_e = torque(mem, smp)
-        lam_D = 0.0 if self.law.undamped else smp.g.lambda_max_D
-        return u, xp_free, G, qdot_hat, lam_D, y_e
+        return u, xp_free, G, qdot_hat, self._lambda_max_D(smp.g), y_e
+
+    def _lambda_max_D(self, g: MomentumGeometry) -> float:
+        """λ_max(D) at the geometry g: 0 undamped, d/λ_min(M) when D0 = d·I (D = d M⁻¹),
+        else the largest of :meth:`_damping_modes`."""
+        d = self.law.damping_scale
+        if d is not None:
+            return d / float(g.eigenvalues[0]) if d else 0.0
+        return float(self._damping_modes(g)[0][-1])
+
+    def _damping_modes(self, g: MomentumGeometry) -> tuple[Vector, Matrix, Matrix]:
+        """D = T D0 T (12) = V diag(δ) Vᵀ at g, (δ, V, Vᵀ): with D0 = d·I, δ = d/λ(M) in M's
+        eigenbasis (no eigendecomposition); else one symmetric eigendecomposition of D (δ
+        ascending), kept for the sample (the implicit damping and λ_max(D) both need it)."""
+        d = self.law.damping_scale
+        if d is not None:
+            return d / g.eigenvalues, cast(Matrix, g.U), cast(Matrix, g.Ut)
+        if self._modes is not None and self._modes[0] is g:
+            return self._modes[1]
+        delta, V = symmetric_eigh(g.D)
+        V = np.ascontiguousarray(V)
+        modes = (delta, V, np.ascontiguousarray(V.T))
+        self._modes = (g, modes)
+        return modes
 
     def check_stiffness(
         self, mem: LoopMemory, smp: _Sample, u: Vector, jumps: int, lam_D: float
@@ -361,7 +388,7 @@ class SampledDataStep:
 
     def _rates(self, smp: _Sample) -> LoopRates:
         """The :class:`~.stiffness.LoopRates` that limit this scheme at the sample."""
-        lam_D = self._lam_D if self._lam_D is not None else smp.g.lambda_max_D
+        lam_D = self._lam_D if self._lam_D is not None else self._lambda_max_D(smp.g)
         return self._rates_at(smp.g.lambda_max_T, lam_D)
 
     def _rates_at(self, lam_T: float, lam_D: float) -> LoopRates:
@@ -382,10 +409,10 @@ class SampledDataStep:
             step = smp.h * self.last.qdot_hat
             moved = smp.q - mem.q_prev
             miss = moved - step
-            gap = math.sqrt(float(miss @ miss)) / (
-                math.sqrt(float(moved @ moved)) + math.sqrt(float(step @ step)) + 1e-300
+            gap = math.sqrt(float(miss.dot(miss))) / (
+                math.sqrt(float(moved.dot(moved))) + math.sqrt(float(step.dot(step))) + 1e-300
             )
-        lam_D = self._lam_D if self._lam_D is not None else smp.g.lambda_max_D
+        lam_D = self._lam_D if self._lam_D is not None else self._lambda_max_D(smp.g)
         # watch ← loop_health ← record ← _sample ← __call__ ← ctrl.step ← the caller
         return self.watch(mem, smp.t, smp.q, smp.h, smp.g.lambda_max_T, lam_D, gap, 7)
 
@@ -438,12 +465,12 @@ class SampledDataStep:
         """Heun over the last measurement interval: q linear, u held, u_o at each point (or,
         with ``suspend``, u_o = 0: G u_o = −ỹ_e is taken out of both slopes)."""
         u_held, h_m, g = mem.applied[0], smp.h_m, smp.g
-        f1 = mem.xp_free + mem.G @ u_held
+        f1 = mem.xp_free + cast(Matrix, mem.G).dot(u_held)
         if smp.suspend:
             f1 = f1 + mem.y_e
         x_pred = x + h_m * f1
-        out_pred = self.law.output(smp.t_m, smp.q, x_pred, self.observer.phi, g)
-        f2 = out_pred.xp_dot + g.G @ (u_held - out_pred.u)
+        out_pred = self.law.step_output(smp.t_m, smp.q, x_pred, self.observer.phi, g)
+        f2 = out_pred.xp_dot + self._G(g).dot(u_held - out_pred.u)
         if smp.suspend:
             f2 = f2 + out_pred.y_e
         return x + 0.5 * h_m * (f1 + f2)
@@ -451,12 +478,13 @@ class SampledDataStep:
     def _plain_torque(self, mem: LoopMemory, smp: _Sample) -> tuple:
         """(u at t_m + τ, ẋ_p − G u at the sample, G, q̇̂, ỹ_e at the sample), plain."""
         g, q, x, tau, phi = smp.g, smp.q, self.observer.x_p, smp.tau, self.observer.phi
-        out = self.law.output(smp.t_m, q, x, phi, g)
-        qdot_hat = g.T @ out.p_hat
+        out = self.law.step_output(smp.t_m, q, x, phi, g, same_instant=True)  # as Heun's end point
+        qdot_hat = self._qdot_hat(g, out)
         u = out.u
         if tau > 0.0:
             u = self._mid_output(mem, smp, x + tau * out.xp_dot, qdot_hat).u
-        return u, out.xp_dot - g.G @ out.u, g.G, qdot_hat, out.y_e
+        G = self._G(g)
+        return u, out.xp_dot - G.dot(out.u), G, qdot_hat, out.y_e
 
     def _mid_output(
         self, mem: LoopMemory, smp: _Sample, x_mid: Vector, qdot_hat: Vector
@@ -465,13 +493,28 @@ class SampledDataStep:
         q + τq̇̂ and ``x_mid``, with the geometry there by :meth:`_mid_geometry`."""
         dq = smp.tau * qdot_hat
         g_mid = self._mid_geometry(mem, smp, dq)
-        return self.law.output(smp.t_m + smp.tau, smp.q + dq, x_mid, self.observer.phi, g_mid)
+        return self.law.step_output(smp.t_m + smp.tau, smp.q + dq, x_mid, self.observer.phi, g_mid)
+
+    def _G(self, g: MomentumGeometry) -> Matrix:
+        """G = T G0 (12) at g: T itself when G0 = I."""
+        return g.T if self.law.unit_input else g.G
+
+    def _input(self, g: MomentumGeometry, v: Vector) -> Vector:
+        """G0 v at g (so that G v = T G0 v is one product with T): v itself when G0 = I."""
+        return v if self.law.unit_input else g.terms.G0.dot(v)
+
+    @staticmethod
+    def _qdot_hat(g: MomentumGeometry, out: ControlOutput) -> Vector:
+        """q̇̂ = Tp̂ (11) of a law output (the plain law's own)."""
+        return out.qdot_hat if out.qdot_hat is not None else g.T.dot(out.p_hat)
 
     # -- the exponential scheme (plain) ------------------------------------------------------
     def _grad_p(self, out: ControlOutput) -> Vector:
-        """∇_{p_e}H̃_e = p_e + αK_p(q_e + αp_e) (33) of a law output."""
+        """∇_{p_e}H̃_e = p_e + αK_p(q_e + αp_e) (33) of a law output (the plain law's own)."""
+        if out.grad_p is not None:
+            return out.grad_p
         gains = self.law.gains
-        return out.p_e + gains.alpha * (gains.K_p @ (out.q_e + gains.alpha * out.p_e))
+        return out.p_e + gains.alpha * (gains.K_p.dot(out.q_e + gains.alpha * out.p_e))
 
     def _exponential_flow(
         self, g: MomentumGeometry, out: ControlOutput, u_held: Vector, fast: Vector, suspend: bool
@@ -479,10 +522,11 @@ class SampledDataStep:
         """The observer's flow (20) over a held period at a law output: the held u, and u_o
         with its fast part −φT∇_{p_e}H̃_e replaced by the held Φ_h∇_{p_e}H̃_e the plant gets
         (``fast``); with ``suspend`` u_o = 0 (:mod:`.exponential`)."""
-        if suspend:
-            return out.xp_dot - g.G @ (out.u + out.u_o) + g.G @ u_held
-        phi = self.observer.phi
-        return out.xp_dot + g.G @ (u_held - out.u) - phi * (g.T @ self._grad_p(out)) + fast
+        if suspend:  # ẋ_p − G(u + u_o) + G u_held
+            return out.xp_dot + g.T.dot(self._input(g, u_held - out.u - out.u_o))
+        phi = self.observer.phi  # ẋ_p + G(u_held − u) − φT∇ + fast, G = T G0
+        grad_p = self._grad_p(out)
+        return out.xp_dot + g.T.dot(self._input(g, u_held - out.u) - phi * grad_p) + fast
 
     def _first_exponential_flow(self, mem: LoopMemory, smp: _Sample) -> Vector:
         """The observer's flow at the last measurement for the period just held: the free
@@ -490,8 +534,8 @@ class SampledDataStep:
         + the held fast term (both kept in the memory's ``xp_free``/``y_e`` slots)."""
         u_held, G = mem.applied[0], cast(Matrix, mem.G)
         if smp.suspend:
-            return cast(Vector, mem.y_e) + G @ u_held
-        return cast(Vector, mem.xp_free) + G @ u_held + mem.fast[0]
+            return cast(Vector, mem.y_e) + G.dot(u_held)
+        return cast(Vector, mem.xp_free) + G.dot(u_held) + mem.fast[0]
 
     def _exponential_update(self, mem: LoopMemory, smp: _Sample, x: Vector) -> Vector:
         """ETD2RK over the last measurement interval (:mod:`.exponential`): the stiff part
@@ -501,10 +545,10 @@ class SampledDataStep:
         f1 = self._first_exponential_flow(mem, smp)
 
         def flow_at_sample(xa: Vector) -> Vector:
-            out = self.law.output(smp.t_m, smp.q, xa, phi, g)
+            out = self.law.step_output(smp.t_m, smp.q, xa, phi, g)
             return self._exponential_flow(g, out, u_held, fast, smp.suspend)
 
-        mu, V, Vt = stiff_basis(g, phi, self.law.undamped)
+        mu, V, Vt = stiff_basis(g, phi, self.law.damping_scale)
         return etd2_step(x, f1, flow_at_sample, mu, V, Vt, h_m)
 
     def _exponential_torque(self, mem: LoopMemory, smp: _Sample) -> tuple:
@@ -513,24 +557,33 @@ class SampledDataStep:
         with the damping implicit, its fast damping averaged over the hold
         (:func:`~.exponential.fast_hold_weights`); the held fast term goes to the memory."""
         g, q, x, tau, phi = smp.g, smp.q, self.observer.x_p, smp.tau, self.observer.phi
-        out = self.law.output(smp.t_m, q, x, phi, g)
-        qdot_hat = g.T @ out.p_hat
+        out = self.law.step_output(smp.t_m, q, x, phi, g, same_instant=True)  # as ETD2's end point
+        qdot_hat = self._qdot_hat(g, out)
         grad_p = self._grad_p(out)
         out_u = out
         if tau > 0.0:
             x_mid = x + tau * out.xp_dot
             if not self.law.undamped:  # −D∇_{p_e}H̃_e of dp̂/dt by implicit Euler over τ
-                Dg = g.D @ grad_p
-                x_mid = x_mid + tau * (Dg - np.linalg.solve(np.eye(q.shape[0]) + tau * g.D, Dg))
+                x_mid = x_mid + self._implicit_damping(g, grad_p, tau)
             out_u = self._mid_output(mem, smp, x_mid, qdot_hat)
         grad_mid = self._grad_p(out_u)
         U, Ut = cast(Matrix, g.U), cast(Matrix, g.Ut)  # M's eigenbasis (set by both builders)
-        corr = U @ (fast_hold_weights(phi / np.sqrt(g.eigenvalues), smp.h) * (Ut @ grad_mid))
+        corr = U.dot(fast_hold_weights(phi / g.s, smp.h) * Ut.dot(grad_mid))
         G_inv = g.T_inv if self.law.unit_input else g.G_inv()
-        u = out_u.u + G_inv @ corr  # the held fast damping: Φ_h∇_{p_e}H̃_e instead of φT∇
-        self._fast_pending = phi * (g.T @ grad_mid) - corr  # Φ_h∇_{p_e}H̃_e
-        base = out.xp_dot - g.G @ out.u - phi * (g.T @ grad_p)
-        return u, base, g.G, qdot_hat, out.xp_dot - g.G @ (out.u + out.u_o)
+        u = out_u.u + G_inv.dot(corr)  # the held fast damping: Φ_h∇_{p_e}H̃_e instead of φT∇
+        self._fast_pending = phi * g.T.dot(grad_mid) - corr  # Φ_h∇_{p_e}H̃_e
+        base = out.xp_dot - g.T.dot(self._input(g, out.u) + phi * grad_p)  # ẋ_p − G u − φT∇
+        free = out.xp_dot - g.T.dot(self._input(g, out.u + out.u_o))  # ẋ_p − G(u + u_o)
+        return u, base, self._G(g), qdot_hat, free
+
+    def _implicit_damping(self, g: MomentumGeometry, grad_p: Vector, tau: float) -> Vector:
+        """τ(D∇ − (I + τD)⁻¹D∇) = τ²(I + τD)⁻¹D²∇, ∇ = ∇_{p_e}H̃_e, shape (n,): what implicit
+        Euler over τ for the damping part −D∇ of dp̂/dt adds to the explicit x + τẋ_p; in D's
+        eigenbasis (:meth:`_damping_modes`) the solve is diagonal: V diag(y²/(1 + y)) Vᵀ∇,
+        y = τδ."""
+        delta, V, Vt = self._damping_modes(g)
+        y = tau * delta
+        return V.dot(y * y / (1.0 + y) * Vt.dot(grad_p))
 
     def _mid_geometry(self, mem: LoopMemory, smp: _Sample, dq: Vector) -> MomentumGeometry:
         """The geometry at the predicted mid-period configuration q + δq, by
