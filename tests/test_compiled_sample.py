@@ -208,4 +208,3 @@ def test_strided_and_read_only_measurements_take_the_one_call_path(monkeypatch):
     assert len(_kernels.sample_kernel.signatures) == 1
     np.testing.assert_array_equal(runs[1], runs[0])
     np.testing.assert_array_equal(runs[2], runs[0])
-

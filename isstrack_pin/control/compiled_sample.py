@@ -60,14 +60,15 @@ class CompiledSample:
         # writable C-ordered arrays (copies where needed): numba compiles one signature per
         # layout and flag, so a read-only G0 of one model and a writable one of another
         # would compile the kernel twice
+        own: Any = ("C", "W")  # (numpy's stubs type the flags as literals)
         self.model_args = (
-            *(np.require(a, requirements="CW") for a in (tree.links, tree.parents,
-                                                           tree.prismatic, tree.ancestor)),
-            *(np.require(a, np.float64, "CW") for a in (tree.gravity, base.model.armature, P)),
+            *(np.require(a, requirements=own)
+              for a in (tree.links, tree.parents, tree.prismatic, tree.ancestor)),
+            *(np.require(a, np.float64, own) for a in (tree.gravity, base.model.armature, P)),
             _SINGULAR_RATIO,
         )  # fmt: skip
         self.step = step
-        self.G0 = np.require(model.constant_input_and_damping()[0], np.float64, "CW")
+        self.G0 = np.require(model.constant_input_and_damping()[0], np.float64, own)
         self.mode = 0 if step.prediction == "expand" else 1
         self.max_jumps = _MAX_JUMPS_AT_ONCE
         self.n = model.nv
