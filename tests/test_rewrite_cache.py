@@ -132,3 +132,37 @@ def test_the_directory_follows_the_environment(monkeypatch, tmp_path):
     assert rewrite_cache.cache_directory() == Path(tmp_path) / "isstrack_pin" / "urdf"
     monkeypatch.setenv("ISSTRACK_NO_CACHE", "1")
     assert rewrite_cache.cache_directory() is None
+
+
+def test_an_entry_is_keyed_on_the_installed_yourdfpy(cache, tmp_path, monkeypatch):
+    """The parser's identity names each module of the installed yourdfpy by size and
+    modification time, so an upgrade (here: a module of a stand-in package rewritten) keys a
+    new entry and the old one is not used; without yourdfpy the identity is "none"."""
+    import importlib.machinery
+    import os
+
+    import yourdfpy
+
+    real = rewrite_cache.parser_identity()
+    assert "urdf.py:" in real and real == rewrite_cache.parser_identity()
+    assert str(Path(yourdfpy.__file__).stat().st_size) in real
+    fake = tmp_path / "site" / "yourdfpy"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text("")
+    (fake / "urdf.py").write_text("VERSION = 1\n")
+    spec = importlib.machinery.ModuleSpec("yourdfpy", None, origin=str(fake / "__init__.py"))
+    finder = rewrite_cache.importlib.machinery.PathFinder
+    found = finder.find_spec
+
+    def stand_in(name, *args, **kwargs):  # (every other import still finds its module)
+        return spec if name == "yourdfpy" else found(name, *args, **kwargs)
+
+    monkeypatch.setattr(finder, "find_spec", stand_in)
+    before = rewrite_cache.parser_identity()
+    key_before = rewrite_cache._key(ARM, True)
+    (fake / "urdf.py").write_text("VERSION = 22\n")  # the upgrade: another size
+    os.utime(fake / "urdf.py", ns=(1, 1))
+    assert rewrite_cache.parser_identity() != before
+    assert rewrite_cache._key(ARM, True) != key_before
+    spec = None  # (stand_in reads it): yourdfpy not installed
+    assert rewrite_cache.parser_identity() == "none"

@@ -1,8 +1,10 @@
 """A disk cache of the URDF rewrite, so that a process loading a file it has loaded before does
 not import yourdfpy (which brings trimesh and scipy.spatial: about 1 s of the first torque).
 
-:func:`cached_rewrite` keys an entry on the library's version, yourdfpy's version, the
-inertial-check setting and the file's whole text (SHA-256), and keeps what
+:func:`cached_rewrite` keys an entry on the library's version, the installed yourdfpy (the
+size and modification time of each of its modules, found without importing it or
+``importlib.metadata``, which alone costs 35 ms of a fresh process), the inertial-check
+setting and the file's whole text (SHA-256), and keeps what
 :func:`~isstrack_pin.models.loading._rewrite` returns: the rewritten XML, the continuous joints
 it converted and the default locks. Only successful rewrites are stored (a broken file is
 parsed, and refused, every time); the checks that run before yourdfpy (well-formed XML, the
@@ -15,16 +17,16 @@ cannot be written, nothing is cached. ``ISSTRACK_NO_CACHE=1`` turns it off.
 from __future__ import annotations
 
 import hashlib
+import importlib.machinery
 import json
 import os
 import tempfile
 from collections.abc import Callable
-from importlib import metadata
 from pathlib import Path
 
 from .default_locks import DefaultLocks
 
-__all__ = ["cache_directory", "cached_rewrite"]
+__all__ = ["cache_directory", "cached_rewrite", "parser_identity"]
 
 Rewrite = tuple[str, tuple[str, ...], DefaultLocks]
 
@@ -40,13 +42,23 @@ def cache_directory() -> Path | None:
     return Path(xdg) / "isstrack_pin" / "urdf"
 
 
+def parser_identity() -> str:
+    """The installed yourdfpy, as the name, size and modification time of each of its modules
+    ("none" when it is not installed): an upgrade or reinstall changes it."""
+    spec = importlib.machinery.PathFinder.find_spec("yourdfpy")  # on sys.path, not imported
+    if spec is None or spec.origin is None:
+        return "none"
+    parts = []
+    for path in sorted(Path(spec.origin).parent.glob("*.py")):
+        st = path.stat()
+        parts.append(f"{path.name}:{st.st_size}:{st.st_mtime_ns}")
+    return "|".join(parts)
+
+
 def _key(xml: str, check_inertials: bool) -> str:
     from .._version import __version__
 
-    try:
-        parser = metadata.version("yourdfpy")
-    except metadata.PackageNotFoundError:
-        parser = "none"
+    parser = parser_identity()
     digest = hashlib.sha256(f"{__version__}\0{parser}\0{int(check_inertials)}\0".encode())
     digest.update(xml.encode("utf-8"))
     return digest.hexdigest()
