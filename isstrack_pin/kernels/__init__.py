@@ -19,7 +19,8 @@ plain form                             compiled twin
 
 A kernel does in one call what its plain form does with a few dozen numpy calls, so that
 numpy's per-call overhead on the small matrices of a robot disappears; the shared loop
-helpers are in :mod:`._linalg`. **One switch** says which backend runs: :func:`compiled`
+helpers are in :mod:`._linalg`, and the small eigenproblems, warm-started from the last
+sample's eigenvectors, in :mod:`._eigen`. **One switch** says which backend runs: :func:`compiled`
 (numba installed, not disabled by ``ISSTRACK_NO_NUMBA=1`` or by setting :data:`AVAILABLE` to
 ``False``, and the kernels loaded). numba is imported on the first kernel call, not with the
 library, and its compilation is cached on disk in a directory keyed on the version and the

@@ -14,7 +14,8 @@ kinematic tree (:mod:`isstrack_pin.control.compiled_sample`): the tree's M, ∂M
 geometry (:func:`.momentum.geometry_kernel`), :func:`_exponential_update`, the jumps (19)
 until the state is strictly inside C, :func:`_exponential_torque` and the loop monitor's
 prediction gap; it composes those kernels and adds only the period's first flow f₁, the jump
-map and the gap's norms (the step's general path does them in Python).
+map and the gap's norms (the step's general path does them in Python). Its eigenproblems start
+from the last sample's eigenvectors (:mod:`._eigen`), which it keeps in the step's memory.
 """
 
 from __future__ import annotations
