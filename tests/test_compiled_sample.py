@@ -208,3 +208,44 @@ def test_strided_and_read_only_measurements_take_the_one_call_path(monkeypatch):
     assert len(_kernels.sample_kernel.signatures) == 1
     np.testing.assert_array_equal(runs[1], runs[0])
     np.testing.assert_array_equal(runs[2], runs[0])
+
+
+def test_samples_alternating_with_the_general_path_equal_it(monkeypatch):
+    """A q given as a list takes the general path (the one-call path takes float64 arrays):
+    alternating the two, each one-call sample reads the general path's memory (its geometry
+    for the extrapolation of ∂T⁻¹/∂q, its flows and torque) and the run equals the general
+    path's alone."""
+    model = load_robot("panda")
+    n = model.nv
+    c = model.neutral()
+    calls = []
+    one = sampled_step_module.compiled_sample
+
+    def counting(step):
+        found = one(step)
+        if found is not None:
+            kernel = found._kernel
+            found._kernel = lambda *a: calls.append(1) or kernel(*a)
+        return found
+
+    runs = []
+    for alternate in (True, False):
+        with monkeypatch.context() as m:
+            m.setattr(
+                sampled_step_module, "compiled_sample", counting if alternate else lambda s: None
+            )
+            ctrl = _controller(model)
+            ctrl.reset(0.0, c)
+            calls.clear()  # (reset's warm-up runs the kernel on a scratch copy)
+            rows = []
+            for k in range(60):
+                q = c + 0.2 * np.sin(np.linspace(0, 1, n) + 3e-3 * k * 7)
+                u = ctrl.step(2e-3 * k, q.tolist() if alternate and k % 2 else q)
+                rows.append((u, ctrl.x_p.copy(), ctrl.last.p_hat, ctrl.last.qdot_hat))
+            runs.append(rows)
+            if alternate:
+                assert len(calls) == 30, "every other sample took the one-call path"
+    for k, (a, b) in enumerate(zip(*runs, strict=True)):
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_allclose(x, y, rtol=0, atol=TOL * max(1.0, np.abs(y).max()),
+                                       err_msg=f"sample {k}")  # fmt: skip

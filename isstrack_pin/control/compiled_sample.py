@@ -141,10 +141,7 @@ class CompiledSample:
         e1, e2, e3 = self._empty
         last = None if self._last is None else self._sets[self._last]
         W, w = (last[6], last[7]) if last is not None else (e3, e2)
-        X_prev, Ut_prev = (last[4], last[5]) if last is not None else (e3, e2)
-        g = mem.geometry  # set when the general path did the last sample
-        if g is not None:
-            X_prev, Ut_prev = (g.X, np.ascontiguousarray(g.Ut)) if g.X is not None else (e3, e2)
+        X_prev, Ut_prev = mem.basis if mem.basis is not None else (e3, e2)  # either path's
         extrapolate = 0.0
         if self.mode == 0 and h_m > 0.0 and tau > 0.0 and X_prev.shape[0] == self.n:
             extrapolate = tau / h_m  # ∂T⁻¹/∂q extrapolated from the last sample
@@ -190,7 +187,7 @@ class CompiledSample:
         mem.applied.append(u)
         mem.clipped.append(saturated)
         mem.fast.append(fast)
-        mem.t, mem.t_meas, mem.geometry = t, t, None
+        mem.t, mem.t_meas, mem.geometry, mem.basis = t, t, None, (out[4], out[5])
         step.last = SampledStep(
             t, p_hat, qdot_hat, phi, jumps, margin, hp * (phi * lam_T + lam_D), u, saturated,
             mem.saturated_samples, zeta, gap,

@@ -8,6 +8,8 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+import numpy as np
+
 from .._validation import Matrix, Vector
 from ..geometry.momentum import MomentumGeometry
 
@@ -73,7 +75,11 @@ class LoopMemory:
         h: the last sample period (s).
         saturated_samples: samples clipped by the torque limits so far.
         warned: whether the stiffness warning was given.
-        geometry: the momentum geometry at the last sample.
+        geometry: the momentum geometry at the last sample (``None`` after a sample of the
+            one-call path, which forms no geometry object).
+        basis: (X, Uᵀ) of the last sample in M's eigenbasis, X[i] = Uᵀ(∂T⁻¹/∂qᵢ)U, as the
+            compiled forms keep it (``None`` without them): what the next sample's
+            mid-period ∂T⁻¹/∂q is extrapolated from, whichever path did the last sample.
         runaway: samples with jumps since the stiffness passed
             :data:`~isstrack_pin.control.stiffness.STIFFNESS_LIMIT`.
         worst: the largest stiffness met since reset and the sample period it came with, so
@@ -95,6 +101,7 @@ class LoopMemory:
     saturated_samples: int = 0
     warned: bool = False
     geometry: MomentumGeometry | None = None
+    basis: tuple[np.ndarray, Matrix] | None = None
     runaway: int = 0
     worst: tuple[float, float] = (0.0, 0.0)
     gap: float = 0.0  # the prediction gap, averaged over about _GAP_SAMPLES samples

@@ -381,6 +381,7 @@ class SampledDataStep:
         mem.clipped.append(saturated)
         mem.fast.append(self._fast_pending)
         mem.t, mem.t_meas, mem.geometry = smp.t, smp.t_m, smp.g
+        mem.basis = (smp.g.X, cast(Matrix, smp.g.Ut)) if smp.g.X is not None else None
         self.last = SampledStep(  # t, p̂, q̇̂, φ, jumps, flow margin, stiffness, u, saturation
             smp.t, p_hat, qdot_hat, self.observer.phi, jumps, margin, z, u, saturated,
             mem.saturated_samples, zeta, gap,
@@ -614,8 +615,8 @@ class SampledDataStep:
         law, obs, g, q, tau, h_m = self.law, self.observer, smp.g, smp.q, smp.tau, smp.h_m
         expand = self.prediction == "expand"
         X_prev, U_prev_t, extrapolate = g.X, g.Ut, 0.0
-        if expand and h_m > 0.0 and tau > 0.0 and mem.geometry is not None:
-            X_prev, U_prev_t = mem.geometry.X, mem.geometry.Ut  # ∂T⁻¹/∂q extrapolated
+        if expand and h_m > 0.0 and tau > 0.0 and mem.basis is not None:
+            X_prev, U_prev_t = mem.basis  # ∂T⁻¹/∂q extrapolated (either path kept it)
             extrapolate = tau / h_m
         Qd = law.trajectory.evaluate_stacked(smp.t_m, smp.t_m + max(tau, 0.0))  # q_d, q̇_d, q̈_d
         tm = g.terms
