@@ -3,9 +3,10 @@
 the same on the first use after installing (an empty ``NUMBA_CACHE_DIR``, so that every kernel
 the step needs compiles).
 
-Each figure comes from a fresh ``python`` subprocess with this process's environment. Inside
-it, the phases are timed with ``time.perf_counter``; "first torque" is the wall time from the
-parent's spawning the process to the child's having the first torque (interpreter start-up
+Each figure comes from a fresh ``python`` subprocess with this process's environment, less
+``PYTHONDONTWRITEBYTECODE`` (an installed package has its bytecode compiled; one unmeasured
+process first writes it where it is missing). Inside it, the phases are timed with
+``time.perf_counter``; "first torque" is the wall time from the parent's spawning the process to the child's having the first torque (interpreter start-up
 included), and "bare python" the same spawn-to-exit wall time of ``python -c pass`` for
 comparison. Warm figures are the fastest and the median of several processes (timeit's
 convention on shared cores); the cold one is one process, which also records whether the
@@ -82,6 +83,10 @@ def fresh_process_times(runs: int, cold: bool) -> dict:
     """The figures of the module docstring; ``runs`` warm processes of each kind, and with
     ``cold`` one process on an empty numba cache (a minute or so on two cores)."""
     env = dict(os.environ)
+    # as an installed package runs: with its bytecode cached (pip writes it at install time; a
+    # shell with PYTHONDONTWRITEBYTECODE set would compile every module's source each time)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    _child(_FIRST_TORQUE, env)  # unmeasured: writes the bytecode where it is missing
     bare = [_child("import json; print(json.dumps({}))", env)[1] for _ in range(runs)]
     imports = []
     for _ in range(runs):
@@ -97,6 +102,7 @@ def fresh_process_times(runs: int, cold: bool) -> dict:
             "numba_loaded": imports[0]["numba_loaded"],
         },
         "first_torque_warm": _summary(first),
+        "bytecode_cached": True,
     }
     if cold:
         with tempfile.TemporaryDirectory(prefix="isstrack-cold-") as cache:
