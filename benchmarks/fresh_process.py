@@ -6,12 +6,12 @@ the step needs compiles).
 Each figure comes from a fresh ``python`` subprocess with this process's environment, less
 ``PYTHONDONTWRITEBYTECODE`` (an installed package has its bytecode compiled; one unmeasured
 process first writes it where it is missing). Inside it, the phases are timed with
-``time.perf_counter``; "first torque" is the wall time from the parent's spawning the process to the child's having the first torque (interpreter start-up
-included), and "bare python" the same spawn-to-exit wall time of ``python -c pass`` for
-comparison. Warm figures are the fastest and the median of several processes (timeit's
-convention on shared cores); the cold one is one process, which also records whether the
-library announced the compilation on stderr
-(:class:`~isstrack_pin.exceptions.CompilingKernelsWarning`).
+``time.perf_counter``; "first torque" is the wall time from the parent's spawning the process
+to the child's having the first torque (interpreter start-up included), and "bare python" the
+same spawn-to-exit wall time of ``python -c pass`` for comparison. Warm figures are the
+fastest and the median of several processes (timeit's convention on shared cores); the cold
+one is one process, which also records whether the library announced the compilation on
+stderr (:class:`~isstrack_pin.exceptions.CompilingKernelsWarning`).
 """
 
 from __future__ import annotations
