@@ -170,22 +170,27 @@ def test_the_loop_warnings_point_at_the_callers_line(options):
     assert {w.filename for w in caught} == {__file__}
 
 
-def test_strided_and_read_only_measurements_take_the_one_call_path(monkeypatch):
-    """A q that is a column of a log or a read-only buffer is copied into the layout the kernel
-    is compiled for (no second compilation mid-loop), and gives the same torques."""
-    model = load_robot("panda")
-    n = model.nv
-    calls = []
+def _recording(calls):
+    """A ``compiled_sample`` whose one-call objects append each kernel call's q to ``calls``."""
     one = sampled_step_module.compiled_sample
 
-    def counting(step):
+    def recording(step):
         found = one(step)
         if found is not None:
             kernel = found._kernel
             found._kernel = lambda *a: calls.append(a[2]) or kernel(*a)
         return found
 
-    monkeypatch.setattr(sampled_step_module, "compiled_sample", counting)
+    return recording
+
+
+def test_strided_and_read_only_measurements_take_the_one_call_path(monkeypatch):
+    """A q that is a column of a log or a read-only buffer is copied into the layout the kernel
+    is compiled for (no second compilation mid-loop), and gives the same torques."""
+    model = load_robot("panda")
+    n = model.nv
+    calls = []
+    monkeypatch.setattr(sampled_step_module, "compiled_sample", _recording(calls))
     runs = []
     for layout in ("contiguous", "strided", "read-only"):
         ctrl = _controller(model)
@@ -219,15 +224,7 @@ def test_samples_alternating_with_the_general_path_equal_it(monkeypatch):
     n = model.nv
     c = model.neutral()
     calls = []
-    one = sampled_step_module.compiled_sample
-
-    def counting(step):
-        found = one(step)
-        if found is not None:
-            kernel = found._kernel
-            found._kernel = lambda *a: calls.append(1) or kernel(*a)
-        return found
-
+    counting = _recording(calls)
     runs = []
     for alternate in (True, False):
         with monkeypatch.context() as m:
