@@ -114,18 +114,19 @@ def _scalar_damping(D0):
 
 @_jit
 def _damping(T, C, undamped, s, warm):
-    """(D = T D0 T (12), λ_max(D)); zeros and 0 for an undamped model. With D0 = d·I,
-    λ_max(D) = d/λ_min(M) = d/s_min² (``s`` = √λ(M), ascending)."""
+    """(D = T D0 T (12), λ_max(D)); zeros and 0 for an undamped model. With D0 = d·I and
+    ``s`` = √λ(M) ascending (not empty), λ_max(D) = d/λ_min(M) = d/s_min² and D is not formed
+    (an empty D: :func:`_implicit_damping` works in M's eigenbasis then)."""
     n = T.shape[0]
-    D = np.zeros((n, n))
     if undamped:
-        return D, 0.0
+        return np.zeros((n, n)), 0.0
+    d = _scalar_damping(C[0])
+    if d >= 0.0 and s.shape[0] == n:
+        return np.empty((0, 0)), d / (s[0] * s[0])
+    D = np.empty((n, n))
     TD0 = np.empty((n, n))
     mm_to(TD0, T, C[0])
     mm_to(D, TD0, T)
-    d = _scalar_damping(C[0])
-    if d >= 0.0 and s.shape[0] == n:
-        return D, d / (s[0] * s[0])
     v, v_out = _vector(warm, 1)
     return D, -lambda_min_warm(-D, v, v_out)
 
