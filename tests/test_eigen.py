@@ -84,7 +84,7 @@ def test_eigh_warm_above_warm_max_is_lapack(eig):
     _check_decomposition(A, lam, U)
 
 
-@pytest.mark.parametrize("n", [2, 5, 7, 10])
+@pytest.mark.parametrize("n", [2, 5, 7, 10, 24])
 def test_lambda_min_warm_equals_lapack_from_good_and_bad_starts(eig, n):
     rng = np.random.default_rng(10 + n)
     S = rng.standard_normal((n, n))

@@ -122,7 +122,8 @@ def _states(model, name, sample_q, k=3):
 def check_geometry(model, name, sample_q):
     """geometry_kernel, and geometry_warm started from a nearby configuration's U (the last
     sample's, in a loop) and from the previous state's (any orthonormal start)."""
-    from isstrack_pin.kernels.momentum import geometry_warm
+    from isstrack_pin.kernels.kinematic_tree import tree_state_terms
+    from isstrack_pin.kernels.momentum import geometry_tree_to, geometry_warm
 
     U_before = None
     for q, g, gp, *_ in _states(model, name, sample_q):
@@ -142,6 +143,17 @@ def check_geometry(model, name, sample_q):
         U_before = U
         lam, U, F, X, s = _kernels.geometry_kernel(M, dM)
         _close(U @ np.diag(lam) @ U.T, M, "geometry_kernel's eigenbasis")
+        if _tree_model(model) is model:  # from the tree's state, ∂M/∂q never formed
+            t = model.tree
+            *_, S, Y, F_tree = tree_state_terms(
+                q, t.links, t.parents, t.prismatic, t.ancestor, t.gravity
+            )  # fmt: skip
+            X_tree = np.empty_like(X)
+            lam, U, F, s = geometry_tree_to(X_tree, M, S, Y, F_tree, t.parents, U_near)
+            _close(lam, gp.eigenvalues, "eigenvalues of geometry_tree_to")
+            _close(F[1], gp.T, "T of geometry_tree_to")
+            _close(F[2], gp.T_inv, "T_inv of geometry_tree_to")
+            _close(U @ X_tree @ U.T, gp.dT_inv, "dT_inv of geometry_tree_to")
 
 
 def check_flow_margin(model, name, sample_q):
@@ -254,7 +266,10 @@ def _tree_model(model):
 
 def check_kinematic_tree(model, name, sample_q):
     """M, ∂M/∂q and ∂∇V/∂q from one pass of the tree against Pinocchio's route: CRBA, the n
-    Coriolis matrices (∂M/∂q_k = C(q, e_k) + C(q, e_k)ᵀ), the gravity derivatives."""
+    Coriolis matrices (∂M/∂q_k = C(q, e_k) + C(q, e_k)ᵀ), the gravity derivatives; and
+    Uᵀ(∂M/∂q_k)U from the tree's state against the Coriolis route's."""
+    from isstrack_pin.kernels.kinematic_tree import rotated_mass_derivatives_to, tree_state_terms
+
     base = _tree_model(model)
     for q in sample_q(base, name, k=3, salt=4):
         M, dM, H = base.tree.mass_terms(q)
@@ -268,6 +283,19 @@ def check_kinematic_tree(model, name, sample_q):
         for key, x, y in (("M", M2, M), ("dM", dM2, dM), ("∂∇V/∂q", H2, H)):
             _close(x, y, f"{key} of tree_terms")
         _close(grad_V, pin.computeGeneralizedGravity(base.model, base.data, q), "∇V")
+        # without ∂M/∂q: its rotation by any orthonormal U from the tree's state
+        M3, H3, grad_V3, S, Y, F = tree_state_terms(
+            q, t.links, t.parents, t.prismatic, t.ancestor, t.gravity
+        )  # fmt: skip
+        for key, x, y in (("M", M3, M), ("∂∇V/∂q", H3, H), ("∇V", grad_V3, grad_V)):
+            _close(x, y, f"{key} of tree_state_terms")
+        n = base.nv
+        U = np.linalg.qr(np.random.default_rng(n).normal(size=(n, n)))[0]
+        s = np.linspace(0.5, 2.0, n)
+        X = np.empty((n, n, n))
+        rotated_mass_derivatives_to(X, S, Y, F, t.parents, U, s)
+        dM_ref = base._dM(q)  # Pinocchio's Coriolis route
+        _close(X * (s[:, None] + s[None, :]), U.T @ dM_ref @ U, "rotated ∂M/∂q")
 
 
 def check_reparametrize(model, name, sample_q):
@@ -314,7 +342,8 @@ class Twin:
 TWINS = (
     Twin("T = M^{-1/2}, T⁻¹, ∂T⁻¹/∂q (8), (14)",
          "isstrack_pin.geometry.momentum.momentum_factors",
-         "isstrack_pin.kernels.momentum", ("geometry_kernel", "geometry_warm"), check_geometry),
+         "isstrack_pin.kernels.momentum", ("geometry_kernel", "geometry_tree_to", "geometry_warm"),
+         check_geometry),
     Twin("flow margin λ_min(φT − symm S̄(q, p̂)) − κ (20)",
          "isstrack_pin.control.observer.HybridMomentumObserver.flow_margin_plain",
          "isstrack_pin.kernels.observer",
@@ -334,8 +363,9 @@ TWINS = (
          check_sampled_step, STEP_MODELS),
     Twin("M, ∂M/∂q, ∂∇V/∂q of a kinematic tree",
          "isstrack_pin.models.kinematic_tree.KinematicTree.mass_terms",
-         "isstrack_pin.kernels.kinematic_tree", ("mass_derivatives_kernel", "tree_terms"),
-         check_kinematic_tree, tuple(m for m in MODELS if m != "paper_arm")),
+         "isstrack_pin.kernels.kinematic_tree",
+         ("mass_derivatives_kernel", "rotated_mass_derivatives_to", "tree_state_terms",
+          "tree_terms"), check_kinematic_tree, tuple(m for m in MODELS if m != "paper_arm")),
     Twin("terms in coordinates θ, r = Pθ",
          "isstrack_pin.models.reparametrize.ReparametrizedModel",
          "isstrack_pin.kernels.reparametrize", ("congruence_kernel", "congruent_terms_kernel"),

@@ -4,22 +4,24 @@ At a 1 kHz sample each matrix whose eigenvalues the step needs (M; the flow-marg
 (20); L = φT + D of the exponential scheme; D) is within O(h) of the last sample's, so the
 last sample's eigenvectors are an excellent start, which no library eigensolver accepts
 (numpy, scipy and numba all call LAPACK's ``dsyevd``, whose fixed cost of workspace queries
-and copies is 3–6 µs for n = 7, most of the time such a solve takes). Hence, for
-n ≤ :data:`WARM_MAX`:
+and copies is 3–6 µs for n = 7, most of the time such a solve takes). Hence:
 
-* :func:`eigh_warm`, the whole decomposition: the matrix rotated into the orthonormalised
-  warm basis is diagonal up to O(h) and a cyclic Jacobi method (quadratic convergence)
-  finishes it in two or three sweeps. Jacobi is also the more accurate method on positive
-  definite matrices (small eigenvalues to high relative accuracy; Demmel and Veselić, SIAM J.
-  Matrix Anal. Appl. 13 (1992)).
-* :func:`lambda_min_warm`, the smallest eigenvalue alone (the flow margin): Rayleigh-quotient
+* :func:`eigh_warm`, the whole decomposition, for n ≤ :data:`WARM_MAX`: the matrix rotated
+  into the orthonormalised warm basis is diagonal up to O(h) and a cyclic Jacobi method
+  (quadratic convergence) finishes it in two or three sweeps. Jacobi is also the more
+  accurate method on positive definite matrices (small eigenvalues to high relative
+  accuracy; Demmel and Veselić, SIAM J. Matrix Anal. Appl. 13 (1992)).
+* :func:`lambda_min_warm`, the smallest eigenvalue alone (the flow margin), for any n (its
+  work, an LU solve per iteration and a Cholesky factorisation, is a fraction of the
+  eigenvectors LAPACK would compute: 50 against 230 µs at n = 48): Rayleigh-quotient
   iteration from the last eigenvector (cubic convergence: two iterations), then a
   **certificate**: a Cholesky factorisation of A − (σ − δ)I, δ = 10⁻¹³‖A‖_F, proves that no
   eigenvalue lies below σ − δ, and σ, a Rayleigh quotient, is at least λ_min. Without the
   certificate (the iteration found another eigenvalue, e.g. where two cross) the answer is
   LAPACK's.
 
-Above ``WARM_MAX``, without a start, or for a matrix that does not converge, LAPACK is used.
+Otherwise (above ``WARM_MAX`` for :func:`eigh_warm`, without a start, or for a matrix that
+does not converge or certify) LAPACK is used.
 Tested against ``numpy.linalg.eigh`` in tests/test_eigen.py.
 """
 
@@ -259,7 +261,7 @@ def lambda_min_warm(A, v, v_out):
     n = A.shape[0]
     keep = v_out.shape[0] == n
     norm = 0.0
-    if n <= WARM_MAX and v.shape[0] == n:
+    if v.shape[0] == n:  # (any n: a few O(n³/3) solves, no eigenvectors)
         for a in range(n):
             norm += v[a] * v[a]
     if norm > 0.0 and math.isfinite(norm):  # a start (a Rayleigh quotient needs x ≠ 0)

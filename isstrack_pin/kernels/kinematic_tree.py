@@ -28,7 +28,13 @@ import numpy as np
 from ._linalg import jit_kernel as _jit
 from .reparametrize import congruence_kernel
 
-__all__ = ["congruent_terms_kernel", "mass_derivatives_kernel", "tree_terms"]
+__all__ = [
+    "congruent_terms_kernel",
+    "mass_derivatives_kernel",
+    "rotated_mass_derivatives_to",
+    "tree_state_terms",
+    "tree_terms",
+]
 
 
 @_jit
@@ -166,6 +172,58 @@ def mass_derivatives_kernel(q, links, parents, prismatic, ancestor, gravity):
 
 
 @_jit
+def _tree_state(q, links, parents, prismatic):
+    """(S, Y, F) of the tree at q: world motion axes S (n, 6), composite inertias Y (n, 13)
+    and F_j = Y_j S_j (n, 6)."""
+    n = q.shape[0]
+    S = np.empty((n, 6))
+    Y = np.zeros((n, 13))
+    _kinematics(q, links, parents, prismatic, S, Y)
+    F = np.empty((n, 6))
+    for j in range(n):
+        Sj = S[j]
+        _inertia_times(F[j], Y[j], Sj[0], Sj[1], Sj[2], Sj[3], Sj[4], Sj[5])
+    return S, Y, F
+
+
+@_jit
+def _mass_and_potential(S, Y, F, ancestor, gravity):
+    """(M, ∂∇V/∂q, ∇V) from the tree's (S, Y, F) (:func:`tree_terms`)."""
+    n = S.shape[0]
+    M = np.empty((n, n))
+    for j in range(n):
+        for i in range(j + 1):
+            v = 0.0
+            if ancestor[i, j]:
+                for r in range(6):
+                    v += S[i, r] * F[j, r]
+            M[i, j] = M[j, i] = v
+    # ∂∇V/∂q with a₀ = (−g, 0): S_k ×ₘ a₀ = (ω_k × (−g), 0)
+    H = np.zeros((n, n))
+    g0, g1, g2 = -gravity[0], -gravity[1], -gravity[2]
+    Z = np.empty((n, 6))  # Ẏ_k a₀, of the joints k with an ancestor
+    f = np.empty(6)
+    g = np.empty(6)
+    for k in range(n):
+        _rate_times(Z[k], Y[k], S[k], g0, g1, g2, 0.0, 0.0, 0.0, f, g)
+    for i in range(n):
+        Fi = F[i]
+        for k in range(n):
+            if ancestor[k, i]:
+                x0, x1, x2 = _cross(S[k, 3], S[k, 4], S[k, 5], g0, g1, g2)
+                H[i, k] = -(Fi[0] * x0 + Fi[1] * x1 + Fi[2] * x2)
+            elif ancestor[i, k]:
+                v = 0.0
+                for r in range(6):
+                    v += S[i, r] * Z[k, r]
+                H[i, k] = v
+    grad_V = np.empty(n)
+    for i in range(n):
+        grad_V[i] = F[i, 0] * g0 + F[i, 1] * g1 + F[i, 2] * g2
+    return M, H, grad_V
+
+
+@_jit
 def tree_terms(q, links, parents, prismatic, ancestor, gravity):
     """(M, ∂M/∂q, ∂∇V/∂q, ∇V) of the tree at q, shapes (n, n), (n, n, n) (``[k]`` =
     ∂M/∂q_k), (n, n) and (n,), with ``gravity`` the gravitational acceleration in the world
@@ -177,14 +235,8 @@ def tree_terms(q, links, parents, prismatic, ancestor, gravity):
     the parent joint (−1 for the base, always < i), ``prismatic[i]`` the joint kind and
     ``ancestor[i, j]`` whether i is j or one of its ancestors."""
     n = q.shape[0]
-    S = np.empty((n, 6))
-    Y = np.zeros((n, 13))
-    _kinematics(q, links, parents, prismatic, S, Y)
-    F = np.empty((n, 6))
-    for j in range(n):
-        Sj = S[j]
-        _inertia_times(F[j], Y[j], Sj[0], Sj[1], Sj[2], Sj[3], Sj[4], Sj[5])
-    M = np.empty((n, n))
+    S, Y, F = _tree_state(q, links, parents, prismatic)
+    M, H, grad_V = _mass_and_potential(S, Y, F, ancestor, gravity)
     dM = np.zeros((n, n, n))
     Z = np.empty(6)
     f = np.empty(6)
@@ -193,13 +245,8 @@ def tree_terms(q, links, parents, prismatic, ancestor, gravity):
         Sj = S[j]
         for i in range(j + 1):
             if not ancestor[i, j]:
-                M[i, j] = M[j, i] = 0.0
                 continue
             Si = S[i]
-            v = 0.0
-            for r in range(6):
-                v += Si[r] * F[j, r]
-            M[i, j] = M[j, i] = v
             # k on the path from i (excluded) to j: −(S_k ×ₘ S_i) · F_j
             for k in range(i + 1, j + 1):
                 if ancestor[k, j]:  # (then i, an ancestor of j below k, is one of k)
@@ -220,25 +267,81 @@ def tree_terms(q, links, parents, prismatic, ancestor, gravity):
                     for r in range(6):
                         v += Si[r] * Z[r]
                     dM[k, i, j] = dM[k, j, i] = v
-    # ∂∇V/∂q with a₀ = (−g, 0): S_k ×ₘ a₀ = (ω_k × (−g), 0)
-    H = np.zeros((n, n))
-    g0, g1, g2 = -gravity[0], -gravity[1], -gravity[2]
-    for i in range(n):
-        Fi = F[i]
-        for k in range(n):
-            if ancestor[k, i]:
-                x0, x1, x2 = _cross(S[k, 3], S[k, 4], S[k, 5], g0, g1, g2)
-                H[i, k] = -(Fi[0] * x0 + Fi[1] * x1 + Fi[2] * x2)
-            elif ancestor[i, k]:
-                _rate_times(Z, Y[k], S[k], g0, g1, g2, 0.0, 0.0, 0.0, f, g)
-                v = 0.0
-                for r in range(6):
-                    v += S[i, r] * Z[r]
-                H[i, k] = v
-    grad_V = np.empty(n)
-    for i in range(n):
-        grad_V[i] = F[i, 0] * g0 + F[i, 1] * g1 + F[i, 2] * g2
     return M, dM, H, grad_V
+
+
+@_jit
+def tree_state_terms(q, links, parents, prismatic, ancestor, gravity):
+    """(M, ∂∇V/∂q, ∇V, S, Y, F): :func:`tree_terms` without ∂M/∂q, with the tree's state
+    from which :func:`rotated_mass_derivatives_to` forms ∂M/∂q's rotation instead."""
+    S, Y, F = _tree_state(q, links, parents, prismatic)
+    M, H, grad_V = _mass_and_potential(S, Y, F, ancestor, gravity)
+    return M, H, grad_V, S, Y, F
+
+
+@_jit
+def rotated_mass_derivatives_to(X, S, Y, F, parents, U, s):
+    """X[k] = (Uᵀ (∂M/∂q_k) U) ⊘ (s_a + s_b), shape (n, n, n), into ``X``, from the tree's
+    state (S, Y, F) and an orthonormal U (n, n) with s (n,) (M's eigenbasis and √λ: then X[k]
+    is Uᵀ (∂T⁻¹/∂q_k) U, eq (14) in that basis), without ∂M/∂q itself.
+
+    With J_k (6, n) the world Jacobian of body k (column i is S_i for i = k or an ancestor,
+    else 0) and I_l the inertia of body l, xᵀ M y = Σ_l (J_l x)·I_l(J_l y). Moving q_k turns
+    the subtree of k about S_k: ∂(J_l x)/∂q_k = S_k ×ₘ (J_l x − J_k x) and ∂I_l/∂q_k =
+    S_k ×_f I_l − I_l (S_k ×ₘ) for l in it, and the terms in J_l x cancel, so
+
+        ∂M/∂q_k = −(B_kᵀ H_k + H_kᵀ B_k),  B_k = S_k ×ₘ J_k,  H_k = Σ_{l ⪰ k} I_l J_l,
+
+    of rank ≤ 12, with H_k = Y_k J_k + Σ_{i ≻ k} F_i e_iᵀ. Both factors times U are prefix
+    and subtree sums of 6-vectors: O(n²) for all k, and X costs ~15 n³ flops instead of the
+    4 n⁴ of rotating an explicit ∂M/∂q."""
+    n = U.shape[0]
+    V = np.empty((n, 6, n))  # J_k U
+    G = np.zeros((n, 6, n))  # Σ_{i ≻ k} F_i U[i, :]
+    for k in range(n):
+        par = parents[k]
+        for r in range(6):
+            Skr = S[k, r]
+            if par >= 0:
+                for c in range(n):
+                    V[k, r, c] = V[par, r, c] + Skr * U[k, c]
+            else:
+                for c in range(n):
+                    V[k, r, c] = Skr * U[k, c]
+    for k in range(n - 1, -1, -1):  # leaves first (parents[k] < k)
+        par = parents[k]
+        if par >= 0:
+            for r in range(6):
+                Fkr = F[k, r]
+                for c in range(n):
+                    G[par, r, c] += G[k, r, c] + Fkr * U[k, c]
+    inv = np.empty((n, n))
+    for a in range(n):
+        for b in range(n):
+            inv[a, b] = -1.0 / (s[a] + s[b])
+    B = np.empty((6, n))
+    Hk = np.empty((6, n))
+    P = np.empty((n, n))
+    y = np.empty(6)
+    for k in range(n):
+        Vk, Sk = V[k], S[k]
+        for c in range(n):
+            x = (Vk[0, c], Vk[1, c], Vk[2, c], Vk[3, c], Vk[4, c], Vk[5, c])
+            m0, m1, m2, m3, m4, m5 = _motion_cross(Sk, x)
+            B[0, c], B[1, c], B[2, c], B[3, c], B[4, c], B[5, c] = m0, m1, m2, m3, m4, m5
+            _inertia_times(y, Y[k], x[0], x[1], x[2], x[3], x[4], x[5])
+            for r in range(6):
+                Hk[r, c] = y[r] + G[k, r, c]
+        for a in range(n):  # P = B_kᵀ H_k, vectorised along its rows
+            Pa = P[a]
+            b0, b1, b2, b3, b4, b5 = B[0, a], B[1, a], B[2, a], B[3, a], B[4, a], B[5, a]
+            for c in range(n):
+                Pa[c] = (b0 * Hk[0, c] + b1 * Hk[1, c] + b2 * Hk[2, c] + b3 * Hk[3, c]
+                         + b4 * Hk[4, c] + b5 * Hk[5, c])  # fmt: skip
+        Xk = X[k]
+        for a in range(n):
+            for c in range(n):
+                Xk[a, c] = (P[a, c] + P[c, a]) * inv[a, c]
 
 
 @_jit

@@ -13,13 +13,42 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._linalg import eig_rows_to, mm_to, mtv_to, mv_to
+from ._linalg import eig_rows_to, mtv_to, mv_to
 from ._linalg import jit_kernel as _jit
 
 __all__ = ["LAW_MATRICES", "LAW_VECTORS", "law_kernel", "law_to"]
 
 #: Scratch sizes of :func:`law_to` (vectors, matrices).
 LAW_VECTORS, LAW_MATRICES = 9, 6
+
+
+@_jit
+def _skew_to(out, Rp, R2, Ut, U_prev_t, c, T, D0, undamped, y, t1, t2, t3):
+    """out = (S(q, p̂) − D) y = T [(A(p̂)ᵀ − A(p̂)) − D0] T y (16), (12), without forming S:
+    A(p̂)ᵀ = Rp Uᵀ and A(p̂) = U Rpᵀ, or with c ≠ 0 their extrapolations (1 + c)·(·) −
+    c·(the previous sample's, R2 and U_prevᵀ). ``t1``, ``t2``, ``t3`` (n,) are scratch; O(n²)."""
+    n = y.shape[0]
+    mv_to(t1, T, y)
+    mv_to(t2, Ut, t1)
+    mv_to(t3, Rp, t2)  # A(p̂)ᵀ T y
+    mtv_to(t2, Rp, t1)
+    mtv_to(out, Ut, t2)  # A(p̂) T y
+    for a in range(n):
+        t3[a] -= out[a]
+    if c != 0.0:
+        mv_to(t2, U_prev_t, t1)
+        mv_to(out, R2, t2)
+        for a in range(n):
+            t3[a] = (1.0 + c) * t3[a] - c * out[a]
+        mtv_to(t2, R2, t1)
+        mtv_to(out, U_prev_t, t2)
+        for a in range(n):
+            t3[a] += c * out[a]
+    if not undamped:
+        mv_to(t2, D0, t1)
+        for a in range(n):
+            t3[a] -= t2[a]
+    mv_to(out, T, t3)
 
 
 @_jit
@@ -37,7 +66,7 @@ def law_to(
     D0, G0_inv, K_p, K_d = C[0], C[1], C[2], C[3]
     p_hat, p_d, p_e, q_e, s, z, grad_p = out[3], out[4], out[6], out[5], V[0], V[1], V[2]
     w, ue, tmp, tmp2, common, force, y_e = V[3], V[4], V[5], V[6], V[7], V[8], out[7]
-    Rd, Rp, SD, tmpM, Rd2, R2 = Ms[0], Ms[1], Ms[2], Ms[3], Ms[4], Ms[5]
+    Rd, Rp, Rd2, R2 = Ms[0], Ms[1], Ms[4], Ms[5]
     extrapolated = c != 0.0
     for a in range(n):
         p_hat[a] = x_p[a] + phi * q[a]  # (19)
@@ -56,27 +85,11 @@ def law_to(
         mv_to(ue, U_prev_t, qd_dot)
         eig_rows_to(Rd2, X_prev, ue)  # the previous sample's: Rd2 U_prevᵀ
     mv_to(ue, Ut, p_hat)
-    eig_rows_to(Rp, X, ue)
-    mm_to(tmpM, Rp, Ut)  # A(p̂)ᵀ
+    eig_rows_to(Rp, X, ue)  # A(p̂)ᵀ = Rp Uᵀ
     if extrapolated:
         mv_to(ue, U_prev_t, p_hat)
         eig_rows_to(R2, X_prev, ue)
-        mm_to(Rp, R2, U_prev_t)
-        for a in range(n):
-            for b in range(n):
-                tmpM[a, b] = (1.0 + c) * tmpM[a, b] - c * Rp[a, b]
-    for a in range(n):
-        for b in range(n):
-            Rp[a, b] = tmpM[a, b] - tmpM[b, a]
-    mm_to(tmpM, T, Rp)
-    mm_to(SD, tmpM, T)  # S(q, p̂) (16)
-    if not undamped:
-        mm_to(tmpM, T, D0)
-        mm_to(Rp, tmpM, T)
-        for a in range(n):
-            for b in range(n):
-                SD[a, b] -= Rp[a, b]  # − D (12)
-    # common = SD∇p − T z − K_d ∇p + A(q̇_d) w + T⁻¹ q̈_d, with A(q̇_d) w = U Rdᵀ w
+    # common = (S − D)∇p − T z − K_d ∇p + A(q̇_d) w + T⁻¹ q̈_d, with A(q̇_d) w = U Rdᵀ w
     mtv_to(tmp, Rd, w)
     mtv_to(common, Ut, tmp)
     if extrapolated:
@@ -84,7 +97,7 @@ def law_to(
         mtv_to(tmp2, U_prev_t, tmp)
         for a in range(n):
             common[a] = (1.0 + c) * common[a] - c * tmp2[a]
-    mv_to(tmp, SD, grad_p)
+    _skew_to(tmp, Rp, R2, Ut, U_prev_t, c, T, D0, undamped, grad_p, ue, tmp2, force)
     mv_to(tmp2, T, z)
     for a in range(n):
         common[a] += tmp[a] - tmp2[a]
@@ -92,7 +105,7 @@ def law_to(
     mv_to(tmp2, T_inv, qd_ddot)
     for a in range(n):
         common[a] += tmp2[a] - tmp[a]
-    mv_to(tmp, SD, p_hat)
+    _skew_to(tmp, Rp, R2, Ut, U_prev_t, c, T, D0, undamped, p_hat, ue, tmp2, force)
     mv_to(tmp2, T, grad_V)
     for a in range(n):
         force[a] = common[a] - tmp[a] + tmp2[a]

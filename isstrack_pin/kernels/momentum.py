@@ -13,8 +13,9 @@ import numpy as np
 from ._eigen import eigh_warm
 from ._linalg import SMALL, mm
 from ._linalg import jit_kernel as _jit
+from .kinematic_tree import rotated_mass_derivatives_to
 
-__all__ = ["geometry_kernel", "geometry_warm"]
+__all__ = ["geometry_kernel", "geometry_tree_to", "geometry_warm"]
 
 
 @_jit
@@ -24,19 +25,20 @@ def geometry_kernel(M, dM):
 
 
 @_jit
-def geometry_warm(M, dM, W):
-    """(λ, U, F, X, s) from M (n, n) and ∂M/∂q (n, n, n): (8) and (14) in M's eigenbasis,
-    with the factors F = [Uᵀ, T, T⁻¹] stacked, shape (3, n, n), X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U and
-    s = √λ. The rotation Uᵀ (∂M/∂qᵢ) U of all i is two matrix products (BLAS) for small n,
-    two per i above ``SMALL`` (where the stacked operands would leave the cache). ``W``
-    (n, n): the last sample's U, from which M's eigensolver starts (:func:`._eigen.
-    eigh_warm`; another shape: no start)."""
+def _factors(M, W):
+    """(λ, U, F = [Uᵀ, T, T⁻¹], s = √λ) of M (8), its eigensolver started from ``W``."""
     n = M.shape[0]
     lam, U = eigh_warm(M, W)
     Ut = np.ascontiguousarray(U.T)
     s = np.sqrt(lam)
     F = np.empty((3, n, n))
     F[0] = Ut
+    if n > SMALL:  # two BLAS products, made exactly symmetric as the loops' are
+        for k, A in enumerate((np.dot(U / s, Ut), np.dot(U * s, Ut))):
+            for a in range(n):
+                for b in range(a, n):
+                    F[1 + k, a, b] = F[1 + k, b, a] = 0.5 * (A[a, b] + A[b, a])
+        return lam, U, F, s
     for a in range(n):  # T = U diag(1/s) Uᵀ and T⁻¹ = U diag(s) Uᵀ, symmetric
         for b in range(a, n):
             t1 = 0.0
@@ -49,6 +51,30 @@ def geometry_warm(M, dM, W):
             F[1, b, a] = t1
             F[2, a, b] = t2
             F[2, b, a] = t2
+    return lam, U, F, s
+
+
+@_jit
+def geometry_tree_to(X, M, S, Y, F_tree, parents, W):
+    """(λ, U, F, s) as :func:`geometry_warm` returns them, with X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U written
+    into ``X`` (n, n, n) from the kinematic tree's state (S, Y, F_tree) at q
+    (:func:`.kinematic_tree.rotated_mass_derivatives_to`: ~15 n³ flops, no ∂M/∂q)."""
+    lam, U, F, s = _factors(M, W)
+    rotated_mass_derivatives_to(X, S, Y, F_tree, parents, U, s)
+    return lam, U, F, s
+
+
+@_jit
+def geometry_warm(M, dM, W):
+    """(λ, U, F, X, s) from M (n, n) and ∂M/∂q (n, n, n): (8) and (14) in M's eigenbasis,
+    with the factors F = [Uᵀ, T, T⁻¹] stacked, shape (3, n, n), X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U and
+    s = √λ. The rotation Uᵀ (∂M/∂qᵢ) U of all i is two matrix products (BLAS) for small n,
+    two per i above ``SMALL`` (where the stacked operands would leave the cache). ``W``
+    (n, n): the last sample's U, from which M's eigensolver starts (:func:`._eigen.
+    eigh_warm`; another shape: no start)."""
+    n = M.shape[0]
+    lam, U, F, s = _factors(M, W)
+    Ut = F[0]
     X = np.empty((n, n, n))
     if n > SMALL:  # per i, on operands that stay in cache
         for i in range(n):

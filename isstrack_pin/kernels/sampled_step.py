@@ -9,9 +9,11 @@ first-order geometry of :func:`.prediction.predicted_to` and the law kernel's ex
 ∂T⁻¹/∂q, :func:`.law.law_to`). Both are tested against the plain step to 1e-12.
 
 :func:`sample_kernel` is the whole exponential sample in one call from the measured q on a
-kinematic tree (:mod:`isstrack_pin.control.compiled_sample`): the tree's M, ∂M/∂q, ∂∇V/∂q and
-∇V (:func:`.kinematic_tree.tree_terms`, plus the joints' armature on M's diagonal), the
-geometry (:func:`.momentum.geometry_kernel`), :func:`_exponential_update`, the jumps (19)
+kinematic tree (:mod:`isstrack_pin.control.compiled_sample`): the tree's M, ∂∇V/∂q and ∇V
+(:func:`.kinematic_tree.tree_state_terms`, plus the joints' armature on M's diagonal), the
+geometry with ∂T⁻¹/∂q in M's eigenbasis formed from the tree's state, O(n³)
+(:func:`.momentum.geometry_tree_to`; in coordinates θ with r = Pθ through ∂M/∂θ,
+:func:`.momentum.geometry_warm`), :func:`_exponential_update`, the jumps (19)
 until the state is strictly inside C, :func:`_exponential_torque` and the loop monitor's
 prediction gap; it composes those kernels and adds only the period's first flow f₁, the jump
 map and the gap's norms (the step's general path does them in Python). Its eigenproblems start
@@ -27,9 +29,9 @@ import numpy as np
 from ._eigen import eigh_warm, lambda_min_warm
 from ._linalg import jit_kernel as _jit
 from ._linalg import mm_to, mv_to
-from .kinematic_tree import tree_terms
+from .kinematic_tree import tree_state_terms, tree_terms
 from .law import LAW_MATRICES, LAW_VECTORS, law_to
-from .momentum import geometry_warm
+from .momentum import geometry_tree_to, geometry_warm
 from .observer import flow_margin_to
 from .prediction import predicted_to
 from .reparametrize import congruence_kernel
@@ -555,6 +557,17 @@ def _first_flow(f1, xp_free, y_e, G_prev, u_held, fast, suspend):
 
 
 @_jit
+def _finite(A):
+    """Whether every entry of the matrix A is finite."""
+    n, m = A.shape
+    for i in range(n):
+        for j in range(m):
+            if not math.isfinite(A[i, j]):
+                return False
+    return True
+
+
+@_jit
 def sample_terms(q, links, parents, prismatic, ancestor, gravity, armature, P):
     """(M, ∂M/∂q, ∂∇V/∂q, ∇V) at q as :func:`sample_kernel` forms them: the tree's terms
     (:func:`.kinematic_tree.tree_terms`) with the joints' ``armature`` on M's diagonal, in
@@ -610,13 +623,26 @@ def sample_kernel(
     :data:`SAMPLE_REDO` only the status counts and no output is meaningful."""
     n = q.shape[0]
     redo = (SAMPLE_REDO, 0.0, 0, 0.0, 0.0, 0.0, 0.0)
-    M, dM, H, grad_V = sample_terms(q, links, parents, prismatic, ancestor, gravity, armature, P)
-    for i in range(n):
-        for j in range(n):
-            if not math.isfinite(M[i, j]):
-                return redo
     warm = (W, w, W_out, w_out)
-    lam, U, F, X, s = geometry_warm(M, dM, _basis(warm, 0)[0])
+    W_M = _basis(warm, 0)[0]
+    X = X_out  # this sample's X[i] = Uᵀ(∂T⁻¹/∂qᵢ)U, formed where the memory keeps it
+    if P.shape[0] == n:  # in coordinates θ: through ∂M/∂θ, the congruence of ∂M/∂r
+        M, dM, H, grad_V = sample_terms(
+            q, links, parents, prismatic, ancestor, gravity, armature, P
+        )  # fmt: skip
+        if not _finite(M):
+            return redo
+        lam, U, F, X_theta, s = geometry_warm(M, dM, W_M)
+        X[:, :, :] = X_theta
+    else:  # from the tree's state, without ∂M/∂q (O(n³), not O(n⁴))
+        M, H, grad_V, S, Y, F_tree = tree_state_terms(
+            q, links, parents, prismatic, ancestor, gravity
+        )  # fmt: skip
+        for i in range(n):
+            M[i, i] += armature[i]
+        if not _finite(M):
+            return redo
+        lam, U, F, s = geometry_tree_to(X, M, S, Y, F_tree, parents, W_M)
     if not (math.isfinite(lam[n - 1]) and lam[0] > singular_ratio * lam[n - 1]):
         return redo
     W_out[0] = U
@@ -666,7 +692,6 @@ def sample_kernel(
     y_e_out[:] = free
     G_out[:, :] = G
     fast_out[:] = fast_new
-    X_out[:, :, :] = X
     U_t_out[:, :] = F[0]
     res[0] = x_new
     res[1] = p_hat
