@@ -321,7 +321,6 @@ def rotated_mass_derivatives_to(X, S, Y, F, parents, U, s):
             inv[a, b] = -1.0 / (s[a] + s[b])
     B = np.empty((6, n))
     Hk = np.empty((6, n))
-    P = np.empty((n, n))
     y = np.empty(6)
     for k in range(n):
         Vk, Sk = V[k], S[k]
@@ -332,16 +331,17 @@ def rotated_mass_derivatives_to(X, S, Y, F, parents, U, s):
             _inertia_times(y, Y[k], x[0], x[1], x[2], x[3], x[4], x[5])
             for r in range(6):
                 Hk[r, c] = y[r] + G[k, r, c]
-        for a in range(n):  # P = B_kᵀ H_k, vectorised along its rows
-            Pa = P[a]
-            b0, b1, b2, b3, b4, b5 = B[0, a], B[1, a], B[2, a], B[3, a], B[4, a], B[5, a]
-            for c in range(n):
-                Pa[c] = (b0 * Hk[0, c] + b1 * Hk[1, c] + b2 * Hk[2, c] + b3 * Hk[3, c]
-                         + b4 * Hk[4, c] + b5 * Hk[5, c])  # fmt: skip
         Xk = X[k]
-        for a in range(n):
+        for a in range(n):  # row a of B_kᵀH_k + H_kᵀB_k
+            b0, b1, b2, b3, b4, b5 = B[0, a], B[1, a], B[2, a], B[3, a], B[4, a], B[5, a]
+            h0, h1, h2, h3, h4, h5 = Hk[0, a], Hk[1, a], Hk[2, a], Hk[3, a], Hk[4, a], Hk[5, a]
+            Xa, inv_a = Xk[a], inv[a]
             for c in range(n):
-                Xk[a, c] = (P[a, c] + P[c, a]) * inv[a, c]
+                bh = (b0 * Hk[0, c] + b1 * Hk[1, c] + b2 * Hk[2, c] + b3 * Hk[3, c]
+                      + b4 * Hk[4, c] + b5 * Hk[5, c])  # fmt: skip
+                hb = (h0 * B[0, c] + h1 * B[1, c] + h2 * B[2, c] + h3 * B[3, c]
+                      + h4 * B[4, c] + h5 * B[5, c])  # fmt: skip
+                Xa[c] = (bh + hb) * inv_a[c]  # (exactly symmetric: (c, a) sums hb + bh)
 
 
 @_jit
