@@ -58,6 +58,35 @@ def test_random_trees_and_chains_match(seed):
         _check(model, [rng.uniform(-2, 2, model.nv) for _ in range(2)])
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_rotated_derivatives_from_the_tree_state(seed):
+    """Uᵀ(∂M/∂q_k)U from the tree's state (∂M/∂q_k = −(B_kᵀH_k + H_kᵀB_k), never formed)
+    against Pinocchio's Coriolis route rotated by numpy, for any orthonormal U and weights
+    1/(s_a + s_b), on branching trees with prismatic joints and on chains."""
+    from isstrack_pin.kernels.kinematic_tree import rotated_mass_derivatives_to, tree_state_terms
+
+    rng = np.random.default_rng(seed)
+    for model in (random_tree(seed, 9), random_chain(seed, 7)):
+        t, n = model.tree, model.nv
+        q = rng.uniform(-2, 2, n)
+        M, H, grad_V, S, Y, F = tree_state_terms(
+            q, t.links, t.parents, t.prismatic, t.ancestor, t.gravity
+        )
+        for got, want in (
+            (M, pin.crba(model.model, model.data, q)),
+            (H, pin.computeGeneralizedGravityDerivatives(model.model, model.data, q)),
+            (grad_V, pin.computeGeneralizedGravity(model.model, model.data, q)),
+        ):
+            np.testing.assert_allclose(got, want, rtol=0, atol=TOL * max(1.0, np.abs(want).max()))
+        U = np.linalg.qr(rng.standard_normal((n, n)))[0]
+        s = rng.uniform(0.5, 2.0, n)
+        X = np.empty((n, n, n))
+        rotated_mass_derivatives_to(X, S, Y, F, t.parents, U, s)
+        want = U.T @ _coriolis_dM(model, q) @ U / (s[:, None] + s[None, :])
+        np.testing.assert_allclose(X, want, rtol=0, atol=TOL * np.abs(want).max())
+        assert np.array_equal(X, X.transpose(0, 2, 1))  # exactly symmetric, as (14)'s are
+
+
 def test_branches_are_exercised():
     """The random trees really branch (so the 'other branch' zeros of the kernel are tested)."""
     parents = [list(random_tree(seed, 9).tree.parents) for seed in range(4)]
