@@ -154,6 +154,13 @@ def check_geometry(model, name, sample_q):
             _close(F[1], gp.T, "T of geometry_tree_to")
             _close(F[2], gp.T_inv, "T_inv of geometry_tree_to")
             _close(U @ X_tree @ U.T, gp.dT_inv, "dT_inv of geometry_tree_to")
+            # the general path's: from the state its terms carry, no start
+            assert terms.tree_state is not None
+            X_general = np.empty_like(X)
+            lam, U, F, s = _kernels.geometry_tree_kernel(X_general, M, *terms.tree_state)
+            _close(lam, gp.eigenvalues, "eigenvalues of geometry_tree_kernel")
+            _close(U @ X_general @ U.T, gp.dT_inv, "dT_inv of geometry_tree_kernel")
+            _close(g.X, X_general, "the general path's X")
 
 
 def check_flow_margin(model, name, sample_q):
@@ -342,7 +349,8 @@ class Twin:
 TWINS = (
     Twin("T = M^{-1/2}, T⁻¹, ∂T⁻¹/∂q (8), (14)",
          "isstrack_pin.geometry.momentum.momentum_factors",
-         "isstrack_pin.kernels.momentum", ("geometry_kernel", "geometry_tree_to", "geometry_warm"),
+         "isstrack_pin.kernels.momentum",
+         ("geometry_kernel", "geometry_tree_kernel", "geometry_tree_to", "geometry_warm"),
          check_geometry),
     Twin("flow margin λ_min(φT − symm S̄(q, p̂)) − κ (20)",
          "isstrack_pin.control.observer.HybridMomentumObserver.flow_margin_plain",
@@ -480,8 +488,10 @@ def test_one_switch_selects_the_backend(get_model, monkeypatch):
     ctrl = _controller(model)
     q = model.neutral() + 0.1
     calls = []
-    for name in ("geometry_kernel", "law_kernel", "state_flow_margin_kernel", "step_kernel",
-                 "torque_kernel", "exponential_step_kernel", "exponential_torque_kernel",
+    assert _kernels.usable()  # loaded now: loading later would put the real kernels back
+    for name in ("geometry_kernel", "geometry_tree_kernel", "law_kernel",
+                 "state_flow_margin_kernel", "step_kernel", "torque_kernel",
+                 "exponential_step_kernel", "exponential_torque_kernel",
                  "mass_derivatives_kernel", "sinusoid_kernel", "sample_kernel",
                  "tree_terms_kernel"):  # fmt: skip
         kernel = getattr(_kernels, name)
@@ -498,7 +508,7 @@ def test_one_switch_selects_the_backend(get_model, monkeypatch):
         ctrl.step(0.0, q)
         ctrl.step(1e-3, q + 1e-4)
         expected = {
-            "geometry_kernel",
+            "geometry_tree_kernel",  # (the Panda's terms carry its tree's state)
             "law_kernel",
             "state_flow_margin_kernel",
             "sample_kernel",

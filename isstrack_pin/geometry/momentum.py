@@ -257,7 +257,13 @@ def geometry_from_terms(terms: ModelTerms) -> MomentumGeometry:
     Stacked terms (:meth:`ModelTerms.stack`) give a batch, by the plain form."""
     if terms.M.ndim == 2 and _kernels.compiled():
         try:
-            lam, U, F, X, s = _kernels.geometry_kernel(terms.M, np.ascontiguousarray(terms.dM))
+            if terms.tree_state is not None:  # ∂M/∂q rotated from the tree's state, O(n³)
+                n = terms.M.shape[0]
+                X = np.empty((n, n, n))
+                lam, U, F, s = _kernels.geometry_tree_kernel(X, terms.M, *terms.tree_state)
+            else:
+                dM = np.ascontiguousarray(terms.dM)
+                lam, U, F, X, s = _kernels.geometry_kernel(terms.M, dM)
         except (np.linalg.LinAlgError, ZeroDivisionError):
             pass  # non-finite M: the plain form below reports it
         else:

@@ -44,6 +44,7 @@ __all__ = [
     "exponential_torque_kernel",
     "flow_margin_kernel",
     "geometry_kernel",
+    "geometry_tree_kernel",
     "law_kernel",
     "mass_derivatives_kernel",
     "sample_kernel",
@@ -114,6 +115,7 @@ def _load() -> None:
 
     globals().update(
         geometry_kernel=momentum.geometry_kernel,
+        geometry_tree_kernel=momentum.geometry_tree_kernel,
         flow_margin_kernel=observer.flow_margin_kernel,
         state_flow_margin_kernel=observer.state_flow_margin_kernel,
         law_kernel=law.law_kernel,
@@ -136,6 +138,13 @@ def geometry_kernel(M, dM):  # replaced by the compiled kernel on first use
     """(λ, U, [Uᵀ, T, T⁻¹], X, √λ) with X[i] = Uᵀ(∂T⁻¹/∂qᵢ)U: (8) and (14) in M's eigenbasis."""
     _load()
     return geometry_kernel(M, dM)
+
+
+def geometry_tree_kernel(X, M, S, Y, F, parents):
+    """(λ, U, [Uᵀ, T, T⁻¹], √λ) of M, with X[i] = Uᵀ(∂T⁻¹/∂qᵢ)U written into ``X`` from a
+    kinematic tree's state (S, Y, F, parents) at q (:func:`.momentum.geometry_tree_to`)."""
+    _load()
+    return geometry_tree_kernel(X, M, S, Y, F, parents)
 
 
 def flow_margin_kernel(X, F, s, p_hat, phi, kappa):

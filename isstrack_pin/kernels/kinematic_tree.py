@@ -166,9 +166,10 @@ def _rate_times(out, Yk, Sk, x0, x1, x2, x3, x4, x5, f, g):
 
 @_jit
 def mass_derivatives_kernel(q, links, parents, prismatic, ancestor, gravity):
-    """(M, ∂M/∂q, ∂∇V/∂q) of the tree at q (:func:`tree_terms`, without ∇V)."""
-    M, dM, H, _ = tree_terms(q, links, parents, prismatic, ancestor, gravity)
-    return M, dM, H
+    """(M, ∂M/∂q, ∂∇V/∂q, S, Y, F) of the tree at q: :func:`tree_terms` without ∇V, with the
+    tree's state from which :func:`rotated_mass_derivatives_to` rotates ∂M/∂q."""
+    M, dM, H, _, S, Y, F = _terms_and_state(q, links, parents, prismatic, ancestor, gravity)
+    return M, dM, H, S, Y, F
 
 
 @_jit
@@ -201,7 +202,7 @@ def _mass_and_potential(S, Y, F, ancestor, gravity):
     # ∂∇V/∂q with a₀ = (−g, 0): S_k ×ₘ a₀ = (ω_k × (−g), 0)
     H = np.zeros((n, n))
     g0, g1, g2 = -gravity[0], -gravity[1], -gravity[2]
-    Z = np.empty((n, 6))  # Ẏ_k a₀, of the joints k with an ancestor
+    Z = np.empty((n, 6))  # Ẏ_k a₀ for every k
     f = np.empty(6)
     g = np.empty(6)
     for k in range(n):
@@ -234,6 +235,13 @@ def tree_terms(q, links, parents, prismatic, ancestor, gravity):
     joint frame (mass, com (3), inertia about the com row by row (9)); ``parents[i]`` is
     the parent joint (−1 for the base, always < i), ``prismatic[i]`` the joint kind and
     ``ancestor[i, j]`` whether i is j or one of its ancestors."""
+    M, dM, H, grad_V, _, _, _ = _terms_and_state(q, links, parents, prismatic, ancestor, gravity)
+    return M, dM, H, grad_V
+
+
+@_jit
+def _terms_and_state(q, links, parents, prismatic, ancestor, gravity):
+    """(M, ∂M/∂q, ∂∇V/∂q, ∇V) as :func:`tree_terms` returns them, and the state (S, Y, F)."""
     n = q.shape[0]
     S, Y, F = _tree_state(q, links, parents, prismatic)
     M, H, grad_V = _mass_and_potential(S, Y, F, ancestor, gravity)
@@ -267,7 +275,7 @@ def tree_terms(q, links, parents, prismatic, ancestor, gravity):
                     for r in range(6):
                         v += Si[r] * Z[r]
                     dM[k, i, j] = dM[k, j, i] = v
-    return M, dM, H, grad_V
+    return M, dM, H, grad_V, S, Y, F
 
 
 @_jit
@@ -349,5 +357,5 @@ def congruent_terms_kernel(P, r, M_r, grad_V_r, links, parents, prismatic, ances
     """(PᵀM_rP, ∂M_θ/∂θ, Pᵀ∇V_r, Pᵀ(∂∇V/∂r)P): the terms in coordinates θ with r = Pθ
     (:func:`~isstrack_pin.kernels.reparametrize.congruence_kernel`), with ∂M/∂r and ∂∇V/∂r from
     :func:`mass_derivatives_kernel` at r and the given M_r, ∇V_r, in one call."""
-    _, dM, H = mass_derivatives_kernel(r, links, parents, prismatic, ancestor, gravity)
+    _, dM, H, _, _, _ = mass_derivatives_kernel(r, links, parents, prismatic, ancestor, gravity)
     return congruence_kernel(P, M_r, dM, grad_V_r, False, H)

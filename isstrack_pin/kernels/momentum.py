@@ -15,7 +15,7 @@ from ._linalg import SMALL, mm
 from ._linalg import jit_kernel as _jit
 from .kinematic_tree import rotated_mass_derivatives_to
 
-__all__ = ["geometry_kernel", "geometry_tree_to", "geometry_warm"]
+__all__ = ["geometry_kernel", "geometry_tree_kernel", "geometry_tree_to", "geometry_warm"]
 
 
 @_jit
@@ -62,6 +62,12 @@ def geometry_tree_to(X, M, S, Y, F_tree, parents, W):
     lam, U, F, s = _factors(M, W)
     rotated_mass_derivatives_to(X, S, Y, F_tree, parents, U, s)
     return lam, U, F, s
+
+
+@_jit
+def geometry_tree_kernel(X, M, S, Y, F_tree, parents):
+    """:func:`geometry_tree_to` without a starting basis (the general path's geometry)."""
+    return geometry_tree_to(X, M, S, Y, F_tree, parents, np.empty((0, 0)))
 
 
 @_jit

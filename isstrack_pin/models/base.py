@@ -14,12 +14,15 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import cast
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import Matrix, Vector, as_vector
+
+if TYPE_CHECKING:
+    from .kinematic_tree import TreeState
 
 __all__ = ["JOINT_UNITS", "ModelTerms", "RobotModel", "joint_units"]
 
@@ -51,6 +54,8 @@ class ModelTerms:
         grad_V_jac: ∂∇V/∂q, shape (n, n), when the model computes it with the rest (the
             kinematic tree's kernel does; the sampled step's geometry expansion uses it),
             else ``None``.
+        tree_state: the kinematic tree's state at q when its kernel gave ∂M/∂q (the compiled
+            geometry then rotates ∂M/∂q from it in O(n³)), else ``None``.
     """
 
     q: Vector
@@ -61,6 +66,7 @@ class ModelTerms:
     D0: Matrix
     G0_inv: Matrix | None = None
     grad_V_jac: Matrix | None = None
+    tree_state: TreeState | None = None
 
     def __post_init__(self) -> None:
         if self.G0_inv is None:

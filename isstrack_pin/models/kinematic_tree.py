@@ -12,6 +12,7 @@ describe.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -19,7 +20,23 @@ import pinocchio as pin
 from .. import kernels as _kernels
 from .._validation import Matrix, Vector
 
-__all__ = ["KinematicTree", "kinematic_tree"]
+__all__ = ["KinematicTree", "TreeState", "kinematic_tree"]
+
+
+class TreeState(NamedTuple):
+    """The tree's state at one q, in the world frame at its origin (Pinocchio's order, linear
+    then angular): what :func:`isstrack_pin.kernels.kinematic_tree.rotated_mass_derivatives_to`
+    needs to form Uᵀ(∂M/∂q_k)U without ∂M/∂q."""
+
+    #: joint motion axes S_i, shape (n, 6).
+    S: np.ndarray
+    #: composite spatial inertias Y_i of the subtrees [m, m·c (3), I about the origin (9)],
+    #: shape (n, 13).
+    Y: np.ndarray
+    #: F_i = Y_i S_i, shape (n, 6).
+    F: np.ndarray
+    #: the parent joint of each joint (−1 for the base), shape (n,).
+    parents: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -46,9 +63,15 @@ class KinematicTree:
     def mass_terms(self, q: Vector) -> tuple[Matrix, np.ndarray, Matrix]:
         """(M(q), ∂M/∂q, ∂∇V/∂q) for a validated q, shapes (n, n), (n, n, n) (``[k]`` =
         ∂M/∂q_k) and (n, n)."""
-        return _kernels.mass_derivatives_kernel(
+        return self.mass_terms_and_state(q)[:3]
+
+    def mass_terms_and_state(self, q: Vector) -> tuple[Matrix, np.ndarray, Matrix, TreeState]:
+        """:meth:`mass_terms` and the tree's state at q (:class:`TreeState`), from which the
+        geometry rotates ∂M/∂q into M's eigenbasis in O(n³)."""
+        M, dM, H, S, Y, F = _kernels.mass_derivatives_kernel(
             q, self.links, self.parents, self.prismatic, self.ancestor, self.gravity
         )
+        return M, dM, H, TreeState(S, Y, F, self.parents)
 
     def congruent_terms(
         self, P: Matrix, r: Vector, M_r: Matrix, grad_V_r: Vector

@@ -153,7 +153,13 @@ class PinocchioModel(RobotModel):
         return self._G0, self._D0
 
     def _terms(self, q: Vector) -> ModelTerms:
-        """CRBA, generalised gravity and ∂M/∂q: the calls the geometry needs."""
+        """CRBA, generalised gravity and ∂M/∂q: the calls the geometry needs (with the tree's
+        state when its kernel gives ∂M/∂q)."""
+        tree = self._usable_tree()
+        if tree is not None:
+            M, grad_V = self._crba_and_gravity(q)
+            _, dM, H_tree, state = tree.mass_terms_and_state(q)
+            return ModelTerms(q, M, dM, grad_V, self._G0, self._D0, self._G0_inv, H_tree, state)
         M, D, grad_V, coriolis, H = self._mass_terms(q)
         dM = D + D.transpose(0, 2, 1) if coriolis else D
         return ModelTerms(q, M, dM, grad_V, self._G0, self._D0, self._G0_inv, H)
