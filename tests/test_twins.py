@@ -124,6 +124,7 @@ def check_geometry(model, name, sample_q):
     sample's, in a loop) and from the previous state's (any orthonormal start)."""
     from isstrack_pin.kernels.kinematic_tree import tree_state_terms
     from isstrack_pin.kernels.momentum import geometry_tree_to, geometry_warm
+    from isstrack_pin.models.kinematic_tree import STATE_ABOVE
 
     U_before = None
     for q, g, gp, *_ in _states(model, name, sample_q):
@@ -154,13 +155,13 @@ def check_geometry(model, name, sample_q):
             _close(F[1], gp.T, "T of geometry_tree_to")
             _close(F[2], gp.T_inv, "T_inv of geometry_tree_to")
             _close(U @ X_tree @ U.T, gp.dT_inv, "dT_inv of geometry_tree_to")
-            # the general path's: from the state its terms carry, no start
-            assert terms.tree_state is not None
+            # the general path's (above STATE_ABOVE joints from the state its terms carry)
+            state = t.mass_terms_and_state(q)[3]
+            assert (terms.tree_state is not None) == (model.nv > STATE_ABOVE)
             X_general = np.empty_like(X)
-            lam, U, F, s = _kernels.geometry_tree_kernel(X_general, M, *terms.tree_state)
+            lam, U, F, s = _kernels.geometry_tree_kernel(X_general, M, *state)
             _close(lam, gp.eigenvalues, "eigenvalues of geometry_tree_kernel")
             _close(U @ X_general @ U.T, gp.dT_inv, "dT_inv of geometry_tree_kernel")
-            _close(g.X, X_general, "the general path's X")
 
 
 def check_flow_margin(model, name, sample_q):
@@ -296,6 +297,10 @@ def check_kinematic_tree(model, name, sample_q):
         )  # fmt: skip
         for key, x, y in (("M", M3, M), ("∂∇V/∂q", H3, H), ("∇V", grad_V3, grad_V)):
             _close(x, y, f"{key} of tree_state_terms")
+        M4, dM4, H4, state = t.mass_terms_and_state(q)  # mass_derivatives_and_state
+        for key, x, y in (("M", M4, M), ("dM", dM4, dM), ("∂∇V/∂q", H4, H), ("S", state.S, S),
+                          ("Y", state.Y, Y), ("F", state.F, F)):  # fmt: skip
+            _close(x, y, f"{key} of mass_terms_and_state")
         n = base.nv
         U = np.linalg.qr(np.random.default_rng(n).normal(size=(n, n)))[0]
         s = np.linspace(0.5, 2.0, n)
@@ -372,8 +377,9 @@ TWINS = (
     Twin("M, ∂M/∂q, ∂∇V/∂q of a kinematic tree",
          "isstrack_pin.models.kinematic_tree.KinematicTree.mass_terms",
          "isstrack_pin.kernels.kinematic_tree",
-         ("mass_derivatives_kernel", "rotated_mass_derivatives_to", "tree_state_terms",
-          "tree_terms"), check_kinematic_tree, tuple(m for m in MODELS if m != "paper_arm")),
+         ("mass_derivatives_and_state", "mass_derivatives_kernel", "rotated_mass_derivatives_to",
+          "tree_state_terms", "tree_terms"),
+         check_kinematic_tree, tuple(m for m in MODELS if m != "paper_arm")),
     Twin("terms in coordinates θ, r = Pθ",
          "isstrack_pin.models.reparametrize.ReparametrizedModel",
          "isstrack_pin.kernels.reparametrize", ("congruence_kernel", "congruent_terms_kernel"),
@@ -508,7 +514,7 @@ def test_one_switch_selects_the_backend(get_model, monkeypatch):
         ctrl.step(0.0, q)
         ctrl.step(1e-3, q + 1e-4)
         expected = {
-            "geometry_tree_kernel",  # (the Panda's terms carry its tree's state)
+            "geometry_kernel",
             "law_kernel",
             "state_flow_margin_kernel",
             "sample_kernel",

@@ -47,6 +47,7 @@ __all__ = [
     "geometry_tree_kernel",
     "law_kernel",
     "mass_derivatives_kernel",
+    "mass_derivatives_state_kernel",
     "sample_kernel",
     "sample_terms_kernel",
     "sinusoid_kernel",
@@ -122,6 +123,7 @@ def _load() -> None:
         congruence_kernel=reparametrize.congruence_kernel,
         sinusoid_kernel=trajectories.sinusoid_kernel,
         mass_derivatives_kernel=kinematic_tree.mass_derivatives_kernel,
+        mass_derivatives_state_kernel=kinematic_tree.mass_derivatives_and_state,
         congruent_terms_kernel=kinematic_tree.congruent_terms_kernel,
         step_kernel=sampled_step.step_kernel,
         torque_kernel=sampled_step.torque_kernel,
@@ -177,6 +179,13 @@ def mass_derivatives_kernel(*args):
     (:mod:`isstrack_pin.kernels.kinematic_tree`)."""
     _load()
     return mass_derivatives_kernel(*args)
+
+
+def mass_derivatives_state_kernel(*args):
+    """:func:`mass_derivatives_kernel` and the tree's state (S, Y, F) at q
+    (:mod:`isstrack_pin.kernels.kinematic_tree`)."""
+    _load()
+    return mass_derivatives_state_kernel(*args)
 
 
 def congruent_terms_kernel(*args):

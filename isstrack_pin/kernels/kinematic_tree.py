@@ -30,6 +30,7 @@ from .reparametrize import congruence_kernel
 
 __all__ = [
     "congruent_terms_kernel",
+    "mass_derivatives_and_state",
     "mass_derivatives_kernel",
     "rotated_mass_derivatives_to",
     "tree_state_terms",
@@ -166,8 +167,15 @@ def _rate_times(out, Yk, Sk, x0, x1, x2, x3, x4, x5, f, g):
 
 @_jit
 def mass_derivatives_kernel(q, links, parents, prismatic, ancestor, gravity):
-    """(M, ∂M/∂q, ∂∇V/∂q, S, Y, F) of the tree at q: :func:`tree_terms` without ∇V, with the
-    tree's state from which :func:`rotated_mass_derivatives_to` rotates ∂M/∂q."""
+    """(M, ∂M/∂q, ∂∇V/∂q) of the tree at q (:func:`tree_terms`, without ∇V)."""
+    M, dM, H, _ = tree_terms(q, links, parents, prismatic, ancestor, gravity)
+    return M, dM, H
+
+
+@_jit
+def mass_derivatives_and_state(q, links, parents, prismatic, ancestor, gravity):
+    """(M, ∂M/∂q, ∂∇V/∂q, S, Y, F): :func:`mass_derivatives_kernel` with the tree's state, from
+    which :func:`rotated_mass_derivatives_to` rotates ∂M/∂q into M's eigenbasis."""
     M, dM, H, _, S, Y, F = _terms_and_state(q, links, parents, prismatic, ancestor, gravity)
     return M, dM, H, S, Y, F
 
@@ -357,5 +365,5 @@ def congruent_terms_kernel(P, r, M_r, grad_V_r, links, parents, prismatic, ances
     """(PᵀM_rP, ∂M_θ/∂θ, Pᵀ∇V_r, Pᵀ(∂∇V/∂r)P): the terms in coordinates θ with r = Pθ
     (:func:`~isstrack_pin.kernels.reparametrize.congruence_kernel`), with ∂M/∂r and ∂∇V/∂r from
     :func:`mass_derivatives_kernel` at r and the given M_r, ∇V_r, in one call."""
-    _, dM, H, _, _, _ = mass_derivatives_kernel(r, links, parents, prismatic, ancestor, gravity)
+    _, dM, H = mass_derivatives_kernel(r, links, parents, prismatic, ancestor, gravity)
     return congruence_kernel(P, M_r, dM, grad_V_r, False, H)

@@ -20,7 +20,13 @@ import pinocchio as pin
 from .. import kernels as _kernels
 from .._validation import Matrix, Vector
 
-__all__ = ["KinematicTree", "TreeState", "kinematic_tree"]
+__all__ = ["STATE_ABOVE", "KinematicTree", "TreeState", "kinematic_tree"]
+
+#: Above this many joints a model's terms carry the tree's state and the geometry rotates
+#: ∂M/∂q from it (12 n³ multiply-adds) instead of from ∂M/∂q itself (4 n⁴, in two BLAS
+#: products and with three fewer arrays to return: faster for a small robot; 12 joints 82
+#: against 87 µs per evaluation, 24 joints 267 against 234 µs).
+STATE_ABOVE = 16
 
 
 class TreeState(NamedTuple):
@@ -63,12 +69,14 @@ class KinematicTree:
     def mass_terms(self, q: Vector) -> tuple[Matrix, np.ndarray, Matrix]:
         """(M(q), ∂M/∂q, ∂∇V/∂q) for a validated q, shapes (n, n), (n, n, n) (``[k]`` =
         ∂M/∂q_k) and (n, n)."""
-        return self.mass_terms_and_state(q)[:3]
+        return _kernels.mass_derivatives_kernel(
+            q, self.links, self.parents, self.prismatic, self.ancestor, self.gravity
+        )
 
     def mass_terms_and_state(self, q: Vector) -> tuple[Matrix, np.ndarray, Matrix, TreeState]:
         """:meth:`mass_terms` and the tree's state at q (:class:`TreeState`), from which the
         geometry rotates ∂M/∂q into M's eigenbasis in O(n³)."""
-        M, dM, H, S, Y, F = _kernels.mass_derivatives_kernel(
+        M, dM, H, S, Y, F = _kernels.mass_derivatives_state_kernel(
             q, self.links, self.parents, self.prismatic, self.ancestor, self.gravity
         )
         return M, dM, H, TreeState(S, Y, F, self.parents)

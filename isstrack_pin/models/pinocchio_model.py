@@ -12,7 +12,7 @@ from .. import kernels as _kernels
 from .._validation import Matrix, Vector, as_vector
 from ..exceptions import ModelError
 from .base import ModelTerms, RobotModel
-from .kinematic_tree import KinematicTree, kinematic_tree
+from .kinematic_tree import STATE_ABOVE, KinematicTree, kinematic_tree
 
 __all__ = ["LoadInfo", "PinocchioModel"]
 
@@ -154,9 +154,9 @@ class PinocchioModel(RobotModel):
 
     def _terms(self, q: Vector) -> ModelTerms:
         """CRBA, generalised gravity and ∂M/∂q: the calls the geometry needs (with the tree's
-        state when its kernel gives ∂M/∂q)."""
+        state when its kernel gives ∂M/∂q for more than ``STATE_ABOVE`` joints)."""
         tree = self._usable_tree()
-        if tree is not None:
+        if tree is not None and self.nv > STATE_ABOVE:
             M, grad_V = self._crba_and_gravity(q)
             _, dM, H_tree, state = tree.mass_terms_and_state(q)
             return ModelTerms(q, M, dM, grad_V, self._G0, self._D0, self._G0_inv, H_tree, state)
