@@ -22,7 +22,7 @@ numba functions of other packages in the same process are not affected.
 
 **The first use announces itself.** When numba finds no machine code for a kernel in that
 directory (the first use after installing or upgrading, an emptied cache), it compiles, which
-takes :data:`FIRST_COMPILE_SECONDS` (40–90 s) for a robot's first ``reset`` on the 2-core
+takes :data:`FIRST_COMPILE_SECONDS` (80–100 s) for a robot's first ``reset`` on the 2-core
 benchmark machine (``benchmarks/fresh_process.py`` measures it). Before the first such
 compilation in a process, one :class:`~isstrack_pin.exceptions.CompilingKernelsWarning` says
 so, with that duration and the directory. The decision is numba's own cache lookup: :func:`jit`
@@ -58,10 +58,11 @@ __all__ = [
 ]
 
 #: Measured wall time of the compilation on a first use (an empty cache), in s: a Panda's first
-#: ``ISSTrackingController.reset``, which compiles every kernel of the step, took 41, 42, 69
-#: and 89 s on the 2-core benchmark machine (AMD EPYC) at load averages 1.5, 2.6, 3.3 and
-#: about 4.5 (``benchmarks/fresh_process.py``): longer the busier the cores.
-FIRST_COMPILE_SECONDS = (40.0, 90.0)
+#: ``ISSTrackingController.reset``, which compiles every kernel of the step, took 87, 91, 91
+#: and 94 s on the 2-core benchmark machine (AMD EPYC) at load averages 0.9–1.0 with the
+#: kernels of 2026-12-18 02:00 (``benchmarks/fresh_process.py``; 41–89 s with the smaller
+#: kernels of 2026-12-17, longer the busier the cores).
+FIRST_COMPILE_SECONDS = (80.0, 100.0)
 
 #: This package's kernels live in modules named ``isstrack_pin.kernels.*``.
 _KERNEL_PACKAGE = __name__.rsplit(".", 1)[0]
