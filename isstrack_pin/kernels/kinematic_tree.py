@@ -18,6 +18,11 @@ The same argument gives the Hessian of the potential, ∂∇V/∂q, from ∇V_i 
 a₀ = (−g, 0) the base's fictitious acceleration: ∂/∂q_k is −F_i · (S_k ×ₘ a₀) when k is i or
 one of its ancestors, S_iᵀ Ẏ_k a₀ when k is a strict descendant of i, and 0 otherwise.
 
+The geometry needs ∂M/∂q only rotated into M's eigenbasis, and for that
+:func:`rotated_mass_derivatives_to` uses its rank-12 form ∂M/∂q_k = −(B_kᵀH_k + H_kᵀB_k) from
+the same state (S, Y, F), in O(n³) instead of the O(n⁴) of rotating ∂M/∂q
+(:func:`tree_state_terms` gives M, ∂∇V/∂q and ∇V without ∂M/∂q).
+
 It is tested against Pinocchio's C(q, e_k) + C(q, e_k)ᵀ to 1e-12 (tests/test_kinematic_tree.py).
 """
 

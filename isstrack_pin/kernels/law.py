@@ -19,7 +19,7 @@ from ._linalg import jit_kernel as _jit
 __all__ = ["LAW_MATRICES", "LAW_VECTORS", "law_kernel", "law_to"]
 
 #: Scratch sizes of :func:`law_to` (vectors, matrices).
-LAW_VECTORS, LAW_MATRICES = 9, 6
+LAW_VECTORS, LAW_MATRICES = 9, 4
 
 
 @_jit
@@ -66,7 +66,7 @@ def law_to(
     D0, G0_inv, K_p, K_d = C[0], C[1], C[2], C[3]
     p_hat, p_d, p_e, q_e, s, z, grad_p = out[3], out[4], out[6], out[5], V[0], V[1], V[2]
     w, ue, tmp, tmp2, common, force, y_e = V[3], V[4], V[5], V[6], V[7], V[8], out[7]
-    Rd, Rp, Rd2, R2 = Ms[0], Ms[1], Ms[4], Ms[5]
+    Rd, Rp, Rd2, R2 = Ms[0], Ms[1], Ms[2], Ms[3]
     extrapolated = c != 0.0
     for a in range(n):
         p_hat[a] = x_p[a] + phi * q[a]  # (19)

@@ -2,8 +2,9 @@
 (8), (14) in M's eigenbasis.
 
 With M = U diag(s²) Uᵀ the kernel keeps X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U = (Uᵀ ∂M/∂qᵢ U) / (s_a + s_b)
-(eq 14 is diagonal there) and never rotates it back, so the only O(n⁴) work is the two
-products per i of that rotation.
+(eq 14 is diagonal there) and never rotates it back. From an explicit ∂M/∂q
+(:func:`geometry_warm`) the rotation is the only O(n⁴) work, two products per i; from a
+kinematic tree's state (:func:`geometry_tree_to`) it is O(n³) and ∂M/∂q is never formed.
 """
 
 from __future__ import annotations
@@ -58,7 +59,7 @@ def _factors(M, W):
 def geometry_tree_to(X, M, S, Y, F_tree, parents, W):
     """(λ, U, F, s) as :func:`geometry_warm` returns them, with X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U written
     into ``X`` (n, n, n) from the kinematic tree's state (S, Y, F_tree) at q
-    (:func:`.kinematic_tree.rotated_mass_derivatives_to`: ~15 n³ flops, no ∂M/∂q)."""
+    (:func:`.kinematic_tree.rotated_mass_derivatives_to`: 12 n³ multiply-adds, no ∂M/∂q)."""
     lam, U, F, s = _factors(M, W)
     rotated_mass_derivatives_to(X, S, Y, F_tree, parents, U, s)
     return lam, U, F, s
