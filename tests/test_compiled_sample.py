@@ -6,6 +6,7 @@ also a column of the sampled-step row of tests/test_twins.py (plain form to 1e-1
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import numpy as np
@@ -77,6 +78,52 @@ def test_a_model_with_armature_equals_the_general_path(monkeypatch):
     model.model.armature[:] = np.linspace(0.05, 0.3, model.nv)
     assert compiled_sample(_controller(model).sampled) is not None
     _same(_loop(model, True, monkeypatch), _loop(model, False, monkeypatch))
+
+
+def test_the_kernels_terms_are_the_models_own(get_model):
+    """CompiledSample.terms (the kernel in mode TERMS_ONLY, what the set-up check compares):
+    M and ∇V of the tree, and through the congruence r = Pθ, against CRBA and gravity."""
+    for name in ("panda", "urdf_arm"):
+        model = get_model(name)
+        one = compiled_sample(_controller(model).sampled)
+        assert one is not None
+        for q in (model.neutral(), model.neutral() + np.linspace(-0.7, 0.9, model.nv)):
+            M, grad_V = one.terms(q)
+            M_own, grad_V_own = model.mass_matrix(q), model.potential_gradient(q)
+            np.testing.assert_allclose(M, M_own, rtol=0, atol=TOL * np.abs(M_own).max())
+            np.testing.assert_allclose(
+                grad_V, grad_V_own, rtol=0, atol=TOL * 10 * np.abs(M_own).max()
+            )
+
+
+def test_reset_and_the_one_call_samples_call_no_other_kernel(monkeypatch):
+    """A loop whose sample is one compiled call loads that kernel only (and the reference's):
+    reset's initial state and the set-up check take no kernel of the general path (each costs
+    a fresh process 10–40 ms to load, 30–75 s to compile on a first use). The initial state
+    (φ(0) from p̂(0), here several jumps above 0) equals the kernels' own."""
+    model = load_robot("panda")
+    q0 = model.neutral()
+    p_hat0 = np.linspace(-4.0, 3.0, model.nv)
+    ctrl = _controller(model)
+    ctrl.reset(0.0, q0, p_hat0=p_hat0)  # the kernels are loaded from here on
+    x_ref, phi_ref = ctrl.observer.initial_state(ctrl.geometry(q0), p_hat0, q0)  # compiled
+    assert phi_ref >= 3 * ctrl.observer.kappa
+    reference = [ctrl.step(k * 1e-3, q0 + 1e-3 * k) for k in range(5)]
+
+    def refuse(*args, name=""):
+        raise AssertionError(f"{name} called")
+
+    for name in _kernels.__all__:
+        if name.endswith("_kernel") and name not in ("sample_kernel", "sinusoid_kernel"):
+            monkeypatch.setattr(_kernels, name, functools.partial(refuse, name=name))
+    ctrl = _controller(model)
+    x_p = ctrl.reset(0.0, q0, p_hat0=p_hat0)
+    assert ctrl.observer.phi == phi_ref
+    np.testing.assert_allclose(x_p, x_ref, rtol=0, atol=TOL * np.abs(x_ref).max())
+    for k, u_ref in enumerate(reference):
+        u = ctrl.step(k * 1e-3, q0 + 1e-3 * k)
+        np.testing.assert_allclose(u, u_ref, rtol=0, atol=TOL * np.abs(u_ref).max())
+    assert isinstance(ctrl.sampled._one_call, CompiledSample)
 
 
 def test_a_tree_that_disagrees_with_pinocchio_is_not_used():

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -522,6 +523,26 @@ def test_one_switch_selects_the_backend(get_model, monkeypatch):
             "sinusoid_kernel",
         }  # fmt: skip (the default scheme's step: one kernel call per sample on Panda)
         assert set(calls) >= expected if compiled else not calls, (compiled, set(calls))
+
+
+def test_plain_holds_the_switch_off_in_its_own_thread_only(get_model):
+    """kernels.plain(): the plain forms inside the block (nested too), the kernels again after
+    it, and another thread's switch untouched meanwhile."""
+    model = get_model("panda")
+    q = model.neutral() + 0.1
+    assert _kernels.compiled()
+    other: list[bool] = []
+    with _kernels.plain():
+        with _kernels.plain():
+            assert not _kernels.compiled()
+        g = geometry_from_terms(model._terms(q))
+        thread = threading.Thread(target=lambda: other.append(_kernels.compiled()))
+        thread.start()
+        thread.join()
+    assert not _built_by_the_kernel(g)  # built by the plain form
+    assert other == [True]
+    assert _kernels.compiled() and _built_by_the_kernel(geometry_from_terms(model._terms(q)))
+    _close(g.dT_inv, geometry_from_terms(model._terms(q)).dT_inv, "dT_inv")
 
 
 def test_a_broken_numba_install_falls_back_to_numpy_with_a_warning(monkeypatch, get_model):

@@ -15,9 +15,10 @@ a :class:`~isstrack_pin.models.pinocchio_model.PinocchioModel` with a kinematic 
 in other coordinates θ with r = Pθ (a :class:`~isstrack_pin.models.reparametrize.
 ReparametrizedModel`, e.g. the paper's absolute angles on a URDF arm), whose M and ∇V the
 kernel reproduces to 1e-10 at two configurations when the step is set up (CRBA and gravity,
-through the congruence), with constant D0 and G0. Anything unusual at a sample (M not positive
-definite, φ needing too many jumps, a non-finite torque, a q that is not a finite float64
-vector) is handed back to the general path, which raises the error that names it.
+through the congruence; the kernel's own terms, by :meth:`CompiledSample.terms`), with
+constant D0 and G0. Anything unusual at a sample (M not positive definite, φ needing too
+many jumps, a non-finite torque, a q that is not a finite float64 vector) is handed back to
+the general path, which raises the error that names it.
 """
 
 from __future__ import annotations
@@ -126,12 +127,28 @@ class CompiledSample:
             )  # fmt: skip
         return self._law_args
 
+    def terms(self, q: Vector) -> tuple[np.ndarray, Vector]:
+        """(M, ∇V) at q as the kernel forms them, by the kernel itself in mode
+        :data:`~isstrack_pin.kernels.sampled_step.TERMS_ONLY` with the arguments of a first
+        sample (one compiled signature: no other kernel to load or compile for the check)."""
+        from ..kernels.sampled_step import TERMS_ONLY
+
+        n = self.n
+        out = tuple(a.copy() for a in self._sets[0])
+        res = np.empty((5, n))
+        mem = LoopMemory(0.0)
+        self._kernel(mem, 0.0, np.require(q, np.float64, ("C", "W")), 0.0, 0.0, out, res,
+                     TERMS_ONLY)  # fmt: skip
+        return out[2], res[0]
+
     def _kernel(
         self, mem: LoopMemory, t: float, q: Vector, hp: float, h_m: float, out: tuple,
-        res: np.ndarray,
+        res: np.ndarray, mode: int | None = None,
     ) -> tuple:  # fmt: skip
         """The kernel's call: its inputs from the loop memory (what the general path's
-        ``_begin`` and ``_compiled_exponential`` pass)."""
+        ``_begin`` and ``_compiled_exponential`` pass); ``mode`` the kernel's (default: the
+        step's prediction)."""
+        mode = self.mode if mode is None else mode
         step, law, obs = self.step, self.step.law, self.step.observer
         update = (
             h_m > 0.0 and mem.xp_free is not None and mem.applied.maxlen == 1
@@ -143,7 +160,7 @@ class CompiledSample:
         W, w = (last[6], last[7]) if last is not None else (e3, e2)
         X_prev, Ut_prev = mem.basis if mem.basis is not None else (e3, e2)  # either path's
         extrapolate = 0.0
-        if self.mode == 0 and h_m > 0.0 and tau > 0.0 and X_prev.shape[0] == self.n:
+        if mode == 0 and h_m > 0.0 and tau > 0.0 and X_prev.shape[0] == self.n:
             extrapolate = tau / h_m  # ∂T⁻¹/∂q extrapolated from the last sample
         else:
             X_prev, Ut_prev = e3, e2
@@ -151,7 +168,7 @@ class CompiledSample:
         return _kernels.sample_kernel(
             q, *self.model_args, *self._law_constants(), obs.x_p, obs.phi,
             law.trajectory.evaluate_stacked(t, t + tau), tau, hp, h_m, update,
-            update and mem.clipped[0], extrapolate, self.mode,
+            update and mem.clipped[0], extrapolate, mode,
             mem.xp_free if update else e1, mem.y_e if update else e1,
             mem.G if update else e2, mem.applied[0] if update else e1,
             mem.fast[0] if update else e1, X_prev, Ut_prev,
@@ -223,13 +240,13 @@ def compiled_sample(step: Any) -> CompiledSample | None:
     q_off = np.where(bounded, np.where(bounded, lo, 0.0) + 0.3 * np.where(bounded, hi - lo, 0.0),
                      q_mid + 0.4)  # fmt: skip
     for q in (q_mid, q_off):  # the kernel's M and ∇V against the model's own
-        terms = model._terms(q)
-        M, _, _, grad_V = _kernels.sample_terms_kernel(q, *one.model_args[:7])
-        scale_M = float(np.abs(terms.M).max())
-        scale_V = float(np.abs(terms.grad_V).max()) + scale_M
+        M_own, grad_V_own = model.mass_matrix(q), model.potential_gradient(q)
+        M, grad_V = one.terms(q)
+        scale_M = float(np.abs(M_own).max())
+        scale_V = float(np.abs(grad_V_own).max()) + scale_M
         if (
-            float(np.abs(M - terms.M).max()) > _AGREEMENT * scale_M
-            or float(np.abs(grad_V - terms.grad_V).max()) > _AGREEMENT * scale_V
+            float(np.abs(M - M_own).max()) > _AGREEMENT * scale_M
+            or float(np.abs(grad_V - grad_V_own).max()) > _AGREEMENT * scale_V
         ):
             return None
     return one

@@ -33,7 +33,10 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import threading
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 __all__ = [
     "AVAILABLE",
@@ -48,6 +51,7 @@ __all__ = [
     "law_kernel",
     "mass_derivatives_kernel",
     "mass_derivatives_state_kernel",
+    "plain",
     "sample_kernel",
     "sample_terms_kernel",
     "sinusoid_kernel",
@@ -66,6 +70,8 @@ AVAILABLE = importlib.util.find_spec("numba") is not None and not os.environ.get
 
 
 _LOADED = False
+#: This thread's :func:`plain` depth, as its only attribute while it is inside one.
+_held = threading.local()
 
 
 def usable() -> bool:
@@ -94,11 +100,33 @@ def usable() -> bool:
 def compiled() -> bool:
     """The one switch: whether the compiled twins run (else the plain numpy forms).
 
-    True when numba is installed, :data:`AVAILABLE` is set (``ISSTRACK_NO_NUMBA=1`` clears it)
-    and the kernels load (:func:`usable`)."""
+    True when numba is installed, :data:`AVAILABLE` is set (``ISSTRACK_NO_NUMBA=1`` clears it),
+    the kernels load (:func:`usable`) and this thread is not inside :func:`plain`."""
+    if _held.__dict__:  # (inside plain(): the one attribute there is its depth)
+        return False
     if _LOADED:
         return AVAILABLE
     return AVAILABLE and usable()
+
+
+@contextmanager
+def plain() -> Iterator[None]:
+    """Run the plain numpy forms in this thread for the block, whatever :func:`compiled`
+    would say, without loading or importing a kernel.
+
+    For one-off set-up work that a loop's own kernel does not need: loading each of numba's
+    cached kernels costs 10–120 ms in a fresh process (``benchmarks/fresh_process.py``), and
+    the initial state of the observer or a check at set-up is a single evaluation whose plain
+    form takes about a millisecond. Other threads are not affected."""
+    depth = getattr(_held, "depth", 0)
+    _held.depth = depth + 1
+    try:
+        yield
+    finally:
+        if depth:
+            _held.depth = depth
+        else:
+            del _held.depth
 
 
 def _load() -> None:

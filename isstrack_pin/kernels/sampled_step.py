@@ -39,6 +39,7 @@ from .reparametrize import congruence_kernel
 __all__ = [
     "SAMPLE_OK",
     "SAMPLE_REDO",
+    "TERMS_ONLY",
     "exponential_step_kernel",
     "exponential_torque_kernel",
     "sample_kernel",
@@ -539,6 +540,10 @@ SAMPLE_OK = 0
 #: The sample needs the step's general path, which raises the error that explains it (M not
 #: positive definite, φ needing too many jumps, a non-finite torque); nothing was changed.
 SAMPLE_REDO = 1
+#: :func:`sample_kernel`'s ``mode`` that forms the model's terms only (M into ``G_out``, ∇V
+#: into ``res[0]``, nothing else written): the set-up check of the terms against the model's
+#: own, through the very code and arguments of the samples to come.
+TERMS_ONLY = 2
 
 
 @_jit
@@ -589,6 +594,15 @@ def sample_terms(q, links, parents, prismatic, ancestor, gravity, armature, P):
 
 
 @_jit
+def _terms_out(M, grad_V, M_out, res, phi):
+    """:func:`sample_kernel` in mode :data:`TERMS_ONLY`: M into ``M_out``, ∇V into ``res[0]``,
+    and the status tuple."""
+    M_out[:, :] = M
+    res[0] = grad_V
+    return SAMPLE_OK, phi, 0, 0.0, 0.0, 0.0, 0.0
+
+
+@_jit
 def sample_kernel(
     q, links, parents, prismatic, ancestor, gravity, armature, P, singular_ratio,
     C, G0, alpha, kappa, undamped, unit_input, max_jumps,
@@ -606,7 +620,8 @@ def sample_kernel(
     observer state (``x`` = x_p, φ), the reference ``Qd`` (6, n) at the measurement and at
     t + τ, τ, the period h, the interval h_m since the last measurement, the flags ``update``
     (the observer flows over it) and ``suspend``, the weight ``extrapolate`` of ∂T⁻¹/∂q's
-    extrapolation and ``mode`` (0: the mid-period geometry expanded, 1: the sample's).
+    extrapolation and ``mode`` (0: the mid-period geometry expanded, 1: the sample's,
+    :data:`TERMS_ONLY`: M and ∇V only).
 
     The memory of the last sample (read only when ``update``): ``xp_free``
     (ẋ_p − G u − φT∇_{p_e}H̃_e there), ``y_e`` (the free flow ẋ_p − G(u + u_o)), G_prev, the
@@ -632,6 +647,8 @@ def sample_kernel(
         )  # fmt: skip
         if not _finite(M):
             return redo
+        if mode == TERMS_ONLY:
+            return _terms_out(M, grad_V, G_out, res, phi)
         lam, U, F, X_theta, s = geometry_warm(M, dM, W_M)
         X[:, :, :] = X_theta
     else:  # from the tree's state, without ∂M/∂q (O(n³), not O(n⁴))
@@ -642,6 +659,8 @@ def sample_kernel(
             M[i, i] += armature[i]
         if not _finite(M):
             return redo
+        if mode == TERMS_ONLY:
+            return _terms_out(M, grad_V, G_out, res, phi)
         lam, U, F, s = geometry_tree_to(X, M, S, Y, F_tree, parents, W_M)
     if not (math.isfinite(lam[n - 1]) and lam[0] > singular_ratio * lam[n - 1]):
         return redo
