@@ -200,18 +200,22 @@ class ISSTrackingController(PositionFeedbackController):
         """Initial observer state from p̂(0) (default 0): φ(0) the smallest multiple of κ in C
         (or ``phi0``), x_p(0) = p̂(0) − φ(0)q(0).
 
-        The initial state is one evaluation, by the plain forms (:func:`~isstrack_pin.kernels.
-        plain`): about a millisecond, where loading the general path's kernels for it would
-        cost a fresh process about 0.1 s that a loop whose sample is one compiled call never
-        needs. With the compiled kernels and ``warm_up``, this also loads the ones
-        :meth:`step` uses (numba loads each on its first call, 10–120 ms), so that the first
-        sample of a real-time loop meets its deadline; the state it returns is not affected.
+        With the compiled kernels and ``warm_up``, this also loads the ones :meth:`step` uses
+        (numba loads each on its first call, 10–120 ms), so that the first sample of a
+        real-time loop meets its deadline; the state it returns is not affected. The initial
+        state is then one evaluation by the plain forms (:func:`~isstrack_pin.kernels.plain`,
+        about a millisecond), since loading the general path's kernels for it would cost a
+        fresh process about 0.1 s that a loop whose sample is one compiled call never needs.
         The continuous-time simulators, which do not call :meth:`step`, pass
-        ``warm_up=False``."""
+        ``warm_up=False``: the initial state then comes from the geometry their first
+        evaluation shares (:meth:`geometry`)."""
         q0 = self.model.check_configuration(q0, "q0")
         p_hat0 = np.zeros(self.nv) if p_hat0 is None else as_vector(p_hat0, self.nv, "p_hat0")
-        with _kernels.plain():  # (not through self.geometry: its cache serves the kernels)
-            x_p = self.observer.reset(geometry_at(self.model, q0), q0, p_hat0, phi0)
+        if warm_up:
+            with _kernels.plain():  # (not through self.geometry: its cache serves the kernels)
+                x_p = self.observer.reset(geometry_at(self.model, q0), q0, p_hat0, phi0)
+        else:
+            x_p = self.observer.reset(self.geometry(q0), q0, p_hat0, phi0)
         self.sampled.reset(float(t0))
         if warm_up and _kernels.compiled():  # load step()'s kernels now, not at t0
             self.sampled.warm_up(float(t0), q0)
