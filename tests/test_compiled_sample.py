@@ -126,6 +126,26 @@ def test_reset_and_the_one_call_samples_call_no_other_kernel(monkeypatch):
     assert isinstance(ctrl.sampled._one_call, CompiledSample)
 
 
+def test_pinocchios_default_limits_are_checked_off_the_middle(monkeypatch):
+    """A model built in code keeps Pinocchio's default limits, ±1.8e308 (their range
+    overflows): the check's second configuration is then 0.4 off the middle, where the tree
+    is compared with CRBA like anywhere else (a wrong mass there refuses the one-call path)."""
+    model = load_robot("ur5")
+    model.model.lowerPositionLimit[:] = -np.finfo(float).max
+    model.model.upperPositionLimit[:] = np.finfo(float).max
+    seen = []
+    real_terms = CompiledSample.terms
+    monkeypatch.setattr(
+        CompiledSample, "terms", lambda self, q: seen.append(q) or real_terms(self, q)
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # (no overflow warning either)
+        assert compiled_sample(_controller(model).sampled) is not None
+    np.testing.assert_array_equal(seen[1], model.neutral() + 0.4)
+    model.tree.links[2, 15] *= 1.001
+    assert compiled_sample(_controller(model).sampled) is None
+
+
 def test_a_tree_that_disagrees_with_pinocchio_is_not_used():
     model = load_robot("ur5")
     model.tree.links[2, 15] *= 1.001  # one body's mass, in the tree only

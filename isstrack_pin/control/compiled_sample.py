@@ -40,6 +40,9 @@ __all__ = ["CompiledSample", "compiled_sample"]
 _STRIDE = (8,)
 #: M and ∇V of the tree against the model's own (CRBA, gravity), relative to their size.
 _AGREEMENT = 1e-10
+#: A joint range wider than this (rad or m) counts as unbounded for the check's second
+#: configuration, which is 30 % into each bounded range and 0.4 off the middle otherwise.
+_SPAN = 100.0
 
 
 class CompiledSample:
@@ -236,17 +239,19 @@ def compiled_sample(step: Any) -> CompiledSample | None:
     one = CompiledSample(step, base, P)
     lo, hi = model.position_limits
     q_mid = model.neutral()
-    bounded = np.isfinite(lo) & np.isfinite(hi)
-    q_off = np.where(bounded, np.where(bounded, lo, 0.0) + 0.3 * np.where(bounded, hi - lo, 0.0),
+    with np.errstate(over="ignore", invalid="ignore"):  # (Pinocchio's default limits: ±1.8e308)
+        span = hi - lo
+    bounded = np.isfinite(span) & (span <= _SPAN)
+    q_off = np.where(bounded, np.where(bounded, lo, 0.0) + 0.3 * np.where(bounded, span, 0.0),
                      q_mid + 0.4)  # fmt: skip
     for q in (q_mid, q_off):  # the kernel's M and ∇V against the model's own
         M_own, grad_V_own = model.mass_matrix(q), model.potential_gradient(q)
         M, grad_V = one.terms(q)
         scale_M = float(np.abs(M_own).max())
         scale_V = float(np.abs(grad_V_own).max()) + scale_M
-        if (
-            float(np.abs(M - M_own).max()) > _AGREEMENT * scale_M
-            or float(np.abs(grad_V - grad_V_own).max()) > _AGREEMENT * scale_V
+        if not (  # (a NaN refuses too)
+            float(np.abs(M - M_own).max()) <= _AGREEMENT * scale_M
+            and float(np.abs(grad_V - grad_V_own).max()) <= _AGREEMENT * scale_V
         ):
             return None
     return one
