@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -158,6 +159,34 @@ def test_reset_loads_the_step_kernels_and_leaves_the_state_alone(get_model):
     np.testing.assert_allclose(x0, x_np, rtol=0, atol=1e-14)
     np.testing.assert_allclose(ctrl.x_p, x_np, rtol=0, atol=1e-14)
     assert ctrl.phi == ctrl_np.phi
+
+
+def test_warm_up_passes_on_the_first_uses_compiling_announcement_only(get_model, monkeypatch):
+    """reset's warm-up runs the step on a scratch state with its warnings silenced (a scratch
+    run's loop warnings are not the user's), but numba's compiling on a first use is: its
+    announcement is shown once, at the line it names (the caller's)."""
+    from isstrack_pin.exceptions import CompilingKernelsWarning, SampledLoopStiffnessWarning
+
+    model = get_model("panda")
+    ctrl = ISSTrackingController(model, SinusoidTrajectory(model.neutral(), 0.15, 0.3), kappa=2.0)
+    real_call = sampled_step_module.SampledDataStep.__call__
+
+    def announcing(self, t, q):
+        warnings.warn_explicit("compiling", CompilingKernelsWarning, "user.py", 7)
+        warnings.warn("a scratch loop's", SampledLoopStiffnessWarning, stacklevel=1)
+        return real_call(self, t, q)
+
+    monkeypatch.setattr(sampled_step_module.SampledDataStep, "__call__", announcing)
+    with warnings.catch_warnings(record=True) as shown:
+        warnings.simplefilter("always")
+        ctrl.reset(0.0, model.neutral())
+    assert [(w.category, w.filename, w.lineno) for w in shown] == [
+        (CompilingKernelsWarning, "user.py", 7)
+    ] * 2  # (the warm-up's two samples; numba announces its first compilation only)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CompilingKernelsWarning)  # the user's filters apply
+        with pytest.raises(CompilingKernelsWarning):
+            ctrl.reset(0.0, model.neutral())
 
 
 @pytest.mark.filterwarnings("ignore::isstrack_pin.exceptions.SampledLoopStiffnessWarning")

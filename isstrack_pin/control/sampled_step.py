@@ -33,6 +33,7 @@ from numpy.typing import ArrayLike
 from .. import kernels as _kernels
 from .._validation import Matrix, Vector
 from ..exceptions import (
+    CompilingKernelsWarning,
     ControllerError,
     SampledLoopHealthWarning,
     SampledLoopStiffnessWarning,
@@ -684,9 +685,10 @@ class SampledDataStep:
         loop memory and the record are restored."""
         obs = self.observer
         saved = (obs.x_p.copy(), obs.phi, self.memory, self.last)
+        caught: list[warnings.WarningMessage] = []
         try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
                 self.memory = mem = LoopMemory(t0)
                 self(t0, q0)
                 self(t0 + 1e-3, q0)
@@ -699,3 +701,6 @@ class SampledDataStep:
         finally:
             x_p, phi, self.memory, self.last = saved
             obs.set_state(x_p, phi)
+        for w in caught:  # the scratch run's warnings are its own, but a first use's compiling
+            if issubclass(w.category, CompilingKernelsWarning):  # announcement is the user's
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
