@@ -58,10 +58,12 @@ __all__ = [
 ]
 
 #: Measured wall time of the compilation on a first use (an empty cache), in s: a Panda's first
-#: ``ISSTrackingController.reset``, which compiles every kernel of the step, took 87, 91, 91
-#: and 94 s on the 2-core benchmark machine (AMD EPYC) at load averages 0.9–1.0 with the
-#: kernels of 2026-12-18 02:00 (``benchmarks/fresh_process.py``; 41–89 s with the smaller
-#: kernels of 2026-12-17, longer the busier the cores).
+#: ``ISSTrackingController.reset``, which compiles every kernel of the step, took 84 and 85 s
+#: on the 2-core benchmark machine (AMD EPYC) at load averages 0.8–1.0 with the kernels of
+#: 2026-12-18 04:30, when the step's one-call kernel became the only one a reset compiles
+#: (87–94 s before, with the general path's kernels for the initial state;
+#: ``benchmarks/fresh_process.py``; 41–89 s with the smaller kernels of 2026-12-17, longer the
+#: busier the cores).
 FIRST_COMPILE_SECONDS = (80.0, 100.0)
 
 #: This package's kernels live in modules named ``isstrack_pin.kernels.*``.

@@ -52,6 +52,6 @@ class SinusoidTrajectory(Trajectory):
         return self.offset + self.amplitude * s, self._a_omega * np.cos(arg), self._a_omega2 * s
 
     def evaluate_stacked(self, *times: float) -> np.ndarray:
-        if _kernels.AVAILABLE and _kernels.usable():
+        if _kernels.compiled():
             return _kernels.sinusoid_kernel(self._parameters, np.array(times, dtype=np.float64))
         return super().evaluate_stacked(*times)
