@@ -19,7 +19,7 @@ from isstrack_pin.control import sampled_step as sampled_step_module
 from isstrack_pin.control.compiled_sample import CompiledSample, compiled_sample
 from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.exceptions import ConfigurationError, ControllerError, SingularMassMatrixError
-from isstrack_pin.trajectories import SinusoidTrajectory
+from isstrack_pin.trajectories import QuinticTrajectory, SinusoidTrajectory, Trajectory
 
 TOL = 1e-12
 
@@ -29,8 +29,9 @@ def _compiled():
     assert _kernels.compiled(), "the test extra installs numba"
 
 
-def _controller(model, **options):
-    traj = SinusoidTrajectory(model.neutral(), 0.2, 0.4, phase=np.linspace(0, 1, model.nv))
+def _controller(model, traj=None, **options):
+    if traj is None:  # (a sinusoid: the kernel evaluates it itself)
+        traj = SinusoidTrajectory(model.neutral(), 0.2, 0.4, phase=np.linspace(0, 1, model.nv))
     return ISSTrackingController(model, traj, kappa=2.0, **options)
 
 
@@ -65,11 +66,39 @@ def _same(a_rows, b_rows):
 
 
 def test_panda_uses_one_call_and_equals_the_general_path(monkeypatch):
+    """(The reference, a sinusoid, evaluated inside the kernel against the general path's
+    Python evaluation of it.)"""
     model = load_robot("panda")
+    assert compiled_sample(_controller(model).sampled)._ref.shape == (4, model.nv)
     fast = _loop(model, True, monkeypatch)
     general = _loop(model, False, monkeypatch)
     assert fast[0][5] > 0 and sum(r[5] for r in fast[1:]) > 0, "jumps at and after the start"
     _same(fast, general)
+
+
+class _ShiftedSinusoid(SinusoidTrajectory):
+    """A subclass with its own stacked evaluation (shifted by 0.01): the kernel must take
+    the rows it is given, not the sinusoid's parameters."""
+
+    def evaluate(self, t):
+        q, v, a = super().evaluate(t)
+        return q + 0.01, v, a
+
+    def evaluate_stacked(self, *times):
+        return Trajectory.evaluate_stacked(self, *times)
+
+
+@pytest.mark.parametrize("kind", ["quintic", "sinusoid subclass"])
+def test_other_references_are_given_to_the_kernel_and_equal_the_general_path(kind, monkeypatch):
+    model = load_robot("panda")
+    c = model.neutral()
+    if kind == "quintic":
+        traj = QuinticTrajectory(c, c + np.linspace(0.1, 0.4, model.nv), 0.0, 0.4)
+    else:
+        traj = _ShiftedSinusoid(c, 0.2, 0.4, phase=np.linspace(0, 1, model.nv))
+    assert compiled_sample(_controller(model, traj).sampled)._ref.size == 0  # rows given
+    fast = _loop(model, True, monkeypatch, traj=traj)
+    _same(fast, _loop(model, False, monkeypatch, traj=traj))
 
 
 def test_a_model_with_armature_equals_the_general_path(monkeypatch):

@@ -4,8 +4,10 @@
 (:meth:`~isstrack_pin.control.sampled_step.SampledDataStep.__call__`) as one call of
 :func:`~isstrack_pin.kernels.sampled_step.sample_kernel`: the model's terms from the kinematic
 tree (no Pinocchio call, no :class:`~isstrack_pin.geometry.momentum.MomentumGeometry`
-object), the observer update, the jumps, the held torque and the loop monitor's gap. The
-Python around it validates (t, q), evaluates the reference and keeps the loop memory and the
+object), the observer update, the jumps, the held torque and the loop monitor's gap, and a
+:class:`~isstrack_pin.trajectories.sinusoid.SinusoidTrajectory` reference (by its compiled
+twin, called inside: a second kernel call from Python cost about 5 µs a sample). The Python
+around it validates (t, q), evaluates any other reference and keeps the loop memory and the
 record exactly as the general path does, so the two can follow each other in one run.
 
 It is used when the step would otherwise take the general compiled path with nothing the
@@ -32,6 +34,7 @@ import numpy as np
 from .. import kernels as _kernels
 from .._validation import Vector
 from ..models.pinocchio_model import PinocchioModel
+from ..trajectories.sinusoid import SinusoidTrajectory
 from .sample_record import LoopMemory, SampledStep
 
 __all__ = ["CompiledSample", "compiled_sample"]
@@ -89,6 +92,8 @@ class CompiledSample:
         self._last: int | None = None  # the set the last sample the kernel did wrote
         self._law_key: tuple = ()  # what the law's constant arguments were built from
         self._law_args: tuple = ()
+        self._ref_of: Any = None  # the reference whose kernel parameters ``_ref`` holds
+        self._ref = self._empty[1]
 
     def __call__(self, mem: LoopMemory, t: float, q: Any) -> Vector | None:
         """The torque to hold from sample (t, q), or ``None`` when the general path must run
@@ -168,10 +173,14 @@ class CompiledSample:
         else:
             X_prev, Ut_prev = e3, e2
         rec = step.last
+        traj = law.trajectory
+        if traj is not self._ref_of:  # a sinusoid reference is evaluated inside the kernel
+            self._ref_of, self._ref = traj, _kernel_reference(traj)
+        ref = self._ref
         return _kernels.sample_kernel(
-            q, *self.model_args, *self._law_constants(), obs.x_p, obs.phi,
-            law.trajectory.evaluate_stacked(t, t + tau), tau, hp, h_m, update,
-            update and mem.clipped[0], extrapolate, mode,
+            q, *self.model_args, *self._law_constants(), obs.x_p, obs.phi, t,
+            e2 if ref.shape[0] else traj.evaluate_stacked(t, t + tau), ref, tau, hp, h_m,
+            update, update and mem.clipped[0], extrapolate, mode,
             mem.xp_free if update else e1, mem.y_e if update else e1,
             mem.G if update else e2, mem.applied[0] if update else e1,
             mem.fast[0] if update else e1, X_prev, Ut_prev,
@@ -213,6 +222,15 @@ class CompiledSample:
             mem.saturated_samples, zeta, gap,
         )  # fmt: skip
         return u_out
+
+
+def _kernel_reference(traj: Any) -> np.ndarray:
+    """The parameters (4, n) from which the kernel evaluates ``traj`` itself: a
+    :class:`~isstrack_pin.trajectories.sinusoid.SinusoidTrajectory` whose stacked evaluation is
+    the sinusoid kernel's (not a subclass's own); else empty (the kernel is given the rows)."""
+    if type(traj).evaluate_stacked is SinusoidTrajectory.evaluate_stacked:
+        return np.require(traj.kernel_parameters, np.float64, ("C", "W"))
+    return np.empty((0, 0))
 
 
 def compiled_sample(step: Any) -> CompiledSample | None:

@@ -35,6 +35,7 @@ from .momentum import geometry_tree_to, geometry_warm
 from .observer import flow_margin_to
 from .prediction import predicted_to
 from .reparametrize import congruence_kernel
+from .trajectories import sinusoid_kernel
 
 __all__ = [
     "SAMPLE_OK",
@@ -606,7 +607,7 @@ def _terms_out(M, grad_V, M_out, res, phi):
 def sample_kernel(
     q, links, parents, prismatic, ancestor, gravity, armature, P, singular_ratio,
     C, G0, alpha, kappa, undamped, unit_input, max_jumps,
-    x, phi, Qd, tau, h, h_m, update, suspend, extrapolate, mode,
+    x, phi, t, Qd, ref, tau, h, h_m, update, suspend, extrapolate, mode,
     xp_free, y_e, G_prev, u_held, fast, X_prev, U_prev_t, q_prev, qdot_prev, W, w,
     xp_free_out, y_e_out, G_out, fast_out, X_out, U_t_out, W_out, w_out, res,
 ):  # fmt: skip
@@ -617,11 +618,13 @@ def sample_kernel(
     with r = Pθ the tree's (:func:`.reparametrize.congruence_kernel`; empty otherwise) and the
     ratio λ_min/λ_max of M under which M counts as singular. The law: ``C`` =
     [D0, G0⁻¹, K_p, K_d] (4, n, n), G0, α, κ, the flags, and ``max_jumps``. The sample:
-    observer state (``x`` = x_p, φ), the reference ``Qd`` (6, n) at the measurement and at
-    t + τ, τ, the period h, the interval h_m since the last measurement, the flags ``update``
-    (the observer flows over it) and ``suspend``, the weight ``extrapolate`` of ∂T⁻¹/∂q's
-    extrapolation and ``mode`` (0: the mid-period geometry expanded, 1: the sample's,
-    :data:`TERMS_ONLY`: M and ∇V only).
+    observer state (``x`` = x_p, φ), the measurement's time t, the reference ``Qd`` (6, n) at
+    the measurement and at t + τ, or a sinusoid's parameters ``ref`` (4, n), from which this
+    call forms Qd (:func:`.trajectories.sinusoid_kernel`; empty: Qd is given), τ, the period
+    h, the interval h_m since the last measurement, the flags ``update`` (the observer flows
+    over it) and ``suspend``, the weight ``extrapolate`` of ∂T⁻¹/∂q's extrapolation and
+    ``mode`` (0: the mid-period geometry expanded, 1: the sample's, :data:`TERMS_ONLY`: M and
+    ∇V only).
 
     The memory of the last sample (read only when ``update``): ``xp_free``
     (ẋ_p − G u − φT∇_{p_e}H̃_e there), ``y_e`` (the free flow ẋ_p − G(u + u_o)), G_prev, the
@@ -638,6 +641,10 @@ def sample_kernel(
     :data:`SAMPLE_REDO` only the status counts and no output is meaningful."""
     n = q.shape[0]
     redo = (SAMPLE_REDO, 0.0, 0, 0.0, 0.0, 0.0, 0.0)
+    if ref.shape[0] == 4:  # a sinusoid reference: its rows at t and t + τ, formed here
+        times = np.empty(2)
+        times[0], times[1] = t, t + tau
+        Qd = sinusoid_kernel(ref, times)
     warm = (W, w, W_out, w_out)
     W_M = _basis(warm, 0)[0]
     X = X_out  # this sample's X[i] = Uᵀ(∂T⁻¹/∂qᵢ)U, formed where the memory keeps it

@@ -43,8 +43,9 @@ class SinusoidTrajectory(Trajectory):
         self.phase = as_vector(np.broadcast_to(phase, (self.n,)), self.n, "phase", TrajectoryError)
         self._a_omega = self.amplitude * self.omega  # the products of q̇_d and q̈_d, formed once
         self._a_omega2 = -self._a_omega * self.omega
-        # ω, φ, offset and amplitude stacked for evaluate_stacked's kernel
-        self._parameters = np.stack([self.omega, self.phase, self.offset, self.amplitude])
+        #: ω, φ, offset and amplitude stacked, shape (4, n): the parameters of the compiled
+        #: twin (:func:`isstrack_pin.kernels.trajectories.sinusoid_kernel`), formed once.
+        self.kernel_parameters = np.stack([self.omega, self.phase, self.offset, self.amplitude])
 
     def evaluate(self, t: float) -> TrajectorySample:
         arg = self.omega * t + self.phase
@@ -53,5 +54,7 @@ class SinusoidTrajectory(Trajectory):
 
     def evaluate_stacked(self, *times: float) -> np.ndarray:
         if _kernels.compiled():
-            return _kernels.sinusoid_kernel(self._parameters, np.array(times, dtype=np.float64))
+            return _kernels.sinusoid_kernel(
+                self.kernel_parameters, np.array(times, dtype=np.float64)
+            )
         return super().evaluate_stacked(*times)
