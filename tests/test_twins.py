@@ -336,7 +336,7 @@ def check_reparametrize(model, name, sample_q):
 def check_sinusoid(model, name, sample_q):
     traj = _controller(model).trajectory
     times = np.array([0.0, 0.37, 2.5])
-    got = _kernels.sinusoid_kernel(traj._parameters, times)
+    got = _kernels.sinusoid_kernel(traj.kernel_parameters, times)
     _close(got, np.vstack([np.stack(traj.evaluate(t)) for t in times]), "q_d, q̇_d, q̈_d")
 
 
