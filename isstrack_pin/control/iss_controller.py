@@ -257,7 +257,7 @@ class ISSTrackingController(PositionFeedbackController):
         Cost: one model evaluation at the sample (plus ∂∇V/∂q), three law evaluations and
         one flow-set test. With the compiled kernels and the default scheme on a kinematic
         tree (any URDF or MJCF arm, or one in the paper's angles), the whole sample is one
-        compiled call (:mod:`isstrack_pin.control.compiled_sample`): about 57 µs on a Panda
+        compiled call (:mod:`isstrack_pin.control.compiled_sample`): about 48 µs on a Panda
         on the two-core AMD host (docs/speed.md); otherwise the model evaluation and one
         kernel call (two at a sample with jumps).
         """

@@ -70,8 +70,8 @@ AVAILABLE = importlib.util.find_spec("numba") is not None and not os.environ.get
 
 
 _LOADED = False
-#: This thread's :func:`plain` depth, as its only attribute while it is inside one.
-_held = threading.local()
+#: The :func:`plain` depth of each thread inside one, by thread identifier (empty otherwise).
+_plain_depth: dict[int, int] = {}
 
 
 def usable() -> bool:
@@ -102,7 +102,7 @@ def compiled() -> bool:
 
     True when numba is installed, :data:`AVAILABLE` is set (``ISSTRACK_NO_NUMBA=1`` clears it),
     the kernels load (:func:`usable`) and this thread is not inside :func:`plain`."""
-    if _held.__dict__:  # (inside plain(): the one attribute there is its depth)
+    if _plain_depth and threading.get_ident() in _plain_depth:  # (an empty dict: one test)
         return False
     if _LOADED:
         return AVAILABLE
@@ -118,15 +118,16 @@ def plain() -> Iterator[None]:
     cached kernels costs 10–120 ms in a fresh process (``benchmarks/fresh_process.py``), and
     the initial state of the observer or a check at set-up is a single evaluation whose plain
     form takes about a millisecond. Other threads are not affected."""
-    depth = getattr(_held, "depth", 0)
-    _held.depth = depth + 1
+    thread = threading.get_ident()
+    depth = _plain_depth.get(thread, 0)
+    _plain_depth[thread] = depth + 1
     try:
         yield
     finally:
         if depth:
-            _held.depth = depth
+            _plain_depth[thread] = depth
         else:
-            del _held.depth
+            del _plain_depth[thread]
 
 
 def _load() -> None:
