@@ -25,8 +25,12 @@ __all__ = [
     "mv_to",
 ]
 
-#: numba.njit with the cache keyed on the version and every kernel file (:mod:`.cache`)
-jit_kernel = jit(nogil=True, error_model="numpy")
+#: numba.njit with the cache keyed on the version and every kernel file (:mod:`.cache`).
+#: ``reassoc`` alone of the fast-math flags: a sum may be reordered, so that the loops' dot
+#: products and eliminations vectorise (a 48 × 48 matrix times a vector: 1.55 → 0.47 µs; the
+#: 48-DOF sample 820 → 687 µs). Infinities and NaN keep IEEE semantics (the kernels' finiteness
+#: checks rely on them); results move by rounding only, ~1e-15 relative.
+jit_kernel = jit(nogil=True, error_model="numpy", fastmath={"reassoc"})
 _jit = jit_kernel
 
 #: Below this size, matrix products are loops (BLAS's per-call cost dominates there).
