@@ -15,6 +15,7 @@ __all__ = [
     "SMALL",
     "congruence",
     "congruent_to",
+    "eig_rows_pair_to",
     "eig_rows_to",
     "jit_kernel",
     "mm",
@@ -126,6 +127,26 @@ def eig_rows_to(out, X, p_eig):
         return
     for i in range(n):
         mv_to(out[i], X[i], p_eig)
+
+
+@_jit
+def eig_rows_pair_to(out1, out2, X, v1, v2):
+    """out1[i] = X[i] v1 and out2[i] = X[i] v2 (as :func:`eig_rows_to` twice) in one pass over
+    X (n, n, n): at n = 48 X is 0.9 MB, and a pass costs what its reads cost (26 against
+    2 × 22 µs for two passes)."""
+    n = v1.shape[0]
+    for i in range(n):
+        Xi = X[i]
+        for a in range(n):
+            row = Xi[a]
+            s1 = 0.0
+            s2 = 0.0
+            for b in range(n):
+                x = row[b]
+                s1 += x * v1[b]
+                s2 += x * v2[b]
+            out1[i, a] = s1
+            out2[i, a] = s2
 
 
 @_jit

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._linalg import eig_rows_to, mtv_to, mv_to
+from ._linalg import eig_rows_pair_to, mtv_to, mv_to
 from ._linalg import jit_kernel as _jit
 
 __all__ = ["LAW_MATRICES", "LAW_VECTORS", "law_kernel", "law_to"]
@@ -80,15 +80,12 @@ def law_to(
         grad_p[a] = p_e[a] + alpha * z[a]
     mv_to(w, T, p_hat)
     mv_to(ue, Ut, qd_dot)
-    eig_rows_to(Rd, X, ue)  # A(q̇_d)ᵀ = Rd Uᵀ
-    if extrapolated:
+    mv_to(tmp, Ut, p_hat)
+    eig_rows_pair_to(Rd, Rp, X, ue, tmp)  # A(q̇_d)ᵀ = Rd Uᵀ, A(p̂)ᵀ = Rp Uᵀ
+    if extrapolated:  # the previous sample's: Rd2 U_prevᵀ and R2 U_prevᵀ
         mv_to(ue, U_prev_t, qd_dot)
-        eig_rows_to(Rd2, X_prev, ue)  # the previous sample's: Rd2 U_prevᵀ
-    mv_to(ue, Ut, p_hat)
-    eig_rows_to(Rp, X, ue)  # A(p̂)ᵀ = Rp Uᵀ
-    if extrapolated:
-        mv_to(ue, U_prev_t, p_hat)
-        eig_rows_to(R2, X_prev, ue)
+        mv_to(tmp, U_prev_t, p_hat)
+        eig_rows_pair_to(Rd2, R2, X_prev, ue, tmp)
     # common = (S − D)∇p − T z − K_d ∇p + A(q̇_d) w + T⁻¹ q̈_d, with A(q̇_d) w = U Rdᵀ w
     mtv_to(tmp, Rd, w)
     mtv_to(common, Ut, tmp)

@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 
 from ._eigen import lambda_min_warm
-from ._linalg import SMALL, eig_rows_to, mm_to, mv_to
 from ._linalg import jit_kernel as _jit
+from ._linalg import mm_to, mv_to
 
 __all__ = ["flow_margin_kernel", "flow_margin_to", "state_flow_margin_kernel"]
 
@@ -26,18 +26,24 @@ def flow_margin_to(V, Ms, X, F, s, p_hat, phi, kappa, v, v_out):
     w, pe, R, B = V[0], V[1], Ms[0], Ms[1]
     mv_to(w, T, p_hat)
     mv_to(pe, Ut, w)
-    eig_rows_to(R, X, pe)
-    mm_to(B, Ut, R)
-    if n > SMALL:  # − Ñ(w) = − Σᵢ wᵢ X[i], one BLAS product
-        B -= np.dot(w, X.reshape(n, n * n)).reshape(n, n)
-    else:
-        for i in range(n):
-            wi = w[i]
-            Xi = X[i]
-            for a in range(n):
-                for b in range(n):
-                    B[a, b] -= wi * Xi[a, b]
     damping = np.empty((n, n))
+    N = damping  # Ñ(w) = Σᵢ wᵢ X[i] first, with R[i] = X[i] p̃ in the same pass over X
+    N[:, :] = 0.0
+    for i in range(n):
+        wi = w[i]
+        Xi = X[i]
+        for a in range(n):
+            row, Na = Xi[a], N[a]
+            acc = 0.0
+            for b in range(n):
+                x = row[b]
+                acc += x * pe[b]
+                Na[b] += wi * x
+            R[i, a] = acc
+    mm_to(B, Ut, R)
+    for a in range(n):
+        for b in range(n):
+            B[a, b] -= N[a, b]
     for a in range(n):
         for b in range(n):
             damping[a, b] = -0.5 * (B[a, b] / s[a] + B[b, a] / s[b])
