@@ -6,6 +6,13 @@ left the caches (another process ran, the kernel handled interrupts). The paced 
 median time of the step itself (the sleep excluded) when each call starts at the next 1 ms
 deadline; the tight figure the median when the calls run back to back. Both come from the
 same function, in alternating blocks, so that drift in the machine's load hits both alike.
+Each tight block starts after ``settle`` seconds of calls that are not recorded: the first
+calls after a paced block's sleeps run on a slower host (on the 2-core AMD host of
+docs/speed.md a tight block right after a paced one gave 53–80 µs a Panda step against
+44–48 µs once settled), and the tight figure is meant to be the sustained loop's. That host
+also has slow phases of its own, seconds long, in which a tight loop's step takes 1.6 × as
+long; a run that meets one gives a tight figure above the sustained loop's (the benchmark
+prints both).
 """
 
 from __future__ import annotations
@@ -26,6 +33,12 @@ def _tight(func: Callable[[], object], count: int) -> list[float]:
     return times
 
 
+def _settle(func: Callable[[], object], duration: float) -> None:
+    end = time.perf_counter() + duration
+    while time.perf_counter() < end:
+        func()
+
+
 def _paced(func: Callable[[], object], count: int, period: float) -> list[float]:
     times = []
     deadline = time.perf_counter()
@@ -41,15 +54,21 @@ def _paced(func: Callable[[], object], count: int, period: float) -> list[float]
 
 
 def paced_against_tight(
-    funcs: dict[str, Callable[[], object]], blocks: int, block: int = 500, period: float = 1e-3
+    funcs: dict[str, Callable[[], object]],
+    blocks: int,
+    block: int = 50,
+    period: float = 1e-3,
+    settle: float = 0.02,
 ) -> dict[str, dict[str, float]]:
     """For each function: the median call time in µs paced at ``period`` (sleeping until each
     deadline) and in a tight loop, and their ratio; ``blocks`` alternating blocks of
-    ``block`` calls each (a paced block of 500 calls takes 0.5 s)."""
+    ``block`` calls each (a paced block of 50 calls takes 0.05 s), each tight block after
+    ``settle`` seconds of unrecorded calls (module docstring)."""
     paced: dict[str, list[float]] = {k: [] for k in funcs}
     tight: dict[str, list[float]] = {k: [] for k in funcs}
     for _ in range(blocks):
         for k, f in funcs.items():
+            _settle(f, settle)
             tight[k] += _tight(f, block)
             paced[k] += _paced(f, block, period)
     out = {}

@@ -566,7 +566,7 @@ def main() -> int:
     )
     args = parser.parse_args()
     repeat, runs = (200, 1) if args.quick else (3000, 5)
-    paced_blocks, paced_block = (1, 100) if args.quick else (4, 500)
+    paced_blocks, paced_block = (2, 50) if args.quick else (40, 50)
     robots = [
         ("2-link", paper_model("urdf")),
         ("ur5", load_robot("ur5")),
@@ -587,9 +587,14 @@ def main() -> int:
     print_table(rows, paper, panda, env)
     print(f"evaluation time grows as n^{slope:.2f} from n = 7 to 48 ({args.plot})")
     print_peers(rows)
-    print_paced(paced)
-    print_fresh(fresh)
     by = {r["robot"]: r for r in rows}
+    # the paced median against the step table's too (a tight block can meet a slow phase of
+    # the host: paced.py); the target takes the larger ratio
+    paced["step"]["over_table_step"] = paced["step"]["paced_us"] / by["panda"]["step_us"]
+    print_paced(paced)
+    print(f"  step             paced ÷ the step table's median {by['panda']['step_us']:.1f}: "
+          f"{paced['step']['over_table_step']:.2f}")  # fmt: skip
+    print_fresh(fresh)
     checks = {
         "panda_eval_ratio": by["panda"]["evaluation_ratio"],
         "panda_eval_us": by["panda"]["evaluation_us"],
@@ -611,7 +616,7 @@ def main() -> int:
         "panda_step_us_20": by["panda"]["step_us"],
         "two_link_step_us": by["2-link"]["step_us"],
         "chain48_step_us_20": by["chain48"]["step_us"],
-        "paced_step_ratio": paced["step"]["ratio"],
+        "paced_step_ratio": max(paced["step"]["ratio"], paced["step"]["over_table_step"]),
         "panda_jump_ratio": by["panda"]["jump_ratio"],
         "import_s": fresh["import"]["import_s_min"],
         "first_torque_warm_s": fresh["first_torque_warm"]["first_torque_s_min"],
