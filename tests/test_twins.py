@@ -188,8 +188,9 @@ def check_flow_margin(model, name, sample_q):
 
 
 def check_law(model, name, sample_q):
-    """law_kernel at the sample, and law_to's second input form: the predicted geometry with
-    ∂T⁻¹/∂q extrapolated between two eigenbases (the sampled step's mid-period law)."""
+    """law_kernel at the sample, and law_to's second input form (and law_sum_to's, with Ñ):
+    the predicted geometry with ∂T⁻¹/∂q extrapolated between two eigenbases (the sampled
+    step's mid-period law)."""
     ctrl = _controller(model)
     law = ctrl.law
     states = _states(model, name, sample_q)
@@ -220,6 +221,16 @@ def check_law(model, name, sample_q):
         )  # fmt: skip
         for row, key in enumerate(fields):
             _close(out[row], getattr(want, key), f"{key} (extrapolated ∂T⁻¹/∂q)")
+        # with the prediction's Ñ = Σᵢ δqᵢ X[i] added in the same pass over X
+        N = np.ones((n, n))
+        law_kernels.law_sum_to(
+            out, V, Ms, g_mid.T, g_mid.T_inv, g.X, g.Ut, prev.X, prev.Ut, c, C, q + dq, x_p,
+            Qd[0], Qd[1], Qd[2], g_mid.grad_V, phi, law.gains.alpha, law.undamped,
+            law.unit_input, dq, N,
+        )  # fmt: skip
+        for row, key in enumerate(fields):
+            _close(out[row], getattr(want, key), f"{key} (law_sum_to)")
+        _close(N, 1.0 + np.einsum("i,iab->ab", dq, g.X), "N + Ñ (law_sum_to)")
 
 
 def check_prediction(model, name, sample_q):
@@ -228,14 +239,19 @@ def check_prediction(model, name, sample_q):
         dq = 0.03 * np.cos(np.arange(n) + k)
         H = model.potential_hessian(q)
         want = predicted_geometry(gp, dq, H)
-        T_m, T_inv_m, grad_V_m = np.empty((n, n)), np.empty((n, n)), np.empty(n)
-        prediction_kernels.predicted_to(
-            T_m, T_inv_m, grad_V_m, np.empty((n, n)), np.empty((n, n)), g.X, g.U, g.Ut, g.T,
-            g.T_inv, g.grad_V, H, dq,
-        )  # fmt: skip
-        _close(T_m, want.T, "T(q + δq)")
-        _close(T_inv_m, want.T_inv, "T⁻¹(q + δq)")
-        _close(grad_V_m, want.grad_V, "∇V(q + δq)")
+        N_formed = np.einsum("i,iab->ab", dq, g.X)  # Ñ = Σᵢ δqᵢ X[i], as law_sum_to forms it
+        # √λ given (above 16 DOF: the two stacked products) or not (the four), Ñ formed here
+        # or given
+        for s, formed in ((g.s, False), (np.empty(0), False), (g.s, True)):
+            T_m, T_inv_m, grad_V_m = np.empty((n, n)), np.empty((n, n)), np.empty(n)
+            N = N_formed.copy() if formed else np.full((n, n), np.nan)
+            prediction_kernels.predicted_to(
+                T_m, T_inv_m, grad_V_m, N, np.empty((n, n)), g.X, g.U, g.Ut, g.T, g.T_inv,
+                g.grad_V, H, dq, s, formed,
+            )  # fmt: skip
+            _close(T_m, want.T, f"T(q + δq) (s: {s.shape}, formed: {formed})")
+            _close(T_inv_m, want.T_inv, "T⁻¹(q + δq)")
+            _close(grad_V_m, want.grad_V, "∇V(q + δq)")
 
 
 def check_sampled_step(model, name, sample_q, monkeypatch):
@@ -365,7 +381,7 @@ TWINS = (
          check_flow_margin),
     Twin("law (29), (32), (33), (39) and flow (20); ∂T⁻¹/∂q extrapolated",
          "isstrack_pin.control.law.tracking_law",
-         "isstrack_pin.kernels.law", ("law_kernel", "law_to"), check_law),
+         "isstrack_pin.kernels.law", ("law_kernel", "law_sum_to", "law_to"), check_law),
     Twin("geometry at q + δq to first order",
          "isstrack_pin.geometry.prediction.predicted_geometry",
          "isstrack_pin.kernels.prediction", ("predicted_to",), check_prediction),

@@ -15,6 +15,7 @@ __all__ = [
     "SMALL",
     "congruence",
     "congruent_to",
+    "eig_rows_pair_sum_to",
     "eig_rows_pair_to",
     "eig_rows_to",
     "jit_kernel",
@@ -145,6 +146,26 @@ def eig_rows_pair_to(out1, out2, X, v1, v2):
                 x = row[b]
                 s1 += x * v1[b]
                 s2 += x * v2[b]
+            out1[i, a] = s1
+            out2[i, a] = s2
+
+
+@_jit
+def eig_rows_pair_sum_to(out1, out2, N, X, v1, v2, c):
+    """:func:`eig_rows_pair_to`, and N += Σᵢ cᵢ X[i] (n, n) in the same pass over X."""
+    n = v1.shape[0]
+    for i in range(n):
+        Xi = X[i]
+        ci = c[i]
+        for a in range(n):
+            row, Na = Xi[a], N[a]
+            s1 = 0.0
+            s2 = 0.0
+            for b in range(n):
+                x = row[b]
+                s1 += x * v1[b]
+                s2 += x * v2[b]
+                Na[b] += ci * x
             out1[i, a] = s1
             out2[i, a] = s2
 

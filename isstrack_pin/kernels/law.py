@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._linalg import eig_rows_pair_to, mtv_to, mv_to
+from ._linalg import eig_rows_pair_sum_to, eig_rows_pair_to, mtv_to, mv_to
 from ._linalg import jit_kernel as _jit
 
-__all__ = ["LAW_MATRICES", "LAW_VECTORS", "law_kernel", "law_to"]
+__all__ = ["LAW_MATRICES", "LAW_VECTORS", "law_kernel", "law_sum_to", "law_to"]
 
 #: Scratch sizes of :func:`law_to` (vectors, matrices).
 LAW_VECTORS, LAW_MATRICES = 9, 4
@@ -62,6 +62,20 @@ def law_to(
 
     ∂T⁻¹/∂q is (1 + c) U X Uᵀ − c U_prev X_prev U_prevᵀ (``Ut`` = Uᵀ, ``U_prev_t`` =
     U_prevᵀ); with c = 0 only (X, Uᵀ) is read. ``C`` = [D0, G0⁻¹, K_p, K_d]."""
+    law_sum_to(
+        out, V, Ms, T, T_inv, X, Ut, X_prev, U_prev_t, c, C, q, x_p, qd, qd_dot, qd_ddot,
+        grad_V, phi, alpha, undamped, unit_input, np.empty(0), np.empty((0, 0)),
+    )  # fmt: skip
+
+
+@_jit
+def law_sum_to(
+    out, V, Ms, T, T_inv, X, Ut, X_prev, U_prev_t, c, C, q, x_p, qd, qd_dot, qd_ddot, grad_V,
+    phi, alpha, undamped, unit_input, dq, N,
+):  # fmt: skip
+    """:func:`law_to`, and with ``dq`` of shape (n,) Ñ = Σᵢ δqᵢ X[i] added into ``N`` (n, n)
+    in the law's pass over X (what :func:`.prediction.predicted_to` needs next; ``dq``
+    empty: not formed)."""
     n = q.shape[0]
     D0, G0_inv, K_p, K_d = C[0], C[1], C[2], C[3]
     p_hat, p_d, p_e, q_e, s, z, grad_p = out[3], out[4], out[6], out[5], V[0], V[1], V[2]
@@ -81,7 +95,10 @@ def law_to(
     mv_to(w, T, p_hat)
     mv_to(ue, Ut, qd_dot)
     mv_to(tmp, Ut, p_hat)
-    eig_rows_pair_to(Rd, Rp, X, ue, tmp)  # A(q̇_d)ᵀ = Rd Uᵀ, A(p̂)ᵀ = Rp Uᵀ
+    if dq.shape[0] == n:  # A(q̇_d)ᵀ = Rd Uᵀ, A(p̂)ᵀ = Rp Uᵀ, and Ñ
+        eig_rows_pair_sum_to(Rd, Rp, N, X, ue, tmp, dq)
+    else:
+        eig_rows_pair_to(Rd, Rp, X, ue, tmp)
     if extrapolated:  # the previous sample's: Rd2 U_prevᵀ and R2 U_prevᵀ
         mv_to(ue, U_prev_t, qd_dot)
         mv_to(tmp, U_prev_t, p_hat)

@@ -30,7 +30,7 @@ from ._eigen import eigh_warm, lambda_min_warm
 from ._linalg import jit_kernel as _jit
 from ._linalg import mm_to, mv_to
 from .kinematic_tree import tree_state_terms, tree_terms
-from .law import LAW_MATRICES, LAW_VECTORS, law_to
+from .law import LAW_MATRICES, LAW_VECTORS, law_sum_to, law_to
 from .momentum import geometry_tree_to, geometry_warm
 from .observer import flow_margin_to
 from .prediction import predicted_to
@@ -160,13 +160,15 @@ def _implicit_damping(x_mid, D, g, tau, D0, Ut, U, s):
 
 @_jit
 def _mid_law(
-    L, V, Ms, X, F, U, C, q_mid, x_mid, dq, qd_m, qd_dot_m, qd_ddot_m, grad_V, grad_V_jac,
-    X_prev, U_prev_t, extrapolate, mode, phi, alpha, undamped, unit_input,
+    L, V, Ms, X, F, U, s, C, q_mid, x_mid, dq, qd_m, qd_dot_m, qd_ddot_m, grad_V, grad_V_jac,
+    X_prev, U_prev_t, extrapolate, mode, phi, alpha, undamped, unit_input, formed,
 ):  # fmt: skip
     """The law (into ``L``, ``V``) at the predicted middle of the hold period (q_mid, x_mid),
     q_mid = q + δq, with the geometry ``mode`` 0: expanded to first order about the sample
     (:func:`.prediction.predicted_to`, ∂T⁻¹/∂q extrapolated from the previous sample's
-    eigenbasis by ``extrapolate``), or 1: the sample's."""
+    eigenbasis by ``extrapolate``; with ``formed``, Ñ = Σᵢ δqᵢ X[i] is in
+    ``Ms[LAW_MATRICES + 1]`` already), or 1: the sample's. ``s`` = √λ(M), or empty (the
+    prediction's four products then)."""
     Ut, T, T_inv = F[0], F[1], F[2]
     if mode == 1:
         law_to(
@@ -177,7 +179,7 @@ def _mid_law(
     T_m, T_inv_m, grad_V_m = Ms[LAW_MATRICES + 2], Ms[LAW_MATRICES + 3], V[LAW_VECTORS + 3]
     predicted_to(
         T_m, T_inv_m, grad_V_m, Ms[LAW_MATRICES + 1], Ms[LAW_MATRICES], X, U, Ut, T, T_inv,
-        grad_V, grad_V_jac, dq,
+        grad_V, grad_V_jac, dq, s, formed,
     )  # fmt: skip
     law_to(
         L, V, Ms, T_m, T_inv_m, X, Ut, X_prev, U_prev_t, extrapolate, C, q_mid, x_mid, qd_m,
@@ -252,8 +254,9 @@ def _torque(
             x_mid[a] = x[a] + tau * L[2, a]
             q_mid[a] = q[a] + dq[a]
         _mid_law(
-            L, V, Ms, X, F, U, C, q_mid, x_mid, dq, qd_m, qd_dot_m, qd_ddot_m, grad_V,
+            L, V, Ms, X, F, U, np.empty(0), C, q_mid, x_mid, dq, qd_m, qd_dot_m, qd_ddot_m, grad_V,
             grad_V_jac, X_prev, U_prev_t, extrapolate, mode, phi, alpha, undamped, unit_input,
+            False,
         )  # fmt: skip
     u[:] = L[0]
     return u, xp_free, G, qdot_hat, lam_D, y_e
@@ -438,9 +441,19 @@ def _exponential_torque(
     the twin of ``SampledDataStep._exponential_torque``."""
     n = q.shape[0]
     Ut, T, T_inv = F[0], F[1], F[2]
-    law_to(
+    formed = tau > 0.0 and mode == 0  # Ñ = Σᵢ δqᵢ X[i] of the prediction in the law's pass
+    dq_law, N = np.empty(0), Ms[LAW_MATRICES + 1]
+    if formed:  # δq = τ q̇̂ = τ T p̂, p̂ = x_p + φq (19), as below
+        p_hat, dq_law = np.empty(n), np.empty(n)
+        for i in range(n):
+            p_hat[i] = x[i] + phi * q[i]
+        mv_to(dq_law, T, p_hat)
+        for i in range(n):
+            dq_law[i] = tau * dq_law[i]
+        N[:, :] = 0.0
+    law_sum_to(
         L, V, Ms, T, T_inv, X, Ut, X, Ut, 0.0, C, q, x, qd, qd_dot, qd_ddot, grad_V, phi, alpha,
-        undamped, unit_input,
+        undamped, unit_input, dq_law, N,
     )  # fmt: skip
     G = np.empty((n, n))
     _input_matrix(G, T, G0, unit_input)
@@ -471,8 +484,9 @@ def _exponential_torque(
         if not undamped:  # −D∇_{p_e}H̃_e of dp̂/dt by implicit Euler over τ
             _implicit_damping(x_mid, D, grad_p, tau, C[0], F[0], U, s)
         _mid_law(
-            L, V, Ms, X, F, U, C, q_mid, x_mid, dq, qd_m, qd_dot_m, qd_ddot_m, grad_V,
+            L, V, Ms, X, F, U, s, C, q_mid, x_mid, dq, qd_m, qd_dot_m, qd_ddot_m, grad_V,
             grad_V_jac, X_prev, U_prev_t, extrapolate, mode, phi, alpha, undamped, unit_input,
+            formed,
         )  # fmt: skip
         u[:] = L[0]
         grad_mid[:] = V[2]
