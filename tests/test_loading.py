@@ -369,6 +369,7 @@ def test_massless_branch_is_singular():
         ) as info:
             load_robot(xml)
         assert "j1," not in str(info.value) and "locked_joints" in str(info.value)
+        assert "point masses" not in str(info.value)  # (nothing there has mass)
     # locking the massless joint is the fix the message suggests
     assert load_robot(xml, locked_joints=("j_empty",)).nv == 1
 
@@ -606,11 +607,35 @@ def test_package_dirs_find_package_meshes(tmp_path):
 
 def test_urdf_yourdfpy_cannot_write_back_still_loads_or_fails_cleanly():
     """icub's URDF has elements yourdfpy cannot write back; with nothing to rewrite Pinocchio
-    reads the original file, and the robot's real problem (a massless neck) is reported."""
+    reads the original file, and the robot's real problem is reported: its neck links are
+    point masses (1.34 kg and less, inertia tensors ~1e-35), so the neck's rotation about an
+    axis through them moves nothing."""
     from isstrack_pin.exceptions import SingularMassMatrixError
 
-    with pytest.raises(SingularMassMatrixError, match="neck_yaw"):
+    with pytest.raises(SingularMassMatrixError, match=r"neck_yaw move no mass or inertia .*point"):
         load_robot("icub")
+
+
+def test_a_point_mass_on_its_joint_axis_is_named_as_such():
+    """A link with mass but a zero inertia tensor, its centre of mass on its joint's axis: M is
+    singular, and the message says what to give the link (an <inertial> it already has would
+    not be the fix)."""
+    point = (
+        '<link name="tip"><inertial><origin xyz="0 0 0"/><mass value="1.0"/>'
+        '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>'
+    )
+    xml = robot(
+        link("base", None),
+        link("a"),
+        point,
+        joint("j1", "revolute", "base", "a", axis="0 1 0"),
+        joint("j_point", "revolute", "a", "tip", axis="0 0 1"),
+    )
+    with raises(
+        SingularMassMatrixError, match=r"j_point move no mass or inertia \(what they "
+    ) as info:
+        load_robot(xml)
+    assert "non-zero inertia tensor" in str(info.value) and "j1" not in str(info.value)
 
 
 def test_yourdfpy_is_imported_only_when_a_urdf_is_parsed():
