@@ -15,8 +15,6 @@ __all__ = [
     "SMALL",
     "congruence",
     "congruent_to",
-    "eig_rows_pair_sum_to",
-    "eig_rows_pair_to",
     "eig_rows_to",
     "jit_kernel",
     "mm",
@@ -119,55 +117,32 @@ def mm_to(out, A, B):
 
 
 @_jit
-def eig_rows_to(out, X, p_eig):
-    """out[i] = X[i] p̃: row i is Uᵀ (∂T⁻¹/∂qᵢ) p for p̃ = Uᵀ p (one BLAS product above
-    ``SMALL``)."""
-    n = p_eig.shape[0]
-    if n > SMALL:
-        out[:, :] = np.dot(X.reshape(n * n, n), p_eig).reshape(n, n)
-        return
-    for i in range(n):
-        mv_to(out[i], X[i], p_eig)
-
-
-@_jit
-def eig_rows_pair_to(out1, out2, X, v1, v2):
-    """out1[i] = X[i] v1 and out2[i] = X[i] v2 (as :func:`eig_rows_to` twice) in one pass over
-    X (n, n, n): at n = 48 X is 0.9 MB, and a pass costs what its reads cost (26 against
-    2 × 22 µs for two passes)."""
+def eig_rows_to(out1, out2, N, X, v1, v2, c):
+    """out1[i] = X[i] v1 (row i is Uᵀ (∂T⁻¹/∂qᵢ) p for v1 = Uᵀ p), and out2[i] = X[i] v2 and
+    N += Σᵢ cᵢ X[i] where given (``v2`` or ``c`` empty: not formed), all in one pass over X
+    (n, n, n): at n = 48 X is 0.9 MB, and a pass costs what its reads cost (both row sets 26
+    against 2 × 22 µs in two passes)."""
     n = v1.shape[0]
+    pair = v2.shape[0] == n
+    summing = c.shape[0] == n
     for i in range(n):
         Xi = X[i]
+        ci = c[i] if summing else 0.0
         for a in range(n):
             row = Xi[a]
+            Na = N[a] if summing else row  # (written only when summing)
             s1 = 0.0
             s2 = 0.0
             for b in range(n):
                 x = row[b]
                 s1 += x * v1[b]
-                s2 += x * v2[b]
+                if pair:
+                    s2 += x * v2[b]
+                if summing:
+                    Na[b] += ci * x
             out1[i, a] = s1
-            out2[i, a] = s2
-
-
-@_jit
-def eig_rows_pair_sum_to(out1, out2, N, X, v1, v2, c):
-    """:func:`eig_rows_pair_to`, and N += Σᵢ cᵢ X[i] (n, n) in the same pass over X."""
-    n = v1.shape[0]
-    for i in range(n):
-        Xi = X[i]
-        ci = c[i]
-        for a in range(n):
-            row, Na = Xi[a], N[a]
-            s1 = 0.0
-            s2 = 0.0
-            for b in range(n):
-                x = row[b]
-                s1 += x * v1[b]
-                s2 += x * v2[b]
-                Na[b] += ci * x
-            out1[i, a] = s1
-            out2[i, a] = s2
+            if pair:
+                out2[i, a] = s2
 
 
 @_jit

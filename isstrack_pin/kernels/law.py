@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._linalg import eig_rows_pair_sum_to, eig_rows_pair_to, mtv_to, mv_to
+from ._linalg import eig_rows_to, mtv_to, mv_to
 from ._linalg import jit_kernel as _jit
 
 __all__ = ["LAW_MATRICES", "LAW_VECTORS", "law_kernel", "law_sum_to", "law_to"]
@@ -95,14 +95,11 @@ def law_sum_to(
     mv_to(w, T, p_hat)
     mv_to(ue, Ut, qd_dot)
     mv_to(tmp, Ut, p_hat)
-    if dq.shape[0] == n:  # A(q̇_d)ᵀ = Rd Uᵀ, A(p̂)ᵀ = Rp Uᵀ, and Ñ
-        eig_rows_pair_sum_to(Rd, Rp, N, X, ue, tmp, dq)
-    else:
-        eig_rows_pair_to(Rd, Rp, X, ue, tmp)
+    eig_rows_to(Rd, Rp, N, X, ue, tmp, dq)  # A(q̇_d)ᵀ = Rd Uᵀ, A(p̂)ᵀ = Rp Uᵀ, and Ñ
     if extrapolated:  # the previous sample's: Rd2 U_prevᵀ and R2 U_prevᵀ
         mv_to(ue, U_prev_t, qd_dot)
         mv_to(tmp, U_prev_t, p_hat)
-        eig_rows_pair_to(Rd2, R2, X_prev, ue, tmp)
+        eig_rows_to(Rd2, R2, N, X_prev, ue, tmp, np.empty(0))
     # common = (S − D)∇p − T z − K_d ∇p + A(q̇_d) w + T⁻¹ q̈_d, with A(q̇_d) w = U Rdᵀ w
     mtv_to(tmp, Rd, w)
     mtv_to(common, Ut, tmp)

@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 
 from ._eigen import lambda_min_warm
+from ._linalg import eig_rows_to, mm_to, mv_to
 from ._linalg import jit_kernel as _jit
-from ._linalg import mm_to, mv_to
 
 __all__ = ["flow_margin_kernel", "flow_margin_to", "state_flow_margin_kernel"]
 
@@ -29,17 +29,7 @@ def flow_margin_to(V, Ms, X, F, s, p_hat, phi, kappa, v, v_out):
     damping = np.empty((n, n))
     N = damping  # Ñ(w) = Σᵢ wᵢ X[i] first, with R[i] = X[i] p̃ in the same pass over X
     N[:, :] = 0.0
-    for i in range(n):
-        wi = w[i]
-        Xi = X[i]
-        for a in range(n):
-            row, Na = Xi[a], N[a]
-            acc = 0.0
-            for b in range(n):
-                x = row[b]
-                acc += x * pe[b]
-                Na[b] += wi * x
-            R[i, a] = acc
+    eig_rows_to(R, R, N, X, pe, np.empty(0), w)
     mm_to(B, Ut, R)
     for a in range(n):
         for b in range(n):

@@ -441,19 +441,19 @@ def _exponential_torque(
     the twin of ``SampledDataStep._exponential_torque``."""
     n = q.shape[0]
     Ut, T, T_inv = F[0], F[1], F[2]
+    p_hat, qdot_hat, dq = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        p_hat[i] = x[i] + phi * q[i]  # (19), as the law forms it
+    mv_to(qdot_hat, T, p_hat)  # q̇̂ = T p̂
+    for i in range(n):
+        dq[i] = tau * qdot_hat[i]  # the prediction's δq over τ
     formed = tau > 0.0 and mode == 0  # Ñ = Σᵢ δqᵢ X[i] of the prediction in the law's pass
-    dq_law, N = np.empty(0), Ms[LAW_MATRICES + 1]
-    if formed:  # δq = τ q̇̂ = τ T p̂, p̂ = x_p + φq (19), as below
-        p_hat, dq_law = np.empty(n), np.empty(n)
-        for i in range(n):
-            p_hat[i] = x[i] + phi * q[i]
-        mv_to(dq_law, T, p_hat)
-        for i in range(n):
-            dq_law[i] = tau * dq_law[i]
+    N = Ms[LAW_MATRICES + 1]
+    if formed:
         N[:, :] = 0.0
     law_sum_to(
         L, V, Ms, T, T_inv, X, Ut, X, Ut, 0.0, C, q, x, qd, qd_dot, qd_ddot, grad_V, phi, alpha,
-        undamped, unit_input, dq_law, N,
+        undamped, unit_input, dq if formed else np.empty(0), N,
     )  # fmt: skip
     G = np.empty((n, n))
     _input_matrix(G, T, G0, unit_input)
@@ -470,15 +470,12 @@ def _exponential_torque(
     mv_to(tmp, T, grad_p)
     for i in range(n):
         base[i] = xp_dot[i] - base[i] - phi * tmp[i]
-    qdot_hat = np.empty(n)
-    mv_to(qdot_hat, T, L[3])
     D, lam_D = _damping(T, C, undamped, s, warm)
     u = L[0].copy()
     grad_mid = grad_p.copy()
     if tau > 0.0:
-        dq, x_mid, q_mid = np.empty(n), np.empty(n), np.empty(n)
+        x_mid, q_mid = np.empty(n), np.empty(n)
         for i in range(n):
-            dq[i] = tau * qdot_hat[i]
             x_mid[i] = x[i] + tau * xp_dot[i]
             q_mid[i] = q[i] + dq[i]
         if not undamped:  # −D∇_{p_e}H̃_e of dp̂/dt by implicit Euler over τ
