@@ -342,3 +342,21 @@ def test_samples_alternating_with_the_general_path_equal_it(monkeypatch):
         for x, y in zip(a, b, strict=True):
             np.testing.assert_allclose(x, y, rtol=0, atol=TOL * max(1.0, np.abs(y).max()),
                                        err_msg=f"sample {k}")  # fmt: skip
+
+
+@pytest.mark.parametrize("n", [1, 2, 7])
+def test_the_memory_sets_tile_their_arena_in_the_documented_order(n):
+    """:func:`memory_set`'s eleven views are the two rows of the arena cut end to end (no
+    overlap, no gap, :func:`memory_size` long), with the shapes its docstring gives, and they
+    are views: what the kernel writes into them is what Python reads back."""
+    from isstrack_pin.kernels.sampled_step import memory_set, memory_size
+
+    size = memory_size(n)
+    memory = np.arange(2.0 * size).reshape(2, size)
+    shapes = [(n,)] * 6 + [(2, n), (n, n), (n, n), (2, n, n), (n, n, n)]
+    for k in (0, 1):
+        views = memory_set(memory, k, n)
+        assert [v.shape for v in views] == shapes
+        np.testing.assert_array_equal(np.concatenate([v.ravel() for v in views]), memory[k])
+        views[10][-1, -1, -1] = -1.0
+        assert memory[k, -1] == -1.0

@@ -316,3 +316,37 @@ def test_a_state_on_the_flow_sets_boundary_does_not_jump(compiled, monkeypatch):
     ctrl.reset(0.0, np.array([0.3]), phi0=0.75)
     ctrl.step(0.0, np.array([0.3]))
     assert ctrl.last.flow_margin == 0.0 and ctrl.last.jumps == 0 and ctrl.phi == 0.75
+
+
+@pytest.mark.parametrize(
+    ("compiled", "one_call"), [(True, True), (True, False), (False, None)],
+    ids=["one-call", "general", "numpy"],
+)  # fmt: skip
+def test_a_loop_that_reuses_one_q_buffer_gets_the_same_samples(compiled, one_call, monkeypatch):
+    """A driver that writes each measurement into the same array (``q_buf[:] = read()``):
+    the step keeps its own copy of the last q, so the prediction gap (and with it the health
+    monitor) sees the motion, not the buffer it was overwritten into (the gap was 1 then)."""
+    monkeypatch.setattr(_kernels, "AVAILABLE", compiled)
+    _kernels.usable()
+    if one_call is False:
+        monkeypatch.setattr(sampled_step_module, "compiled_sample", lambda step: None)
+    model = load_robot("panda")
+    times, qs = _measurements(model, 40, 1e-3, 0.0)
+    traj = SinusoidTrajectory(model.neutral(), 0.15, 0.3)
+    rows = []
+    for reuse in (False, True):
+        ctrl = ISSTrackingController(model, traj, kappa=2.0)
+        ctrl.reset(0.0, qs[0])
+        buf, out = np.empty(model.nv), []
+        for t, q in zip(times[1:], qs[1:], strict=True):
+            if reuse:
+                buf[:] = q
+            u = ctrl.step(t, buf if reuse else q.copy())
+            out.append((u.copy(), ctrl.last.prediction_gap))
+        rows.append(out)
+        taken = ctrl.sampled._one_call is not None
+        assert taken == bool(one_call), "the path under test ran"
+    for (u_fresh, gap_fresh), (u_reused, gap_reused) in zip(*rows, strict=True):
+        assert gap_reused == gap_fresh
+        np.testing.assert_array_equal(u_reused, u_fresh)
+    assert rows[0][-1][1] < 0.5  # (the estimate has converged: the gap is not the aliased 1)

@@ -389,7 +389,7 @@ TWINS = (
          "isstrack_pin.control.sampled_step.SampledDataStep",
          "isstrack_pin.kernels.sampled_step",
          ("step_kernel", "torque_kernel", "exponential_step_kernel", "exponential_torque_kernel",
-          "sample_kernel", "sample_terms"),
+          "sample_kernel", "sample_terms", "memory_set"),
          check_sampled_step, STEP_MODELS),
     Twin("M, ∂M/∂q, ∂∇V/∂q of a kinematic tree",
          "isstrack_pin.models.kinematic_tree.KinematicTree.mass_terms",

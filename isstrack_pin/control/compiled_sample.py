@@ -59,6 +59,7 @@ class CompiledSample:
         ReparametrizedModel`), else ``None``."""
         from ..control.observer import _MAX_JUMPS_AT_ONCE
         from ..geometry.momentum import _SINGULAR_RATIO
+        from ..kernels.sampled_step import memory_set, memory_size
 
         model = step.model
         tree = base.tree
@@ -81,14 +82,12 @@ class CompiledSample:
         self.n = model.nv
         self._empty = (np.empty(0), np.empty((0, 0)), np.empty((0, 0, 0)))
         n = self.n
-        # two sets of the memory's arrays (xp_free, y_e, G, fast, X, Uᵀ, the eigensolvers'
-        # bases W and vectors w), written in turn: a sample reads the last one's
-        eye = np.broadcast_to(np.eye(n), (2, n, n))
-        self._sets = [
-            (np.empty(n), np.empty(n), np.empty((n, n)), np.empty(n), np.empty((n, n, n)),
-             np.empty((n, n)), eye.copy(), np.ones((2, n)) / math.sqrt(n))
-            for _ in range(2)
-        ]  # fmt: skip
+        # the loop memory's two sets in one arena (ẋ_p^free, ỹ_e, the fast term, u, q, q̇̂, G,
+        # X, Uᵀ and the eigensolvers' bases W and vectors w), written in turn: a sample reads
+        # the last one's; one array argument of the kernel where nineteen were
+        self.memory = np.zeros((2, memory_size(n)))
+        self._views = [memory_set(self.memory, k, n) for k in (0, 1)]
+        self._bases = [(v[10], v[8]) for v in self._views]  # (X, Uᵀ) as the memory keeps them
         self._last: int | None = None  # the set the last sample the kernel did wrote
         self._law_key: tuple = ()  # what the law's constant arguments were built from
         self._law_args: tuple = ()
@@ -111,15 +110,14 @@ class CompiledSample:
         hp = h if h > 0.0 else mem.h  # the period the coming torque is held for
         h_m = 0.0 if mem.t_meas is None else t - mem.t_meas
         turn = 1 if self._last == 0 else 0
-        out = self._sets[turn]
         res = np.empty((5, n))  # x_p⁺, p̂, u, u, q̇̂: new arrays (the record keeps them)
         try:
-            r = self._kernel(mem, t, q, hp, h_m, out, res)
+            r = self._kernel(mem, t, q, hp, h_m, turn, res)
         except np.linalg.LinAlgError:  # a non-finite state: the general path names it
             return None
         if r[0] != 0:
             return None
-        u = self._keep(mem, t, q, h, hp, r, out, res)
+        u = self._keep(mem, t, h, hp, r, turn, res)
         self._last = turn
         return u
 
@@ -139,23 +137,26 @@ class CompiledSample:
         """(M, ∇V) at q as the kernel forms them, by the kernel itself in mode
         :data:`~isstrack_pin.kernels.sampled_step.TERMS_ONLY` with the arguments of a first
         sample (one compiled signature: no other kernel to load or compile for the check)."""
-        from ..kernels.sampled_step import TERMS_ONLY
+        from ..kernels.sampled_step import TERMS_ONLY, memory_set
 
-        n = self.n
-        out = tuple(a.copy() for a in self._sets[0])
+        n, memory, last = self.n, self.memory, self._last
+        self.memory = scratch = np.zeros_like(memory)  # (the run's memory is left as it is)
         res = np.empty((5, n))
-        mem = LoopMemory(0.0)
-        self._kernel(mem, 0.0, np.require(q, np.float64, ("C", "W")), 0.0, 0.0, out, res,
-                     TERMS_ONLY)  # fmt: skip
-        return out[2], res[0]
+        self._last = None
+        try:
+            self._kernel(LoopMemory(0.0), 0.0, np.require(q, np.float64, ("C", "W")), 0.0, 0.0,
+                         0, res, TERMS_ONLY)  # fmt: skip
+        finally:
+            self.memory, self._last = memory, last
+        return memory_set(scratch, 0, n)[7].copy(), res[0]
 
     def _kernel(
-        self, mem: LoopMemory, t: float, q: Vector, hp: float, h_m: float, out: tuple,
+        self, mem: LoopMemory, t: float, q: Vector, hp: float, h_m: float, k_out: int,
         res: np.ndarray, mode: int | None = None,
     ) -> tuple:  # fmt: skip
         """The kernel's call: its inputs from the loop memory (what the general path's
-        ``_begin`` and ``_compiled_exponential`` pass); ``mode`` the kernel's (default: the
-        step's prediction)."""
+        ``_begin`` and ``_compiled_exponential`` pass), written into the arena's set ``k_out``;
+        ``mode`` the kernel's (default: the step's prediction)."""
         mode = self.mode if mode is None else mode
         step, law, obs = self.step, self.step.law, self.step.observer
         update = (
@@ -163,35 +164,44 @@ class CompiledSample:
             and len(mem.applied) == 1
         )  # fmt: skip
         tau = 0.5 * hp
-        e1, e2, e3 = self._empty
-        last = None if self._last is None else self._sets[self._last]
-        W, w = (last[6], last[7]) if last is not None else (e3, e2)
-        X_prev, Ut_prev = mem.basis if mem.basis is not None else (e3, e2)  # either path's
-        extrapolate = 0.0
-        if mode == 0 and h_m > 0.0 and tau > 0.0 and X_prev.shape[0] == self.n:
-            extrapolate = tau / h_m  # ∂T⁻¹/∂q extrapolated from the last sample
-        else:
-            X_prev, Ut_prev = e3, e2
+        k_in = 1 - k_out
         rec = step.last
+        has_prev = rec is not None and mem.q_prev is not None
+        basis = mem.basis  # either path's
+        extrapolate = 0.0
+        if mode == 0 and h_m > 0.0 and tau > 0.0 and basis is not None:
+            extrapolate = tau / h_m  # ∂T⁻¹/∂q extrapolated from the last sample
+        if self._last != k_in or mem.xp_free is not self._views[k_in][0]:
+            self._load(mem, k_in, update, extrapolate > 0.0, has_prev)
         traj = law.trajectory
         if traj is not self._ref_of:  # a sinusoid reference is evaluated inside the kernel
             self._ref_of, self._ref = traj, _kernel_reference(traj)
         ref = self._ref
         return _kernels.sample_kernel(
             q, *self.model_args, *self._law_constants(), obs.x_p, obs.phi, t,
-            e2 if ref.shape[0] else traj.evaluate_stacked(t, t + tau), ref, tau, hp, h_m,
-            update, update and mem.clipped[0], extrapolate, mode,
-            mem.xp_free if update else e1, mem.y_e if update else e1,
-            mem.G if update else e2, mem.applied[0] if update else e1,
-            mem.fast[0] if update else e1, X_prev, Ut_prev,
-            mem.q_prev if rec is not None and mem.q_prev is not None else e1,
-            rec.qdot_hat if rec is not None else e1, W, w, *out, res,
+            self._empty[1] if ref.shape[0] else traj.evaluate_stacked(t, t + tau), ref, tau,
+            hp, h_m, update, update and mem.clipped[0], extrapolate, mode, self.memory, k_in,
+            k_out, self._last is not None, has_prev, res,
         )  # fmt: skip
 
+    def _load(
+        self, mem: LoopMemory, k: int, update: bool, extrapolate: bool, has_prev: bool
+    ) -> None:
+        """Copy what the kernel will read of the loop memory into the arena's set ``k``: the
+        last sample was the general path's, or this object's first (its eigenvectors, the
+        warm start, stay those of this object's last sample)."""
+        xp_free, y_e, fast, u, q, qdot, _, G, Ut, _, X = self._views[k]
+        if update:
+            xp_free[:], y_e[:], G[:] = mem.xp_free, mem.y_e, mem.G
+            u[:], fast[:] = mem.applied[0], mem.fast[0]
+        if extrapolate and mem.basis is not None:
+            X[:], Ut[:] = mem.basis[0], mem.basis[1]
+        if has_prev:
+            q[:], qdot[:] = mem.q_prev, self.step.last.qdot_hat
+
     def _keep(
-        self, mem: LoopMemory, t: float, q: Vector, h: float, hp: float, r: tuple, out: tuple,
-        res: np.ndarray,
-    ) -> Vector:  # fmt: skip
+        self, mem: LoopMemory, t: float, h: float, hp: float, r: tuple, k: int, res: np.ndarray
+    ) -> Vector:
         """Keep the sample the kernel did in the observer, the loop memory and the record
         (:meth:`~.sampled_step.SampledDataStep.record`'s fields), and return the torque."""
         step, obs, last = self.step, self.step.observer, self.step.last
@@ -203,7 +213,7 @@ class CompiledSample:
             mem.times, mem.applied, mem.clipped, mem.fast = (deque(maxlen=1) for _ in range(4))
         mem.times.append(t)
         obs.set_state(x_p=x_new, phi=phi)
-        xp_free, y_e, G, fast = out[:4]
+        xp_free, y_e, fast, u_held, q, _, _, G, _, _, _ = self._views[k]
         step._fast_pending = fast
         lam_T = 1.0 / math.sqrt(lam_min)  # λ_max(T) (9)
         saturated = False
@@ -211,12 +221,13 @@ class CompiledSample:
             u, saturated = step.saturate(mem, u)
             if saturated:
                 u_out = u.copy()
+                u_held[:] = u  # what the next sample's flow holds
         zeta, gap = step.watch(mem, t, q, hp, lam_T, lam_D, gap if last is not None else None)
         mem.xp_free, mem.G, mem.y_e = xp_free, G, y_e
         mem.applied.append(u)
         mem.clipped.append(saturated)
         mem.fast.append(fast)
-        mem.t, mem.t_meas, mem.geometry, mem.basis = t, t, None, (out[4], out[5])
+        mem.t, mem.t_meas, mem.geometry, mem.basis = t, t, None, self._bases[k]
         step.last = SampledStep(
             t, p_hat, qdot_hat, phi, jumps, margin, hp * (phi * lam_T + lam_D), u, saturated,
             mem.saturated_samples, zeta, gap,

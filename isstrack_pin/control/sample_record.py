@@ -107,5 +107,5 @@ class LoopMemory:
     gap: float = 0.0  # the prediction gap, averaged over about _GAP_SAMPLES samples
     loop_warned: bool = False
     health_warned: bool = False
-    q_prev: Vector | None = None  # the measured q of the last sample
+    q_prev: Vector | None = None  # the measured q of the last sample (the step's own copy)
     gap_samples: int = 0  # samples that entered the averaged gap

@@ -415,8 +415,9 @@ class SampledDataStep:
                 math.sqrt(float(moved.dot(moved))) + math.sqrt(float(step.dot(step))) + 1e-300
             )
         lam_D = self._lam_D if self._lam_D is not None else self._lambda_max_D(smp.g)
-        # watch ← loop_health ← record ← _sample ← __call__ ← ctrl.step ← the caller
-        return self.watch(mem, smp.t, smp.q, smp.h, smp.g.lambda_max_T, lam_D, gap, 7)
+        # watch ← loop_health ← record ← _sample ← __call__ ← ctrl.step ← the caller; the
+        # memory keeps a copy of q (a driver may write the next measurement into the same array)
+        return self.watch(mem, smp.t, smp.q.copy(), smp.h, smp.g.lambda_max_T, lam_D, gap, 7)
 
     def watch(
         self, mem: LoopMemory, t: float, q: Vector, hp: float, lam_T: float, lam_D: float,

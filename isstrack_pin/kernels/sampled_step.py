@@ -43,6 +43,8 @@ __all__ = [
     "TERMS_ONLY",
     "exponential_step_kernel",
     "exponential_torque_kernel",
+    "memory_set",
+    "memory_size",
     "sample_kernel",
     "sample_terms",
     "step_kernel",
@@ -552,10 +554,36 @@ SAMPLE_OK = 0
 #: The sample needs the step's general path, which raises the error that explains it (M not
 #: positive definite, φ needing too many jumps, a non-finite torque); nothing was changed.
 SAMPLE_REDO = 1
-#: :func:`sample_kernel`'s ``mode`` that forms the model's terms only (M into ``G_out``, ∇V
+#: :func:`sample_kernel`'s ``mode`` that forms the model's terms only (M into set ``k_out``'s G, ∇V
 #: into ``res[0]``, nothing else written): the set-up check of the terms against the model's
 #: own, through the very code and arguments of the samples to come.
 TERMS_ONLY = 2
+
+
+def memory_size(n):
+    """The length of one set of :func:`sample_kernel`'s loop memory for n joints."""
+    return 8 * n + 4 * n * n + n * n * n
+
+
+@_jit
+def memory_set(memory, k, n):
+    """Views of set k of the loop memory ``memory`` (2, :func:`memory_size`), in this order:
+    ẋ_p^free, ỹ_e, the fast term, the held u, the measured q and q̇̂ (n,); the eigenvectors w
+    (2, n); G and Uᵀ (n, n); the bases W (2, n, n); X (n, n, n) (:func:`sample_kernel`).
+    From Python (one call per set, when the arena is made) the views share the arena's memory."""
+    m = memory[k]
+    o = 6 * n
+    w = m[o : o + 2 * n].reshape((2, n))
+    o += 2 * n
+    G = m[o : o + n * n].reshape((n, n))
+    Ut = m[o + n * n : o + 2 * n * n].reshape((n, n))
+    o += 2 * n * n
+    W = m[o : o + 2 * n * n].reshape((2, n, n))
+    X = m[o + 2 * n * n : o + 2 * n * n + n * n * n].reshape((n, n, n))
+    return (
+        m[0:n], m[n : 2 * n], m[2 * n : 3 * n], m[3 * n : 4 * n], m[4 * n : 5 * n],
+        m[5 * n : 6 * n], w, G, Ut, W, X,
+    )  # fmt: skip
 
 
 @_jit
@@ -619,8 +647,7 @@ def sample_kernel(
     q, links, parents, prismatic, ancestor, gravity, armature, P, singular_ratio,
     C, G0, alpha, kappa, undamped, unit_input, max_jumps,
     x, phi, t, Qd, ref, tau, h, h_m, update, suspend, extrapolate, mode,
-    xp_free, y_e, G_prev, u_held, fast, X_prev, U_prev_t, q_prev, qdot_prev, W, w,
-    xp_free_out, y_e_out, G_out, fast_out, X_out, U_t_out, W_out, w_out, res,
+    memory, k_in, k_out, warm_start, has_prev, res,
 ):  # fmt: skip
     """The exponential step at one sample, from the measured q (shape (n,)).
 
@@ -637,21 +664,36 @@ def sample_kernel(
     ``mode`` (0: the mid-period geometry expanded, 1: the sample's, :data:`TERMS_ONLY`: M and
     ∇V only).
 
-    The memory of the last sample (read only when ``update``): ``xp_free``
-    (ẋ_p − G u − φT∇_{p_e}H̃_e there), ``y_e`` (the free flow ẋ_p − G(u + u_o)), G_prev, the
-    held ``u_held`` and ``fast`` term, X_prev/U_prev_t (its eigenbasis; read only when
-    ``extrapolate`` > 0), ``q_prev``/``qdot_prev`` (its q and q̇̂; empty at the first
-    sample) for the gap, and the eigenvectors its eigensolvers found, from which this
-    sample's start (:mod:`._eigen`): ``W`` (2, n, n) M's U and L's basis, ``w`` (2, n) the
-    flow-margin matrix's eigenvector of λ_min and D's of λ_max (empty at the first sample).
-    The same quantities of this sample are written into the ``*_out`` arrays (which must not
-    be the inputs), and x_p⁺, p̂, u, u (a second copy) and q̇̂ into the rows of ``res``
-    (5, n): arrays written in place cost less than arrays returned.
+    The loop memory is the arena ``memory`` (2, :func:`memory_size`) of two sets
+    (:func:`memory_set`): this sample reads set ``k_in`` (the last sample's) and writes set
+    ``k_out``, so a call takes one array for what were nineteen (each array argument costs
+    numba's dispatch about 65 ns). Read from set ``k_in``: only when ``update``, ``xp_free``
+    (ẋ_p − G u − φT∇_{p_e}H̃_e there), ``y_e`` (the free flow ẋ_p − G(u + u_o)), G, the held
+    ``u`` and ``fast`` term; X/Uᵀ (its eigenbasis) only when ``extrapolate`` > 0; its q and
+    q̇̂ for the gap only with ``has_prev``; and with ``warm_start`` the eigenvectors its
+    eigensolvers found, from which this sample's start (:mod:`._eigen`): ``W`` (2, n, n) M's
+    U and L's basis, ``w`` (2, n) the flow-margin matrix's eigenvector of λ_min and D's of
+    λ_max. The same quantities of this sample are written into set ``k_out`` (u as computed:
+    the caller overwrites it with the clipped torque it holds), and x_p⁺, p̂, u, u (a second
+    copy) and q̇̂ into the rows of ``res`` (5, n): arrays written in place cost less than
+    arrays returned.
 
     Returns (status, φ⁺, jumps, margin, λ_max(D), λ_min(M), gap); with status
     :data:`SAMPLE_REDO` only the status counts and no output is meaningful."""
     n = q.shape[0]
     redo = (SAMPLE_REDO, 0.0, 0, 0.0, 0.0, 0.0, 0.0)
+    xp_free, y_e, fast, u_held, q_prev, qdot_prev, w, G_prev, U_prev_t, W, X_prev = memory_set(
+        memory, k_in, n
+    )  # fmt: skip
+    xp_free_out, y_e_out, fast_out, u_out, q_out, qdot_out, w_out, G_out, U_t_out, W_out, X_out = (
+        memory_set(memory, k_out, n)
+    )  # fmt: skip
+    if not warm_start:
+        W, w = np.empty((0, 0, 0)), np.empty((0, 0))
+    if not extrapolate > 0.0:
+        X_prev, U_prev_t = np.empty((0, 0, 0)), np.empty((0, 0))
+    if not has_prev:
+        q_prev = np.empty(0)
     if ref.shape[0] == 4:  # a sinusoid reference: its rows at t and t + τ, formed here
         times = np.empty(2)
         times[0], times[1] = t, t + tau
@@ -730,6 +772,9 @@ def sample_kernel(
     G_out[:, :] = G
     fast_out[:] = fast_new
     U_t_out[:, :] = F[0]
+    u_out[:] = u
+    q_out[:] = q
+    qdot_out[:] = qdot_hat
     res[0] = x_new
     res[1] = p_hat
     res[2] = u
