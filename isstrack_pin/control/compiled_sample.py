@@ -228,10 +228,10 @@ class CompiledSample:
         mem.clipped.append(saturated)
         mem.fast.append(fast)
         mem.t, mem.t_meas, mem.geometry, mem.basis = t, t, None, self._bases[k]
-        step.last = SampledStep(
+        step.last = SampledStep._make((  # (_make costs less than the named tuple's __new__)
             t, p_hat, qdot_hat, phi, jumps, margin, hp * (phi * lam_T + lam_D), u, saturated,
             mem.saturated_samples, zeta, gap,
-        )  # fmt: skip
+        ))  # fmt: skip
         return u_out
 
 

@@ -58,7 +58,7 @@ from .stiffness import (
     loop_advice,
     loop_too_long,
     period_too_long,
-    rates_at,
+    rate_terms,
     sampled_stiffness,
     stiffness_advice,
 )
@@ -395,14 +395,18 @@ class SampledDataStep:
 
     def _rates_at(self, lam_T: float, lam_D: float) -> LoopRates:
         """The :class:`~.stiffness.LoopRates` at λ_max(T) and λ_max(D) (the step's own of the
-        sample) with the current φ: the exponential scheme treats φ and the damping exactly,
-        so their terms are 0 there."""
+        sample) with the current φ: :meth:`_rate_terms` named."""
+        return LoopRates(*self._rate_terms(lam_T, lam_D))
+
+    def _rate_terms(self, lam_T: float, lam_D: float) -> tuple[float, ...]:
+        """:meth:`_rates_at` as a plain tuple (the loop monitor's, at every sample): the
+        exponential scheme treats φ and the damping exactly, so their terms are 0 there."""
         gains = self.law.gains
         if self._bounds is None or self._bounds[0] is not gains:
             self._bounds = (gains, gain_bounds(gains))
         if self.scheme == "exponential":  # (φ = 0 and λ_max(D) = 0: those terms are 0)
-            return rates_at(lam_T, 0.0, self._bounds[1], 0.0)
-        return rates_at(lam_T, self.observer.phi, self._bounds[1], lam_D)
+            return rate_terms(lam_T, 0.0, self._bounds[1], 0.0)
+        return rate_terms(lam_T, self.observer.phi, self._bounds[1], lam_D)
 
     def loop_health(self, mem: LoopMemory, smp: _Sample, qdot_hat: Vector) -> tuple[float, float]:
         """7. The prediction gap of this sample (0 until two samples) and :meth:`watch`."""
@@ -434,15 +438,16 @@ class SampledDataStep:
         ctrl.step ← the caller)."""
         if hp <= 0.0:
             return 0.0, 0.0
-        rates = self._rates_at(lam_T, lam_D)
-        zeta = hp * rates.total
+        terms = self._rate_terms(lam_T, lam_D)  # (a named tuple only when it warns)
+        zeta = hp * sum(terms)
         if gap is None:
             gap = 0.0
         else:
             mem.gap += (gap - mem.gap) / _GAP_SAMPLES
             mem.gap_samples += 1
         mem.q_prev = q
-        if hp * max(rates) > LOOP_STIFFNESS_THRESHOLD:
+        if hp * max(terms) > LOOP_STIFFNESS_THRESHOLD:
+            rates = LoopRates(*terms)
             if not mem.loop_warned and rates.dominant in ("K_d", "alpha_K_p", "K_p"):
                 mem.loop_warned = True
                 warnings.warn(

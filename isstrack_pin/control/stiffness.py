@@ -56,6 +56,7 @@ __all__ = [
     "max_stable_kappa",
     "min_control_rate",
     "period_too_long",
+    "rate_terms",
     "rates_at",
     "sampled_stiffness",
     "stiffness_advice",
@@ -87,7 +88,7 @@ class LoopRates(NamedTuple):
 
     @property
     def total(self) -> float:
-        return self.observer + self.K_d + self.alpha_K_p + self.K_p + self.damping
+        return sum(self)  # (observer + K_d + α·K_p + K_p + damping, in this order)
 
     @property
     def tracking_total(self) -> float:
@@ -123,9 +124,18 @@ def rates_at(
     lam_T: float, phi: float, bounds: tuple[float, float, float], lam_D: float
 ) -> LoopRates:
     """:func:`loop_rates` from λ_max(T) = λ_min(M)^{-1/2} (9) instead of the geometry."""
+    return LoopRates(*rate_terms(lam_T, phi, bounds, lam_D))
+
+
+def rate_terms(
+    lam_T: float, phi: float, bounds: tuple[float, float, float], lam_D: float
+) -> tuple[float, float, float, float, float]:
+    """:func:`rates_at` as a plain tuple in :class:`LoopRates`' order (what a loop monitor
+    needs at every sample, where building the named tuple costs more than the arithmetic);
+    ``sum`` of it is :attr:`LoopRates.total`, to the last bit."""
     alpha, kp, kd = bounds
     shaping = 1.0 + alpha * alpha * kp
-    return LoopRates(
+    return (
         phi * lam_T * shaping,
         kd * shaping,
         2.0 * alpha * kp * lam_T,
