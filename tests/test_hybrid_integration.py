@@ -11,6 +11,7 @@ import pytest
 from conftest import cached_model
 
 from isstrack_pin import IsstrackError, IsstrackWarning
+from isstrack_pin import kernels as _kernels
 from isstrack_pin.control.iss_controller import ISSTrackingController
 from isstrack_pin.exceptions import SimulationInterrupted, SlowSimulationWarning
 from isstrack_pin.simulation.continuous import SLOW_STEPS, observer_stiffness, simulate
@@ -106,14 +107,19 @@ def test_slow_stiffness_warns_and_names_a_fast_kappa():
 
 def test_one_crba_per_configuration_and_none_repeated(monkeypatch):
     """The geometry is computed once per (t, state): the right-hand side, the event function,
-    the plant and the recording share it, so no configuration sees a second CRBA."""
+    the plant and the recording share it, so no configuration sees a second mass matrix
+    (CRBA's, or the one-call geometry's from the kinematic tree)."""
     crba_q: list[bytes] = []
     rhs_q: list[bytes] = []
-    real_crba = pin.crba
+    real_crba, real_tree = pin.crba, _kernels.tree_geometry_kernel
 
     def counting_crba(model, data, q):
         crba_q.append(np.asarray(q).tobytes())
         return real_crba(model, data, q)
+
+    def counting_tree(q, *args):
+        crba_q.append(np.asarray(q).tobytes())
+        return real_tree(q, *args)
 
     model = cached_model("two_link_vertical")
     ctrl = ISSTrackingController(model, PaperTrajectory(), kappa=1.0, **GAINS)
@@ -125,8 +131,10 @@ def test_one_crba_per_configuration_and_none_repeated(monkeypatch):
 
     monkeypatch.setattr(ctrl, "evaluate", counting_evaluate)
     monkeypatch.setattr(pin, "crba", counting_crba)
+    monkeypatch.setattr(_kernels, "tree_geometry_kernel", counting_tree)
     res = simulate(ctrl, q0=Q0, p0=P0, t_span=(0.0, 4.0))
     monkeypatch.setattr(pin, "crba", real_crba)
+    monkeypatch.setattr(_kernels, "tree_geometry_kernel", real_tree)
     assert res.n_jumps > 0 and res.meta["n_rhs"] == len(rhs_q)
     assert len(crba_q) == len(set(crba_q)), "a configuration got a second CRBA"
     assert set(rhs_q) <= set(crba_q)

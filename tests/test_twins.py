@@ -123,6 +123,7 @@ def _states(model, name, sample_q, k=3):
 def check_geometry(model, name, sample_q):
     """geometry_kernel, and geometry_warm started from a nearby configuration's U (the last
     sample's, in a loop) and from the previous state's (any orthonormal start)."""
+    from isstrack_pin.geometry.tree_geometry import geometry_at, tree_geometry
     from isstrack_pin.kernels.kinematic_tree import tree_state_terms
     from isstrack_pin.kernels.momentum import geometry_tree_to, geometry_warm
     from isstrack_pin.models.kinematic_tree import STATE_ABOVE
@@ -163,6 +164,23 @@ def check_geometry(model, name, sample_q):
             lam, U, F, s = _kernels.geometry_tree_kernel(X_general, M, *state)
             _close(lam, gp.eigenvalues, "eigenvalues of geometry_tree_kernel")
             _close(U @ X_general @ U.T, gp.dT_inv, "dT_inv of geometry_tree_kernel")
+        one = tree_geometry(model)  # terms and geometry in one call, up to 16 joints
+        if model._tree_arguments() is not None:
+            assert (one is not None) == (model.nv <= STATE_ABOVE), "one call up to 16 joints"
+        if one is not None:  # (above, the tree's M and CRBA's differ by rounding, cond ≈ 1e4)
+            g1 = one(q)
+            for key, x, y in (("M", g1.terms.M, M), ("dM", g1.terms.dM, terms.dM),
+                              ("∇V", g1.terms.grad_V, terms.grad_V),
+                              ("∂∇V/∂q", g1.terms.grad_V_jac, terms.grad_V_jac),
+                              ("eigenvalues", g1.eigenvalues, gp.eigenvalues), ("T", g1.T, gp.T),
+                              ("T_inv", g1.T_inv, gp.T_inv), ("dT_inv", g1.dT_inv, gp.dT_inv),
+                              ("U orthonormal", g1.U.T @ g1.U, np.eye(model.nv)),
+                              ("factors", g1.factors, np.stack([g1.U.T, g1.T, g1.T_inv])),
+                              ("s", g1.s, np.sqrt(gp.eigenvalues))):  # fmt: skip
+                _close(x, y, f"{key} of tree_geometry_to")
+            g2 = geometry_at(model, q)
+            assert (g2.terms.tree_state is None) == (one is not None), "geometry_at's route"
+            _close(g2.dT_inv, gp.dT_inv, "dT_inv of geometry_at")
 
 
 def check_flow_margin(model, name, sample_q):
@@ -293,7 +311,11 @@ def check_kinematic_tree(model, name, sample_q):
     """M, ∂M/∂q and ∂∇V/∂q from one pass of the tree against Pinocchio's route: CRBA, the n
     Coriolis matrices (∂M/∂q_k = C(q, e_k) + C(q, e_k)ᵀ), the gravity derivatives; and
     Uᵀ(∂M/∂q_k)U from the tree's state against the Coriolis route's."""
-    from isstrack_pin.kernels.kinematic_tree import rotated_mass_derivatives_to, tree_state_terms
+    from isstrack_pin.kernels.kinematic_tree import (
+        rotated_mass_derivatives_to,
+        tree_model_terms,
+        tree_state_terms,
+    )
 
     base = _tree_model(model)
     for q in sample_q(base, name, k=3, salt=4):
@@ -325,6 +347,13 @@ def check_kinematic_tree(model, name, sample_q):
         rotated_mass_derivatives_to(X, S, Y, F, t.parents, U, s)
         dM_ref = base._dM(q)  # Pinocchio's Coriolis route
         _close(X * (s[:, None] + s[None, :]), U.T @ dM_ref @ U, "rotated ∂M/∂q")
+    args = model._tree_arguments()  # the model's own terms (armature; P for coordinates θ)
+    for q in sample_q(model, name, k=2, salt=5) if args is not None else ():
+        terms = model.terms(q)
+        want = (terms.M, terms.dM, terms.grad_V_jac, terms.grad_V)
+        got = tree_model_terms(q, *args)
+        for key, x, y in zip(("M", "dM", "∂∇V/∂q", "∇V"), got, want, strict=True):
+            _close(x, y, f"{key} of tree_model_terms")
 
 
 def check_reparametrize(model, name, sample_q):
@@ -372,7 +401,8 @@ TWINS = (
     Twin("T = M^{-1/2}, T⁻¹, ∂T⁻¹/∂q (8), (14)",
          "isstrack_pin.geometry.momentum.momentum_factors",
          "isstrack_pin.kernels.momentum",
-         ("geometry_kernel", "geometry_tree_kernel", "geometry_tree_to", "geometry_warm"),
+         ("geometry_kernel", "geometry_tree_kernel", "geometry_tree_to", "geometry_warm",
+          "tree_geometry_to"),
          check_geometry),
     Twin("flow margin λ_min(φT − symm S̄(q, p̂)) − κ (20)",
          "isstrack_pin.control.observer.HybridMomentumObserver.flow_margin_plain",
@@ -389,13 +419,13 @@ TWINS = (
          "isstrack_pin.control.sampled_step.SampledDataStep",
          "isstrack_pin.kernels.sampled_step",
          ("step_kernel", "torque_kernel", "exponential_step_kernel", "exponential_torque_kernel",
-          "sample_kernel", "sample_terms", "memory_set"),
+          "sample_kernel", "memory_set"),
          check_sampled_step, STEP_MODELS),
     Twin("M, ∂M/∂q, ∂∇V/∂q of a kinematic tree",
          "isstrack_pin.models.kinematic_tree.KinematicTree.mass_terms",
          "isstrack_pin.kernels.kinematic_tree",
          ("mass_derivatives_and_state", "mass_derivatives_kernel", "rotated_mass_derivatives_to",
-          "tree_state_terms", "tree_terms"),
+          "tree_model_terms", "tree_state_terms", "tree_terms"),
          check_kinematic_tree, tuple(m for m in MODELS if m != "paper_arm")),
     Twin("terms in coordinates θ, r = Pθ",
          "isstrack_pin.models.reparametrize.ReparametrizedModel",
@@ -516,7 +546,7 @@ def test_one_switch_selects_the_backend(get_model, monkeypatch):
                  "state_flow_margin_kernel", "step_kernel", "torque_kernel",
                  "exponential_step_kernel", "exponential_torque_kernel",
                  "mass_derivatives_kernel", "sinusoid_kernel", "sample_kernel",
-                 "tree_terms_kernel"):  # fmt: skip
+                 "tree_terms_kernel", "tree_geometry_kernel"):  # fmt: skip
         kernel = getattr(_kernels, name)
         monkeypatch.setattr(
             _kernels, name, lambda *a, _k=kernel, _n=name: calls.append(_n) or _k(*a)
@@ -531,11 +561,10 @@ def test_one_switch_selects_the_backend(get_model, monkeypatch):
         ctrl.step(0.0, q)
         ctrl.step(1e-3, q + 1e-4)
         expected = {
-            "geometry_kernel",
+            "tree_geometry_kernel",  # (the evaluations' terms and geometry, in one call)
             "law_kernel",
             "state_flow_margin_kernel",
             "sample_kernel",
-            "mass_derivatives_kernel",
             "sinusoid_kernel",
         }  # fmt: skip (the default scheme's step: one kernel call per sample on Panda)
         assert set(calls) >= expected if compiled else not calls, (compiled, set(calls))

@@ -33,7 +33,7 @@ import numpy as np
 
 from .. import kernels as _kernels
 from .._validation import Vector
-from ..models.pinocchio_model import PinocchioModel
+from ..models.tree_agreement import tree_terms_agree
 from ..trajectories.sinusoid import SinusoidTrajectory
 from .sample_record import LoopMemory, SampledStep
 
@@ -41,40 +41,26 @@ __all__ = ["CompiledSample", "compiled_sample"]
 
 #: The strides of a contiguous float64 vector: the only layout the kernel is compiled for.
 _STRIDE = (8,)
-#: M and ∇V of the tree against the model's own (CRBA, gravity), relative to their size.
-_AGREEMENT = 1e-10
-#: A joint range wider than this (rad or m) counts as unbounded for the check's second
-#: configuration, which is 30 % into each bounded range and 0.4 off the middle otherwise.
-_SPAN = 100.0
 
 
 class CompiledSample:
     """What :func:`~isstrack_pin.kernels.sampled_step.sample_kernel` needs that stays fixed over a
     run (the tree's arrays, the armature, the flags), and the call of one sample."""
 
-    def __init__(self, step: Any, base: PinocchioModel, P: np.ndarray | None) -> None:
+    def __init__(self, step: Any, tree_args: tuple) -> None:
         """``step``: the :class:`~.sampled_step.SampledDataStep` that owns this object;
-        ``base``: the Pinocchio model whose tree gives the terms; ``P``: r = Pθ when the step's
-        model is ``base`` in coordinates θ (a :class:`~isstrack_pin.models.reparametrize.
-        ReparametrizedModel`), else ``None``."""
+        ``tree_args``: its model's :meth:`~isstrack_pin.models.base.RobotModel._tree_arguments`
+        (the tree's arrays, the armature, P)."""
         from ..control.observer import _MAX_JUMPS_AT_ONCE
         from ..geometry.momentum import _SINGULAR_RATIO
         from ..kernels.sampled_step import memory_set, memory_size
 
         model = step.model
-        tree = base.tree
-        assert tree is not None  # checked by compiled_sample
-        P = np.empty((0, 0)) if P is None else P
+        self.model_args = (*tree_args, _SINGULAR_RATIO)
         # writable C-ordered arrays (copies where needed): numba compiles one signature per
         # layout and flag, so a read-only G0 of one model and a writable one of another
         # would compile the kernel twice
         own: Any = ("C", "W")  # (numpy's stubs type the flags as literals)
-        self.model_args = (
-            *(np.require(a, requirements=own)
-              for a in (tree.links, tree.parents, tree.prismatic, tree.ancestor)),
-            *(np.require(a, np.float64, own) for a in (tree.gravity, base.model.armature, P)),
-            _SINGULAR_RATIO,
-        )  # fmt: skip
         self.step = step
         self.G0 = np.require(model.constant_input_and_damping()[0], np.float64, own)
         self.mode = 0 if step.prediction == "expand" else 1
@@ -247,40 +233,17 @@ def _kernel_reference(traj: Any) -> np.ndarray:
 def compiled_sample(step: Any) -> CompiledSample | None:
     """A :class:`CompiledSample` for ``step`` if its model, scheme and options allow one
     (module docstring), else ``None``."""
-    from ..models.reparametrize import ReparametrizedModel
-
     model = step.model
-    base, P = model, None
-    if isinstance(model, ReparametrizedModel):  # the paper's angles on a URDF arm: r = Pθ
-        base, P = model.base, model.P
     if not (
         _kernels.compiled()
         and step.scheme == "exponential"
         and step.prediction in ("expand", "sample")
         and step.delay == 0
-        and isinstance(base, PinocchioModel)
-        and type(base)._terms is PinocchioModel._terms
-        and base.tree is not None
-        and model.constant_input_and_damping() is not None
         and getattr(step.law, "_DG", None) is not None
     ):
         return None
-    one = CompiledSample(step, base, P)
-    lo, hi = model.position_limits
-    q_mid = model.neutral()
-    with np.errstate(over="ignore", invalid="ignore"):  # (Pinocchio's default limits: ±1.8e308)
-        span = hi - lo
-    bounded = np.isfinite(span) & (span <= _SPAN)
-    q_off = np.where(bounded, np.where(bounded, lo, 0.0) + 0.3 * np.where(bounded, span, 0.0),
-                     q_mid + 0.4)  # fmt: skip
-    for q in (q_mid, q_off):  # the kernel's M and ∇V against the model's own
-        M_own, grad_V_own = model.mass_matrix(q), model.potential_gradient(q)
-        M, grad_V = one.terms(q)
-        scale_M = float(np.abs(M_own).max())
-        scale_V = float(np.abs(grad_V_own).max()) + scale_M
-        if not (  # (a NaN refuses too)
-            float(np.abs(M - M_own).max()) <= _AGREEMENT * scale_M
-            and float(np.abs(grad_V - grad_V_own).max()) <= _AGREEMENT * scale_V
-        ):
-            return None
-    return one
+    tree_args = model._tree_arguments()
+    if tree_args is None:
+        return None
+    one = CompiledSample(step, tree_args)
+    return one if tree_terms_agree(model, one.terms) else None

@@ -16,7 +16,8 @@ from numpy.typing import ArrayLike
 
 from .. import kernels as _kernels
 from .._validation import Vector, as_vector
-from ..geometry.momentum import MomentumGeometry, geometry_at
+from ..geometry.momentum import MomentumGeometry
+from ..geometry.tree_geometry import geometry_at
 from ..models.base import ModelTerms, RobotModel
 from ..trajectories import Trajectory, as_trajectory
 from .gains import TrackingGains

@@ -27,7 +27,6 @@ from .linalg import matmul, matvec, symmetric_eigh, symmetric_eigvalsh, transpos
 
 __all__ = [
     "MomentumGeometry",
-    "geometry_at",
     "geometry_from_terms",
     "momentum_factors",
     "momentum_geometry",
@@ -289,9 +288,3 @@ def momentum_geometry(model: RobotModel, q: ArrayLike) -> MomentumGeometry:
         SingularMassMatrixError: M(q) is not positive definite.
     """
     return geometry_from_terms(model.terms(q))
-
-
-def geometry_at(model: RobotModel, q: Vector) -> MomentumGeometry:
-    """:func:`momentum_geometry` for a validated ``q`` (finite float64, shape (n,)): the
-    simulator's hot path, with no checks of ``q``."""
-    return geometry_from_terms(model._terms(q))

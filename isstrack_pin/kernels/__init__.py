@@ -53,11 +53,11 @@ __all__ = [
     "mass_derivatives_state_kernel",
     "plain",
     "sample_kernel",
-    "sample_terms_kernel",
     "sinusoid_kernel",
     "state_flow_margin_kernel",
     "step_kernel",
     "torque_kernel",
+    "tree_geometry_kernel",
     "tree_terms_kernel",
     "usable",
 ]
@@ -160,7 +160,7 @@ def _load() -> None:
         exponential_torque_kernel=sampled_step.exponential_torque_kernel,
         tree_terms_kernel=kinematic_tree.tree_terms,
         sample_kernel=sampled_step.sample_kernel,
-        sample_terms_kernel=sampled_step.sample_terms,
+        tree_geometry_kernel=momentum.tree_geometry_to,
     )
     _LOADED = True
 
@@ -265,7 +265,8 @@ def sample_kernel(*args):
     return sample_kernel(*args)
 
 
-def sample_terms_kernel(*args):
-    """The model terms :func:`sample_kernel` forms from q (:mod:`.sampled_step`)."""
+def tree_geometry_kernel(*args):
+    """The model's terms and geometry at q from a kinematic tree, into the caller's arrays
+    (:func:`.momentum.tree_geometry_to`)."""
     _load()
-    return sample_terms_kernel(*args)
+    return tree_geometry_kernel(*args)

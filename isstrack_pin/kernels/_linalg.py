@@ -7,12 +7,15 @@ kernels that use them (tests/test_twins.py).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .cache import jit
 
 __all__ = [
     "SMALL",
+    "all_finite",
     "congruence",
     "congruent_to",
     "eig_rows_to",
@@ -168,3 +171,14 @@ def congruence(P, A):
     out = np.empty((n, n))
     congruent_to(out, P, A, False)
     return out
+
+
+@_jit
+def all_finite(A):
+    """Whether every entry of the matrix A is finite."""
+    n, m = A.shape
+    for i in range(n):
+        for j in range(m):
+            if not math.isfinite(A[i, j]):
+                return False
+    return True

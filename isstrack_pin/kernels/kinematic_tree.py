@@ -31,6 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._linalg import jit_kernel as _jit
+from ._linalg import mv_to
 from .reparametrize import congruence_kernel
 
 __all__ = [
@@ -38,6 +39,7 @@ __all__ = [
     "mass_derivatives_and_state",
     "mass_derivatives_kernel",
     "rotated_mass_derivatives_to",
+    "tree_model_terms",
     "tree_state_terms",
     "tree_terms",
 ]
@@ -372,3 +374,26 @@ def congruent_terms_kernel(P, r, M_r, grad_V_r, links, parents, prismatic, ances
     :func:`mass_derivatives_kernel` at r and the given M_r, ∇V_r, in one call."""
     _, dM, H = mass_derivatives_kernel(r, links, parents, prismatic, ancestor, gravity)
     return congruence_kernel(P, M_r, dM, grad_V_r, False, H)
+
+
+@_jit
+def tree_model_terms(q, links, parents, prismatic, ancestor, gravity, armature, P):
+    """(M, ∂M/∂q, ∂∇V/∂q, ∇V) at q of the model the tree belongs to: the tree's terms
+    (:func:`tree_terms`) with the joints' ``armature`` on M's diagonal (CRBA's M), in
+    coordinates θ = q with r = Pθ the tree's when ``P`` is (n, n)
+    (:func:`.reparametrize.congruence_kernel`; ``P`` empty: q = r). What the sampled step's
+    one call (:func:`.sampled_step.sample_kernel`) and the one-call geometry
+    (:func:`.momentum.tree_geometry_to`) form."""
+    n = q.shape[0]
+    if P.shape[0] == n:  # the paper's absolute angles on a URDF arm, for example
+        r = np.empty(n)
+        mv_to(r, P, q)
+        M_r, dM_r, H_r, grad_V_r = tree_terms(r, links, parents, prismatic, ancestor, gravity)
+        for i in range(n):
+            M_r[i, i] += armature[i]
+        M, dM, grad_V, H = congruence_kernel(P, M_r, dM_r, grad_V_r, False, H_r)
+        return M, dM, H, grad_V
+    M, dM, H, grad_V = tree_terms(q, links, parents, prismatic, ancestor, gravity)
+    for i in range(n):
+        M[i, i] += armature[i]
+    return M, dM, H, grad_V

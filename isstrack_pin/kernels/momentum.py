@@ -5,6 +5,8 @@ With M = U diag(s²) Uᵀ the kernel keeps X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U = (
 (eq 14 is diagonal there) and never rotates it back. From an explicit ∂M/∂q
 (:func:`geometry_warm`) the rotation is the only O(n⁴) work, two products per i; from a
 kinematic tree's state (:func:`geometry_tree_to`) it is O(n³) and ∂M/∂q is never formed.
+:func:`tree_geometry_to` is the whole geometry at q from a kinematic tree in one call, the
+model's terms included (the evaluation path's, :mod:`isstrack_pin.geometry.tree_geometry`).
 """
 
 from __future__ import annotations
@@ -12,11 +14,17 @@ from __future__ import annotations
 import numpy as np
 
 from ._eigen import eigh_warm
-from ._linalg import SMALL, mm
+from ._linalg import SMALL, all_finite, mm
 from ._linalg import jit_kernel as _jit
-from .kinematic_tree import rotated_mass_derivatives_to
+from .kinematic_tree import rotated_mass_derivatives_to, tree_model_terms
 
-__all__ = ["geometry_kernel", "geometry_tree_kernel", "geometry_tree_to", "geometry_warm"]
+__all__ = [
+    "geometry_kernel",
+    "geometry_tree_kernel",
+    "geometry_tree_to",
+    "geometry_warm",
+    "tree_geometry_to",
+]
 
 
 @_jit
@@ -102,3 +110,32 @@ def geometry_warm(M, dM, W):
             for c in range(n):
                 X[i, d, c] = Xr[d, i * n + c] / (s[d] + s[c])
     return lam, U, F, X, s
+
+
+@_jit
+def tree_geometry_to(
+    q, links, parents, prismatic, ancestor, gravity, armature, P, M, dM, H, grad_V, lam, U, F,
+    X, s,
+):  # fmt: skip
+    """The model's terms at q from its kinematic tree (:func:`.kinematic_tree.tree_model_terms`:
+    the tree's arrays, the joints' ``armature``, ``P`` (n, n) for coordinates θ with r = Pθ or
+    empty) and their geometry (:func:`geometry_warm`, no starting basis), written into the
+    caller's arrays: M, H = ∂∇V/∂q (n, n), ∂M/∂q (n, n, n), ∇V, λ (n,), U (n, n),
+    F = [Uᵀ, T, T⁻¹] (3, n, n), X (n, n, n) and s = √λ (n,). Returns whether M is finite
+    (when it is not, nothing but M is written)."""
+    M_q, dM_q, H_q, grad_V_q = tree_model_terms(
+        q, links, parents, prismatic, ancestor, gravity, armature, P
+    )  # fmt: skip
+    M[:, :] = M_q
+    if not all_finite(M_q):
+        return False
+    lam_q, U_q, F_q, X_q, s_q = geometry_warm(M_q, dM_q, np.empty((0, 0)))
+    dM[:, :, :] = dM_q
+    H[:, :] = H_q
+    grad_V[:] = grad_V_q
+    lam[:] = lam_q
+    U[:, :] = U_q
+    F[:, :, :] = F_q
+    X[:, :, :] = X_q
+    s[:] = s_q
+    return True

@@ -27,14 +27,13 @@ import math
 import numpy as np
 
 from ._eigen import eigh_warm, lambda_min_warm
+from ._linalg import all_finite, mm_to, mv_to
 from ._linalg import jit_kernel as _jit
-from ._linalg import mm_to, mv_to
-from .kinematic_tree import tree_state_terms, tree_terms
+from .kinematic_tree import tree_model_terms, tree_state_terms
 from .law import LAW_MATRICES, LAW_VECTORS, law_sum_to, law_to
 from .momentum import geometry_tree_to, geometry_warm
 from .observer import flow_margin_to
 from .prediction import predicted_to
-from .reparametrize import congruence_kernel
 from .trajectories import sinusoid_kernel
 
 __all__ = [
@@ -46,7 +45,6 @@ __all__ = [
     "memory_set",
     "memory_size",
     "sample_kernel",
-    "sample_terms",
     "step_kernel",
     "torque_kernel",
 ]
@@ -602,38 +600,6 @@ def _first_flow(f1, xp_free, y_e, G_prev, u_held, fast, suspend):
 
 
 @_jit
-def _finite(A):
-    """Whether every entry of the matrix A is finite."""
-    n, m = A.shape
-    for i in range(n):
-        for j in range(m):
-            if not math.isfinite(A[i, j]):
-                return False
-    return True
-
-
-@_jit
-def sample_terms(q, links, parents, prismatic, ancestor, gravity, armature, P):
-    """(M, ∂M/∂q, ∂∇V/∂q, ∇V) at q as :func:`sample_kernel` forms them: the tree's terms
-    (:func:`.kinematic_tree.tree_terms`) with the joints' ``armature`` on M's diagonal, in
-    coordinates θ = q with r = Pθ the tree's when ``P`` is (n, n)
-    (:func:`.reparametrize.congruence_kernel`; ``P`` empty: q = r)."""
-    n = q.shape[0]
-    if P.shape[0] == n:  # the paper's absolute angles on a URDF arm, for example
-        r = np.empty(n)
-        mv_to(r, P, q)
-        M_r, dM_r, H_r, grad_V_r = tree_terms(r, links, parents, prismatic, ancestor, gravity)
-        for i in range(n):
-            M_r[i, i] += armature[i]
-        M, dM, grad_V, H = congruence_kernel(P, M_r, dM_r, grad_V_r, False, H_r)
-        return M, dM, H, grad_V
-    M, dM, H, grad_V = tree_terms(q, links, parents, prismatic, ancestor, gravity)
-    for i in range(n):
-        M[i, i] += armature[i]
-    return M, dM, H, grad_V
-
-
-@_jit
 def _terms_out(M, grad_V, M_out, res, phi):
     """:func:`sample_kernel` in mode :data:`TERMS_ONLY`: M into ``M_out``, ∇V into ``res[0]``,
     and the status tuple."""
@@ -702,10 +668,10 @@ def sample_kernel(
     W_M = _basis(warm, 0)[0]
     X = X_out  # this sample's X[i] = Uᵀ(∂T⁻¹/∂qᵢ)U, formed where the memory keeps it
     if P.shape[0] == n:  # in coordinates θ: through ∂M/∂θ, the congruence of ∂M/∂r
-        M, dM, H, grad_V = sample_terms(
+        M, dM, H, grad_V = tree_model_terms(
             q, links, parents, prismatic, ancestor, gravity, armature, P
         )  # fmt: skip
-        if not _finite(M):
+        if not all_finite(M):
             return redo
         if mode == TERMS_ONLY:
             return _terms_out(M, grad_V, G_out, res, phi)
@@ -717,7 +683,7 @@ def sample_kernel(
         )  # fmt: skip
         for i in range(n):
             M[i, i] += armature[i]
-        if not _finite(M):
+        if not all_finite(M):
             return redo
         if mode == TERMS_ONLY:
             return _terms_out(M, grad_V, G_out, res, phi)

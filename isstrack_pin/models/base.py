@@ -184,6 +184,15 @@ class RobotModel(ABC):
         return self._terms(q)
 
     # -- unchecked fast paths (the simulator's hot loop; arguments validated by the caller) --
+    def _tree_arguments(self) -> tuple | None:
+        """The model arguments of the kinematic-tree kernels, (links, parents, prismatic,
+        ancestor, gravity, armature, P), when this model's M, ∂M/∂q, ∇V and ∂∇V/∂q are a
+        kinematic tree's (:func:`isstrack_pin.kernels.kinematic_tree.tree_model_terms`) and its
+        input and damping matrices are constant; else ``None`` (the default). The one-call
+        paths (the sampled step's, the geometry's) use them after
+        :func:`~.kinematic_tree.tree_terms_agree`."""
+        return None
+
     def _terms(self, q: Vector) -> ModelTerms:
         """:meth:`terms` for a ``q`` already known to be a finite float64 vector of shape (n,).
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 import numpy as np
 import pinocchio as pin
@@ -151,6 +152,22 @@ class PinocchioModel(RobotModel):
 
     def constant_input_and_damping(self) -> tuple[Matrix, Matrix]:
         return self._G0, self._D0
+
+    def _tree_arguments(self) -> tuple | None:
+        """The tree's arrays, Pinocchio's armature and an empty P, as writable C-ordered
+        arrays (numba compiles one signature per layout and flag), when the model has a
+        tree and its own terms are this class's (a subclass's :meth:`_terms` is its own)."""
+        if self.tree is None or type(self)._terms is not PinocchioModel._terms:
+            return None
+        if "_tree_args" not in self.__dict__:  # (formed once: the hot paths ask every call)
+            tree, own = self.tree, cast(Any, ("C", "W"))  # (numpy's stubs: literals)
+            self._tree_args = (
+                *(np.require(a, requirements=own)
+                  for a in (tree.links, tree.parents, tree.prismatic, tree.ancestor)),
+                *(np.require(a, np.float64, own)
+                  for a in (tree.gravity, self.model.armature, np.empty((0, 0)))),
+            )  # fmt: skip
+        return self._tree_args
 
     def _terms(self, q: Vector) -> ModelTerms:
         """CRBA, generalised gravity and ∂M/∂q: the calls the geometry needs (with the tree's

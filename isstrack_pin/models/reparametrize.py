@@ -107,6 +107,18 @@ class ReparametrizedModel(RobotModel):
             self._constant_G0_inv = np.linalg.inv(self._constant_GD[0])
         return self._constant_GD
 
+    def _tree_arguments(self) -> tuple | None:
+        """The base model's, with P (r = Pθ), when its terms are a tree's, the input and
+        damping are constant and this class's :meth:`_terms` is the one in use."""
+        if type(self)._terms is not ReparametrizedModel._terms:
+            return None
+        if self.constant_input_and_damping() is None:
+            return None
+        base = self.base._tree_arguments()
+        if base is None:
+            return None
+        return (*base[:6], np.require(self.P, np.float64, ("C", "W")))
+
     def _terms(self, q: Vector) -> ModelTerms:
         P, PT = self.P, self._PT
         constant = self.constant_input_and_damping()
