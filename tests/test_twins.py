@@ -220,6 +220,10 @@ def check_law(model, name, sample_q):
         for row, key in enumerate(fields):
             _close(r[row], getattr(want, key), key)
         _close(r[8, 0], want.H_e, "H_e")
+        u, xp_dot = law.evaluate(t, q, x_p, phi, g)  # the sinusoid evaluated in the kernel
+        assert law._ref.shape == (4, model.nv), "the evaluation's kernel formed the reference"
+        _close(u, want.u, "u (reference in the kernel)")
+        _close(xp_dot, want.xp_dot, "xp_dot (reference in the kernel)")
         # the extrapolated form, against the plain law at predicted_geometry
         prev = states[k - 1][1]
         c, dq = 0.7, 0.05 * np.sin(np.arange(model.nv) + k)
@@ -565,8 +569,8 @@ def test_one_switch_selects_the_backend(get_model, monkeypatch):
             "law_kernel",
             "state_flow_margin_kernel",
             "sample_kernel",
-            "sinusoid_kernel",
-        }  # fmt: skip (the default scheme's step: one kernel call per sample on Panda)
+        }  # fmt: skip (the default scheme's step: one kernel call per sample on Panda; the
+        # sinusoid reference is evaluated inside the law's and the sample's kernels)
         assert set(calls) >= expected if compiled else not calls, (compiled, set(calls))
 
 

@@ -34,7 +34,7 @@ import numpy as np
 from .. import kernels as _kernels
 from .._validation import Vector
 from ..models.tree_agreement import tree_terms_agree
-from ..trajectories.sinusoid import SinusoidTrajectory
+from ..trajectories.sinusoid import kernel_reference
 from .sample_record import LoopMemory, SampledStep
 
 __all__ = ["CompiledSample", "compiled_sample"]
@@ -161,7 +161,7 @@ class CompiledSample:
             self._load(mem, k_in, update, extrapolate > 0.0, has_prev)
         traj = law.trajectory
         if traj is not self._ref_of:  # a sinusoid reference is evaluated inside the kernel
-            self._ref_of, self._ref = traj, _kernel_reference(traj)
+            self._ref_of, self._ref = traj, kernel_reference(traj)
         ref = self._ref
         return _kernels.sample_kernel(
             q, *self.model_args, *self._law_constants(), obs.x_p, obs.phi, t,
@@ -219,15 +219,6 @@ class CompiledSample:
             mem.saturated_samples, zeta, gap,
         ))  # fmt: skip
         return u_out
-
-
-def _kernel_reference(traj: Any) -> np.ndarray:
-    """The parameters (4, n) from which the kernel evaluates ``traj`` itself: a
-    :class:`~isstrack_pin.trajectories.sinusoid.SinusoidTrajectory` whose stacked evaluation is
-    the sinusoid kernel's (not a subclass's own); else empty (the kernel is given the rows)."""
-    if type(traj).evaluate_stacked is SinusoidTrajectory.evaluate_stacked:
-        return np.require(traj.kernel_parameters, np.float64, ("C", "W"))
-    return np.empty((0, 0))
 
 
 def compiled_sample(step: Any) -> CompiledSample | None:

@@ -22,6 +22,7 @@ from ..geometry.linalg import dot, matvec
 from ..geometry.momentum import MomentumGeometry
 from ..models.base import ModelTerms, RobotModel
 from ..trajectories import Trajectory
+from ..trajectories.sinusoid import kernel_reference
 from .gains import TrackingGains
 
 __all__ = ["ControlOutput", "TrackingLaw", "reference_terms", "tracking_law"]
@@ -52,6 +53,8 @@ class ControlOutput(NamedTuple):
 #: One matrix times a vector or a matrix: ``ndarray.dot`` unbound (``np.dot`` goes through a
 #: Python-level ``__array_function__`` dispatcher first: 0.77 against 0.54 µs for 7 × 7).
 _DOT = np.ndarray.dot
+#: The compiled law's empty reference parameters and rows (the other input form is given).
+_NO_REFERENCE, _NO_ROWS = np.empty((0, 0)), np.empty((0, 0))
 
 
 def reference_terms(
@@ -168,6 +171,8 @@ class TrackingLaw:
         self._DG = None if constant is None else (constant[1], np.linalg.inv(constant[0]))
         self._stacked: tuple[TrackingGains, np.ndarray] | None = None
         self._last: tuple | None = None  # (t, g, q, reference, reference_terms), step_output
+        self._ref_of: Trajectory | None = None  # the trajectory ``_ref`` holds the parameters of
+        self._ref = _NO_REFERENCE  # (kernel_reference: a sinusoid's, evaluated in the kernel)
 
     def plain(
         self,
@@ -222,8 +227,8 @@ class TrackingLaw:
         Qd = self.trajectory.evaluate_stacked(t)  # rows q_d, q̇_d, q̈_d
         tm = g.terms
         r = _kernels.law_kernel(
-            g.X, g.factors, self.constants(tm), q, x_p, Qd, tm.grad_V, phi, self.gains.alpha,
-            self.undamped, self.unit_input,
+            g.X, g.factors, self.constants(tm), q, x_p, Qd, _NO_REFERENCE, t, tm.grad_V, phi,
+            self.gains.alpha, self.undamped, self.unit_input,
         )  # fmt: skip
         return ControlOutput(
             r[0], r[1], r[2], r[3], r[4], Qd[0], r[5], r[6], r[7], float(r[8, 0]), g
@@ -234,10 +239,14 @@ class TrackingLaw:
     ) -> tuple[Vector, Vector]:
         """(u, ẋ_p) of :meth:`output` (what a simulator integrates)."""
         if _kernels.compiled():  # the kernel call of :meth:`kernel`, inline (the solver's hot path)
-            tm = g.terms
+            tm, traj = g.terms, self.trajectory
+            if traj is not self._ref_of:  # a sinusoid reference is evaluated inside the kernel
+                self._ref_of, self._ref = traj, kernel_reference(traj)
+            ref = self._ref
             r = _kernels.law_kernel(
-                g.X, g.factors, self.constants(tm), q, x_p, self.trajectory.evaluate_stacked(t),
-                tm.grad_V, phi, self.gains.alpha, self.undamped, self.unit_input,
+                g.X, g.factors, self.constants(tm), q, x_p,
+                _NO_ROWS if ref.shape[0] else traj.evaluate_stacked(t), ref, t, tm.grad_V, phi,
+                self.gains.alpha, self.undamped, self.unit_input,
             )  # fmt: skip
             return r[0], r[2]
         out = self.plain(g, q, x_p, phi, self.trajectory.evaluate(t))
@@ -250,8 +259,8 @@ class TrackingLaw:
         (9, n), with the reference ``Qd`` = [q_d, q̇_d, q̈_d] stacked (3, n)."""
         tm = g.terms
         return _kernels.law_kernel(
-            g.X, g.factors, self.constants(tm), q, x_p, Qd, tm.grad_V, phi, self.gains.alpha,
-            self.undamped, self.unit_input,
+            g.X, g.factors, self.constants(tm), q, x_p, Qd, _NO_REFERENCE, 0.0, tm.grad_V, phi,
+            self.gains.alpha, self.undamped, self.unit_input,
         )  # fmt: skip
 
     def constants(self, terms: ModelTerms | None) -> np.ndarray:

@@ -15,6 +15,7 @@ import numpy as np
 
 from ._linalg import eig_rows_to, mtv_to, mv_to
 from ._linalg import jit_kernel as _jit
+from .trajectories import sinusoid_kernel
 
 __all__ = ["LAW_MATRICES", "LAW_VECTORS", "law_kernel", "law_sum_to", "law_to"]
 
@@ -151,15 +152,21 @@ def law_sum_to(
 
 
 @_jit
-def law_kernel(X, F, C, q, x_p, Qd, grad_V, phi, alpha, undamped, unit_input):
+def law_kernel(X, F, C, q, x_p, Qd, ref, t, grad_V, phi, alpha, undamped, unit_input):
     """The law of :func:`isstrack_pin.control.law.tracking_law` at one configuration, with
     ``F`` = [Uᵀ, T, T⁻¹], ``X`` = Uᵀ (∂T⁻¹/∂qᵢ) U stacked (n, n, n), ``C`` = [D0, G0⁻¹, K_p,
-    K_d] and ``Qd`` = [q_d, q̇_d, q̈_d] stacked (D = T D0 T and G⁻¹ = G0⁻¹T⁻¹ (12) are formed
-    here). Returns rows (u, u_o, ẋ_p, p̂, p_d, q_e, p_e, ỹ_e, [H̃_e, 0, …]), shape (9, n).
+    K_d] and ``Qd`` = [q_d, q̇_d, q̈_d] stacked, or a sinusoid's parameters ``ref`` (4, n) from
+    which this call forms them at time t (:func:`.trajectories.sinusoid_kernel`; ``ref`` empty:
+    ``Qd`` is given). D = T D0 T and G⁻¹ = G0⁻¹T⁻¹ (12) are formed here. Returns rows (u, u_o,
+    ẋ_p, p̂, p_d, q_e, p_e, ỹ_e, [H̃_e, 0, …]), shape (9, n).
 
     A(q, p)ᵀ = R(p̃) Uᵀ, so S(q, p̂) = T (A(p̂)ᵀ − A(p̂)) T and the products with
     A(q, q̇_d) go through the eigenbasis without ∂T⁻¹/∂q itself."""
     n = q.shape[0]
+    if ref.shape[0] == 4:
+        times = np.empty(1)
+        times[0] = t
+        Qd = sinusoid_kernel(ref, times)
     out = np.empty((9, n))
     V = np.empty((LAW_VECTORS, n))
     Ms = np.empty((LAW_MATRICES, n, n))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any, cast
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -10,7 +12,7 @@ from .._validation import as_vector
 from ..exceptions import TrajectoryError
 from .base import Trajectory, TrajectorySample
 
-__all__ = ["SinusoidTrajectory"]
+__all__ = ["SinusoidTrajectory", "kernel_reference"]
 
 
 class SinusoidTrajectory(Trajectory):
@@ -58,3 +60,13 @@ class SinusoidTrajectory(Trajectory):
                 self.kernel_parameters, np.array(times, dtype=np.float64)
             )
         return super().evaluate_stacked(*times)
+
+
+def kernel_reference(traj: Any) -> np.ndarray:
+    """The parameters (4, n) from which a compiled kernel evaluates ``traj`` itself (the law's
+    and the one-call step's): a :class:`SinusoidTrajectory` whose stacked evaluation is this
+    class's (not a subclass's own); else an empty (0, 0) array (the kernel is given the rows)."""
+    if type(traj).evaluate_stacked is SinusoidTrajectory.evaluate_stacked:
+        params = cast(SinusoidTrajectory, traj).kernel_parameters
+        return np.require(params, np.float64, cast(Any, ("C", "W")))
+    return np.empty((0, 0))
