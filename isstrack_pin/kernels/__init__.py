@@ -25,7 +25,7 @@ sample's eigenvectors, in :mod:`._eigen`. **One switch** says which backend runs
 ``False``, and the kernels loaded). numba is imported on the first kernel call, not with the
 library, and its compilation is cached on disk in a directory keyed on the version and the
 kernel sources (:mod:`isstrack_pin.kernels.cache`): the first run after installing compiles
-(80–100 s for a robot's step on two cores) and says so first, with one
+(80–110 s for a robot's step on two cores) and says so first, with one
 :class:`~isstrack_pin.exceptions.CompilingKernelsWarning`; later runs load the machine code.
 """
 

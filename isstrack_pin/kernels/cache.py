@@ -22,7 +22,7 @@ numba functions of other packages in the same process are not affected.
 
 **The first use announces itself.** When numba finds no machine code for a kernel in that
 directory (the first use after installing or upgrading, an emptied cache), it compiles, which
-takes :data:`FIRST_COMPILE_SECONDS` (80–100 s) for a robot's first ``reset`` on the 2-core
+takes :data:`FIRST_COMPILE_SECONDS` (80–110 s) for a robot's first ``reset`` on the 2-core
 benchmark machine (``benchmarks/fresh_process.py`` measures it). Before the first such
 compilation in a process, one :class:`~isstrack_pin.exceptions.CompilingKernelsWarning` says
 so, with that duration and the directory. The decision is numba's own cache lookup: :func:`jit`
@@ -64,7 +64,7 @@ __all__ = [
 #: (87–94 s before, with the general path's kernels for the initial state;
 #: ``benchmarks/fresh_process.py``; 41–89 s with the smaller kernels of 2026-12-17, longer the
 #: busier the cores).
-FIRST_COMPILE_SECONDS = (80.0, 100.0)
+FIRST_COMPILE_SECONDS = (80.0, 110.0)
 
 #: This package's kernels live in modules named ``isstrack_pin.kernels.*``.
 _KERNEL_PACKAGE = __name__.rsplit(".", 1)[0]
