@@ -348,7 +348,8 @@ def test_samples_alternating_with_the_general_path_equal_it(monkeypatch):
 def test_the_memory_sets_tile_their_arena_in_the_documented_order(n):
     """:func:`memory_set`'s eleven views are the two rows of the arena cut end to end (no
     overlap, no gap, :func:`memory_size` long), with the shapes its docstring gives, and they
-    are views: what the kernel writes into them is what Python reads back."""
+    are views: what the kernel writes into them is what Python reads back; its Python form
+    (what CompiledSample calls) cuts the same views."""
     from isstrack_pin.kernels.sampled_step import memory_set, memory_size
 
     size = memory_size(n)
@@ -360,3 +361,6 @@ def test_the_memory_sets_tile_their_arena_in_the_documented_order(n):
         np.testing.assert_array_equal(np.concatenate([v.ravel() for v in views]), memory[k])
         views[10][-1, -1, -1] = -1.0
         assert memory[k, -1] == -1.0
+        for mine, its in zip(memory_set.py_func(memory, k, n), views, strict=True):
+            assert np.shares_memory(mine, its) and mine.shape == its.shape  # the same views
+            np.testing.assert_array_equal(mine, its)

@@ -72,7 +72,9 @@ class CompiledSample:
         # X, Uᵀ and the eigensolvers' bases W and vectors w), written in turn: a sample reads
         # the last one's; one array argument of the kernel where nineteen were
         self.memory = np.zeros((2, memory_size(n)))
-        self._views = [memory_set(self.memory, k, n) for k in (0, 1)]
+        # (the kernel's own function run by numpy: its views, without loading it from numba's
+        # cache, ~6 ms of a fresh process's first torque)
+        self._views = [memory_set.py_func(self.memory, k, n) for k in (0, 1)]
         self._bases = [(v[10], v[8]) for v in self._views]  # (X, Uᵀ) as the memory keeps them
         self._last: int | None = None  # the set the last sample the kernel did wrote
         self._law_key: tuple = ()  # what the law's constant arguments were built from
@@ -134,7 +136,7 @@ class CompiledSample:
                          0, res, TERMS_ONLY)  # fmt: skip
         finally:
             self.memory, self._last = memory, last
-        return memory_set(scratch, 0, n)[7].copy(), res[0]
+        return memory_set.py_func(scratch, 0, n)[7].copy(), res[0]
 
     def _kernel(
         self, mem: LoopMemory, t: float, q: Vector, hp: float, h_m: float, k_out: int,
