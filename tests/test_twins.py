@@ -167,7 +167,7 @@ def check_geometry(model, name, sample_q):
         one = tree_geometry(model)  # terms and geometry in one call, up to 16 joints
         if model._tree_arguments() is not None:
             assert (one is not None) == (model.nv <= STATE_ABOVE), "one call up to 16 joints"
-        if one is not None:  # (above, the tree's M and CRBA's differ by rounding, cond ≈ 1e4)
+        if one is not None:  # (above 16 joints, T from the tree's M and CRBA's differ by 2e-12)
             g1 = one(q)
             for key, x, y in (("M", g1.terms.M, M), ("dM", g1.terms.dM, terms.dM),
                               ("∇V", g1.terms.grad_V, terms.grad_V),
