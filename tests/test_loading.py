@@ -354,16 +354,21 @@ def test_floating_root_under_a_revolute_arm_rejected():
         load_robot(xml)
 
 
+def _arm_to(tip: str, name: str, axis: str) -> str:
+    """A two-joint arm: base → a by j1 (about y), a → the link ``tip`` by joint ``name``."""
+    return robot(
+        link("base", None),
+        link("a"),
+        tip,
+        joint("j1", "revolute", "base", "a", axis="0 1 0"),
+        joint(name, "revolute", "a", "tip", axis=axis),
+    )
+
+
 def test_massless_branch_is_singular():
     """A joint whose child has no inertial and nothing beyond it: M is singular, joint is named."""
     for tip in (link("tip", None), link("tip", 0.0)):
-        xml = robot(
-            link("base", None),
-            link("a"),
-            tip,
-            joint("j1", "revolute", "base", "a", axis="0 1 0"),
-            joint("j_empty", "revolute", "a", "tip", axis="0 1 0"),
-        )
+        xml = _arm_to(tip, "j_empty", "0 1 0")
         with raises(
             SingularMassMatrixError, match=r"singular .*joint\(s\) j_empty move no mass"
         ) as info:
@@ -624,13 +629,7 @@ def test_a_point_mass_on_its_joint_axis_is_named_as_such():
         '<link name="tip"><inertial><origin xyz="0 0 0"/><mass value="1.0"/>'
         '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>'
     )
-    xml = robot(
-        link("base", None),
-        link("a"),
-        point,
-        joint("j1", "revolute", "base", "a", axis="0 1 0"),
-        joint("j_point", "revolute", "a", "tip", axis="0 0 1"),
-    )
+    xml = _arm_to(point, "j_point", "0 0 1")
     with raises(
         SingularMassMatrixError, match=r"j_point move no mass or inertia \(what they "
     ) as info:
