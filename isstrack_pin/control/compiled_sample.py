@@ -66,7 +66,7 @@ class CompiledSample:
         self.mode = 0 if step.prediction == "expand" else 1
         self.max_jumps = _MAX_JUMPS_AT_ONCE
         self.n = model.nv
-        self._empty = (np.empty(0), np.empty((0, 0)), np.empty((0, 0, 0)))
+        self._no_rows = np.empty((0, 0))  # (the reference rows when the kernel forms them)
         n = self.n
         # the loop memory's two sets in one arena (ẋ_p^free, ỹ_e, the fast term, u, q, q̇̂, G,
         # X, Uᵀ and the eigensolvers' bases W and vectors w), written in turn: a sample reads
@@ -80,7 +80,7 @@ class CompiledSample:
         self._law_key: tuple = ()  # what the law's constant arguments were built from
         self._law_args: tuple = ()
         self._ref_of: Any = None  # the reference whose kernel parameters ``_ref`` holds
-        self._ref = self._empty[1]
+        self._ref = self._no_rows
 
     def __call__(self, mem: LoopMemory, t: float, q: Any) -> Vector | None:
         """The torque to hold from sample (t, q), or ``None`` when the general path must run
@@ -167,7 +167,7 @@ class CompiledSample:
         ref = self._ref
         return _kernels.sample_kernel(
             q, *self.model_args, *self._law_constants(), obs.x_p, obs.phi, t,
-            self._empty[1] if ref.shape[0] else traj.evaluate_stacked(t, t + tau), ref, tau,
+            self._no_rows if ref.shape[0] else traj.evaluate_stacked(t, t + tau), ref, tau,
             hp, h_m, update, update and mem.clipped[0], extrapolate, mode, self.memory, k_in,
             k_out, self._last is not None, has_prev, res,
         )  # fmt: skip
