@@ -105,13 +105,17 @@ def test_slow_stiffness_warns_and_names_a_fast_kappa():
         simulate(_ctrl(kappa=1e5), q0=Q0, p0=P0, t_span=(0.0, 1e-3), method="LSODA")
 
 
-def test_one_crba_per_configuration_and_none_repeated(monkeypatch):
+@pytest.mark.parametrize("one_call", [False, True], ids=["general", "one_call_flow"])
+def test_one_crba_per_configuration_and_none_repeated(monkeypatch, one_call):
     """The geometry is computed once per (t, state): the right-hand side, the event function,
     the plant and the recording share it, so no configuration sees a second mass matrix
-    (CRBA's, or the one-call geometry's from the kinematic tree)."""
+    (CRBA's, the one-call geometry's from the kinematic tree, or the one-call flow's). The
+    general path is the one a controller whose ``evaluate`` is replaced takes; the one-call
+    flow's check at set-up forms q0's M a second time, and that is the one repeat allowed."""
     crba_q: list[bytes] = []
     rhs_q: list[bytes] = []
     real_crba, real_tree = pin.crba, _kernels.tree_geometry_kernel
+    real_flow = _kernels.closed_loop_kernel
 
     def counting_crba(model, data, q):
         crba_q.append(np.asarray(q).tobytes())
@@ -121,6 +125,11 @@ def test_one_crba_per_configuration_and_none_repeated(monkeypatch):
         crba_q.append(np.asarray(q).tobytes())
         return real_tree(q, *args)
 
+    def counting_flow(q, *args):
+        crba_q.append(np.asarray(q).tobytes())
+        rhs_q.append(np.asarray(q).tobytes())
+        return real_flow(q, *args)
+
     model = cached_model("two_link_vertical")
     ctrl = ISSTrackingController(model, PaperTrajectory(), kappa=1.0, **GAINS)
     real_evaluate = ctrl.evaluate
@@ -129,13 +138,23 @@ def test_one_crba_per_configuration_and_none_repeated(monkeypatch):
         rhs_q.append(q.tobytes())
         return real_evaluate(t, q, x)
 
-    monkeypatch.setattr(ctrl, "evaluate", counting_evaluate)
+    if not one_call:  # (an instance's own evaluate: the general right-hand side)
+        monkeypatch.setattr(ctrl, "evaluate", counting_evaluate)
     monkeypatch.setattr(pin, "crba", counting_crba)
     monkeypatch.setattr(_kernels, "tree_geometry_kernel", counting_tree)
+    monkeypatch.setattr(_kernels, "closed_loop_kernel", counting_flow)
     res = simulate(ctrl, q0=Q0, p0=P0, t_span=(0.0, 4.0))
     monkeypatch.setattr(pin, "crba", real_crba)
     monkeypatch.setattr(_kernels, "tree_geometry_kernel", real_tree)
-    assert res.n_jumps > 0 and res.meta["n_rhs"] == len(rhs_q)
+    q0 = np.asarray(Q0, dtype=np.float64).tobytes()
+    if one_call:  # reset's M at q0, the set-up check's; the first right-hand side reuses it
+        assert crba_q.count(q0) == 2
+        crba_q.remove(q0)
+    assert res.n_jumps > 0 and res.meta["n_rhs"] >= len(rhs_q)
+    if not one_call:  # (restarts after jumps at a known q take the general right-hand side)
+        assert res.meta["n_rhs"] == len(rhs_q)
+    else:
+        assert res.meta["n_rhs"] - len(rhs_q) <= res.n_jumps
     assert len(crba_q) == len(set(crba_q)), "a configuration got a second CRBA"
     assert set(rhs_q) <= set(crba_q)
     # what else needed a CRBA: event localisation and interpolated output samples only

@@ -88,6 +88,7 @@ def test_the_key_covers_the_version_and_every_kernel_file(monkeypatch):
     assert names == [
         "_eigen.py",
         "_linalg.py",
+        "continuous.py",
         "kinematic_tree.py",
         "law.py",
         "momentum.py",

@@ -315,11 +315,13 @@ def check_kinematic_tree(model, name, sample_q):
     """M, ∂M/∂q and ∂∇V/∂q from one pass of the tree against Pinocchio's route: CRBA, the n
     Coriolis matrices (∂M/∂q_k = C(q, e_k) + C(q, e_k)ᵀ), the gravity derivatives; and
     Uᵀ(∂M/∂q_k)U from the tree's state against the Coriolis route's."""
+    from isstrack_pin.geometry.tree_geometry import tree_geometry
     from isstrack_pin.kernels.kinematic_tree import (
         rotated_mass_derivatives_to,
         tree_model_terms,
         tree_state_terms,
     )
+    from isstrack_pin.models.kinematic_tree import STATE_ABOVE
 
     base = _tree_model(model)
     for q in sample_q(base, name, k=3, salt=4):
@@ -358,6 +360,13 @@ def check_kinematic_tree(model, name, sample_q):
         got = tree_model_terms(q, *args)
         for key, x, y in zip(("M", "dM", "∂∇V/∂q", "∇V"), got, want, strict=True):
             _close(x, y, f"{key} of tree_model_terms")
+    if args is not None and model.nv <= STATE_ABOVE:  # the recorder's, all samples in one call
+        Q = np.array(sample_q(model, name, k=3, salt=6))
+        stacked = tree_geometry(model).stacked_terms(np.asfortranarray(Q))  # (not C-ordered)
+        for k, q in enumerate(Q):
+            terms = model.terms(q)
+            for key in ("q", "M", "dM", "grad_V_jac", "grad_V", "G0", "D0", "G0_inv"):
+                _close(getattr(stacked, key)[k], getattr(terms, key), f"{key} of stacked_terms")
 
 
 def check_reparametrize(model, name, sample_q):
@@ -387,6 +396,44 @@ def check_sinusoid(model, name, sample_q):
     times = np.array([0.0, 0.37, 2.5])
     got = _kernels.sinusoid_kernel(traj.kernel_parameters, times)
     _close(got, np.vstack([np.stack(traj.evaluate(t)) for t in times]), "q_d, q̇_d, q̈_d")
+
+
+def check_closed_loop(model, name, sample_q):
+    """The closed loop's flow in one call against the general right-hand side (the
+    controller's evaluation and Pinocchio's ABA), with a disturbance, at random (q, q̇, x_p),
+    t and φ; and the geometry it keeps equals geometry_at's."""
+    from isstrack_pin.geometry.tree_geometry import geometry_at, tree_geometry
+    from isstrack_pin.simulation.continuous import _ClosedLoop
+    from isstrack_pin.simulation.one_call_flow import one_call_flow
+    from isstrack_pin.simulation.setup import RunSetup
+
+    ctrl = _controller(model)
+    n = model.nv
+    rng = np.random.default_rng(len(name) + 7)
+    q0 = sample_q(model, name, k=1, salt=5)[0]
+    delta = rng.uniform(-2, 2, n)
+    setup = RunSetup.validate(
+        ctrl, model, q0=q0, p0=np.zeros(n), t_span=(0.0, 1.0), disturbance=delta
+    )  # fmt: skip
+    loop = _ClosedLoop(setup)
+    y0 = np.concatenate([q0, rng.uniform(-1, 1, 2 * n)])
+    ctrl.reset(0.0, q0)
+    flow = one_call_flow(setup, loop.general_rhs, y0)
+    assert (flow is not None) == (tree_geometry(model) is not None), "where it applies"
+    if flow is None:
+        return
+    for q in sample_q(model, name, k=3, salt=6):
+        y = np.concatenate([q, rng.uniform(-2, 2, n), rng.uniform(-1, 1, n)])
+        t = float(rng.uniform(0, 5))
+        ctrl.observer.phi = float(rng.uniform(0, 30))
+        got = flow(t, y)
+        assert got is not None
+        kept = ctrl.geometry(q)  # the flow's, from the cache
+        _close(got, loop.general_rhs(t, y), "ẏ = [q̇, q̈, ẋ_p]")
+        want = geometry_at(model, q)
+        _close(kept.T, want.T, "the kept geometry's T")
+        _close(kept.dT_inv, want.dT_inv, "the kept geometry's dT_inv")
+        _close(kept.terms.grad_V, want.terms.grad_V, "the kept terms' ∇V")
 
 
 @dataclass(frozen=True)
@@ -429,12 +476,16 @@ TWINS = (
          "isstrack_pin.models.kinematic_tree.KinematicTree.mass_terms",
          "isstrack_pin.kernels.kinematic_tree",
          ("mass_derivatives_and_state", "mass_derivatives_kernel", "rotated_mass_derivatives_to",
-          "tree_model_terms", "tree_state_terms", "tree_terms"),
+          "tree_model_terms", "tree_model_terms_to", "tree_state_terms", "tree_terms"),
          check_kinematic_tree, tuple(m for m in MODELS if m != "paper_arm")),
     Twin("terms in coordinates θ, r = Pθ",
          "isstrack_pin.models.reparametrize.ReparametrizedModel",
          "isstrack_pin.kernels.reparametrize", ("congruence_kernel", "congruent_terms_kernel"),
          check_reparametrize, ("urdf_arm", "reparam20")),
+    Twin("the closed loop's flow: law, observer (20), plant (1) with C(q, q̇)q̇ from ∂M/∂q",
+         "isstrack_pin.simulation.continuous._ClosedLoop.general_rhs",
+         "isstrack_pin.kernels.continuous", ("closed_loop_to", "coriolis_to"),
+         check_closed_loop),
     Twin("sinusoid q_d, q̇_d, q̈_d at several times",
          "isstrack_pin.trajectories.sinusoid.SinusoidTrajectory.evaluate",
          "isstrack_pin.kernels.trajectories", ("sinusoid_kernel",), check_sinusoid),

@@ -179,6 +179,16 @@ class ISSTrackingController(PositionFeedbackController):
         self._cache_key, self._cache_geom = key, g
         return g
 
+    def has_geometry(self, key: bytes) -> bool:
+        """Whether :meth:`geometry` keeps the geometry at the q whose ``q.tobytes()`` is key."""
+        return key == self._cache_key or key == self._cache_key2
+
+    def keep_geometry(self, key: bytes, g: MomentumGeometry) -> None:
+        """Keep g, computed elsewhere at the q whose ``q.tobytes()`` is key (the simulator's
+        one-call flow), as :meth:`geometry` keeps the ones it computes: the newest of two."""
+        self._cache_key2, self._cache_geom2 = self._cache_key, self._cache_geom
+        self._cache_key, self._cache_geom = key, g
+
     def cached_terms(self, q: Vector) -> ModelTerms | None:
         """The model terms at q if a cached geometry is at exactly this q, else ``None``."""
         key = q.tobytes()

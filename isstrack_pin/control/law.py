@@ -239,18 +239,26 @@ class TrackingLaw:
     ) -> tuple[Vector, Vector]:
         """(u, ẋ_p) of :meth:`output` (what a simulator integrates)."""
         if _kernels.compiled():  # the kernel call of :meth:`kernel`, inline (the solver's hot path)
-            tm, traj = g.terms, self.trajectory
-            if traj is not self._ref_of:  # a sinusoid reference is evaluated inside the kernel
-                self._ref_of, self._ref = traj, kernel_reference(traj)
-            ref = self._ref
+            tm = g.terms
+            Qd, ref = self.kernel_reference(t)
             r = _kernels.law_kernel(
-                g.X, g.factors, self.constants(tm), q, x_p,
-                _NO_ROWS if ref.shape[0] else traj.evaluate_stacked(t), ref, t, tm.grad_V, phi,
+                g.X, g.factors, self.constants(tm), q, x_p, Qd, ref, t, tm.grad_V, phi,
                 self.gains.alpha, self.undamped, self.unit_input,
             )  # fmt: skip
             return r[0], r[2]
         out = self.plain(g, q, x_p, phi, self.trajectory.evaluate(t))
         return out.u, out.xp_dot
+
+    def kernel_reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """The compiled law's reference arguments at t: (empty, a sinusoid's parameters (4, n))
+        for a reference the kernel evaluates itself
+        (:func:`~isstrack_pin.trajectories.sinusoid.kernel_reference`), else (the rows
+        [q_d, q̇_d, q̈_d] (3, n) at t, empty)."""
+        traj = self.trajectory
+        if traj is not self._ref_of:
+            self._ref_of, self._ref = traj, kernel_reference(traj)
+        ref = self._ref
+        return (_NO_ROWS, ref) if ref.shape[0] else (traj.evaluate_stacked(t), ref)
 
     def kernel(
         self, Qd: np.ndarray, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry

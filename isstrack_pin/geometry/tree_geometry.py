@@ -55,36 +55,52 @@ class TreeGeometry:
         """The geometry at a validated q (finite float64, shape (n,)), or ``None`` when M is
         not finite or not positive definite (the general path then raises the error that
         says so)."""
-        n = self.n
         if q.strides != _STRIDE or not q.flags.writeable:  # (the kernel's one layout)
             q = q.copy()
-        M, H, U = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
-        dM, X = np.empty((n, n, n)), np.empty((n, n, n))
-        grad_V, lam, s = np.empty(n), np.empty(n), np.empty(n)
-        F = np.empty((3, n, n))
+        out = self.arrays()
         try:
-            finite = _kernels.tree_geometry_kernel(
-                q, *self.args, M, dM, H, grad_V, lam, U, F, X, s
-            )  # fmt: skip
+            finite = _kernels.tree_geometry_kernel(q, *self.args, *out)
         except (np.linalg.LinAlgError, ZeroDivisionError):
             return None
-        if not (finite and math.isfinite(lam[-1]) and lam[0] > _SINGULAR_RATIO * lam[-1]):
+        return self.geometry(q, out) if finite else None
+
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """Fresh arrays for the kernel to write: M, ∂M/∂q, H = ∂∇V/∂q, ∇V, λ, U, [Uᵀ, T, T⁻¹],
+        X and s = √λ, shapes as :func:`isstrack_pin.kernels.momentum.tree_geometry_to` says."""
+        n = self.n
+        return (
+            np.empty((n, n)), np.empty((n, n, n)), np.empty((n, n)), np.empty(n), np.empty(n),
+            np.empty((n, n)), np.empty((3, n, n)), np.empty((n, n, n)), np.empty(n),
+        )  # fmt: skip
+
+    def geometry(self, q: Vector, arrays: tuple[np.ndarray, ...]) -> MomentumGeometry | None:
+        """The geometry at q from the kernel's finite output ``arrays`` (:meth:`arrays`), or
+        ``None`` when M is not positive definite."""
+        M, dM, H, grad_V, lam, U, F, X, s = arrays
+        if not (math.isfinite(lam[-1]) and lam[0] > _SINGULAR_RATIO * lam[-1]):
             return None
         terms = ModelTerms(q, M, dM, grad_V, self.G0, self.D0, self.G0_inv, H)
         g = MomentumGeometry(terms, F[1], F[2], None, lam, U, X, F[0])
         g.factors, g.s = F, s
         return g
 
+    def stacked_terms(self, Q: np.ndarray) -> ModelTerms:
+        """The terms at each row of ``Q`` (N, n; validated configurations) as one
+        :class:`ModelTerms` with a leading axis N (:meth:`ModelTerms.stack`'s form), from one
+        kernel call: the recorder's at its output samples."""
+        Q = np.ascontiguousarray(Q, dtype=np.float64)
+        N, n = Q.shape
+        M, H, dM = np.empty((N, n, n)), np.empty((N, n, n)), np.empty((N, n, n, n))
+        grad_V = np.empty((N, n))
+        _kernels.stacked_tree_terms_kernel(Q, *self.args, M, dM, H, grad_V)
+        G0, D0, G0_inv = (np.repeat(A[None], N, axis=0) for A in (self.G0, self.D0, self.G0_inv))
+        return ModelTerms(Q, M, dM, grad_V, G0, D0, G0_inv, H)
+
     def terms(self, q: Vector) -> tuple[np.ndarray, Vector]:
         """(M, ∇V) at q as the kernel forms them (for :func:`tree_terms_agree`)."""
-        n = self.n
-        M, grad_V = np.empty((n, n)), np.empty(n)
-        _kernels.tree_geometry_kernel(
-            np.require(q, np.float64, ("C", "W")), *self.args, M, np.empty((n, n, n)),
-            np.empty((n, n)), grad_V, np.empty(n), np.empty((n, n)), np.empty((3, n, n)),
-            np.empty((n, n, n)), np.empty(n),
-        )  # fmt: skip
-        return M, grad_V
+        out = self.arrays()
+        _kernels.tree_geometry_kernel(np.require(q, np.float64, ("C", "W")), *self.args, *out)
+        return out[0], out[3]
 
 
 def tree_geometry(model: RobotModel) -> TreeGeometry | None:

@@ -15,6 +15,8 @@ plain form                             compiled twin
 :mod:`isstrack_pin.models.kinematic_tree`  :mod:`.kinematic_tree`
 :mod:`isstrack_pin.models.reparametrize`  :mod:`.reparametrize` (``congruence_kernel``)
 :mod:`isstrack_pin.trajectories`       :mod:`.trajectories` (``sinusoid_kernel``)
+:mod:`isstrack_pin.simulation.continuous`  :mod:`.continuous` (``closed_loop_to``: the flow of
+                                       plant + controller, from q and q̇)
 =====================================  ==========================================
 
 A kernel does in one call what its plain form does with a few dozen numpy calls, so that
@@ -40,6 +42,7 @@ from contextlib import contextmanager
 
 __all__ = [
     "AVAILABLE",
+    "closed_loop_kernel",
     "compiled",
     "congruence_kernel",
     "congruent_terms_kernel",
@@ -54,6 +57,7 @@ __all__ = [
     "plain",
     "sample_kernel",
     "sinusoid_kernel",
+    "stacked_tree_terms_kernel",
     "state_flow_margin_kernel",
     "step_kernel",
     "torque_kernel",
@@ -134,6 +138,7 @@ def _load() -> None:
     """Import the compiled kernels and put them in place of the stubs below."""
     global _LOADED
     from . import (
+        continuous,
         kinematic_tree,
         law,
         momentum,
@@ -161,6 +166,8 @@ def _load() -> None:
         tree_terms_kernel=kinematic_tree.tree_terms,
         sample_kernel=sampled_step.sample_kernel,
         tree_geometry_kernel=momentum.tree_geometry_to,
+        closed_loop_kernel=continuous.closed_loop_to,
+        stacked_tree_terms_kernel=kinematic_tree.tree_model_terms_to,
     )
     _LOADED = True
 
@@ -270,3 +277,17 @@ def tree_geometry_kernel(*args):
     (:func:`.momentum.tree_geometry_to`)."""
     _load()
     return tree_geometry_kernel(*args)
+
+
+def closed_loop_kernel(*args):
+    """The closed loop's flow ẏ = [q̇, q̈, ẋ_p] at (t, q, q̇, x_p), the terms and geometry
+    into the caller's arrays (:func:`.continuous.closed_loop_to`)."""
+    _load()
+    return closed_loop_kernel(*args)
+
+
+def stacked_tree_terms_kernel(*args):
+    """The model's terms at each row of Q from a kinematic tree, into the caller's stacked
+    arrays (:func:`.kinematic_tree.tree_model_terms_to`)."""
+    _load()
+    return stacked_tree_terms_kernel(*args)

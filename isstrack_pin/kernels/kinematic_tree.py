@@ -40,6 +40,7 @@ __all__ = [
     "mass_derivatives_kernel",
     "rotated_mass_derivatives_to",
     "tree_model_terms",
+    "tree_model_terms_to",
     "tree_state_terms",
     "tree_terms",
 ]
@@ -397,3 +398,19 @@ def tree_model_terms(q, links, parents, prismatic, ancestor, gravity, armature, 
     for i in range(n):
         M[i, i] += armature[i]
     return M, dM, H, grad_V
+
+
+@_jit
+def tree_model_terms_to(
+    Q, links, parents, prismatic, ancestor, gravity, armature, P, M, dM, H, grad_V
+):  # fmt: skip
+    """:func:`tree_model_terms` at each row of ``Q`` (N, n), written into M, H (N, n, n),
+    ∂M/∂q (N, n, n, n) and ∇V (N, n): the recorder's terms at its output samples in one call."""
+    for k in range(Q.shape[0]):
+        M_k, dM_k, H_k, grad_V_k = tree_model_terms(
+            Q[k], links, parents, prismatic, ancestor, gravity, armature, P
+        )  # fmt: skip
+        M[k] = M_k
+        dM[k] = dM_k
+        H[k] = H_k
+        grad_V[k] = grad_V_k

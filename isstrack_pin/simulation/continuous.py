@@ -6,6 +6,9 @@ ABA for URDF robots), independently of the controller's formulas:
     M(q) q̈ + C(q, q̇) q̇ + ∇V(q) = G0(q) u − D0(q) q̇ − δ_{p0}(t),
 
 which is eq (1) with p0 = M(q)q̇ and the disturbance entering as −δ, as the paper writes it.
+Where the plant is the controller's model, a small kinematic tree, the whole right-hand side
+is one compiled call (:mod:`isstrack_pin.simulation.one_call_flow`), its q̈ from the same
+model's M, ∂M/∂q and ∇V, checked equal to ABA's at the initial state before it is used.
 The controller receives only t and q + noise(t). Observer jumps are located on the solver's
 dense output (:mod:`isstrack_pin.simulation.hybrid_integration`), and the solver restarts after each
 jump; the samples are recorded afterwards in batches (:mod:`isstrack_pin.simulation.recording`).
@@ -25,6 +28,7 @@ from ..exceptions import ConfigurationError, SimulationInterrupted
 from ..interrupts import is_interrupt, sticky_interrupts
 from ..models.base import RobotModel
 from .hybrid_integration import HybridSystem, Samples, integrate_hybrid, wall_clock_progress
+from .one_call_flow import OneCallFlow, one_call_flow
 from .recording import record
 from .result import SimulationResult
 from .setup import RunSetup, Signal, default_plant
@@ -134,6 +138,7 @@ def simulate(
     with sticky_interrupts():  # a Ctrl-C swallowed while numba compiles still stops the run
         try:
             y0 = _initial_state(setup)  # the first kernel calls (compile)
+            loop.flow = one_call_flow(setup, loop.general_rhs, y0)
             warn_if_stiff(controller, setup.q0, setup.t1 - setup.t0, method)
             on_progress, close_bar = wall_clock_progress(setup.t1 - setup.t0, setup.t0, progress)
             wall = time.perf_counter()
@@ -222,11 +227,22 @@ class _ClosedLoop:
         self.undamped = self.D0 is not None and not np.any(self.D0)
         shares = setup.noise is None and plant is getattr(c, "model", None)
         self.shared_terms = getattr(c, "cached_terms", None) if shares else None
+        self.flow: OneCallFlow | None = None  # set by ``simulate`` where it applies
 
     def measured(self, t: float, q: Vector) -> Vector:
         return q if self.s.noise is None else q + self.s.noise(t)
 
     def rhs(self, t: float, y: Vector) -> Vector:
+        """ẏ at (t, y): the one-call flow where it applies and answers, else
+        :meth:`general_rhs`."""
+        if self.flow is not None:
+            y_dot = self.flow(t, y)
+            if y_dot is not None:
+                return y_dot
+        return self.general_rhs(t, y)
+
+    def general_rhs(self, t: float, y: Vector) -> Vector:
+        """ẏ from the controller's evaluation and the plant model's forward dynamics."""
         n, s = self.s.n, self.s
         q, v, x_c = y[:n].copy(), y[n : 2 * n], y[2 * n :]
         if s.oracle:

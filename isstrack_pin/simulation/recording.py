@@ -1,9 +1,11 @@
 """The recording of a simulated run: the controller's outputs and the storage functions W, H_o,
 H̃_e (21), (33), (40) at every output sample, computed in batches.
 
-The samples are states the solver interpolated, so each needs the model terms once (the
-Pinocchio calls, one sample at a time, reusing the controller's cached geometry when a
-sample sits at a configuration it has already evaluated); everything after them (one batched
+The samples are states the solver interpolated, so each needs the model terms once: for a
+model with the one-call geometry (a kinematic tree of at most 16 joints) one kernel call per
+block (:meth:`~isstrack_pin.geometry.tree_geometry.TreeGeometry.stacked_terms`), else the
+Pinocchio calls one sample at a time, reusing the controller's cached geometry when a sample
+sits at a configuration it has already evaluated; everything after them (one batched
 eigendecomposition, ∂T⁻¹/∂q, the control law) is done for blocks of samples at once by the
 plain forms, vectorised: :func:`~isstrack_pin.geometry.momentum.stacked_geometry` and
 :func:`~isstrack_pin.control.law.tracking_law`, the formulas the controller runs.
@@ -21,7 +23,8 @@ from ..control.feedforward import nominal_input
 from ..control.interface import PositionFeedbackController
 from ..control.iss_controller import ISSTrackingController
 from ..geometry.linalg import matvec
-from ..geometry.momentum import momentum_factors, stacked_geometry
+from ..geometry.momentum import geometry_from_terms, momentum_factors, stacked_geometry
+from ..geometry.tree_geometry import tree_geometry
 from ..models.base import ModelTerms, RobotModel
 from ..trajectories import Trajectory
 from .result import SimulationResult
@@ -66,12 +69,15 @@ def record(
     if _is_tracking(controller) and N:
         law, reference = controller.law, controller.trajectory
         known = list(known_terms) if known_terms is not None else [None] * N
+        one = tree_geometry(cmodel)  # the terms at all samples of a block in one call
         for blk in _blocks(N, n):
-            terms = [
-                k if k is not None else cmodel._terms(q)
-                for q, k in zip(q_m[blk], known[blk], strict=True)
-            ]
-            g = stacked_geometry(terms)
+            if one is not None:
+                g = geometry_from_terms(one.stacked_terms(q_m[blk]))
+            else:
+                g = stacked_geometry(
+                    [k if k is not None else cmodel._terms(q)
+                     for q, k in zip(q_m[blk], known[blk], strict=True)]
+                )  # fmt: skip
             samples = [reference.evaluate(float(s)) for s in t[blk]]
             qd = tuple(np.array([smp[i] for smp in samples]) for i in range(3))
             out = law.plain(g, q_m[blk], x_c[blk], phi[blk], qd)
