@@ -36,10 +36,17 @@ def nominal_input(model: RobotModel, trajectory: Trajectory, t: ArrayLike) -> np
     (:func:`feedforward_force` at (q_d, q̇_d, q̈_d))."""
     constant = model.constant_input_and_damping()
     times = np.atleast_1d(np.asarray(t, dtype=np.float64))
+    if constant is not None:  # the inverse dynamics of all samples at once (batched where it can)
+        n = model.nv
+        samples = [trajectory.evaluate(s) for s in times]  # validated once by the trajectory
+        Qd, Vd, Ad = (
+            np.array([smp[i] for smp in samples]).reshape(times.size, n) for i in range(3)
+        )
+        tau = model._inverse_dynamics_rows(Qd, Vd, Ad) + Vd @ constant[1].T
+        return np.linalg.solve(constant[0], tau.T).T
     rows = []
     for s in times:
         qd, qd_dot, qd_ddot = trajectory.evaluate(s)  # validated once by the trajectory
         tau = feedforward_force(model, qd, qd_dot, qd_ddot)
-        rows.append(tau if constant is not None else np.linalg.solve(model.input_matrix(qd), tau))
-    out = np.array(rows).reshape(times.size, model.nv)
-    return out if constant is None else np.linalg.solve(constant[0], out.T).T
+        rows.append(np.linalg.solve(model.input_matrix(qd), tau))
+    return np.array(rows).reshape(times.size, model.nv)

@@ -274,6 +274,12 @@ class RobotModel(ABC):
             return self.inverse_dynamics(q, v, a)
         return self._generic_inverse_dynamics(q, v, a)
 
+    def _inverse_dynamics_rows(self, Q: np.ndarray, V: np.ndarray, A: np.ndarray) -> np.ndarray:
+        """:meth:`_inverse_dynamics` at each row of the validated Q, V, A (N, n), shape (N, n):
+        the nominal input along a whole recorded run (a subclass batches what it can)."""
+        rows = [self._inverse_dynamics(q, v, a) for q, v, a in zip(Q, V, A, strict=True)]
+        return np.array(rows, dtype=np.float64).reshape(Q.shape)
+
     def _generic_inverse_dynamics(self, q: Vector, v: Vector, a: Vector) -> Vector:
         t = self._terms(q)
         n = self.nv

@@ -166,6 +166,11 @@ class ReparametrizedModel(RobotModel):
         P = self.P
         return self._PT @ self.base._inverse_dynamics(P @ q, P @ v, P @ a)
 
+    def _inverse_dynamics_rows(self, Q: np.ndarray, V: np.ndarray, A: np.ndarray) -> np.ndarray:
+        """The base model's at the rows r = Pθ (Q Pᵀ), back as τ_θ = Pᵀτ_r (rows τ_r P)."""
+        PT = self._PT
+        return self.base._inverse_dynamics_rows(Q @ PT, V @ PT, A @ PT) @ self.P
+
     def coriolis_matrix(self, q: ArrayLike, v: ArrayLike) -> Matrix:
         """C_θ(θ, θ̇) = Pᵀ C_r(Pθ, Pθ̇) P (the base model's Coriolis matrix, e.g. Pinocchio's)."""
         v = as_vector(v, self.nv, "v")

@@ -49,8 +49,15 @@ def dissipation_rate_along(
     """The rate (34) at each configuration of ``qs`` (shape (N, n)), shape (N,).
 
     Batched: one stacked eigendecomposition of the M(q) and one of the Q R_cl Q."""
+    return _rates_and_mass_eigenvalues(model, qs, gains, include_D)[0]
+
+
+def _rates_and_mass_eigenvalues(
+    model: RobotModel, qs: ArrayLike, gains: TrackingGains, include_D: bool = True
+) -> tuple[Vector, np.ndarray]:
+    """:func:`dissipation_rate_along` and the eigenvalues of M at the same rows (N, n)."""
     qs = np.atleast_2d(np.asarray(qs, dtype=np.float64))
-    T, D, _ = _mass_roots(model, qs, include_D)
+    T, D, lam_M = _mass_roots(model, qs, include_D)
     n = qs.shape[1]
     Q = gains.Q()
     R = np.zeros((len(qs), 2 * n, 2 * n))
@@ -58,7 +65,7 @@ def dissipation_rate_along(
     R[:, n:, n:] = D + gains.K_d
     QRQ = Q @ R @ Q
     lam_min = np.linalg.eigvalsh(0.5 * (QRQ + QRQ.swapaxes(-1, -2)))[:, 0]
-    return 2.0 * lam_min / float(np.linalg.eigvalsh(Q)[-1])
+    return 2.0 * lam_min / float(np.linalg.eigvalsh(Q)[-1]), lam_M
 
 
 def _mass_roots(
@@ -71,7 +78,10 @@ def _mass_roots(
     M = np.stack([model.mass_matrix(q) for q in qs])
     lam, _, _, T, _, _ = momentum_factors(M, q=qs)  # T = M^{-1/2} (8), the one plain home
     if include_D:
-        D0 = np.stack([model.damping_matrix(q) for q in qs])
+        constant = model.constant_input_and_damping()
+        D0 = (
+            constant[1] if constant is not None else np.stack([model.damping_matrix(q) for q in qs])
+        )
         D = T @ D0 @ T
     else:
         D = np.zeros_like(T)
@@ -125,9 +135,8 @@ def iss_bound_along(
     The worst dissipation rate (34) and m̲ are taken over every ``stride``-th sample of
     the run's configurations.
     """
-    qs = result.q[::stride]
-    rates = dissipation_rate_along(model, qs, gains)
-    m_min = float(np.linalg.eigvalsh(np.stack([model.mass_matrix(q) for q in qs]))[:, 0].min())
+    rates, lam_M = _rates_and_mass_eigenvalues(model, result.q[::stride], gains)
+    m_min = float(lam_M[:, 0].min())  # (the eigenvalues of the same M's, ascending)
     rate = float(rates.min())
     bound = iss_bound(result.t - result.t[0], float(result.W[0]), gains.kappa, rate, m_min, gamma)
     return bound, rate, m_min
