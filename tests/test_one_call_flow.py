@@ -105,3 +105,38 @@ def test_simulate_uses_it_on_an_example_robot(monkeypatch):
     )  # fmt: skip
     simulate(ctrl, q0=model.neutral(), p0=np.zeros(model.nv), t_span=(0.0, 0.2))
     assert len(seen) == 1 and seen[0] is not None
+
+
+def test_the_kept_geometries_stay_right_while_their_arrays_are_reused():
+    """The flow writes two sets of arrays in turn and the controller keeps each as a pending
+    geometry: asked for, it equals geometry_at's; once its arrays are written again (or a
+    call fails half-way through them), the controller no longer has it."""
+    from isstrack_pin.geometry.tree_geometry import geometry_at
+
+    model = load_robot("panda")
+    setup, loop, y0 = _setup(model)
+    flow = one_call_flow(setup, loop.general_rhs, y0)
+    ctrl, n = setup.controller, model.nv
+    rng = np.random.default_rng(4)
+    states = [np.concatenate([y0[:n] + 0.1 * rng.standard_normal(n), y0[n:]]) for _ in range(4)]
+    keys = [y[:n].tobytes() for y in states]
+    for y in states[:2]:
+        assert flow(0.1, y) is not None
+    assert ctrl.has_geometry(keys[0]) and ctrl.has_geometry(keys[1])
+    g0 = ctrl.geometry(states[0][:n].copy())  # materialised: copies of its arrays
+    assert flow(0.2, states[2]) is not None  # writes the arrays g0 came from
+    want = geometry_at(model, states[0][:n].copy())
+    for key in ("T", "T_inv", "dT_inv", "eigenvalues"):
+        np.testing.assert_allclose(getattr(g0, key), getattr(want, key), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(g0.terms.q, states[0][:n])
+    assert not ctrl.has_geometry(keys[1]), "its arrays were written again: forgotten"
+    assert flow(0.3, states[3]) is not None  # the other set: both kept ones are pending
+    assert ctrl.has_geometry(keys[2]) and ctrl.has_geometry(keys[3])
+    bad = states[3].copy()
+    bad[0] = np.nan
+    assert flow(0.4, bad) is None  # writes the arrays of states[2]'s geometry, then fails
+    assert not ctrl.has_geometry(keys[2]), "a failed call's arrays: that geometry forgotten"
+    for y in (states[2], states[3]):  # computed anew, and the other one intact
+        got, want = ctrl.geometry(y[:n].copy()), geometry_at(model, y[:n].copy())
+        np.testing.assert_allclose(got.T, want.T, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(got.dT_inv, want.dT_inv, rtol=0, atol=1e-12)

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike
 from .. import kernels as _kernels
 from .._validation import Vector, as_vector
 from ..geometry.momentum import MomentumGeometry
-from ..geometry.tree_geometry import geometry_at
+from ..geometry.tree_geometry import PendingGeometry, geometry_at
 from ..models.base import ModelTerms, RobotModel
 from ..trajectories import Trajectory, as_trajectory
 from .gains import TrackingGains
@@ -90,9 +90,9 @@ class ISSTrackingController(PositionFeedbackController):
         self.observer = HybridMomentumObserver(gains)  # κ read from the gains: stored once
         self.observer.set_state(np.zeros(self.nv), 0.0)
         self._cache_key: bytes | None = None
-        self._cache_geom: MomentumGeometry | None = None
+        self._cache_geom: MomentumGeometry | PendingGeometry | None = None
         self._cache_key2: bytes | None = None
-        self._cache_geom2: MomentumGeometry | None = None
+        self._cache_geom2: MomentumGeometry | PendingGeometry | None = None
         self.sampled = SampledDataStep(
             model,
             self.law,
@@ -169,33 +169,53 @@ class ISSTrackingController(PositionFeedbackController):
         between a state and its trial steps)."""
         key = q.tobytes()
         if key == self._cache_key:
-            return self._cache_geom  # type: ignore[return-value]
-        if key == self._cache_key2:
+            g = self._cache_geom
+        elif key == self._cache_key2:
             self._cache_key, self._cache_key2 = key, self._cache_key
             self._cache_geom, self._cache_geom2 = self._cache_geom2, self._cache_geom
-            return self._cache_geom  # type: ignore[return-value]
-        g = geometry_at(self.model, q)
-        self._cache_key2, self._cache_geom2 = self._cache_key, self._cache_geom
-        self._cache_key, self._cache_geom = key, g
-        return g
+            g = self._cache_geom
+        else:
+            g = geometry_at(self.model, q)
+            self._cache_key2, self._cache_geom2 = self._cache_key, self._cache_geom
+            self._cache_key, self._cache_geom = key, g
+        if type(g) is PendingGeometry:  # (kept by the simulator's one-call flow)
+            g = self._cache_geom = g.materialize()
+        return g  # type: ignore[return-value]
 
     def has_geometry(self, key: bytes) -> bool:
         """Whether :meth:`geometry` keeps the geometry at the q whose ``q.tobytes()`` is key."""
         return key == self._cache_key or key == self._cache_key2
 
-    def keep_geometry(self, key: bytes, g: MomentumGeometry) -> None:
+    def keep_geometry(self, key: bytes, g: MomentumGeometry | PendingGeometry) -> None:
         """Keep g, computed elsewhere at the q whose ``q.tobytes()`` is key (the simulator's
-        one-call flow), as :meth:`geometry` keeps the ones it computes: the newest of two."""
+        one-call flow), as :meth:`geometry` keeps the ones it computes: the newest of two. A
+        :class:`~isstrack_pin.geometry.tree_geometry.PendingGeometry` becomes a geometry when
+        it is first asked for; :meth:`drop_geometry` must be called before its arrays are
+        reused."""
         self._cache_key2, self._cache_geom2 = self._cache_key, self._cache_geom
         self._cache_key, self._cache_geom = key, g
+
+    def drop_geometry(self, g: PendingGeometry) -> None:
+        """Forget g if it is kept (its arrays are about to be written again)."""
+        if self._cache_geom is g:
+            self._cache_key, self._cache_geom = self._cache_key2, self._cache_geom2
+            self._cache_key2 = self._cache_geom2 = None
+        elif self._cache_geom2 is g:
+            self._cache_key2 = self._cache_geom2 = None
 
     def cached_terms(self, q: Vector) -> ModelTerms | None:
         """The model terms at q if a cached geometry is at exactly this q, else ``None``."""
         key = q.tobytes()
         if key == self._cache_key:
-            return self._cache_geom.terms  # type: ignore[union-attr]
+            g = self._cache_geom
+            if type(g) is PendingGeometry:
+                g = self._cache_geom = g.materialize()
+            return g.terms  # type: ignore[union-attr]
         if key == self._cache_key2:
-            return self._cache_geom2.terms  # type: ignore[union-attr]
+            g = self._cache_geom2
+            if type(g) is PendingGeometry:
+                g = self._cache_geom2 = g.materialize()
+            return g.terms  # type: ignore[union-attr]
         return None
 
     # -- PositionFeedbackController -------------------------------------------------------

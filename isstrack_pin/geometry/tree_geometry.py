@@ -31,7 +31,7 @@ from ..models.kinematic_tree import STATE_ABOVE
 from ..models.tree_agreement import tree_terms_agree
 from .momentum import _SINGULAR_RATIO, MomentumGeometry, geometry_from_terms
 
-__all__ = ["TreeGeometry", "geometry_at", "tree_geometry"]
+__all__ = ["PendingGeometry", "TreeGeometry", "geometry_at", "tree_geometry"]
 
 #: The strides of a contiguous float64 vector: the layout the kernel is compiled for.
 _STRIDE = (8,)
@@ -41,6 +41,9 @@ _KEY = "_one_call_geometry"
 
 class TreeGeometry:
     """The geometry of one model at any q by one kernel call (module docstring)."""
+
+    #: M counts as singular where λ_min ≤ this × λ_max (the general path's test).
+    singular_ratio = _SINGULAR_RATIO
 
     def __init__(self, model: RobotModel, tree_args: tuple) -> None:
         """``tree_args``: ``model._tree_arguments()``."""
@@ -77,7 +80,7 @@ class TreeGeometry:
         """The geometry at q from the kernel's finite output ``arrays`` (:meth:`arrays`), or
         ``None`` when M is not positive definite."""
         M, dM, H, grad_V, lam, U, F, X, s = arrays
-        if not (math.isfinite(lam[-1]) and lam[0] > _SINGULAR_RATIO * lam[-1]):
+        if not (math.isfinite(lam[-1]) and lam[0] > self.singular_ratio * lam[-1]):
             return None
         terms = ModelTerms(q, M, dM, grad_V, self.G0, self.D0, self.G0_inv, H)
         g = MomentumGeometry(terms, F[1], F[2], None, lam, U, X, F[0])
@@ -101,6 +104,25 @@ class TreeGeometry:
         out = self.arrays()
         _kernels.tree_geometry_kernel(np.require(q, np.float64, ("C", "W")), *self.args, *out)
         return out[0], out[3]
+
+
+class PendingGeometry:
+    """The geometry at q as a kernel left it in arrays its caller writes again later (the
+    simulator's one-call flow, :mod:`isstrack_pin.simulation.one_call_flow`): made a
+    :class:`MomentumGeometry` of its own copies when first asked for, which is rarely (the
+    solver's trial states are never asked again)."""
+
+    __slots__ = ("arrays", "one", "q")
+
+    def __init__(self, one: TreeGeometry, q: Vector, arrays: tuple[np.ndarray, ...]) -> None:
+        """``q`` and ``arrays`` (:meth:`TreeGeometry.arrays`): finite, M positive definite."""
+        self.one, self.q, self.arrays = one, q, arrays
+
+    def materialize(self) -> MomentumGeometry:
+        """The geometry, from copies of the arrays."""
+        g = self.one.geometry(self.q.copy(), tuple(a.copy() for a in self.arrays))
+        assert g is not None  # (checked by whoever made this object)
+        return g
 
 
 def tree_geometry(model: RobotModel) -> TreeGeometry | None:

@@ -15,6 +15,8 @@ already made. Its plain form is Pinocchio's ABA behind the controller's evaluati
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ._linalg import all_finite, mtv_to, mv_to
@@ -46,20 +48,24 @@ def coriolis_to(out, dM, v):
 @_jit
 def closed_loop_to(
     q, v, x_p, delta, links, parents, prismatic, ancestor, gravity, armature, P, C, Qd, ref, t,
-    phi, alpha, undamped, unit_input, G0, M, dM, H, grad_V, lam, U, F, X, s, y_dot,
+    phi, alpha, undamped, unit_input, G0, singular_ratio, M, dM, H, grad_V, lam, U, F, X, s,
+    y_dot,
 ):  # fmt: skip
     """ẏ = [q̇, q̈, ẋ_p] into ``y_dot`` (3n,) at (t, q, q̇ = ``v``, x_p), with the terms and
     the geometry written into the caller's arrays as :func:`.momentum.tree_geometry_to` writes
     them (the tree's arrays, ``armature`` and ``P`` are its arguments). The law's inputs are
     :func:`.law.law_kernel`'s (``C`` = [D0, G0⁻¹, K_p, K_d], the reference as rows ``Qd`` or a
     sinusoid's parameters ``ref``), the plant's τ = G0 u − D0 q̇ − δ (``G0`` (n, n); the
-    flags ``unit_input`` and ``undamped`` skip G0 and D0). Returns whether M and ẏ are
-    finite (when M is not, nothing but M is written)."""
+    flags ``unit_input`` and ``undamped`` skip G0 and D0). Returns whether M is finite and
+    positive definite (λ_min > ``singular_ratio`` λ_max) and ẏ finite (when M is not finite,
+    nothing but M is written)."""
     n = q.shape[0]
     if not tree_geometry_to(
         q, links, parents, prismatic, ancestor, gravity, armature, P, M, dM, H, grad_V, lam, U,
         F, X, s,
     ):  # fmt: skip
+        return False
+    if not (math.isfinite(lam[n - 1]) and lam[0] > singular_ratio * lam[n - 1]):
         return False
     if ref.shape[0] == 4:
         times = np.empty(1)

@@ -7,7 +7,11 @@ and the plant model for q̈ (Pinocchio's ABA), about 50 µs on the 2-link arm, m
 around a few microseconds of arithmetic. :class:`OneCallFlow` does the same in one call of
 :func:`isstrack_pin.kernels.continuous.closed_loop_to`, which forms the terms and the geometry
 at q, the law, and q̈ = M⁻¹(τ − C(q, q̇)q̇ − ∇V) from the same M and ∂M/∂q, and hands the
-geometry to the controller's cache (the flow margin and the jumps at that q reuse it).
+geometry to the controller's cache (the flow margin and the jumps at that q reuse it). The
+kernel writes into two sets of arrays in turn, and the controller keeps each as a
+:class:`~isstrack_pin.geometry.tree_geometry.PendingGeometry`, copied into a geometry of its
+own only when asked for (the event function asks once a step; the solver's other trial states
+never are), and forgotten before its arrays are written again.
 
 It applies when the plant is the controller's model (an
 :class:`~isstrack_pin.control.iss_controller.ISSTrackingController` whose evaluation is the
@@ -31,7 +35,7 @@ from .. import kernels as _kernels
 from .._validation import Vector
 from ..control.iss_controller import ISSTrackingController
 from ..control.law import TrackingLaw
-from ..geometry.tree_geometry import TreeGeometry, tree_geometry
+from ..geometry.tree_geometry import PendingGeometry, TreeGeometry, tree_geometry
 from .setup import RunSetup
 
 __all__ = ["AGREEMENT", "OneCallFlow", "one_call_flow"]
@@ -52,6 +56,11 @@ class OneCallFlow:
         self.disturbance = setup.disturbance
         self.no_delta = np.zeros(setup.n)
         self.G0 = np.ascontiguousarray(one.G0, dtype=np.float64)
+        # two sets of arrays for the kernel, written in turn; the controller keeps each as a
+        # PendingGeometry until the next-but-one call (it keeps two geometries)
+        self.slots = [(np.empty(setup.n), one.arrays()) for _ in range(2)]
+        self.pending: list[PendingGeometry | None] = [None, None]
+        self.next = 0
 
     def __call__(self, t: float, y: Vector) -> Vector | None:
         key = y[: self.n].tobytes()
@@ -63,23 +72,29 @@ class OneCallFlow:
         """ẏ by the kernel, whether or not the controller knows the geometry at q (``key``:
         ``q.tobytes()``), which it then keeps; ``None`` where the kernel cannot answer."""
         n, ctrl, law = self.n, self.ctrl, self.law
-        q = y[:n].copy()
+        k = self.next
+        self.next = 1 - k
+        stale = self.pending[k]
+        if stale is not None:  # its arrays are written below
+            ctrl.drop_geometry(stale)
+            self.pending[k] = None
+        q, out = self.slots[k]
+        q[:] = y[:n]
         delta = self.no_delta if self.disturbance is None else self.disturbance(t)
         Qd, ref = law.kernel_reference(t)
-        out = self.one.arrays()
-        y_dot = np.empty(y.shape[0])
+        y_dot = np.empty(y.shape[0])  # (fresh: the solver keeps it)
         try:
             finite = _kernels.closed_loop_kernel(
                 q, y[n : 2 * n], y[2 * n :], delta, *self.one.args, law.constants(None), Qd, ref,
                 t, ctrl.observer.phi, law.gains.alpha, law.undamped, law.unit_input, self.G0,
-                *out, y_dot,
+                self.one.singular_ratio, *out, y_dot,
             )  # fmt: skip
         except (np.linalg.LinAlgError, ZeroDivisionError):
             return None
-        g = self.one.geometry(q, out) if finite else None
-        if g is None:
+        if not finite:
             return None
-        ctrl.keep_geometry(key, g)
+        kept = self.pending[k] = PendingGeometry(self.one, q, out)
+        ctrl.keep_geometry(key, kept)
         return y_dot
 
 
