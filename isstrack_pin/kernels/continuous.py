@@ -3,7 +3,7 @@ right-hand side ẏ = [q̇, q̈, ẋ_p] of plant + controller in one call, when 
 controller's model, a kinematic tree of at most ``STATE_ABOVE`` joints.
 
 One call forms the model's terms and the momentum geometry at q
-(:func:`.momentum.tree_geometry_to`), the law and the observer flow (:func:`.law.law_to`) and
+(:func:`.momentum.tree_geometry_to`), the law and the observer flow (:func:`.law.law_kernel`) and
 the plant's acceleration from the same terms, eq (1) in q̇ = M⁻¹p₀:
 
     M q̈ + C(q, q̇) q̇ + ∇V = τ,   (C(q, q̇) q̇)ᵢ = Σₖ q̇ₖ (∂M/∂qₖ q̇)ᵢ − ½ q̇ᵀ (∂M/∂qᵢ) q̇,
@@ -21,9 +21,8 @@ import numpy as np
 
 from ._linalg import all_finite, mtv_to, mv_to
 from ._linalg import jit_kernel as _jit
-from .law import LAW_MATRICES, LAW_VECTORS, law_to
+from .law import law_kernel
 from .momentum import tree_geometry_to
-from .trajectories import sinusoid_kernel
 
 __all__ = ["closed_loop_to", "coriolis_to"]
 
@@ -67,17 +66,8 @@ def closed_loop_to(
         return False
     if not (math.isfinite(lam[n - 1]) and lam[0] > singular_ratio * lam[n - 1]):
         return False
-    if ref.shape[0] == 4:
-        times = np.empty(1)
-        times[0] = t
-        Qd = sinusoid_kernel(ref, times)
-    out = np.empty((9, n))
-    V = np.empty((LAW_VECTORS, n))
-    Ms = np.empty((LAW_MATRICES, n, n))
-    law_to(
-        out, V, Ms, F[1], F[2], X, F[0], X, F[0], 0.0, C, q, x_p, Qd[0], Qd[1], Qd[2], grad_V,
-        phi, alpha, undamped, unit_input,
-    )  # fmt: skip
+    out = law_kernel(X, F, C, q, x_p, Qd, ref, t, grad_V, phi, alpha, undamped, unit_input)
+    V = np.empty((3, n))
     tau, c, w = V[0], V[1], V[2]
     if unit_input:
         tau[:] = out[0]
