@@ -140,3 +140,22 @@ def test_the_kept_geometries_stay_right_while_their_arrays_are_reused():
         got, want = ctrl.geometry(y[:n].copy()), geometry_at(model, y[:n].copy())
         np.testing.assert_allclose(got.T, want.T, rtol=0, atol=1e-12)
         np.testing.assert_allclose(got.dT_inv, want.dT_inv, rtol=0, atol=1e-12)
+
+
+def test_a_strided_disturbance_does_not_make_numba_compile_again():
+    """A disturbance callable may return a view; the kernel gets the one layout it is
+    compiled for (a new signature would compile for a minute and a half mid-run)."""
+    from isstrack_pin.kernels import continuous as kernel_module
+
+    model = load_robot("ur5")
+    n = model.nv
+    ctrl = ISSTrackingController(model, SinusoidTrajectory(model.neutral(), 0.2, 0.3), kappa=5.0)
+    simulate(ctrl, q0=model.neutral(), p0=np.zeros(n), t_span=(0.0, 0.05))  # (compiled)
+    before = set(kernel_module.closed_loop_to.signatures)
+    wide = np.linspace(-1.0, 1.0, 2 * n)
+    res = simulate(
+        ctrl, q0=model.neutral(), p0=np.zeros(n), t_span=(0.0, 0.2),
+        disturbance=lambda t: wide[::2],  # a view with a stride of two
+    )  # fmt: skip
+    assert set(kernel_module.closed_loop_to.signatures) == before
+    assert res.meta["n_rhs"] > 0 and np.all(np.isfinite(res.q))

@@ -80,7 +80,9 @@ class OneCallFlow:
             self.pending[k] = None
         q, out = self.slots[k]
         q[:] = y[:n]
-        delta = self.no_delta if self.disturbance is None else self.disturbance(t)
+        delta = self.no_delta
+        if self.disturbance is not None:  # (the kernel's one layout, whatever the callable gives)
+            delta = np.ascontiguousarray(self.disturbance(t), dtype=np.float64)
         Qd, ref = law.kernel_reference(t)
         y_dot = np.empty(y.shape[0])  # (fresh: the solver keeps it)
         try:
