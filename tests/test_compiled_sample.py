@@ -69,7 +69,9 @@ def test_panda_uses_one_call_and_equals_the_general_path(monkeypatch):
     """(The reference, a sinusoid, evaluated inside the kernel against the general path's
     Python evaluation of it.)"""
     model = load_robot("panda")
-    assert compiled_sample(_controller(model).sampled)._ref.shape == (4, model.nv)
+    sampled = _controller(model).sampled
+    assert compiled_sample(sampled) is not None  # (it takes the law's reference arguments)
+    assert sampled.law.kernel_reference(0.0, 0.1)[1].shape == (4, model.nv)
     fast = _loop(model, True, monkeypatch)
     general = _loop(model, False, monkeypatch)
     assert fast[0][5] > 0 and sum(r[5] for r in fast[1:]) > 0, "jumps at and after the start"
@@ -96,7 +98,9 @@ def test_other_references_are_given_to_the_kernel_and_equal_the_general_path(kin
         traj = QuinticTrajectory(c, c + np.linspace(0.1, 0.4, model.nv), 0.0, 0.4)
     else:
         traj = _ShiftedSinusoid(c, 0.2, 0.4, phase=np.linspace(0, 1, model.nv))
-    assert compiled_sample(_controller(model, traj).sampled)._ref.size == 0  # rows given
+    sampled = _controller(model, traj).sampled
+    assert compiled_sample(sampled) is not None
+    assert sampled.law.kernel_reference(0.0, 0.1)[1].size == 0  # rows given
     fast = _loop(model, True, monkeypatch, traj=traj)
     _same(fast, _loop(model, False, monkeypatch, traj=traj))
 

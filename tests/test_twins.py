@@ -403,6 +403,8 @@ def check_closed_loop(model, name, sample_q):
     controller's evaluation and Pinocchio's ABA), with a disturbance, at random (q, q̇, x_p),
     t and φ; and the geometry it keeps equals geometry_at's."""
     from isstrack_pin.geometry.tree_geometry import geometry_at, tree_geometry
+    from isstrack_pin.kernels.continuous import coriolis_to
+    from isstrack_pin.models.base import RobotModel
     from isstrack_pin.simulation.continuous import _ClosedLoop
     from isstrack_pin.simulation.one_call_flow import one_call_flow
     from isstrack_pin.simulation.setup import RunSetup
@@ -430,6 +432,11 @@ def check_closed_loop(model, name, sample_q):
         assert got is not None
         kept = ctrl.geometry(q)  # the flow's, from the cache
         _close(got, loop.general_rhs(t, y), "ẏ = [q̇, q̈, ẋ_p]")
+        # C(q, q̇)q̇ against its plain home, the generic forward dynamics of models/base.py
+        terms, v, c = model.terms(q), y[n : 2 * n], np.empty(n)
+        coriolis_to(c, np.ascontiguousarray(terms.dM), v)
+        qdd = RobotModel._generic_forward_dynamics(model, q, v, np.zeros(n), terms)
+        _close(c, -(terms.M @ qdd) - terms.grad_V, "C(q, q̇)q̇ (models/base.py's plain form)")
         want = geometry_at(model, q)
         _close(kept.T, want.T, "the kept geometry's T")
         _close(kept.dT_inv, want.dT_inv, "the kept geometry's dT_inv")

@@ -34,7 +34,6 @@ import numpy as np
 from .. import kernels as _kernels
 from .._validation import Vector
 from ..models.tree_agreement import tree_terms_agree
-from ..trajectories.sinusoid import kernel_reference
 from .sample_record import LoopMemory, SampledStep
 
 __all__ = ["CompiledSample", "compiled_sample"]
@@ -66,7 +65,6 @@ class CompiledSample:
         self.mode = 0 if step.prediction == "expand" else 1
         self.max_jumps = _MAX_JUMPS_AT_ONCE
         self.n = model.nv
-        self._no_rows = np.empty((0, 0))  # (the reference rows when the kernel forms them)
         n = self.n
         # the loop memory's two sets in one arena (ẋ_p^free, ỹ_e, the fast term, u, q, q̇̂, G,
         # X, Uᵀ and the eigensolvers' bases W and vectors w), written in turn: a sample reads
@@ -79,8 +77,6 @@ class CompiledSample:
         self._last: int | None = None  # the set the last sample the kernel did wrote
         self._law_key: tuple = ()  # what the law's constant arguments were built from
         self._law_args: tuple = ()
-        self._ref_of: Any = None  # the reference whose kernel parameters ``_ref`` holds
-        self._ref = self._no_rows
 
     def __call__(self, mem: LoopMemory, t: float, q: Any) -> Vector | None:
         """The torque to hold from sample (t, q), or ``None`` when the general path must run
@@ -161,13 +157,9 @@ class CompiledSample:
             extrapolate = tau / h_m  # ∂T⁻¹/∂q extrapolated from the last sample
         if self._last != k_in or mem.xp_free is not self._views[k_in][0]:
             self._load(mem, k_in, update, extrapolate > 0.0, has_prev)
-        traj = law.trajectory
-        if traj is not self._ref_of:  # a sinusoid reference is evaluated inside the kernel
-            self._ref_of, self._ref = traj, kernel_reference(traj)
-        ref = self._ref
+        Qd, ref = law.kernel_reference(t, t + tau)  # (a sinusoid: evaluated in the kernel)
         return _kernels.sample_kernel(
-            q, *self.model_args, *self._law_constants(), obs.x_p, obs.phi, t,
-            self._no_rows if ref.shape[0] else traj.evaluate_stacked(t, t + tau), ref, tau,
+            q, *self.model_args, *self._law_constants(), obs.x_p, obs.phi, t, Qd, ref, tau,
             hp, h_m, update, update and mem.clipped[0], extrapolate, mode, self.memory, k_in,
             k_out, self._last is not None, has_prev, res,
         )  # fmt: skip

@@ -249,16 +249,16 @@ class TrackingLaw:
         out = self.plain(g, q, x_p, phi, self.trajectory.evaluate(t))
         return out.u, out.xp_dot
 
-    def kernel_reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """The compiled law's reference arguments at t: (empty, a sinusoid's parameters (4, n))
-        for a reference the kernel evaluates itself
+    def kernel_reference(self, *times: float) -> tuple[np.ndarray, np.ndarray]:
+        """The compiled kernels' reference arguments at ``times``: (empty, a sinusoid's
+        parameters (4, n)) for a reference the kernel evaluates itself
         (:func:`~isstrack_pin.trajectories.sinusoid.kernel_reference`), else (the rows
-        [q_d, q̇_d, q̈_d] (3, n) at t, empty)."""
+        [q_d, q̇_d, q̈_d] at each time (3k, n), empty)."""
         traj = self.trajectory
         if traj is not self._ref_of:
             self._ref_of, self._ref = traj, kernel_reference(traj)
         ref = self._ref
-        return (_NO_ROWS, ref) if ref.shape[0] else (traj.evaluate_stacked(t), ref)
+        return (_NO_ROWS, ref) if ref.shape[0] else (traj.evaluate_stacked(*times), ref)
 
     def kernel(
         self, Qd: np.ndarray, q: Vector, x_p: Vector, phi: float, g: MomentumGeometry

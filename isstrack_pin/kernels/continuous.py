@@ -10,7 +10,9 @@ the plant's acceleration from the same terms, eq (1) in q̇ = M⁻¹p₀:
 
 with τ = G0 u − D0 q̇ − δ, and M⁻¹ = U diag(1/λ) Uᵀ from the eigendecomposition the geometry
 already made. Its plain form is Pinocchio's ABA behind the controller's evaluation
-(tests/test_twins.py checks the two to 1e-12).
+(tests/test_twins.py checks the two to 1e-12); C(q, q̇)q̇ is the formula of the generic
+forward dynamics, ``RobotModel._generic_forward_dynamics`` in :mod:`isstrack_pin.models.base`,
+its one plain home, against which the same row checks :func:`coriolis_to`.
 """
 
 from __future__ import annotations

@@ -68,10 +68,10 @@ def record(
     H_e = np.full(N, np.nan)
     if _is_tracking(controller) and N:
         law, reference = controller.law, controller.trajectory
-        known = list(known_terms) if known_terms is not None else [None] * N
         one = tree_geometry(cmodel)  # the terms at all samples of a block in one call
+        known = list(known_terms) if known_terms is not None else [None] * N
         for blk in _blocks(N, n):
-            if one is not None:
+            if one is not None:  # (the solver's known terms are this kernel's own numbers)
                 g = geometry_from_terms(one.stacked_terms(q_m[blk]))
             else:
                 g = stacked_geometry(
