@@ -77,11 +77,41 @@ def test_eigh_warm_on_degenerate_and_semidefinite_matrices(eig):
             _check_decomposition(A, lam, U)
 
 
-def test_eigh_warm_above_warm_max_is_lapack(eig):
-    rng = np.random.default_rng(5)
-    A = _spd(eig.WARM_MAX + 3, rng)
-    lam, U = eig.eigh_warm(A, np.eye(A.shape[0]))
-    _check_decomposition(A, lam, U)
+@pytest.mark.parametrize("n", [11, 16, 24, 48])
+def test_eigh_warm_above_warm_max_refines_a_near_basis(eig, n):
+    """Above WARM_MAX the last sample's basis is refined (Ogita–Aishima) in at most
+    MAX_REFINE iterations; an unrelated start, or none, goes to LAPACK."""
+    rng = np.random.default_rng(5 + n)
+    A = _spd(n, rng, cond=1e2)
+    U0 = np.linalg.eigh(A)[1]
+    B = A + 1e-4 * np.abs(A).max() * _spd(n, rng, cond=10.0)  # the next sample's matrix
+    converged, lam, U = eig._refined(B, np.ascontiguousarray(U0))
+    assert converged
+    _check_decomposition(B, lam, U)
+    far = np.ascontiguousarray(_rotation(n, rng, 1.0) @ U0)
+    assert not eig._refined(B, far)[0]  # too far for the iteration: LAPACK's answer
+    for W in (U0, far, np.eye(n), np.empty((0, 0))):
+        lam, U = eig.eigh_warm(B, np.ascontiguousarray(W))
+        _check_decomposition(B, lam, U)
+
+
+def test_eigh_warm_refinement_where_eigenvalues_are_close_or_equal(eig):
+    """Two eigenvalues 1e-7 of λ_max apart (a 48-DOF chain has such a pair) are separated
+    from a start 1e-5 off, with U orthonormal to rounding (the correction's symmetric part
+    is I − UᵀU exactly); two equal ones, or 1e-12 apart, go to LAPACK."""
+    rng = np.random.default_rng(8)
+    n = 20
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    spectrum = np.geomspace(1.0, 1e3, n)
+    start = np.ascontiguousarray(_rotation(n, rng, 1e-5) @ Q)
+    for gap, refined in ((1e-7, True), (1e-12, False), (0.0, False)):
+        lam0 = spectrum.copy()
+        lam0[4] = lam0[3] + gap * lam0[-1]
+        A = Q @ np.diag(lam0) @ Q.T
+        A = (A + A.T) / 2
+        assert eig._refined(A, start)[0] == refined, gap
+        lam, U = eig.eigh_warm(A, start)
+        _check_decomposition(A, lam, U)
 
 
 @pytest.mark.parametrize("n", [2, 5, 7, 10, 24])

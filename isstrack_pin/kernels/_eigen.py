@@ -10,7 +10,11 @@ and copies is 3–6 µs for n = 7, most of the time such a solve takes). Hence:
   into the orthonormalised warm basis is diagonal up to O(h) and a cyclic Jacobi method
   (quadratic convergence) finishes it in two or three sweeps. Jacobi is also the more
   accurate method on positive definite matrices (small eigenvalues to high relative
-  accuracy; Demmel and Veselić, SIAM J. Matrix Anal. Appl. 13 (1992)).
+  accuracy; Demmel and Veselić, SIAM J. Matrix Anal. Appl. 13 (1992)). Above ``WARM_MAX``,
+  where a Jacobi sweep costs more than LAPACK, the warm basis is refined instead by the
+  iteration of Ogita and Aishima (Japan J. Indust. Appl. Math. 35 (2018), Algorithm 1):
+  four matrix products per iteration (BLAS), quadratic convergence, three iterations from a
+  1 kHz sample's start (48 DOF: about 100 against 180 µs for ``dsyevd``).
 * :func:`lambda_min_warm`, the smallest eigenvalue alone (the flow margin), for any n (its
   work, an LU solve per iteration and a Cholesky factorisation, is a fraction of the
   eigenvectors LAPACK would compute: 50 against 230 µs at n = 48): Rayleigh-quotient
@@ -20,8 +24,8 @@ and copies is 3–6 µs for n = 7, most of the time such a solve takes). Hence:
   certificate (the iteration found another eigenvalue, e.g. where two cross) the answer is
   LAPACK's.
 
-Otherwise (above ``WARM_MAX`` for :func:`eigh_warm`, without a start, or for a matrix that
-does not converge or certify) LAPACK is used.
+Otherwise (above ``COLD_MAX`` without a start, or for a matrix that does not converge or
+certify) LAPACK is used.
 Tested against ``numpy.linalg.eigh`` in tests/test_eigen.py.
 """
 
@@ -44,6 +48,14 @@ COLD_MAX = 4
 MAX_SWEEPS = 20
 #: Rayleigh-quotient iterations before the certificate (a warm start needs 2).
 MAX_RQI = 4
+#: Refinement iterations above ``WARM_MAX`` before the matrix goes to LAPACK (a 1 kHz
+#: sample's start needs 3).
+MAX_REFINE = 4
+#: A correction of this size leaves an error of about its square (rounding): the last one.
+_REFINED = 1e-8
+#: A start whose first correction exceeds this is too far for the iteration (or two
+#: eigenvalues are too close for it to separate them): LAPACK solves the matrix.
+_REFINE_START = 0.1
 
 _EPS = 2.220446049250313e-16
 _EPS2 = _EPS * _EPS
@@ -143,14 +155,74 @@ def _lapack_eigh(A):
 
 
 @_jit
+def _refined(A, W):
+    """(converged, λ ascending (n,), U (n, n)) of the symmetric ``A`` (upper triangle read)
+    from the basis ``W`` close to its eigenvectors, by Ogita and Aishima's iteration: with
+    G = XᵀX and S = XᵀAX, λ̃ᵢ = Sᵢᵢ/Gᵢᵢ and X ← X(I + E), Eᵢⱼ = (Sᵢⱼ − λ̃ⱼGᵢⱼ)/(λ̃ⱼ − λ̃ᵢ)
+    for i < j, Eⱼᵢ = −Gᵢⱼ − Eᵢⱼ and Eᵢᵢ = (1 − Gᵢᵢ)/2 (so E + Eᵀ = I − G: X stays orthonormal
+    to second order, also where two eigenvalues are close and Eᵢⱼ carries rounding over
+    their gap; S and G are symmetrised first). ``converged`` is False when the first
+    correction exceeds ``_REFINE_START``, a correction is not finite (equal eigenvalues) or
+    ``MAX_REFINE`` iterations do not bring it below ``_REFINED``."""
+    n = A.shape[0]
+    As = np.empty((n, n))
+    for a in range(n):
+        for b in range(a, n):
+            As[a, b] = A[a, b]
+            As[b, a] = A[a, b]
+    X = np.ascontiguousarray(W).copy()
+    E = np.empty((n, n))
+    lam = np.empty(n)
+    for _ in range(MAX_REFINE):
+        AX = np.dot(As, X)
+        S = np.dot(X.T, AX)
+        G = np.dot(X.T, X)
+        for i in range(n):
+            lam[i] = S[i, i] / G[i, i]
+        big = 0.0
+        for i in range(n):
+            E[i, i] = 0.5 * (1.0 - G[i, i])
+            for j in range(i + 1, n):
+                g = 0.5 * (G[i, j] + G[j, i])
+                e = (0.5 * (S[i, j] + S[j, i]) - lam[j] * g) / (lam[j] - lam[i])
+                E[i, j] = e
+                E[j, i] = -g - e
+                ae = abs(e)
+                if not ae <= big:  # (a NaN stays infinite)
+                    big = ae if ae == ae else math.inf
+        if not big < _REFINE_START:
+            break
+        X += np.dot(X, E)
+        if big < _REFINED:
+            order = np.argsort(lam)
+            lam_sorted = np.empty(n)
+            U = np.empty((n, n))
+            for j in range(n):
+                k = order[j]
+                lam_sorted[j] = lam[k]
+                for a in range(n):
+                    U[a, j] = X[a, k]
+            return True, lam_sorted, U
+    return False, lam, X
+
+
+@_jit
 def eigh_warm(A, W):
     """(λ ascending (n,), U (n, n) with A = U diag(λ) Uᵀ) of the symmetric ``A``, started
-    from the basis ``W`` (n, n; its columns, e.g. the last sample's U) or, with ``W`` of
-    another shape, from the identity (for n ≤ :data:`COLD_MAX`; LAPACK above). Reads A's
-    upper triangle only when it solves A itself (LAPACK reads the lower one). Raises
+    from the basis ``W`` (n, n; its columns, e.g. the last sample's U: Jacobi sweeps up to
+    :data:`WARM_MAX`, the refinement :func:`_refined` above, LAPACK where that does not
+    converge) or, with ``W`` of another shape, from the identity (for n ≤ :data:`COLD_MAX`;
+    LAPACK above). Reads A's upper triangle only when it solves A itself (LAPACK reads the
+    lower one). Raises
     ``numpy.linalg.LinAlgError`` for a non-finite A, as ``numpy.linalg.eigh`` does."""
     n = A.shape[0]
     warm = W.shape[0] == n and W.shape[1] == n
+    if n > WARM_MAX and warm:
+        _finite_upper(A)
+        converged, lam, U = _refined(A, W)
+        if converged:
+            return lam, U
+        return _lapack_eigh(A)
     if n > WARM_MAX or not (warm or n <= COLD_MAX):
         return _lapack_eigh(A)
     _finite_upper(A)
