@@ -155,3 +155,26 @@ def test_non_finite_matrices_raise_linalg_error(eig):
         eig.eigh_warm(A, np.eye(3))
     with pytest.raises(np.linalg.LinAlgError):
         eig.lambda_min_warm(A, np.ones(3) / np.sqrt(3.0), np.empty(3))
+
+
+def test_extrapolated_basis_is_second_order_and_sign_safe(eig):
+    """2U₁ − U₀ along a smooth path of matrices is O(h²) from the next eigenvectors, where U₁
+    is O(h); a column of U₀ with the other sign is flipped first (LAPACK's signs are
+    arbitrary); the refinement from that start converges."""
+    rng = np.random.default_rng(9)
+    n = 24
+    A0, A1 = _spd(n, rng, cond=1e2), _spd(n, rng, cond=1e2)
+
+    def basis(t):
+        U = np.linalg.eigh(A0 + t * A1)[1]
+        return U * np.sign(U[0])  # a continuous choice of signs along the path
+
+    h = 1e-4
+    U0, U1, U2 = basis(0.0), basis(h), basis(2 * h)
+    U0[:, 3] *= -1.0
+    out = np.empty((n, n))
+    eig.extrapolated_basis_to(out, U1, U0)
+    assert np.abs(out - U2).max() < 0.02 * np.abs(U1 - U2).max()  # O(h²) against O(h)
+    converged, lam, U = eig._refined(A0 + 2 * h * A1, out)
+    assert converged
+    _check_decomposition(A0 + 2 * h * A1, lam, U)

@@ -184,7 +184,8 @@ def check_geometry(model, name, sample_q):
 
 
 def check_flow_margin(model, name, sample_q):
-    from isstrack_pin.kernels.observer import flow_margin_to
+    from isstrack_pin.kernels._linalg import eig_rows3_to
+    from isstrack_pin.kernels.observer import flow_margin_rows_to, flow_margin_to
 
     ctrl = _controller(model)
     v_before = None
@@ -203,6 +204,20 @@ def check_flow_margin(model, name, sample_q):
         for start in (v.copy(), v_before if v_before is not None else v[::-1].copy()):
             _close(flow_margin_to(*args, start, np.empty(n)), want, "flow margin, warm")
         v_before = v
+        # from the sampled step's one pass over X (its rows for the law beside it), at two φ
+        Ut, T = g.factors[0], g.factors[1]
+        w = T @ p_hat
+        R_w, R_d, R_p, N_w = (np.empty((n, n)) for _ in range(4))
+        N_w[:] = 0.0
+        eig_rows3_to(R_d, R_p, R_w, N_w, g.X, Ut @ q, Ut @ p_hat, Ut @ w, w)
+        for R, vec in ((R_d, Ut @ q), (R_p, Ut @ p_hat), (R_w, Ut @ w)):
+            _close(R, np.einsum("iab,b->ia", g.X, vec), "eig_rows3_to's rows")
+        _close(N_w, np.einsum("i,iab->ab", w, g.X), "eig_rows3_to's sum")
+        for k in (0.0, 2.0):
+            want_k = ctrl.observer.flow_margin_plain(gp, p_hat, phi + k)
+            got = flow_margin_rows_to(np.empty((n, n)), R_w, N_w, g.factors, g.s, phi + k, 3.0,
+                                      np.empty(0), np.empty(0))  # fmt: skip
+            _close(got, want_k, "flow margin from the rows")
 
 
 def check_law(model, name, sample_q):
@@ -248,11 +263,22 @@ def check_law(model, name, sample_q):
         law_kernels.law_sum_to(
             out, V, Ms, g_mid.T, g_mid.T_inv, g.X, g.Ut, prev.X, prev.Ut, c, C, q + dq, x_p,
             Qd[0], Qd[1], Qd[2], g_mid.grad_V, phi, law.gains.alpha, law.undamped,
-            law.unit_input, dq, N,
+            law.unit_input, dq, N, False,
         )  # fmt: skip
         for row, key in enumerate(fields):
             _close(out[row], getattr(want, key), f"{key} (law_sum_to)")
         _close(N, 1.0 + np.einsum("i,iab->ab", dq, g.X), "N + Ñ (law_sum_to)")
+        # with its pass over X made by the caller (the sampled step's, beside the margin's)
+        Ms[0] = np.einsum("iab,b->ia", g.X, g.Ut @ Qd[1])
+        Ms[1] = np.einsum("iab,b->ia", g.X, g.Ut @ (x_p + phi * (q + dq)))
+        out[:] = np.nan
+        law_kernels.law_sum_to(
+            out, V, Ms, g_mid.T, g_mid.T_inv, g.X, g.Ut, prev.X, prev.Ut, c, C, q + dq, x_p,
+            Qd[0], Qd[1], Qd[2], g_mid.grad_V, phi, law.gains.alpha, law.undamped,
+            law.unit_input, dq, N, True,
+        )  # fmt: skip
+        for row, key in enumerate(fields):
+            _close(out[row], getattr(want, key), f"{key} (law_sum_to, rows given)")
 
 
 def check_prediction(model, name, sample_q):
@@ -465,7 +491,8 @@ TWINS = (
     Twin("flow margin λ_min(φT − symm S̄(q, p̂)) − κ (20)",
          "isstrack_pin.control.observer.HybridMomentumObserver.flow_margin_plain",
          "isstrack_pin.kernels.observer",
-         ("flow_margin_kernel", "flow_margin_to", "state_flow_margin_kernel"),
+         ("flow_margin_kernel", "flow_margin_rows_to", "flow_margin_to",
+          "state_flow_margin_kernel"),
          check_flow_margin),
     Twin("law (29), (32), (33), (39) and flow (20); ∂T⁻¹/∂q extrapolated",
          "isstrack_pin.control.law.tracking_law",

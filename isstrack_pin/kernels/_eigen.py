@@ -18,7 +18,7 @@ and copies is 3–6 µs for n = 7, most of the time such a solve takes). Hence:
 * :func:`lambda_min_warm`, the smallest eigenvalue alone (the flow margin), for any n (its
   work, an LU solve per iteration and a Cholesky factorisation, is a fraction of the
   eigenvectors LAPACK would compute: 50 against 230 µs at n = 48): Rayleigh-quotient
-  iteration from the last eigenvector (cubic convergence: two iterations), then a
+  iteration from the last eigenvector (cubic convergence: one iteration), then a
   **certificate**: a Cholesky factorisation of A − (σ − δ)I, δ = 10⁻¹³‖A‖_F, proves that no
   eigenvalue lies below σ − δ, and σ, a Rayleigh quotient, is at least λ_min. Without the
   certificate (the iteration found another eigenvalue, e.g. where two cross) the answer is
@@ -38,7 +38,14 @@ import numpy as np
 from ._linalg import SMALL
 from ._linalg import jit_kernel as _jit
 
-__all__ = ["COLD_MAX", "MAX_SWEEPS", "WARM_MAX", "eigh_warm", "lambda_min_warm"]
+__all__ = [
+    "COLD_MAX",
+    "MAX_SWEEPS",
+    "WARM_MAX",
+    "eigh_warm",
+    "extrapolated_basis_to",
+    "lambda_min_warm",
+]
 
 #: Largest n solved here from a warm start (above it LAPACK's blocked code is faster).
 WARM_MAX = 10
@@ -46,8 +53,13 @@ WARM_MAX = 10
 COLD_MAX = 4
 #: Sweeps after which the Jacobi method hands the matrix to LAPACK (a warm start needs 2–3).
 MAX_SWEEPS = 20
-#: Rayleigh-quotient iterations before the certificate (a warm start needs 2).
+#: Rayleigh-quotient iterations before the certificate (a warm start needs 1).
 MAX_RQI = 4
+#: The iteration stops at a residual ‖Ax − σx‖ below this times ‖A‖_F: σ is then within
+#: ‖Ax − σx‖²/gap of λ_min (gap: to the next eigenvalue), 10⁻²⁰‖A‖²_F/gap, rounding for any
+#: gap above 10⁻⁴‖A‖_F (closer, the certificate may fail and LAPACK answers). One iteration
+#: from a 1 kHz sample's start gets there; 10⁻¹⁴, the eigenvector's rounding, needed two.
+_RQI_DONE = 1e-10
 #: Refinement iterations above ``WARM_MAX`` before the matrix goes to LAPACK (a 1 kHz
 #: sample's start needs 3).
 MAX_REFINE = 4
@@ -155,14 +167,30 @@ def _lapack_eigh(A):
 
 
 @_jit
+def extrapolated_basis_to(out, W, W_prev):
+    """out = 2W − W_prev (n, n), with each column of ``W_prev`` (the basis two samples back)
+    signed as W's (the last sample's): the start of this sample's eigensolver, O(h²) from its
+    eigenvectors where W is O(h) (a 48-DOF chain: a first correction of 8e-6 against 1e-3,
+    two refinement iterations instead of three). Not orthonormal; the solvers do not need it."""
+    n = W.shape[0]
+    for j in range(n):
+        dot = 0.0
+        for a in range(n):
+            dot += W[a, j] * W_prev[a, j]
+        sign = 1.0 if dot >= 0.0 else -1.0
+        for a in range(n):
+            out[a, j] = 2.0 * W[a, j] - sign * W_prev[a, j]
+
+
+@_jit
 def _refined(A, W):
     """(converged, λ ascending (n,), U (n, n)) of the symmetric ``A`` (upper triangle read)
-    from the basis ``W`` close to its eigenvectors, by Ogita and Aishima's iteration: with
-    G = XᵀX and S = XᵀAX, λ̃ᵢ = Sᵢᵢ/Gᵢᵢ and X ← X(I + E), Eᵢⱼ = (Sᵢⱼ − λ̃ⱼGᵢⱼ)/(λ̃ⱼ − λ̃ᵢ)
-    for i < j, Eⱼᵢ = −Gᵢⱼ − Eᵢⱼ and Eᵢᵢ = (1 − Gᵢᵢ)/2 (so E + Eᵀ = I − G: X stays orthonormal
-    to second order, also where two eigenvalues are close and Eᵢⱼ carries rounding over
-    their gap; S and G are symmetrised first). ``converged`` is False when the first
-    correction exceeds ``_REFINE_START``, a correction is not finite (equal eigenvalues) or
+    from the basis ``W`` close to its eigenvectors, by Ogita and Aishima's iteration: with G
+    = XᵀX and S = XᵀAX, λ̃ᵢ = Sᵢᵢ/Gᵢᵢ and X ← X(I + E), Eᵢⱼ = (Sᵢⱼ − λ̃ⱼGᵢⱼ)/(λ̃ⱼ − λ̃ᵢ) for
+    i < j, Eⱼᵢ = −Gᵢⱼ − Eᵢⱼ and Eᵢᵢ = (1 − Gᵢᵢ)/2 (so E + Eᵀ = I − G: X stays orthonormal to
+    second order, also where two eigenvalues are close and Eᵢⱼ carries rounding over their
+    gap; S and G are symmetrised first). ``converged`` is False when the first correction
+    exceeds ``_REFINE_START``, a correction is not finite (equal eigenvalues) or
     ``MAX_REFINE`` iterations do not bring it below ``_REFINED``."""
     n = A.shape[0]
     As = np.empty((n, n))
@@ -339,7 +367,8 @@ def _positive_definite(A, shift, LU):
 def lambda_min_warm(A, v, v_out):
     """λ_min of the symmetric ``A`` (n, n; both triangles read), from the unit vector ``v``
     (the last sample's eigenvector of λ_min; another shape: no start), with the eigenvector
-    written into ``v_out`` when it has shape (n,) (module docstring: Rayleigh-quotient
+    (to a residual of :data:`_RQI_DONE` ‖A‖_F) written into ``v_out`` when it has shape (n,)
+    (module docstring: Rayleigh-quotient
     iteration and a Cholesky certificate; LAPACK otherwise). Raises
     ``numpy.linalg.LinAlgError`` for a non-finite A."""
     n = A.shape[0]
@@ -368,7 +397,7 @@ def lambda_min_warm(A, v, v_out):
             res = 0.0
             for a in range(n):
                 res += (y[a] - sigma * x[a]) ** 2
-            if math.sqrt(res) <= 1e-14 * scale or it == MAX_RQI:
+            if math.sqrt(res) <= _RQI_DONE * scale or it == MAX_RQI:
                 break
             if not _shifted_solve(A, sigma, x, z, LU):
                 break

@@ -65,18 +65,20 @@ def law_to(
     U_prevᵀ); with c = 0 only (X, Uᵀ) is read. ``C`` = [D0, G0⁻¹, K_p, K_d]."""
     law_sum_to(
         out, V, Ms, T, T_inv, X, Ut, X_prev, U_prev_t, c, C, q, x_p, qd, qd_dot, qd_ddot,
-        grad_V, phi, alpha, undamped, unit_input, np.empty(0), np.empty((0, 0)),
+        grad_V, phi, alpha, undamped, unit_input, np.empty(0), np.empty((0, 0)), False,
     )  # fmt: skip
 
 
 @_jit
 def law_sum_to(
     out, V, Ms, T, T_inv, X, Ut, X_prev, U_prev_t, c, C, q, x_p, qd, qd_dot, qd_ddot, grad_V,
-    phi, alpha, undamped, unit_input, dq, N,
+    phi, alpha, undamped, unit_input, dq, N, rows_given,
 ):  # fmt: skip
     """:func:`law_to`, and with ``dq`` of shape (n,) Ñ = Σᵢ δqᵢ X[i] added into ``N`` (n, n)
     in the law's pass over X (what :func:`.prediction.predicted_to` needs next; ``dq``
-    empty: not formed)."""
+    empty: not formed). With ``rows_given`` that pass was made by the caller: ``Ms[0]``
+    holds X[i] Uᵀq̇_d and ``Ms[1]`` X[i] Uᵀp̂ as rows i (and ``N`` its Ñ), and X itself is
+    read only for an extrapolation (c ≠ 0)."""
     n = q.shape[0]
     D0, G0_inv, K_p, K_d = C[0], C[1], C[2], C[3]
     p_hat, p_d, p_e, q_e, s, z, grad_p = out[3], out[4], out[6], out[5], V[0], V[1], V[2]
@@ -94,9 +96,10 @@ def law_sum_to(
     for a in range(n):
         grad_p[a] = p_e[a] + alpha * z[a]
     mv_to(w, T, p_hat)
-    mv_to(ue, Ut, qd_dot)
-    mv_to(tmp, Ut, p_hat)
-    eig_rows_to(Rd, Rp, N, X, ue, tmp, dq)  # A(q̇_d)ᵀ = Rd Uᵀ, A(p̂)ᵀ = Rp Uᵀ, and Ñ
+    if not rows_given:
+        mv_to(ue, Ut, qd_dot)
+        mv_to(tmp, Ut, p_hat)
+        eig_rows_to(Rd, Rp, N, X, ue, tmp, dq)  # A(q̇_d)ᵀ = Rd Uᵀ, A(p̂)ᵀ = Rp Uᵀ, and Ñ
     if extrapolated:  # the previous sample's: Rd2 U_prevᵀ and R2 U_prevᵀ
         mv_to(ue, U_prev_t, qd_dot)
         mv_to(tmp, U_prev_t, p_hat)

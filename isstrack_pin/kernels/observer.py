@@ -10,7 +10,12 @@ from ._eigen import lambda_min_warm
 from ._linalg import eig_rows_to, mm_to, mv_to
 from ._linalg import jit_kernel as _jit
 
-__all__ = ["flow_margin_kernel", "flow_margin_to", "state_flow_margin_kernel"]
+__all__ = [
+    "flow_margin_kernel",
+    "flow_margin_rows_to",
+    "flow_margin_to",
+    "state_flow_margin_kernel",
+]
 
 
 @_jit
@@ -26,19 +31,29 @@ def flow_margin_to(V, Ms, X, F, s, p_hat, phi, kappa, v, v_out):
     w, pe, R, B = V[0], V[1], Ms[0], Ms[1]
     mv_to(w, T, p_hat)
     mv_to(pe, Ut, w)
-    damping = np.empty((n, n))
-    N = damping  # Ñ(w) = Σᵢ wᵢ X[i] first, with R[i] = X[i] p̃ in the same pass over X
-    N[:, :] = 0.0
+    N = np.zeros((n, n))  # Ñ(w) = Σᵢ wᵢ X[i], with R[i] = X[i] p̃ in the same pass over X
     eig_rows_to(R, R, N, X, pe, np.empty(0), w)
-    mm_to(B, Ut, R)
+    return flow_margin_rows_to(B, R, N, F, s, phi, kappa, v, v_out)
+
+
+@_jit
+def flow_margin_rows_to(B, R, N, F, s, phi, kappa, v, v_out):
+    """:func:`flow_margin_to` from its pass over X made already: R[i] = X[i] Uᵀw and
+    Ñ(w) = Σᵢ wᵢ X[i] for w = Tp̂ (n, n each, not changed), the rotated matrix formed in the
+    scratch ``B`` (n, n). The sampled step makes that pass together with its law's
+    (:func:`._linalg.eig_rows3_to`) and reuses it at every jump (φ changes, p̂ does not)."""
+    n = R.shape[0]
+    mm_to(B, F[0], R)
     for a in range(n):
         for b in range(n):
             B[a, b] -= N[a, b]
-    for a in range(n):
-        for b in range(n):
-            damping[a, b] = -0.5 * (B[a, b] / s[a] + B[b, a] / s[b])
-        damping[a, a] += phi / s[a]
-    return lambda_min_warm(damping, v, v_out) - kappa
+    for a in range(n):  # B = −symm(diag(1/s) B) + φ diag(1/s), in place
+        for b in range(a + 1, n):
+            x = -0.5 * (B[a, b] / s[a] + B[b, a] / s[b])
+            B[a, b] = x
+            B[b, a] = x
+        B[a, a] = -0.5 * (B[a, a] / s[a] + B[a, a] / s[a]) + phi / s[a]
+    return lambda_min_warm(B, v, v_out) - kappa
 
 
 @_jit

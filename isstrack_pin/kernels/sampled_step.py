@@ -26,13 +26,13 @@ import math
 
 import numpy as np
 
-from ._eigen import eigh_warm, lambda_min_warm
-from ._linalg import all_finite, mm_to, mv_to
+from ._eigen import eigh_warm, extrapolated_basis_to, lambda_min_warm
+from ._linalg import all_finite, eig_rows3_to, mm_to, mv_to
 from ._linalg import jit_kernel as _jit
 from .kinematic_tree import tree_model_terms, tree_state_terms
 from .law import LAW_MATRICES, LAW_VECTORS, law_sum_to, law_to
 from .momentum import geometry_tree_to, geometry_warm
-from .observer import flow_margin_to
+from .observer import flow_margin_rows_to, flow_margin_to
 from .prediction import predicted_to
 from .trajectories import sinusoid_kernel
 
@@ -385,10 +385,10 @@ def _exponential_update(
     L, V, Ms, X, F, s, U, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, qd, qd_dot,
     qd_ddot, grad_V, f1, u_held, fast, h, update, suspend, warm,
 ):  # fmt: skip
-    """(x_p after the period, flow margin (20) there, p̂ there): ETD2RK with L = φT + D, the
-    flow at the sample f2 = ẋ_p + G(u_held − u) − φT∇_{p_e}H̃_e + ``fast`` (or, with
-    ``suspend``, ẋ_p − G(u + u_o) + G u_held); ``f1`` is the flow at the last measurement.
-    The twin of ``SampledDataStep._exponential_update``."""
+    """x_p after the period: ETD2RK with L = φT + D, the flow at the sample
+    f2 = ẋ_p + G(u_held − u) − φT∇_{p_e}H̃_e + ``fast`` (or, with ``suspend``,
+    ẋ_p − G(u + u_o) + G u_held); ``f1`` is the flow at the last measurement. The twin of
+    ``SampledDataStep._exponential_update``; the flow margin there is the caller's."""
     n = q.shape[0]
     x_new = x.copy()
     if update:
@@ -427,18 +427,19 @@ def _exponential_update(
         for i in range(n):
             a[i] += h * p2[i] * (n2[i] + mu[i] * a[i] - n1[i])
         mv_to(x_new, Vb, a)
-    margin, p_hat = _state_margin(V, Ms, X, F, s, x_new, q, phi, kappa, warm)
-    return x_new, margin, p_hat
+    return x_new
 
 
 @_jit
 def _exponential_torque(
     L, V, Ms, X, F, U, s, C, G0, q, x, phi, alpha, undamped, unit_input, qd, qd_dot, qd_ddot,
     grad_V, qd_m, qd_dot_m, qd_ddot_m, grad_V_jac, X_prev, U_prev_t, extrapolate, tau, mode, h,
-    warm,
+    warm, rows_given,
 ):  # fmt: skip
     """(u, ẋ_p − G u − φT∇_{p_e}H̃_e, G, q̇̂, λ_max(D), ẋ_p − G(u + u_o), Φ_h∇_{p_e}H̃_e held):
-    the twin of ``SampledDataStep._exponential_torque``."""
+    the twin of ``SampledDataStep._exponential_torque``. With ``rows_given`` the law's pass
+    over X at the sample is made (:func:`_margin_and_law_rows`): its rows in ``Ms[0]``,
+    ``Ms[1]`` and Ñ(Tp̂) = Σᵢ (Tp̂)ᵢ X[i] in ``Ms[LAW_MATRICES + 1]``."""
     n = q.shape[0]
     Ut, T, T_inv = F[0], F[1], F[2]
     p_hat, qdot_hat, dq = np.empty(n), np.empty(n), np.empty(n)
@@ -450,10 +451,15 @@ def _exponential_torque(
     formed = tau > 0.0 and mode == 0  # Ñ = Σᵢ δqᵢ X[i] of the prediction in the law's pass
     N = Ms[LAW_MATRICES + 1]
     if formed:
-        N[:, :] = 0.0
+        if rows_given:  # δq = τ Tp̂: Ñ(δq) = τ Ñ(Tp̂)
+            for a in range(n):
+                for b in range(n):
+                    N[a, b] *= tau
+        else:
+            N[:, :] = 0.0
     law_sum_to(
         L, V, Ms, T, T_inv, X, Ut, X, Ut, 0.0, C, q, x, qd, qd_dot, qd_ddot, grad_V, phi, alpha,
-        undamped, unit_input, dq if formed else np.empty(0), N,
+        undamped, unit_input, dq if formed else np.empty(0), N, rows_given,
     )  # fmt: skip
     G = np.empty((n, n))
     _input_matrix(G, T, G0, unit_input)
@@ -517,7 +523,7 @@ def exponential_torque_kernel(
     return _exponential_torque(
         L, V, Ms, X, F, U, s, C, G0, q, x, phi, alpha, undamped, unit_input, Qd[0], Qd[1],
         Qd[2], grad_V, Qd[3], Qd[4], Qd[5], grad_V_jac, X_prev, U_prev_t, extrapolate, tau,
-        mode, h, _no_warm(),
+        mode, h, _no_warm(), False,
     )  # fmt: skip
 
 
@@ -531,17 +537,18 @@ def exponential_step_kernel(
     n = q.shape[0]
     L, V, Ms = _scratch(n)
     qd, qd_dot, qd_ddot = Qd[0], Qd[1], Qd[2]
-    x_new, margin, p_hat = _exponential_update(
+    x_new = _exponential_update(
         L, V, Ms, X, F, s, U, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, qd, qd_dot,
         qd_ddot, grad_V, f1, u_held, fast, h_m, update, suspend, _no_warm(),
     )  # fmt: skip
+    margin, p_hat = _state_margin(V, Ms, X, F, s, x_new, q, phi, kappa, _no_warm())
     if not margin > 0.0:
         e1, e2 = np.empty(0), np.empty((0, 0))
         return x_new, margin, p_hat, False, e1, e1, e2, e1, 0.0, e1, e1
     u, base, G, qdot_hat, lam_D, free, fast_new = _exponential_torque(
         L, V, Ms, X, F, U, s, C, G0, q, x_new, phi, alpha, undamped, unit_input, qd, qd_dot,
         qd_ddot, grad_V, Qd[3], Qd[4], Qd[5], grad_V_jac, X_prev, U_prev_t, extrapolate, tau,
-        mode, h, _no_warm(),
+        mode, h, _no_warm(), False,
     )  # fmt: skip
     return x_new, margin, p_hat, True, u, base, G, qdot_hat, lam_D, free, fast_new
 
@@ -600,6 +607,22 @@ def _first_flow(f1, xp_free, y_e, G_prev, u_held, fast, suspend):
 
 
 @_jit
+def _margin_and_law_rows(V, R_d, R_p, R_w, N_w, X, F, p_hat, qd_dot):
+    """The one pass over X at the sample's p̂ (:func:`._linalg.eig_rows3_to`): R_d[i] =
+    X[i] Uᵀq̇_d and R_p[i] = X[i] Uᵀp̂ (the law's, :func:`.law.law_sum_to`), R_w[i] =
+    X[i] Uᵀw and Ñ(w) = Σᵢ wᵢ X[i] into ``N_w`` for w = Tp̂ (the flow margin's,
+    :func:`.observer.flow_margin_rows_to`); ``V`` (≥ 4, n) is scratch."""
+    Ut, T = F[0], F[1]
+    w, pe, ue, tp = V[0], V[1], V[2], V[3]
+    mv_to(w, T, p_hat)
+    mv_to(pe, Ut, w)
+    mv_to(ue, Ut, qd_dot)
+    mv_to(tp, Ut, p_hat)
+    N_w[:, :] = 0.0
+    eig_rows3_to(R_d, R_p, R_w, N_w, X, ue, tp, pe, w)
+
+
+@_jit
 def _terms_out(M, grad_V, M_out, res, phi):
     """:func:`sample_kernel` in mode :data:`TERMS_ONLY`: M into ``M_out``, ∇V into ``res[0]``,
     and the status tuple."""
@@ -636,13 +659,15 @@ def sample_kernel(
     numba's dispatch about 65 ns). Read from set ``k_in``: only when ``update``, ``xp_free``
     (ẋ_p − G u − φT∇_{p_e}H̃_e there), ``y_e`` (the free flow ẋ_p − G(u + u_o)), G, the held
     ``u`` and ``fast`` term; X/Uᵀ (its eigenbasis) only when ``extrapolate`` > 0; its q and
-    q̇̂ for the gap only with ``has_prev``; and with ``warm_start`` the eigenvectors its
+    q̇̂ for the gap only with ``has_prev``; and with ``warm_start`` ≥ 1 the eigenvectors its
     eigensolvers found, from which this sample's start (:mod:`._eigen`): ``W`` (2, n, n) M's
     U and L's basis, ``w`` (2, n) the flow-margin matrix's eigenvector of λ_min and D's of
-    λ_max. The same quantities of this sample are written into set ``k_out`` (u as computed:
-    the caller overwrites it with the clipped torque it holds), and x_p⁺, p̂, u, u (a second
-    copy) and q̇̂ into the rows of ``res`` (5, n): arrays written in place cost less than
-    arrays returned.
+    λ_max; with ``warm_start`` = 2 set ``k_out`` still holds the sample before (the last two
+    samples were this kernel's, in turn), and M's solver starts from U extrapolated over both
+    (:func:`._eigen.extrapolated_basis_to`). The same quantities of this sample are written
+    into set ``k_out`` (u as computed: the caller overwrites it with the clipped torque it
+    holds), and x_p⁺, p̂, u, u (a second copy) and q̇̂ into the rows of ``res`` (5, n): arrays
+    written in place cost less than arrays returned.
 
     Returns (status, φ⁺, jumps, margin, λ_max(D), λ_min(M), gap); with status
     :data:`SAMPLE_REDO` only the status counts and no output is meaningful."""
@@ -666,6 +691,10 @@ def sample_kernel(
         Qd = sinusoid_kernel(ref, times)
     warm = (W, w, W_out, w_out)
     W_M = _basis(warm, 0)[0]
+    if warm_start >= 2 and W_M.shape[0] == n:  # (before this sample's U replaces W_out[0])
+        W_start = np.empty((n, n))
+        extrapolated_basis_to(W_start, W_M, W_out[0])
+        W_M = W_start
     X = X_out  # this sample's X[i] = Uᵀ(∂T⁻¹/∂qᵢ)U, formed where the memory keeps it
     if P.shape[0] == n:  # in coordinates θ: through ∂M/∂θ, the congruence of ∂M/∂r
         M, dM, H, grad_V = tree_model_terms(
@@ -695,10 +724,20 @@ def sample_kernel(
     f1 = np.empty(n)
     if update:
         _first_flow(f1, xp_free, y_e, G_prev, u_held, fast, suspend)
-    x_new, margin, p_hat = _exponential_update(
+    x_new = _exponential_update(
         L, V, Ms, X, F, s, U, C, G0, q, x, phi, kappa, alpha, undamped, unit_input, Qd[0],
         Qd[1], Qd[2], grad_V, f1, u_held, fast, h_m, update, suspend, warm,
     )  # fmt: skip
+    p_hat = np.empty(n)
+    for i in range(n):
+        p_hat[i] = x_new[i] + phi * q[i]  # (19)
+    # one pass over X for the flow margin (20) at p̂ and the torque's law there (a jump
+    # changes φ, not p̂): R(Tp̂) and Ñ(Tp̂) for the margin, the law's rows of q̇_d and p̂
+    R_w, B = Ms[2], Ms[3]
+    N_w = Ms[LAW_MATRICES + 1]
+    _margin_and_law_rows(V, Ms[0], Ms[1], R_w, N_w, X, F, p_hat, Qd[1])
+    v, v_out = _vector(warm, 0)
+    margin = flow_margin_rows_to(B, R_w, N_w, F, s, phi, kappa, v, v_out)
     jumps = 0
     if not margin >= 0.0:  # outside C (20): jump (19) until strictly inside; p̂ unchanged
         if not math.isfinite(margin):
@@ -707,8 +746,8 @@ def sample_kernel(
             jumps += 1
             if jumps > max_jumps:
                 return redo
-            margin = flow_margin_to(
-                V, Ms, X, F, s, p_hat, phi + jumps * kappa, kappa, w_out[0], w_out[0]
+            margin = flow_margin_rows_to(
+                B, R_w, N_w, F, s, phi + jumps * kappa, kappa, w_out[0], w_out[0]
             )  # (from this sample's eigenvector at the last φ)
         for i in range(n):
             x_new[i] -= jumps * kappa * q[i]
@@ -718,7 +757,7 @@ def sample_kernel(
     u, base, G, qdot_hat, lam_D, free, fast_new = _exponential_torque(
         L, V, Ms, X, F, U, s, C, G0, q, x_new, phi, alpha, undamped, unit_input, Qd[0], Qd[1],
         Qd[2], grad_V, Qd[3], Qd[4], Qd[5], H, X_prev, U_prev_t, extrapolate, tau, mode, h,
-        warm,
+        warm, True,
     )  # fmt: skip
     for i in range(n):
         if not math.isfinite(u[i]):
