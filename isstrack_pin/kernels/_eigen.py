@@ -13,8 +13,10 @@ and copies is 3–6 µs for n = 7, most of the time such a solve takes). Hence:
   accuracy; Demmel and Veselić, SIAM J. Matrix Anal. Appl. 13 (1992)). Above ``WARM_MAX``,
   where a Jacobi sweep costs more than LAPACK, the warm basis is refined instead by the
   iteration of Ogita and Aishima (Japan J. Indust. Appl. Math. 35 (2018), Algorithm 1):
-  four matrix products per iteration (BLAS), quadratic convergence, three iterations from a
-  1 kHz sample's start (48 DOF: about 100 against 180 µs for ``dsyevd``).
+  four matrix products per iteration (BLAS above ``_linalg.SMALL``), quadratic convergence,
+  three iterations from the last sample's eigenvectors and two from their extrapolation over
+  the last two samples (:func:`extrapolated_basis_to`; 48 DOF: 60–100 against 180–200 µs for
+  ``dsyevd``).
 * :func:`lambda_min_warm`, the smallest eigenvalue alone (the flow margin), for any n (its
   work, an LU solve per iteration and a Cholesky factorisation, is a fraction of the
   eigenvectors LAPACK would compute: 50 against 230 µs at n = 48): Rayleigh-quotient
@@ -35,7 +37,7 @@ import math
 
 import numpy as np
 
-from ._linalg import SMALL
+from ._linalg import SMALL, mm
 from ._linalg import jit_kernel as _jit
 
 __all__ = [
@@ -198,13 +200,20 @@ def _refined(A, W):
         for b in range(a, n):
             As[a, b] = A[a, b]
             As[b, a] = A[a, b]
-    X = np.ascontiguousarray(W).copy()
+    X = np.empty((n, n))
+    Xt = np.empty((n, n))  # (products of C-ordered operands only: one compiled product)
+    for a in range(n):
+        for b in range(n):
+            X[a, b] = W[a, b]
     E = np.empty((n, n))
     lam = np.empty(n)
     for _ in range(MAX_REFINE):
-        AX = np.dot(As, X)
-        S = np.dot(X.T, AX)
-        G = np.dot(X.T, X)
+        for a in range(n):
+            for b in range(n):
+                Xt[a, b] = X[b, a]
+        AX = mm(As, X)
+        S = mm(Xt, AX)
+        G = mm(Xt, X)
         for i in range(n):
             lam[i] = S[i, i] / G[i, i]
         big = 0.0
@@ -220,7 +229,7 @@ def _refined(A, W):
                     big = ae if ae == ae else math.inf
         if not big < _REFINE_START:
             break
-        X += np.dot(X, E)
+        X += mm(X, E)
         if big < _REFINED:
             order = np.argsort(lam)
             lam_sorted = np.empty(n)
