@@ -169,6 +169,22 @@ def _lapack_eigh(A):
 
 
 @_jit
+def _ascending(lam, V):
+    """(λ ascending, U): the eigenvalues ``lam`` (n,) sorted and the columns of ``V`` (n, n)
+    in the same order, as new arrays."""
+    n = lam.shape[0]
+    order = np.argsort(lam)
+    lam_sorted = np.empty(n)
+    U = np.empty((n, n))
+    for j in range(n):
+        k = order[j]
+        lam_sorted[j] = lam[k]
+        for a in range(n):
+            U[a, j] = V[a, k]
+    return lam_sorted, U
+
+
+@_jit
 def extrapolated_basis_to(out, W, W_prev):
     """out = 2W − W_prev (n, n), with each column of ``W_prev`` (the basis two samples back)
     signed as W's (the last sample's): the start of this sample's eigensolver, O(h²) from its
@@ -231,14 +247,7 @@ def _refined(A, W):
             break
         X += mm(X, E)
         if big < _REFINED:
-            order = np.argsort(lam)
-            lam_sorted = np.empty(n)
-            U = np.empty((n, n))
-            for j in range(n):
-                k = order[j]
-                lam_sorted[j] = lam[k]
-                for a in range(n):
-                    U[a, j] = X[a, k]
+            lam_sorted, U = _ascending(lam, X)
             return True, lam_sorted, U
     return False, lam, X
 
@@ -294,15 +303,7 @@ def eigh_warm(A, W):
     lam_raw = np.empty(n)
     for a in range(n):
         lam_raw[a] = B[a, a]
-    order = np.argsort(lam_raw)
-    lam = np.empty(n)
-    U = np.empty((n, n))
-    for j in range(n):
-        k = order[j]
-        lam[j] = lam_raw[k]
-        for a in range(n):
-            U[a, j] = V[a, k]
-    return lam, U
+    return _ascending(lam_raw, V)
 
 
 @_jit
