@@ -98,7 +98,7 @@ def test_eigh_warm_above_warm_max_refines_a_near_basis(eig, n):
 def test_eigh_warm_refinement_where_eigenvalues_are_close_or_equal(eig):
     """Two eigenvalues 1e-7 of λ_max apart (a 48-DOF chain has such a pair) are separated
     from a start 1e-5 off, with U orthonormal to rounding (the correction's symmetric part
-    is I − UᵀU exactly); two equal ones, or 1e-12 apart, go to LAPACK."""
+    is I − UᵀU exactly); two equal ones, or 1e-12 apart, go to LAPACK after one product."""
     rng = np.random.default_rng(8)
     n = 20
     Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
@@ -110,6 +110,8 @@ def test_eigh_warm_refinement_where_eigenvalues_are_close_or_equal(eig):
         A = Q @ np.diag(lam0) @ Q.T
         A = (A + A.T) / 2
         assert eig._refined(A, start)[0] == refined, gap
+        # equal (or all but equal) eigenvalues are seen after one product, not an iteration
+        assert eig._tied_start(start, np.ascontiguousarray(A @ start)) == (gap < 1e-9), gap
         lam, U = eig.eigh_warm(A, start)
         _check_decomposition(A, lam, U)
 

@@ -70,6 +70,10 @@ _REFINED = 1e-8
 #: A start whose first correction exceeds this is too far for the iteration (or two
 #: eigenvalues are too close for it to separate them): LAPACK solves the matrix.
 _REFINE_START = 0.1
+#: Start columns whose Rayleigh quotients are closer than this times max |λ| mark equal (or
+#: all but equal) eigenvalues: LAPACK solves the matrix (a 48-DOF chain's closest pair is
+#: 7.6e-8 apart, which the iteration separates).
+_TIED_START = 1e-9
 
 _EPS = 2.220446049250313e-16
 _EPS2 = _EPS * _EPS
@@ -201,15 +205,41 @@ def extrapolated_basis_to(out, W, W_prev):
 
 
 @_jit
+def _tied_start(X, AX):
+    """Whether two of the Rayleigh quotients xᵢᵀAxᵢ/xᵢᵀxᵢ of the start's columns (``AX`` =
+    AX) lie within ``_TIED_START`` of max |λ| of each other: equal eigenvalues (a two-armed
+    robot's mirrored arms, a gripper's two fingers), which the iteration cannot separate.
+    Asked after the first product, so that such a matrix goes to LAPACK for one product's
+    cost, not an iteration's."""
+    n = X.shape[0]
+    q = np.empty(n)
+    top = 0.0
+    for i in range(n):
+        num = 0.0
+        den = 0.0
+        for a in range(n):
+            num += X[a, i] * AX[a, i]
+            den += X[a, i] * X[a, i]
+        q[i] = num / den
+        top = max(top, abs(q[i]))
+    q.sort()
+    for i in range(n - 1):
+        if not q[i + 1] - q[i] > _TIED_START * top:
+            return True
+    return False
+
+
+@_jit
 def _refined(A, W):
     """(converged, λ ascending (n,), U (n, n)) of the symmetric ``A`` (upper triangle read)
     from the basis ``W`` close to its eigenvectors, by Ogita and Aishima's iteration: with G
     = XᵀX and S = XᵀAX, λ̃ᵢ = Sᵢᵢ/Gᵢᵢ and X ← X(I + E), Eᵢⱼ = (Sᵢⱼ − λ̃ⱼGᵢⱼ)/(λ̃ⱼ − λ̃ᵢ) for
     i < j, Eⱼᵢ = −Gᵢⱼ − Eᵢⱼ and Eᵢᵢ = (1 − Gᵢᵢ)/2 (so E + Eᵀ = I − G: X stays orthonormal to
     second order, also where two eigenvalues are close and Eᵢⱼ carries rounding over their
-    gap; S and G are symmetrised first). ``converged`` is False when the first correction
-    exceeds ``_REFINE_START``, a correction is not finite (equal eigenvalues) or
-    ``MAX_REFINE`` iterations do not bring it below ``_REFINED``."""
+    gap; S and G are symmetrised first). ``converged`` is False for equal eigenvalues
+    (:func:`_tied_start`, after one product), when the first correction exceeds
+    ``_REFINE_START`` or is not finite, or when ``MAX_REFINE`` iterations do not bring it
+    below ``_REFINED``."""
     n = A.shape[0]
     As = np.empty((n, n))
     for a in range(n):
@@ -223,11 +253,13 @@ def _refined(A, W):
             X[a, b] = W[a, b]
     E = np.empty((n, n))
     lam = np.empty(n)
-    for _ in range(MAX_REFINE):
+    for it in range(MAX_REFINE):
         for a in range(n):
             for b in range(n):
                 Xt[a, b] = X[b, a]
         AX = mm(As, X)
+        if it == 0 and _tied_start(X, AX):
+            break
         S = mm(Xt, AX)
         G = mm(Xt, X)
         for i in range(n):
