@@ -77,6 +77,20 @@ def sample_q() -> Callable[..., list]:
     return sample
 
 
+def count_calls(monkeypatch: pytest.MonkeyPatch, owner: object, name: str) -> list:
+    """Replace ``owner.name`` by a wrapper that calls it and appends 1 to the returned list
+    (the test's count of its calls), undone with ``monkeypatch``."""
+    calls: list = []
+    real = getattr(owner, name)
+
+    def counted(*args):
+        calls.append(1)
+        return real(*args)
+
+    monkeypatch.setattr(owner, name, counted)
+    return calls
+
+
 def random_tree(seed: int, n: int) -> PinocchioModel:
     """A fixed-base tree of n one-DOF joints (revolute and prismatic, unaligned and
     axis-aligned) with random branching, in Pinocchio's depth-first joint order."""

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import random_chain, random_tree
+from conftest import count_calls, random_chain, random_tree
 
 from isstrack_pin import kernels as _kernels
 from isstrack_pin.models.kinematic_tree import kinematic_tree
@@ -115,14 +115,7 @@ def test_the_hot_path_makes_no_coriolis_call(get_model, monkeypatch):
     tree) it falls back to the n Coriolis matrices, with the same result."""
     model = get_model("panda")
     q = model.neutral() + 0.1
-    calls = []
-    real = pin.computeCoriolisMatrix
-
-    def counting(*args):
-        calls.append(1)
-        return real(*args)
-
-    monkeypatch.setattr(pin, "computeCoriolisMatrix", counting)
+    calls = count_calls(monkeypatch, pin, "computeCoriolisMatrix")
     fast = model._terms(q).dM
     assert calls == []
     monkeypatch.setattr(_kernels, "AVAILABLE", False)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import count_calls
 
 from isstrack_pin import ISSTrackingController, SinusoidTrajectory, load_robot, simulate
 from isstrack_pin import kernels as _kernels
@@ -32,14 +33,7 @@ def _setup(model, **kwargs):
 
 def test_a_run_with_the_one_call_flow_equals_one_without(monkeypatch):
     assert _kernels.compiled()  # (loaded: the kernels' stubs are replaced before the spy)
-    calls = []
-    kernel = _kernels.closed_loop_kernel
-
-    def counted(*args):
-        calls.append(1)
-        return kernel(*args)
-
-    monkeypatch.setattr(_kernels, "closed_loop_kernel", counted)
+    calls = count_calls(monkeypatch, _kernels, "closed_loop_kernel")
     fast = run_paper(kappa=0.5, t_end=4.0, disturbance=(0.3, -0.2))
     # every right-hand side took the one call but the first of each solver (the start and
     # after each jump, at a q whose geometry the controller has), and the set-up check made one

@@ -10,7 +10,7 @@ import warnings
 
 import numpy as np
 import pytest
-from conftest import random_chain
+from conftest import count_calls, random_chain
 
 from isstrack_pin import kernels as _kernels
 from isstrack_pin import load_robot, momentum_geometry, reparametrize
@@ -63,12 +63,11 @@ def _run(
     _kernels.usable()  # the compiled kernels in place of their stubs
     if one_call is False:
         monkeypatch.setattr(sampled_step_module, "compiled_sample", lambda step: None)
-    calls = []
     name = "step_kernel" if scheme == "heun" else "exponential_step_kernel"
     if one_call:
         name = "sample_kernel"
-    kernel = getattr(_kernels, name)
-    monkeypatch.setattr(_kernels, name, lambda *a: calls.append(1) or kernel(*a))
+    kernel = getattr(_kernels, name)  # (put back below, before the plain step runs)
+    calls = count_calls(monkeypatch, _kernels, name)
     traj = SinusoidTrajectory(model.neutral(), 0.15, 0.3, phase=np.linspace(0, 1, model.nv))
     ctrl = ISSTrackingController(
         model,

@@ -258,27 +258,24 @@ def check_law(model, name, sample_q):
         )  # fmt: skip
         for row, key in enumerate(fields):
             _close(out[row], getattr(want, key), f"{key} (extrapolated ∂T⁻¹/∂q)")
-        # with the prediction's Ñ = Σᵢ δqᵢ X[i] added in the same pass over X
+        # with the prediction's Ñ = Σᵢ δqᵢ X[i] added in the same pass over X; then with that
+        # pass made by the caller (the sampled step's, beside the margin's): its rows in Ms
         N = np.ones((n, n))
-        law_kernels.law_sum_to(
-            out, V, Ms, g_mid.T, g_mid.T_inv, g.X, g.Ut, prev.X, prev.Ut, c, C, q + dq, x_p,
-            Qd[0], Qd[1], Qd[2], g_mid.grad_V, phi, law.gains.alpha, law.undamped,
-            law.unit_input, dq, N, False,
-        )  # fmt: skip
-        for row, key in enumerate(fields):
-            _close(out[row], getattr(want, key), f"{key} (law_sum_to)")
-        _close(N, 1.0 + np.einsum("i,iab->ab", dq, g.X), "N + Ñ (law_sum_to)")
-        # with its pass over X made by the caller (the sampled step's, beside the margin's)
-        Ms[0] = np.einsum("iab,b->ia", g.X, g.Ut @ Qd[1])
-        Ms[1] = np.einsum("iab,b->ia", g.X, g.Ut @ (x_p + phi * (q + dq)))
-        out[:] = np.nan
-        law_kernels.law_sum_to(
-            out, V, Ms, g_mid.T, g_mid.T_inv, g.X, g.Ut, prev.X, prev.Ut, c, C, q + dq, x_p,
-            Qd[0], Qd[1], Qd[2], g_mid.grad_V, phi, law.gains.alpha, law.undamped,
-            law.unit_input, dq, N, True,
-        )  # fmt: skip
-        for row, key in enumerate(fields):
-            _close(out[row], getattr(want, key), f"{key} (law_sum_to, rows given)")
+        for rows_given in (False, True):
+            if rows_given:
+                Ms[0] = np.einsum("iab,b->ia", g.X, g.Ut @ Qd[1])
+                Ms[1] = np.einsum("iab,b->ia", g.X, g.Ut @ (x_p + phi * (q + dq)))
+                out[:] = np.nan
+            law_kernels.law_sum_to(
+                out, V, Ms, g_mid.T, g_mid.T_inv, g.X, g.Ut, prev.X, prev.Ut, c, C, q + dq,
+                x_p, Qd[0], Qd[1], Qd[2], g_mid.grad_V, phi, law.gains.alpha, law.undamped,
+                law.unit_input, dq, N, rows_given,
+            )  # fmt: skip
+            what = "law_sum_to, rows given" if rows_given else "law_sum_to"
+            for row, key in enumerate(fields):
+                _close(out[row], getattr(want, key), f"{key} ({what})")
+            # (given rows: N is the caller's, and law_sum_to leaves it as it was)
+            _close(N, 1.0 + np.einsum("i,iab->ab", dq, g.X), f"N + Ñ ({what})")
 
 
 def check_prediction(model, name, sample_q):

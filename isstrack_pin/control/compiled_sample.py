@@ -76,7 +76,6 @@ class CompiledSample:
         self._bases = [(v[10], v[8]) for v in self._views]  # (X, Uᵀ) as the memory keeps them
         self._last: int | None = None  # the set the last sample the kernel did wrote
         self._run = 0  # the kernel's samples in a row, up to the last sample
-        self._calling_run = 0  # (that count for the sample being made)
         self._law_key: tuple = ()  # what the law's constant arguments were built from
         self._law_args: tuple = ()
 
@@ -105,7 +104,7 @@ class CompiledSample:
             return None
         u = self._keep(mem, t, h, hp, r, turn, res)
         self._last = turn
-        self._run = self._calling_run + 1
+        self._run += 1
         return u
 
     def _law_constants(self) -> tuple:
@@ -158,13 +157,11 @@ class CompiledSample:
         extrapolate = 0.0
         if mode == 0 and h_m > 0.0 and tau > 0.0 and basis is not None:
             extrapolate = tau / h_m  # ∂T⁻¹/∂q extrapolated from the last sample
-        run = self._run
         if self._last != k_in or mem.xp_free is not self._views[k_in][0]:
             self._load(mem, k_in, update, extrapolate > 0.0, has_prev)
-            run = 0  # (the last sample was the general path's, or none was)
-        self._calling_run = run
+            self._run = 0  # (the last sample was the general path's, or none was)
         # the eigensolvers' starts: none, the last sample's bases, or also the one before
-        warm = 0 if self._last is None else (2 if run >= 2 else 1)
+        warm = 0 if self._last is None else (2 if self._run >= 2 else 1)
         Qd, ref = law.kernel_reference(t, t + tau)  # (a sinusoid: evaluated in the kernel)
         return _kernels.sample_kernel(
             q, *self.model_args, *self._law_constants(), obs.x_p, obs.phi, t, Qd, ref, tau,
