@@ -317,8 +317,9 @@ def rotated_mass_derivatives_to(X, S, Y, F, parents, U, s):
         ∂M/∂q_k = −(B_kᵀ H_k + H_kᵀ B_k),  B_k = S_k ×ₘ J_k,  H_k = Σ_{l ⪰ k} I_l J_l,
 
     of rank ≤ 12, with H_k = Y_k J_k + Σ_{i ≻ k} F_i e_iᵀ. Both factors times U are prefix
-    and subtree sums of 6-vectors: O(n²) for all k, and X costs ~15 n³ flops instead of the
-    4 n⁴ of rotating an explicit ∂M/∂q."""
+    and subtree sums of 6-vectors: O(n²) for all k, and X costs 6 n³ multiply-adds (B̃_kᵀH̃_k,
+    then its symmetric sum with its transpose) instead of the 4 n⁴ of rotating an explicit
+    ∂M/∂q."""
     n = U.shape[0]
     V = np.empty((n, 6, n))  # J_k U
     G = np.zeros((n, 6, n))  # Σ_{i ≻ k} F_i U[i, :]
@@ -346,6 +347,7 @@ def rotated_mass_derivatives_to(X, S, Y, F, parents, U, s):
     B = np.empty((6, n))
     Hk = np.empty((6, n))
     y = np.empty(6)
+    BH = np.empty((n, n))  # B_kᵀH_k: X[k] is (BH + BHᵀ) ⊘ (s_a + s_b), half the multiply-adds
     for k in range(n):
         Vk, Sk = V[k], S[k]
         for c in range(n):
@@ -355,17 +357,17 @@ def rotated_mass_derivatives_to(X, S, Y, F, parents, U, s):
             _inertia_times(y, Y[k], x[0], x[1], x[2], x[3], x[4], x[5])
             for r in range(6):
                 Hk[r, c] = y[r] + G[k, r, c]
-        Xk = X[k]
-        for a in range(n):  # row a of B_kᵀH_k + H_kᵀB_k
+        for a in range(n):
             b0, b1, b2, b3, b4, b5 = B[0, a], B[1, a], B[2, a], B[3, a], B[4, a], B[5, a]
-            h0, h1, h2, h3, h4, h5 = Hk[0, a], Hk[1, a], Hk[2, a], Hk[3, a], Hk[4, a], Hk[5, a]
-            Xa, inv_a = Xk[a], inv[a]
+            BHa = BH[a]
             for c in range(n):
-                bh = (b0 * Hk[0, c] + b1 * Hk[1, c] + b2 * Hk[2, c] + b3 * Hk[3, c]
-                      + b4 * Hk[4, c] + b5 * Hk[5, c])  # fmt: skip
-                hb = (h0 * B[0, c] + h1 * B[1, c] + h2 * B[2, c] + h3 * B[3, c]
-                      + h4 * B[4, c] + h5 * B[5, c])  # fmt: skip
-                Xa[c] = (bh + hb) * inv_a[c]  # (exactly symmetric: (c, a) sums hb + bh)
+                BHa[c] = (b0 * Hk[0, c] + b1 * Hk[1, c] + b2 * Hk[2, c] + b3 * Hk[3, c]
+                          + b4 * Hk[4, c] + b5 * Hk[5, c])  # fmt: skip
+        Xk = X[k]
+        for a in range(n):  # (exactly symmetric: (c, a) adds the same two numbers)
+            Xa, inv_a, BHa = Xk[a], inv[a], BH[a]
+            for c in range(n):
+                Xa[c] = (BHa[c] + BH[c, a]) * inv_a[c]
 
 
 @_jit

@@ -67,7 +67,7 @@ def _factors(M, W):
 def geometry_tree_to(X, M, S, Y, F_tree, parents, W):
     """(λ, U, F, s) as :func:`geometry_warm` returns them, with X[i] = Uᵀ (∂T⁻¹/∂qᵢ) U written
     into ``X`` (n, n, n) from the kinematic tree's state (S, Y, F_tree) at q
-    (:func:`.kinematic_tree.rotated_mass_derivatives_to`: 12 n³ multiply-adds, no ∂M/∂q)."""
+    (:func:`.kinematic_tree.rotated_mass_derivatives_to`: 6 n³ multiply-adds, no ∂M/∂q)."""
     lam, U, F, s = _factors(M, W)
     rotated_mass_derivatives_to(X, S, Y, F_tree, parents, U, s)
     return lam, U, F, s

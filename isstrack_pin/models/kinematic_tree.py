@@ -23,7 +23,7 @@ from .._validation import Matrix, Vector
 __all__ = ["STATE_ABOVE", "KinematicTree", "TreeState", "kinematic_tree"]
 
 #: Above this many joints a model's terms carry the tree's state and the geometry rotates
-#: ∂M/∂q from it (12 n³ multiply-adds) instead of from ∂M/∂q itself (4 n⁴, in two BLAS
+#: ∂M/∂q from it (6 n³ multiply-adds) instead of from ∂M/∂q itself (4 n⁴, in two BLAS
 #: products and with three fewer arrays to return: faster for a small robot; 12 joints 82
 #: against 87 µs per evaluation, 24 joints 267 against 234 µs).
 STATE_ABOVE = 16
