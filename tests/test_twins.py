@@ -261,6 +261,7 @@ def check_law(model, name, sample_q):
         # with the prediction's Ñ = Σᵢ δqᵢ X[i] added in the same pass over X; then with that
         # pass made by the caller (the sampled step's, beside the margin's): its rows in Ms
         N = np.ones((n, n))
+        no_eig = np.empty((0, 0, 0))
         for rows_given in (False, True):
             if rows_given:
                 Ms[0] = np.einsum("iab,b->ia", g.X, g.Ut @ Qd[1])
@@ -269,13 +270,28 @@ def check_law(model, name, sample_q):
             law_kernels.law_sum_to(
                 out, V, Ms, g_mid.T, g_mid.T_inv, g.X, g.Ut, prev.X, prev.Ut, c, C, q + dq,
                 x_p, Qd[0], Qd[1], Qd[2], g_mid.grad_V, phi, law.gains.alpha, law.undamped,
-                law.unit_input, dq, N, rows_given,
+                law.unit_input, dq, N, rows_given, no_eig,
             )  # fmt: skip
             what = "law_sum_to, rows given" if rows_given else "law_sum_to"
             for row, key in enumerate(fields):
                 _close(out[row], getattr(want, key), f"{key} ({what})")
             # (given rows: N is the caller's, and law_sum_to leaves it as it was)
             _close(N, 1.0 + np.einsum("i,iab->ab", dq, g.X), f"N + Ñ ({what})")
+        # T and T⁻¹ at q + δq given in M's eigenbasis instead (predicted_eig_to's form): the
+        # matrices passed are NaN, so a product that read them would show
+        T_eig = np.empty((4, n, n))
+        prediction_kernels.predicted_eig_to(
+            T_eig, np.empty(n), np.einsum("i,iab->ab", dq, g.X), g.X, g.U, g.Ut, g.grad_V,
+            H, dq, g.s, True,
+        )  # fmt: skip
+        nan = np.full((n, n), np.nan)
+        law_kernels.law_sum_to(
+            out, V, Ms, nan, nan, g.X, g.Ut, prev.X, prev.Ut, c, C, q + dq, x_p, Qd[0],
+            Qd[1], Qd[2], g_mid.grad_V, phi, law.gains.alpha, law.undamped, law.unit_input,
+            np.empty(0), np.empty((0, 0)), False, T_eig,
+        )  # fmt: skip
+        for row, key in enumerate(fields):
+            _close(out[row], getattr(want, key), f"{key} (T, T⁻¹ in M's eigenbasis)")
 
 
 def check_prediction(model, name, sample_q):
@@ -297,6 +313,18 @@ def check_prediction(model, name, sample_q):
             _close(T_m, want.T, f"T(q + δq) (s: {s.shape}, formed: {formed})")
             _close(T_inv_m, want.T_inv, "T⁻¹(q + δq)")
             _close(grad_V_m, want.grad_V, "∇V(q + δq)")
+        # in M's eigenbasis (the law applies them from there above 16 DOF), Ñ formed or given
+        for formed in (False, True):
+            T_eig, grad_V_m = np.empty((4, n, n)), np.empty(n)
+            N = N_formed.copy() if formed else np.full((n, n), np.nan)
+            prediction_kernels.predicted_eig_to(
+                T_eig, grad_V_m, N, g.X, g.U, g.Ut, g.grad_V, H, dq, g.s, formed
+            )  # fmt: skip
+            _close(T_eig[0], g.U, "U")
+            _close(T_eig[1], g.Ut, "Uᵀ")
+            _close(g.U @ T_eig[2] @ g.Ut, want.T, f"U (UᵀT(q + δq)U) Uᵀ (formed: {formed})")
+            _close(g.U @ T_eig[3] @ g.Ut, want.T_inv, "U (UᵀT⁻¹(q + δq)U) Uᵀ")
+            _close(grad_V_m, want.grad_V, "∇V(q + δq), in the eigenbasis form")
 
 
 def check_sampled_step(model, name, sample_q, monkeypatch):
@@ -496,7 +524,7 @@ TWINS = (
          "isstrack_pin.kernels.law", ("law_kernel", "law_sum_to", "law_to"), check_law),
     Twin("geometry at q + δq to first order",
          "isstrack_pin.geometry.prediction.predicted_geometry",
-         "isstrack_pin.kernels.prediction", ("predicted_to",), check_prediction),
+         "isstrack_pin.kernels.prediction", ("predicted_eig_to", "predicted_to"), check_prediction),
     Twin("sampled step: Heun (19)–(20), jumps, mid-period torque",
          "isstrack_pin.control.sampled_step.SampledDataStep",
          "isstrack_pin.kernels.sampled_step",

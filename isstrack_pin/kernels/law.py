@@ -24,12 +24,30 @@ LAW_VECTORS, LAW_MATRICES = 9, 4
 
 
 @_jit
-def _skew_to(out, Rp, R2, Ut, U_prev_t, c, T, D0, undamped, y, t1, t2, t3):
+def _t_mv_to(out, A, T_eig, k, v):
+    """out = A v, or with ``T_eig`` (4, n, n) given, the operator that ``T_eig`` holds in an
+    orthonormal basis U: U T_eig[k] Uᵀ v with T_eig = [U, Uᵀ, UᵀTU, UᵀT⁻¹U] (k = 2: T, k = 3:
+    T⁻¹), three (n, n) products with a vector instead of the two (n, n, n) products that
+    forming the matrix costs (it is given above ``SMALL`` joints only: its two scratch
+    vectors are allocated here)."""
+    if T_eig.shape[0] == 4:
+        n = v.shape[0]
+        t0, t1 = np.empty(n), np.empty(n)
+        mv_to(t0, T_eig[1], v)
+        mv_to(t1, T_eig[k], t0)
+        mv_to(out, T_eig[0], t1)
+    else:
+        mv_to(out, A, v)
+
+
+@_jit
+def _skew_to(out, Rp, R2, Ut, U_prev_t, c, T, D0, undamped, y, t1, t2, t3, T_eig):
     """out = (S(q, p̂) − D) y = T [(A(p̂)ᵀ − A(p̂)) − D0] T y (16), (12), without forming S:
     A(p̂)ᵀ = Rp Uᵀ and A(p̂) = U Rpᵀ, or with c ≠ 0 their extrapolations (1 + c)·(·) −
-    c·(the previous sample's, R2 and U_prevᵀ). ``t1``, ``t2``, ``t3`` (n,) are scratch; O(n²)."""
+    c·(the previous sample's, R2 and U_prevᵀ); T as :func:`_t_mv_to` applies it. ``t1``,
+    ``t2``, ``t3`` (n,) are scratch; O(n²)."""
     n = y.shape[0]
-    mv_to(t1, T, y)
+    _t_mv_to(t1, T, T_eig, 2, y)
     mv_to(t2, Ut, t1)
     mv_to(t3, Rp, t2)  # A(p̂)ᵀ T y
     mtv_to(t2, Rp, t1)
@@ -49,7 +67,7 @@ def _skew_to(out, Rp, R2, Ut, U_prev_t, c, T, D0, undamped, y, t1, t2, t3):
         mv_to(t2, D0, t1)
         for a in range(n):
             t3[a] -= t2[a]
-    mv_to(out, T, t3)
+    _t_mv_to(out, T, T_eig, 2, t3)
 
 
 @_jit
@@ -66,19 +84,22 @@ def law_to(
     law_sum_to(
         out, V, Ms, T, T_inv, X, Ut, X_prev, U_prev_t, c, C, q, x_p, qd, qd_dot, qd_ddot,
         grad_V, phi, alpha, undamped, unit_input, np.empty(0), np.empty((0, 0)), False,
+        np.empty((0, 0, 0)),
     )  # fmt: skip
 
 
 @_jit
 def law_sum_to(
     out, V, Ms, T, T_inv, X, Ut, X_prev, U_prev_t, c, C, q, x_p, qd, qd_dot, qd_ddot, grad_V,
-    phi, alpha, undamped, unit_input, dq, N, rows_given,
+    phi, alpha, undamped, unit_input, dq, N, rows_given, T_eig,
 ):  # fmt: skip
     """:func:`law_to`, and with ``dq`` of shape (n,) Ñ = Σᵢ δqᵢ X[i] added into ``N`` (n, n)
     in the law's pass over X (what :func:`.prediction.predicted_to` needs next; ``dq``
     empty: not formed). With ``rows_given`` that pass was made by the caller: ``Ms[0]``
     holds X[i] Uᵀq̇_d and ``Ms[1]`` X[i] Uᵀp̂ as rows i (and ``N`` its Ñ), and X itself is
-    read only for an extrapolation (c ≠ 0)."""
+    read only for an extrapolation (c ≠ 0). With ``T_eig`` (4, n, n) = [U, Uᵀ, UᵀTU,
+    UᵀT⁻¹U] (:func:`.prediction.predicted_eig_to`; shape (0, 0, 0): not given) T and T⁻¹
+    are applied from it and the arguments ``T``, ``T_inv`` are not read (:func:`_t_mv_to`)."""
     n = q.shape[0]
     D0, G0_inv, K_p, K_d = C[0], C[1], C[2], C[3]
     p_hat, p_d, p_e, q_e, s, z, grad_p = out[3], out[4], out[6], out[5], V[0], V[1], V[2]
@@ -88,14 +109,14 @@ def law_sum_to(
     for a in range(n):
         p_hat[a] = x_p[a] + phi * q[a]  # (19)
         q_e[a] = q[a] - qd[a]
-    mv_to(p_d, T_inv, qd_dot)  # (27)
+    _t_mv_to(p_d, T_inv, T_eig, 3, qd_dot)  # (27)
     for a in range(n):
         p_e[a] = p_hat[a] - p_d[a]
         s[a] = q_e[a] + alpha * p_e[a]
     mv_to(z, K_p, s)
     for a in range(n):
         grad_p[a] = p_e[a] + alpha * z[a]
-    mv_to(w, T, p_hat)
+    _t_mv_to(w, T, T_eig, 2, p_hat)
     if not rows_given:
         mv_to(ue, Ut, qd_dot)
         mv_to(tmp, Ut, p_hat)
@@ -112,16 +133,16 @@ def law_sum_to(
         mtv_to(tmp2, U_prev_t, tmp)
         for a in range(n):
             common[a] = (1.0 + c) * common[a] - c * tmp2[a]
-    _skew_to(tmp, Rp, R2, Ut, U_prev_t, c, T, D0, undamped, grad_p, ue, tmp2, force)
-    mv_to(tmp2, T, z)
+    _skew_to(tmp, Rp, R2, Ut, U_prev_t, c, T, D0, undamped, grad_p, ue, tmp2, force, T_eig)
+    _t_mv_to(tmp2, T, T_eig, 2, z)
     for a in range(n):
         common[a] += tmp[a] - tmp2[a]
     mv_to(tmp, K_d, grad_p)
-    mv_to(tmp2, T_inv, qd_ddot)
+    _t_mv_to(tmp2, T_inv, T_eig, 3, qd_ddot)
     for a in range(n):
         common[a] += tmp2[a] - tmp[a]
-    _skew_to(tmp, Rp, R2, Ut, U_prev_t, c, T, D0, undamped, p_hat, ue, tmp2, force)
-    mv_to(tmp2, T, grad_V)
+    _skew_to(tmp, Rp, R2, Ut, U_prev_t, c, T, D0, undamped, p_hat, ue, tmp2, force, T_eig)
+    _t_mv_to(tmp2, T, T_eig, 2, grad_V)
     for a in range(n):
         force[a] = common[a] - tmp[a] + tmp2[a]
     # ỹ_e = T (A(q̇_d)ᵀ ∇p − z − φ ∇p) (33), with A(q̇_d)ᵀ ∇p = Rd Uᵀ ∇p
@@ -134,16 +155,16 @@ def law_sum_to(
             tmp2[a] = (1.0 + c) * tmp2[a] - c * ue[a]
     for a in range(n):
         tmp2[a] -= z[a] + phi * grad_p[a]
-    mv_to(y_e, T, tmp2)
+    _t_mv_to(y_e, T, T_eig, 2, tmp2)
     for a in range(n):
         tmp2[a] = force[a] + y_e[a]
     if unit_input:
-        mv_to(out[1], T_inv, y_e)
-        mv_to(out[0], T_inv, tmp2)
+        _t_mv_to(out[1], T_inv, T_eig, 3, y_e)
+        _t_mv_to(out[0], T_inv, T_eig, 3, tmp2)
     else:
-        mv_to(tmp, T_inv, y_e)
+        _t_mv_to(tmp, T_inv, T_eig, 3, y_e)
         mv_to(out[1], G0_inv, tmp)
-        mv_to(tmp, T_inv, tmp2)
+        _t_mv_to(tmp, T_inv, T_eig, 3, tmp2)
         mv_to(out[0], G0_inv, tmp)
     hs = 0.0
     for a in range(n):

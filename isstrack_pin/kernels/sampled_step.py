@@ -5,8 +5,9 @@ One call per sample (:func:`step_kernel`; two at a sample with jumps) replaces t
 numpy calls of the step's plain path: :func:`_heun` (the observer's Heun corrector over the
 last period and the flow margin (20) at the sample) and :func:`torque_kernel` (the law (29),
 (32), (39) at the sample and at the predicted middle of the coming hold period, with the
-first-order geometry of :func:`.prediction.predicted_to` and the law kernel's extrapolated
-∂T⁻¹/∂q, :func:`.law.law_to`). Both are tested against the plain step to 1e-12.
+first-order geometry of :func:`.prediction.predicted_to` (above ``SMALL`` joints
+:func:`.prediction.predicted_eig_to`: T and T⁻¹ there applied, not formed) and the law kernel's
+extrapolated ∂T⁻¹/∂q, :func:`.law.law_to`). Both are tested against the plain step to 1e-12.
 
 :func:`sample_kernel` is the whole exponential sample in one call from the measured q on a
 kinematic tree (:mod:`isstrack_pin.control.compiled_sample`): the tree's M, ∂∇V/∂q and ∇V
@@ -27,13 +28,13 @@ import math
 import numpy as np
 
 from ._eigen import eigh_warm, extrapolated_basis_to, lambda_min_warm
-from ._linalg import all_finite, eig_rows3_to, mm_to, mv_to
+from ._linalg import SMALL, all_finite, eig_rows3_to, mm_to, mv_to
 from ._linalg import jit_kernel as _jit
 from .kinematic_tree import tree_model_terms, tree_state_terms
 from .law import LAW_MATRICES, LAW_VECTORS, law_sum_to, law_to
 from .momentum import geometry_tree_to, geometry_warm
 from .observer import flow_margin_rows_to, flow_margin_to
-from .prediction import predicted_to
+from .prediction import predicted_eig_to, predicted_to
 from .trajectories import sinusoid_kernel
 
 __all__ = [
@@ -167,7 +168,9 @@ def _mid_law(
     q_mid = q + δq, with the geometry ``mode`` 0: expanded to first order about the sample
     (:func:`.prediction.predicted_to`, ∂T⁻¹/∂q extrapolated from the previous sample's
     eigenbasis by ``extrapolate``; with ``formed``, Ñ = Σᵢ δqᵢ X[i] is in
-    ``Ms[LAW_MATRICES + 1]`` already), or 1: the sample's. ``s`` = √λ(M), or empty (the
+    ``Ms[LAW_MATRICES + 1]`` already; above ``SMALL`` joints T and T⁻¹ there are not formed
+    but applied from M's eigenbasis, :func:`.prediction.predicted_eig_to`), or 1: the
+    sample's. ``s`` = √λ(M), or empty (the
     prediction's four products then)."""
     Ut, T, T_inv = F[0], F[1], F[2]
     if mode == 1:
@@ -177,6 +180,18 @@ def _mid_law(
         )  # fmt: skip
         return
     T_m, T_inv_m, grad_V_m = Ms[LAW_MATRICES + 2], Ms[LAW_MATRICES + 3], V[LAW_VECTORS + 3]
+    n = q_mid.shape[0]
+    if n > SMALL and s.shape[0] == n:  # T and T⁻¹ there applied from M's eigenbasis
+        T_eig = np.empty((4, n, n))
+        predicted_eig_to(
+            T_eig, grad_V_m, Ms[LAW_MATRICES + 1], X, U, Ut, grad_V, grad_V_jac, dq, s, formed
+        )  # fmt: skip
+        law_sum_to(
+            L, V, Ms, T, T_inv, X, Ut, X_prev, U_prev_t, extrapolate, C, q_mid, x_mid, qd_m,
+            qd_dot_m, qd_ddot_m, grad_V_m, phi, alpha, undamped, unit_input, np.empty(0),
+            np.empty((0, 0)), False, T_eig,
+        )  # fmt: skip
+        return
     predicted_to(
         T_m, T_inv_m, grad_V_m, Ms[LAW_MATRICES + 1], Ms[LAW_MATRICES], X, U, Ut, T, T_inv,
         grad_V, grad_V_jac, dq, s, formed,
@@ -459,7 +474,7 @@ def _exponential_torque(
             N[:, :] = 0.0
     law_sum_to(
         L, V, Ms, T, T_inv, X, Ut, X, Ut, 0.0, C, q, x, qd, qd_dot, qd_ddot, grad_V, phi, alpha,
-        undamped, unit_input, dq if formed else np.empty(0), N, rows_given,
+        undamped, unit_input, dq if formed else np.empty(0), N, rows_given, np.empty((0, 0, 0)),
     )  # fmt: skip
     G = np.empty((n, n))
     _input_matrix(G, T, G0, unit_input)
