@@ -186,19 +186,16 @@ def _mid_law(
         predicted_eig_to(
             T_eig, grad_V_m, Ms[LAW_MATRICES + 1], X, U, Ut, grad_V, grad_V_jac, dq, s, formed
         )  # fmt: skip
-        law_sum_to(
-            L, V, Ms, T, T_inv, X, Ut, X_prev, U_prev_t, extrapolate, C, q_mid, x_mid, qd_m,
-            qd_dot_m, qd_ddot_m, grad_V_m, phi, alpha, undamped, unit_input, np.empty(0),
-            np.empty((0, 0)), False, T_eig,
+    else:
+        T_eig = np.empty((0, 0, 0))
+        predicted_to(
+            T_m, T_inv_m, grad_V_m, Ms[LAW_MATRICES + 1], Ms[LAW_MATRICES], X, U, Ut, T, T_inv,
+            grad_V, grad_V_jac, dq, s, formed,
         )  # fmt: skip
-        return
-    predicted_to(
-        T_m, T_inv_m, grad_V_m, Ms[LAW_MATRICES + 1], Ms[LAW_MATRICES], X, U, Ut, T, T_inv,
-        grad_V, grad_V_jac, dq, s, formed,
-    )  # fmt: skip
-    law_to(
+    law_sum_to(  # (one call site: the law's code once in the kernel; T_m unread with T_eig)
         L, V, Ms, T_m, T_inv_m, X, Ut, X_prev, U_prev_t, extrapolate, C, q_mid, x_mid, qd_m,
-        qd_dot_m, qd_ddot_m, grad_V_m, phi, alpha, undamped, unit_input,
+        qd_dot_m, qd_ddot_m, grad_V_m, phi, alpha, undamped, unit_input, np.empty(0),
+        np.empty((0, 0)), False, T_eig,
     )  # fmt: skip
 
 
