@@ -143,9 +143,11 @@ def test_the_exponential_scheme_runs_the_stiff_kuka_where_heun_cannot(kuka):
 
 
 def test_too_slow_a_loop_warns_then_raises_naming_the_sample_period(kuka):
-    with pytest.warns(SampledLoopStiffnessWarning) as record:
+    # (both categories matched: pytest.warns re-emits what it does not match)
+    with pytest.warns((SampledLoopStiffnessWarning, PlantIntegrationWarning)) as record:
         with pytest.raises(SampledPeriodTooLongError) as err:
             kuka_run(kuka, 20.0, 100, 1.0)
+    assert any(w.category is SampledLoopStiffnessWarning for w in record)
     text = next(str(w.message) for w in record if w.category is SampledLoopStiffnessWarning)
     assert "h = 0.01 s" in text and "λ_max(T)" in text
     # the plant stepped once per 10 ms is itself unstable for this damping, and says so
