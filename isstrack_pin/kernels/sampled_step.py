@@ -28,7 +28,7 @@ import math
 import numpy as np
 
 from ._eigen import eigh_warm, extrapolated_basis_to, lambda_min_warm
-from ._linalg import SMALL, all_finite, eig_rows3_to, mm_to, mv_to
+from ._linalg import SMALL, all_finite, eig_rows3_to, eig_rows_to, mm_to, mv_to
 from ._linalg import jit_kernel as _jit
 from .kinematic_tree import tree_model_terms, tree_state_terms
 from .law import LAW_MATRICES, LAW_VECTORS, law_sum_to, law_to
@@ -619,18 +619,23 @@ def _first_flow(f1, xp_free, y_e, G_prev, u_held, fast, suspend):
 
 
 @_jit
-def _margin_and_law_rows(V, R_d, R_p, R_w, N_w, X, F, p_hat, qd_dot):
+def _margin_and_law_rows(V, R_d, R_p, R_w, N_w, X, F, p_hat, qd_dot, rd_given):
     """The one pass over X at the sample's p̂ (:func:`._linalg.eig_rows3_to`): R_d[i] =
     X[i] Uᵀq̇_d and R_p[i] = X[i] Uᵀp̂ (the law's, :func:`.law.law_sum_to`), R_w[i] =
     X[i] Uᵀw and Ñ(w) = Σᵢ wᵢ X[i] into ``N_w`` for w = Tp̂ (the flow margin's,
-    :func:`.observer.flow_margin_rows_to`); ``V`` (≥ 4, n) is scratch."""
+    :func:`.observer.flow_margin_rows_to`); ``V`` (≥ 4, n) is scratch. With ``rd_given``
+    R_d holds its rows already (the observer update's law at the same X and q̇_d formed
+    them) and the pass reads X with two vectors (:func:`._linalg.eig_rows_to`)."""
     Ut, T = F[0], F[1]
     w, pe, ue, tp = V[0], V[1], V[2], V[3]
     mv_to(w, T, p_hat)
     mv_to(pe, Ut, w)
-    mv_to(ue, Ut, qd_dot)
     mv_to(tp, Ut, p_hat)
     N_w[:, :] = 0.0
+    if rd_given:
+        eig_rows_to(R_p, R_w, N_w, X, tp, pe, w)
+        return
+    mv_to(ue, Ut, qd_dot)
     eig_rows3_to(R_d, R_p, R_w, N_w, X, ue, tp, pe, w)
 
 
@@ -747,7 +752,8 @@ def sample_kernel(
     # changes φ, not p̂): R(Tp̂) and Ñ(Tp̂) for the margin, the law's rows of q̇_d and p̂
     R_w, B = Ms[2], Ms[3]
     N_w = Ms[LAW_MATRICES + 1]
-    _margin_and_law_rows(V, Ms[0], Ms[1], R_w, N_w, X, F, p_hat, Qd[1])
+    # (with ``update`` the update's law at this X and q̇_d left X[i]Uᵀq̇_d in Ms[0])
+    _margin_and_law_rows(V, Ms[0], Ms[1], R_w, N_w, X, F, p_hat, Qd[1], update)
     v, v_out = _vector(warm, 0)
     margin = flow_margin_rows_to(B, R_w, N_w, F, s, phi, kappa, v, v_out)
     jumps = 0
