@@ -93,7 +93,9 @@ GAP_THRESHOLD = 0.5
 #: The largest term of the whole-loop stiffness (h times the largest of
 #: :class:`~.stiffness.LoopRates`) above which the gain warning and the health monitor speak:
 #: each term alone keeps a 1-DOF loop stable up to 1.85–1.99 (:mod:`.stiffness`); their sum
-#: ζ, recorded, is a conservative bound (the KUKA iiwa at 100 Hz tracks at ζ = 1.67).
+#: ζ is recorded (the KUKA iiwa at 100 Hz tracks at ζ = 1.67, but TIAGo dual's loop diverges
+#: from ζ ≈ 0.96 with its largest term 0.7: below this threshold, without a warning; see
+#: :mod:`.stiffness`).
 LOOP_STIFFNESS_THRESHOLD = 1.5
 
 

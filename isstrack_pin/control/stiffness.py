@@ -24,8 +24,11 @@ contains, along the fastest modes of T = M^{-1/2},
 Their sum times h is the loop's stiffness number ζ. On a linear 1-DOF model of the step
 (Heun observer, mid-period torque, exact zero-order hold) the spectral radius of one period
 stays below 1 while the φ, K_d or α·K_p product alone stays below 1.85–1.99, and below
-1.3–1.95 for α·K_p when the position stiffness adds ωh = 0.4–1.6; the sum ζ is a
-conservative bound, and ζ ≤ 1 is the margin the warning asks for
+1.3–1.95 for α·K_p when the position stiffness adds ωh = 0.4–1.6; ζ ≤ 1 is the margin the
+warning asks for. The sum ζ is not a bound on a real robot: the default loop on
+example-robot-data's TIAGo dual diverges from ζ ≈ 0.96 (1.48 kHz; 1.43 at 1 kHz, its largest
+term 1.06) and on its Kinova from ζ ≈ 1.0–1.06 (about 470 Hz), below the warning's threshold
+on the largest term, while Panda's and Talos's loops hold to ζ ≈ 2.6–2.9 (measured 2026-12-18)
 (``benchmarks/sampled_stability.py`` computes these thresholds; ``tests/test_stiffness.py``
 runs the library's own loop on a 1-DOF robot across the limit for each gain). The
 observer-only z is the first term without the α² factor plus the damping.
