@@ -16,6 +16,7 @@ import pytest
 
 from isstrack_pin import load_robot, reparametrize
 from isstrack_pin.control.iss_controller import ISSTrackingController
+from isstrack_pin.control.sampled_step import LOOP_STIFFNESS_THRESHOLD
 from isstrack_pin.control.stiffness import (
     STIFFNESS_LIMIT,
     STIFFNESS_THRESHOLD,
@@ -25,6 +26,7 @@ from isstrack_pin.control.stiffness import (
 )
 from isstrack_pin.exceptions import (
     ControllerError,
+    DefaultLockWarning,
     IsstrackWarning,
     PlantIntegrationWarning,
     SampledLoopStiffnessWarning,
@@ -161,6 +163,36 @@ def test_too_slow_a_loop_warns_then_raises_naming_the_sample_period(kuka):
     assert "initial estimate" not in msg
     assert issubclass(SampledPeriodTooLongError, ControllerError)
     assert issubclass(SampledLoopStiffnessWarning, IsstrackWarning)
+
+
+def test_a_runaway_under_the_threshold_names_the_period_not_the_initial_estimate(get_model):
+    """TIAGo dual (example-robot-data, fingers locked: λ_min(M) ≈ 1e-5) holding its pose at
+    1 kHz: the default loop diverges at ζ ≈ 1.4, under the warning's threshold, within ~40
+    samples; at 2 kHz (ζ ≈ 0.7) it holds. The error blames the period, not the initial
+    estimate the loop accepted samples earlier."""
+    with warnings.catch_warnings():  # (its finger locks are announced where it loads)
+        warnings.simplefilter("ignore", DefaultLockWarning)
+        model = get_model("tiago_dual")
+    c = model.neutral()
+
+    def hold(rate: int, samples: int) -> ISSTrackingController:
+        plant = ModelPlant(model, "rk4", substeps=4)
+        plant.reset(c + 0.02, np.zeros(model.nv))
+        ctrl = ISSTrackingController(model, SinusoidTrajectory(c, 0.0, 0.25), kappa=5.0)
+        ctrl.reset(0.0, plant.q)
+        for k in range(samples):
+            plant.step(ctrl.step(k / rate, plant.q), 1.0 / rate)
+        return ctrl
+
+    with pytest.raises(ControllerError) as err:
+        hold(1000, 200)
+    msg = str(err.value)
+    assert "ran away at t = 0.0" in msg and "h = 0.001 s" in msg, msg
+    assert "initial estimate" not in msg
+    zeta = float(re.search(r"ζ = ([0-9.]+)", msg).group(1))
+    assert zeta < LOOP_STIFFNESS_THRESHOLD  # (above it, loop_too_long speaks instead)
+    ctrl = hold(2000, 200)  # the same robot at twice the rate holds its pose
+    assert ctrl.last.loop_stiffness < 1.0 and ctrl.last.jumps == 0
 
 
 def test_last_record_matches_independent_formulas(arm):
