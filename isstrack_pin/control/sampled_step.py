@@ -56,6 +56,7 @@ from .stiffness import (
     LoopRates,
     gain_bounds,
     loop_advice,
+    loop_ran_away,
     loop_too_long,
     period_too_long,
     rate_terms,
@@ -115,20 +116,6 @@ class StepLaw(Protocol):
     ) -> ControlOutput: ...  # fmt: skip
 
     def constants(self, terms: ModelTerms | None) -> np.ndarray: ...
-
-
-def _running_runaway(t: float, h: float, zeta: float) -> str:
-    """The message of an observer whose φ ran away in a running exponential loop whose
-    stiffness ζ stayed under :data:`LOOP_STIFFNESS_THRESHOLD` (the initial estimate was
-    accepted: the usual cause is the loop's own divergence, which ζ does not always foresee)."""
-    return (
-        f"the observer gain φ ran away at t = {t:g} s (p̂ grew unreasonably large in a running "
-        f"loop): the sampled loop most likely diverged at its sample period h = {h:g} s, "
-        f"whose stiffness ζ = {zeta:.2f} is under the warning's threshold "
-        f"{LOOP_STIFFNESS_THRESHOLD:g} (on some robots the loop diverges from ζ ≈ 1: "
-        "TIAGo dual's from 0.96); try a shorter sample period or lower gains, and check that "
-        "the measured q did not jump"
-    )
 
 
 class _Sample(NamedTuple):
@@ -296,7 +283,7 @@ class SampledDataStep:
                     rates = self._rates(smp)
                     raise loop_too_long(rates, smp.h, "φ ran away") from exc
                 if self.last is not None and smp.h > 0.0:  # a running loop, not the start
-                    raise ControllerError(_running_runaway(smp.t, smp.h, zeta)) from exc
+                    raise loop_ran_away(smp.t, smp.h, zeta, LOOP_STIFFNESS_THRESHOLD) from exc
                 raise
             z, h_z = max((sampled_stiffness(g, obs.phi, smp.h), smp.h), mem.worst)
             if h_z > 0.0 and z > STIFFNESS_THRESHOLD:

@@ -43,7 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import Vector
-from ..exceptions import ConfigurationError, SampledPeriodTooLongError
+from ..exceptions import ConfigurationError, ControllerError, SampledPeriodTooLongError
 from ..geometry.momentum import MomentumGeometry, momentum_geometry
 from ..models.base import RobotModel
 
@@ -54,6 +54,7 @@ __all__ = [
     "damping_rate",
     "gain_bounds",
     "loop_advice",
+    "loop_ran_away",
     "loop_rates",
     "loop_too_long",
     "max_stable_kappa",
@@ -177,6 +178,20 @@ def loop_too_long(rates: LoopRates, h: float, what: str) -> SampledPeriodTooLong
     return SampledPeriodTooLongError(
         f"the sampled loop diverged ({what}) at the sample period h = {h:g} s: "
         + loop_advice(rates, h)
+    )
+
+
+def loop_ran_away(t: float, h: float, zeta: float, threshold: float) -> ControllerError:
+    """The error for an observer whose φ ran away at time t in a running exponential loop
+    whose ζ stayed under the warning's ``threshold`` (:func:`loop_too_long` speaks above it):
+    the initial estimate was accepted samples earlier, so the usual cause is the loop's own
+    divergence, which ζ does not always foresee (module docstring)."""
+    return ControllerError(
+        f"the observer gain φ ran away at t = {t:g} s (p̂ grew unreasonably large in a running "
+        f"loop): the sampled loop most likely diverged at its sample period h = {h:g} s, "
+        f"whose stiffness ζ = {zeta:.2f} is under the warning's threshold {threshold:g} (on "
+        "some robots the loop diverges from ζ ≈ 1: TIAGo dual's from 0.96); try a shorter "
+        "sample period or lower gains, and check that the measured q did not jump"
     )
 
 
